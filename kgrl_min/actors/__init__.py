@@ -1,0 +1,36 @@
+"""Actors behind one actor-critic interface (see :mod:`.base`): KIAN and the paper's baselines."""
+from __future__ import annotations
+
+from .a2t import A2TActorCritic
+from .base import ActorCritic
+from .bc import BCActorCritic
+from .kian import KIANActorCritic, cosine_weights, fuse_discrete
+from .kogun import KoGuNActorCritic
+from .plain import PlainActorCritic
+
+#: method name -> (actor class, fixed constructor arguments)
+METHODS = {
+    "bc": (BCActorCritic, {}),
+    "ppo": (PlainActorCritic, {}),
+    "ppo_bc": (PlainActorCritic, {}),
+    "kogun": (KoGuNActorCritic, {}),
+    "a2t": (A2TActorCritic, {}),
+    "kian": (KIANActorCritic, {"fusion": "modified"}),
+    "kian_naive": (KIANActorCritic, {"fusion": "naive"}),
+}
+
+
+def make_actor(method: str, n_actions: int, knowledge_names=(), **kwargs) -> ActorCritic:
+    """The actor-critic of ``method`` (one of :data:`METHODS`) for ``knowledge_names``."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {sorted(METHODS)}")
+    cls, fixed = METHODS[method]
+    if method == "ppo":
+        knowledge_names = ()
+    return cls(n_actions, list(knowledge_names), **{**fixed, **kwargs})
+
+
+__all__ = [
+    "METHODS", "A2TActorCritic", "ActorCritic", "BCActorCritic", "KIANActorCritic", "KoGuNActorCritic",
+    "PlainActorCritic", "cosine_weights", "fuse_discrete", "make_actor",
+]

@@ -1,0 +1,87 @@
+"""Environments: the paper's MiniGrid tasks through Gymnasium, seeded and vectorized.
+
+MiniGrid renders a 7x7 egocentric view; :class:`minigrid.wrappers.ImgObsWrapper` keeps only
+that image, a ``(7, 7, 3)`` uint8 array of (object, colour, state) codes. Gymnasium's vector
+envs batch ``n_envs`` copies so that actors and knowledge programs always see ``(B, 7, 7, 3)``.
+"""
+from __future__ import annotations
+
+import gymnasium as gym
+import minigrid  # noqa: F401 - registers the MiniGrid-* ids with gymnasium
+from minigrid.wrappers import ImgObsWrapper
+
+#: The 12 MiniGrid ids of the paper: the 8 training tasks (App. B) and the zero-shot test grids
+#: of Tables 1-2.
+MINIGRID_TRAIN_IDS = (
+    "MiniGrid-Empty-Random-5x5-v0",
+    "MiniGrid-Unlock-v0",
+    "MiniGrid-DoorKey-5x5-v0",
+    "MiniGrid-DoorKey-8x8-v0",
+    "MiniGrid-Dynamic-Obstacles-16x16-v0",
+    "MiniGrid-LavaCrossingS9N2-v0",
+    "MiniGrid-MultiRoom-N4-S5-v0",
+    "MiniGrid-KeyCorridorS3R2-v0",
+)
+MINIGRID_TEST_IDS = (
+    "MiniGrid-Empty-Random-6x6-v0",
+    "MiniGrid-Empty-8x8-v0",
+    "MiniGrid-Empty-16x16-v0",
+    "MiniGrid-DoorKey-16x16-v0",
+)
+MINIGRID_IDS = MINIGRID_TRAIN_IDS + MINIGRID_TEST_IDS
+
+FETCH_IDS = ("FetchReach-v4", "FetchPush-v4", "FetchSlide-v4", "FetchPickAndPlace-v4")
+
+
+class UnknownEnvError(ValueError):
+    """An env id that is not registered with Gymnasium."""
+
+
+def is_minigrid(env_id: str) -> bool:
+    return env_id.startswith("MiniGrid-")
+
+
+def is_fetch(env_id: str) -> bool:
+    return env_id.startswith("Fetch")
+
+
+def check_env_id(env_id: str) -> None:
+    """Raise :class:`UnknownEnvError` with close matches when ``env_id`` is not registered."""
+    if is_fetch(env_id):
+        import gymnasium_robotics  # noqa: F401 - registers Fetch ids
+
+        gym.register_envs(gymnasium_robotics)
+    if env_id in gym.registry:
+        return
+    import difflib
+
+    close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.6)
+    hint = f"; did you mean {', '.join(close)}?" if close else ""
+    raise UnknownEnvError(f"unknown env id {env_id!r}{hint} (paper ids: kgrl_min.envs.MINIGRID_IDS)")
+
+
+def make_env(env_id: str, seed: int | None = None, **kwargs) -> gym.Env:
+    """One MiniGrid env returning the 7x7x3 view; reset once with ``seed`` when given."""
+    check_env_id(env_id)
+    if not is_minigrid(env_id):
+        raise UnknownEnvError(f"{env_id!r} is not a MiniGrid id; Fetch envs are built by kgrl_min.fetch_envs")
+    env = ImgObsWrapper(gym.make(env_id, **kwargs))
+    if seed is not None:
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+    return env
+
+
+def make_vec_env(env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = False) -> gym.vector.VectorEnv:
+    """``n_envs`` copies of ``env_id`` in a Gymnasium vector env (autoreset: next step).
+
+    Copy ``i`` is seeded with ``seed + i`` at the first ``reset(seed=seed)`` (Gymnasium's
+    rule), so a seed fixes the whole stream of episodes. ``SyncVectorEnv`` by default: on two
+    cores a process per env costs more than it saves (FACTS.md).
+    """
+    check_env_id(env_id)
+    fns = [lambda: ImgObsWrapper(gym.make(env_id)) for _ in range(n_envs)]
+    cls = gym.vector.AsyncVectorEnv if asynchronous else gym.vector.SyncVectorEnv
+    envs = cls(fns, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    envs.action_space.seed(seed)
+    return envs

@@ -1,0 +1,16 @@
+"""External knowledge: the policy interface, validation, and the paper's programs."""
+from .base import FunctionPolicy, KnowledgeError, KnowledgePolicy, KnowledgeSet, knowledge_policy, validate_output
+from .sets import TASK_KNOWLEDGE, default_knowledge_names, knowledge_for, minigrid_knowledge
+
+__all__ = [
+    "FunctionPolicy",
+    "KnowledgeError",
+    "KnowledgePolicy",
+    "KnowledgeSet",
+    "TASK_KNOWLEDGE",
+    "default_knowledge_names",
+    "knowledge_for",
+    "knowledge_policy",
+    "minigrid_knowledge",
+    "validate_output",
+]

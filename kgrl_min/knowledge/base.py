@@ -1,0 +1,173 @@
+"""The knowledge interface of KGRL (Sec. 3): a knowledge policy pi_g maps a batch of states to a
+batch of action distributions.
+
+* Discrete actions (MiniGrid): ``pi_g: S -> simplex(d_a)``; a policy returns ``(B, d_a)`` rows
+  that are non-negative and sum to one.
+* Continuous actions (Fetch): ``pi_g(.|s) = N(mu_g(s), std_g^2)``; a policy returns the means
+  ``(B, d_a)`` and carries a fixed ``std``.
+
+Anyone can write a policy: subclass :class:`KnowledgePolicy` or wrap a plain function with
+:func:`knowledge_policy`. Outputs are checked by :class:`KnowledgeSet` on every call, and a bad
+output raises :class:`KnowledgeError` naming the policy and what is wrong with it.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+SIMPLEX_ATOL = 1e-5
+
+
+class KnowledgeError(ValueError):
+    """A knowledge policy produced an invalid output, or a knowledge set is inconsistent."""
+
+
+class KnowledgePolicy:
+    """One external knowledge policy pi_g.
+
+    Subclasses set ``name``, ``kind`` (``"discrete"`` or ``"gaussian"``) and implement
+    :meth:`__call__` over a whole batch of observations (no Python loop per env is needed:
+    the programs of this package are written with numpy over the batch axis).
+    """
+
+    name: str
+    kind: str = "discrete"
+    #: fixed standard deviation of a ``"gaussian"`` policy (ignored for discrete ones)
+    std: float = 1.0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"
+
+
+@dataclass(frozen=True, repr=False)
+class FunctionPolicy(KnowledgePolicy):
+    """A knowledge policy made from a function ``fn(obs_batch) -> (B, d_a)``."""
+
+    name: str
+    fn: Callable[[np.ndarray], np.ndarray]
+    kind: str = "discrete"
+    std: float = 1.0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.fn(obs)
+
+
+def knowledge_policy(name: str | None = None, kind: str = "discrete", std: float = 1.0):
+    """Decorator: turn ``fn(obs_batch) -> (B, d_a)`` into a :class:`KnowledgePolicy`."""
+
+    def wrap(fn):
+        return FunctionPolicy(name or fn.__name__, fn, kind, std)
+
+    return wrap
+
+
+def validate_output(policy: KnowledgePolicy, out, batch: int, action_dim: int) -> np.ndarray:
+    """Check one policy's output for a batch; return it as float32 ``(batch, action_dim)``."""
+    who = f"knowledge policy {policy.name!r}"
+    if not isinstance(out, np.ndarray):
+        try:
+            out = np.asarray(out)
+        except Exception as exc:  # noqa: BLE001 - re-raised with the culprit's name
+            raise KnowledgeError(f"{who} returned {type(out).__name__}, not an array") from exc
+    if out.shape != (batch, action_dim):
+        raise KnowledgeError(
+            f"{who} returned shape {tuple(out.shape)}, expected ({batch}, {action_dim}) "
+            f"(batch of {batch} observations, {action_dim} actions)"
+        )
+    if not np.issubdtype(out.dtype, np.number) or np.issubdtype(out.dtype, np.complexfloating):
+        raise KnowledgeError(f"{who} returned dtype {out.dtype}, expected real numbers")
+    out = out.astype(np.float32, copy=False)
+    bad = ~np.isfinite(out)
+    if bad.any():
+        row = int(np.argwhere(bad)[0, 0])
+        raise KnowledgeError(f"{who} returned NaN or inf (first in row {row}: {out[row].tolist()})")
+    if policy.kind == "discrete":
+        neg = out < 0
+        if neg.any():
+            row = int(np.argwhere(neg)[0, 0])
+            raise KnowledgeError(
+                f"{who} returned negative probabilities (row {row}: {out[row].tolist()}); "
+                "a discrete knowledge policy must return rows of the probability simplex"
+            )
+        sums = out.sum(axis=1)
+        off = np.abs(sums - 1.0) > SIMPLEX_ATOL * action_dim
+        if off.any():
+            row = int(np.argmax(off))
+            raise KnowledgeError(
+                f"{who} returned a row that sums to {sums[row]:.6g}, not 1 (row {row}: "
+                f"{out[row].tolist()}); return uniform rows where the program has no opinion"
+            )
+    elif policy.kind != "gaussian":
+        raise KnowledgeError(f"{who} has unknown kind {policy.kind!r} (use 'discrete' or 'gaussian')")
+    return out
+
+
+class KnowledgeSet:
+    """An external knowledge set G, ordered by policy name.
+
+    The order is canonical (sorted by name) so that the stacked output ``(K, B, d_a)`` never
+    depends on the order a user listed the policies in; actors look policies up by name.
+    """
+
+    def __init__(self, policies: Iterable[KnowledgePolicy] = ()):
+        policies = list(policies)
+        names = [p.name for p in policies]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise KnowledgeError(f"knowledge set lists {dup} more than once")
+        kinds = {p.kind for p in policies}
+        if len(kinds) > 1:
+            raise KnowledgeError(f"knowledge set mixes policy kinds {sorted(kinds)}")
+        self._by_name = {p.name: p for p in sorted(policies, key=lambda p: p.name)}
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._by_name)
+
+    @property
+    def kind(self) -> str | None:
+        return next(iter(self._by_name.values())).kind if self._by_name else None
+
+    def __len__(self) -> int:
+        return len(self._by_name)
+
+    def __iter__(self):
+        return iter(self._by_name.values())
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._by_name
+
+    def __getitem__(self, name: str) -> KnowledgePolicy:
+        try:
+            return self._by_name[name]
+        except KeyError:
+            raise KnowledgeError(f"no knowledge policy named {name!r} in {self.names}") from None
+
+    def __repr__(self) -> str:
+        return f"KnowledgeSet({self.names})"
+
+    def add(self, policy: KnowledgePolicy) -> "KnowledgeSet":
+        """A new set with ``policy`` added (sets are immutable)."""
+        return KnowledgeSet([*self, policy])
+
+    def remove(self, name: str) -> "KnowledgeSet":
+        """A new set without the policy called ``name``."""
+        self[name]
+        return KnowledgeSet(p for p in self if p.name != name)
+
+    def __call__(self, obs: np.ndarray, action_dim: int) -> np.ndarray:
+        """Every policy on the batch, validated: float32 array ``(K, B, action_dim)``."""
+        batch = len(obs)
+        if not self._by_name:
+            return np.zeros((0, batch, action_dim), np.float32)
+        return np.stack([validate_output(p, p(obs), batch, action_dim) for p in self])
+
+    @property
+    def stds(self) -> np.ndarray:
+        """Fixed standard deviations of gaussian policies, ``(K,)``."""
+        return np.array([p.std for p in self], np.float32)

@@ -1,0 +1,143 @@
+"""The paper's MiniGrid knowledge programs (App. B.2), batched over ``(B, 7, 7, 3)`` views.
+
+Each program is an if-else rule on the egocentric view ``image[x, y] = (object, colour, state)``:
+the agent stands at ``(3, 6)`` (bottom centre) facing toward ``y = 0``; the cell in front is
+``(3, 5)``. The agent is not drawn: its own cell shows what it carries, so programs ignore it.
+
+"Move to X" follows App. B.2: for the nearest visible X at ``(x, y)``, suggest ``right`` if
+``x > 3``, ``left`` if ``x < 3`` and ``forward`` if ``y < 6``; when X is directly in front the
+program suggests the interaction instead (``pickup`` for keys and balls, ``toggle`` for doors).
+
+A program maps a state to the probability simplex (Sec. 3), so where it suggests several actions
+it spreads the mass uniformly over them, and where it has **no opinion** (its object is not in
+view) it returns the **uniform** distribution: after KIAN's ``softmax(beta * pi_g)`` (eq. 6) that
+is still uniform, i.e. it pulls toward no action.
+"""
+from __future__ import annotations
+
+import numpy as np
+from minigrid.core.actions import Actions
+from minigrid.core.constants import OBJECT_TO_IDX, STATE_TO_IDX
+
+from .base import KnowledgePolicy
+
+N_MINIGRID_ACTIONS = len(Actions)  # 7: left, right, forward, pickup, drop, toggle, done
+AGENT_X, AGENT_Y = 3, 6
+FRONT = (3, 5)
+
+_xs, _ys = np.meshgrid(np.arange(7), np.arange(7), indexing="ij")  # view is indexed [x, y]
+#: Manhattan distance of each view cell from the agent; the agent's own cell is excluded.
+_DIST = (np.abs(_xs - AGENT_X) + np.abs(_ys - AGENT_Y)).astype(np.float64)
+_DIST[AGENT_X, AGENT_Y] = np.inf
+
+
+def to_simplex(scores: np.ndarray, n_actions: int) -> np.ndarray:
+    """Multi-hot suggestions ``(B, 7)`` -> simplex rows ``(B, n_actions)``.
+
+    Suggestions outside the env's action set are dropped (Dynamic-Obstacles has only
+    left/right/forward); a row with no suggestion left becomes uniform (no opinion).
+    """
+    s = scores[:, :n_actions].astype(np.float32)
+    total = s.sum(axis=1, keepdims=True)
+    uniform = np.full_like(s, 1.0 / n_actions)
+    return np.where(total > 0, s / np.where(total > 0, total, 1.0), uniform)
+
+
+def nearest(mask: np.ndarray):
+    """For a ``(B, 7, 7)`` target mask: (found ``(B,)``, x ``(B,)``, y ``(B,)``) of the nearest target."""
+    d = np.where(mask, _DIST, np.inf).reshape(len(mask), -1)
+    flat = d.argmin(axis=1)
+    found = np.isfinite(d[np.arange(len(mask)), flat])
+    x, y = np.unravel_index(flat, (7, 7))
+    return found, x, y
+
+
+def move_to(mask: np.ndarray, interact: int | None) -> np.ndarray:
+    """Multi-hot ``(B, 7)`` suggestions of "move to the nearest target, then ``interact``"."""
+    found, x, y = nearest(mask)
+    scores = np.zeros((len(mask), N_MINIGRID_ACTIONS), np.float32)
+    in_front = found & (x == FRONT[0]) & (y == FRONT[1])
+    approach = found if interact is None else found & ~in_front
+    scores[:, Actions.right] = approach & (x > AGENT_X)
+    scores[:, Actions.left] = approach & (x < AGENT_X)
+    scores[:, Actions.forward] = approach & (y < AGENT_Y)
+    if interact is not None:
+        scores[:, interact] = in_front
+    return scores
+
+
+def avoid_front(mask: np.ndarray) -> np.ndarray:
+    """Multi-hot ``(B, 7)``: every action but ``forward`` when a target is in front, else none.
+
+    Turning never collides in MiniGrid, so only the cell in front matters.
+    """
+    blocked = mask[:, FRONT[0], FRONT[1]]
+    scores = np.zeros((len(mask), N_MINIGRID_ACTIONS), np.float32)
+    scores[blocked] = 1.0
+    scores[blocked, Actions.forward] = 0.0
+    return scores
+
+
+class MiniGridProgram(KnowledgePolicy):
+    """A MiniGrid if-else program: a target mask on the view and what to do about it."""
+
+    kind = "discrete"
+
+    def __init__(self, name: str, target, rule: str, interact: int | None = None, n_actions: int = N_MINIGRID_ACTIONS):
+        self.name = name
+        self.target = target  # (B, 7, 7, 3) uint8 view -> (B, 7, 7) bool
+        self.rule = rule  # "move_to" or "avoid"
+        self.interact = interact
+        self.n_actions = n_actions
+
+    def with_actions(self, n_actions: int) -> "MiniGridProgram":
+        return MiniGridProgram(self.name, self.target, self.rule, self.interact, n_actions)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        if obs.ndim != 4 or obs.shape[1:] != (7, 7, 3):
+            raise ValueError(f"knowledge policy {self.name!r} expects (B, 7, 7, 3) views, got {obs.shape}")
+        mask = self.target(obs)
+        scores = move_to(mask, self.interact) if self.rule == "move_to" else avoid_front(mask)
+        return to_simplex(scores, self.n_actions)
+
+
+def _is(obj: str, state: str | None = None):
+    def target(obs):
+        m = obs[..., 0] == OBJECT_TO_IDX[obj]
+        return m if state is None else m & (obs[..., 2] == STATE_TO_IDX[state])
+
+    target.__name__ = f"is_{obj}" + (f"_{state}" if state else "")
+    return target
+
+
+def _door_not_open(obs):
+    # "Open the door" targets doors that still need opening: toggling an open door closes it.
+    return (obs[..., 0] == OBJECT_TO_IDX["door"]) & (obs[..., 2] != STATE_TO_IDX["open"])
+
+
+pick_up_the_key = MiniGridProgram("pick_up_the_key", _is("key"), "move_to", Actions.pickup)
+pick_up_the_ball = MiniGridProgram("pick_up_the_ball", _is("ball"), "move_to", Actions.pickup)
+open_the_door = MiniGridProgram("open_the_door", _door_not_open, "move_to", Actions.toggle)
+open_the_locked_door = MiniGridProgram("open_the_locked_door", _is("door", "locked"), "move_to", Actions.toggle)
+open_the_unlocked_door = MiniGridProgram("open_the_unlocked_door", _is("door", "closed"), "move_to", Actions.toggle)
+go_to_the_goal = MiniGridProgram("go_to_the_goal", _is("goal"), "move_to", None)
+do_not_hit_walls = MiniGridProgram("do_not_hit_walls", _is("wall"), "avoid")
+do_not_hit_balls = MiniGridProgram("do_not_hit_balls", _is("ball"), "avoid")
+#: Not among App. B.2's eight, but named in App. C (Setup 1) for LavaCrossing.
+do_not_hit_lava = MiniGridProgram("do_not_hit_lava", _is("lava"), "avoid")
+
+PROGRAMS = {
+    p.name: p
+    for p in (
+        pick_up_the_key,
+        pick_up_the_ball,
+        open_the_door,
+        open_the_locked_door,
+        open_the_unlocked_door,
+        go_to_the_goal,
+        do_not_hit_walls,
+        do_not_hit_balls,
+        do_not_hit_lava,
+    )
+}

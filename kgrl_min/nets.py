@@ -1,0 +1,48 @@
+"""Networks of App. B.3 (MiniGrid): a 3-layer conv encoder and 64-unit tanh heads."""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+HIDDEN = 64
+
+
+def init_linear(layer: nn.Linear) -> nn.Linear:
+    """Unit-norm rows and zero bias, as in rl-starter-files (the paper's PPO code base):
+    every pre-activation starts with the same scale whatever the fan-in."""
+    with torch.no_grad():
+        layer.weight.normal_(0.0, 1.0)
+        layer.weight.div_(layer.weight.norm(dim=1, keepdim=True))
+        layer.bias.zero_()
+    return layer
+
+
+def linear(n_in: int, n_out: int) -> nn.Linear:
+    return init_linear(nn.Linear(n_in, n_out))
+
+
+def mlp_head(n_in: int, n_out: int, hidden: int = HIDDEN) -> nn.Sequential:
+    """One hidden layer of ``hidden`` tanh units (the actor/critic of App. B.3)."""
+    return nn.Sequential(linear(n_in, hidden), nn.Tanh(), linear(hidden, n_out))
+
+
+class MiniGridEncoder(nn.Module):
+    """(B, 7, 7, 3) uint8 view -> (B, 64) embedding.
+
+    Conv 2x2 (3->16), ReLU, max-pool 2x2, conv 2x2 (16->32), ReLU, conv 2x2 (32->64), ReLU:
+    7 -> 6 -> 3 -> 2 -> 1 cells. The raw (object, colour, state) codes are fed as floats.
+    """
+
+    out_dim = 64
+
+    def __init__(self):
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv2d(3, 16, 2), nn.ReLU(), nn.MaxPool2d(2),
+            nn.Conv2d(16, 32, 2), nn.ReLU(),
+            nn.Conv2d(32, 64, 2), nn.ReLU(),
+        )
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs.permute(0, 3, 1, 2).float()
+        return self.conv(x).flatten(1)

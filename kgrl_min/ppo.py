@@ -1,0 +1,288 @@
+"""PPO for discrete actions, written out in one file in the manner of CleanRL.
+
+Settings (defaults) are those of rl-starter-files, the code base the paper's MiniGrid results
+come from (App. B.4): 16 envs x 128 frames per update, 4 epochs of minibatches of 256,
+Adam(lr 1e-3, eps 1e-8), gamma 0.99, GAE lambda 0.95, clip 0.2 on the ratio and on the value,
+entropy 0.01, value 0.5, gradient norm 0.5, no advantage normalisation, no recurrence.
+An episode's end (terminated or truncated) cuts the bootstrap, as there.
+
+The loss is computed on the actor's *fused* distribution pi(.|s) (eq. 6 for KIAN), so the
+entropy bonus is that of the fused policy, and log-probabilities are log pi(a|s).
+With ``bc_coef > 0`` (method ``ppo_bc``) the loss adds ``bc_coef * KL(pi_G || pi)``, where pi_G
+is the uniform mixture of the knowledge set (RL+BC; the reference uses 0.001).
+"""
+from __future__ import annotations
+
+import csv
+import os
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from .actors import ActorCritic, make_actor
+from .envs import make_vec_env
+from .knowledge import KnowledgeSet, knowledge_for
+
+LOG_EPS = 1e-12
+
+
+@dataclass
+class PPOConfig:
+    n_envs: int = 16
+    n_steps: int = 128
+    epochs: int = 4
+    batch_size: int = 256
+    lr: float = 1e-3
+    adam_eps: float = 1e-8
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    bc_coef: float = 0.0
+    #: torch threads; one is ~100x faster than two for these small nets on 2 cores (FACTS.md)
+    threads: int = 1
+
+
+def gae(rewards, values, dones, last_value, gamma: float, lam: float):
+    """Generalised advantage estimation over a (T, N) rollout.
+
+    ``dones[t]`` marks that the episode ended *at* step t (the obs after it is a new episode's
+    first), so the bootstrap from t + 1 is cut there. Returns (advantages, returns), (T, N).
+    """
+    T = rewards.shape[0]
+    adv = torch.zeros_like(rewards)
+    last = torch.zeros_like(last_value)
+    for t in reversed(range(T)):
+        next_value = last_value if t == T - 1 else values[t + 1]
+        mask = 1.0 - dones[t]
+        delta = rewards[t] + gamma * next_value * mask - values[t]
+        last = delta + gamma * lam * mask * last
+        adv[t] = last
+    return adv, adv + values
+
+
+def log_prob_entropy(probs: torch.Tensor, actions: torch.Tensor):
+    """log pi(a|s) and H(pi(.|s)) of a batch of distributions (B, A)."""
+    logp = probs.clamp_min(LOG_EPS).log()
+    return logp.gather(1, actions[:, None]).squeeze(1), -(probs * logp).sum(-1)
+
+
+@dataclass
+class Rollout:
+    """Preallocated (T, N, ...) buffers of one PPO update."""
+
+    obs: torch.Tensor
+    knowledge: torch.Tensor | None
+    actions: torch.Tensor
+    logprobs: torch.Tensor
+    values: torch.Tensor
+    rewards: torch.Tensor
+    dones: torch.Tensor
+
+    @classmethod
+    def empty(cls, T, N, obs_shape, n_knowledge, n_actions, with_knowledge):
+        z = lambda *s, dtype=torch.float32: torch.zeros(*s, dtype=dtype)  # noqa: E731
+        return cls(
+            obs=z(T, N, *obs_shape, dtype=torch.uint8),
+            knowledge=z(T, N, n_knowledge, n_actions) if with_knowledge else None,
+            actions=z(T, N, dtype=torch.long),
+            logprobs=z(T, N), values=z(T, N), rewards=z(T, N), dones=z(T, N),
+        )
+
+
+@dataclass
+class EpisodeLog:
+    """Returns of finished episodes; ``return_mean`` is rl-starter-files' running mean: the
+    episodes that ended in this update, or the last ``window`` ones if fewer ended."""
+
+    window: int
+    returns: list = field(default_factory=list)
+    lengths: list = field(default_factory=list)
+    since_update: int = 0
+
+    def add(self, ret, length):
+        self.returns.append(float(ret))
+        self.lengths.append(int(length))
+        self.since_update += 1
+
+    def summary(self):
+        n = max(self.since_update, self.window)
+        r, l = self.returns[-n:], self.lengths[-n:]
+        self.since_update = 0
+        if not r:
+            return {"return_mean": float("nan"), "return_std": float("nan"), "episode_len": float("nan")}
+        return {"return_mean": float(np.mean(r)), "return_std": float(np.std(r)), "episode_len": float(np.mean(l))}
+
+
+def knowledge_tensor(kset: KnowledgeSet, obs_np: np.ndarray, n_actions: int) -> torch.Tensor:
+    """The knowledge set on a numpy batch, as the (B, K, A) tensor actors take: the one place
+    numpy knowledge meets torch."""
+    return torch.from_numpy(kset(obs_np, n_actions)).transpose(0, 1)
+
+
+class PPO:
+    """Owns the vector env, the actor, its optimiser and the rollout buffers."""
+
+    def __init__(self, env_id: str, actor: ActorCritic, kset: KnowledgeSet, cfg: PPOConfig, seed: int = 0):
+        self.cfg, self.actor, self.kset, self.seed = cfg, actor, kset, seed
+        self.envs = make_vec_env(env_id, cfg.n_envs, seed)
+        self.n_actions = int(self.envs.single_action_space.n)
+        if actor.n_actions != self.n_actions:
+            raise ValueError(f"actor has {actor.n_actions} actions, {env_id} has {self.n_actions}")
+        if list(kset.names) != list(actor.knowledge_names) and actor.uses_knowledge:
+            raise ValueError(f"knowledge set {kset.names} does not match the actor's {actor.knowledge_names}")
+        self.with_knowledge = actor.uses_knowledge or cfg.bc_coef > 0
+        if self.with_knowledge and len(kset) == 0:
+            raise ValueError("this method needs a non-empty knowledge set")
+        self.optimizer = torch.optim.Adam([p for p in actor.parameters() if p.requires_grad], lr=cfg.lr, eps=cfg.adam_eps) if actor.learns else None
+        obs, _ = self.envs.reset(seed=seed)
+        self.obs = obs
+        self.buf = Rollout.empty(cfg.n_steps, cfg.n_envs, obs.shape[1:], len(kset), self.n_actions, self.with_knowledge)
+        self.ep_return = np.zeros(cfg.n_envs)
+        self.ep_len = np.zeros(cfg.n_envs, dtype=np.int64)
+        self.episodes = EpisodeLog(window=cfg.n_envs)
+        self.frames = 0
+        self.weights_sum = None
+
+    def knowledge(self, obs_np):
+        return knowledge_tensor(self.kset, obs_np, self.n_actions) if self.with_knowledge else None
+
+    @torch.no_grad()
+    def collect(self):
+        """One rollout of n_steps x n_envs frames with the current policy."""
+        b, w_sum = self.buf, None
+        for t in range(self.cfg.n_steps):
+            obs_t = torch.from_numpy(self.obs)
+            know = self.knowledge(self.obs)
+            probs, value, extras = self.actor(obs_t, know)
+            action = torch.multinomial(probs, 1).squeeze(1)
+            logp = probs.gather(1, action[:, None]).squeeze(1).clamp_min(LOG_EPS).log()
+            b.obs[t], b.actions[t], b.logprobs[t], b.values[t] = obs_t, action, logp, value
+            if know is not None:
+                b.knowledge[t] = know
+            if "w_hat" in extras:
+                s = extras["w_hat"].sum(0)
+                w_sum = s if w_sum is None else w_sum + s
+            self.obs, reward, term, trunc, _ = self.envs.step(action.numpy())
+            done = term | trunc
+            b.rewards[t] = torch.from_numpy(reward.astype(np.float32))
+            b.dones[t] = torch.from_numpy(done.astype(np.float32))
+            self.ep_return += reward
+            self.ep_len += 1
+            for i in np.flatnonzero(done):
+                self.episodes.add(self.ep_return[i], self.ep_len[i])
+            self.ep_return[done] = 0.0
+            self.ep_len[done] = 0
+        self.frames += self.cfg.n_steps * self.cfg.n_envs
+        self.weights_sum = None if w_sum is None else w_sum / (self.cfg.n_steps * self.cfg.n_envs)
+        last_value = self.actor.value(torch.from_numpy(self.obs))
+        return gae(b.rewards, b.values, b.dones, last_value, self.cfg.gamma, self.cfg.gae_lambda)
+
+    def update(self, advantages, returns):
+        """cfg.epochs passes of clipped-PPO minibatch steps over the rollout."""
+        cfg, b = self.cfg, self.buf
+        if not self.actor.learns:
+            return {}
+        n = cfg.n_steps * cfg.n_envs
+        flat = lambda x: x.reshape(n, *x.shape[2:])  # noqa: E731
+        obs, acts, old_logp, old_v = flat(b.obs), flat(b.actions), flat(b.logprobs), flat(b.values)
+        know = flat(b.knowledge) if b.knowledge is not None else None
+        adv, ret = flat(advantages), flat(returns)
+        if cfg.bc_coef > 0:
+            target = know.mean(dim=1)  # pi_G: the uniform mixture of the knowledge set
+        stats = []
+        for _ in range(cfg.epochs):
+            perm = torch.randperm(n)
+            for start in range(0, n, cfg.batch_size):
+                idx = perm[start : start + cfg.batch_size]
+                k = know[idx] if know is not None else None
+                probs, value, _ = self.actor(obs[idx], k if self.actor.uses_knowledge else None)
+                logp, entropy = log_prob_entropy(probs, acts[idx])
+                ratio = (logp - old_logp[idx]).exp()
+                a = adv[idx]
+                policy_loss = -torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a).mean()
+                v_clipped = old_v[idx] + (value - old_v[idx]).clamp(-cfg.clip, cfg.clip)
+                value_loss = torch.max((value - ret[idx]) ** 2, (v_clipped - ret[idx]) ** 2).mean()
+                loss = policy_loss - cfg.ent_coef * entropy.mean() + cfg.vf_coef * value_loss
+                if cfg.bc_coef > 0:
+                    t = target[idx]
+                    bc = (t * (t.clamp_min(LOG_EPS).log() - probs.clamp_min(LOG_EPS).log())).sum(-1).mean()
+                    loss = loss + cfg.bc_coef * bc
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
+                self.optimizer.step()
+                stats.append((policy_loss.item(), value_loss.item(), entropy.mean().item()))
+        pl, vl, ent = np.mean(stats, axis=0)
+        return {"policy_loss": pl, "value_loss": vl, "entropy": ent}
+
+    def close(self):
+        self.envs.close()
+
+
+METRIC_FIELDS = ["update", "frames", "fps", "return_mean", "return_std", "episode_len", "episodes",
+                 "policy_loss", "value_loss", "entropy"]
+
+
+def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, cfg: PPOConfig | None = None,
+          metrics_path: str | os.PathLike | None = None, progress: bool = True, actor: ActorCritic | None = None):
+    """Train ``method`` on ``env_id`` for at least ``frames`` env frames (whole updates).
+
+    Returns ``(actor, history, kset)``; ``history`` is one dict per update (the CSV rows).
+    ``knowledge``: names of programs (default: the paper's set for the task) or a KnowledgeSet.
+    """
+    cfg = cfg or PPOConfig(bc_coef=0.001 if method == "ppo_bc" else 0.0)
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    n_actions = int(make_vec_env(env_id, 1, seed).single_action_space.n)
+    kset = knowledge if isinstance(knowledge, KnowledgeSet) else knowledge_for(env_id, knowledge, n_actions)
+    actor = actor or make_actor(method, n_actions, kset.names)
+    algo = PPO(env_id, actor, kset, cfg, seed)
+    per_update = cfg.n_steps * cfg.n_envs
+    n_updates = max(1, -(-frames // per_update))
+    history, writer, fh = [], None, None
+    extra_fields = [f"w_{n}" for n in ["inner", *kset.names]] if hasattr(actor, "knowledge_keys") or method == "a2t" else []
+    if metrics_path is not None:
+        fh = open(metrics_path, "w", newline="")
+        writer = csv.DictWriter(fh, fieldnames=METRIC_FIELDS + extra_fields)
+        writer.writeheader()
+    start = time.perf_counter()
+    try:
+        bar = tqdm(range(n_updates), desc=f"{method} {env_id}", unit="upd", disable=not progress, leave=False)
+        for u in bar:
+            adv, ret = algo.collect()
+            row = {"update": u + 1, "frames": algo.frames}
+            row.update(algo.update(adv, ret))
+            row.update(algo.episodes.summary())
+            row["episodes"] = len(algo.episodes.returns)
+            row["fps"] = algo.frames / (time.perf_counter() - start)
+            if extra_fields and algo.weights_sum is not None:
+                row.update({f: float(v) for f, v in zip(extra_fields, algo.weights_sum)})
+            history.append(row)
+            if writer:
+                writer.writerow({k: row.get(k, "") for k in writer.fieldnames})
+                fh.flush()
+            bar.set_postfix(ret=f"{row['return_mean']:.2f}", fps=f"{row['fps']:.0f}")
+    finally:
+        algo.close()
+        if fh:
+            fh.close()
+    return actor, history, kset
+
+
+def frames_to_threshold(history, threshold: float = 0.9):
+    """First ``frames`` at which the running mean return reaches ``threshold`` (None if never)."""
+    for row in history:
+        if row["return_mean"] >= threshold:
+            return row["frames"]
+    return None
+
+
+def config_dict(cfg: PPOConfig) -> dict:
+    return asdict(cfg)
