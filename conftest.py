@@ -1,0 +1,73 @@
+"""Run the book's notebooks as tests.
+
+    python -m pytest tests chapters proofs --nbmake --overwrite
+
+The chapters and proofs are Jupytext percent notebooks (``chapters/*.py``, ``proofs/*.py``).
+nbmake only collects ``*.ipynb``, so with ``--nbmake`` this hook converts each one with
+Jupytext into ``build/notebooks/<folder>/<name>.ipynb`` (an ignored folder; not ``_build``,
+which nbmake skips) and hands that copy to nbmake's own collector. The test keeps the ``.py``
+file's id (``chapters/01_kgrl_problem.py::01_kgrl_problem.py``), and a failure shows the
+failing cell and its traceback as nbmake reports them.
+
+* Budget: the notebooks read ``KGRL_BUDGET``; under pytest it defaults to ``smoke`` (seconds
+  per notebook), where a reader running a chapter by hand gets ``tutorial``. Set
+  ``KGRL_BUDGET=tutorial`` to test the reader's budget.
+* ``--overwrite`` makes nbmake write the executed notebook back over the *converted copy*
+  (never over a source); ``tests/test_book.py`` runs after the notebooks and then builds the
+  book from those executed copies instead of running every notebook a second time. Without
+  ``--overwrite`` the book test executes them itself.
+* The kernel gets the repository root on ``PYTHONPATH``, so ``import kgrl_min`` works from
+  ``build/notebooks/...`` without installing the package.
+"""
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent
+
+os.environ.setdefault("KGRL_BUDGET", "smoke")
+
+
+def _book_tools():
+    spec = importlib.util.spec_from_file_location("kgrl_build_book", ROOT / "scripts" / "build_book.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+_BOOK = _book_tools()
+
+
+def pytest_configure(config):
+    # kernels started by nbmake inherit this process's environment
+    os.environ.update({k: v for k, v in _BOOK.kernel_env(_BOOK.budget_from_env("smoke")).items()
+                       if k in ("KGRL_BUDGET", "PYTHONPATH")})
+
+
+def pytest_collect_file(file_path: Path, parent):
+    if not parent.config.getoption("nbmake", default=False):
+        return None
+    if file_path.parent.parent != ROOT or file_path.parent.name not in _BOOK.NOTEBOOK_DIRS:
+        return None
+    if not _BOOK.is_percent_notebook(file_path):
+        return None
+    from nbmake.pytest_items import NotebookFile, NotebookItem
+
+    ipynb = _BOOK.convert(file_path, _BOOK.budget_from_env("smoke"))
+
+    class JupytextNotebook(NotebookFile):
+        """A ``.py`` notebook, run by nbmake from its converted ``.ipynb`` copy."""
+
+        def collect(self):
+            yield NotebookItem.from_parent(self, filename=str(ipynb))
+
+    return JupytextNotebook.from_parent(parent, path=file_path)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The book test last, so that it finds the notebooks nbmake has just executed."""
+    items.sort(key=lambda item: Path(str(item.fspath)).name == "test_book.py")

@@ -1,0 +1,70 @@
+import numpy as np
+import torch
+
+from kgrl_min.ppo import PPO, PPOConfig, gae, train
+from kgrl_min.actors import make_actor
+from kgrl_min.knowledge import knowledge_for
+
+
+def test_gae_matches_direct_sum():
+    g = torch.Generator().manual_seed(0)
+    T, N, gamma, lam = 9, 3, 0.9, 0.8
+    rewards = torch.rand(T, N, generator=g)
+    values = torch.rand(T, N, generator=g)
+    dones = (torch.rand(T, N, generator=g) < 0.25).float()
+    last = torch.rand(N, generator=g)
+    adv, ret = gae(rewards, values, dones, last, gamma, lam)
+    vals = torch.cat([values, last[None]])
+    for n in range(N):
+        for t in range(T):
+            # A_t = sum_l (gamma lam)^l delta_{t+l}, stopped after the step that ends the episode
+            total, coef = 0.0, 1.0
+            for s in range(t, T):
+                delta = rewards[s, n] + gamma * vals[s + 1, n] * (1 - dones[s, n]) - values[s, n]
+                total += coef * delta
+                if dones[s, n]:
+                    break
+                coef *= gamma * lam
+            assert abs(adv[t, n].item() - float(total)) < 1e-5
+    torch.testing.assert_close(ret, adv + values)
+
+
+def first_update(seed):
+    cfg = PPOConfig(n_envs=4, n_steps=32, batch_size=64)
+    torch.manual_seed(seed)
+    kset = knowledge_for("MiniGrid-DoorKey-5x5-v0")
+    actor = make_actor("kian", 7, kset.names)
+    algo = PPO("MiniGrid-DoorKey-5x5-v0", actor, kset, cfg, seed)
+    adv, ret = algo.collect()
+    stats = algo.update(adv, ret)
+    algo.close()
+    return algo.buf.actions.clone(), stats, {k: v.clone() for k, v in actor.state_dict().items()}
+
+
+def test_same_seed_same_first_update():
+    a1, s1, w1 = first_update(3)
+    a2, s2, w2 = first_update(3)
+    a3, _, _ = first_update(4)
+    assert torch.equal(a1, a2) and s1 == s2
+    for k in w1:
+        assert torch.equal(w1[k], w2[k]), k
+    assert not torch.equal(a1, a3)
+
+
+def test_update_changes_weights_and_bc_does_not_learn(tmp_path):
+    cfg = PPOConfig(n_envs=4, n_steps=32, batch_size=64)
+    for method, changes in [("ppo", True), ("bc", False)]:
+        torch.manual_seed(0)
+        actor = make_actor(method, 7, knowledge_for("MiniGrid-DoorKey-5x5-v0").names)
+        before = {k: v.clone() for k, v in actor.state_dict().items()}
+        _, hist, _ = train("MiniGrid-DoorKey-5x5-v0", method, 128, 0, cfg=cfg, progress=False, actor=actor,
+                           metrics_path=tmp_path / f"{method}.csv")
+        changed = any(not torch.equal(before[k], v) for k, v in actor.state_dict().items())
+        assert changed == changes
+        assert (tmp_path / f"{method}.csv").read_text().splitlines()[0].startswith("update,frames")
+
+
+def test_kian_learns_empty_5x5_quickly():
+    # a real learning check, small enough for CI: the goal program makes Empty-Random easy
+    _, hist, _ = train("MiniGrid-Empty-Random-5x5-v0", "kian", 8192, seed=0, progress=False)
+    assert np.isfinite(hist[-1]["return_mean"]) and hist[-1]["return_mean"] > 0.6
