@@ -72,6 +72,11 @@ def make_env(env_id: str, seed: int | None = None, **kwargs) -> gym.Env:
     return env
 
 
+def make_env_fn(env_id: str):
+    """A factory for vector envs: one MiniGrid env with the image view."""
+    return lambda: ImgObsWrapper(gym.make(env_id))
+
+
 def make_vec_env(env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = False) -> gym.vector.VectorEnv:
     """``n_envs`` copies of ``env_id`` in a Gymnasium vector env (autoreset: next step).
 
@@ -80,7 +85,7 @@ def make_vec_env(env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = F
     cores a process per env costs more than it saves (FACTS.md).
     """
     check_env_id(env_id)
-    fns = [lambda: ImgObsWrapper(gym.make(env_id)) for _ in range(n_envs)]
+    fns = [make_env_fn(env_id) for _ in range(n_envs)]
     cls = gym.vector.AsyncVectorEnv if asynchronous else gym.vector.SyncVectorEnv
     envs = cls(fns, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     envs.action_space.seed(seed)

@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 
 from .actors import ActorCritic, make_actor
 from .envs import make_vec_env
+from .vec import PipelinedVectorEnv
 from .knowledge import KnowledgeSet, knowledge_for
 
 LOG_EPS = 1e-12
@@ -46,6 +47,9 @@ class PPOConfig:
     bc_coef: float = 0.0
     #: torch threads; one is ~100x faster than two for these small nets on 2 cores (FACTS.md)
     threads: int = 1
+    #: step the envs in a worker process, overlapped with acting (exact same rollout; vec.py)
+    pipeline: bool = True
+    env_groups: int = 2
 
 
 def gae(rewards, values, dones, last_value, gamma: float, lam: float):
@@ -119,6 +123,13 @@ class EpisodeLog:
         return {"return_mean": float(np.mean(r)), "return_std": float(np.std(r)), "episode_len": float(np.mean(l))}
 
 
+def n_actions_of(env_id: str) -> int:
+    env = make_vec_env(env_id, 1)
+    n = int(env.single_action_space.n)
+    env.close()
+    return n
+
+
 def knowledge_tensor(kset: KnowledgeSet, obs_np: np.ndarray, n_actions: int) -> torch.Tensor:
     """The knowledge set on a numpy batch, as the (B, K, A) tensor actors take: the one place
     numpy knowledge meets torch."""
@@ -130,19 +141,22 @@ class PPO:
 
     def __init__(self, env_id: str, actor: ActorCritic, kset: KnowledgeSet, cfg: PPOConfig, seed: int = 0):
         self.cfg, self.actor, self.kset, self.seed = cfg, actor, kset, seed
-        self.envs = make_vec_env(env_id, cfg.n_envs, seed)
+        self.envs = PipelinedVectorEnv(env_id, cfg.n_envs, seed, cfg.env_groups, cfg.pipeline)
         self.n_actions = int(self.envs.single_action_space.n)
         if actor.n_actions != self.n_actions:
+            self.envs.close()
             raise ValueError(f"actor has {actor.n_actions} actions, {env_id} has {self.n_actions}")
         if list(kset.names) != list(actor.knowledge_names) and actor.uses_knowledge:
+            self.envs.close()
             raise ValueError(f"knowledge set {kset.names} does not match the actor's {actor.knowledge_names}")
         self.with_knowledge = actor.uses_knowledge or cfg.bc_coef > 0
         if self.with_knowledge and len(kset) == 0:
+            self.envs.close()
             raise ValueError("this method needs a non-empty knowledge set")
-        self.optimizer = torch.optim.Adam([p for p in actor.parameters() if p.requires_grad], lr=cfg.lr, eps=cfg.adam_eps) if actor.learns else None
-        obs, _ = self.envs.reset(seed=seed)
-        self.obs = obs
-        self.buf = Rollout.empty(cfg.n_steps, cfg.n_envs, obs.shape[1:], len(kset), self.n_actions, self.with_knowledge)
+        params = [p for p in actor.parameters() if p.requires_grad]
+        self.optimizer = torch.optim.Adam(params, lr=cfg.lr, eps=cfg.adam_eps) if actor.learns else None
+        self.obs = self.envs.reset().copy()
+        self.buf = Rollout.empty(cfg.n_steps, cfg.n_envs, self.obs.shape[1:], len(kset), self.n_actions, self.with_knowledge)
         self.ep_return = np.zeros(cfg.n_envs)
         self.ep_len = np.zeros(cfg.n_envs, dtype=np.int64)
         self.episodes = EpisodeLog(window=cfg.n_envs)
@@ -153,34 +167,59 @@ class PPO:
         return knowledge_tensor(self.kset, obs_np, self.n_actions) if self.with_knowledge else None
 
     @torch.no_grad()
+    def act(self, t: int, g: int, obs_np: np.ndarray):
+        """Sample actions for env group ``g`` at step ``t`` and record them in the buffer."""
+        b, sl = self.buf, self.envs.slices[g]
+        obs_t = torch.from_numpy(obs_np)
+        know = self.knowledge(obs_np)
+        probs, value, extras = self.actor(obs_t, know)
+        action = torch.multinomial(probs, 1).squeeze(1)
+        b.obs[t, sl], b.actions[t, sl], b.values[t, sl] = obs_t, action, value
+        b.logprobs[t, sl] = probs.gather(1, action[:, None]).squeeze(1).clamp_min(LOG_EPS).log()
+        if know is not None:
+            b.knowledge[t, sl] = know
+        if "w_hat" in extras:
+            self._w_sum += extras["w_hat"].sum(0)
+        return action.numpy()
+
+    def record(self, t: int, g: int, reward, term, trunc) -> None:
+        """Store the outcome of step ``t`` for group ``g`` and book finished episodes."""
+        sl = self.envs.slices[g]
+        done = term | trunc
+        self.buf.rewards[t, sl] = torch.from_numpy(reward.astype(np.float32))
+        self.buf.dones[t, sl] = torch.from_numpy(done.astype(np.float32))
+        ret, length = self.ep_return[sl], self.ep_len[sl]  # views: updated in place
+        ret += reward
+        length += 1
+        for i in np.flatnonzero(done):
+            self.episodes.add(ret[i], length[i])
+        ret[done] = 0.0
+        length[done] = 0
+
+    @torch.no_grad()
     def collect(self):
-        """One rollout of n_steps x n_envs frames with the current policy."""
-        b, w_sum = self.buf, None
-        for t in range(self.cfg.n_steps):
-            obs_t = torch.from_numpy(self.obs)
-            know = self.knowledge(self.obs)
-            probs, value, extras = self.actor(obs_t, know)
-            action = torch.multinomial(probs, 1).squeeze(1)
-            logp = probs.gather(1, action[:, None]).squeeze(1).clamp_min(LOG_EPS).log()
-            b.obs[t], b.actions[t], b.logprobs[t], b.values[t] = obs_t, action, logp, value
-            if know is not None:
-                b.knowledge[t] = know
-            if "w_hat" in extras:
-                s = extras["w_hat"].sum(0)
-                w_sum = s if w_sum is None else w_sum + s
-            self.obs, reward, term, trunc, _ = self.envs.step(action.numpy())
-            done = term | trunc
-            b.rewards[t] = torch.from_numpy(reward.astype(np.float32))
-            b.dones[t] = torch.from_numpy(done.astype(np.float32))
-            self.ep_return += reward
-            self.ep_len += 1
-            for i in np.flatnonzero(done):
-                self.episodes.add(self.ep_return[i], self.ep_len[i])
-            self.ep_return[done] = 0.0
-            self.ep_len[done] = 0
-        self.frames += self.cfg.n_steps * self.cfg.n_envs
-        self.weights_sum = None if w_sum is None else w_sum / (self.cfg.n_steps * self.cfg.n_envs)
+        """One rollout of n_steps x n_envs frames with the current policy.
+
+        Groups take turns: the actor works on one group while the worker steps the other.
+        """
+        T, groups = self.cfg.n_steps, range(len(self.envs.slices))
+        self._w_sum = torch.zeros(1 + len(self.kset))
+        obs = [self.obs[sl] for sl in self.envs.slices]
+        for t in range(T):
+            for g in groups:
+                if t > 0:
+                    o, r, te, tr = self.envs.step_wait(g)
+                    self.record(t - 1, g, r, te, tr)
+                    obs[g] = o
+                self.envs.step_async(g, self.act(t, g, obs[g]))
+        for g in groups:
+            o, r, te, tr = self.envs.step_wait(g)
+            self.record(T - 1, g, r, te, tr)
+        self.obs = self.envs.obs.copy()
+        self.frames += T * self.cfg.n_envs
+        self.weights_sum = self._w_sum / (T * self.cfg.n_envs) if self._w_sum.abs().sum() > 0 else None
         last_value = self.actor.value(torch.from_numpy(self.obs))
+        b = self.buf
         return gae(b.rewards, b.values, b.dones, last_value, self.cfg.gamma, self.cfg.gae_lambda)
 
     def update(self, advantages, returns):
@@ -240,7 +279,7 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(seed)
     np.random.seed(seed)
-    n_actions = int(make_vec_env(env_id, 1, seed).single_action_space.n)
+    n_actions = n_actions_of(env_id)
     kset = knowledge if isinstance(knowledge, KnowledgeSet) else knowledge_for(env_id, knowledge, n_actions)
     actor = actor or make_actor(method, n_actions, kset.names)
     algo = PPO(env_id, actor, kset, cfg, seed)

@@ -41,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     for f in fields(PPOConfig):
         g.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=None, dest=f"ppo_{f.name}")
+    from .sac import add_sac_arguments  # the Fetch group: --preset and --sac-* overrides
+
+    add_sac_arguments(p)
     return p
 
 

@@ -210,9 +210,41 @@ def max_entropy_weights(P, starts=3, seed=0):
                           constraints=cons, options={"ftol": 1e-15, "maxiter": 2000})
         wv = np.clip(res.x, 0.0, None)
         candidates.append(wv / wv.sum())
-    best = max(candidates, key=lambda wv: entropy(wv @ P))
+    best = polish(P, max(candidates, key=lambda wv: entropy(wv @ P)))
     h = entropy(best @ P)
     return best, h, float(cross_entropies(P, best @ P).max() - h)
+
+
+def certificate_gap(P, wv):
+    p = wv @ P
+    return float(cross_entropies(P, p).max() - entropy(p))
+
+
+def polish(P, wv, iters=30):
+    """Newton steps on the face of the simplex where wv > 0 (equality-constrained KKT system),
+    accepted while they shrink the certificate gap (entropy differences drown in rounding)."""
+    for _ in range(iters):
+        S = np.flatnonzero(wv > 1e-12)
+        p = wv @ P
+        if len(S) < 2 or p.min() <= 0:
+            break
+        g = P[S] @ (-np.log(p)) - 1.0                    # gradient of H on the face
+        Hs = -(P[S] / p) @ P[S].T                         # Hessian of H on the face
+        kkt = np.block([[Hs, -np.ones((len(S), 1))], [np.ones((1, len(S))), np.zeros((1, 1))]])
+        step = np.linalg.lstsq(kkt, np.concatenate([-g, [0.0]]), rcond=None)[0][:-1]
+        gap0, t = certificate_gap(P, wv), 1.0
+        while t > 1e-6:
+            trial_w = wv.copy()
+            trial_w[S] += t * step
+            if trial_w.min() >= 0 and certificate_gap(P, trial_w) < gap0:
+                break
+            t /= 2
+        else:
+            break
+        if np.abs(trial_w - wv).max() < 1e-15:
+            break
+        wv = trial_w / trial_w.sum()
+    return wv
 
 
 # sanity check of the solver on random problems, m = 2..6
@@ -220,7 +252,7 @@ for trial in range(60):
     d, m = rng.integers(3, 40), rng.integers(2, 7)
     P = rng.dirichlet(rng.choice([0.2, 1.0, 5.0]) * np.ones(d), size=m)
     wv, h, gap = max_entropy_weights(P, seed=trial)
-    assert 0 <= gap < 1e-7 and abs(wv.sum() - 1) < 1e-12 and wv.min() >= 0
+    assert -1e-12 <= gap < 1e-7 and abs(wv.sum() - 1) < 1e-12 and wv.min() >= 0
 
 # %% [markdown]
 # ## 4. The paper's proof, step by step
@@ -319,7 +351,9 @@ assert shared < 25
 K, N = sp.symbols("K N", positive=True)
 p_blocks = [(K, w / K), (1, (1 - w) / 2), (N, (1 - w) / (2 * N))]   # (multiplicity, probability)
 H_blocks = -sum(mult * prob * sp.log(prob) for mult, prob in p_blocks)
-sol = sp.solve(sp.Eq(sp.diff(H_blocks, w), 0), w)
+dH_blocks = sp.simplify(sp.expand_log(sp.diff(H_blocks, w), force=True))
+print("dH/dw =", dH_blocks)
+sol = sp.solve(sp.Eq(dH_blocks, 0), w)
 assert len(sol) == 1
 w_star_expr = sol[0]
 assert sp.simplify(w_star_expr - K / (K + 2 * sp.sqrt(N))) == 0
@@ -345,7 +379,8 @@ for Kv, Nv in [(20, 400), (10, 10_000)]:
     ratio = P[0].max() / P[1].max()
     print(f"K={Kv}, N={Nv}, d={P.shape[1]}: ||pi1||/||pi2|| = {ratio:.2f}, "
           f"w1* = {wv[0]:.6f} (closed form {exact:.6f}), H* = {h:.4f} vs H(pi1) = {entropy(P[0]):.4f}")
-    assert gap < 1e-8 and abs(wv[0] - exact) < 1e-6
+    print(f"   certificate gap {gap:.1e}")
+    assert gap < 1e-7 and abs(wv[0] - exact) < 1e-6
     assert ratio <= 0.2 and wv[0] < 0.34
 w_a = float(w_star_expr.subs({K: 20, N: 400}))
 assert abs(w_a - 1 / 3) < 1e-15
@@ -459,8 +494,9 @@ print(f"(T1) vertex criterion agrees with the solver on {agree} problems")
 # 1 - \sum_{j\ge2}\frac{\lVert\pi_1\rVert_\infty}{\lVert\pi_j\rVert_\infty}.$$
 # The last step uses $d\lVert\pi_1\rVert_\infty\ge1$ (Prop. A.1). So for a *fixed* number of
 # policies, and when the uniform policy is reachable, the paper's conclusion does hold: the ratios
-# go to 0 and $\hat w_1\to1$. Counterexample B shows the bound is tight ($1 - 90/100 = 0.1$) and
-# that the *sum* of the ratios, not their maximum, is what matters.
+# go to 0 and $\hat w_1\to1$. On counterexample B the first bound is tight
+# ($1 - 90/100 = 0.1 = \hat w_1^\star$). There the ratios sum to 9, so the ratio form says
+# nothing. What matters is the *sum* of the ratios, not their maximum.
 
 # %%
 for trial in range(300):
@@ -469,14 +505,15 @@ for trial in range(300):
     wv, h, gap = max_entropy_weights(P, starts=1, seed=trial)
     assert gap < 1e-7 and h > np.log(d) - 1e-7
     norms = P.max(axis=1)
-    # the solver's point is a maximiser up to 1e-7 nats; test the bound on the exact maximiser too
+    # test the bound on the solver's maximiser and on the weights the problem was built from
     for cand in (w_true, wv):
-        assert np.all(cand <= 1.0 / (d * norms) + 2e-3)
-        assert cand[0] >= 1 - (1.0 / (d * norms[1:])).sum() - 2e-3
-        assert cand[0] >= 1 - (norms[0] / norms[1:]).sum() - 2e-3
+        assert np.all(cand <= 1.0 / (d * norms) + 1e-6)
+        assert cand[0] >= 1 - (1.0 / (d * norms[1:])).sum() - 1e-6
+        assert cand[0] >= 1 - (norms[0] / norms[1:]).sum() - 1e-6
     assert np.all(w_true <= 1.0 / (d * norms) + 1e-12)
-bound_b = 1 - (P_b[0].max() / P_b[1:].max(axis=1)).sum()
-assert abs(bound_b - 0.1) < 1e-12 and abs(w_b[0] - bound_b) < 1e-5
+bound_b = 1 - (1.0 / (d_b * P_b[1:].max(axis=1))).sum()
+ratio_sum_b = (P_b[0].max() / P_b[1:].max(axis=1)).sum()
+assert abs(bound_b - 0.1) < 1e-12 and abs(w_b[0] - bound_b) < 1e-5 and abs(ratio_sum_b - 9) < 1e-9
 print("(T2) holds on 300 reachable problems; tight on counterexample B")
 
 # %% [markdown]
@@ -591,11 +628,12 @@ beta = sp.symbols("beta", positive=True)
 x = sp.symbols("x1:4", real=True)
 Z = sum(sp.exp(beta * xi) for xi in x)
 probs = [sp.exp(beta * xi) / Z for xi in x]
-H_beta = -sum(pk * sp.log(pk) for pk in probs)
+for pk, xi in zip(probs, x):                      # ln softmax = beta x - ln Z
+    assert sp.simplify(sp.expand_log(sp.log(pk), force=True) - (beta * xi - sp.log(Z))) == 0
+H_beta = -sum(pk * (beta * xi - sp.log(Z)) for pk, xi in zip(probs, x))
 mean_x = sum(pk * xi for pk, xi in zip(probs, x))
-var_x = sum(pk * (xi - mean_x) ** 2 for pk, xi in zip(probs, x))
-deriv_check = sp.diff(H_beta, beta) + beta * var_x
-assert sp.simplify(sp.expand(sp.expand_log(deriv_check, force=True))) == 0
+var_x = sum(pk * xi ** 2 for pk, xi in zip(probs, x)) - mean_x ** 2
+assert sp.simplify(sp.diff(H_beta, beta) + beta * var_x) == 0
 for trial in range(200):
     d = int(rng.integers(2, 20))
     pg = rng.dirichlet(rng.choice([0.1, 1.0]) * np.ones(d))

@@ -68,3 +68,42 @@ def test_kian_learns_empty_5x5_quickly():
     # a real learning check, small enough for CI: the goal program makes Empty-Random easy
     _, hist, _ = train("MiniGrid-Empty-Random-5x5-v0", "kian", 8192, seed=0, progress=False)
     assert np.isfinite(hist[-1]["return_mean"]) and hist[-1]["return_mean"] > 0.6
+
+
+def test_pipelined_envs_give_the_same_rollout_as_in_process():
+    rollouts = []
+    for pipeline in (False, True):
+        cfg = PPOConfig(n_envs=6, n_steps=40, pipeline=pipeline, env_groups=2)
+        torch.manual_seed(5)
+        kset = knowledge_for("MiniGrid-DoorKey-5x5-v0")
+        actor = make_actor("kian", 7, kset.names)
+        algo = PPO("MiniGrid-DoorKey-5x5-v0", actor, kset, cfg, seed=5)
+        adv, _ = algo.collect()
+        algo.close()
+        rollouts.append((algo.buf.obs.clone(), algo.buf.actions.clone(), algo.buf.rewards.clone(), algo.buf.dones.clone(), adv))
+    for a, b in zip(*rollouts):
+        assert torch.equal(a, b)
+
+
+def test_single_vector_env_matches_grouped_envs():
+    # the groups reproduce Gymnasium's seeding (copy i gets seed + i)
+    from kgrl_min.envs import make_vec_env
+    from kgrl_min.vec import PipelinedVectorEnv
+
+    ref = make_vec_env("MiniGrid-DoorKey-5x5-v0", 5, seed=11)
+    obs_ref, _ = ref.reset(seed=11)
+    grouped = PipelinedVectorEnv("MiniGrid-DoorKey-5x5-v0", 5, seed=11, n_groups=2, pipeline=True)
+    obs = grouped.reset().copy()
+    assert np.array_equal(obs_ref, obs)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        a = rng.integers(0, 7, 5)
+        o_ref, r_ref, te_ref, tr_ref, _ = ref.step(a)
+        for g, sl in enumerate(grouped.slices):
+            grouped.step_async(g, a[sl])
+        parts = [grouped.step_wait(g) for g in range(2)]
+        assert np.array_equal(np.concatenate([p[0] for p in parts]), o_ref)
+        assert np.array_equal(np.concatenate([p[1] for p in parts]), r_ref)
+        assert np.array_equal(np.concatenate([p[2] for p in parts]), te_ref)
+    grouped.close()
+    ref.close()

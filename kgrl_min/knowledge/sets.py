@@ -35,5 +35,12 @@ def minigrid_knowledge(names, n_actions: int = N_MINIGRID_ACTIONS) -> KnowledgeS
 
 
 def knowledge_for(env_id: str, names=None, n_actions: int = N_MINIGRID_ACTIONS) -> KnowledgeSet:
-    """The knowledge set of a task: ``names`` if given, else the paper's default for ``env_id``."""
+    """The knowledge set of a task: ``names`` if given, else the paper's default for ``env_id``.
+
+    Fetch ids get the Gaussian programs of :mod:`.fetch` (``n_actions`` is then always 4)."""
+    if env_id.startswith("Fetch"):
+        from ..fetch_envs import task_of
+        from .fetch import fetch_knowledge
+
+        return fetch_knowledge(task_of(env_id), names)
     return minigrid_knowledge(default_knowledge_names(env_id) if names is None else names, n_actions)

@@ -1,0 +1,119 @@
+"""Frames per second on MiniGrid-DoorKey-5x5 with 16 envs, all measured in one run:
+
+* ``env_fps``: our vector env alone, random actions (the ceiling for any agent);
+* ``ppo_fps``: our PPO (kgrl_min.ppo, plain actor) training;
+* ``kian_fps``: our PPO with the KIAN actor and the task's knowledge set;
+* ``sb3_ppo_fps``: Stable-Baselines3 PPO with the same hyper-parameters and the same small CNN.
+
+Usage: ``python benchmarks/throughput.py [--frames 40960] [--repeats 2]``. Each number is the
+best of ``--repeats`` runs (the least disturbed by whatever else the machine is doing). The
+last stdout line is one JSON object with the four rates and their ratios.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+import torch
+
+ENV_ID = "MiniGrid-DoorKey-5x5-v0"
+N_ENVS, N_STEPS = 16, 128
+
+
+def env_fps(frames: int, seed: int) -> float:
+    from kgrl_min.envs import make_vec_env
+
+    envs = make_vec_env(ENV_ID, N_ENVS, seed)
+    envs.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    steps = max(1, frames // N_ENVS)
+    actions = rng.integers(0, 7, (steps, N_ENVS))
+    start = time.perf_counter()
+    for a in actions:
+        envs.step(a)
+    fps = steps * N_ENVS / (time.perf_counter() - start)
+    envs.close()
+    return fps
+
+
+def ours_fps(method: str, frames: int, seed: int) -> float:
+    from kgrl_min.ppo import train
+
+    start = time.perf_counter()
+    _, hist, _ = train(ENV_ID, method, frames, seed, progress=False)
+    return hist[-1]["frames"] / (time.perf_counter() - start)
+
+
+def sb3_fps(frames: int, seed: int) -> float:
+    import gymnasium as gym
+    from minigrid.wrappers import ImgObsWrapper
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from kgrl_min.nets import MiniGridEncoder
+
+    class Encoder(BaseFeaturesExtractor):
+        # the very conv encoder our actors use, so both sides do the same arithmetic
+        def __init__(self, space):
+            super().__init__(space, features_dim=MiniGridEncoder.out_dim)
+            self.net = MiniGridEncoder()
+
+        def forward(self, obs):
+            # SB3 has already moved channels first (VecTransposeImage): (B, 3, 7, 7)
+            return self.net.conv(obs.float()).flatten(1)
+
+    venv = DummyVecEnv([lambda: ImgObsWrapper(gym.make(ENV_ID)) for _ in range(N_ENVS)])
+    model = PPO(
+        "MlpPolicy", venv, n_steps=N_STEPS, batch_size=256, n_epochs=4, learning_rate=1e-3, gamma=0.99,
+        gae_lambda=0.95, clip_range=0.2, clip_range_vf=0.2, ent_coef=0.01, vf_coef=0.5, max_grad_norm=0.5,
+        normalize_advantage=False, seed=seed, device="cpu", verbose=0,
+        policy_kwargs=dict(features_extractor_class=Encoder, net_arch=dict(pi=[64], vf=[64]),
+                           activation_fn=torch.nn.Tanh, normalize_images=False,
+                           optimizer_kwargs=dict(eps=1e-8)),
+    )
+    start = time.perf_counter()
+    model.learn(total_timesteps=frames)
+    fps = model.num_timesteps / (time.perf_counter() - start)
+    venv.close()
+    return fps
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--frames", type=int, default=40960)
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    runs = {
+        "env_fps": lambda: env_fps(args.frames, args.seed),
+        "ppo_fps": lambda: ours_fps("ppo", args.frames, args.seed),
+        "kian_fps": lambda: ours_fps("kian", args.frames, args.seed),
+        "sb3_ppo_fps": lambda: sb3_fps(args.frames, args.seed),
+    }
+    best = {k: 0.0 for k in runs}
+    for rep in range(args.repeats):
+        for name, fn in runs.items():  # interleaved, so a disturbance hits every contender alike
+            best[name] = max(best[name], fn())
+            print(f"repeat {rep + 1}: {name} = {best[name]:,.0f} frames/s", flush=True)
+    ratios = {
+        "ppo_over_sb3": best["ppo_fps"] / best["sb3_ppo_fps"],
+        "kian_over_ppo": best["kian_fps"] / best["ppo_fps"],
+        "ppo_over_env": best["ppo_fps"] / best["env_fps"],
+    }
+    targets = {"ppo_over_sb3": 2.0, "kian_over_ppo": 0.85, "ppo_over_env": 0.6}
+    for k, v in ratios.items():
+        print(f"{k}: {v:.2f} (target >= {targets[k]}: {'met' if v >= targets[k] else 'NOT met'})")
+    result = {k: round(v, 1) for k, v in best.items()}
+    result.update({k: round(v, 3) for k, v in ratios.items()})
+    result.update({"env": ENV_ID, "n_envs": N_ENVS, "frames": args.frames, "torch_threads": 1,
+                   "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cpus"})
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,602 @@
+"""SAC with hindsight experience replay for the Fetch tasks, written out in one file (CleanRL-like).
+
+Soft actor-critic (Haarnoja et al. 2018): twin Q critics with Polyak-averaged targets, a
+reparameterised actor, and the entropy coefficient alpha tuned automatically toward a target
+entropy of ``-d_a``. One gradient step per env step after ``learning_starts`` uniform-random
+steps. Any actor of :mod:`kgrl_min.actors.continuous` plugs in: the loop only needs
+``action, log_prob, extras = actor(obs, knowledge)``, and ``log_prob`` is what enters the
+entropy terms, i.e. eq. 9 for KIAN (Algorithm 1, "compute the entropy-related term").
+
+Per update, for a batch from the replay buffer:
+
+* critic: ``y = r + gamma * (min_i Q'_i(s', a') - alpha * log pi(a'|s'))``, ``a' ~ pi(.|s')``;
+  loss ``sum_i mean (Q_i(s, a) - y)^2 / 2``. Fetch episodes end only by the time limit, so
+  there is no terminal state and every transition bootstraps (as SB3 does with timeouts).
+* actor: ``mean(alpha * log pi(a|s) - min_i Q_i(s, a))`` with ``a ~ pi(.|s)``, through the critic
+  but without gradients for the critic's weights (they would be thrown away). ``sac_bc`` adds
+  ``bc_coef * ||tanh(mu(s)) - mean_j mu_gj(s)||^2`` (the BC loss of Nair et al. 2018 toward the
+  knowledge programs' suggestions, without their Q-filter; averaging the squared distance over
+  the programs has the same gradient as the distance to their average).
+* alpha: ``-log_alpha * (log pi(a|s) + target_entropy)``.
+* targets: ``Q' <- (1 - tau) Q' + tau Q``.
+
+HER (Andrychowicz et al. 2017), "future" strategy with k = 4 relabelled goals per real one: a
+sampled transition keeps its goal with probability 1 / (1 + k), otherwise its goal is replaced by
+an achieved goal from a later step of the same episode, and its reward is recomputed with the
+env's own ``compute_reward(achieved_goal, goal, info)``. Knowledge programs read the goal, so
+their suggestions are recomputed on the relabelled observations too. Only finished episodes
+are sampled (a 50-step delay, nothing more).
+
+Settings (:data:`PRESETS`): ``paper`` is App. B (SB3-based: 3 x 512 nets, batch 2048, lr 5e-4
+(Slide 4e-4), gamma 0.95, tau 0.05, buffer 1e6, auto alpha; the reference adds HER, future,
+4 goals, which the paper does not mention). At about 2.5 env steps/s on a CPU core the paper's
+1M steps take days, so ``tutorial`` (3 x 256, batch 256, lr 1e-3) is the CPU default of the CLI.
+
+Speed (the update is the bottleneck, env stepping is ~1.5 ms): both critics are one batched
+network (``torch.baddbmm`` over a leading axis of 2), the actor loss skips the critic's weight
+gradients, Adam runs fused, the target update is one ``_foreach_lerp_``, HER sampling is numpy
+over the whole batch, and torch uses 1 thread (FACTS.md: 2 threads on 2 busy cores are slower).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+from .actors.continuous import CONTINUOUS_METHODS, ContinuousActor, make_continuous_actor
+from .fetch_envs import FetchBatch, goal_obs, task_of
+from .knowledge import KnowledgeError, KnowledgeSet, knowledge_for
+
+FETCH_METHODS = tuple(CONTINUOUS_METHODS)
+
+
+# --- settings -----------------------------------------------------------------------------------
+@dataclass
+class SACConfig:
+    """SAC + HER settings; the defaults are the paper's (App. B, OpenAI-Robotics)."""
+
+    hidden: tuple = (512, 512, 512)
+    batch_size: int = 2048
+    lr: float = 5e-4
+    gamma: float = 0.95
+    tau: float = 0.05
+    buffer_size: int = 1_000_000
+    learning_starts: int = 1000
+    n_sampled_goal: int = 4
+    #: envs stepped in lockstep; each env step is followed by ``gradient_steps`` updates
+    n_envs: int = 1
+    gradient_steps: int = 1
+    init_alpha: float = 1.0
+    bc_coef: float = 0.0
+    #: greedy evaluation every this many env steps (0: only at the end), on ``eval_episodes``
+    eval_every: int = 2000
+    eval_episodes: int = 10
+    threads: int = 1
+
+
+PRESETS = {
+    "paper": {},
+    "tutorial": {"hidden": (256, 256, 256), "batch_size": 256, "lr": 1e-3},
+}
+#: App. B: FetchSlide uses lr 4e-4 (and 1.2M steps) at the paper's settings
+PAPER_LR = {"slide": 4e-4}
+#: SAC+BC's weight on its BC term (the paper gives none for Fetch; the reference has no SAC+BC)
+BC_COEF = 1.0
+
+
+def preset_config(preset: str, env_id: str, method: str, **overrides) -> SACConfig:
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}")
+    base = dict(PRESETS[preset])
+    if preset == "paper" and task_of(env_id) in PAPER_LR:
+        base["lr"] = PAPER_LR[task_of(env_id)]
+    if method == "sac_bc":
+        base["bc_coef"] = BC_COEF
+    base.update({k: v for k, v in overrides.items() if v is not None})
+    base["hidden"] = tuple(base.get("hidden", SACConfig.hidden))
+    return SACConfig(**base)
+
+
+# --- critics ------------------------------------------------------------------------------------
+class TwinQ(nn.Module):
+    """``n`` Q networks (3 x hidden ReLU MLPs on ``[s, a]``) evaluated as one batched network.
+
+    Layer ``l`` holds weights ``(n, d_in, d_out)``; a forward is one ``baddbmm`` per layer
+    instead of ``n`` separate matmuls. Init as ``nn.Linear``: U(-1/sqrt(d_in), 1/sqrt(d_in)).
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden=(512, 512, 512), n: int = 2):
+        super().__init__()
+        dims = [obs_dim + act_dim, *hidden, 1]
+        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
+        for d_in, d_out in zip(dims[:-1], dims[1:]):
+            bound = 1.0 / math.sqrt(d_in)
+            self.weights.append(nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound)))
+
+    def forward(self, obs, act, detach_params: bool = False):
+        """Q values ``(n, B)``; ``detach_params``: gradients reach the inputs, not the weights."""
+        h = torch.cat([obs, act], dim=-1).expand(len(self.weights[0]), -1, -1)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            if detach_params:
+                w, b = w.detach(), b.detach()
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = torch.relu(h)
+        return h.squeeze(-1)
+
+
+# --- HER replay ---------------------------------------------------------------------------------
+class HerReplayBuffer:
+    """Whole fixed-length episodes, relabelled at sampling time (future strategy).
+
+    Slot ``e`` holds one episode: observations and achieved goals at steps 0..T (``T + 1``
+    rows), desired goals and actions at steps 0..T-1. Slots are reused in a ring.
+    """
+
+    def __init__(self, capacity: int, horizon: int, obs_dim: int, goal_dim: int, act_dim: int,
+                 compute_reward, n_sampled_goal: int = 4, seed: int = 0):
+        self.T, self.compute_reward = horizon, compute_reward
+        self.n_slots = max(1, capacity // horizon)
+        n, T = self.n_slots, horizon
+        # np.zeros maps untouched pages lazily: a 1e6-step buffer costs only what is written
+        self.obs = np.zeros((n, T + 1, obs_dim), np.float32)
+        self.ag = np.zeros((n, T + 1, goal_dim), np.float32)
+        self.goal = np.zeros((n, T, goal_dim), np.float32)
+        self.act = np.zeros((n, T, act_dim), np.float32)
+        self.valid = np.zeros(n, bool)
+        self.future_p = 1.0 - 1.0 / (1.0 + n_sampled_goal)
+        self.rng = np.random.default_rng(seed)
+        self._next = 0
+
+    def start_episodes(self, count: int) -> np.ndarray:
+        slots = (self._next + np.arange(count)) % self.n_slots
+        self._next = int((self._next + count) % self.n_slots)
+        self.valid[slots] = False  # being overwritten: not sampled until finished
+        return slots
+
+    def store(self, slots, t: int, obs: dict, action: np.ndarray) -> None:
+        """The dict observation at step ``t`` of the episodes in ``slots`` and the actions taken."""
+        self.obs[slots, t] = obs["observation"]
+        self.ag[slots, t] = obs["achieved_goal"]
+        self.goal[slots, t] = obs["desired_goal"]
+        self.act[slots, t] = action
+
+    def finish(self, slots, final_obs: dict) -> None:
+        self.obs[slots, self.T] = final_obs["observation"]
+        self.ag[slots, self.T] = final_obs["achieved_goal"]
+        self.valid[slots] = True
+
+    @property
+    def n_transitions(self) -> int:
+        return int(self.valid.sum()) * self.T
+
+    def sample(self, batch: int) -> dict:
+        """``batch`` transitions, goals relabelled with probability ``k / (1 + k)``."""
+        slots = np.flatnonzero(self.valid)
+        if len(slots) == 0:
+            raise RuntimeError("no finished episode in the replay buffer yet")
+        rng = self.rng
+        ep = slots[rng.integers(len(slots), size=batch)]
+        t = rng.integers(self.T, size=batch)
+        relabel = rng.random(batch) < self.future_p
+        future_t = rng.integers(t + 1, self.T + 1)  # achieved goals of the steps after t
+        goal = np.where(relabel[:, None], self.ag[ep, future_t], self.goal[ep, t])
+        next_ag = self.ag[ep, t + 1]
+        reward = np.asarray(self.compute_reward(next_ag, goal, {}), np.float32)
+        return {
+            "obs": np.concatenate([self.obs[ep, t], goal], axis=1),
+            "next_obs": np.concatenate([self.obs[ep, t + 1], goal], axis=1),
+            "action": self.act[ep, t], "reward": reward, "goal": goal, "next_achieved_goal": next_ag,
+            "relabelled": relabel, "episode": ep, "t": t, "future_t": np.where(relabel, future_t, -1),
+        }
+
+
+def knowledge_means(kset: KnowledgeSet, obs_np: np.ndarray, act_dim: int) -> torch.Tensor:
+    """The knowledge set's means on a numpy batch as the (B, K, d_a) tensor actors take."""
+    return torch.from_numpy(kset(obs_np, act_dim)).transpose(0, 1)
+
+
+def _adam(params, lr):
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError):  # a build without the fused CPU kernel
+        return torch.optim.Adam(params, lr=lr, foreach=True)
+
+
+# --- the agent ----------------------------------------------------------------------------------
+class SAC:
+    """Owns the envs, the actor, the critics, their optimisers and the HER buffer."""
+
+    def __init__(self, env_id: str, actor: ContinuousActor, kset: KnowledgeSet, cfg: SACConfig, seed: int = 0):
+        self.env_id, self.actor, self.kset, self.cfg, self.seed = env_id, actor, kset, cfg, seed
+        self.envs = FetchBatch(env_id, cfg.n_envs, seed)
+        self.obs_dim, self.act_dim = self.envs.obs_dim, self.envs.act_dim
+        if (actor.obs_dim, actor.act_dim) != (self.obs_dim, self.act_dim):
+            raise ValueError(f"actor is for obs {actor.obs_dim} / actions {actor.act_dim}, {env_id} has {self.obs_dim} / {self.act_dim}")
+        self.with_knowledge = actor.uses_knowledge or cfg.bc_coef > 0
+        if self.with_knowledge:
+            if len(kset) == 0:
+                raise KnowledgeError("this method needs a non-empty knowledge set")
+            if kset.kind != "gaussian":
+                raise KnowledgeError(f"Fetch needs gaussian knowledge policies, got {kset.kind!r} ones")
+            if list(kset.names) != list(actor.knowledge_names):
+                raise KnowledgeError(f"knowledge set {kset.names} does not match the actor's {actor.knowledge_names}")
+        self.critic = TwinQ(self.obs_dim, self.act_dim, cfg.hidden)
+        self.critic_target = TwinQ(self.obs_dim, self.act_dim, cfg.hidden)
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.critic_target.requires_grad_(False)
+        self.log_alpha = torch.full((1,), math.log(cfg.init_alpha), requires_grad=True)
+        self.target_entropy = -float(self.act_dim)
+        self.critic_opt = _adam(self.critic.parameters(), cfg.lr)
+        trainable = [p for p in actor.parameters() if p.requires_grad]
+        self.actor_opt = _adam(trainable, cfg.lr) if actor.learns and trainable else None
+        self.alpha_opt = _adam([self.log_alpha], cfg.lr)
+        self.buffer = HerReplayBuffer(cfg.buffer_size, self.envs.horizon, self.obs_dim - self.envs.goal_dim,
+                                      self.envs.goal_dim, self.act_dim, self.envs.compute_reward,
+                                      cfg.n_sampled_goal, seed)
+        self.rng = np.random.default_rng(seed + 1)
+        self.steps = 0
+        self.updates = 0
+        self._t = 0
+        self._obs = None
+        self._slots = None
+        self._ep_return = np.zeros(cfg.n_envs)
+        self.episode_returns: list[float] = []
+        self.episode_success: list[float] = []
+        self._stats: dict[str, list] = {}
+        self._target_params = list(self.critic_target.parameters())
+        self._online_params = list(self.critic.parameters())
+
+    def knowledge(self, obs_np):
+        return knowledge_means(self.kset, obs_np, self.act_dim) if self.with_knowledge else None
+
+    @torch.no_grad()
+    def act(self, obs_np: np.ndarray, greedy: bool = False) -> np.ndarray:
+        know = self.knowledge(obs_np)
+        a, _, _ = self.actor(torch.from_numpy(obs_np), know if self.actor.uses_knowledge else None, greedy)
+        return a.numpy()
+
+    def _log(self, **values):
+        for k, v in values.items():
+            self._stats.setdefault(k, []).append(v)
+
+    def update(self) -> None:
+        """One gradient step of the critics, the actor and alpha on a HER batch."""
+        cfg = self.cfg
+        b = self.buffer.sample(cfg.batch_size)
+        obs, next_obs = torch.from_numpy(b["obs"]), torch.from_numpy(b["next_obs"])
+        action, reward = torch.from_numpy(b["action"]), torch.from_numpy(b["reward"])
+        if self.with_knowledge:
+            both = knowledge_means(self.kset, np.concatenate([b["obs"], b["next_obs"]]), self.act_dim)
+            know, next_know = both[: cfg.batch_size], both[cfg.batch_size:]
+        else:
+            know = next_know = None
+        uses = self.actor.uses_knowledge
+        alpha = self.log_alpha.detach().exp()
+
+        with torch.no_grad():
+            next_a, next_logp, _ = self.actor(next_obs, next_know if uses else None)
+            next_q = self.critic_target(next_obs, next_a).min(0).values - alpha * next_logp
+            target = reward + cfg.gamma * next_q  # no terminal states in Fetch
+        q = self.critic(obs, action)
+        critic_loss = 0.5 * ((q - target) ** 2).mean(1).sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+
+        a, logp, extras = self.actor(obs, know if uses else None)
+        q_pi = self.critic(obs, a, detach_params=True).min(0).values
+        actor_loss = (alpha * logp - q_pi).mean()
+        if cfg.bc_coef > 0:
+            pred = extras.get("mean_action", a)
+            bc = ((pred - know.mean(dim=1)) ** 2).sum(-1).mean()
+            actor_loss = actor_loss + cfg.bc_coef * bc
+            self._log(bc_loss=bc.item())
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_opt.step()
+
+        alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
+        self.alpha_opt.zero_grad(set_to_none=True)
+        alpha_loss.backward()
+        self.alpha_opt.step()
+
+        with torch.no_grad():
+            torch._foreach_lerp_(self._target_params, self._online_params, cfg.tau)
+        self.updates += 1
+        self._log(critic_loss=critic_loss.item(), actor_loss=actor_loss.item(), entropy=-logp.mean().item())
+        if "w_hat" in extras:
+            self._log(w_hat=extras["w_hat"].detach().mean(0).numpy())
+
+    def step(self) -> bool:
+        """One env step of every env (plus its gradient steps); True when the episodes ended."""
+        cfg = self.cfg
+        if self._obs is None or self._t == self.envs.horizon:
+            self._obs = self.envs.reset()
+            self._slots = self.buffer.start_episodes(cfg.n_envs)
+            self._t = 0
+            self._ep_return[:] = 0.0
+        flat = goal_obs(self._obs)
+        if self.actor.learns and self.steps < cfg.learning_starts:
+            action = self.rng.uniform(-1.0, 1.0, (cfg.n_envs, self.act_dim)).astype(np.float32)
+        else:
+            action = self.act(flat)
+        self.buffer.store(self._slots, self._t, self._obs, action)
+        self._obs, reward, trunc, success = self.envs.step(action)
+        self._ep_return += reward
+        self._t += 1
+        self.steps += cfg.n_envs
+        ended = bool(trunc.all()) or self._t == self.envs.horizon
+        if ended:
+            self._t = self.envs.horizon
+            self.buffer.finish(self._slots, self._obs)
+            self.episode_returns.extend(self._ep_return.tolist())
+            self.episode_success.extend(success.tolist())
+        if self.actor_opt is not None and self.steps >= cfg.learning_starts and self.buffer.n_transitions > 0:
+            for _ in range(cfg.n_envs * cfg.gradient_steps):
+                self.update()
+        return ended
+
+    def run(self, n_steps: int) -> None:
+        """At least ``n_steps`` env steps (used by benchmarks to time a stretch of training)."""
+        target = self.steps + n_steps
+        while self.steps < target:
+            self.step()
+
+    def pop_stats(self) -> dict:
+        out = {}
+        for k, v in self._stats.items():
+            if k == "w_hat":
+                mean = np.mean(v, axis=0)
+                out.update({f"w_{n}": float(x) for n, x in zip(["inner", *self.actor.knowledge_names], mean)})
+            else:
+                out[k] = float(np.mean(v))
+        self._stats = {}
+        out["alpha"] = float(self.log_alpha.detach().exp())
+        return out
+
+    def state_tensors(self) -> dict:
+        t = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
+        t.update({f"critic.{k}": v for k, v in self.critic.state_dict().items()})
+        t["log_alpha"] = self.log_alpha.detach()
+        return t
+
+    def close(self) -> None:
+        self.envs.close()
+
+
+# --- evaluation ---------------------------------------------------------------------------------
+@torch.no_grad()
+def evaluate_policy(actor: ContinuousActor, kset: KnowledgeSet, env_id: str | FetchBatch, episodes: int,
+                    seed: int = 0, greedy: bool = True, n_envs: int = 10):
+    """Returns and successes (``info['is_success']`` at the last step) of ``episodes`` episodes.
+
+    Episodes run ``n_envs`` at a time in lockstep (all Fetch episodes last 50 steps, so taking
+    the first ``episodes`` of them favours none).
+    """
+    envs = env_id if isinstance(env_id, FetchBatch) else FetchBatch(env_id, max(1, min(n_envs, episodes)), seed)
+    if (envs.obs_dim, envs.act_dim) != (actor.obs_dim, actor.act_dim):
+        raise ValueError(f"agent is for obs {actor.obs_dim} / actions {actor.act_dim}, {envs.env_id} has "
+                         f"{envs.obs_dim} / {envs.act_dim}: not transferable")
+    with_k = actor.uses_knowledge
+    returns, successes = [], []
+    while len(returns) < episodes:
+        obs = envs.reset()
+        ret = np.zeros(envs.n)
+        for _ in range(envs.horizon):
+            flat = goal_obs(obs)
+            know = knowledge_means(kset, flat, envs.act_dim) if with_k else None
+            a, _, _ = actor(torch.from_numpy(flat), know, greedy)
+            obs, reward, _, success = envs.step(a.numpy())
+            ret += reward
+        returns.extend(ret.tolist())
+        successes.extend(success.tolist())
+    if not isinstance(env_id, FetchBatch):
+        envs.close()
+    return np.array(returns[:episodes]), np.array(successes[:episodes])
+
+
+# --- training -----------------------------------------------------------------------------------
+METRIC_FIELDS = ["frames", "episodes", "fps", "return_mean", "success_rate", "eval_return_mean",
+                 "eval_success_rate", "critic_loss", "actor_loss", "bc_loss", "entropy", "alpha", "updates"]
+
+
+def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, cfg: SACConfig | None = None,
+          metrics_path=None, progress: bool = True, window: int = 10):
+    """Train ``method`` on a Fetch task for at least ``frames`` env steps (whole episodes).
+
+    Returns ``(agent, history, kset)``; ``history`` has one dict per finished batch of episodes
+    (the CSV rows): the running mean return and success over the last ``window`` training
+    episodes, and, every ``cfg.eval_every`` steps and at the end, greedy evaluation numbers.
+    """
+    cfg = cfg or preset_config("paper", env_id, method)
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(seed)
+    kset = knowledge if isinstance(knowledge, KnowledgeSet) else knowledge_for(env_id, knowledge)
+    probe = FetchBatch(env_id, 1, seed)
+    obs_dim, act_dim = probe.obs_dim, probe.act_dim
+    probe.close()
+    actor = make_continuous_actor(method, obs_dim, act_dim, kset.names, kset.stds.tolist() if len(kset) else (), hidden=cfg.hidden)
+    agent = SAC(env_id, actor, kset, cfg, seed)
+    eval_envs = FetchBatch(env_id, max(1, min(10, cfg.eval_episodes)), seed + 10_000)
+    extra = [f"w_{n}" for n in ["inner", *kset.names]] if method in ("kian", "kian_naive", "a2t") else []
+    history, fh, writer = [], None, None
+    if metrics_path is not None:
+        fh = open(metrics_path, "w", newline="")
+        writer = csv.DictWriter(fh, fieldnames=METRIC_FIELDS + extra)
+        writer.writeheader()
+    start, next_eval = time.perf_counter(), cfg.eval_every
+    bar = tqdm(total=frames, desc=f"{method} {env_id}", unit="step", disable=not progress, leave=False)
+    try:
+        while agent.steps < frames:
+            before = agent.steps
+            ended = agent.step()
+            bar.update(agent.steps - before)
+            if not ended:
+                continue
+            r, s = agent.episode_returns[-window:], agent.episode_success[-window:]
+            row = {"frames": agent.steps, "episodes": len(agent.episode_returns),
+                   "fps": agent.steps / (time.perf_counter() - start),
+                   "return_mean": float(np.mean(r)), "success_rate": float(np.mean(s)), "updates": agent.updates}
+            row.update(agent.pop_stats())
+            last = agent.steps >= frames
+            if last or (cfg.eval_every > 0 and agent.steps >= next_eval):
+                er, es = evaluate_policy(actor, kset, eval_envs, cfg.eval_episodes, greedy=True)
+                row.update(eval_return_mean=float(er.mean()), eval_success_rate=float(es.mean()))
+                while cfg.eval_every > 0 and next_eval <= agent.steps:
+                    next_eval += cfg.eval_every
+            history.append(row)
+            if writer:
+                writer.writerow({k: row.get(k, "") for k in writer.fieldnames})
+                fh.flush()
+            bar.set_postfix(succ=f"{row['success_rate']:.2f}", fps=f"{row['fps']:.0f}")
+    finally:
+        bar.close()
+        agent.close()
+        eval_envs.close()
+        if fh:
+            fh.close()
+    return agent, history, kset
+
+
+def first_frames_at(history, key: str = "eval_success_rate", threshold: float = 0.9):
+    """First ``frames`` at which ``history[key]`` reaches ``threshold`` (None if never)."""
+    for row in history:
+        v = row.get(key)
+        if v is not None and v != "" and float(v) >= threshold:
+            return row["frames"]
+    return None
+
+
+# --- checkpoints --------------------------------------------------------------------------------
+def save_agent(path, agent: SAC, config: dict) -> None:
+    from .checkpoint import write_tensors
+
+    actor = agent.actor
+    meta = {"family": "fetch", "method": config["method"], "env": config["env"],
+            "obs_dim": actor.obs_dim, "act_dim": actor.act_dim,
+            "knowledge": list(actor.knowledge_names), "knowledge_stds": list(actor.knowledge_stds),
+            "actor_kwargs": actor.extra_config(), "config": config}
+    write_tensors(path, agent.state_tensors(), meta)
+
+
+def load_fetch_actor(path, knowledge=None):
+    """``(actor, meta)`` from a Fetch checkpoint; with ``knowledge`` (names) check it matches."""
+    from .checkpoint import CheckpointError, check_knowledge, read_tensors
+
+    tensors, meta = read_tensors(path)
+    check_knowledge(meta, knowledge, path)
+    if meta.get("family") != "fetch" or meta.get("method") not in CONTINUOUS_METHODS:
+        raise CheckpointError(f"{path} holds a {meta.get('family')}/{meta.get('method')} model, not a Fetch actor")
+    kw = dict(meta.get("actor_kwargs", {}))
+    for k in ("hidden", "query_hidden", "attention_hidden"):
+        if k in kw:
+            kw[k] = tuple(kw[k])
+    actor = make_continuous_actor(meta["method"], meta["obs_dim"], meta["act_dim"], meta["knowledge"],
+                                  meta.get("knowledge_stds", ()), **kw)
+    state = {k[len("actor."):]: v for k, v in tensors.items() if k.startswith("actor.")}
+    try:
+        actor.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        raise CheckpointError(f"{path} does not fit a {meta['method']} actor: {exc}") from exc
+    return actor, meta
+
+
+# --- CLI glue (called by kgrl_min.train / kgrl_min.evaluate for Fetch ids) -----------------------
+def _int_tuple(text: str) -> tuple:
+    try:
+        out = tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated widths like 256,256,256, got {text!r}") from None
+    if not out or min(out) <= 0:
+        raise argparse.ArgumentTypeError(f"expected positive widths, got {text!r}")
+    return out
+
+
+def add_sac_arguments(parser: argparse.ArgumentParser) -> None:
+    """The Fetch-only options of ``kgrl_min.train`` (``--preset`` and ``--sac-*`` overrides)."""
+    g = parser.add_argument_group("SAC + HER settings (Fetch only; --frames counts env steps)")
+    g.add_argument("--preset", choices=sorted(PRESETS), default="tutorial",
+                   help="tutorial: 3x256 nets, batch 256, lr 1e-3 (CPU, the default); "
+                        "paper: App. B, 3x512, batch 2048, lr 5e-4 (Slide 4e-4)")
+    for f in fields(SACConfig):
+        flag, dest = f"--sac-{f.name.replace('_', '-')}", f"sac_{f.name}"
+        if f.name == "hidden":
+            g.add_argument(flag, type=_int_tuple, default=None, dest=dest, help="hidden widths, e.g. 256,256,256")
+        else:
+            g.add_argument(flag, type=type(f.default), default=None, dest=dest)
+
+
+def train_cli(args, parser) -> int:
+    from .checkpoint import MODEL_FILE, atomic_write_text
+
+    if args.method not in FETCH_METHODS:
+        parser.error(f"--method {args.method!r} is not a Fetch method; choose from {', '.join(FETCH_METHODS)}")
+    ppo_given = sorted(k[4:] for k, v in vars(args).items() if k.startswith("ppo_") and v is not None)
+    if ppo_given:
+        parser.error(f"PPO options {ppo_given} do not apply to Fetch; use --preset and --sac-* options")
+    overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("sac_") and v is not None}
+    try:
+        cfg = preset_config(getattr(args, "preset", "tutorial"), args.env, args.method, **overrides)
+    except (TypeError, ValueError) as exc:
+        parser.error(str(exc))
+    args.out.mkdir(parents=True, exist_ok=True)
+    try:
+        agent, history, kset = train(args.env, args.method, args.frames, args.seed, args.knowledge, cfg,
+                                     metrics_path=args.out / "metrics.csv", progress=not args.no_progress)
+    except KnowledgeError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    last = history[-1]
+    config = {"env": args.env, "method": args.method, "frames": args.frames, "seed": args.seed,
+              "knowledge": list(agent.actor.knowledge_names) if (agent.actor.uses_knowledge or cfg.bc_coef > 0) else [],
+              "preset": getattr(args, "preset", "tutorial"), "sac": {**asdict(cfg), "hidden": list(cfg.hidden)},
+              "frames_done": last["frames"]}
+    save_agent(args.out / MODEL_FILE, agent, config)
+    atomic_write_text(args.out / "config.json", json.dumps(config, indent=2) + "\n")
+    print(json.dumps({"out": str(args.out), "frames": last["frames"], "return_mean": last["return_mean"],
+                      "success_rate": last["success_rate"], "eval_success_rate": last.get("eval_success_rate"),
+                      "fps": round(last["fps"], 1)}))
+    return 0
+
+
+def evaluate_cli(args, meta) -> int:
+    from .checkpoint import CheckpointError
+    from .envs import is_fetch
+
+    if meta.get("family") != "fetch":
+        print(f"error: {args.run_dir} holds a {meta.get('family')} model; it cannot act in {args.env}", file=sys.stderr)
+        return 2
+    if not is_fetch(args.env):
+        print(f"error: {args.run_dir} holds a Fetch model; {args.env} is not a Fetch task", file=sys.stderr)
+        return 2
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    try:
+        actor, meta = load_fetch_actor(args.run_dir)
+        kset = knowledge_for(args.env, meta["knowledge"]) if meta["knowledge"] else KnowledgeSet()
+        returns, successes = evaluate_policy(actor.eval(), kset, args.env, args.episodes, args.seed, args.greedy)
+    except (CheckpointError, KnowledgeError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps({
+        "env": args.env, "episodes": int(len(returns)),
+        "return_mean": float(returns.mean()), "return_std": float(returns.std()),
+        "success_rate": float(successes.mean()),
+        "method": meta["method"], "train_env": meta["config"]["env"], "knowledge": meta["knowledge"],
+        "seed": args.seed, "greedy": bool(args.greedy),
+    }))
+    return 0

@@ -1,0 +1,148 @@
+"""Env stepping that overlaps with acting, for PPO on two cores.
+
+The ``n_envs`` copies are split into groups (two by default), each a Gymnasium
+``SyncVectorEnv``. With ``pipeline=True`` the groups live in one worker process: while the
+worker steps group A, the main process runs the actor (and the knowledge programs) on group B,
+then the other way round. Each group's actions still come from the current policy and its
+latest observation, so the rollout is exactly the one a plain vector env would give with the
+same seed: PPO stays on-policy; only the wall time shrinks (the two halves of one step run on
+two cores). ``pipeline=False`` steps the same groups in-process (same numbers, one core).
+
+Observations, rewards and done flags come back through shared memory; the pipe only carries
+"step group g" and "done". Copy ``i`` is seeded with ``seed + i`` as in Gymnasium.
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+
+import gymnasium as gym
+import numpy as np
+
+
+def make_sync(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
+    from .envs import make_env_fn
+
+    return gym.vector.SyncVectorEnv([make_env_fn(env_id) for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+
+
+class _Groups:
+    """The envs themselves and the arrays they write into (run in whichever process)."""
+
+    def __init__(self, env_id, bounds, arrays):
+        self.bounds = bounds
+        self.envs = [make_sync(env_id, b - a) for a, b in bounds]
+        self.obs, self.actions, self.rewards, self.terms, self.truncs = arrays
+
+    def reset(self, seed):
+        for (a, b), env in zip(self.bounds, self.envs):
+            self.obs[a:b] = env.reset(seed=seed + a)[0]
+
+    def step(self, g):
+        a, b = self.bounds[g]
+        o, r, te, tr, _ = self.envs[g].step(self.actions[a:b])
+        self.obs[a:b], self.rewards[a:b], self.terms[a:b], self.truncs[a:b] = o, r, te, tr
+
+    def close(self):
+        for env in self.envs:
+            env.close()
+
+
+def _shared(ctx, shape, dtype):
+    raw = ctx.RawArray("b", int(np.prod(shape)) * np.dtype(dtype).itemsize)
+    return raw, np.frombuffer(raw, dtype=dtype).reshape(shape)
+
+
+def _worker(env_id, bounds, raws, shapes, dtypes, conn):
+    arrays = [np.frombuffer(r, dtype=d).reshape(s) for r, s, d in zip(raws, shapes, dtypes)]
+    groups = _Groups(env_id, bounds, arrays)
+    try:
+        while True:
+            cmd, arg = conn.recv()
+            if cmd == "step":
+                groups.step(arg)
+            elif cmd == "reset":
+                groups.reset(arg)
+            elif cmd == "close":
+                break
+            conn.send(None)
+    except (EOFError, KeyboardInterrupt):
+        pass
+    finally:
+        groups.close()
+
+
+class PipelinedVectorEnv:
+    """``n_envs`` copies of ``env_id`` in ``n_groups`` groups; see the module docstring."""
+
+    def __init__(self, env_id: str, n_envs: int, seed: int = 0, n_groups: int = 2, pipeline: bool = True):
+        n_groups = max(1, min(n_groups, n_envs))
+        edges = np.linspace(0, n_envs, n_groups + 1).round().astype(int)
+        self.bounds = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+        self.slices = [slice(a, b) for a, b in self.bounds]
+        probe = make_sync(env_id, 1)
+        self.single_observation_space = probe.single_observation_space
+        self.single_action_space = probe.single_action_space
+        probe.close()
+        self.n_envs, self.seed, self.pipeline = n_envs, seed, pipeline
+        shapes = [(n_envs, *self.single_observation_space.shape), (n_envs,), (n_envs,), (n_envs,), (n_envs,)]
+        dtypes = [self.single_observation_space.dtype, np.int64, np.float64, np.bool_, np.bool_]
+        if pipeline:
+            ctx = mp.get_context("fork")  # the worker imports nothing new and uses no torch
+            shared = [_shared(ctx, s, d) for s, d in zip(shapes, dtypes)]
+            raws, arrays = zip(*shared)
+            self._conn, child = ctx.Pipe()
+            self._proc = ctx.Process(target=_worker, args=(env_id, self.bounds, raws, shapes, dtypes, child), daemon=True)
+            self._proc.start()
+            child.close()
+            self._local = None
+        else:
+            arrays = [np.zeros(s, d) for s, d in zip(shapes, dtypes)]
+            self._local = _Groups(env_id, self.bounds, arrays)
+        self.obs, self.actions, self.rewards, self.terms, self.truncs = arrays
+        self._closed = False
+
+    def _call(self, cmd, arg):
+        if self._local is not None:
+            getattr(self._local, cmd)(arg)
+        else:
+            self._conn.send((cmd, arg))
+
+    def _wait(self):
+        if self._local is None:
+            self._conn.recv()
+
+    def reset(self) -> np.ndarray:
+        self._call("reset", self.seed)
+        self._wait()
+        return self.obs
+
+    def step_async(self, g: int, actions: np.ndarray) -> None:
+        self.actions[self.slices[g]] = actions
+        self._call("step", g)
+
+    def step_wait(self, g: int):
+        """(obs, rewards, terminated, truncated) of group ``g``; views valid until its next step."""
+        self._wait()
+        s = self.slices[g]
+        return self.obs[s], self.rewards[s], self.terms[s], self.truncs[s]
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._local is not None:
+            self._local.close()
+            return
+        try:
+            self._conn.send(("close", None))
+        except (BrokenPipeError, OSError):
+            pass
+        self._proc.join(timeout=5)
+        if self._proc.is_alive():
+            self._proc.terminate()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
