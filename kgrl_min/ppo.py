@@ -70,6 +70,12 @@ def gae(rewards, values, dones, last_value, gamma: float, lam: float):
     return adv, adv + values
 
 
+def sample(probs: torch.Tensor) -> torch.Tensor:
+    """One action per row of ``probs`` by inverting the CDF (torch's global RNG, so seeded)."""
+    u = 1.0 - torch.rand(probs.shape[0], 1)  # in (0, 1]: a zero-probability first action is never drawn
+    return (probs.cumsum(-1) < u * probs.sum(-1, keepdim=True)).sum(-1).clamp_max(probs.shape[-1] - 1)
+
+
 def log_prob_entropy(probs: torch.Tensor, actions: torch.Tensor):
     """log pi(a|s) and H(pi(.|s)) of a batch of distributions (B, A)."""
     logp = probs.clamp_min(LOG_EPS).log()
@@ -173,7 +179,7 @@ class PPO:
         obs_t = torch.from_numpy(obs_np)
         know = self.knowledge(obs_np)
         probs, value, extras = self.actor(obs_t, know)
-        action = torch.multinomial(probs, 1).squeeze(1)
+        action = sample(probs)
         b.obs[t, sl], b.actions[t, sl], b.values[t, sl] = obs_t, action, value
         b.logprobs[t, sl] = probs.gather(1, action[:, None]).squeeze(1).clamp_min(LOG_EPS).log()
         if know is not None:
@@ -186,8 +192,8 @@ class PPO:
         """Store the outcome of step ``t`` for group ``g`` and book finished episodes."""
         sl = self.envs.slices[g]
         done = term | trunc
-        self.buf.rewards[t, sl] = torch.from_numpy(reward.astype(np.float32))
-        self.buf.dones[t, sl] = torch.from_numpy(done.astype(np.float32))
+        self._rewards[t, sl] = reward
+        self._dones[t, sl] = done
         ret, length = self.ep_return[sl], self.ep_len[sl]  # views: updated in place
         ret += reward
         length += 1
@@ -204,6 +210,8 @@ class PPO:
         """
         T, groups = self.cfg.n_steps, range(len(self.envs.slices))
         self._w_sum = torch.zeros(1 + len(self.kset))
+        self._rewards = np.zeros((T, self.cfg.n_envs), np.float32)  # numpy while stepping: cheaper
+        self._dones = np.zeros((T, self.cfg.n_envs), np.float32)
         obs = [self.obs[sl] for sl in self.envs.slices]
         for t in range(T):
             for g in groups:
@@ -216,6 +224,8 @@ class PPO:
             o, r, te, tr = self.envs.step_wait(g)
             self.record(T - 1, g, r, te, tr)
         self.obs = self.envs.obs.copy()
+        self.buf.rewards.copy_(torch.from_numpy(self._rewards))
+        self.buf.dones.copy_(torch.from_numpy(self._dones))
         self.frames += T * self.cfg.n_envs
         self.weights_sum = self._w_sum / (T * self.cfg.n_envs) if self._w_sum.abs().sum() > 0 else None
         last_value = self.actor.value(torch.from_numpy(self.obs))

@@ -200,8 +200,10 @@ def test_pages_in_browser(book, server, browser):
     for p in md_math:
         assert reports[p]["katex"] > 0, f"{p} has math in its source but none typeset"
     for page in notebook_pages():
-        n_fig = len(list((HTML / f"{page}_files").glob("*"))) if (HTML / f"{page}_files").exists() else 0
-        assert len(reports[page]["images"]) == n_fig, (page, n_fig, reports[page]["images"])
+        files = HTML / f"{page}_files"
+        figures = {f"{files.name}/{f.name}" for f in files.glob("*")} if files.exists() else set()
+        shown = {i["src"] for i in reports[page]["images"]}  # (mdBook draws each image twice, for zooming)
+        assert shown == figures, (page, sorted(figures), sorted(shown))
     assert pages_with_figures or not any((HTML / "chapters").glob("*_files")), "figures written but not shown"
 
 

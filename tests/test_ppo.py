@@ -107,3 +107,13 @@ def test_single_vector_env_matches_grouped_envs():
         assert np.array_equal(np.concatenate([p[2] for p in parts]), te_ref)
     grouped.close()
     ref.close()
+
+
+def test_sample_follows_the_distribution():
+    from kgrl_min.ppo import sample
+
+    torch.manual_seed(0)
+    probs = torch.tensor([[0.0, 0.2, 0.0, 0.5, 0.3, 0.0, 0.0]]).repeat(40_000, 1)
+    freq = torch.bincount(sample(probs), minlength=7).float() / len(probs)
+    torch.testing.assert_close(freq, probs[0], atol=0.01, rtol=0)
+    assert freq[[0, 2, 5, 6]].sum() == 0

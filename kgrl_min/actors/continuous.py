@@ -147,10 +147,14 @@ class ContinuousActor(nn.Module):
     def __init__(self, obs_dim: int, act_dim: int, knowledge_names=(), knowledge_stds=(), hidden=(256, 256, 256)):
         super().__init__()
         self.obs_dim, self.act_dim, self.hidden = obs_dim, act_dim, tuple(hidden)
-        self.knowledge_names = list(knowledge_names)
-        if len(knowledge_stds) not in (0, len(self.knowledge_names)):
+        names = list(knowledge_names)
+        if len(knowledge_stds) not in (0, len(names)):
             raise ValueError("knowledge_stds needs one std per knowledge policy")
-        self.knowledge_stds = [float(s) for s in knowledge_stds] or [math.exp(-1.0)] * len(self.knowledge_names)
+        stds = [float(s) for s in knowledge_stds] or [math.exp(-1.0)] * len(names)
+        # the canonical order of a KnowledgeSet (by name), whatever order they were listed in
+        order = sorted(range(len(names)), key=names.__getitem__)
+        self.knowledge_names = [names[i] for i in order]
+        self.knowledge_stds = [stds[i] for i in order]
 
     def check_knowledge(self, knowledge, batch: int) -> None:
         if not self.uses_knowledge:

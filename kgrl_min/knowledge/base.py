@@ -66,8 +66,8 @@ def knowledge_policy(name: str | None = None, kind: str = "discrete", std: float
     return wrap
 
 
-def validate_output(policy: KnowledgePolicy, out, batch: int, action_dim: int) -> np.ndarray:
-    """Check one policy's output for a batch; return it as float32 ``(batch, action_dim)``."""
+def _as_array(policy: KnowledgePolicy, out, batch: int, action_dim: int) -> np.ndarray:
+    """Shape and dtype checks of one policy's output (cheap; done for every policy)."""
     who = f"knowledge policy {policy.name!r}"
     if not isinstance(out, np.ndarray):
         try:
@@ -81,29 +81,48 @@ def validate_output(policy: KnowledgePolicy, out, batch: int, action_dim: int) -
         )
     if not np.issubdtype(out.dtype, np.number) or np.issubdtype(out.dtype, np.complexfloating):
         raise KnowledgeError(f"{who} returned dtype {out.dtype}, expected real numbers")
-    out = out.astype(np.float32, copy=False)
-    bad = ~np.isfinite(out)
-    if bad.any():
-        row = int(np.argwhere(bad)[0, 0])
+    return out
+
+
+def _value_problems(out: np.ndarray, kind: str, action_dim: int):
+    """Masks of bad rows in ``(..., B, A)``: non-finite, negative, not summing to 1."""
+    nonfinite = ~np.isfinite(out).all(-1)
+    if kind != "discrete":
+        return nonfinite, None, None
+    negative = (out < 0).any(-1)
+    off = np.abs(out.sum(-1) - 1.0) > SIMPLEX_ATOL * action_dim
+    return nonfinite, negative, off
+
+
+def _raise_for(policy: KnowledgePolicy, out: np.ndarray, action_dim: int) -> None:
+    who = f"knowledge policy {policy.name!r}"
+    nonfinite, negative, off = _value_problems(out, policy.kind, action_dim)
+    if nonfinite.any():
+        row = int(np.argmax(nonfinite))
         raise KnowledgeError(f"{who} returned NaN or inf (first in row {row}: {out[row].tolist()})")
-    if policy.kind == "discrete":
-        neg = out < 0
-        if neg.any():
-            row = int(np.argwhere(neg)[0, 0])
-            raise KnowledgeError(
-                f"{who} returned negative probabilities (row {row}: {out[row].tolist()}); "
-                "a discrete knowledge policy must return rows of the probability simplex"
-            )
-        sums = out.sum(axis=1)
-        off = np.abs(sums - 1.0) > SIMPLEX_ATOL * action_dim
-        if off.any():
-            row = int(np.argmax(off))
-            raise KnowledgeError(
-                f"{who} returned a row that sums to {sums[row]:.6g}, not 1 (row {row}: "
-                f"{out[row].tolist()}); return uniform rows where the program has no opinion"
-            )
-    elif policy.kind != "gaussian":
-        raise KnowledgeError(f"{who} has unknown kind {policy.kind!r} (use 'discrete' or 'gaussian')")
+    if negative is not None and negative.any():
+        row = int(np.argmax(negative))
+        raise KnowledgeError(
+            f"{who} returned negative probabilities (row {row}: {out[row].tolist()}); "
+            "a discrete knowledge policy must return rows of the probability simplex"
+        )
+    if off is not None and off.any():
+        row = int(np.argmax(off))
+        raise KnowledgeError(
+            f"{who} returned a row that sums to {out[row].sum():.6g}, not 1 (row {row}: "
+            f"{out[row].tolist()}); return uniform rows where the program has no opinion"
+        )
+
+
+def validate_output(policy: KnowledgePolicy, out, batch: int, action_dim: int) -> np.ndarray:
+    """Check one policy's output for a batch; return it as float32 ``(batch, action_dim)``.
+
+    Discrete policies must return rows of the simplex; gaussian ones finite means.
+    """
+    if policy.kind not in ("discrete", "gaussian"):
+        raise KnowledgeError(f"knowledge policy {policy.name!r} has unknown kind {policy.kind!r} (use 'discrete' or 'gaussian')")
+    out = _as_array(policy, out, batch, action_dim).astype(np.float32, copy=False)
+    _raise_for(policy, out, action_dim)
     return out
 
 
@@ -121,6 +140,9 @@ class KnowledgeSet:
         if dup:
             raise KnowledgeError(f"knowledge set lists {dup} more than once")
         kinds = {p.kind for p in policies}
+        unknown = kinds - {"discrete", "gaussian"}
+        if unknown:
+            raise KnowledgeError(f"unknown policy kind(s) {sorted(unknown)} (use 'discrete' or 'gaussian')")
         if len(kinds) > 1:
             raise KnowledgeError(f"knowledge set mixes policy kinds {sorted(kinds)}")
         self._by_name = {p.name: p for p in sorted(policies, key=lambda p: p.name)}
@@ -165,7 +187,13 @@ class KnowledgeSet:
         batch = len(obs)
         if not self._by_name:
             return np.zeros((0, batch, action_dim), np.float32)
-        return np.stack([validate_output(p, p(obs), batch, action_dim) for p in self])
+        out = np.stack([_as_array(p, p(obs), batch, action_dim) for p in self]).astype(np.float32, copy=False)
+        # the value checks run once over the stacked (K, B, A) array; only when something is
+        # wrong do we go policy by policy to name the culprit
+        if any(m.any() for m in _value_problems(out, self.kind, action_dim) if m is not None):
+            for p, o in zip(self, out):
+                _raise_for(p, o, action_dim)
+        return out
 
     @property
     def stds(self) -> np.ndarray:
