@@ -215,7 +215,8 @@ print(f"ratio {ratio0:.2f} > 1 + eps: that sample's gradient is exactly {g[0].to
 # ## Our derivation against `kgrl_min.ppo`, on a real rollout
 #
 # `kgrl_min.ppo.PPO` owns the vector env, the actor and the buffers. We let it collect one rollout
-# with a fresh plain actor on DoorKey-5x5, and check two things:
+# with a fresh plain actor on Empty-Random-5x5 (short episodes, so the rollout holds many episode
+# ends), and check two things:
 #
 # 1. the advantages it computed equal `gae_by_definition` on its own buffers;
 # 2. one full update (4 epochs of minibatches of 256, Adam, gradient-norm clipping at 0.5), done
@@ -223,12 +224,11 @@ print(f"ratio {ratio0:.2f} > 1 + eps: that sample's gradient is exactly {g[0].to
 #    when both draw the same minibatch permutations.
 
 # %%
-ENV = "MiniGrid-DoorKey-5x5-v0"
 cfg = kppo.PPOConfig()
 print(cfg)
 torch.manual_seed(0)
 actor = make_actor("ppo", 7)
-algo = kppo.PPO(ENV, actor, KnowledgeSet(), cfg, seed=0)
+algo = kppo.PPO("MiniGrid-Empty-Random-5x5-v0", actor, KnowledgeSet(), cfg, seed=0)
 adv_lib, ret_lib = algo.collect()
 b = algo.buf
 with torch.no_grad():
@@ -236,6 +236,7 @@ with torch.no_grad():
 adv_def, ret_def = gae_by_definition(b.rewards.double().numpy(), b.values.double().numpy(), b.dones.double().numpy(),
                                      last_v.double().numpy(), cfg.gamma, cfg.gae_lambda)
 np.testing.assert_allclose(adv_lib.numpy(), adv_def, atol=1e-5)
+assert b.dones.sum() > 0
 print(f"rollout: {tuple(b.rewards.shape)} steps x envs, {int(b.dones.sum())} episode ends, "
       f"advantages match the definition")
 
@@ -271,7 +272,7 @@ algo.close()
 moved = max((actor.state_dict()[k] - before[k]).abs().max().item() for k in before)
 gap = max((actor.state_dict()[k] - ours.state_dict()[k]).abs().max().item() for k in before)
 print(f"parameters moved by up to {moved:.2e}; kgrl_min vs from-scratch differ by at most {gap:.2e}")
-print("kgrl_min's update statistics:", {k: round(v, 4) for k, v in stats.items()})
+print("kgrl_min's update statistics:", {k: round(float(v), 4) for k, v in stats.items()})
 assert moved > 1e-3 and gap < 1e-5
 
 # %% [markdown]
@@ -283,6 +284,7 @@ assert moved > 1e-3 and gap < 1e-5
 # paper's 75K-frame task; the tutorial budget runs a little longer so that the plateau shows.
 
 # %%
+ENV = "MiniGrid-DoorKey-5x5-v0"
 RUN = {
     "smoke": dict(frames=2 * 2048, seeds=[0]),
     "tutorial": dict(frames=100_000, seeds=[0]),

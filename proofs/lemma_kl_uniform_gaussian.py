@@ -164,8 +164,9 @@ print(f"600 random mixtures: max KL = {worst:.6f} <= pi/12 = {np.pi / 12:.6f}")
 # %% [markdown]
 # **Adversarial search.** We maximise the KL over all parameters of 2- and 3-component mixtures
 # with Nelder–Mead, from random starts (parameters: weight logits, means, log-sigmas). If the
-# bound were wrong, this is where it would show. The search climbs toward $p/12$, reached in the
-# limit of well-separated components, and never above it.
+# bound were wrong, this is where it would show. The search climbs to $p/12$ and never above
+# it. $p/12$ is attained when all components coincide (one component), and approached as they
+# separate. In between, the overlap of the components *helps*: the KL dips.
 
 # %%
 def negative_kl(theta, m):
@@ -186,8 +187,10 @@ print(f"adversarial search: largest KL found {best_found:.6f} (pi/12 = {np.pi / 
 
 seps = np.array([0, 0.5, 1, 2, 3, 5, 10])
 kl_sep = np.array([kl_uniform_mixture_vs_gmm([0.5, 0.5], [0.0, d], [1.0, 1.0]) for d in seps])
-assert np.all(np.diff(kl_sep) >= -1e-12) and abs(kl_sep[-1] - np.pi / 12) < 1e-12
 print("two equal components, KL vs separation:", np.round(kl_sep, 4))
+# equality when the components coincide (one component) and in the limit of separation; a dip between
+assert abs(kl_sep[0] - np.pi / 12) < 1e-12 and abs(kl_sep[-1] - np.pi / 12) < 1e-12
+assert kl_sep[1:-1].max() < np.pi / 12 - 1e-4 and kl_sep.min() < 0.15
 
 # %% [markdown]
 # ## 5. Two caveats for how Proposition 4.4 uses the lemma
@@ -241,8 +244,9 @@ plt.show()
 #
 # **The KL lemma: holds as stated.** Each component contributes exactly $p/12$ (every line of the
 # proof is verified symbolically). Joint convexity gives the mixture bound. No random or
-# adversarial mixture exceeds it. The bound is tight: equality for one component, and approached
-# as components separate.
+# adversarial mixture exceeds it. The bound is tight: equality for one component (or coincident
+# ones), and approached as components separate; partly overlapping components stay below it
+# (two equal unit Gaussians at distance 1: 0.145).
 #
 # Caveats:
 # * only $D_{KL}(\hat\pi\Vert\pi)$ is bounded; the reverse KL is infinite (21% of each

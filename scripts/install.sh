@@ -9,3 +9,18 @@ PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q -r requirements.txt
+
+# KaTeX (npm registry) renders the book's math at build time, offline.
+KATEX_VERSION=$(sed -n 's/^KATEX_VERSION = "\(.*\)"/\1/p' scripts/build_book.py)
+if [ ! -f node_modules/katex/package.json ]; then
+  npm install --no-save --no-package-lock --silent "katex@${KATEX_VERSION}"
+fi
+
+# Chromium for the book's browser test (Debian package); skipped where it is present.
+if ! command -v chromium >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  else
+    echo "note: chromium is not installed; the book's browser test needs it (apt-get install -y chromium)" >&2
+  fi
+fi
