@@ -83,11 +83,12 @@ def main(argv=None) -> int:
 
         return evaluate_cli(args, meta)
     from .checkpoint import load_actor
-    from .knowledge import knowledge_for
+    from .knowledge import minigrid_knowledge
 
     actor, meta = load_actor(args.run_dir)
     actor.eval()
-    kset = knowledge_for(args.env, meta["knowledge"], meta["n_actions"]) if meta["knowledge"] else knowledge_for(args.env, [], meta["n_actions"])
+    # the agent keeps its own knowledge set on the new task: the programs read any MiniGrid view
+    kset = minigrid_knowledge(meta["knowledge"], meta["n_actions"])
     try:
         returns, successes = evaluate_actor(actor, kset, args.env, args.episodes, args.seed, args.greedy)
     except ValueError as exc:

@@ -133,7 +133,7 @@ class TwinQ(nn.Module):
                 w, b = w.detach(), b.detach()
             h = torch.baddbmm(b, h, w)
             if i < last:
-                h = torch.relu(h)
+                h = h.relu_()  # in place: baddbmm's backward does not need its output
         return h.squeeze(-1)
 
 

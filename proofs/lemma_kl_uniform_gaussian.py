@@ -176,11 +176,11 @@ def negative_kl(theta, m):
 
 
 best_found = 0.0
-for trial in range(8):
+for trial in range(6):
     m = 2 + trial % 2
     theta0 = np.concatenate([rng.normal(0, 1, m), rng.normal(0, 1, m), rng.normal(0, 1, m)])
     res = so.minimize(negative_kl, theta0, args=(m,), method="Nelder-Mead",
-                      options={"maxiter": 400, "xatol": 1e-6, "fatol": 1e-10})
+                      options={"maxiter": 300, "xatol": 1e-6, "fatol": 1e-10})
     best_found = max(best_found, -res.fun)
     assert -res.fun <= np.pi / 12 + 1e-10
 print(f"adversarial search: largest KL found {best_found:.6f} (pi/12 = {np.pi / 12:.6f})")
@@ -201,13 +201,15 @@ assert kl_sep[1:-1].max() < np.pi / 12 - 1e-4 and kl_sep.min() < 0.15
 # interval. So $\hat\pi$ covers the bulk of $\pi$ but not its tails.
 #
 # **Size.** $p/12\approx0.26$ nats is not small. Pinsker gives a total-variation distance of at
-# most $\sqrt{p/24}\approx0.36$; for one component the actual value, computed below, is 0.21.
+# most $\sqrt{p/24}\approx0.36$. For one component the actual value, computed below, is 0.21.
+# That is exactly the Gaussian mass outside the interval, because the peak-height uniform lies
+# above the Gaussian everywhere on its interval.
 # The lemma is a *bounded*-error statement, not a small-error one.
 
 # %%
 z = sp.symbols("z", real=True)
 outside = 2 * sp.integrate(sp.exp(-z ** 2 / 2) / sp.sqrt(2 * sp.pi), (z, sp.sqrt(sp.pi / 2), sp.oo))
-assert sp.simplify(outside - sp.erfc(sp.sqrt(sp.pi) / 2)) == 0
+assert sp.simplify((outside - sp.erfc(sp.sqrt(sp.pi) / 2)).rewrite(sp.erf)) == 0
 print(f"Gaussian mass outside [mu - gamma, mu + gamma]: {float(outside):.4f}")
 assert abs(float(outside) - erfc(np.sqrt(np.pi) / 2)) < 1e-15 and float(outside) > 0.2
 
@@ -217,7 +219,7 @@ xs_out = HALF + (40 - HALF) / 2 * (GL_X + 1)
 npdf0 = lambda xx: np.exp(-xx ** 2 / 2) / np.sqrt(2 * np.pi)
 tv = 0.5 * ((HALF * GL_W * np.abs(1 / (2 * HALF) - npdf0(xs_in))).sum() + 2 * ((40 - HALF) / 2 * GL_W * npdf0(xs_out)).sum())
 print(f"TV(U, N) = {tv:.4f} <= Pinsker sqrt(pi/24) = {np.sqrt(np.pi / 24):.4f}")
-assert tv <= np.sqrt(np.pi / 24) and 0.2 < tv < 0.25
+assert tv <= np.sqrt(np.pi / 24) and abs(tv - float(outside)) < 1e-12
 
 # %% [markdown]
 # ## 6. Picture

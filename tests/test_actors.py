@@ -129,3 +129,17 @@ def test_wrong_knowledge_shape_is_a_clear_error():
     obs, know = random_inputs(2, 2)
     with pytest.raises(ValueError, match=r"expects knowledge of shape \(2, 3, 7\)"):
         actor(obs, know)
+
+
+def test_reuse_keys_copies_and_freezes_by_name():
+    torch.manual_seed(0)
+    src = make_actor("kian", 7, ["open_the_door", "pick_up_the_key"])
+    dst = make_actor("kian", 7, ["go_to_the_goal", "open_the_unlocked_door", "pick_up_the_key"])
+    before = dst.knowledge_keys["go_to_the_goal"].detach().clone()
+    dst.reuse_keys(src, {"open_the_unlocked_door": "open_the_door", "pick_up_the_key": "pick_up_the_key"})
+    torch.testing.assert_close(dst.knowledge_keys["open_the_unlocked_door"], src.knowledge_keys["open_the_door"])
+    assert not dst.knowledge_keys["pick_up_the_key"].requires_grad
+    assert dst.knowledge_keys["go_to_the_goal"].requires_grad
+    torch.testing.assert_close(dst.knowledge_keys["go_to_the_goal"], before)
+    with pytest.raises(ValueError, match="cannot map"):
+        dst.reuse_keys(src, {"go_to_the_goal": "nope"})

@@ -86,6 +86,18 @@ class KIANActorCritic(ActorCritic):
     def freeze_knowledge(self, name: str, frozen: bool = True) -> None:
         self.knowledge_keys[name].requires_grad_(not frozen)
 
+    def reuse_keys(self, source: "KIANActorCritic", mapping=None, freeze: bool = True) -> None:
+        """Copy learned knowledge keys from a trained ``source`` (App. C, compositional and
+        incremental learning): ``mapping`` is ``{name_here: name_in_source}`` (default: every
+        shared name); the copied keys are frozen unless ``freeze=False``."""
+        mapping = mapping or {n: n for n in self.knowledge_names if n in source.knowledge_keys}
+        for mine, theirs in mapping.items():
+            if mine not in self.knowledge_keys or theirs not in source.knowledge_keys:
+                raise ValueError(f"cannot map {theirs!r} of the source onto {mine!r} here")
+            with torch.no_grad():
+                self.knowledge_keys[mine].copy_(source.knowledge_keys[theirs])
+            self.freeze_knowledge(mine, freeze)
+
     def keys_matrix(self) -> torch.Tensor:
         """(1 + K, d_k): the inner key first, then the knowledge keys in ``knowledge_names`` order."""
         return torch.stack([self.knowledge_keys[INNER], *(self.knowledge_keys[n] for n in self.knowledge_names)])

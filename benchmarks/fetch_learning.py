@@ -1,0 +1,96 @@
+"""Learning runs on Fetch through the CLI: KIAN against SAC (and any other Fetch method).
+
+Each (method, seed) is one ``python -m kgrl_min.train`` run followed by a 100-episode greedy
+``python -m kgrl_min.evaluate``; runs go one after another (2 shared cores). Reported per run:
+the final evaluation's success rate, the first env step at which the periodic 10-episode greedy
+evaluation of training reached ``--threshold``, the training steps/s; per method the mean final
+success and whether every seed met the threshold.
+
+    # the issue's FetchReach check (success >= 0.9 within 10K steps), tutorial settings
+    nice python benchmarks/fetch_learning.py --env FetchReach-v4 --methods kian,sac --seeds 0,1 --frames 10000
+    # FetchPush at a CPU budget (hours on 2 cores), and the paper-scale run (days on a CPU)
+    nice python benchmarks/fetch_learning.py --env FetchPush-v4 --methods kian,sac --seeds 0,1 --frames 100000
+    nice python benchmarks/fetch_learning.py --env FetchPush-v4 --methods kian,sac,sac_bc,kogun,a2t,kian_naive,bc \\
+        --seeds 0,1,2 --frames 1000000 --preset paper
+
+The last stdout line is one JSON object.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def first_at(rows, key, threshold):
+    for r in rows:
+        if r.get(key) not in (None, "") and float(r[key]) >= threshold:
+            return int(r["frames"])
+    return None
+
+
+def last_json(text: str) -> dict:
+    return json.loads(text.strip().splitlines()[-1])
+
+
+def run_one(args, method, seed) -> dict:
+    out = Path(args.out) / f"{args.env}_{method}_s{seed}"
+    cmd = [sys.executable, "-m", "kgrl_min.train", "--env", args.env, "--method", method, "--frames", str(args.frames),
+           "--seed", str(seed), "--out", str(out), "--preset", args.preset, "--no-progress",
+           "--sac-eval-every", str(args.eval_every)]
+    t = time.perf_counter()
+    tr = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    if tr.returncode != 0:
+        return {"method": method, "seed": seed, "error": tr.stderr[-2000:]}
+    ev = subprocess.run([sys.executable, "-m", "kgrl_min.evaluate", str(out), "--env", args.env, "--episodes",
+                         str(args.episodes), "--seed", str(1000 + seed), "--greedy"], cwd=ROOT, capture_output=True, text=True)
+    if ev.returncode != 0:
+        return {"method": method, "seed": seed, "error": ev.stderr[-2000:]}
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    res = last_json(ev.stdout)
+    return {"method": method, "seed": seed, "frames": int(rows[-1]["frames"]), "wall_s": round(wall, 1),
+            "steps_per_s": round(float(rows[-1]["fps"]), 1),
+            "final_success": res["success_rate"], "final_return": round(res["return_mean"], 2),
+            "first_eval_success_at": first_at(rows, "eval_success_rate", args.threshold),
+            "train_success_last10": float(rows[-1]["success_rate"]), "out": str(out)}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--env", default="FetchReach-v4")
+    p.add_argument("--methods", default="kian,sac")
+    p.add_argument("--seeds", default="0,1")
+    p.add_argument("--frames", type=int, default=10_000)
+    p.add_argument("--preset", default="tutorial")
+    p.add_argument("--eval-every", type=int, default=1000)
+    p.add_argument("--episodes", type=int, default=100, help="final greedy evaluation episodes")
+    p.add_argument("--threshold", type=float, default=0.9)
+    p.add_argument("--out", default=str(ROOT / "runs" / "fetch_learning"))
+    args = p.parse_args(argv)
+    runs = []
+    for method in [m for m in args.methods.split(",") if m]:
+        for seed in [int(s) for s in args.seeds.split(",") if s]:
+            r = run_one(args, method, seed)
+            runs.append(r)
+            print(json.dumps(r), file=sys.stderr, flush=True)
+    summary = {}
+    for method in dict.fromkeys(r["method"] for r in runs):
+        ok = [r for r in runs if r["method"] == method and "error" not in r]
+        if ok:
+            summary[method] = {"final_success_mean": round(sum(r["final_success"] for r in ok) / len(ok), 3),
+                               "all_seeds_met": all(r["final_success"] >= args.threshold for r in ok),
+                               "seeds": len(ok)}
+    print(json.dumps({"env": args.env, "frames": args.frames, "preset": args.preset, "threshold": args.threshold,
+                      "summary": summary, "runs": runs}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
