@@ -68,6 +68,21 @@ def pytest_collect_file(file_path: Path, parent):
     return JupytextNotebook.from_parent(parent, path=file_path)
 
 
+class _NotAModule(pytest.File):
+    """Stands in for a notebook given by name (``pytest chapters/01_x.py``): pytest would otherwise
+    import it as a test module and so run the whole chapter a second time, in-process."""
+
+    def collect(self):
+        return []
+
+
+def pytest_pycollect_makemodule(module_path: Path, parent):
+    if module_path.parent.parent == ROOT and module_path.parent.name in _BOOK.NOTEBOOK_DIRS \
+            and _BOOK.is_percent_notebook(module_path):
+        return _NotAModule.from_parent(parent, path=module_path)
+    return None
+
+
 def pytest_collection_modifyitems(session, config, items):
     """The book test last, so that it finds the notebooks nbmake has just executed."""
     items.sort(key=lambda item: Path(str(item.fspath)).name == "test_book.py")

@@ -261,8 +261,11 @@ assert best <= bound + 1e-6 and best > bound - 0.01
 # state follows the first until it carries the key, the second until the door is open, then the
 # third. We record the expert's views and actions, and fit KIAN's fused policy to the expert's
 # actions by cross-entropy, with the inner actor's output layer frozen so that *only the
-# attention* can do the fitting. If the query works as advertised, it learns to put its weight on
-# the rule of the current phase, from the view alone.
+# attention* can do the fitting. The expert spends most of its steps in the last phase, so the
+# minibatches draw the three phases equally often. If the query works as advertised, it learns to
+# put its weight on the rule of the current phase, from the view alone. We measure the weights in
+# the states where that rule has an opinion (where it has none, it is uniform, and trusting it or
+# not changes little).
 
 # %%
 PHASES = ["pick_up_the_key", "open_the_door", "go_to_the_goal"]
@@ -305,10 +308,15 @@ obs_all = torch.from_numpy(views)
 print(f"{len(views)} expert steps; share per phase:", np.bincount(phases, minlength=3) / len(phases))
 
 
+speaks = ~torch.isclose(know_all, torch.full_like(know_all, 1 / 7)).all(-1)  # (N, K): rule has an opinion
+rule_speaks = np.array([bool(speaks[i, kset.names.index(PHASES[p])]) for i, p in enumerate(phases)])
+
+
 def mean_weights(actor):
+    """Mean weights per phase, over the states where that phase's rule has an opinion."""
     with torch.no_grad():
         _, _, e = actor(obs_all, know_all)
-    return np.stack([e["w_hat"][torch.from_numpy(phases == p)].mean(0).numpy() for p in range(3)])
+    return np.stack([e["w_hat"][torch.from_numpy((phases == p) & rule_speaks)].mean(0).numpy() for p in range(3)])
 
 
 torch.manual_seed(0)
@@ -318,9 +326,10 @@ for p in student.inner_logits.parameters():
 w_before = mean_weights(student)
 opt = torch.optim.Adam([p for p in student.parameters() if p.requires_grad], lr=3e-3)
 g = torch.Generator().manual_seed(0)
+per_phase = torch.from_numpy(1.0 / np.bincount(phases, minlength=3)[phases])  # each phase equally often
 losses = []
 for step in range(STEPS):
-    mb = torch.randint(len(views), (256,), generator=g)
+    mb = torch.multinomial(per_phase, 256, replacement=True, generator=g)
     probs, _, _ = student(obs_all[mb], know_all[mb])
     loss = -probs.gather(1, actions[mb, None]).clamp_min(1e-12).log().mean()
     opt.zero_grad()
@@ -340,7 +349,7 @@ for p, ax in enumerate(axes):
     ax.set_xticks(xs, labels, rotation=30, ha="right", fontsize=8)
     ax.set_title(f"phase: {PHASES[p]}", fontsize=9)
     ax.axhline(bound, ls=":", color="k", lw=1)
-axes[0].set_ylabel("mean weight $\\hat w$ in the phase")
+axes[0].set_ylabel("mean weight $\\hat w$")
 axes[0].legend(fontsize=8)
 fig.suptitle("Attention weights per phase of the expert's episode, before and after fitting (dotted: the cosine cap)")
 fig.tight_layout()
@@ -362,10 +371,9 @@ print("in every phase the phase's rule has the largest learned weight among the 
 
 # %% [markdown]
 # The query has learned, from the 7 x 7 view alone, which phase the episode is in, and the weights
-# follow: the rule of the phase dominates. No weight crosses the dotted line, the cosine cap.
-# (Where a rule has no opinion, its distribution is uniform, so trusting it costs little; that is
-# why the weights are not all-or-nothing.) In Chapter 5 nobody hands KIAN an expert: the same
-# mechanism is driven by the PPO loss alone.
+# follow: the rule of the phase gets the largest weight. No weight crosses the dotted line, the
+# cosine cap, so the other policies always keep some of the probability. In Chapter 5 nobody hands
+# KIAN an expert: the same mechanism is driven by the PPO loss alone.
 #
 # ## Summary
 #

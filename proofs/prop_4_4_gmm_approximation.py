@@ -355,11 +355,52 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# **Library check.** The issue asks to test the library's continuous probability (eq. 9) against
-# these bounds. `kgrl_min` has only the discrete KIAN (`kgrl_min/actors/kian.py`), with no
-# continuous eq. 9, so there is nothing to test yet. The `Problem.kian` method above is the
-# reference a later check can compare the library to.
+# ## 9. The library's eq. 9 against these bounds
 #
+# `kgrl_min.actors.continuous` computes eq. 9 (`eq9_log_prob`) and the exact mixture
+# (`mixture_log_prob`) in log space. Its inner policy is tanh-squashed, but these two functions
+# take component log-densities, so we can feed them the unsquashed 1-D Gaussians of this
+# notebook. We check that they reproduce `Problem.kian` and `Problem.exact` on the random problems
+# above, that the (C1) bounds hold for the library's values with $n = 1$, and that the library
+# reproduces the $n=2$ counterexample.
+
+# %%
+import os
+import sys
+from pathlib import Path
+
+for root in [Path.cwd(), *Path.cwd().parents, *(Path(p) for p in os.environ.get("KGRL_ROOT", "").split(os.pathsep) if p)]:
+    if (root / "kgrl_min" / "actors" / "continuous.py").exists():
+        sys.path.insert(0, str(root))
+        break
+import torch  # noqa: E402
+from kgrl_min.actors.continuous import eq9_log_prob, gaussian_log_prob, gaussian_log_prob_at_mean, mixture_log_prob  # noqa: E402
+
+torch.set_num_threads(1)
+T = lambda v: torch.tensor(np.asarray(v, dtype=float), dtype=torch.float64)
+
+
+def library_values(pb, at):
+    log_w = torch.log(T(pb.w))[None]
+    lp_in = gaussian_log_prob(T([[pb.a_in]]), T([[pb.mu_in]]), T([[np.log(pb.s_in)]]))
+    lib_kian = eq9_log_prob(log_w, lp_in, gaussian_log_prob_at_mean(T(pb.s_g), 1)).exp().item()
+    mus, sds = np.concatenate([[pb.mu_in], pb.mu_g]), np.concatenate([[pb.s_in], pb.s_g])
+    comp = gaussian_log_prob(T(np.full((len(mus), 1), at)), T(mus[:, None]), T(np.log(sds)[:, None]))[None]
+    return lib_kian, mixture_log_prob(log_w, comp).exp().item()
+
+
+for n in (1, 2, 3):
+    for pb in problems[n][:50]:
+        for at in pb.actions():
+            lk, le = library_values(pb, at)
+            assert abs(lk - pb.kian()) < 1e-12 * pb.kian() and abs(le - pb.exact(at)) < 1e-12 * max(pb.exact(at), 1e-300)
+            if n == 1:
+                assert np.exp(-np.pi / 4) < lk / le < np.exp(np.pi / 4) and lk <= pb.recentred(at) + 1e-12
+lk, le = library_values(cx, -1.0)
+print(f"library on the n = 2 counterexample at a_t = -1: eq. 9 = {lk:.4f}, exact = {le:.4f}, recentred = {cx.recentred(-1.0):.4f}")
+assert lk > 7 * cx.recentred(-1.0)
+
+# %% [markdown]
 # ## Verdict
 #
 # **Proposition 4.4: false as stated** (for $n\ge2$ knowledge policies).

@@ -84,43 +84,95 @@ def test_unknown_env_id_names_it():
 
 
 def run(*args):
+    """The real command line, in a fresh interpreter."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+
+
+def call(module, argv, capsys):
+    """The same entry point in this process (no interpreter start-up): (exit code, stdout, stderr)."""
+    import importlib
+
+    try:
+        code = importlib.import_module(module).main(argv)
+    except SystemExit as exc:  # argparse errors
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 TINY = ["--frames", "256", "--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--no-progress"]
 
 
-@pytest.mark.parametrize("method", ["bc", "ppo", "ppo_bc", "kogun", "a2t", "kian", "kian_naive"])
-def test_cli_train_then_evaluate(tmp_path, method):
-    out = tmp_path / method
-    r = run("-m", "kgrl_min.train", "--env", "MiniGrid-DoorKey-5x5-v0", "--method", method, "--seed", "1",
-            "--out", str(out), *TINY)
-    assert r.returncode == 0, r.stderr
+def check_run_folder(out, method, seed):
     cfg = json.loads((out / "config.json").read_text())
-    assert cfg["method"] == method and cfg["seed"] == 1
+    assert cfg["method"] == method and cfg["seed"] == seed
     header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
     assert {"frames", "return_mean"} <= set(header)
     assert (out / "model.safetensors").exists()
+
+
+def check_result(stdout, env, episodes):
+    result = json.loads(stdout.strip().splitlines()[-1])
+    assert {"env", "episodes", "return_mean", "return_std", "success_rate"} <= set(result)
+    assert result["env"] == env and result["episodes"] == episodes
+    assert 0.0 <= result["success_rate"] <= 1.0
+    return result
+
+
+def test_cli_round_trip_in_a_fresh_interpreter(tmp_path):
+    out = tmp_path / "kian"
+    r = run("-m", "kgrl_min.train", "--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kian", "--seed", "1",
+            "--out", str(out), *TINY)
+    assert r.returncode == 0, r.stderr
+    check_run_folder(out, "kian", 1)
     r = run("-m", "kgrl_min.evaluate", str(out), "--env", "MiniGrid-Empty-Random-6x6-v0", "--episodes", "5", "--seed", "2")
     assert r.returncode == 0, r.stderr
-    result = json.loads(r.stdout.strip().splitlines()[-1])
-    assert {"env", "episodes", "return_mean", "return_std", "success_rate"} <= set(result)
-    assert result["env"] == "MiniGrid-Empty-Random-6x6-v0" and result["episodes"] == 5
-    assert 0.0 <= result["success_rate"] <= 1.0
+    check_result(r.stdout, "MiniGrid-Empty-Random-6x6-v0", 5)
 
 
-def test_cli_custom_knowledge_and_errors(tmp_path):
+@pytest.mark.parametrize("method", ["bc", "ppo", "ppo_bc", "kogun", "a2t", "kian", "kian_naive"])
+def test_cli_train_then_evaluate(tmp_path, method, capsys):
+    out = tmp_path / method
+    code, _, err = call("kgrl_min.train", ["--env", "MiniGrid-DoorKey-5x5-v0", "--method", method, "--seed", "1",
+                                           "--out", str(out), *TINY], capsys)
+    assert code == 0, err
+    check_run_folder(out, method, 1)
+    code, stdout, err = call("kgrl_min.evaluate", [str(out), "--env", "MiniGrid-Empty-Random-6x6-v0",
+                                                   "--episodes", "5", "--seed", "2"], capsys)
+    assert code == 0, err
+    check_result(stdout, "MiniGrid-Empty-Random-6x6-v0", 5)
+
+
+def test_evaluate_is_reproducible(tmp_path, capsys):
+    out = tmp_path / "kian"
+    assert call("kgrl_min.train", ["--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kian", "--seed", "0",
+                                   "--out", str(out), *TINY], capsys)[0] == 0
+    args = [str(out), "--env", "MiniGrid-DoorKey-5x5-v0", "--episodes", "7", "--seed", "3"]
+    a = check_result(call("kgrl_min.evaluate", args, capsys)[1], "MiniGrid-DoorKey-5x5-v0", 7)
+    b = check_result(call("kgrl_min.evaluate", args, capsys)[1], "MiniGrid-DoorKey-5x5-v0", 7)
+    assert a == b
+
+
+def test_cli_custom_knowledge_and_errors(tmp_path, capsys):
     out = tmp_path / "k"
-    r = run("-m", "kgrl_min.train", "--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kian", "--seed", "0",
-            "--out", str(out), "--knowledge", "pick_up_the_key,go_to_the_goal", *TINY)
-    assert r.returncode == 0, r.stderr
+    code, _, err = call("kgrl_min.train", ["--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kian", "--seed", "0",
+                                           "--out", str(out), "--knowledge", "pick_up_the_key,go_to_the_goal", *TINY], capsys)
+    assert code == 0, err
     assert json.loads((out / "config.json").read_text())["knowledge"] == ["go_to_the_goal", "pick_up_the_key"]
-    r = run("-m", "kgrl_min.train", "--env", "MiniGrid-Nope-v0", "--method", "kian", "--frames", "10", "--out", str(out))
-    assert r.returncode != 0 and "unknown env id 'MiniGrid-Nope-v0'" in r.stderr
-    r = run("-m", "kgrl_min.train", "--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kian", "--frames", "10",
-            "--out", str(out), "--knowledge", "pick_up_the_kee")
-    assert r.returncode != 0 and "pick_up_the_kee" in r.stderr
+    code, _, err = call("kgrl_min.train", ["--env", "MiniGrid-Nope-v0", "--method", "kian", "--frames", "10",
+                                           "--out", str(out)], capsys)
+    assert code != 0 and "unknown env id 'MiniGrid-Nope-v0'" in err
+    code, _, err = call("kgrl_min.train", ["--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kian", "--frames", "10",
+                                           "--out", str(out), "--knowledge", "pick_up_the_kee"], capsys)
+    assert code != 0 and "pick_up_the_kee" in err
+    code, _, err = call("kgrl_min.train", ["--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kain", "--frames", "10",
+                                           "--out", str(out)], capsys)
+    assert code != 0 and "kain" in err
     # Dynamic-Obstacles has 3 actions: a 7-action agent cannot be evaluated there
-    r = run("-m", "kgrl_min.evaluate", str(out), "--env", "MiniGrid-Dynamic-Obstacles-16x16-v0", "--episodes", "2")
-    assert r.returncode != 0 and "not transferable" in r.stderr
+    code, _, err = call("kgrl_min.evaluate", [str(out), "--env", "MiniGrid-Dynamic-Obstacles-16x16-v0", "--episodes", "2"], capsys)
+    assert code != 0 and "not transferable" in err
+    # a broken checkpoint is a clear error, not a traceback
+    (out / "model.safetensors").write_bytes(b"garbage")
+    code, _, err = call("kgrl_min.evaluate", [str(out), "--env", "MiniGrid-DoorKey-5x5-v0", "--episodes", "2"], capsys)
+    assert code == 2 and "unreadable" in err

@@ -1,0 +1,248 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 7. Bring your own knowledge
+#
+# **Overview.** The point of knowledge keys is that *anyone* can add a policy. This chapter writes a
+# new MiniGrid program from scratch, shows the checks that catch a broken one before it can poison
+# training, plugs the new program into KIAN, both from the start and into an agent that has already
+# trained without it, and watches how much attention it earns.
+#
+# Libraries: NumPy for the program, `kgrl_min.knowledge` for the interface and validation,
+# `kgrl_min.ppo` for training, Matplotlib for the plots.
+
+# %%
+import copy
+import os
+import time
+
+T0 = time.perf_counter()
+BUDGET = os.environ.get("KGRL_BUDGET", "tutorial")
+assert BUDGET in {"smoke", "tutorial", "paper"}, f"KGRL_BUDGET={BUDGET!r}"
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from minigrid.core.constants import OBJECT_TO_IDX
+
+from kgrl_min.envs import make_env
+from kgrl_min.knowledge import KnowledgeError, KnowledgePolicy, KnowledgeSet, knowledge_for, knowledge_policy
+from kgrl_min.ppo import train
+
+torch.set_num_threads(1)
+print("budget:", BUDGET)
+
+# %% [markdown]
+# ## The contract
+#
+# A discrete knowledge policy maps a **batch** of observations to a batch of distributions:
+# `(B, 7, 7, 3)` uint8 views in, `(B, d_a)` rows of the probability simplex out. That is the
+# whole interface (Sec. 3: $\pi_g: \mathcal{S} \to \Delta^{d_a}$). Write a function and wrap it with
+# the `knowledge_policy` decorator, or subclass `KnowledgePolicy` and give it a `name`.
+#
+# Chapter 1 showed where DoorKey's three rules are silent: when none of key, door or goal is in
+# view, all three return the uniform distribution, and the agent stumbles about. A natural fourth
+# rule: **look around**. If nothing the task cares about is in view, turn (left, say) to scan the
+# room; otherwise have no opinion.
+
+# %%
+LEFT = 0
+INTERESTING = [OBJECT_TO_IDX[o] for o in ("key", "door", "goal")]
+
+
+@knowledge_policy(name="look_around")
+def look_around(obs: np.ndarray) -> np.ndarray:
+    """Turn left when no key, door or goal is in view; no opinion (uniform) otherwise."""
+    seen = np.isin(obs[..., 0], INTERESTING).any(axis=(1, 2))  # (B,)
+    out = np.full((len(obs), 7), 1 / 7, np.float32)
+    out[~seen] = 0.0
+    out[~seen, LEFT] = 1.0
+    return out
+
+
+assert isinstance(look_around, KnowledgePolicy) and look_around.name == "look_around"
+blank = np.zeros((2, 7, 7, 3), np.uint8)
+blank[..., 0] = OBJECT_TO_IDX["empty"]
+blank[1, 3, 2, 0] = OBJECT_TO_IDX["goal"]  # the second view has the goal ahead
+print(look_around(blank).round(3))
+assert look_around(blank)[0, LEFT] == 1.0 and np.allclose(look_around(blank)[1], 1 / 7)
+
+# %% [markdown]
+# ## Validation catches broken programs
+#
+# Knowledge comes from people, and people make mistakes. A `KnowledgeSet` checks every output of
+# every policy on every call and raises `KnowledgeError` naming the policy and what is wrong, so a
+# bad rule fails loudly at the first step instead of quietly skewing the fused distribution. Here
+# are four typical mistakes.
+
+# %%
+@knowledge_policy(name="multi_hot")
+def multi_hot(obs):  # suggestions as 0/1 flags, not a distribution
+    out = np.zeros((len(obs), 7), np.float32)
+    out[:, [0, 2]] = 1.0
+    return out
+
+
+@knowledge_policy(name="one_at_a_time")
+def one_at_a_time(obs):  # written for a single view, not a batch
+    return np.full(7, 1 / 7)
+
+
+@knowledge_policy(name="negative")
+def negative(obs):  # "discourage forward" by a negative probability
+    out = np.full((len(obs), 7), 1 / 6, np.float32)
+    out[:, 2] = -1 / 6
+    out[:, 3] = 2 / 6
+    return out
+
+
+@knowledge_policy(name="nan_when_empty")
+def nan_when_empty(obs):  # 0/0 when nothing is suggested
+    flags = (obs[..., 0] == OBJECT_TO_IDX["key"]).any(axis=(1, 2)).astype(np.float32)[:, None] * np.ones(7, np.float32)
+    with np.errstate(invalid="ignore"):
+        return flags / flags.sum(1, keepdims=True)
+
+
+caught = {}
+for bad in (multi_hot, one_at_a_time, negative, nan_when_empty):
+    try:
+        KnowledgeSet([bad])(blank, 7)
+    except KnowledgeError as err:
+        caught[bad.name] = str(err)
+        print(f"{bad.name:15} -> KnowledgeError: {err}\n")
+assert set(caught) == {"multi_hot", "one_at_a_time", "negative", "nan_when_empty"}
+assert all(name in msg for name, msg in caught.items())  # every message names the culprit
+
+# %% [markdown]
+# A knowledge set also refuses two policies with the same name (keys are stored by name) and
+# mixing discrete with Gaussian policies.
+
+# %%
+for bad_set in ([look_around, look_around], [look_around, knowledge_policy("g", kind="gaussian")(lambda o: o)]):
+    try:
+        KnowledgeSet(bad_set)
+        raise AssertionError("should have been refused")
+    except KnowledgeError as err:
+        print("KnowledgeError:", err)
+
+# %% [markdown]
+# ## Plugging it into KIAN from the start
+#
+# DoorKey's set plus the new rule: `KnowledgeSet.add` returns a new, still name-ordered set, and
+# `kgrl_min.ppo.train` accepts a set in place of names. We train KIAN with and without it, on the
+# same seed, and keep the weights `kgrl_min` logs per update (`w_look_around` is the mean weight the
+# new rule received over each rollout).
+
+# %%
+ENV = "MiniGrid-DoorKey-5x5-v0"
+base = knowledge_for(ENV)
+plus = base.add(look_around)
+print(base, "->", plus)
+FRAMES = {"smoke": 2048, "tutorial": 30_720, "paper": 75_000}[BUDGET]
+SEEDS = {"smoke": [0], "tutorial": [0], "paper": [0, 1, 2]}[BUDGET]
+
+runs = {}
+for label, kset in (("DoorKey set", base), ("DoorKey set + look_around", plus)):
+    for seed in SEEDS:
+        t = time.perf_counter()
+        actor, hist, _ = train(ENV, "kian", FRAMES, seed=seed, knowledge=kset, progress=False)
+        runs[(label, seed)] = (actor, hist)
+        print(f"{label:26} seed {seed}: {hist[-1]['frames']} frames in {time.perf_counter() - t:.0f} s, "
+              f"last running mean return {hist[-1]['return_mean']:.3f}")
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(11, 3.5))
+for (label, seed), (_, hist) in runs.items():
+    f = [r["frames"] for r in hist]
+    axes[0].plot(f, [r["return_mean"] for r in hist], label=f"{label}, seed {seed}", marker="." if len(f) < 10 else None)
+for seed in SEEDS:
+    hist = runs[("DoorKey set + look_around", seed)][1]
+    f = [r["frames"] for r in hist]
+    for name in ["inner", *plus.names]:
+        axes[1].plot(f, [r[f"w_{name}"] for r in hist], label=name if seed == SEEDS[0] else None,
+                     lw=2.5 if name == "look_around" else 1, marker="." if len(f) < 10 else None)
+axes[0].set_ylabel("running mean return")
+axes[1].set_ylabel("mean weight in the rollout")
+axes[1].set_title("KIAN with the new rule", fontsize=10)
+for ax in axes:
+    ax.set_xlabel("frames")
+    ax.legend(fontsize=7)
+fig.tight_layout()
+plt.show()
+
+hist = runs[("DoorKey set + look_around", SEEDS[0])][1]
+assert "w_look_around" in hist[-1]
+assert abs(sum(hist[-1][f"w_{n}"] for n in ["inner", *plus.names]) - 1) < 1e-4
+print("new rule's mean weight: first update {:.3f}, last update {:.3f}".format(hist[0]["w_look_around"], hist[-1]["w_look_around"]))
+
+# %% [markdown]
+# LOOK_AROUND_PLACEHOLDER
+#
+# ## Plugging it into a trained agent
+#
+# The *incremental* property (Def. 3.5): the knowledge set changes while the agent learns. Take the
+# agent trained without the rule, give it a key for `look_around` (`add_knowledge`: one new
+# $\mathcal{N}(0, I)$ key, every other parameter untouched), and continue training with the larger
+# set. Nothing else about the actor changes; A2T or KoGuN would need new layers.
+
+# %%
+trained, hist_before = runs[("DoorKey set", SEEDS[0])]
+grown = copy.deepcopy(trained)
+grown.add_knowledge("look_around")
+same = all(torch.equal(grown.state_dict()[k], v) for k, v in trained.state_dict().items())
+assert same and set(grown.state_dict()) - set(trained.state_dict()) == {"knowledge_keys.look_around"}
+print("after add_knowledge: every old parameter identical; one new key")
+
+_, hist_after, _ = train(ENV, "kian", FRAMES, seed=SEEDS[0] + 100, knowledge=plus, actor=grown, progress=False)
+offset = hist_before[-1]["frames"]
+fig, axes = plt.subplots(1, 2, figsize=(11, 3.5))
+f_all = [r["frames"] for r in hist_before] + [offset + r["frames"] for r in hist_after]
+axes[0].plot(f_all, [r["return_mean"] for r in hist_before + hist_after], color="tab:red")
+for name in ["inner", *plus.names]:
+    f = ([r["frames"] for r in hist_before] if name != "look_around" else []) + [offset + r["frames"] for r in hist_after]
+    w = ([r[f"w_{name}"] for r in hist_before] if name != "look_around" else []) + [r[f"w_{name}"] for r in hist_after]
+    axes[1].plot(f, w, label=name, lw=2.5 if name == "look_around" else 1, marker="." if len(f) < 10 else None)
+for ax in axes:
+    ax.axvline(offset, color="k", ls="--", lw=1)
+    ax.set_xlabel("frames (dashed: look_around added)")
+axes[0].set_ylabel("running mean return")
+axes[1].set_ylabel("mean weight in the rollout")
+axes[1].legend(fontsize=7)
+fig.tight_layout()
+plt.show()
+print("look_around's mean weight after it was added: first update {:.3f}, last update {:.3f}".format(
+    hist_after[0]["w_look_around"], hist_after[-1]["w_look_around"]))
+assert all(0 < r["w_look_around"] < 1 for r in hist_after)
+
+# %% [markdown]
+# INCREMENTAL_PLACEHOLDER
+#
+# ## Summary
+#
+# * A knowledge policy is any function from a batch of views to a batch of distributions; the
+#   `knowledge_policy` decorator makes one.
+# * `KnowledgeSet` validates every output and names the culprit: shapes, negative values, rows that
+#   do not sum to one, NaNs, duplicate names and mixed kinds are all refused.
+# * A new rule joins KIAN as one new key, from the start or under an agent that has already
+#   trained; its weight in the logs shows whether the agent finds it useful.
+#
+# ## Exercises
+#
+# 1. Write `face_the_door`: when a door is in view but not straight ahead, turn toward it. Does
+#    KIAN weigh it differently from `open_the_door`, which already turns toward doors?
+# 2. Write a deliberately *bad* rule (always `drop`) and add it. How fast does its weight fall?
+# 3. Freeze the new key (`grown.freeze_knowledge("look_around")`) before continuing training.
+#    What does the weight do now, and why can it still change?
+
+# %%
+print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r}.")
