@@ -108,7 +108,9 @@ class Rollout:
 @dataclass
 class EpisodeLog:
     """Returns of finished episodes; ``return_mean`` is rl-starter-files' running mean: the
-    episodes that ended in this update, or the last ``window`` ones if fewer ended."""
+    episodes that ended in this update, or the last ``window`` ones if fewer ended. It stays
+    NaN until ``window`` episodes have ended: early on only the short (successful) episodes
+    have finished, and a mean over one or two of them says nothing."""
 
     window: int
     returns: list = field(default_factory=list)
@@ -124,7 +126,7 @@ class EpisodeLog:
         n = max(self.since_update, self.window)
         r, l = self.returns[-n:], self.lengths[-n:]
         self.since_update = 0
-        if not r:
+        if len(self.returns) < self.window:
             return {"return_mean": float("nan"), "return_std": float("nan"), "episode_len": float("nan")}
         return {"return_mean": float(np.mean(r)), "return_std": float(np.std(r)), "episode_len": float(np.mean(l))}
 
@@ -279,11 +281,13 @@ METRIC_FIELDS = ["update", "frames", "fps", "return_mean", "return_std", "episod
 
 
 def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, cfg: PPOConfig | None = None,
-          metrics_path: str | os.PathLike | None = None, progress: bool = True, actor: ActorCritic | None = None):
+          metrics_path: str | os.PathLike | None = None, progress: bool = True, actor: ActorCritic | None = None,
+          actor_kwargs: dict | None = None):
     """Train ``method`` on ``env_id`` for at least ``frames`` env frames (whole updates).
 
     Returns ``(actor, history, kset)``; ``history`` is one dict per update (the CSV rows).
     ``knowledge``: names of programs (default: the paper's set for the task) or a KnowledgeSet.
+    ``actor_kwargs``: extra constructor arguments of the actor (e.g. KIAN's ``temperature``).
     """
     cfg = cfg or PPOConfig(bc_coef=0.001 if method == "ppo_bc" else 0.0)
     torch.set_num_threads(cfg.threads)
@@ -291,7 +295,7 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
     np.random.seed(seed)
     n_actions = n_actions_of(env_id)
     kset = knowledge if isinstance(knowledge, KnowledgeSet) else knowledge_for(env_id, knowledge, n_actions)
-    actor = actor or make_actor(method, n_actions, kset.names)
+    actor = actor or make_actor(method, n_actions, kset.names, **(actor_kwargs or {}))
     algo = PPO(env_id, actor, kset, cfg, seed)
     per_update = cfg.n_steps * cfg.n_envs
     n_updates = max(1, -(-frames // per_update))

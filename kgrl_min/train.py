@@ -36,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--knowledge", type=parse_knowledge, default=None,
                    help="comma-separated knowledge-program names (default: the paper's set for the task)")
     p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    p.add_argument("--temperature", type=float, default=None,
+                   help="KIAN: divide the cosine weight logits by this before the softmax (paper: 1)")
     g = p.add_argument_group("PPO settings (MiniGrid; defaults: rl-starter-files as in the paper)")
     from .ppo import PPOConfig
 
@@ -70,8 +72,14 @@ def main(argv=None) -> int:
     cfg = PPOConfig(**{"bc_coef": 0.001 if args.method == "ppo_bc" else 0.0, **overrides})
     args.out.mkdir(parents=True, exist_ok=True)
     try:
+        actor_kwargs = {}
+        if args.temperature is not None:
+            if not args.method.startswith("kian"):
+                parser.error("--temperature applies to kian and kian_naive only")
+            actor_kwargs["temperature"] = args.temperature
         actor, history, kset = train(args.env, args.method, args.frames, args.seed, args.knowledge, cfg,
-                                     metrics_path=args.out / "metrics.csv", progress=not args.no_progress)
+                                     metrics_path=args.out / "metrics.csv", progress=not args.no_progress,
+                                     actor_kwargs=actor_kwargs)
     except KnowledgeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
