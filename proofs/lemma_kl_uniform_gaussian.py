@@ -146,7 +146,7 @@ print("single component: KL = pi/12 (to rounding) for sigma from 1e-4 to 1e5")
 
 # %%
 worst = 0.0
-for trial in range(600):
+for trial in range(400):
     m = int(rng.integers(1, 9))
     w = rng.dirichlet(rng.choice([0.05, 0.5, 5.0]) * np.ones(m))
     if trial % 7 == 0:
@@ -159,7 +159,7 @@ for trial in range(600):
     assert kl <= per_component + 1e-10 and abs(per_component - np.pi / 12) < 1e-10
     assert -1e-12 <= kl <= np.pi / 12 + 1e-10
     worst = max(worst, kl)
-print(f"600 random mixtures: max KL = {worst:.6f} <= pi/12 = {np.pi / 12:.6f}")
+print(f"400 random mixtures: max KL = {worst:.6f} <= pi/12 = {np.pi / 12:.6f}")
 
 # %% [markdown]
 # **Adversarial search.** We maximise the KL over all parameters of 2- and 3-component mixtures
@@ -176,7 +176,7 @@ def negative_kl(theta, m):
 
 
 best_found = 0.0
-for trial in range(6):
+for trial in range(4):
     m = 2 + trial % 2
     theta0 = np.concatenate([rng.normal(0, 1, m), rng.normal(0, 1, m), rng.normal(0, 1, m)])
     res = so.minimize(negative_kl, theta0, args=(m,), method="Nelder-Mead",

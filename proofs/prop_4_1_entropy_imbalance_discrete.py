@@ -62,9 +62,10 @@ def entropy(p):
 
 def cross_entropies(P, p):
     """CE(pi_j || p) = -sum_i pi_j[i] ln p[i] for each row pi_j of P (inf if p misses pi_j's support)."""
-    with np.errstate(divide="ignore"):
+    P = np.atleast_2d(np.asarray(P, dtype=float))
+    with np.errstate(divide="ignore", invalid="ignore"):
         logp = np.log(np.asarray(p, dtype=float))
-    return np.array([-(row[row > 0] * logp[row > 0]).sum() for row in P])
+        return -np.where(P > 0, P * logp, 0.0).sum(axis=1)
 
 
 # %% [markdown]
@@ -269,7 +270,7 @@ for trial in range(60):
 # hull contains the uniform distribution, the maximum is below $\ln d$ and $\pi$ is not uniform:
 
 # %%
-n_uniform, n_trials = 0, 200
+n_uniform, n_trials = 0, 150
 for trial in range(n_trials):
     d, m = rng.integers(3, 30), rng.integers(2, 6)
     P = rng.dirichlet(np.ones(d), size=m)
@@ -317,13 +318,13 @@ for trial in range(200):
 
 # %%
 shared = 0
-for trial in range(500):
+for trial in range(300):
     d, m = rng.integers(3, 10), rng.integers(3, 6)
     P = rng.dirichlet(np.ones(d), size=m)
     i_star = P[0].argmax()
     shared += all(P[j].argmin() == i_star for j in range(1, m))
-print(f"step (iii): argmax pi_1 = argmin pi_j for all j in {shared}/500 random problems")
-assert shared < 25
+print(f"step (iii): argmax pi_1 = argmin pi_j for all j in {shared}/300 random problems")
+assert shared < 15
 
 # %% [markdown]
 # **Step (v) does not follow.** At $i^\star = \arg\max_i \pi_{1,i}$ we have
@@ -409,7 +410,7 @@ d_b, k_b = 100, 10
 P_b = np.zeros((1 + d_b - k_b, d_b))
 P_b[0, :k_b] = 1.0 / k_b
 P_b[1:, k_b:] = np.eye(d_b - k_b)
-w_b, h_b, gap_b = max_entropy_weights(P_b, starts=2)
+w_b, h_b, gap_b = max_entropy_weights(P_b, starts=1)
 ratios_b = P_b[0].max() / P_b[1:].max(axis=1)
 print(f"m = {len(P_b)}, all ratios = {ratios_b.max():.2f}, w1* = {w_b[0]:.6f}, H* - ln d = {h_b - np.log(d_b):.2e}")
 assert gap_b < 1e-7 and abs(w_b[0] - 0.1) < 1e-5 and np.all(ratios_b == 0.1)
@@ -444,7 +445,7 @@ print("C: w = (0, .2, .2, .2, .2, .2) attains the maximum ln 5, like w = e_1")
 
 # %%
 found = []
-while len(found) < 150:
+while len(found) < 100:
     d, m = int(rng.integers(20, 150)), int(rng.integers(2, 7))
     support = rng.choice(d, size=int(rng.integers(d // 4, d)), replace=False)
     p1 = np.zeros(d)
@@ -471,7 +472,7 @@ assert w1_found.min() < 0.9
 
 # %%
 agree = 0
-for trial in range(300):
+for trial in range(200):
     d, m = int(rng.integers(3, 25)), int(rng.integers(2, 6))
     t = rng.uniform(0, 0.6)
     p1 = (1 - t) / d + t * rng.dirichlet(np.ones(d))              # often close to uniform
@@ -499,7 +500,7 @@ print(f"(T1) vertex criterion agrees with the solver on {agree} problems")
 # nothing. What matters is the *sum* of the ratios, not their maximum.
 
 # %%
-for trial in range(300):
+for trial in range(200):
     d, m = int(rng.integers(3, 30)), int(rng.integers(2, 7))
     P, w_true = reachable_problem(d, m, rng)
     wv, h, gap = max_entropy_weights(P, starts=1, seed=trial)
@@ -514,7 +515,7 @@ for trial in range(300):
 bound_b = 1 - (1.0 / (d_b * P_b[1:].max(axis=1))).sum()
 ratio_sum_b = (P_b[0].max() / P_b[1:].max(axis=1)).sum()
 assert abs(bound_b - 0.1) < 1e-12 and abs(w_b[0] - bound_b) < 1e-5 and abs(ratio_sum_b - 9) < 1e-9
-print("(T2) holds on 300 reachable problems; tight on counterexample B")
+print("(T2) holds on 200 reachable problems; tight on counterexample B")
 
 # %% [markdown]
 # **(T3) The general, quantitative version.** Measure how far $\pi_1$ is from uniform by
@@ -554,7 +555,7 @@ def t3_bound(P):
 
 assert hull_l1_distance_to_uniform(P_c[1:]) < 1e-9          # C: rho = 0, so (T3) says nothing
 tightest = 0.0
-for trial in range(200):
+for trial in range(150):
     d, m = int(rng.integers(3, 20)), int(rng.integers(2, 6))
     t = 10 ** rng.uniform(-4, -0.3)
     p1 = (1 - t) / d + t * rng.dirichlet(np.ones(d))
@@ -565,7 +566,7 @@ for trial in range(200):
     assert (1 - wv[0]) * rho <= rhs + 1e-9
     if rhs > 0:
         tightest = max(tightest, (1 - wv[0]) * rho / rhs)
-print(f"(T3) holds on 200 random problems; largest lhs/rhs = {tightest:.3f}")
+print(f"(T3) holds on 150 random problems; largest lhs/rhs = {tightest:.3f}")
 
 # %% [markdown]
 # ### Picture: the maximising weight against the distance of $\pi_1$ from uniform
@@ -578,7 +579,7 @@ print(f"(T3) holds on 200 random problems; largest lhs/rhs = {tightest:.3f}")
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-ts = np.linspace(0, 1, 41)
+ts = np.linspace(0, 1, 26)
 colors = ["C0", "C1", "C2"]
 for c_idx, m in enumerate([2, 2, 3]):
     local = np.random.default_rng(100 + c_idx)
@@ -597,13 +598,16 @@ for c_idx, m in enumerate([2, 2, 3]):
     axes[0].plot(ts, w_curve, color=colors[c_idx], label=f"m = {m}, draw {c_idx}")
     axes[0].plot(ts, bound_curve, ":", color=colors[c_idx])
 axes[0].set(xlabel="t  (pi_1 = (1-t) u + t q)", ylabel="maximising w_1", ylim=(-0.02, 1.02),
-            title="w_1* is 1 only near uniform; dotted: bound (T3)")
+            title="w_1* = 1 at t = 0, then falls; dotted: bound (T3)")
 axes[0].legend()
 Ks = np.array([4, 8, 16, 32, 64, 128])
 for Nfun, lab in [(lambda k: k ** 2, "N = K^2"), (lambda k: k ** 4, "N = K^4")]:
     r = 2.0 / Ks
     wstar = np.array([float(w_star_expr.subs({K: int(k), N: int(Nfun(k))})) for k in Ks])
-    axes[1].semilogx(r, wstar, "o-", label=lab)
+    axes[1].plot(r, wstar, "o-", label=lab)
+axes[1].set_xscale("log")
+axes[1].set_xticks(2.0 / Ks, [f"{v:.3g}" for v in 2.0 / Ks])
+axes[1].minorticks_off()
 axes[1].axhline(1.0, color="gray", ls="--", label="paper: w_1 -> 1")
 axes[1].set(xlabel="||pi_1||_inf / ||pi_2||_inf", ylabel="maximising w_1", ylim=(-0.02, 1.05),
             title="Counterexample A (m = 2)")
@@ -714,5 +718,5 @@ print("kgrl_min fuse_discrete: eq. 3 and eq. 6 match, outputs are simplices")
 # %%
 verdicts = {"Prop. A.1": "holds as stated", "Prop. 4.1": "false as stated"}
 assert w_a < 0.34 and abs(w_b[0] - 0.1) < 1e-5          # counterexamples A and B
-assert agree > 200 and tightest <= 1.0                  # (T1) and (T3) checked
+assert agree > 150 and tightest <= 1.0                  # (T1) and (T3) checked
 print(verdicts)

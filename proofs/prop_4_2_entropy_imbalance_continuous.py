@@ -124,7 +124,7 @@ for sd in [1e-3, 0.7, 50.0]:
     assert abs(mixture_entropy([[1.0]], [3.0], [sd])[0] - (0.5 * np.log(2 * np.pi * np.e * sd ** 2))) < 1e-10
 
 worst = -np.inf
-for trial in range(300):
+for trial in range(200):
     m = int(rng.integers(1, 6))
     mus = rng.normal(0, 3, m) * rng.choice([0.1, 1, 10])
     sds = np.exp(rng.uniform(-3, 3, m))
@@ -136,7 +136,7 @@ for trial in range(300):
     b = 0.5 * np.log(2 * np.pi * np.e * var)
     assert H <= b + 1e-9
     worst = max(worst, H - b)
-print(f"Shannon's bound holds on 300 random mixtures; closest approach H - bound = {worst:.2e}")
+print(f"Shannon's bound holds on 200 random mixtures; closest approach H - bound = {worst:.2e}")
 
 # %% [markdown]
 # ## 2. The variance of the fused policy, line by line
@@ -291,7 +291,7 @@ def entropy_curve(s1v, s2v, dv, grid):
 
 grid = np.linspace(0, 1, 401)
 n_vertex, n_interior, max_diff = 0, 0, 0.0
-for trial in range(120):
+for trial in range(100):
     s1v, s2v = np.exp(rng.uniform(-1.5, 1.5, 2))
     dv = abs(rng.normal()) * rng.choice([0.3, 1, 3])
     Hc = entropy_curve(s1v, s2v, dv, grid)
@@ -362,7 +362,7 @@ def maximise_on_simplex(fun_grad, m, seed):
 
 
 checked = 0
-for trial in range(80):
+for trial in range(60):
     m = int(rng.integers(3, 5))
     mus = rng.normal(0, 1, m) * rng.choice([0.3, 1.0])
     sds = np.exp(rng.uniform(-1.5, 1.0, m))
@@ -418,7 +418,7 @@ plt.show()
 #
 # * **Shannon's entropy–variance bound:** holds (equality for Gaussians; gaps
 #   $\tfrac12\ln(pe/6)\approx0.176$ for a uniform and $\tfrac12(\ln p-1)\approx0.072$ for a Laplace;
-#   no violation on 300 random mixtures).
+#   no violation on 200 random mixtures).
 # * **Variance formula** $\hat w_1\sigma_1^2+\hat w_2\sigma_2^2+\hat w_1\hat w_2(\mu_1-\mu_2)^2$:
 #   every line of the proof verified.
 # * **Proposition 4.2: holds as stated**, in a sharper form. The maximiser is

@@ -60,7 +60,10 @@ g1, g2 = sp.diff(V, mu1), sp.diff(V, mu2)
 assert sp.simplify(g1 - 2 * w * (1 - w) * (mu1 - mu2)) == 0 and sp.simplify(g1 + g2) == 0
 assert sp.simplify(sp.diff(V, mu1, mu2) + 2 * w * (1 - w)) == 0
 Delta_t = sp.Function("Delta")
-ode = sp.Eq(Delta_t(t).diff(t), g1.subs(mu1 - mu2, Delta_t(t)).subs(mu1, mu2 + Delta_t(t)) - g2.subs(mu1, mu2 + Delta_t(t)))
+# d Delta / dt = d mu1/dt - d mu2/dt = g1 - g2, written in terms of Delta
+rate = sp.simplify((g1 - g2).subs(mu1, mu2 + Delta_t(t)))
+assert sp.simplify(rate - 4 * w * (1 - w) * Delta_t(t)) == 0
+ode = sp.Eq(Delta_t(t).diff(t), rate)
 sol = sp.dsolve(ode, Delta_t(t), ics={Delta_t(0): D0})
 assert sp.simplify(sol.rhs - D0 * sp.exp(4 * w * (1 - w) * t)) == 0
 print("gradient flow:", sol)
