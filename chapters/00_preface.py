@@ -80,11 +80,14 @@
 # The chapters are Jupytext "percent" notebooks: ordinary Python files whose cells start with
 # `# %%`. Any of these works, from the repository root after the set-up in the README:
 #
-# * **Jupyter**: `jupyter lab`, then open `chapters/01_kgrl_problem.py` *as a notebook*
-#   (right-click, "Open With", "Notebook"; Jupytext ships that option).
+# * **Jupyter**: `pip install jupyterlab` (it is not in `requirements.txt`), start `jupyter lab`,
+#   then open `chapters/01_kgrl_problem.py` *as a notebook* (right-click, "Open With",
+#   "Notebook"; Jupytext, which is installed, adds that option).
 # * **VS Code**: open the file; the `# %%` markers become runnable cells ("Run Cell").
 # * **Plain Python**: `python chapters/01_kgrl_problem.py` runs it top to bottom (figures are
 #   drawn but not shown).
+#
+# Each chapter finds `kgrl_min` by itself when run from anywhere inside the checkout.
 #
 # ## Budgets
 #
@@ -110,6 +113,14 @@ import time
 T0 = time.perf_counter()
 BUDGET = os.environ.get("KGRL_BUDGET", "tutorial")
 assert BUDGET in {"smoke", "tutorial", "paper"}, f"KGRL_BUDGET={BUDGET!r}"
+
+try:
+    import kgrl_min  # installed, or the repository root is on PYTHONPATH
+except ImportError:  # running from a checkout: put the repository root on the path
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "kgrl_min").is_dir())))
 
 
 def cpu_name() -> str:

@@ -16,8 +16,8 @@
 # **Overview.** Chapter 3 produced weights $\hat w_{t,e}$. This chapter turns weights and policies
 # into one action distribution. The obvious way, a weighted average (eq. 3), has a flaw the paper
 # calls **entropy imbalance** (Prop. 4.1): an agent that is rewarded for entropy, as PPO's entropy
-# bonus does, is pushed to put all its weight on whichever policy is most uniform, usually its own
-# untrained inner policy, and so to ignore the knowledge. We show this with numbers on real
+# bonus does, is pushed to put its weight on whichever policies are closest to uniform, such as its
+# own untrained inner policy, and so to ignore the knowledge wherever the knowledge has an opinion. We show this with numbers on real
 # MiniGrid states, then build the paper's fix (eqs. 5-7), show why it removes the push, assemble
 # KIAN's complete discrete actor from scratch and check it is `kgrl_min`'s, and end with a short
 # training run that compares the two fusions.
@@ -32,6 +32,14 @@ import time
 T0 = time.perf_counter()
 BUDGET = os.environ.get("KGRL_BUDGET", "tutorial")
 assert BUDGET in {"smoke", "tutorial", "paper"}, f"KGRL_BUDGET={BUDGET!r}"
+
+try:
+    import kgrl_min  # installed, or the repository root is on PYTHONPATH
+except ImportError:  # running from a checkout: put the repository root on the path
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "kgrl_min").is_dir())))
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -85,11 +93,15 @@ print("eq. (3) == kgrl_min.actors.fuse_discrete(beta=None)")
 # %% [markdown]
 # ## Entropy imbalance, measured
 #
-# **Proposition 4.1.** If $\pi = \sum_j \hat w_j \pi_j$ as in (3), the entropy of $\pi$ is
-# maximised, and $\lVert \pi_1 \rVert_\infty \ll \lVert \pi_j \rVert_\infty$ for all $j \neq 1$,
-# then $\hat w_1 \to 1$. (The most uniform policy is the one with the smallest largest
-# probability.) The symbolic check of this proposition is in the appendix:
-# [Prop. 4.1, entropy imbalance](../proofs/prop_4_1_entropy_imbalance_discrete.md).
+# **Proposition 4.1** (as the paper states it). If $\pi = \sum_j \hat w_j \pi_j$ as in (3), the
+# entropy of $\pi$ is maximised, and $\lVert \pi_1 \rVert_\infty \ll \lVert \pi_j \rVert_\infty$ for
+# all $j \neq 1$, then $\hat w_1 \to 1$.
+#
+# The appendix checks this symbolically and finds it **false as stated**, with counterexamples,
+# and proves corrected versions; the message that survives is that maximising the entropy favours
+# a policy that is close to uniform in absolute terms
+# ([Prop. 4.1, entropy imbalance](../proofs/prop_4_1_entropy_imbalance_discrete.md)). That
+# weaker form is all the argument below needs.
 #
 # In KIAN the most uniform policies are the untrained inner policy (a fresh network outputs nearly
 # uniform probabilities) and any rule that has *no opinion* in the state (exactly uniform). A rule
@@ -352,7 +364,7 @@ for method, fusion in (("kian", "modified"), ("kian_naive", "naive")):
 # %%
 from kgrl_min.ppo import train
 
-FRAMES = {"smoke": 2 * 2048, "tutorial": 60_000, "paper": 75_000}[BUDGET]
+FRAMES = {"smoke": 2048, "tutorial": 60_000, "paper": 75_000}[BUDGET]
 runs = {}
 for method in ("kian_naive", "kian"):
     t = time.perf_counter()
@@ -380,21 +392,33 @@ for hist in runs.values():
     assert all(0 < r["w_inner"] < 1 for r in hist)
     cols = [k for k in hist[-1] if k.startswith("w_")]
     assert abs(sum(hist[-1][k] for k in cols) - 1) < 1e-4, cols  # the logged weights are a distribution
-w_naive_end = np.mean([r["w_inner"] for r in runs["kian_naive"][-3:]])
-w_mod_end = np.mean([r["w_inner"] for r in runs["kian"][-3:]])
-print(f"mean inner weight over the last 3 updates: naive {w_naive_end:.3f}, modified {w_mod_end:.3f}")
+early = {m: np.mean([r["return_mean"] for r in h[:3]]) for m, h in runs.items()}
+late = {m: np.mean([r["return_mean"] for r in h[-3:]]) for m, h in runs.items()}
+w_end = {m: np.mean([r["w_inner"] for r in h[-3:]]) for m, h in runs.items()}
+for m in runs:
+    print(f"{m:10}: running mean return, first 3 updates {early[m]:.3f}, last 3 {late[m]:.3f}; "
+          f"inner weight over the last 3 updates {w_end[m]:.3f}")
+if BUDGET != "smoke":
+    assert early["kian_naive"] > early["kian"]  # sharp rules steer from the first step
+    assert min(late.values()) > 0.8  # both learn the task within the budget
 
 # %% [markdown]
-# The printed numbers are this run's. At the tutorial budget, in the runs made while writing this
-# chapter, the two fusions differ mainly in how fast the return rises, while the inner weight
-# stays below the cosine cap of 0.71 in both (Chapter 3): with cosine scores neither fusion can hand
-# everything to $\pi_{in}$, which blunts the imbalance the proposition describes for unbounded
-# weights. Chapter 5 trains both fusions on more seeds.
+# What to look for, with the numbers printed above. The naive fusion passes the rules to the
+# policy as they are, sharp, so from the first update it behaves much like the knowledge alone
+# (Chapter 1's BC). The modified fusion starts with $\beta$ well below 1 (measured earlier in this
+# chapter), so its rules enter nearly flat and it starts close to plain PPO, catching up as the
+# query and keys grow. In the run made while writing this chapter (tutorial budget, seed 0) the
+# naive fusion started near 0.7, the modified one near 0, and both passed 0.9 by 60K frames.
+# Neither drove its inner weight toward 1: the imbalance of Prop. 4.1 is real for free weights,
+# but here the cosine cap of Chapter 3 and the reward term keep it in check. One seed on the
+# smallest DoorKey is not the paper's ablation (Fig. 5: ten seeds, with the harm growing with task
+# complexity); exercise 3 below is the next step toward it.
 #
 # ## Summary
 #
-# * The weighted average (3) lets an entropy bonus buy entropy by shifting weight to the most
-#   uniform policy, which is usually the untrained inner one (Prop. 4.1, shown numerically above).
+# * The weighted average (3) lets an entropy bonus buy entropy by shifting weight to the policies
+#   closest to uniform: the untrained inner one and rules with no opinion (Prop. 4.1 in its
+#   corrected form, shown numerically above).
 # * The modified fusion (5)-(7) splits query and key into direction (the cosine weight) and length
 #   (the rule's inverse temperature $\beta$); entropy can then be had by flattening rules, not by
 #   abandoning them.

@@ -32,6 +32,14 @@ T0 = time.perf_counter()
 BUDGET = os.environ.get("KGRL_BUDGET", "tutorial")
 assert BUDGET in {"smoke", "tutorial", "paper"}, f"KGRL_BUDGET={BUDGET!r}"
 
+try:
+    import kgrl_min  # installed, or the repository root is on PYTHONPATH
+except ImportError:  # running from a checkout: put the repository root on the path
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "kgrl_min").is_dir())))
+
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
 
@@ -88,19 +96,19 @@ print(PLAN, f"{WORKERS} worker process(es)")
 
 
 def run(env_id, method, frames, seed):
-    """One training run; returns the per-update history (the same rows as metrics.csv)."""
+    """One training run: the per-update history (the rows of metrics.csv) and the trained weights."""
     torch.set_num_threads(1)
-    _, history, _ = train(env_id, method, frames, seed=seed, progress=False)
-    return history
+    actor, history, _ = train(env_id, method, frames, seed=seed, progress=False)
+    return history, actor.state_dict()
 
 
 jobs = [(e, m, f, s) for e, f in PLAN["tasks"].items() for m in METHODS for s in PLAN["seeds"]]
 t = time.perf_counter()
-histories = {}
+histories, weights = {}, {}
 with ProcessPoolExecutor(WORKERS, mp_context=mp.get_context("fork")) as pool:
     futures = {job: pool.submit(run, *job) for job in jobs}
     for job in tqdm(jobs, desc="training runs"):
-        histories[job[:2] + (job[3],)] = futures[job].result()
+        histories[job[:2] + (job[3],)], weights[job[:2] + (job[3],)] = futures[job].result()
 print(f"{len(jobs)} runs, {sum(h[-1]['frames'] for h in histories.values())} frames in {time.perf_counter() - t:.0f} s")
 
 # %% [markdown]
@@ -187,22 +195,33 @@ if BUDGET != "smoke":
     assert kian_last > ppo_last  # the sample-efficiency claim, at this budget
 
 # %% [markdown]
-# RESULTS_PLACEHOLDER
+# How to read this, with the numbers above as the source of truth. In the runs made while writing
+# this chapter (tutorial budget: DoorKey-5x5, 40K frames, 3 seeds) every method that uses the
+# knowledge beat plain PPO, whose seeds mostly had not yet left the flat start. A2T started
+# highest: its plain mixture (eq. 3) passes the rules on sharp, so it begins near the knowledge
+# alone, like the naive fusion of Chapter 4, and it was first to 0.9 on every seed. KoGuN reached
+# 0.9 at about 36K frames. KIAN rose steadily from the first updates but had not reached 0.9 by
+# 40K frames (last-quarter return about 0.83). So at this budget we reproduce the paper's
+# qualitative claim that knowledge makes learning more sample-efficient than RL, but *not* its
+# ranking, in which KIAN leads on DoorKey-5x5 (Fig. 3: 75K frames, 10 seeds). One reason is
+# visible in Chapter 4: KIAN's modified fusion starts with $\beta < 1$, so its rules enter nearly
+# flat, and it has to learn to sharpen them. The `paper` budget, or more seeds, is the honest test.
 #
 # ## What KIAN attends to along an episode
 #
 # The weights are state-dependent, so the interesting question is *when* KIAN trusts which policy.
-# We retrain KIAN on DoorKey-5x5 for the first seed (the training runs above ran in worker
-# processes, which keep their networks), play one episode with it, and record the weights $\hat w$
-# of every policy at every step, along with the task's hidden progress: has the agent picked up
-# the key, has it opened the door?
+# We load the KIAN trained above on DoorKey-5x5 with the first seed, play one episode with it, and
+# record the weights $\hat w$ of every policy at every step, along with the task's hidden progress:
+# has the agent picked up the key, has it opened the door?
 
 # %%
 env_id = "MiniGrid-DoorKey-5x5-v0"
-frames = PLAN["tasks"].get(env_id, 2048)
-kian, hist, kset = train(env_id, "kian", frames, seed=PLAN["seeds"][0], progress=False)
+kset = knowledge_for(env_id)
+kian = make_actor("kian", 7, kset.names)
+kian.load_state_dict(weights[(env_id, "kian", PLAN["seeds"][0])])
 kian.eval()
-print(f"retrained: {hist[-1]['frames']} frames, last running mean return {hist[-1]['return_mean']:.3f}")
+hist = histories[(env_id, "kian", PLAN["seeds"][0])]
+print(f"KIAN, seed {PLAN['seeds'][0]}: trained {hist[-1]['frames']} frames, last running mean return {hist[-1]['return_mean']:.3f}")
 
 
 def play(actor, seed):
@@ -225,14 +244,15 @@ def play(actor, seed):
     return rows, total, term and reward > 0
 
 
-episode, ep_return, success = None, None, None
-for seed in range(1000, 1020):  # the first episode that reaches the goal, if any does
-    episode, ep_return, success = play(kian, seed)
-    if success:
-        break
+N_EPISODES = 5 if BUDGET == "smoke" else 20
+played = [play(kian, seed) for seed in range(1000, 1000 + N_EPISODES)]
+print(f"{N_EPISODES} episodes: mean return {np.mean([p[1] for p in played]):.3f}, "
+      f"reached the goal in {sum(p[2] for p in played)}")
+# the episode to draw: the first that reaches the goal (else the first)
+episode, ep_return, success = next((p for p in played if p[2]), played[0])
 W = np.stack([r[0] for r in episode])  # (steps, 1 + K)
 names = ["inner", *kset.names]
-print(f"episode of {len(episode)} steps, return {ep_return:.3f}, reached the goal: {success}")
+print(f"drawn: an episode of {len(episode)} steps, return {ep_return:.3f}, reached the goal: {success}")
 assert W.shape == (len(episode), 1 + len(kset)) and np.allclose(W.sum(1), 1, atol=1e-5)
 
 # %%
@@ -254,13 +274,31 @@ ax.set_title(f"KIAN on DoorKey-5x5 after {hist[-1]['frames']} frames: who is tru
 fig.tight_layout()
 plt.show()
 
-phase = np.array([2 if r[2] else (1 if r[1] else 0) for r in episode])
+# the same, averaged over every step of all the episodes played, by phase of the task
+W_all = np.stack([r[0] for p in played for r in p[0]])
+phase = np.array([2 if r[2] else (1 if r[1] else 0) for p in played for r in p[0]])
+phase_means = {}
 for p, label in enumerate(["before the key", "key, door shut", "door open"]):
     if (phase == p).any():
-        print(f"{label:15}: mean weights " + ", ".join(f"{n} {w:.2f}" for n, w in zip(names, W[phase == p].mean(0))))
+        phase_means[p] = dict(zip(names, W_all[phase == p].mean(0)))
+        print(f"{label:15} ({int((phase == p).sum()):4} steps): mean weights "
+              + ", ".join(f"{n} {w:.2f}" for n, w in phase_means[p].items()))
+if BUDGET != "smoke":
+    assert set(phase_means) == {0, 1, 2}
+    # once the door is open, the goal rule gains weight and the door rule loses it
+    assert phase_means[2]["go_to_the_goal"] > max(phase_means[0]["go_to_the_goal"], phase_means[1]["go_to_the_goal"])
+    assert phase_means[2]["open_the_door"] < phase_means[1]["open_the_door"]
 
 # %% [markdown]
-# WEIGHTS_PLACEHOLDER
+# In the run made while writing this chapter (tutorial budget, seed 0, 20 episodes), the weights
+# followed the task's structure only in part. `open_the_door` was the most trusted rule from the
+# start of an episode until the door was open, *including* before the key was picked up, where
+# `pick_up_the_key` never led; once the door was open, `go_to_the_goal` gained weight (about 0.24,
+# from about 0.15) and `open_the_door` lost it (to about 0.23, from 0.40). The inner policy kept a
+# large share throughout. So the trained query does switch between rules as the episode unfolds,
+# but less crisply than in the supervised toy of Chapter 3; with 40K frames of PPO the attention
+# has had little signal about *which* of two rules that point the same way deserves the credit.
+# The asserts above check the two changes at the door, at the tutorial budget.
 #
 # ## Summary
 #

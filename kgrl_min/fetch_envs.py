@@ -16,7 +16,9 @@ Rendering is never needed: leave ``MUJOCO_GL`` unset (or ``egl``); ``osmesa`` fa
 
 Vectorisation: Fetch episodes all last exactly 50 steps and never terminate early, so a batch of
 ``n`` envs reset together stays in lockstep. :class:`FetchBatch` steps them from a plain Python
-list (cheaper than Gymnasium's vector env on 2 cores, FACTS.md) and returns stacked arrays.
+list (for MiniGrid that was cheaper than Gymnasium's vector env on 2 cores, FACTS.md) and
+returns stacked arrays. SAC makes one gradient step per env step, so one env is the default;
+evaluation runs its episodes 10 at a time to batch the actor's forward passes.
 """
 from __future__ import annotations
 

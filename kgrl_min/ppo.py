@@ -6,7 +6,7 @@ Adam(lr 1e-3, eps 1e-8), gamma 0.99, GAE lambda 0.95, clip 0.2 on the ratio and 
 entropy 0.01, value 0.5, gradient norm 0.5, no advantage normalisation, no recurrence.
 An episode's end (terminated or truncated) cuts the bootstrap, as there.
 
-The loss is computed on the actor's *fused* distribution pi(.|s) (eq. 6 for KIAN), so the
+The loss is computed on the actor's *fused* distribution pi(.|s) (eq. 5 for KIAN), so the
 entropy bonus is that of the fused policy, and log-probabilities are log pi(a|s).
 With ``bc_coef > 0`` (method ``ppo_bc``) the loss adds ``bc_coef * KL(pi_G || pi)``, where pi_G
 is the uniform mixture of the knowledge set (RL+BC; the reference uses 0.001).
@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from .actors import ActorCritic, make_actor
 from .envs import make_vec_env

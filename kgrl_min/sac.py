@@ -43,10 +43,9 @@ import argparse
 import csv
 import json
 import math
-import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 import torch
@@ -545,6 +544,8 @@ def train_cli(args, parser) -> int:
 
     if args.method not in FETCH_METHODS:
         parser.error(f"--method {args.method!r} is not a Fetch method; choose from {', '.join(FETCH_METHODS)}")
+    if getattr(args, "temperature", None) is not None:
+        parser.error("--temperature is for MiniGrid KIAN; continuous KIAN uses raw dot products (c = 1, Algorithm 1)")
     ppo_given = sorted(k[4:] for k, v in vars(args).items() if k.startswith("ppo_") and v is not None)
     if ppo_given:
         parser.error(f"PPO options {ppo_given} do not apply to Fetch; use --preset and --sac-* options")

@@ -14,7 +14,7 @@
 # %% [markdown]
 # # Lemma (App. A): a mixture of uniforms is within $p/12$ nats of a Gaussian mixture
 #
-# **The idea.** To get a cheap action probability for continuous KIAN (eq. 9), the paper replaces
+# **The idea.** To get a cheap action probability for continuous KIAN (eq. 8), the paper replaces
 # each Gaussian $\mathcal N(\mu_j,\sigma_j^2)$ by a uniform distribution on
 # $[\mu_j-\gamma_j,\mu_j+\gamma_j]$. The uniform has the same height as the Gaussian's peak, so
 # $\gamma_j = 1/(2\mathcal N(\mu_j;\mu_j,\sigma_j^2))$. This lemma bounds the cost of that
@@ -86,7 +86,7 @@ print("KL(U || N) =", kl_value, "=", float(kl_value))
 # This is minimised at $c = \sqrt3\,\sigma$ (the uniform with the *same variance*), with value
 # $\tfrac12\ln(pe/6)\approx0.176 < p/12$. The paper's peak-matching $\gamma$ is not the
 # KL-optimal choice. It is chosen so that $\mathcal U(a;\mu\pm\gamma) = \mathcal N(\mu;\mu,\sigma^2)$,
-# which is what eq. 9 needs.
+# which is what eq. 8 needs.
 
 # %%
 kl_c = kl_before_subst.subs(g, c)

@@ -619,7 +619,7 @@ plt.show()
 # %% [markdown]
 # ## 7. The remedy of Sec. 4.4 and the library
 #
-# KIAN replaces each $\pi_{g_j}$ by $\mathrm{softmax}(\beta_{g_j}\pi_{g_j})$ (eq. 6). The text says
+# KIAN replaces each $\pi_{g_j}$ by $\mathrm{softmax}(\beta_{g_j}\pi_{g_j})$ (eq. 5). The text says
 # that a smaller $\beta$ gives a more uniform, higher-entropy distribution. For
 # $p(\beta)=\mathrm{softmax}(\beta x)$ one has $\frac{dH}{d\beta} = -\beta\,\mathrm{Var}_{p}(x)$, so
 # $H$ is non-increasing in $\beta \ge 0$ and equals $\ln d$ at $\beta = 0$. SymPy checks the
@@ -651,7 +651,7 @@ print("dH/dbeta = -beta Var_p(x): entropy of softmax(beta pi) decreases in beta 
 
 # %% [markdown]
 # **The library's fusion.** `kgrl_min.actors.kian.fuse_discrete` implements eq. 3
-# (`beta=None`) and eq. 6. On random inputs we check that it matches the equations written out by
+# (`beta=None`) and eq. 5. On random inputs we check that it matches the equations written out by
 # hand, that its output is a probability simplex, and that with eq. 3 it reproduces the
 # maximum-entropy mixture of counterexample A.
 
@@ -687,7 +687,7 @@ P_lib = torch.tensor(counterexample_a(20, 400))
 w_lib = torch.tensor([[w_a, 1 - w_a]], dtype=torch.float64)
 fused = fuse_discrete(P_lib[:1], P_lib[1:][None], w_lib).numpy()[0]
 assert abs(entropy(fused) - np.log(60)) < 1e-12
-print("kgrl_min fuse_discrete: eq. 3 and eq. 6 match, outputs are simplices")
+print("kgrl_min fuse_discrete: eq. 3 and eq. 5 match, outputs are simplices")
 
 # %% [markdown]
 # ## Verdict

@@ -17,12 +17,12 @@
 # **The idea.** Continuous KIAN samples an action in two stages. It first picks a policy $e$ with
 # the weights. It then takes $a_t = a_{t,in}\sim\pi_{in}$ if $e = in$, or $a_t = \mu_{t,g_j}$
 # (the knowledge policy's mean) if $e = g_j$. For the entropy term it needs a probability of
-# $a_t$. The exact one is the mixture density (eq. 10 in the paper, called *exact* below)
+# $a_t$. The exact one is the mixture density (eq. 9 in the paper, called *exact* below)
 # $$\pi^{\rm exact}(a_t) = \hat w_{in}\pi_{in}(a_t) + \textstyle\sum_j\hat w_{g_j}\pi_{g_j}(a_t).$$
-# KIAN uses instead (eq. 9, called *KIAN* below)
+# KIAN uses instead (eq. 8, called *KIAN* below)
 # $$\pi^{\rm KIAN}(a_t) = \hat w_{in}\pi_{in}(a_{t,in}) + \textstyle\sum_j\hat w_{g_j}\pi_{g_j}(\mu_{t,g_j}),$$
 # which does not even depend on which action was picked. Proposition 4.4 justifies this through a
-# mixture of uniforms, all centred at $\mu_{in}$ (eq. 11, called *recentred* below):
+# mixture of uniforms, all centred at $\mu_{in}$ (eq. 10, called *recentred* below):
 # $$\tilde\pi(a) = \hat w_{in}\,\mathcal U(a;\mu_{in}\pm\gamma_{in}) + \textstyle\sum_j \hat w_{g_j}\,\mathcal U(a;\mu_{in}\pm\gamma_{g_j}),
 # \qquad \gamma = 1/(2\,\text{peak density}) = \sigma\sqrt{p/2}.$$
 #
@@ -77,10 +77,10 @@ class Problem:
     def exact(self, a):                        # the true mixture density at a
         return self.w[0] * npdf(a, self.mu_in, self.s_in) + (self.w[1:] * npdf(a, self.mu_g, self.s_g)).sum()
 
-    def kian(self):                            # KIAN's eq. 9, the same for every sampled action
+    def kian(self):                            # KIAN's eq. 8, the same for every sampled action
         return self.w[0] * npdf(self.a_in, self.mu_in, self.s_in) + (self.w[1:] / (np.sqrt(2 * np.pi) * self.s_g)).sum()
 
-    def recentred(self, a):                    # eq. 11: all uniforms centred at mu_in
+    def recentred(self, a):                    # eq. 10: all uniforms centred at mu_in
         return self.w[0] * unif(a, self.mu_in, self.g_in) + (self.w[1:] * unif(a, self.mu_in, self.g_g)).sum()
 
     def own_centred(self, a):                  # the lemma's pi_hat: each uniform at its own mean
@@ -177,19 +177,19 @@ assert fail_rate[1] == 0 and fail_rate[2] > 0.1
 # $\mu_{in} = 0$, $\sigma_{in} = 1$, $a_{in} = 0$. Knowledge $g_1 = \mathcal N(0.05, 0.1^2)$ and
 # $g_2 = \mathcal N(-1, 1)$, with $\hat w = (0.2, 0.4, 0.4)$. Then $\gamma_{in} = \gamma_{g_2} = 1.2533$
 # and $\gamma_{g_1} = 0.12533$, and all three inequalities hold. At the action $a_t = \mu_{g_2} = -1$,
-# the narrow $g_1$ uniform (recentred at 0, half-width 0.125) is zero. But eq. 9 still counts
+# the narrow $g_1$ uniform (recentred at 0, half-width 0.125) is zero. But eq. 8 still counts
 # $g_1$'s full peak height $0.4\times3.99$.
 
 # %%
 cx = Problem(0.0, 1.0, [0.05, -1.0], [0.1, 1.0], [0.2, 0.4, 0.4], 0.0)
 assert cx.inequalities()
 at = -1.0
-vals = {"recentred (eq. 11)": cx.recentred(at), "KIAN (eq. 9)": cx.kian(), "exact mixture": cx.exact(at),
+vals = {"recentred (eq. 10)": cx.recentred(at), "KIAN (eq. 8)": cx.kian(), "exact mixture": cx.exact(at),
         "own-centred pi_hat": cx.own_centred(at)}
 for k, v in vals.items():
     print(f"  at a_t = mu_g2 = -1: {k:22s} = {v:.4f}")
 assert cx.kian() > 7 * cx.recentred(at)                 # "lower bound" violated by a factor 7.7
-assert cx.kian() > 8 * cx.exact(at)                     # and eq. 9 overstates the true density ~8.8x
+assert cx.kian() > 8 * cx.exact(at)                     # and eq. 8 overstates the true density ~8.8x
 assert abs(cx.recentred(at) - 0.6 / (2 * HALF)) < 1e-12
 
 # %% [markdown]
@@ -342,8 +342,8 @@ for ax, pb, title in [(axes[0], Problem(0.0, 1.0, [0.6], [0.7], [0.5, 0.5], -0.2
     xx = np.linspace(-3, 3, 1201)
     ax.plot(xx, [pb.exact(v) for v in xx], label="exact mixture")
     ax.plot(xx, [pb.own_centred(v) for v in xx], label="own-centred pi_hat (lemma)")
-    ax.plot(xx, [pb.recentred(v) for v in xx], "--", label="recentred (eq. 11)")
-    ax.axhline(pb.kian(), color="k", lw=0.8, label="KIAN eq. 9 (any a_t)")
+    ax.plot(xx, [pb.recentred(v) for v in xx], "--", label="recentred (eq. 10)")
+    ax.axhline(pb.kian(), color="k", lw=0.8, label="KIAN eq. 8 (any a_t)")
     for at in pb.actions():
         ax.plot([at], [pb.recentred(at)], "o", color="C2")
         ax.plot([at], [pb.exact(at)], "s", color="C0")
@@ -355,9 +355,9 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# ## 9. The library's eq. 9 against these bounds
+# ## 9. The library's eq. 8 against these bounds
 #
-# `kgrl_min.actors.continuous` computes eq. 9 (`eq9_log_prob`) and the exact mixture
+# `kgrl_min.actors.continuous` computes eq. 8 (`eq9_log_prob`) and the exact mixture
 # (`mixture_log_prob`) in log space. Its inner policy is tanh-squashed, but these two functions
 # take component log-densities, so we can feed them the unsquashed 1-D Gaussians of this
 # notebook. We check that they reproduce `Problem.kian` and `Problem.exact` on the random problems
@@ -397,7 +397,7 @@ for n in (1, 2, 3):
             if n == 1:
                 assert np.exp(-np.pi / 4) < lk / le < np.exp(np.pi / 4) and lk <= pb.recentred(at) + 1e-12
 lk, le = library_values(cx, -1.0)
-print(f"library on the n = 2 counterexample at a_t = -1: eq. 9 = {lk:.4f}, exact = {le:.4f}, recentred = {cx.recentred(-1.0):.4f}")
+print(f"library on the n = 2 counterexample at a_t = -1: eq. 8 = {lk:.4f}, exact = {le:.4f}, recentred = {cx.recentred(-1.0):.4f}")
 assert lk > 7 * cx.recentred(-1.0)
 
 # %% [markdown]

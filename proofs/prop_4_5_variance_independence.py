@@ -16,10 +16,10 @@
 #
 # **The idea.** Proposition 4.3 showed that an entropy (variance) bonus on the exact Gaussian
 # mixture pushes the inner policy's mean away from the knowledge policy's mean. KIAN's fix is the
-# probability of eq. 9. Proposition 4.5 argues that with it the separation pressure is gone.
+# probability of eq. 8. Proposition 4.5 argues that with it the separation pressure is gone.
 #
 # **Proposition 4.5 (as written).** Let $\pi=\hat w_1\mathcal N(\mu_1,\sigma_1^2)+\hat w_2\mathcal N(\mu_2,\sigma_2^2)$.
-# *If $\pi(a\mid s)$ is approximated as in eq. 9, and the three inequalities of Prop. 4.4 hold,
+# *If $\pi(a\mid s)$ is approximated as in eq. 8, and the three inequalities of Prop. 4.4 hold,
 # then maximising the variance of $\pi$ will not affect the distance between $\mu_1$ and $\mu_2$.*
 #
 # **The proof** replaces $\pi$ by the recentred uniform mixture of Prop. 4.4,
@@ -130,14 +130,14 @@ print("KIAN's sampled actions: Var = w1 s1^2 + w1 w2 (mu1 - mu2)^2 (symbolic and
 # ## 3. What KIAN's entropy term actually does
 #
 # In maximum-entropy RL (SAC), the entropy enters as $-\mathbb E[\log\pi(a_t\mid s)]$ over the
-# sampled actions, with KIAN's $\pi^{\rm KIAN}$ of eq. 9:
+# sampled actions, with KIAN's $\pi^{\rm KIAN}$ of eq. 8:
 # $$\pi^{\rm KIAN} = \hat w_1\mathcal N(a_{in};\mu_1,\sigma_1^2) + \hat w_2\mathcal N(\mu_2;\mu_2,\sigma_2^2),\qquad a_{in} = \mu_1+\sigma_1\varepsilon .$$
 # The second term is the constant $\hat w_2/\sqrt{2p\sigma_2^2}$. With the reparameterisation the
 # first is $\hat w_1\varphi(\varepsilon)/\sigma_1$. **Neither involves $\mu_1$ or $\mu_2$.** The
 # entropy estimate, and hence its gradient with respect to the means, is exactly independent of
 # the distance between them. This holds for every $\varepsilon$, not only in expectation, and
 # without the three inequalities. This is the correct form of the proposition's message. By
-# contrast, the exact mixture density (eq. 10, KIAN's "naive" ablation) at the sampled action does
+# contrast, the exact mixture density (eq. 9, KIAN's "naive" ablation) at the sampled action does
 # depend on $\Delta$.
 
 # %%
@@ -154,8 +154,8 @@ log_naive_inner = sp.log(w * normal_sym(a_in, mu1, s1) + (1 - w) * normal_sym(a_
 assert sp.simplify(sp.diff(log_naive_inner, mu2)) != 0
 
 # %% [markdown]
-# Numerically, with common random numbers (the same $\varepsilon$ for every $\Delta$), the eq. 9
-# estimate is *identical* across $\Delta$. The eq. 10 estimate is not: on every instance tested it
+# Numerically, with common random numbers (the same $\varepsilon$ for every $\Delta$), the eq. 8
+# estimate is *identical* across $\Delta$. The eq. 9 estimate is not: on every instance tested it
 # is non-decreasing in $|\Delta|$, so the naive fusion keeps the separating force of Prop. 4.3.
 # That is an observation on these instances, not a theorem: its expectation is not an entropy,
 # because KIAN's action distribution has an atom at $\mu_2$.
@@ -170,12 +170,12 @@ def npdf(v, m, sd):
 
 
 def entropy_estimates(wv, sd1, sd2, m1v, m2v, eps_samples):
-    """-E log pi(a) over KIAN's sampling, with eq. 9 and with the exact mixture (eq. 10)."""
+    """-E log pi(a) over KIAN's sampling, with eq. 8 and with the exact mixture (eq. 9)."""
     a_inner = m1v + sd1 * eps_samples
     kian = -np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(m2v, m2v, sd2)).mean()
     naive_inner = -np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(a_inner, m2v, sd2)).mean()
     naive_at_mu2 = -np.log(wv * npdf(m2v, m1v, sd1) + (1 - wv) * npdf(m2v, m2v, sd2))
-    # eq. 9 gives the same value whichever policy was picked; the exact density does not
+    # eq. 8 gives the same value whichever policy was picked; the exact density does not
     return kian, wv * naive_inner + (1 - wv) * naive_at_mu2
 
 
@@ -185,19 +185,19 @@ for trial in range(60):
     wv, sd1, sd2 = rng.uniform(0.02, 0.98), *np.exp(rng.uniform(-1.5, 1.5, 2))
     deltas = np.linspace(0, 10 * max(sd1, sd2), 60)
     est = np.array([entropy_estimates(wv, sd1, sd2, d0, 0.0, crn) for d0 in deltas])
-    assert np.all(np.abs(est[:, 0] - est[0, 0]) < 1e-12)          # eq. 9: exactly flat in Delta
-    assert est[-1, 1] > est[0, 1] + 1e-6                            # eq. 10: larger when far apart
+    assert np.all(np.abs(est[:, 0] - est[0, 0]) < 1e-12)          # eq. 8: exactly flat in Delta
+    assert est[-1, 1] > est[0, 1] + 1e-6                            # eq. 9: larger when far apart
     non_monotone += np.any(np.diff(est[:, 1]) < -1e-9)
     gh = (-GH_W * np.log(wv * npdf(GH_X, 0, 1) / sd1 + (1 - wv) * npdf(0, 0, sd2))).sum()
     assert abs(gh - est[0, 0]) < 0.05                              # Monte Carlo vs quadrature
-print(f"eq. 9 estimate flat in Delta on 60 problems; eq. 10 estimate decreasing somewhere on {non_monotone}")
+print(f"eq. 8 estimate flat in Delta on 60 problems; eq. 9 estimate decreasing somewhere on {non_monotone}")
 assert non_monotone == 0
 
 # %% [markdown]
 # ## 4. A remark beyond the paper: the weights
 #
 # Prop. 4.5 is about the means. What about the weights, where Prop. 4.2 found the imbalance? With
-# eq. 9 the entropy estimate is
+# eq. 8 the entropy estimate is
 # $f(\hat w_1) = -\mathbb E_\varepsilon\log\big(\hat w_1\varphi(\varepsilon)/\sigma_1 + (1-\hat w_1)/\sqrt{2p\sigma_2^2}\big)$.
 # That is $-\log$ of a function affine in $\hat w_1$, averaged, so it is **convex** in the weights.
 # Its maximum over the simplex is therefore at a vertex: all weight on the inner policy if
@@ -205,7 +205,7 @@ assert non_monotone == 0
 # weight on the knowledge policy otherwise. The surrogate variance $\tfrac p6(\hat w_1\sigma_1^2+\hat w_2\sigma_2^2)$
 # is linear in $\hat w$, also maximised at a vertex. So for continuous KIAN the entropy term,
 # taken alone, still prefers an all-or-nothing attention. In training the $Q$-term competes with
-# it, so this says nothing about KIAN's results, only about what eq. 9 fixes (separation) and what
+# it, so this says nothing about KIAN's results, only about what eq. 8 fixes (separation) and what
 # it does not (imbalance over the weights).
 
 # %%
@@ -224,15 +224,15 @@ for trial in range(100):
     best = ws[np.argmax(f)]
     assert best in (0.0, 1.0) and (best == 1.0) == (np.e * sd1 ** 2 > sd2 ** 2)
     assert abs(f[-1] - 0.5 * np.log(2 * np.pi * np.e * sd1 ** 2)) < 1e-6 and abs(f[0] - 0.5 * np.log(2 * np.pi * sd2 ** 2)) < 1e-12
-print("eq. 9 entropy estimate: convex in the weights, maximised at a vertex (100 problems)")
+print("eq. 8 entropy estimate: convex in the weights, maximised at a vertex (100 problems)")
 
 # %% [markdown]
 # ## 5. The library
 #
-# `kgrl_min.actors.continuous.KIANActor` implements eq. 9 (`fusion="modified"`) and the exact
+# `kgrl_min.actors.continuous.KIANActor` implements eq. 8 (`fusion="modified"`) and the exact
 # mixture at the action taken (`fusion="naive"`). We check that (i) the library's `eq9_log_prob`
 # and `mixture_log_prob` agree with the formulas above, and (ii) the actor's log-probability has
-# **zero gradient with respect to the knowledge means** under eq. 9, for any sampled policy, and a
+# **zero gradient with respect to the knowledge means** under eq. 8, for any sampled policy, and a
 # nonzero one under the naive fusion.
 
 # %%
@@ -291,8 +291,8 @@ axes[0].plot(deltas, wv * sd1 ** 2 + wv * (1 - wv) * deltas ** 2, "--", label="K
 axes[0].set(xlabel="Delta = mu_1 - mu_2", ylabel="variance", title="w_1 = 0.6, sigma = (1, 0.4)")
 axes[0].legend(fontsize=8)
 est = np.array([entropy_estimates(wv, sd1, sd2, d0, 0.0, crn) for d0 in deltas])
-axes[1].plot(deltas, est[:, 0], label="-E log pi, eq. 9 (KIAN)")
-axes[1].plot(deltas, est[:, 1], label="-E log pi, eq. 10 (naive)")
+axes[1].plot(deltas, est[:, 0], label="-E log pi, eq. 8 (KIAN)")
+axes[1].plot(deltas, est[:, 1], label="-E log pi, eq. 9 (naive)")
 axes[1].set(xlabel="Delta", ylabel="entropy estimate (nats)", title="what the entropy bonus sees")
 axes[1].legend(fontsize=8)
 plt.tight_layout()

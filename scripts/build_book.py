@@ -100,6 +100,8 @@ def convert(src: Path, budget: str) -> Path:
     nb = jupytext.read(src, fmt="py:percent")
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     nb.metadata["kgrl"] = {"source": str(src.relative_to(ROOT)), "sha256": sha256(src), "budget": budget}
+    if budget != "smoke":  # nbmake's default of 300 s per cell is for the smoke budget
+        nb.metadata["execution"] = {"timeout": 4 * 3600}
     dst.parent.mkdir(parents=True, exist_ok=True)
     jupytext.write(nb, dst, fmt="ipynb")
     return dst
@@ -428,7 +430,9 @@ def page_title(nb, fallback: str) -> str:
         if cell.cell_type == "markdown":
             m = re.search(r"^#\s+(.+)$", cell.source, re.M)
             if m:
-                return re.sub(r"\$[^$]*\$", "", m.group(1)).strip()
+                # the sidebar is plain text: keep a formula's TeX, without $ and backslashes
+                title = re.sub(r"\$([^$]*)\$", lambda f: re.sub(r"\\([a-zA-Z]+)", r"\1", f.group(1)), m.group(1))
+                return title.strip()
     return fallback
 
 

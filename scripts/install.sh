@@ -9,6 +9,8 @@ PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q -r requirements.txt
+# kgrl_min itself, editable: chapters and notebooks import it from anywhere
+.venv/bin/python -m pip install -q --no-deps --no-build-isolation -e .
 
 # KaTeX (npm registry) renders the book's math at build time, offline.
 KATEX_VERSION=$(sed -n 's/^KATEX_VERSION = "\(.*\)"/\1/p' scripts/build_book.py)

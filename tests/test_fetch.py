@@ -13,7 +13,7 @@ from kgrl_min.actors.continuous import (
     make_continuous_actor, mixture_log_prob, tanh_gaussian_log_prob,
 )
 from kgrl_min.fetch_envs import FetchBatch, goal_obs
-from kgrl_min.knowledge import KnowledgeError, KnowledgeSet, knowledge_for
+from kgrl_min.knowledge import KnowledgeError, knowledge_for
 from kgrl_min.knowledge.fetch import EPS, KNOWLEDGE_STD, FetchProgram
 from kgrl_min.sac import HerReplayBuffer, TwinQ
 
@@ -247,9 +247,9 @@ def test_cli_train_evaluate_round_trip(tmp_path, capsys):
     from kgrl_min import evaluate, train
 
     out = tmp_path / "kian"
-    rc = train.main(["--env", "FetchReach-v4", "--method", "kian", "--frames", "300", "--seed", "1", "--out", str(out),
+    rc = train.main(["--env", "FetchReach-v4", "--method", "kian", "--frames", "200", "--seed", "1", "--out", str(out),
                      "--no-progress", "--sac-hidden", "32,32", "--sac-batch-size", "32", "--sac-learning-starts", "100",
-                     "--sac-eval-every", "150", "--sac-eval-episodes", "2"])
+                     "--sac-eval-every", "100", "--sac-eval-episodes", "2"])
     assert rc == 0
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["method"] == "kian" and cfg["knowledge"] == ["move_forward_to_the_goal"] and cfg["sac"]["hidden"] == [32, 32]

@@ -6,6 +6,8 @@ from .base import ActorCritic
 from .bc import BCActorCritic
 from .kian import KIANActorCritic, cosine_weights, fuse_discrete
 from .kogun import KoGuNActorCritic
+# continuous actions (Fetch): a separate registry, used by kgrl_min.sac
+from .continuous import CONTINUOUS_METHODS, ContinuousActor, KIANActor, make_continuous_actor
 from .plain import PlainActorCritic
 
 #: method name -> (actor class, fixed constructor arguments)
@@ -33,4 +35,5 @@ def make_actor(method: str, n_actions: int, knowledge_names=(), **kwargs) -> Act
 __all__ = [
     "METHODS", "A2TActorCritic", "ActorCritic", "BCActorCritic", "KIANActorCritic", "KoGuNActorCritic",
     "PlainActorCritic", "cosine_weights", "fuse_discrete", "make_actor",
+    "CONTINUOUS_METHODS", "ContinuousActor", "KIANActor", "make_continuous_actor",
 ]

@@ -1,4 +1,7 @@
-"""KIAN for discrete actions (Sec. 4, eqs. 1-3 and 6-8).
+"""KIAN for discrete actions (Sec. 4, eqs. 1-3 and 5-7).
+
+Equation numbers are those of the paper's source (shared/paper): (5) modified fusion,
+(6) cosine weights, (7) beta; (4) is the two-Gaussian mixture inside Prop. 4.2.
 
 Three parts (Sec. 4.1):
 
@@ -9,9 +12,9 @@ Three parts (Sec. 4.1):
   policy name**. A weight depends only on the query and its own key (eq. 1), so adding,
   removing, reordering or freezing a policy leaves every other key and weight logit unchanged.
 
-Weights (eq. 7): w_e = cos(Phi(s), k_e); w_hat = softmax(w) (eq. 2).
-Fusion (eq. 6, modified): pi = w_in pi_in + sum_j w_gj softmax(beta_gj pi_gj), with
-beta_gj = ||Phi(s)|| ||k_gj|| (eq. 8): the softmax gives each external policy an entropy the
+Weights (eq. 6): w_e = cos(Phi(s), k_e); w_hat = softmax(w) (eq. 2).
+Fusion (eq. 5, modified): pi = w_in pi_in + sum_j w_gj softmax(beta_gj pi_gj), with
+beta_gj = ||Phi(s)|| ||k_gj|| (eq. 7): the softmax gives each external policy an entropy the
 query and key can tune, against entropy imbalance (Prop. 4.1).
 ``fusion="naive"`` (``kian_naive``) uses eq. 3, pi = w_in pi_in + sum_j w_gj pi_gj, for the
 ablation of Fig. 5.
@@ -33,10 +36,10 @@ D_K = 8  # App. B.3
 
 
 def cosine_weights(query: torch.Tensor, keys: torch.Tensor, eps: float = 1e-8):
-    """Eq. 7: w_e = Phi . k_e / (||Phi|| ||k_e||) for ``query`` (B, d_k), ``keys`` (E, d_k).
+    """Eq. 6: w_e = Phi . k_e / (||Phi|| ||k_e||) for ``query`` (B, d_k), ``keys`` (E, d_k).
 
     Returns the cosines (B, E) and the normalisers ||Phi|| ||k_e|| (B, E), which are the betas
-    of eq. 8.
+    of eq. 7.
     """
     norms = query.norm(dim=-1, keepdim=True) * keys.norm(dim=-1)  # (B, E)
     return (query @ keys.T) / norms.clamp_min(eps), norms
@@ -46,7 +49,7 @@ def fuse_discrete(inner_probs, knowledge_probs, w_hat, beta=None):
     """Fuse discrete policies.
 
     ``inner_probs`` (B, A), ``knowledge_probs`` (B, K, A), ``w_hat`` (B, 1 + K) with the inner
-    weight first. With ``beta`` (B, K): eq. 6, each pi_g replaced by softmax(beta_g pi_g).
+    weight first. With ``beta`` (B, K): eq. 5, each pi_g replaced by softmax(beta_g pi_g).
     With ``beta=None``: eq. 3, the plain mixture.
     """
     if beta is not None:
@@ -58,7 +61,7 @@ class KIANActorCritic(ActorCritic):
     def __init__(self, n_actions: int, knowledge_names=(), d_k: int = D_K, fusion: str = "modified", temperature: float = 1.0):
         super().__init__(n_actions, knowledge_names)
         if fusion not in ("modified", "naive"):
-            raise ValueError(f"fusion must be 'modified' (eq. 6) or 'naive' (eq. 3), not {fusion!r}")
+            raise ValueError(f"fusion must be 'modified' (eq. 5) or 'naive' (eq. 3), not {fusion!r}")
         if INNER in self.knowledge_names:
             raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
         self.d_k, self.fusion, self.temperature = d_k, fusion, temperature
@@ -103,7 +106,7 @@ class KIANActorCritic(ActorCritic):
         return torch.stack([self.knowledge_keys[INNER], *(self.knowledge_keys[n] for n in self.knowledge_names)])
 
     def attention(self, hidden: torch.Tensor):
-        """Weight logits w (B, 1+K, eq. 7), weights w_hat (eq. 2) and betas (B, K, eq. 8)."""
+        """Weight logits w (B, 1+K, eq. 6), weights w_hat (eq. 2) and betas (B, K, eq. 7)."""
         w, norms = cosine_weights(self.query(hidden), self.keys_matrix())
         w_hat = torch.softmax(w / self.temperature, dim=-1)
         return w, w_hat, norms[:, 1:]

@@ -10,7 +10,7 @@ program suggests the interaction instead (``pickup`` for keys and balls, ``toggl
 
 A program maps a state to the probability simplex (Sec. 3), so where it suggests several actions
 it spreads the mass uniformly over them, and where it has **no opinion** (its object is not in
-view) it returns the **uniform** distribution: after KIAN's ``softmax(beta * pi_g)`` (eq. 6) that
+view) it returns the **uniform** distribution: after KIAN's ``softmax(beta * pi_g)`` (eq. 5) that
 is still uniform, i.e. it pulls toward no action.
 """
 from __future__ import annotations
