@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from .actors import ActorCritic, make_actor
 from .envs import make_vec_env
-from .vec import PipelinedVectorEnv
+from .vec import GroupedVectorEnv
 from .knowledge import KnowledgeSet, knowledge_for
 
 LOG_EPS = 1e-12
@@ -47,9 +47,11 @@ class PPOConfig:
     bc_coef: float = 0.0
     #: torch threads; one is ~100x faster than two for these small nets on 2 cores (FACTS.md)
     threads: int = 1
-    #: step the envs in a worker process, overlapped with acting (exact same rollout; vec.py)
-    pipeline: bool = True
-    env_groups: int = 2
+    #: step the envs in a worker process, overlapped with acting, in ``env_groups`` groups
+    #: (the same rollout either way; vec.py). Off by default: measured slower on a busy
+    #: 2-core machine, where no core is free for the worker.
+    pipeline: bool = False
+    env_groups: int = 1
 
 
 def gae(rewards, values, dones, last_value, gamma: float, lam: float):
@@ -149,7 +151,7 @@ class PPO:
 
     def __init__(self, env_id: str, actor: ActorCritic, kset: KnowledgeSet, cfg: PPOConfig, seed: int = 0):
         self.cfg, self.actor, self.kset, self.seed = cfg, actor, kset, seed
-        self.envs = PipelinedVectorEnv(env_id, cfg.n_envs, seed, cfg.env_groups, cfg.pipeline)
+        self.envs = GroupedVectorEnv(env_id, cfg.n_envs, seed, cfg.env_groups, cfg.pipeline)
         self.n_actions = int(self.envs.single_action_space.n)
         if actor.n_actions != self.n_actions:
             self.envs.close()

@@ -1,15 +1,18 @@
-"""Env stepping that overlaps with acting, for PPO on two cores.
+"""Batched env stepping for PPO, seeded, optionally overlapped with acting.
 
-The ``n_envs`` copies are split into groups (two by default), each a Gymnasium
-``SyncVectorEnv``. With ``pipeline=True`` the groups live in one worker process: while the
+The ``n_envs`` copies are Gymnasium ``SyncVectorEnv`` groups (one group by default) with
+"same-step" autoreset, seeded like a single vector env (copy ``i`` starts from ``seed + i``).
+With ``pipeline=True`` and two or more groups they live in one worker process: while the
 worker steps group A, the main process runs the actor (and the knowledge programs) on group B,
 then the other way round. Each group's actions still come from the current policy and its
-latest observation, so the rollout is exactly the one a plain vector env would give with the
-same seed: PPO stays on-policy; only the wall time shrinks (the two halves of one step run on
-two cores). ``pipeline=False`` steps the same groups in-process (same numbers, one core).
+latest observation, so the rollout is exactly the one the in-process path gives with the same
+seed (tests/test_ppo.py): PPO stays on-policy. It pays only when a core is free for the worker;
+on the busy 2-core machine of the benchmarks it did not (benchmarks/throughput.py, README).
+Observations, rewards and done flags come back through shared memory; the pipe carries only
+"step group g" and "done".
 
-Observations, rewards and done flags come back through shared memory; the pipe only carries
-"step group g" and "done". Copy ``i`` is seeded with ``seed + i`` as in Gymnasium.
+(A plain loop over the envs instead of ``SyncVectorEnv`` was measured too: 4,114 vs 4,126
+frames/s on DoorKey-5x5, no gain, so Gymnasium's vector env stays.)
 """
 from __future__ import annotations
 
@@ -71,10 +74,10 @@ def _worker(env_id, bounds, raws, shapes, dtypes, conn):
         groups.close()
 
 
-class PipelinedVectorEnv:
+class GroupedVectorEnv:
     """``n_envs`` copies of ``env_id`` in ``n_groups`` groups; see the module docstring."""
 
-    def __init__(self, env_id: str, n_envs: int, seed: int = 0, n_groups: int = 2, pipeline: bool = True):
+    def __init__(self, env_id: str, n_envs: int, seed: int = 0, n_groups: int = 1, pipeline: bool = False):
         n_groups = max(1, min(n_groups, n_envs))
         edges = np.linspace(0, n_envs, n_groups + 1).round().astype(int)
         self.bounds = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]

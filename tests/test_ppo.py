@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 import torch
 
 from kgrl_min.ppo import PPO, PPOConfig, gae, train
@@ -85,18 +86,20 @@ def test_pipelined_envs_give_the_same_rollout_as_in_process():
         assert torch.equal(a, b)
 
 
-def test_single_vector_env_matches_grouped_envs():
-    # the groups reproduce Gymnasium's seeding (copy i gets seed + i)
+@pytest.mark.parametrize("pipeline", [False, True])
+def test_gymnasium_sync_vector_env_matches_grouped_envs(pipeline):
+    # the lean stepping reproduces Gymnasium's seeding (copy i gets seed + i) and same-step autoreset
     from kgrl_min.envs import make_vec_env
-    from kgrl_min.vec import PipelinedVectorEnv
+    from kgrl_min.vec import GroupedVectorEnv
 
     ref = make_vec_env("MiniGrid-DoorKey-5x5-v0", 5, seed=11)
     obs_ref, _ = ref.reset(seed=11)
-    grouped = PipelinedVectorEnv("MiniGrid-DoorKey-5x5-v0", 5, seed=11, n_groups=2, pipeline=True)
+    grouped = GroupedVectorEnv("MiniGrid-DoorKey-5x5-v0", 5, seed=11, n_groups=2, pipeline=pipeline)
     obs = grouped.reset().copy()
     assert np.array_equal(obs_ref, obs)
     rng = np.random.default_rng(0)
-    for _ in range(30):
+    dones = 0
+    for _ in range(400):  # long enough for episodes to end and reset (truncation at 250 steps)
         a = rng.integers(0, 7, 5)
         o_ref, r_ref, te_ref, tr_ref, _ = ref.step(a)
         for g, sl in enumerate(grouped.slices):
@@ -105,6 +108,9 @@ def test_single_vector_env_matches_grouped_envs():
         assert np.array_equal(np.concatenate([p[0] for p in parts]), o_ref)
         assert np.array_equal(np.concatenate([p[1] for p in parts]), r_ref)
         assert np.array_equal(np.concatenate([p[2] for p in parts]), te_ref)
+        assert np.array_equal(np.concatenate([p[3] for p in parts]), tr_ref)
+        dones += int((te_ref | tr_ref).sum())
+    assert dones >= 5
     grouped.close()
     ref.close()
 
