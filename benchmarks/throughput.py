@@ -1,7 +1,6 @@
 """Frames per second on MiniGrid-DoorKey-5x5 with 16 envs, all measured in one run:
 
 * ``env_fps``: the vector env our PPO uses (kgrl_min.vec), random actions: the ceiling;
-* ``gymnasium_sync_env_fps``: the same through Gymnasium's ``SyncVectorEnv``, for scale;
 * ``ppo_fps``: our PPO (kgrl_min.ppo, plain actor) training;
 * ``kian_fps``: our PPO with the KIAN actor and the task's knowledge set;
 * ``sb3_ppo_fps``: Stable-Baselines3 PPO with the same hyper-parameters and the same small CNN.
@@ -24,27 +23,19 @@ ENV_ID = "MiniGrid-DoorKey-5x5-v0"
 N_ENVS, N_STEPS = 16, 128
 
 
-def env_fps(frames: int, seed: int, gymnasium_sync: bool = False) -> float:
-    """Random actions through the vector env our PPO uses (or Gymnasium's ``SyncVectorEnv``)."""
-    from kgrl_min.envs import make_vec_env
+def env_fps(frames: int, seed: int) -> float:
+    """Random actions through the vector env our PPO uses (kgrl_min.vec: Gymnasium's SyncVectorEnv)."""
     from kgrl_min.vec import GroupedVectorEnv
 
     rng = np.random.default_rng(seed)
     steps = max(1, frames // N_ENVS)
     actions = rng.integers(0, 7, (steps, N_ENVS))
-    if gymnasium_sync:
-        envs = make_vec_env(ENV_ID, N_ENVS, seed)
-        envs.reset(seed=seed)
-        start = time.perf_counter()
-        for a in actions:
-            envs.step(a)
-    else:
-        envs = GroupedVectorEnv(ENV_ID, N_ENVS, seed)
-        envs.reset()
-        start = time.perf_counter()
-        for a in actions:
-            envs.step_async(0, a)
-            envs.step_wait(0)
+    envs = GroupedVectorEnv(ENV_ID, N_ENVS, seed)
+    envs.reset()
+    start = time.perf_counter()
+    for a in actions:
+        envs.step_async(0, a)
+        envs.step_wait(0)
     fps = steps * N_ENVS / (time.perf_counter() - start)
     envs.close()
     return fps
@@ -102,7 +93,6 @@ def main() -> None:
     torch.set_num_threads(1)
     runs = {
         "env_fps": lambda: env_fps(args.frames, args.seed),
-        "gymnasium_sync_env_fps": lambda: env_fps(args.frames, args.seed, gymnasium_sync=True),
         "ppo_fps": lambda: ours_fps("ppo", args.frames, args.seed),
         "kian_fps": lambda: ours_fps("kian", args.frames, args.seed),
         "sb3_ppo_fps": lambda: sb3_fps(args.frames, args.seed),
