@@ -59,7 +59,7 @@ import torch
 import torch.nn.functional as F
 
 from kgrl_min.actors.continuous import (
-    KIANActor, eq9_log_prob, gaussian_log_prob_at_mean, gumbel_choice, make_continuous_actor, mixture_log_prob,
+    KIANActor, kian_log_prob, gaussian_log_prob_at_mean, gumbel_choice, make_continuous_actor, mixture_log_prob,
 )
 from kgrl_min.fetch_envs import FetchBatch, goal_obs
 from kgrl_min.knowledge import knowledge_for
@@ -280,7 +280,7 @@ print(f"distance {delta[0]:.2f} -> {delta[-1]:.2f} in {steps} steps; entropy {tr
 #
 # In (8) the knowledge terms $\pi_{g_j}(\boldsymbol\mu_{t,g_j}) = (2\pi\sigma_{g_j}^2)^{-d_a/2}$ are
 # constants: **no knowledge mean appears in (8)**. That is the whole point. (`kgrl_min` names
-# the two functions after the issue text's numbering: `eq9_log_prob` is (8), `mixture_log_prob`
+# the two functions after the issue text's numbering: `kian_log_prob` is (8), `mixture_log_prob`
 # is (9).) We write both directly, as probabilities in float64, and compare with the library's
 # log-space versions on random inputs.
 
@@ -303,10 +303,10 @@ std_g = torch.rand(K, generator=g, dtype=torch.float64) * 0.9 + 0.1
 logp_in = torch.randn(B, generator=g, dtype=torch.float64) * 3 - 2  # log pi_in(a_in), any values
 comp = torch.randn(B, 1 + K, generator=g, dtype=torch.float64) * 3 - 2
 ours8 = kian_prob_eq8(w_hat, logp_in.exp(), std_g, d_a)
-lib8 = eq9_log_prob(w_hat.log(), logp_in, gaussian_log_prob_at_mean(std_g, d_a)).exp()
+lib8 = kian_log_prob(w_hat.log(), logp_in, gaussian_log_prob_at_mean(std_g, d_a)).exp()
 torch.testing.assert_close(ours8, lib8)
 torch.testing.assert_close(exact_prob_eq9(w_hat, comp.exp()), mixture_log_prob(w_hat.log(), comp).exp())
-print("(8) == kgrl_min eq9_log_prob, (9) == kgrl_min mixture_log_prob")
+print("(8) == kgrl_min kian_log_prob, (9) == kgrl_min mixture_log_prob")
 
 # %% [markdown]
 # ## What Prop. 4.4 and Prop. 4.5 really say

@@ -5,7 +5,7 @@ reparameterised actor, and the entropy coefficient alpha tuned automatically tow
 entropy of ``-d_a``. One gradient step per env step after ``learning_starts`` uniform-random
 steps. Any actor of :mod:`kgrl_min.actors.continuous` plugs in: the loop only needs
 ``action, log_prob, extras = actor(obs, knowledge)``, and ``log_prob`` is what enters the
-entropy terms, i.e. eq. 9 for KIAN (Algorithm 1, "compute the entropy-related term").
+entropy terms, i.e. eq. 8 for KIAN (Algorithm 1, "compute the entropy-related term").
 
 Per update, for a batch from the replay buffer:
 

@@ -357,7 +357,7 @@ plt.show()
 # %% [markdown]
 # ## 9. The library's eq. 8 against these bounds
 #
-# `kgrl_min.actors.continuous` computes eq. 8 (`eq9_log_prob`) and the exact mixture
+# `kgrl_min.actors.continuous` computes eq. 8 (`kian_log_prob`) and the exact mixture
 # (`mixture_log_prob`) in log space. Its inner policy is tanh-squashed, but these two functions
 # take component log-densities, so we can feed them the unsquashed 1-D Gaussians of this
 # notebook. We check that they reproduce `Problem.kian` and `Problem.exact` on the random problems
@@ -374,7 +374,7 @@ for root in [Path.cwd(), *Path.cwd().parents, *(Path(p) for p in os.environ.get(
         sys.path.insert(0, str(root))
         break
 import torch  # noqa: E402
-from kgrl_min.actors.continuous import eq9_log_prob, gaussian_log_prob, gaussian_log_prob_at_mean, mixture_log_prob  # noqa: E402
+from kgrl_min.actors.continuous import kian_log_prob, gaussian_log_prob, gaussian_log_prob_at_mean, mixture_log_prob  # noqa: E402
 
 torch.set_num_threads(1)
 T = lambda v: torch.tensor(np.asarray(v, dtype=float), dtype=torch.float64)
@@ -383,7 +383,7 @@ T = lambda v: torch.tensor(np.asarray(v, dtype=float), dtype=torch.float64)
 def library_values(pb, at):
     log_w = torch.log(T(pb.w))[None]
     lp_in = gaussian_log_prob(T([[pb.a_in]]), T([[pb.mu_in]]), T([[np.log(pb.s_in)]]))
-    lib_kian = eq9_log_prob(log_w, lp_in, gaussian_log_prob_at_mean(T(pb.s_g), 1)).exp().item()
+    lib_kian = kian_log_prob(log_w, lp_in, gaussian_log_prob_at_mean(T(pb.s_g), 1)).exp().item()
     mus, sds = np.concatenate([[pb.mu_in], pb.mu_g]), np.concatenate([[pb.s_in], pb.s_g])
     comp = gaussian_log_prob(T(np.full((len(mus), 1), at)), T(mus[:, None]), T(np.log(sds)[:, None]))[None]
     return lib_kian, mixture_log_prob(log_w, comp).exp().item()

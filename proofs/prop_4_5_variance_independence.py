@@ -230,7 +230,7 @@ print("eq. 8 entropy estimate: convex in the weights, maximised at a vertex (100
 # ## 5. The library
 #
 # `kgrl_min.actors.continuous.KIANActor` implements eq. 8 (`fusion="modified"`) and the exact
-# mixture at the action taken (`fusion="naive"`). We check that (i) the library's `eq9_log_prob`
+# mixture at the action taken (`fusion="naive"`). We check that (i) the library's `kian_log_prob`
 # and `mixture_log_prob` agree with the formulas above, and (ii) the actor's log-probability has
 # **zero gradient with respect to the knowledge means** under eq. 8, for any sampled policy, and a
 # nonzero one under the naive fusion.
@@ -245,7 +245,7 @@ for root in [Path.cwd(), *Path.cwd().parents, *(Path(p) for p in os.environ.get(
         sys.path.insert(0, str(root))
         break
 import torch  # noqa: E402
-from kgrl_min.actors.continuous import KIANActor, eq9_log_prob, gaussian_log_prob, gaussian_log_prob_at_mean, mixture_log_prob  # noqa: E402
+from kgrl_min.actors.continuous import KIANActor, kian_log_prob, gaussian_log_prob, gaussian_log_prob_at_mean, mixture_log_prob  # noqa: E402
 
 torch.set_num_threads(1)   # small tensors: one thread is faster on a shared 2-core machine
 torch.manual_seed(0)
@@ -257,7 +257,7 @@ for trial in range(30):
     lp_in = gaussian_log_prob(torch.tensor([[a_inner]], dtype=torch.float64), torch.tensor([[m1v]], dtype=torch.float64),
                               torch.tensor([[np.log(sd1)]], dtype=torch.float64))
     lp_ext = gaussian_log_prob_at_mean(torch.tensor([sd2], dtype=torch.float64), 1)
-    lib9 = eq9_log_prob(log_w, lp_in, lp_ext).item()
+    lib9 = kian_log_prob(log_w, lp_in, lp_ext).item()
     assert abs(lib9 - np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(m2v, m2v, sd2))) < 1e-12
     comp = torch.tensor([[np.log(npdf(a_inner, m1v, sd1)), np.log(npdf(a_inner, m2v, sd2))]], dtype=torch.float64)
     assert abs(mixture_log_prob(log_w, comp).item() - np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(a_inner, m2v, sd2))) < 1e-12

@@ -1,4 +1,4 @@
-"""The continuous stack: Fetch knowledge programs, KIAN's eq. 9 / eq. 10, Gumbel choice, HER, CLI."""
+"""The continuous stack: Fetch knowledge programs, KIAN's eq. 8 / eq. 9, Gumbel choice, HER, CLI."""
 from __future__ import annotations
 
 import json
@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from kgrl_min.actors.continuous import (
-    CONTINUOUS_METHODS, KIANActor, eq9_log_prob, gaussian_log_prob, gaussian_log_prob_at_mean, gumbel_choice,
+    CONTINUOUS_METHODS, KIANActor, kian_log_prob, gaussian_log_prob, gaussian_log_prob_at_mean, gumbel_choice,
     make_continuous_actor, mixture_log_prob, tanh_gaussian_log_prob,
 )
 from kgrl_min.fetch_envs import FetchBatch, goal_obs
@@ -73,7 +73,7 @@ def test_programs_read_real_env_layout():
     envs.close()
 
 
-# --- eq. 9, eq. 10 and Proposition 4.4 ---------------------------------------------------------
+# --- eq. 8, eq. 9 and Proposition 4.4 ---------------------------------------------------------
 def _random_case(gen, B=64, K=3, d=4):
     w = torch.randn(B, 1 + K, generator=gen) * 2
     log_w_hat = torch.log_softmax(w, -1)
@@ -84,7 +84,7 @@ def _random_case(gen, B=64, K=3, d=4):
     return log_w_hat, mu_in, log_std_in, mu_g, std_g
 
 
-def test_eq9_matches_direct_computation_and_prop44_bound():
+def test_eq8_matches_direct_computation_and_prop44_bound():
     gen = torch.Generator().manual_seed(0)
     for _ in range(5):
         log_w_hat, mu_in, log_std_in, mu_g, std_g = _random_case(gen)
@@ -97,14 +97,14 @@ def test_eq9_matches_direct_computation_and_prop44_bound():
         p_g_at_mean = torch.stack([torch.distributions.Normal(mu_g[:, j], std_g[j]).log_prob(mu_g[:, j]).sum(-1).exp()
                                    for j in range(K)], 1)
         direct = w_hat[:, 0] * p_in + (w_hat[:, 1:] * p_g_at_mean).sum(1)
-        ours = eq9_log_prob(log_w_hat, inner.log_prob(a_in).sum(-1), gaussian_log_prob_at_mean(std_g, d)).exp()
+        ours = kian_log_prob(log_w_hat, inner.log_prob(a_in).sum(-1), gaussian_log_prob_at_mean(std_g, d)).exp()
         assert torch.allclose(ours, direct, rtol=1e-5)
-        # eq. 11 at KIAN's actions = w_in pi_in(mu_in) + sum_j w_gj pi_gj(mu_gj), and eq. 9 <= it
+        # eq. 10 at KIAN's actions = w_in pi_in(mu_in) + sum_j w_gj pi_gj(mu_gj), and eq. 8 <= it
         p_in_at_mean = inner.log_prob(mu_in).sum(-1).exp()
         bound = w_hat[:, 0] * p_in_at_mean + (w_hat[:, 1:] * p_g_at_mean).sum(1)
         assert (ours <= bound * (1 + 1e-6)).all()
         # ... with equality when the inner sample is its mean
-        at_mean = eq9_log_prob(log_w_hat, inner.log_prob(mu_in).sum(-1), gaussian_log_prob_at_mean(std_g, d)).exp()
+        at_mean = kian_log_prob(log_w_hat, inner.log_prob(mu_in).sum(-1), gaussian_log_prob_at_mean(std_g, d)).exp()
         assert torch.allclose(at_mean, bound, rtol=1e-5)
 
 
@@ -138,12 +138,12 @@ def test_kian_actor_log_probs_match_formulas():
         w_hat = log_w_hat.exp()
         inner = torch.distributions.TransformedDistribution(
             torch.distributions.Normal(mu, log_std.exp()), [torch.distributions.TanhTransform()])
-        if fusion == "modified":   # eq. 9
+        if fusion == "modified":   # eq. 8
             p_in = inner.log_prob(a_in.clamp(-1 + 1e-6, 1 - 1e-6)).sum(-1).exp()
             p_g = torch.tensor([(2 * math.pi * s * s) ** -2 for s in stds])
             direct = w_hat[:, 0] * p_in + (w_hat[:, 1:] * p_g).sum(1)
             ok = a_in.abs().max(-1).values < 0.999  # TanhTransform's inverse is imprecise near +-1
-        else:                      # eq. 10 at the action taken
+        else:                      # eq. 9 at the action taken
             p_in = inner.log_prob(a.clamp(-1 + 1e-6, 1 - 1e-6)).sum(-1).exp()
             p_g = torch.stack([torch.distributions.Normal(know[:, j], stds[j]).log_prob(a).sum(-1).exp() for j in range(2)], 1)
             direct = w_hat[:, 0] * p_in + (w_hat[:, 1:] * p_g).sum(1)

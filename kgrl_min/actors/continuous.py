@@ -1,4 +1,4 @@
-"""Actors for continuous actions (Fetch): KIAN (Sec. 4.2, eq. 9, Algorithm 1) and the baselines.
+"""Actors for continuous actions (Fetch): KIAN (Sec. 4.2, eq. 8, Algorithm 1) and the baselines.
 
 Every actor here has one interface, used by the SAC loop of :mod:`kgrl_min.sac`::
 
@@ -27,9 +27,9 @@ constructor), ``action`` (B, d_a) in [-1, 1] (reparameterised, so d action / d p
 * ``kian``: Algorithm 1 for continuous actions. Weights ``w_e = Phi(s) . k_e`` (c = 1, raw dot
   products), ``w_hat = softmax(w)``; one policy ``e`` is chosen by a straight-through hard
   Gumbel-softmax over ``w_hat``; ``e = in`` -> ``a ~ pi_in`` (tanh-Gaussian, reparameterised),
-  otherwise ``a = mu_e``. The log-probability is eq. 9,
+  otherwise ``a = mu_e``. The log-probability is eq. 8,
   ``pi(a|s) = w_in pi_in(a_in|s) + sum_j w_gj pi_gj(mu_gj|s)``, whichever policy was chosen.
-* ``kian_naive``: the same sampling, with the exact mixture density of eq. 10 at the action
+* ``kian_naive``: the same sampling, with the exact mixture density of eq. 9 at the action
   taken, ``pi(a|s) = w_in pi_in(a|s) + sum_j w_gj pi_gj(a|s)`` (the ablation).
 
 External policies are plain Gaussians ``N(mu_g, std_g^2)`` whose mean is already inside
@@ -88,8 +88,8 @@ def gaussian_log_prob_at_mean(stds: torch.Tensor, act_dim: int) -> torch.Tensor:
     return -act_dim * (torch.log(stds) + 0.5 * LOG_2PI)
 
 
-def eq9_log_prob(log_w_hat, inner_log_prob, external_log_prob):
-    """Eq. 9 in log space: log(w_in pi_in(a_in|s) + sum_j w_gj pi_gj(mu_gj|s)).
+def kian_log_prob(log_w_hat, inner_log_prob, external_log_prob):
+    """Eq. 8 in log space: log(w_in pi_in(a_in|s) + sum_j w_gj pi_gj(mu_gj|s)).
 
     ``log_w_hat`` (B, 1+K), ``inner_log_prob`` (B,) at the inner sample, ``external_log_prob``
     (B, K) or (K,) at each policy's own mean.
@@ -99,7 +99,7 @@ def eq9_log_prob(log_w_hat, inner_log_prob, external_log_prob):
 
 
 def mixture_log_prob(log_w_hat, component_log_prob):
-    """Eq. 10 in log space: log sum_e w_e pi_e(a|s), ``component_log_prob`` (B, 1+K) at ``a``."""
+    """Eq. 9 in log space: log sum_e w_e pi_e(a|s), ``component_log_prob`` (B, 1+K) at ``a``."""
     return torch.logsumexp(log_w_hat + component_log_prob, dim=1)
 
 
@@ -247,7 +247,7 @@ class KIANActor(ContinuousActor):
                  d_k: int = D_K, query_hidden=QUERY_HIDDEN, fusion: str = "modified"):
         super().__init__(obs_dim, act_dim, knowledge_names, knowledge_stds, hidden)
         if fusion not in ("modified", "naive"):
-            raise ValueError(f"fusion must be 'modified' (eq. 9) or 'naive' (eq. 10), not {fusion!r}")
+            raise ValueError(f"fusion must be 'modified' (eq. 8) or 'naive' (eq. 9), not {fusion!r}")
         if INNER in self.knowledge_names:
             raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
         self.d_k, self.fusion, self.query_hidden = d_k, fusion, tuple(query_hidden)
@@ -296,7 +296,7 @@ class KIANActor(ContinuousActor):
         a = (choice[..., None] * candidates).sum(1)
         stds = torch.tensor(self.knowledge_stds, dtype=obs.dtype)
         if self.fusion == "modified":
-            logp = eq9_log_prob(log_w_hat, logp_in, gaussian_log_prob_at_mean(stds, self.act_dim))
+            logp = kian_log_prob(log_w_hat, logp_in, gaussian_log_prob_at_mean(stds, self.act_dim))
         else:
             chose_inner = choice[:, 0].detach() > 0.5
             # pi_in at the action taken; where that action is a_in itself use the exact density
