@@ -63,6 +63,9 @@ def measure(setting, env_id, learning_starts, seed, method="sac"):
     steps, rounds = PLAN[setting]
     ours, cfg = make_ours(env_id, setting, method, learning_starts, seed)
     sb3 = make_sb3(env_id, cfg, learning_starts, seed)
+    from stable_baselines3.common.logger import Logger
+
+    sb3.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default logger makes a /tmp folder per run
     # warm-up: the random steps plus a few updates (allocations, first-call costs)
     ours.run(learning_starts + 3)
     sb3.learn(learning_starts + 3)

@@ -77,6 +77,9 @@ def sb3_fps(frames: int, seed: int) -> float:
                            activation_fn=torch.nn.Tanh, normalize_images=False,
                            optimizer_kwargs=dict(eps=1e-8)),
     )
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default logger makes a /tmp folder per run
     start = time.perf_counter()
     model.learn(total_timesteps=frames)
     fps = model.num_timesteps / (time.perf_counter() - start)
