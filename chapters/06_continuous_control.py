@@ -59,7 +59,7 @@ import torch
 import torch.nn.functional as F
 
 from kgrl_min.actors.continuous import (
-    KIANActor, kian_log_prob, gaussian_log_prob_at_mean, gumbel_choice, make_continuous_actor, mixture_log_prob,
+    KIANActor, gaussian_log_prob_at_mean, gumbel_choice, kian_log_prob, make_continuous_actor, mixture_log_prob,
 )
 from kgrl_min.fetch_envs import FetchBatch, goal_obs
 from kgrl_min.knowledge import knowledge_for
@@ -279,10 +279,9 @@ print(f"distance {delta[0]:.2f} -> {delta[-1]:.2f} in {steps} steps; entropy {tr
 # $$
 #
 # In (8) the knowledge terms $\pi_{g_j}(\boldsymbol\mu_{t,g_j}) = (2\pi\sigma_{g_j}^2)^{-d_a/2}$ are
-# constants: **no knowledge mean appears in (8)**. That is the whole point. (`kgrl_min` names
-# the two functions after the issue text's numbering: `kian_log_prob` is (8), `mixture_log_prob`
-# is (9).) We write both directly, as probabilities in float64, and compare with the library's
-# log-space versions on random inputs.
+# constants: **no knowledge mean appears in (8)**. That is the whole point. In `kgrl_min`, (8) is
+# `kian_log_prob` and (9) is `mixture_log_prob`, both in log space. We write both directly, as
+# probabilities in float64, and compare with the library's versions on random inputs.
 
 # %%
 def kian_prob_eq8(w_hat, p_inner_at_sample, knowledge_std, d_a):
@@ -799,6 +798,7 @@ print(f"episode: success {bool(success[0])}, final distance {np.linalg.norm(o['a
 fig, axes = plt.subplots(1, 2, figsize=(12, 3.6))
 for i, (n, c) in enumerate(zip(names, ["lightgray", "tab:green", "tab:blue"])):
     axes[0].plot(f_w, W_train[:, i], color="k" if n == "inner" else c, label=n, marker="o" if len(f_w) < 8 else None)
+axes[0].set_xlim(0, hist[-1]["frames"])
 axes[0].set_xlabel("env steps")
 axes[0].set_ylabel("mean weight $\\hat w$ on replay batches")
 axes[0].set_ylim(0, 1)
@@ -821,8 +821,31 @@ fig.tight_layout()
 plt.show()
 
 # %% [markdown]
-# How to read this, with the printed numbers as the source of truth.
-# RESULTS_PLACEHOLDER
+# How to read this, with the printed numbers as the source of truth. In the run made while
+# writing this chapter (tutorial budget, seed 0, on a shared 2-core CPU: SAC 274 s, KIAN 335 s
+# for 10K steps), both methods learned FetchReach at the same pace: greedy success 0.0-0.1 up to
+# 4,000 steps and 1.0 at every evaluation from 5,000 steps on. So on this task the knowledge
+# brought no measurable gain in sample efficiency over SAC, with one seed; we make no claim
+# either way about the paper's tasks.
+#
+# The weights tell a clearer story, in two phases. As soon as updates began, with
+# $\alpha\approx 1$, the inner policy took all the weight ($\hat w_{in}$ 0.84 over the first
+# logged stretch, 1.00 from 1,500 steps): the pull toward a wide inner policy that the cell
+# "what (8) does not fix" predicts. As SAC's automatic $\alpha$ fell (0.95 at 1,000 steps, 0.05
+# at 4,000), the reward took over and, between 4,000 and 4,500 steps, the weights flipped to the
+# program ($\hat w_{in} = 0.00$ from 4,500 steps on). From then on KIAN *is* the program: its
+# entropy estimate is the constant $-\log\,(2\pi\sigma_g^2)^{-2}\approx -0.32$ nats, and the
+# greedy evaluation succeeded every time. KIAN learned to hand Reach to the rule that solves it,
+# after a detour caused by the entropy bonus; it did not keep an inner policy of its own. The
+# asserts below check both phases at the tutorial budget.
+
+# %%
+if BUDGET == "tutorial":
+    early = W_train[f_w <= PLAN["frames"] // 2, 0]
+    assert early.max() > 0.9  # the detour: the inner policy takes the weight while alpha is large
+    assert W_train[-1, 0] < 0.1 and W_ep[:, 0].mean() < 0.1  # ... and at the end KIAN follows the program
+
+# %% [markdown]
 #
 # ## Summary
 #
@@ -835,8 +858,10 @@ plt.show()
 #   false as stated for two or more knowledge policies; Prop. 4.5 is true only of its uniform
 #   stand-in. What holds exactly is that (8)'s entropy estimate ignores the knowledge means, so
 #   the entropy bonus gives the inner policy no reason to move away from them.
-# * `kgrl_min`'s continuous KIAN is the actor assembled here; SAC with HER trains it, and on
-#   FetchReach its weights can be read off during training and along an episode.
+# * `kgrl_min`'s continuous KIAN is the actor assembled here; SAC with HER trains it. On
+#   FetchReach, where one program solves the task, KIAN and SAC learned equally fast in our run;
+#   KIAN's weights first went to the wide inner policy while $\alpha$ was large, then all to the
+#   program.
 #
 # ## Exercises
 #
