@@ -32,20 +32,12 @@
 
 # %%
 import copy
-import os
 import time
 
+from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+
 T0 = time.perf_counter()
-BUDGET = os.environ.get("KGRL_BUDGET", "tutorial")
-assert BUDGET in {"smoke", "tutorial", "paper"}, f"KGRL_BUDGET={BUDGET!r}"
-
-try:
-    import kgrl_min  # installed, or the repository root is on PYTHONPATH
-except ImportError:  # running from a checkout: put the repository root on the path
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "kgrl_min").is_dir())))
+BUDGET = current_budget()
 
 import matplotlib.pyplot as plt
 import numpy as np
