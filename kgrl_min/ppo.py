@@ -13,7 +13,6 @@ is the uniform mixture of the knowledge set (RL+BC; the reference uses 0.001).
 """
 from __future__ import annotations
 
-import csv
 import os
 import time
 from dataclasses import asdict, dataclass, field
@@ -24,8 +23,9 @@ from tqdm import tqdm
 
 from .actors import ActorCritic, make_actor
 from .envs import make_vec_env
-from .vec import GroupedVectorEnv
 from .knowledge import KnowledgeSet, knowledge_for
+from .metrics import MetricsCSV
+from .vec import GroupedVectorEnv
 
 LOG_EPS = 1e-12
 
@@ -301,12 +301,9 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
     algo = PPO(env_id, actor, kset, cfg, seed)
     per_update = cfg.n_steps * cfg.n_envs
     n_updates = max(1, -(-frames // per_update))
-    history, writer, fh = [], None, None
+    history = []
     extra_fields = [f"w_{n}" for n in ["inner", *kset.names]] if hasattr(actor, "knowledge_keys") or method == "a2t" else []
-    if metrics_path is not None:
-        fh = open(metrics_path, "w", newline="")
-        writer = csv.DictWriter(fh, fieldnames=METRIC_FIELDS + extra_fields)
-        writer.writeheader()
+    metrics = MetricsCSV(metrics_path, METRIC_FIELDS + extra_fields)
     start = time.perf_counter()
     try:
         bar = tqdm(range(n_updates), desc=f"{method} {env_id}", unit="upd", disable=not progress, leave=False)
@@ -320,14 +317,11 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
             if extra_fields and algo.weights_sum is not None:
                 row.update({f: float(v) for f, v in zip(extra_fields, algo.weights_sum)})
             history.append(row)
-            if writer:
-                writer.writerow({k: row.get(k, "") for k in writer.fieldnames})
-                fh.flush()
+            metrics.write(row)
             bar.set_postfix(ret=f"{row['return_mean']:.2f}", fps=f"{row['fps']:.0f}")
     finally:
         algo.close()
-        if fh:
-            fh.close()
+        metrics.close()
     return actor, history, kset
 
 

@@ -40,7 +40,6 @@ over the whole batch, and torch uses 1 thread (FACTS.md: 2 threads on 2 busy cor
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -50,11 +49,12 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from .actors.continuous import CONTINUOUS_METHODS, ContinuousActor, make_continuous_actor
 from .fetch_envs import FetchBatch, goal_obs, task_of
 from .knowledge import KnowledgeError, KnowledgeSet, knowledge_for
+from .metrics import MetricsCSV
 
 FETCH_METHODS = tuple(CONTINUOUS_METHODS)
 
@@ -432,11 +432,8 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
     agent = SAC(env_id, actor, kset, cfg, seed)
     eval_envs = FetchBatch(env_id, max(1, min(10, cfg.eval_episodes)), seed + 10_000)
     extra = [f"w_{n}" for n in ["inner", *kset.names]] if method in ("kian", "kian_naive", "a2t") else []
-    history, fh, writer = [], None, None
-    if metrics_path is not None:
-        fh = open(metrics_path, "w", newline="")
-        writer = csv.DictWriter(fh, fieldnames=METRIC_FIELDS + extra)
-        writer.writeheader()
+    history = []
+    metrics = MetricsCSV(metrics_path, METRIC_FIELDS + extra)
     start, next_eval = time.perf_counter(), cfg.eval_every
     bar = tqdm(total=frames, desc=f"{method} {env_id}", unit="step", disable=not progress, leave=False)
     try:
@@ -458,16 +455,13 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
                 while cfg.eval_every > 0 and next_eval <= agent.steps:
                     next_eval += cfg.eval_every
             history.append(row)
-            if writer:
-                writer.writerow({k: row.get(k, "") for k in writer.fieldnames})
-                fh.flush()
+            metrics.write(row)
             bar.set_postfix(succ=f"{row['success_rate']:.2f}", fps=f"{row['fps']:.0f}")
     finally:
         bar.close()
         agent.close()
         eval_envs.close()
-        if fh:
-            fh.close()
+        metrics.close()
     return agent, history, kset
 
 
