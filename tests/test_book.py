@@ -170,7 +170,9 @@ def run_chromium(exe: str, *args: str, timeout: int = 90) -> subprocess.Complete
 
 
 def page_report(exe: str, url: str) -> dict:
-    proc = run_chromium(exe, "--virtual-time-budget=20000", "--dump-dom", url)
+    # virtual time only fast-forwards timers; a page with many figures needs more of it for
+    # every image to decode before the DOM is dumped (20 s was too little for chapter 6)
+    proc = run_chromium(exe, "--virtual-time-budget=60000", "--dump-dom", url)
     m = re.search(r'<pre id="kgrl-check">(.*?)</pre>', proc.stdout, re.S)
     assert m, f"no report from {url}: rc={proc.returncode}\n{proc.stderr[-2000:]}"
     import html
