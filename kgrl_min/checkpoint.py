@@ -88,6 +88,24 @@ def check_knowledge(meta: dict, expected, path="checkpoint") -> None:
         )
 
 
+def read_model(path, family: str, methods, knowledge=None) -> tuple[dict, dict]:
+    """``(tensors, meta)`` of a checkpoint that must hold a ``family`` model of one of ``methods``
+    (and, with ``knowledge``, that knowledge set)."""
+    tensors, meta = read_tensors(path)
+    check_knowledge(meta, knowledge, path)
+    if meta.get("family") != family or meta.get("method") not in methods:
+        raise CheckpointError(f"{path} holds a {meta.get('family')}/{meta.get('method')} model, not a {family} actor")
+    return tensors, meta
+
+
+def load_state(path, module, state: dict, method: str) -> None:
+    """``module.load_state_dict(state)``, a mismatch reported as :class:`CheckpointError`."""
+    try:
+        module.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        raise CheckpointError(f"{path} does not fit a {method} actor: {exc}") from exc
+
+
 def save_actor(path, actor, config: dict) -> None:
     """Save a MiniGrid actor-critic: its weights, its constructor arguments and ``config``."""
     from .actors import ActorCritic
@@ -108,13 +126,7 @@ def load_actor(path, knowledge=None):
     """Load ``(actor, meta)``; with ``knowledge`` (names), check it matches the checkpoint's."""
     from .actors import METHODS, make_actor
 
-    tensors, meta = read_tensors(path)
-    check_knowledge(meta, knowledge, path)
-    if meta.get("family") != "minigrid" or meta.get("method") not in METHODS:
-        raise CheckpointError(f"{path} holds a {meta.get('family')}/{meta.get('method')} model, not a MiniGrid actor")
+    tensors, meta = read_model(path, "minigrid", METHODS, knowledge)
     actor = make_actor(meta["method"], meta["n_actions"], meta["knowledge"], **meta.get("actor_kwargs", {}))
-    try:
-        actor.load_state_dict(tensors, strict=True)
-    except RuntimeError as exc:
-        raise CheckpointError(f"{path} does not fit a {meta['method']} actor: {exc}") from exc
+    load_state(path, actor, tensors, meta["method"])
     return actor, meta

@@ -488,12 +488,9 @@ def save_agent(path, agent: SAC, config: dict) -> None:
 
 def load_fetch_actor(path, knowledge=None):
     """``(actor, meta)`` from a Fetch checkpoint; with ``knowledge`` (names) check it matches."""
-    from .checkpoint import CheckpointError, check_knowledge, read_tensors
+    from .checkpoint import load_state, read_model
 
-    tensors, meta = read_tensors(path)
-    check_knowledge(meta, knowledge, path)
-    if meta.get("family") != "fetch" or meta.get("method") not in CONTINUOUS_METHODS:
-        raise CheckpointError(f"{path} holds a {meta.get('family')}/{meta.get('method')} model, not a Fetch actor")
+    tensors, meta = read_model(path, "fetch", CONTINUOUS_METHODS, knowledge)
     kw = dict(meta.get("actor_kwargs", {}))
     for k in ("hidden", "query_hidden", "attention_hidden"):
         if k in kw:
@@ -501,10 +498,7 @@ def load_fetch_actor(path, knowledge=None):
     actor = make_continuous_actor(meta["method"], meta["obs_dim"], meta["act_dim"], meta["knowledge"],
                                   meta.get("knowledge_stds", ()), **kw)
     state = {k[len("actor."):]: v for k, v in tensors.items() if k.startswith("actor.")}
-    try:
-        actor.load_state_dict(state, strict=True)
-    except RuntimeError as exc:
-        raise CheckpointError(f"{path} does not fit a {meta['method']} actor: {exc}") from exc
+    load_state(path, actor, state, meta["method"])
     return actor, meta
 
 
