@@ -47,10 +47,13 @@ CHECK_JS = r"""
 <script>
 (async () => {
   if (document.readyState !== "complete") await new Promise(r => addEventListener("load", r));
-  await document.fonts.ready;
+  // an await here can stall in headless Chromium (seen: some runs never reported), so each is
+  // raced against a timer; whether images really loaded is judged below from naturalWidth
+  const within = (p, ms) => Promise.race([p, new Promise(r => setTimeout(r, ms))]);
+  await within(document.fonts.ready, 5000);
   const main = document.querySelector("main") || document.body;
   const imgs = [...main.querySelectorAll("img")];
-  await Promise.all(imgs.map(i => i.decode().catch(() => null)));
+  await within(Promise.all(imgs.map(i => i.decode().catch(() => null))), 5000);
   const skip = el => el.closest("pre, code, script, style, .katex");
   const walker = document.createTreeWalker(main, NodeFilter.SHOW_TEXT);
   const text = [];
@@ -169,12 +172,16 @@ def run_chromium(exe: str, *args: str, timeout: int = 90) -> subprocess.Complete
                               capture_output=True, text=True, timeout=timeout)
 
 
-def page_report(exe: str, url: str) -> dict:
-    # virtual time only fast-forwards timers; a page with many figures needs more of it for
-    # every image to decode before the DOM is dumped (20 s was too little for chapter 6)
-    proc = run_chromium(exe, "--virtual-time-budget=60000", "--dump-dom", url)
-    m = re.search(r'<pre id="kgrl-check">(.*?)</pre>', proc.stdout, re.S)
-    assert m, f"no report from {url}: rc={proc.returncode}\n{proc.stderr[-2000:]}"
+def page_report(exe: str, url: str, tries: int = 3) -> dict:
+    # virtual time only fast-forwards timers; a page with many figures needs more of it. A
+    # missing report is a harness hiccup, not a page fault (a bad page still reports, with its
+    # problems), so it is retried before the test fails.
+    for _ in range(tries):
+        proc = run_chromium(exe, "--virtual-time-budget=60000", "--dump-dom", url)
+        m = re.search(r'<pre id="kgrl-check">(.*?)</pre>', proc.stdout, re.S)
+        if m:
+            break
+    assert m, f"no report from {url} after {tries} tries: rc={proc.returncode}\n{proc.stderr[-2000:]}"
     import html
 
     return json.loads(html.unescape(m.group(1)))
