@@ -1,15 +1,16 @@
 """Learning runs on Fetch through the CLI: KIAN against SAC (and any other Fetch method).
 
 Each (method, seed) is one ``python -m kgrl_min.train`` run followed by a 100-episode greedy
-``python -m kgrl_min.evaluate``; runs go one after another (2 shared cores). Reported per run:
-the final evaluation's success rate, the first env step at which the periodic 10-episode greedy
+``python -m kgrl_min.evaluate``. Runs go one after another, or ``--jobs`` at a time as separate
+processes (each uses one torch thread; more jobs than cores share them). Reported per run: the
+final evaluation's success rate, the first env step at which the periodic 10-episode greedy
 evaluation of training reached ``--threshold``, the training steps/s; per method the mean final
 success and whether every seed met the threshold.
 
     # the issue's FetchReach check (success >= 0.9 within 10K steps), tutorial settings
     nice python benchmarks/fetch_learning.py --env FetchReach-v4 --methods kian,sac --seeds 0,1 --frames 10000
     # FetchPush at a CPU budget (hours on 2 cores), and the paper-scale run (days on a CPU)
-    nice python benchmarks/fetch_learning.py --env FetchPush-v4 --methods kian,sac --seeds 0,1 --frames 100000
+    nice python benchmarks/fetch_learning.py --env FetchPush-v4 --methods kian,sac --seeds 0,1 --frames 80000 --jobs 4
     nice python benchmarks/fetch_learning.py --env FetchPush-v4 --methods kian,sac,sac_bc,kogun,a2t,kian_naive,bc \\
         --seeds 0,1,2 --frames 1000000 --preset paper
 
@@ -23,6 +24,7 @@ import json
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -73,13 +75,17 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=100, help="final greedy evaluation episodes")
     p.add_argument("--threshold", type=float, default=0.9)
     p.add_argument("--out", default=str(ROOT / "runs" / "fetch_learning"))
+    p.add_argument("--jobs", type=int, default=1, help="runs side by side (subprocesses, one thread each)")
     args = p.parse_args(argv)
-    runs = []
-    for method in [m for m in args.methods.split(",") if m]:
-        for seed in [int(s) for s in args.seeds.split(",") if s]:
-            r = run_one(args, method, seed)
-            runs.append(r)
-            print(json.dumps(r), file=sys.stderr, flush=True)
+    grid = [(m, int(s)) for m in args.methods.split(",") if m for s in args.seeds.split(",") if s]
+
+    def job(ms):
+        r = run_one(args, *ms)
+        print(json.dumps(r), file=sys.stderr, flush=True)
+        return r
+
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        runs = list(pool.map(job, grid))  # keeps the grid's order
     summary = {}
     for method in dict.fromkeys(r["method"] for r in runs):
         ok = [r for r in runs if r["method"] == method and "error" not in r]
