@@ -5,7 +5,11 @@ Each (method, seed) is one ``python -m kgrl_min.train`` run followed by a 100-ep
 processes (each uses one torch thread; more jobs than cores share them). Reported per run: the
 final evaluation's success rate, the first env step at which the periodic 10-episode greedy
 evaluation of training reached ``--threshold``, the training steps/s; per method the mean final
-success and whether every seed met the threshold.
+success and whether every seed met the threshold. ``--report-only`` reports the runs already in
+``--out`` without training; a run stopped before its end (no saved model) is reported from its
+curve alone (frames reached, mean of the last ``--tail`` periodic evaluations). A run stopped
+with Ctrl-C or ``kill`` saves its agent first (``kgrl_min.train`` exits 130) and is evaluated
+like a finished one, marked ``"finished": false``.
 
     # the issue's FetchReach check (success >= 0.9 within 10K steps), tutorial settings
     nice python benchmarks/fetch_learning.py --env FetchReach-v4 --methods kian,sac --seeds 0,1 --frames 10000
@@ -28,6 +32,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from kgrl_min.checkpoint import MODEL_FILE  # noqa: E402
 
 
 def first_at(rows, key, threshold):
@@ -41,27 +48,53 @@ def last_json(text: str) -> dict:
     return json.loads(text.strip().splitlines()[-1])
 
 
+def eval_tail(rows, last: int):
+    """Mean of the last ``last`` periodic greedy evaluations of training (None if there are none)."""
+    vals = [float(r["eval_success_rate"]) for r in rows if r.get("eval_success_rate") not in (None, "")]
+    return round(sum(vals[-last:]) / len(vals[-last:]), 3) if vals else None
+
+
+def report(args, method, seed, out: Path, wall=None) -> dict:
+    """One run's numbers from its folder; the 100-episode evaluation needs the saved model."""
+    rows = list(csv.DictReader(open(out / "metrics.csv"))) if (out / "metrics.csv").exists() else []
+    if not rows:
+        return {"method": method, "seed": seed, "error": f"no metrics in {out}"}
+    r = {"method": method, "seed": seed, "frames": int(rows[-1]["frames"]), "wall_s": wall,
+         "steps_per_s": round(float(rows[-1]["fps"]), 1), "final_success": None, "final_return": None,
+         f"eval_success_last{args.tail}": eval_tail(rows, args.tail),
+         "first_eval_success_at": first_at(rows, "eval_success_rate", args.threshold),
+         "train_success_last10": float(rows[-1]["success_rate"]), "out": str(out)}
+    if not (out / MODEL_FILE).exists():  # stopped before the end: the curve is all there is
+        r["finished"] = False
+        return r
+    ev = subprocess.run([sys.executable, "-m", "kgrl_min.evaluate", str(out), "--env", args.env, "--episodes",
+                         str(args.episodes), "--seed", str(1000 + seed), "--greedy"], cwd=ROOT, capture_output=True, text=True)
+    if ev.returncode != 0:
+        return {**r, "error": ev.stderr[-2000:]}
+    res = last_json(ev.stdout)
+    done = json.loads((out / "config.json").read_text())
+    return {**r, "finished": not done.get("interrupted", False), "final_success": res["success_rate"],
+            "final_return": round(res["return_mean"], 2)}
+
+
 def run_one(args, method, seed) -> dict:
     out = Path(args.out) / f"{args.env}_{method}_s{seed}"
+    if args.report_only:
+        return report(args, method, seed, out)
     cmd = [sys.executable, "-m", "kgrl_min.train", "--env", args.env, "--method", method, "--frames", str(args.frames),
            "--seed", str(seed), "--out", str(out), "--preset", args.preset, "--no-progress",
            "--sac-eval-every", str(args.eval_every)]
     t = time.perf_counter()
     tr = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    wall = time.perf_counter() - t
-    if tr.returncode != 0:
+    wall = round(time.perf_counter() - t, 1)
+    if tr.returncode not in (0, 130):  # 130: stopped early (Ctrl-C / kill) with the agent saved
         return {"method": method, "seed": seed, "error": tr.stderr[-2000:]}
-    ev = subprocess.run([sys.executable, "-m", "kgrl_min.evaluate", str(out), "--env", args.env, "--episodes",
-                         str(args.episodes), "--seed", str(1000 + seed), "--greedy"], cwd=ROOT, capture_output=True, text=True)
-    if ev.returncode != 0:
-        return {"method": method, "seed": seed, "error": ev.stderr[-2000:]}
-    rows = list(csv.DictReader(open(out / "metrics.csv")))
-    res = last_json(ev.stdout)
-    return {"method": method, "seed": seed, "frames": int(rows[-1]["frames"]), "wall_s": round(wall, 1),
-            "steps_per_s": round(float(rows[-1]["fps"]), 1),
-            "final_success": res["success_rate"], "final_return": round(res["return_mean"], 2),
-            "first_eval_success_at": first_at(rows, "eval_success_rate", args.threshold),
-            "train_success_last10": float(rows[-1]["success_rate"]), "out": str(out)}
+    return report(args, method, seed, out, wall)
+
+
+def mean(values):
+    values = [v for v in values if v is not None]
+    return round(sum(values) / len(values), 3) if values else None
 
 
 def main(argv=None) -> int:
@@ -76,6 +109,9 @@ def main(argv=None) -> int:
     p.add_argument("--threshold", type=float, default=0.9)
     p.add_argument("--out", default=str(ROOT / "runs" / "fetch_learning"))
     p.add_argument("--jobs", type=int, default=1, help="runs side by side (subprocesses, one thread each)")
+    p.add_argument("--tail", type=int, default=5, help="also report the mean of the last TAIL periodic evaluations")
+    p.add_argument("--report-only", action="store_true",
+                   help="train nothing: report the runs already in --out (stopped ones from their curves)")
     args = p.parse_args(argv)
     grid = [(m, int(s)) for m in args.methods.split(",") if m for s in args.seeds.split(",") if s]
 
@@ -90,9 +126,11 @@ def main(argv=None) -> int:
     for method in dict.fromkeys(r["method"] for r in runs):
         ok = [r for r in runs if r["method"] == method and "error" not in r]
         if ok:
-            summary[method] = {"final_success_mean": round(sum(r["final_success"] for r in ok) / len(ok), 3),
-                               "all_seeds_met": all(r["final_success"] >= args.threshold for r in ok),
-                               "seeds": len(ok)}
+            finals = [r["final_success"] for r in ok]
+            summary[method] = {"final_success_mean": mean(finals),
+                               f"eval_success_last{args.tail}_mean": mean(r[f"eval_success_last{args.tail}"] for r in ok),
+                               "all_seeds_met": all(f is not None and f >= args.threshold for f in finals),
+                               "seeds": len(ok), "finished": sum(bool(r.get("finished")) for r in ok)}
     print(json.dumps({"env": args.env, "frames": args.frames, "preset": args.preset, "threshold": args.threshold,
                       "summary": summary, "runs": runs}))
     return 0

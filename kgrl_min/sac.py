@@ -42,6 +42,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 import time
 from dataclasses import asdict, dataclass, fields
@@ -414,12 +415,14 @@ METRIC_FIELDS = ["frames", "episodes", "fps", "return_mean", "success_rate", "ev
 
 
 def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, cfg: SACConfig | None = None,
-          metrics_path=None, progress: bool = True, window: int = 10):
+          metrics_path=None, progress: bool = True, window: int = 10, stop_on_interrupt: bool = False):
     """Train ``method`` on a Fetch task for at least ``frames`` env steps (whole episodes).
 
     Returns ``(agent, history, kset)``; ``history`` has one dict per finished batch of episodes
     (the CSV rows): the running mean return and success over the last ``window`` training
     episodes, and, every ``cfg.eval_every`` steps and at the end, greedy evaluation numbers.
+    ``stop_on_interrupt``: a KeyboardInterrupt ends training early instead of propagating, and
+    ``agent.interrupted`` says so (the CLI then saves the agent).
     """
     cfg = cfg or preset_config("paper", env_id, method)
     torch.set_num_threads(cfg.threads)
@@ -436,8 +439,9 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
     metrics = MetricsCSV(metrics_path, METRIC_FIELDS + extra)
     start, next_eval = time.perf_counter(), cfg.eval_every
     bar = tqdm(total=frames, desc=f"{method} {env_id}", unit="step", disable=not progress, leave=False)
+    agent.interrupted = False
     try:
-        while agent.steps < frames:
+        while agent.steps < frames and not agent.interrupted:
             before = agent.steps
             ended = agent.step()
             bar.update(agent.steps - before)
@@ -457,6 +461,12 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
             history.append(row)
             metrics.write(row)
             bar.set_postfix(succ=f"{row['success_rate']:.2f}", fps=f"{row['fps']:.0f}")
+    except KeyboardInterrupt:
+        if not stop_on_interrupt:
+            raise
+        # Ctrl-C (or SIGTERM through train_cli) on a long run: keep what was learned for the
+        # caller to save. The unfinished episode is dropped (the buffer never marks it valid).
+        agent.interrupted = True
     finally:
         bar.close()
         agent.close()
@@ -543,23 +553,36 @@ def train_cli(args, parser) -> int:
     except (TypeError, ValueError) as exc:
         parser.error(str(exc))
     args.out.mkdir(parents=True, exist_ok=True)
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # `kill` saves like Ctrl-C does
     try:
         agent, history, kset = train(args.env, args.method, args.frames, args.seed, args.knowledge, cfg,
-                                     metrics_path=args.out / "metrics.csv", progress=not args.no_progress)
+                                     metrics_path=args.out / "metrics.csv", progress=not args.no_progress,
+                                     stop_on_interrupt=True)
     except KnowledgeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if not history:
+        print("error: stopped before the first episode ended; nothing saved", file=sys.stderr)
+        return 130
     last = history[-1]
     config = {"env": args.env, "method": args.method, "frames": args.frames, "seed": args.seed,
               "knowledge": list(agent.actor.knowledge_names) if (agent.actor.uses_knowledge or cfg.bc_coef > 0) else [],
               "preset": getattr(args, "preset", "tutorial"), "sac": {**asdict(cfg), "hidden": list(cfg.hidden)},
-              "frames_done": last["frames"]}
+              "frames_done": agent.steps, "interrupted": agent.interrupted}
     save_agent(args.out / MODEL_FILE, agent, config)
     atomic_write_text(args.out / "config.json", json.dumps(config, indent=2) + "\n")
+    if agent.interrupted:
+        print(f"interrupted after {agent.steps} of {args.frames} steps; saved the agent to {args.out}", file=sys.stderr)
     print(json.dumps({"out": str(args.out), "frames": last["frames"], "return_mean": last["return_mean"],
                       "success_rate": last["success_rate"], "eval_success_rate": last.get("eval_success_rate"),
-                      "fps": round(last["fps"], 1)}))
-    return 0
+                      "fps": round(last["fps"], 1), "interrupted": agent.interrupted}))
+    return 130 if agent.interrupted else 0
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def evaluate_cli(args, meta) -> int:

@@ -265,3 +265,40 @@ def test_cli_train_evaluate_round_trip(tmp_path, capsys):
     # a MiniGrid method name is refused for Fetch
     with pytest.raises(SystemExit):
         train.main(["--env", "FetchReach-v4", "--method", "ppo", "--frames", "10", "--out", str(tmp_path / "x")])
+
+
+def test_cli_kill_saves_the_agent(tmp_path):
+    """A long run stopped with SIGTERM (as with Ctrl-C) saves what it learned and says so."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "long"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kgrl_min.train", "--env", "FetchReach-v4", "--method", "kian", "--frames", "1000000",
+         "--out", str(out), "--no-progress", "--sac-hidden", "32,32", "--sac-batch-size", "32",
+         "--sac-learning-starts", "100", "--sac-eval-every", "0"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    deadline = time.monotonic() + 120
+    try:
+        # wait for two finished episodes (two metrics rows after the header)
+        while not ((out / "metrics.csv").exists() and len((out / "metrics.csv").read_text().splitlines()) >= 3):
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline, "no episode finished in 120 s"
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "interrupted after" in stderr
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["interrupted"] is True and 100 <= cfg["frames_done"] < 1_000_000
+    assert json.loads(stdout.strip().splitlines()[-1])["interrupted"] is True
+    from kgrl_min.sac import load_fetch_actor
+
+    actor, meta = load_fetch_actor(out / "model.safetensors")
+    assert meta["config"]["frames_done"] == cfg["frames_done"] and meta["method"] == "kian"
