@@ -284,12 +284,14 @@ METRIC_FIELDS = ["update", "frames", "fps", "return_mean", "return_std", "episod
 
 def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, cfg: PPOConfig | None = None,
           metrics_path: str | os.PathLike | None = None, progress: bool = True, actor: ActorCritic | None = None,
-          actor_kwargs: dict | None = None):
+          actor_kwargs: dict | None = None, stop_on_interrupt: bool = False):
     """Train ``method`` on ``env_id`` for at least ``frames`` env frames (whole updates).
 
     Returns ``(actor, history, kset)``; ``history`` is one dict per update (the CSV rows).
     ``knowledge``: names of programs (default: the paper's set for the task) or a KnowledgeSet.
     ``actor_kwargs``: extra constructor arguments of the actor (e.g. KIAN's ``temperature``).
+    ``stop_on_interrupt``: a KeyboardInterrupt ends training after the last whole update instead
+    of propagating (the history then ends short of ``frames``; the CLI saves the actor).
     """
     cfg = cfg or PPOConfig(bc_coef=0.001 if method == "ppo_bc" else 0.0)
     torch.set_num_threads(cfg.threads)
@@ -319,6 +321,10 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
             history.append(row)
             metrics.write(row)
             bar.set_postfix(ret=f"{row['return_mean']:.2f}", fps=f"{row['fps']:.0f}")
+    except KeyboardInterrupt:
+        if not stop_on_interrupt:
+            raise
+        # the actor's weights are those of the last (possibly partial) update: still a valid policy
     finally:
         algo.close()
         metrics.close()

@@ -42,7 +42,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import signal
 import sys
 import time
 from dataclasses import asdict, dataclass, fields
@@ -553,16 +552,16 @@ def train_cli(args, parser) -> int:
     except (TypeError, ValueError) as exc:
         parser.error(str(exc))
     args.out.mkdir(parents=True, exist_ok=True)
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # `kill` saves like Ctrl-C does
+    from .train import report_interrupt, sigterm_as_interrupt
+
     try:
-        agent, history, kset = train(args.env, args.method, args.frames, args.seed, args.knowledge, cfg,
-                                     metrics_path=args.out / "metrics.csv", progress=not args.no_progress,
-                                     stop_on_interrupt=True)
+        with sigterm_as_interrupt():
+            agent, history, kset = train(args.env, args.method, args.frames, args.seed, args.knowledge, cfg,
+                                         metrics_path=args.out / "metrics.csv", progress=not args.no_progress,
+                                         stop_on_interrupt=True)
     except KnowledgeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     if not history:
         print("error: stopped before the first episode ended; nothing saved", file=sys.stderr)
         return 130
@@ -574,15 +573,11 @@ def train_cli(args, parser) -> int:
     save_agent(args.out / MODEL_FILE, agent, config)
     atomic_write_text(args.out / "config.json", json.dumps(config, indent=2) + "\n")
     if agent.interrupted:
-        print(f"interrupted after {agent.steps} of {args.frames} steps; saved the agent to {args.out}", file=sys.stderr)
+        report_interrupt(agent.steps, args.frames, args.out)
     print(json.dumps({"out": str(args.out), "frames": last["frames"], "return_mean": last["return_mean"],
                       "success_rate": last["success_rate"], "eval_success_rate": last.get("eval_success_rate"),
                       "fps": round(last["fps"], 1), "interrupted": agent.interrupted}))
     return 130 if agent.interrupted else 0
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 def evaluate_cli(args, meta) -> int:

@@ -2,11 +2,15 @@
 
 Writes ``DIR/config.json`` (everything needed to rerun), ``DIR/metrics.csv`` (one row per
 update: at least ``frames,return_mean``) and the checkpoint ``DIR/model.safetensors``.
+Ctrl-C or ``kill`` (SIGTERM) stops a run early and still saves the agent trained so far
+(``config.json`` says ``"interrupted": true``); the exit status is then 130.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
 from dataclasses import asdict, fields
 from pathlib import Path
@@ -24,6 +28,24 @@ def parse_knowledge(text):
     if not names:
         raise argparse.ArgumentTypeError("--knowledge needs at least one name")
     return names
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """Inside: ``kill`` (SIGTERM) stops a run the way Ctrl-C does, so the agent is saved."""
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def report_interrupt(frames_done: int, frames: int, out) -> None:
+    print(f"interrupted after {frames_done} of {frames} frames; saved the agent to {out}", file=sys.stderr)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -77,20 +99,28 @@ def main(argv=None) -> int:
             if not args.method.startswith("kian"):
                 parser.error("--temperature applies to kian and kian_naive only")
             actor_kwargs["temperature"] = args.temperature
-        actor, history, kset = train(args.env, args.method, args.frames, args.seed, args.knowledge, cfg,
-                                     metrics_path=args.out / "metrics.csv", progress=not args.no_progress,
-                                     actor_kwargs=actor_kwargs)
+        with sigterm_as_interrupt():
+            actor, history, kset = train(args.env, args.method, args.frames, args.seed, args.knowledge, cfg,
+                                         metrics_path=args.out / "metrics.csv", progress=not args.no_progress,
+                                         actor_kwargs=actor_kwargs, stop_on_interrupt=True)
     except KnowledgeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if not history:
+        print("error: stopped before the first update ended; nothing saved", file=sys.stderr)
+        return 130
+    last = history[-1]
+    interrupted = last["frames"] < args.frames  # whole updates reach at least --frames
     config = {"env": args.env, "method": args.method, "frames": args.frames, "seed": args.seed,
               "knowledge": kset.names if actor.uses_knowledge or cfg.bc_coef > 0 else [],
-              "ppo": asdict(cfg), "frames_done": history[-1]["frames"]}
+              "ppo": asdict(cfg), "frames_done": last["frames"], "interrupted": interrupted}
     save_actor(args.out / MODEL_FILE, actor, config)
     atomic_write_text(args.out / "config.json", json.dumps(config, indent=2) + "\n")
-    last = history[-1]
-    print(json.dumps({"out": str(args.out), "frames": last["frames"], "return_mean": last["return_mean"], "fps": round(last["fps"])}))
-    return 0
+    if interrupted:
+        report_interrupt(last["frames"], args.frames, args.out)
+    print(json.dumps({"out": str(args.out), "frames": last["frames"], "return_mean": last["return_mean"],
+                      "fps": round(last["fps"]), "interrupted": interrupted}))
+    return 130 if interrupted else 0
 
 
 if __name__ == "__main__":

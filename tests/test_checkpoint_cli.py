@@ -176,3 +176,32 @@ def test_cli_custom_knowledge_and_errors(tmp_path, capsys):
     (out / "model.safetensors").write_bytes(b"garbage")
     code, _, err = call("kgrl_min.evaluate", [str(out), "--env", "MiniGrid-DoorKey-5x5-v0", "--episodes", "2"], capsys)
     assert code == 2 and "unreadable" in err
+
+
+def test_cli_interrupt_saves_the_actor(tmp_path, capsys, monkeypatch):
+    """Ctrl-C during the third update: the first two are kept, saved and marked interrupted."""
+    from kgrl_min.ppo import PPO
+
+    real_update, calls = PPO.update, []
+
+    def update(self, adv, ret):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real_update(self, adv, ret)
+
+    monkeypatch.setattr(PPO, "update", update)
+    out = tmp_path / "stopped"
+    code, stdout, err = call("kgrl_min.train", ["--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kian", "--seed", "0",
+                                                "--out", str(out), *TINY[:1], "100000", *TINY[2:]], capsys)
+    assert code == 130 and "interrupted after 512 of 100000 frames" in err
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["interrupted"] is True and cfg["frames_done"] == 512
+    assert json.loads(stdout.strip().splitlines()[-1])["interrupted"] is True
+    actor, meta = load_actor(out / "model.safetensors")
+    assert meta["config"]["frames_done"] == 512
+    # a run that reaches --frames is not marked
+    code, _, err = call("kgrl_min.train", ["--env", "MiniGrid-DoorKey-5x5-v0", "--method", "ppo", "--seed", "0",
+                                           "--out", str(tmp_path / "full"), *TINY], capsys)
+    assert code == 0, err
+    assert json.loads((tmp_path / "full" / "config.json").read_text())["interrupted"] is False
