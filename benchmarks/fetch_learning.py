@@ -3,13 +3,16 @@
 Each (method, seed) is one ``python -m kgrl_min.train`` run followed by a 100-episode greedy
 ``python -m kgrl_min.evaluate``. Runs go one after another, or ``--jobs`` at a time as separate
 processes (each uses one torch thread; more jobs than cores share them). Reported per run: the
-final evaluation's success rate, the first env step at which the periodic 10-episode greedy
-evaluation of training reached ``--threshold``, the training steps/s; per method the mean final
-success and whether every seed met the threshold. ``--report-only`` reports the runs already in
-``--out`` without training; a run stopped before its end (no saved model) is reported from its
-curve alone (frames reached, mean of the last ``--tail`` periodic evaluations). A run stopped
-with Ctrl-C or ``kill`` saves its agent first (``kgrl_min.train`` exits 130) and is evaluated
-like a finished one, marked ``"finished": false``.
+final evaluation's success rate, the mean of the last ``--tail`` periodic 10-episode greedy
+evaluations of training, the first env step at which one reached ``--threshold``, the training
+steps/s; per method the means and whether every seed met the threshold. For scale,
+``idle_success`` is the success rate of zero actions (episodes whose goal is drawn within 5 cm
+of where the object already lies).
+
+``--report-only`` reports the runs already in ``--out`` without training; a run stopped before
+its end without a saved model is reported from its curve alone. A run stopped with Ctrl-C or
+``kill`` saves its agent first (``kgrl_min.train`` exits 130) and is evaluated like a finished
+one, marked ``"finished": false``.
 
     # the issue's FetchReach check (success >= 0.9 within 10K steps), tutorial settings
     nice python benchmarks/fetch_learning.py --env FetchReach-v4 --methods kian,sac --seeds 0,1 --frames 10000
@@ -25,6 +28,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import shlex
 import subprocess
 import sys
 import time
@@ -83,13 +87,33 @@ def run_one(args, method, seed) -> dict:
         return report(args, method, seed, out)
     cmd = [sys.executable, "-m", "kgrl_min.train", "--env", args.env, "--method", method, "--frames", str(args.frames),
            "--seed", str(seed), "--out", str(out), "--preset", args.preset, "--no-progress",
-           "--sac-eval-every", str(args.eval_every)]
+           "--sac-eval-every", str(args.eval_every), *shlex.split(args.train_args)]
     t = time.perf_counter()
     tr = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     wall = round(time.perf_counter() - t, 1)
     if tr.returncode not in (0, 130):  # 130: stopped early (Ctrl-C / kill) with the agent saved
         return {"method": method, "seed": seed, "error": tr.stderr[-2000:]}
     return report(args, method, seed, out, wall)
+
+
+def idle_success(env_id: str, episodes: int, seed: int) -> float:
+    """Success rate of doing nothing (zero actions): episodes that start, and stay, solved.
+
+    The reference line for FetchPush/Slide, where the goal is sometimes drawn next to the object.
+    """
+    import numpy as np
+
+    from kgrl_min.fetch_envs import FetchBatch
+
+    envs = FetchBatch(env_id, 10, seed)
+    wins = []
+    while len(wins) < episodes:
+        envs.reset()
+        for _ in range(envs.horizon):
+            _, _, _, success = envs.step(np.zeros((envs.n, envs.act_dim), np.float32))
+        wins.extend(success.tolist())
+    envs.close()
+    return round(float(np.mean(wins[:episodes])), 3)
 
 
 def mean(values):
@@ -110,6 +134,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=str(ROOT / "runs" / "fetch_learning"))
     p.add_argument("--jobs", type=int, default=1, help="runs side by side (subprocesses, one thread each)")
     p.add_argument("--tail", type=int, default=5, help="also report the mean of the last TAIL periodic evaluations")
+    p.add_argument("--train-args", default="", help="more kgrl_min.train options, e.g. '--sac-init-alpha 0.01'")
     p.add_argument("--report-only", action="store_true",
                    help="train nothing: report the runs already in --out (stopped ones from their curves)")
     args = p.parse_args(argv)
@@ -131,8 +156,9 @@ def main(argv=None) -> int:
                                f"eval_success_last{args.tail}_mean": mean(r[f"eval_success_last{args.tail}"] for r in ok),
                                "all_seeds_met": all(f is not None and f >= args.threshold for f in finals),
                                "seeds": len(ok), "finished": sum(bool(r.get("finished")) for r in ok)}
-    print(json.dumps({"env": args.env, "frames": args.frames, "preset": args.preset, "threshold": args.threshold,
-                      "summary": summary, "runs": runs}))
+    idle = idle_success(args.env, args.episodes, 1000)
+    print(json.dumps({"env": args.env, "frames": args.frames, "preset": args.preset, "train_args": args.train_args,
+                      "threshold": args.threshold, "idle_success": idle, "summary": summary, "runs": runs}))
     return 0
 
 
