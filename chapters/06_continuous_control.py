@@ -859,8 +859,11 @@ if BUDGET == "tutorial":
 #
 # 1. Add `kian_naive` (the exact mixture (9)) to `METHODS` and compare its weights with KIAN's.
 #    Does the inner policy's mean drift away from the program's suggestion, as Prop. 4.3 predicts?
-# 2. Run FetchPush for 100K steps (`PLAN["env"] = "FetchPush-v4"`, a few hours on a CPU) with
-#    `sac`, `kian` and `a2t`. Which of the two programs does KIAN trust, and when?
+# 2. Run FetchPush for 80K steps (`PLAN["env"] = "FetchPush-v4"`, about two hours on a CPU) with
+#    `sac`, `kian` and `a2t`. Which of the two programs does KIAN trust, and when? (In the
+#    README's runs KIAN's weights went all to the inner policy within 100 updates and stayed
+#    there.) Why can a softmax over unbounded dot products not come back from a weight of
+#    $10^{-9}$, and would bounded (cosine) logits, as in the discrete KIAN, change that?
 # 3. Replace the knowledge std `e^-1` by 0.05 (`kgrl_min.knowledge.fetch.FetchProgram(std=...)`).
 #    Equation (8)'s constant term grows as $\sigma^{-d_a}$: what happens to KIAN's entropy estimate
 #    and to the learned $\alpha$?
