@@ -97,23 +97,25 @@ def run_one(args, method, seed) -> dict:
 
 
 def idle_success(env_id: str, episodes: int, seed: int) -> float:
-    """Success rate of doing nothing (zero actions): episodes that start, and stay, solved.
+    """Success rate of doing nothing (zero actions), on the episodes ``kgrl_min.evaluate --seed``
+    would play: the reference line for Push/Slide, where the goal is sometimes drawn next to the object."""
+    import torch
 
-    The reference line for FetchPush/Slide, where the goal is sometimes drawn next to the object.
-    """
-    import numpy as np
-
+    from kgrl_min.actors.continuous import ContinuousActor
     from kgrl_min.fetch_envs import FetchBatch
+    from kgrl_min.knowledge import KnowledgeSet
+    from kgrl_min.sac import evaluate_policy
 
-    envs = FetchBatch(env_id, 10, seed)
-    wins = []
-    while len(wins) < episodes:
-        envs.reset()
-        for _ in range(envs.horizon):
-            _, _, _, success = envs.step(np.zeros((envs.n, envs.act_dim), np.float32))
-        wins.extend(success.tolist())
+    class Idle(ContinuousActor):
+        uses_knowledge, learns = False, False
+
+        def forward(self, obs, knowledge=None, greedy=False):
+            return torch.zeros(len(obs), self.act_dim), torch.zeros(len(obs)), {}
+
+    envs = FetchBatch(env_id, min(10, episodes), seed)  # the batch evaluate_policy would make
+    _, successes = evaluate_policy(Idle(envs.obs_dim, envs.act_dim), KnowledgeSet(), envs, episodes)
     envs.close()
-    return round(float(np.mean(wins[:episodes])), 3)
+    return round(float(successes.mean()), 3)
 
 
 def mean(values):

@@ -249,6 +249,7 @@ class SAC:
         self.rng = np.random.default_rng(seed + 1)
         self.steps = 0
         self.updates = 0
+        self.interrupted = False  # set by train() when a KeyboardInterrupt ended it early
         self._t = 0
         self._obs = None
         self._slots = None
@@ -438,9 +439,8 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
     metrics = MetricsCSV(metrics_path, METRIC_FIELDS + extra)
     start, next_eval = time.perf_counter(), cfg.eval_every
     bar = tqdm(total=frames, desc=f"{method} {env_id}", unit="step", disable=not progress, leave=False)
-    agent.interrupted = False
     try:
-        while agent.steps < frames and not agent.interrupted:
+        while agent.steps < frames:
             before = agent.steps
             ended = agent.step()
             bar.update(agent.steps - before)
