@@ -8,6 +8,8 @@ when any text would fall below ``MIN_FONT_PT`` on the page.
 """
 from __future__ import annotations
 
+import io
+
 import matplotlib as mpl
 
 DPI = 100
@@ -35,14 +37,6 @@ STYLE = {
 def book_style() -> None:
     """Apply the book's style to matplotlib (every chapter calls this once, at its top)."""
     mpl.rcParams.update(STYLE)
-    try:  # the notebook's inline backend keeps its own dpi and bbox settings
-        from matplotlib_inline.backend_inline import set_matplotlib_formats  # noqa: F401
-        import matplotlib_inline.config as cfg
-
-        cfg.InlineBackend.instance().rc.update({"figure.dpi": DPI})
-        cfg.InlineBackend.instance().print_figure_kwargs = {"bbox_inches": None}
-    except Exception:  # noqa: BLE001 - outside a notebook there is no inline backend
-        pass
 
 
 def width(fraction: float = 1.0) -> float:
@@ -50,3 +44,38 @@ def width(fraction: float = 1.0) -> float:
     if not 0 < fraction <= 1:
         raise ValueError(f"width fraction must be in (0, 1], got {fraction}")
     return MAX_FIG_WIDTH_IN * fraction
+
+
+CAPTION_MARK = "<!-- kgrl-caption -->"
+
+
+def show(fig, caption: str) -> None:
+    """Show ``fig`` with its caption underneath (what it shows, and its budget or source).
+
+    In a notebook the figure goes out as a PNG and the caption as a Markdown output that starts
+    with ``CAPTION_MARK``; the book's build pairs the two into one captioned figure. Run as a
+    script, the figure opens in a window (or is simply closed on a headless backend) and the
+    caption is printed.
+    """
+    import matplotlib.pyplot as plt
+
+    if not caption or not caption.strip():
+        raise ValueError("a figure needs a caption that says what it shows and its budget/source")
+    try:
+        from IPython import get_ipython
+        from IPython.display import Image, Markdown, display
+
+        in_notebook = get_ipython() is not None and "IPKernelApp" in get_ipython().config
+    except ImportError:
+        in_notebook = False
+    if in_notebook:
+        # saved here, not by the inline backend, so that the PNG is exactly figsize x DPI
+        # pixels (no "tight" bounding box that would widen it past the page)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=DPI)
+        display(Image(data=buf.getvalue(), format="png"))
+        display(Markdown(f"{CAPTION_MARK}\n{caption.strip()}"))
+        plt.close(fig)
+    else:
+        print(f"[figure] {caption.strip()}")
+        plt.show()
