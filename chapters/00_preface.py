@@ -137,7 +137,9 @@ import kgrl_min
 
 print(f"budget        {BUDGET}")
 print(f"machine       {cpu_name()}, {os.cpu_count()} core(s) visible")
-print(f"system        {platform.system()} {platform.release()}, Python {platform.python_version()}")
+print(
+    f"system        {platform.system()} {platform.release()}, Python {platform.python_version()}"
+)
 for mod in (kgrl_min, torch, numpy, gymnasium, minigrid, matplotlib):
     print(f"{mod.__name__:13} {mod.__version__}")
 
@@ -156,8 +158,15 @@ import torch.nn as nn
 
 def time_conv(threads: int, reps: int) -> float:
     torch.set_num_threads(threads)
-    net = nn.Sequential(nn.Conv2d(3, 16, 2), nn.ReLU(), nn.MaxPool2d(2), nn.Conv2d(16, 32, 2), nn.ReLU(),
-                        nn.Conv2d(32, 64, 2), nn.ReLU())
+    net = nn.Sequential(
+        nn.Conv2d(3, 16, 2),
+        nn.ReLU(),
+        nn.MaxPool2d(2),
+        nn.Conv2d(16, 32, 2),
+        nn.ReLU(),
+        nn.Conv2d(32, 64, 2),
+        nn.ReLU(),
+    )
     x = torch.rand(16, 3, 7, 7)
     with torch.no_grad():
         net(x)
@@ -200,4 +209,6 @@ assert torch.get_num_threads() == 1
 #    size does more than one thread start to pay off?
 
 # %%
-print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r} on {cpu_name()}.")
+print(
+    f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r} on {cpu_name()}."
+)

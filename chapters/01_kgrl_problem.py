@@ -36,7 +36,12 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
-from minigrid.core.constants import IDX_TO_COLOR, IDX_TO_OBJECT, OBJECT_TO_IDX, STATE_TO_IDX
+from minigrid.core.constants import (
+    IDX_TO_COLOR,
+    IDX_TO_OBJECT,
+    OBJECT_TO_IDX,
+    STATE_TO_IDX,
+)
 
 from kgrl_min.envs import MINIGRID_TRAIN_IDS, make_env, make_vec_env
 from kgrl_min.knowledge import KnowledgeSet, knowledge_for
@@ -100,12 +105,14 @@ for env_id in TOUR:
     assert frames[env_id].ndim == 3 and frames[env_id].shape[2] == 3
 
 cols = 4
-fig, axes = plt.subplots(-(-len(frames) // cols), cols, figsize=(3.2 * cols, 3.4 * -(-len(frames) // cols)))
+fig, axes = plt.subplots(
+    -(-len(frames) // cols), cols, figsize=(3.2 * cols, 3.4 * -(-len(frames) // cols))
+)
 for ax, (env_id, frame) in zip(np.ravel(axes), frames.items()):
     ax.imshow(frame)
     ax.set_title(env_id.removeprefix("MiniGrid-").removesuffix("-v0"), fontsize=9)
     ax.axis("off")
-for ax in np.ravel(axes)[len(frames):]:
+for ax in np.ravel(axes)[len(frames) :]:
     ax.axis("off")
 fig.suptitle("The paper's MiniGrid tasks (seed 1, first state)")
 fig.tight_layout()
@@ -134,12 +141,20 @@ def describe(cell) -> str:
     name = IDX_TO_OBJECT[obj]
     if name in ("unseen", "empty", "wall", "goal", "lava"):
         return name
-    return f"{IDX_TO_COLOR[colour]} {name}" + (f" ({IDX_TO_STATE[state]})" if name == "door" else "")
+    return f"{IDX_TO_COLOR[colour]} {name}" + (
+        f" ({IDX_TO_STATE[state]})" if name == "door" else ""
+    )
 
 
 print("row y=0 is farthest from the agent; the agent stands at x=3, y=6 (marked A)\n")
 for y in range(7):
-    print(f"y={y} " + " ".join(("A" if (x, y) == (3, 6) else describe(view[x, y]))[:12].ljust(12) for x in range(7)))
+    print(
+        f"y={y} "
+        + " ".join(
+            ("A" if (x, y) == (3, 6) else describe(view[x, y]))[:12].ljust(12)
+            for x in range(7)
+        )
+    )
 
 # %% [markdown]
 # The actions are MiniGrid's `left`, `right` (turn in place), `forward`, `pickup`, `drop`,
@@ -148,7 +163,9 @@ for y in range(7):
 # keeps only the first three. Gymnasium reports both.
 
 # %%
-n_actions = {env_id: int(make_env(env_id).action_space.n) for env_id in MINIGRID_TRAIN_IDS}
+n_actions = {
+    env_id: int(make_env(env_id).action_space.n) for env_id in MINIGRID_TRAIN_IDS
+}
 print(n_actions)
 assert n_actions["MiniGrid-DoorKey-5x5-v0"] == 7
 assert n_actions["MiniGrid-Dynamic-Obstacles-16x16-v0"] == 3
@@ -222,15 +239,26 @@ def do_not_hit(view, is_target, n_actions=7):
     return as_distribution(set(), n_actions)
 
 
-obj = lambda name: (lambda c: c[0] == OBJECT_TO_IDX[name])  # noqa: E731
-door_in_state = lambda *states: (lambda c: c[0] == OBJECT_TO_IDX["door"] and c[2] in [STATE_TO_IDX[s] for s in states])  # noqa: E731
+obj = lambda name: lambda c: c[0] == OBJECT_TO_IDX[name]  # noqa: E731
+# noqa: E731
+door_in_state = lambda *states: (
+    lambda c: (
+        c[0] == OBJECT_TO_IDX["door"] and c[2] in [STATE_TO_IDX[s] for s in states]
+    )
+)
 
 READABLE = {
     "pick_up_the_key": lambda v, n: move_to_then(v, obj("key"), PICKUP, n),
     "pick_up_the_ball": lambda v, n: move_to_then(v, obj("ball"), PICKUP, n),
-    "open_the_door": lambda v, n: move_to_then(v, door_in_state("closed", "locked"), TOGGLE, n),
-    "open_the_locked_door": lambda v, n: move_to_then(v, door_in_state("locked"), TOGGLE, n),
-    "open_the_unlocked_door": lambda v, n: move_to_then(v, door_in_state("closed"), TOGGLE, n),
+    "open_the_door": lambda v, n: move_to_then(
+        v, door_in_state("closed", "locked"), TOGGLE, n
+    ),
+    "open_the_locked_door": lambda v, n: move_to_then(
+        v, door_in_state("locked"), TOGGLE, n
+    ),
+    "open_the_unlocked_door": lambda v, n: move_to_then(
+        v, door_in_state("closed"), TOGGLE, n
+    ),
     "go_to_the_goal": lambda v, n: move_to_then(v, obj("goal"), None, n),
     "do_not_hit_walls": lambda v, n: do_not_hit(v, obj("wall"), n),
     "do_not_hit_balls": lambda v, n: do_not_hit(v, obj("ball"), n),
@@ -251,6 +279,7 @@ print(len(READABLE), "programs:", ", ".join(READABLE))
 # Python loop per state. Agreement is checked on real views: we collect a few thousand with
 # random actions in every task, then compare every program on every view.
 
+
 # %%
 def random_views(env_id, n, seed):
     env = make_env(env_id, seed=seed)
@@ -267,7 +296,9 @@ def random_views(env_id, n, seed):
 
 
 n_views = 100 if BUDGET == "smoke" else 1000
-views = np.concatenate([random_views(e, n_views, seed=i) for i, e in enumerate(MINIGRID_TRAIN_IDS)])
+views = np.concatenate(
+    [random_views(e, n_views, seed=i) for i, e in enumerate(MINIGRID_TRAIN_IDS)]
+)
 print("views collected:", views.shape)
 
 checked = 0
@@ -285,7 +316,10 @@ print(f"readable == kgrl_min on {checked} (program, view) pairs")
 
 # %%
 uniform7 = np.full(7, 1 / 7, np.float32)
-speaks = {name: float((~np.isclose(PROGRAMS[name](views), uniform7).all(axis=1)).mean()) for name in PROGRAMS}
+speaks = {
+    name: float((~np.isclose(PROGRAMS[name](views), uniform7).all(axis=1)).mean())
+    for name in PROGRAMS
+}
 fig, ax = plt.subplots(figsize=(7, 3))
 ax.barh(list(speaks), list(speaks.values()), color="tab:blue")
 ax.set_xlabel(f"share of {len(views)} random-play views with an opinion")
@@ -293,7 +327,8 @@ ax.set_xlim(0, 1)
 ax.invert_yaxis()
 fig.tight_layout()
 plt.show()
-assert all(0 < s < 1 for s in speaks.values()), speaks  # every rule fires sometimes, none always
+# every rule fires sometimes, none always
+assert all(0 < s < 1 for s in speaks.values()), speaks
 
 # %% [markdown]
 # And here is what DoorKey's knowledge set says about the view we decoded above.
@@ -331,7 +366,8 @@ from kgrl_min.ppo import knowledge_tensor
 
 bc = make_actor("bc", 7, kset.names)
 batch = views[:64]
-know = knowledge_tensor(kset, batch, 7)  # (B, K, A): the one place NumPy knowledge meets torch
+# (B, K, A): the one place NumPy knowledge meets torch
+know = knowledge_tensor(kset, batch, 7)
 by_hand = kset(batch, 7).mean(axis=0)
 probs, _, _ = bc(torch.from_numpy(batch), know)
 np.testing.assert_allclose(probs.numpy(), by_hand, atol=1e-6)
@@ -369,11 +405,24 @@ for env_id in EVAL_TASKS:
     n = n_actions[env_id]
     ks = knowledge_for(env_id, n_actions=n)
     row = {}
-    for label, actor in (("knowledge only (BC)", make_actor("bc", n, ks.names)), ("uniform random", UniformRandom(n))):
+    for label, actor in (
+        ("knowledge only (BC)", make_actor("bc", n, ks.names)),
+        ("uniform random", UniformRandom(n)),
+    ):
         returns, success = evaluate_actor(actor, ks, env_id, EPISODES, seed=0)
-        row[label] = (returns.mean(), returns.std() / np.sqrt(len(returns)), success.mean())
+        row[label] = (
+            returns.mean(),
+            returns.std() / np.sqrt(len(returns)),
+            success.mean(),
+        )
     results[env_id] = row
-    print(f"{env_id:38} " + " | ".join(f"{k}: return {m:.3f} ± {s:.3f}, success {p:.2f}" for k, (m, s, p) in row.items()))
+    print(
+        f"{env_id:38} "
+        + " | ".join(
+            f"{k}: return {m:.3f} ± {s:.3f}, success {p:.2f}"
+            for k, (m, s, p) in row.items()
+        )
+    )
 
 # %%
 labels = [e.removeprefix("MiniGrid-").removesuffix("-v0") for e in results]
@@ -393,7 +442,8 @@ plt.show()
 # the claims of this section, checked on the numbers just measured
 for env_id, row in results.items():
     if env_id.startswith(("MiniGrid-Empty", "MiniGrid-Unlock", "MiniGrid-DoorKey")):
-        assert row["knowledge only (BC)"][0] > row["uniform random"][0], env_id  # the knowledge helps
+        # the knowledge helps
+        assert row["knowledge only (BC)"][0] > row["uniform random"][0], env_id
 dk = results["MiniGrid-DoorKey-5x5-v0"]["knowledge only (BC)"]
 assert dk[0] < 0.8, dk  # ... but following it does not solve DoorKey well
 

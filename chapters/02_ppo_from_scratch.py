@@ -85,6 +85,7 @@ print("budget:", BUDGET)
 #
 # First the definition, literally: a double sum, no recursion.
 
+
 # %%
 def gae_by_definition(rewards, values, dones, last_value, gamma, lam):
     """Advantages and returns straight from the definition; inputs (T, N) numpy arrays."""
@@ -98,7 +99,8 @@ def gae_by_definition(rewards, values, dones, last_value, gamma, lam):
             for l in range(t, T):
                 adv[t, n] += weight * delta[l, n]
                 if dones[l, n]:
-                    break  # the episode ended at step l: nothing after it belongs to a_t
+                    # the episode ended at step l: nothing after it belongs to a_t
+                    break
                 weight *= gamma * lam
     return adv, adv + values
 
@@ -112,7 +114,8 @@ r = np.array([[0.0], [0.0], [1.0]])
 v = np.zeros((3, 1))
 d = np.array([[0.0], [0.0], [1.0]])
 adv, ret = gae_by_definition(r, v, d, np.zeros(1), gamma=0.9, lam=1.0)
-np.testing.assert_allclose(ret[:, 0], [0.81, 0.9, 1.0])  # lambda = 1: discounted returns
+# lambda = 1: discounted returns
+np.testing.assert_allclose(ret[:, 0], [0.81, 0.9, 1.0])
 adv0, _ = gae_by_definition(r, v, d, np.zeros(1), gamma=0.9, lam=0.0)
 np.testing.assert_allclose(adv0[:, 0], [0.0, 0.0, 1.0])  # lambda = 0: the TD errors
 print("returns with lambda=1:", ret[:, 0], "  advantages with lambda=0:", adv0[:, 0])
@@ -168,8 +171,11 @@ print("kgrl_min.ppo.gae == the definition on 20 random rollouts")
 # For KIAN, $\pi_\theta$ is the *fused* distribution of Chapter 4, so the entropy bonus is that of
 # the fused policy; this is where the paper's entropy-imbalance argument bites.
 
+
 # %%
-def ppo_loss(probs, values, actions, old_logp, old_values, adv, ret, clip=0.2, c_v=0.5, c_h=0.01):
+def ppo_loss(
+    probs, values, actions, old_logp, old_values, adv, ret, clip=0.2, c_v=0.5, c_h=0.01
+):
     """The PPO loss above for one minibatch; ``probs`` (B, A) is the policy's distribution."""
     logp_all = probs.clamp_min(1e-12).log()
     logp = logp_all.gather(1, actions[:, None]).squeeze(1)
@@ -195,9 +201,13 @@ adv = torch.tensor([1.0, -0.5, 2.0, 0.3, -1.0])
 old_logp = torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1).detach()
 zeros = torch.zeros(5)
 
-loss = ppo_loss(torch.softmax(logits, -1), zeros, actions, old_logp, zeros, adv, zeros, c_h=0.0)
+loss = ppo_loss(
+    torch.softmax(logits, -1), zeros, actions, old_logp, zeros, adv, zeros, c_h=0.0
+)
 (g_ppo,) = torch.autograd.grad(loss, logits)
-pg = -(torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1) * adv).mean()
+pg = -(
+    torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1) * adv
+).mean()
 (g_pg,) = torch.autograd.grad(pg, logits)
 torch.testing.assert_close(g_ppo, g_pg)
 print("at theta_old, the PPO gradient == the policy gradient")
@@ -205,11 +215,15 @@ print("at theta_old, the PPO gradient == the policy gradient")
 far = logits.detach().clone()
 far[0, 0] += 3.0  # action 0 (advantage +1) now much likelier than when it was collected
 far.requires_grad_(True)
-loss = ppo_loss(torch.softmax(far, -1), zeros, actions, old_logp, zeros, adv, zeros, c_h=0.0)
+loss = ppo_loss(
+    torch.softmax(far, -1), zeros, actions, old_logp, zeros, adv, zeros, c_h=0.0
+)
 (g,) = torch.autograd.grad(loss, far)
 ratio0 = (torch.log_softmax(far, -1)[0, 0] - old_logp[0]).exp().item()
 assert ratio0 > 1.2 and torch.all(g[0] == 0), (ratio0, g[0])
-print(f"ratio {ratio0:.2f} > 1 + eps: that sample's gradient is exactly {g[0].tolist()}")
+print(
+    f"ratio {ratio0:.2f} > 1 + eps: that sample's gradient is exactly {g[0].tolist()}"
+)
 
 # %% [markdown]
 # ## Our derivation against `kgrl_min.ppo`, on a real rollout
@@ -233,12 +247,21 @@ adv_lib, ret_lib = algo.collect()
 b = algo.buf
 with torch.no_grad():
     last_v = actor.value(torch.from_numpy(algo.obs))
-adv_def, ret_def = gae_by_definition(b.rewards.double().numpy(), b.values.double().numpy(), b.dones.double().numpy(),
-                                     last_v.double().numpy(), cfg.gamma, cfg.gae_lambda)
+adv_def, ret_def = gae_by_definition(
+    b.rewards.double().numpy(),
+    b.values.double().numpy(),
+    b.dones.double().numpy(),
+    last_v.double().numpy(),
+    cfg.gamma,
+    cfg.gae_lambda,
+)
 np.testing.assert_allclose(adv_lib.numpy(), adv_def, atol=1e-5)
 assert b.dones.sum() > 0
-print(f"rollout: {tuple(b.rewards.shape)} steps x envs, {int(b.dones.sum())} episode ends, "
-      f"advantages match the definition")
+print(
+    f"rollout: {tuple(b.rewards.shape)} steps x envs, {int(b.dones.sum())} episode ends, "
+    f"advantages match the definition"
+)
+
 
 # %%
 def update_from_scratch(actor, buf, adv, ret, cfg):
@@ -253,8 +276,18 @@ def update_from_scratch(actor, buf, adv, ret, cfg):
         for i in range(0, n, cfg.batch_size):
             mb = order[i : i + cfg.batch_size]
             probs, values, _ = actor(obs[mb], None)
-            loss = ppo_loss(probs, values, acts[mb], old_logp[mb], old_v[mb], adv[mb], ret[mb],
-                            cfg.clip, cfg.vf_coef, cfg.ent_coef)
+            loss = ppo_loss(
+                probs,
+                values,
+                acts[mb],
+                old_logp[mb],
+                old_v[mb],
+                adv[mb],
+                ret[mb],
+                cfg.clip,
+                cfg.vf_coef,
+                cfg.ent_coef,
+            )
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(actor.parameters(), cfg.max_grad_norm)
@@ -270,9 +303,15 @@ update_from_scratch(ours, b, adv_lib, ret_lib, cfg)  # this chapter
 algo.close()
 
 moved = max((actor.state_dict()[k] - before[k]).abs().max().item() for k in before)
-gap = max((actor.state_dict()[k] - ours.state_dict()[k]).abs().max().item() for k in before)
-print(f"parameters moved by up to {moved:.2e}; kgrl_min vs from-scratch differ by at most {gap:.2e}")
-print("kgrl_min's update statistics:", {k: round(float(v), 4) for k, v in stats.items()})
+gap = max(
+    (actor.state_dict()[k] - ours.state_dict()[k]).abs().max().item() for k in before
+)
+print(
+    f"parameters moved by up to {moved:.2e}; kgrl_min vs from-scratch differ by at most {gap:.2e}"
+)
+print(
+    "kgrl_min's update statistics:", {k: round(float(v), 4) for k, v in stats.items()}
+)
 assert moved > 1e-3 and gap < 1e-5
 
 # %% [markdown]
@@ -293,16 +332,25 @@ RUN = {
 histories = {}
 for seed in tqdm(RUN["seeds"], desc="seeds"):
     t = time.perf_counter()
-    _, histories[seed], _ = kppo.train(ENV, "ppo", RUN["frames"], seed=seed, progress=False)
+    _, histories[seed], _ = kppo.train(
+        ENV, "ppo", RUN["frames"], seed=seed, progress=False
+    )
     h = histories[seed]
-    print(f"seed {seed}: {h[-1]['frames']} frames in {time.perf_counter() - t:.0f} s "
-          f"({h[-1]['fps']:.0f} frames/s), last running mean return {h[-1]['return_mean']:.3f}")
+    print(
+        f"seed {seed}: {h[-1]['frames']} frames in {time.perf_counter() - t:.0f} s "
+        f"({h[-1]['fps']:.0f} frames/s), last running mean return {h[-1]['return_mean']:.3f}"
+    )
 
 # %%
 fig, ax = plt.subplots(figsize=(6.5, 3.6))
 for seed, h in histories.items():
-    ax.plot([row["frames"] for row in h], [row["return_mean"] for row in h], marker="." if len(h) < 10 else None,
-            label=f"seed {seed}" if len(histories) <= 3 else None, alpha=0.8)
+    ax.plot(
+        [row["frames"] for row in h],
+        [row["return_mean"] for row in h],
+        marker="." if len(h) < 10 else None,
+        label=f"seed {seed}" if len(histories) <= 3 else None,
+        alpha=0.8,
+    )
 ax.set_xlabel("frames")
 ax.set_ylabel("running mean return")
 ax.set_title(f"PPO on {ENV} ({BUDGET} budget)")
@@ -314,10 +362,16 @@ plt.show()
 
 for h in histories.values():
     assert [row["frames"] for row in h] == [2048 * (i + 1) for i in range(len(h))]
-    assert all(np.isfinite([row["policy_loss"], row["value_loss"], row["entropy"]]).all() for row in h)
+    assert all(
+        np.isfinite([row["policy_loss"], row["value_loss"], row["entropy"]]).all()
+        for row in h
+    )
 if BUDGET != "smoke":
     best = [max(row["return_mean"] for row in h[-10:]) for h in histories.values()]
-    print("best running mean return over the last 10 updates, per seed:", np.round(best, 3))
+    print(
+        "best running mean return over the last 10 updates, per seed:",
+        np.round(best, 3),
+    )
     assert np.median(best) > 0.8, best  # PPO learns DoorKey-5x5 within this budget
 
 # %% [markdown]

@@ -78,6 +78,7 @@ print("budget:", BUDGET)
 # inner actor's first layer outputs", with $d_k = 8$. The keys start as $\mathcal{N}(0, 1)$ vectors
 # (PyTorch's `nn.Embedding` default, which the paper names).
 
+
 # %%
 def attention(u, keys, normalise="cosine"):
     """Eqs. (1)-(2). u: (B, d_k) queries; keys: (E, d_k), one row per policy. Returns w, w_hat."""
@@ -99,7 +100,10 @@ assert torch.all(w.abs() <= 1 + 1e-6)  # cosines
 torch.testing.assert_close(w_hat.sum(1), torch.ones(5))
 w_lib, norms = cosine_weights(u, keys)
 torch.testing.assert_close(w, w_lib)
-print("attention() == kgrl_min.actors.kian.cosine_weights; weights of state 0:", w_hat[0].numpy().round(3))
+print(
+    "attention() == kgrl_min.actors.kian.cosine_weights; weights of state 0:",
+    w_hat[0].numpy().round(3),
+)
 
 # %% [markdown]
 # Now the whole path inside `kgrl_min`'s KIAN actor: observations $\to$ encoder $\to$ the inner
@@ -122,12 +126,17 @@ know = knowledge_tensor(kset, obs.numpy(), 7)  # (B, K, A)
 
 torch.manual_seed(1)
 kian = make_actor("kian", 7, kset.names)
-print("knowledge keys, by name:", {k: tuple(v.shape) for k, v in kian.knowledge_keys.items()})
+print(
+    "knowledge keys, by name:",
+    {k: tuple(v.shape) for k, v in kian.knowledge_keys.items()},
+)
 _, _, extras = kian(obs, know)
 hidden = kian.inner_hidden(kian.encoder(obs))
 u = kian.query(hidden)
 assert u.shape == (64, 8)
-keys = torch.stack([kian.knowledge_keys[INNER]] + [kian.knowledge_keys[n] for n in kset.names])
+keys = torch.stack(
+    [kian.knowledge_keys[INNER]] + [kian.knowledge_keys[n] for n in kset.names]
+)
 w, w_hat = attention(u, keys)
 torch.testing.assert_close(extras["w"], w)
 torch.testing.assert_close(extras["w_hat"], w_hat)
@@ -152,7 +161,9 @@ p1, _, e1 = kian(obs, know)
 p2, _, e2 = kian_perm(obs, know[:, perm])
 torch.testing.assert_close(p1, p2)
 torch.testing.assert_close(e1["w_hat"][:, 1:][:, perm], e2["w_hat"][:, 1:])
-print(f"KIAN, order {kset.names} vs {names_perm}: same policy, weights permuted with the policies")
+print(
+    f"KIAN, order {kset.names} vs {names_perm}: same policy, weights permuted with the policies"
+)
 
 torch.manual_seed(2)
 a2t = make_actor("a2t", 7, kset.names)
@@ -160,7 +171,9 @@ q1, _, _ = a2t(obs, know)
 q2, _, _ = a2t(obs, know[:, perm])
 gap_a2t = (q1 - q2).abs().max().item()
 assert gap_a2t > 1e-3
-print(f"A2T, same network, policies permuted: its action probabilities change by up to {gap_a2t:.3f}")
+print(
+    f"A2T, same network, policies permuted: its action probabilities change by up to {gap_a2t:.3f}"
+)
 
 # %% [markdown]
 # ## Property 2: adding (or removing) a policy leaves the others' scores alone
@@ -194,7 +207,10 @@ torch.testing.assert_close(e_back["w_hat"], e_old["w_hat"])
 print("removed it again: exactly the original weights")
 
 a2t_grown = make_actor("a2t", 7, kset_grown.names)
-shapes = lambda m: {k: tuple(v.shape) for k, v in m.state_dict().items() if k.startswith("attention")}  # noqa: E731
+# noqa: E731
+shapes = lambda m: {
+    k: tuple(v.shape) for k, v in m.state_dict().items() if k.startswith("attention")
+}
 print("A2T attention layers with 3 policies:", shapes(a2t))
 print("A2T attention layers with 4 policies:", shapes(a2t_grown))
 assert shapes(a2t) != shapes(a2t_grown)
@@ -216,9 +232,14 @@ loss = -probs[:, 2].log().mean()  # any loss: make "forward" likelier
 opt.zero_grad()
 loss.backward()
 opt.step()
-moved = {k: (v.detach() - before[k]).abs().max().item() for k, v in frozen.knowledge_keys.items()}
+moved = {
+    k: (v.detach() - before[k]).abs().max().item()
+    for k, v in frozen.knowledge_keys.items()
+}
 print({k: f"{m:.1e}" for k, m in moved.items()})
-assert moved["go_to_the_goal"] == 0.0 and all(m > 0 for k, m in moved.items() if k != "go_to_the_goal")
+assert moved["go_to_the_goal"] == 0.0 and all(
+    m > 0 for k, m in moved.items() if k != "go_to_the_goal"
+)
 
 # %% [markdown]
 # ## A consequence of the cosine: the inner policy's weight is capped
@@ -305,28 +326,41 @@ STEPS = {"smoke": 300, "tutorial": 1500, "paper": 1500}[BUDGET]
 views, phases, actions = expert_data(EPISODES, seed=100)
 know_all = knowledge_tensor(kset, views, 7)
 obs_all = torch.from_numpy(views)
-print(f"{len(views)} expert steps; share per phase:", np.bincount(phases, minlength=3) / len(phases))
+print(
+    f"{len(views)} expert steps; share per phase:",
+    np.bincount(phases, minlength=3) / len(phases),
+)
 
 
-speaks = ~torch.isclose(know_all, torch.full_like(know_all, 1 / 7)).all(-1)  # (N, K): rule has an opinion
-rule_speaks = np.array([bool(speaks[i, kset.names.index(PHASES[p])]) for i, p in enumerate(phases)])
+# (N, K): rule has an opinion
+speaks = ~torch.isclose(know_all, torch.full_like(know_all, 1 / 7)).all(-1)
+rule_speaks = np.array(
+    [bool(speaks[i, kset.names.index(PHASES[p])]) for i, p in enumerate(phases)]
+)
 
 
 def mean_weights(actor):
     """Mean weights per phase, over the states where that phase's rule has an opinion."""
     with torch.no_grad():
         _, _, e = actor(obs_all, know_all)
-    return np.stack([e["w_hat"][torch.from_numpy((phases == p) & rule_speaks)].mean(0).numpy() for p in range(3)])
+    return np.stack(
+        [
+            e["w_hat"][torch.from_numpy((phases == p) & rule_speaks)].mean(0).numpy()
+            for p in range(3)
+        ]
+    )
 
 
 torch.manual_seed(0)
 student = make_actor("kian", 7, kset.names)
 for p in student.inner_logits.parameters():
-    p.requires_grad_(False)  # the inner policy stays as initialised: only attention can fit
+    # the inner policy stays as initialised: only attention can fit
+    p.requires_grad_(False)
 w_before = mean_weights(student)
 opt = torch.optim.Adam([p for p in student.parameters() if p.requires_grad], lr=3e-3)
 g = torch.Generator().manual_seed(0)
-per_phase = torch.from_numpy(1.0 / np.bincount(phases, minlength=3)[phases])  # each phase equally often
+# each phase equally often
+per_phase = torch.from_numpy(1.0 / np.bincount(phases, minlength=3)[phases])
 losses = []
 for step in range(STEPS):
     mb = torch.multinomial(per_phase, 256, replacement=True, generator=g)
@@ -337,7 +371,9 @@ for step in range(STEPS):
     opt.step()
     losses.append(loss.item())
 w_after = mean_weights(student)
-print(f"cross-entropy: first 20 steps {np.mean(losses[:20]):.3f}, last 20 steps {np.mean(losses[-20:]):.3f}")
+print(
+    f"cross-entropy: first 20 steps {np.mean(losses[:20]):.3f}, last 20 steps {np.mean(losses[-20:]):.3f}"
+)
 
 # %%
 labels = [INNER, *kset.names]
@@ -351,7 +387,9 @@ for p, ax in enumerate(axes):
     ax.axhline(bound, ls=":", color="k", lw=1)
 axes[0].set_ylabel("mean weight $\\hat w$")
 axes[0].legend(fontsize=8)
-fig.suptitle("Attention weights per phase of the expert's episode, before and after fitting (dotted: the cosine cap)")
+fig.suptitle(
+    "Attention weights per phase of the expert's episode, before and after fitting (dotted: the cosine cap)"
+)
 fig.tight_layout()
 plt.show()
 
@@ -365,7 +403,10 @@ plt.show()
 assert np.mean(losses[-20:]) < np.mean(losses[:20]) - 0.1
 for p, rule in enumerate(PHASES):
     ext = w_after[p, 1:]
-    assert kset.names[int(ext.argmax())] == rule, (rule, dict(zip(kset.names, ext.round(3))))
+    assert kset.names[int(ext.argmax())] == rule, (
+        rule,
+        dict(zip(kset.names, ext.round(3))),
+    )
     assert w_after[p, labels.index(rule)] > w_before[p, labels.index(rule)]
 print("in every phase the phase's rule has the largest learned weight among the rules")
 

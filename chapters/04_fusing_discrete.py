@@ -67,6 +67,7 @@ def entropy(p):
 # An action is then sampled from $\pi$, and PPO's loss uses $\log \pi(a_t \mid \mathbf{s}_t)$ and the
 # entropy $H(\pi(\cdot \mid \mathbf{s}_t))$ of this fused distribution.
 
+
 # %%
 def fuse_naive(inner, knowledge, w_hat):
     """Eq. (3). inner (B, A); knowledge (B, K, A); w_hat (B, 1 + K), inner weight first."""
@@ -115,25 +116,31 @@ while len(views) < 256:
         o = env.reset()[0]
 obs = torch.from_numpy(np.stack(views))
 know = knowledge_tensor(kset, obs.numpy(), 7)
-opinion = ~torch.isclose(know, torch.full_like(know, 1 / 7)).all(-1)  # (B, K): which rules speak
+# (B, K): which rules speak
+opinion = ~torch.isclose(know, torch.full_like(know, 1 / 7)).all(-1)
 states = opinion.any(1)  # states where at least one rule has an opinion
-print(f"{int(states.sum())} of {len(obs)} states have at least one rule with an opinion; "
-      f"per rule: {dict(zip(kset.names, opinion.sum(0).tolist()))}")
+print(
+    f"{int(states.sum())} of {len(obs)} states have at least one rule with an opinion; "
+    f"per rule: {dict(zip(kset.names, opinion.sum(0).tolist()))}"
+)
 
 torch.manual_seed(0)
 kian = make_actor("kian", 7, kset.names)
 with torch.no_grad():
     _, _, ex = kian(obs, know)
 inner = ex["inner_probs"]
-print(f"entropy (nats): fresh inner policy {entropy(inner).mean():.3f}, rules with an opinion "
-      f"{entropy(know)[opinion].mean():.3f}, uniform {np.log(7):.3f}")
+print(
+    f"entropy (nats): fresh inner policy {entropy(inner).mean():.3f}, rules with an opinion "
+    f"{entropy(know)[opinion].mean():.3f}, uniform {np.log(7):.3f}"
+)
 
 
 def maximise_entropy(fuse, steps, extra=()):
     """Gradient ascent on the mean fused entropy over free weight logits (and any extra params).
 
     Returns a trace of the mean total weight on rules *with an opinion*, per step."""
-    logits = torch.zeros(len(obs), 1 + len(kset), requires_grad=True)  # start: equal weights
+    # start: equal weights
+    logits = torch.zeros(len(obs), 1 + len(kset), requires_grad=True)
     opt = torch.optim.Adam([logits, *extra], lr=0.05)
     trace = []
     for _ in range(steps):
@@ -148,9 +155,12 @@ def maximise_entropy(fuse, steps, extra=()):
 
 STEPS = 300 if BUDGET == "smoke" else 1000
 w_naive, trace_naive = maximise_entropy(lambda w: fuse_naive(inner, know, w), STEPS)
-print(f"naive fusion: weight on rules with an opinion {trace_naive[0]:.3f} -> {trace_naive[-1]:.3f} "
-      f"after {STEPS} ascent steps; inner weight now {w_naive[states, 0].mean():.3f}")
-assert trace_naive[-1] < 0.05  # Prop. 4.1: the entropy maximiser drops every opinionated rule
+print(
+    f"naive fusion: weight on rules with an opinion {trace_naive[0]:.3f} -> {trace_naive[-1]:.3f} "
+    f"after {STEPS} ascent steps; inner weight now {w_naive[states, 0].mean():.3f}"
+)
+# Prop. 4.1: the entropy maximiser drops every opinionated rule
+assert trace_naive[-1] < 0.05
 
 # %% [markdown]
 # Starting from equal weights, pure entropy ascent takes the weight away from every rule that has
@@ -188,6 +198,7 @@ assert trace_naive[-1] < 0.05  # Prop. 4.1: the entropy maximiser drops every op
 # one keeps the rule sharp. How sharp, for a rule that suggests a single action out of $d_a$:
 # its largest probability becomes $e^{\beta} / (e^{\beta} + d_a - 1)$.
 
+
 # %%
 def fuse_modified(inner, knowledge, w_hat, beta):
     """Eq. (5). beta (B, K): each rule passes through softmax(beta * pi_g) before mixing."""
@@ -196,7 +207,10 @@ def fuse_modified(inner, knowledge, w_hat, beta):
 
 
 beta = torch.rand(4, 3) * 5
-torch.testing.assert_close(fuse_modified(inner[:4], know[:4], w_hat, beta), fuse_discrete(inner[:4], know[:4], w_hat, beta))
+torch.testing.assert_close(
+    fuse_modified(inner[:4], know[:4], w_hat, beta),
+    fuse_discrete(inner[:4], know[:4], w_hat, beta),
+)
 print("eq. (5) == kgrl_min.actors.fuse_discrete(beta=...)")
 
 one_rule = torch.zeros(1, 7)
@@ -230,21 +244,33 @@ plt.show()
 # %%
 with torch.no_grad():
     hidden = kian.inner_hidden(kian.encoder(obs))
-    w0, _, beta0 = kian.attention(hidden)  # cosine scores (eq. 6) and betas (eq. 7) of the fresh actor
-print(f"fresh KIAN: query norm {kian.query(hidden).norm(dim=1).mean():.3f}, "
-      f"mean beta per rule {dict(zip(kset.names, beta0.mean(0).round(decimals=3).tolist()))}")
-print(f"entropy of rules with an opinion: as given {entropy(know)[opinion].mean():.3f}, after softmax(beta pi_g) "
-      f"{entropy(torch.softmax(beta0[..., None] * know, -1))[opinion].mean():.3f}; inner {entropy(inner).mean():.3f}")
+    # cosine scores (eq. 6) and betas (eq. 7) of the fresh actor
+    w0, _, beta0 = kian.attention(hidden)
+print(
+    f"fresh KIAN: query norm {kian.query(hidden).norm(dim=1).mean():.3f}, "
+    f"mean beta per rule {dict(zip(kset.names, beta0.mean(0).round(decimals=3).tolist()))}"
+)
+print(
+    f"entropy of rules with an opinion: as given {entropy(know)[opinion].mean():.3f}, after softmax(beta pi_g) "
+    f"{entropy(torch.softmax(beta0[..., None] * know, -1))[opinion].mean():.3f}; inner {entropy(inner).mean():.3f}"
+)
 
 grads = {}
-for name, fuse in (("naive, eq. (3)", lambda lg: fuse_naive(inner, know, torch.softmax(lg, -1))),
-                   ("modified, eq. (5)", lambda lg: fuse_modified(inner, know, torch.softmax(lg, -1), beta0))):
+for name, fuse in (
+    ("naive, eq. (3)", lambda lg: fuse_naive(inner, know, torch.softmax(lg, -1))),
+    (
+        "modified, eq. (5)",
+        lambda lg: fuse_modified(inner, know, torch.softmax(lg, -1), beta0),
+    ),
+):
     lg = w0.clone().requires_grad_(True)
     (g,) = torch.autograd.grad(entropy(fuse(lg))[states].mean(), lg)
     grads[name] = g[states].norm(dim=1).mean().item()
     print(f"{name:18}: mean |dH/d(weight logits)| = {grads[name]:.2e}")
 ratio = grads["naive, eq. (3)"] / grads["modified, eq. (5)"]
-print(f"the entropy term pushes the weights {ratio:.0f} times harder with the naive fusion")
+print(
+    f"the entropy term pushes the weights {ratio:.0f} times harder with the naive fusion"
+)
 assert ratio > 10
 
 # %% [markdown]
@@ -260,11 +286,19 @@ assert ratio > 10
 
 # %%
 log_beta = beta0.clone().log().requires_grad_(True)
-w_mod, trace_mod = maximise_entropy(lambda w: fuse_modified(inner, know, w, log_beta.exp()), STEPS, extra=(log_beta,))
-h_mod = entropy(fuse_modified(inner, know, w_mod, log_beta.exp().detach()))[states].mean().item()
+w_mod, trace_mod = maximise_entropy(
+    lambda w: fuse_modified(inner, know, w, log_beta.exp()), STEPS, extra=(log_beta,)
+)
+h_mod = (
+    entropy(fuse_modified(inner, know, w_mod, log_beta.exp().detach()))[states]
+    .mean()
+    .item()
+)
 h_naive = entropy(fuse_naive(inner, know, w_naive))[states].mean().item()
-print(f"modified fusion: weight on rules with an opinion {trace_mod[0]:.3f} -> {trace_mod[-1]:.3f}; "
-      f"entropy {h_mod:.4f} (naive reached {h_naive:.4f}; log 7 = {np.log(7):.4f})")
+print(
+    f"modified fusion: weight on rules with an opinion {trace_mod[0]:.3f} -> {trace_mod[-1]:.3f}; "
+    f"entropy {h_mod:.4f} (naive reached {h_naive:.4f}; log 7 = {np.log(7):.4f})"
+)
 
 fig, ax = plt.subplots(figsize=(6, 3.2))
 ax.plot(trace_naive, label="eq. (3), naive")
@@ -299,6 +333,7 @@ assert trace_mod[i] > trace_naive[i]  # slower to drain early on
 # The module and parameter names are chosen to match `kgrl_min`'s, so that we can load its
 # parameters into ours and compare the outputs.
 
+
 # %%
 class KIANFromScratch(nn.Module):
     def __init__(self, n_actions, names, d_k=8, fusion="modified"):
@@ -306,15 +341,21 @@ class KIANFromScratch(nn.Module):
         self.names, self.fusion = list(names), fusion
         self.encoder = nn.Module()
         self.encoder.conv = nn.Sequential(
-            nn.Conv2d(3, 16, 2), nn.ReLU(), nn.MaxPool2d(2),
-            nn.Conv2d(16, 32, 2), nn.ReLU(),
-            nn.Conv2d(32, 64, 2), nn.ReLU(),
+            nn.Conv2d(3, 16, 2),
+            nn.ReLU(),
+            nn.MaxPool2d(2),
+            nn.Conv2d(16, 32, 2),
+            nn.ReLU(),
+            nn.Conv2d(32, 64, 2),
+            nn.ReLU(),
         )
         self.critic = nn.Sequential(nn.Linear(64, 64), nn.Tanh(), nn.Linear(64, 1))
         self.inner_hidden = nn.Sequential(nn.Linear(64, 64), nn.Tanh())
         self.inner_logits = nn.Linear(64, n_actions)
         self.query = nn.Linear(64, d_k)
-        self.knowledge_keys = nn.ParameterDict({n: nn.Parameter(torch.randn(d_k)) for n in [INNER, *self.names]})
+        self.knowledge_keys = nn.ParameterDict(
+            {n: nn.Parameter(torch.randn(d_k)) for n in [INNER, *self.names]}
+        )
 
     def forward(self, obs, knowledge):
         z = self.encoder.conv(obs.permute(0, 3, 1, 2).float()).flatten(1)  # (B, 64)
@@ -326,7 +367,8 @@ class KIANFromScratch(nn.Module):
         w = (u @ keys.T) / norms  # eq. (6)
         w_hat = torch.softmax(w, -1)  # eq. (2)
         if self.fusion == "modified":
-            probs = fuse_modified(inner, knowledge, w_hat, norms[:, 1:])  # eqs. (5), (7)
+            # eqs. (5), (7)
+            probs = fuse_modified(inner, knowledge, w_hat, norms[:, 1:])
         else:
             probs = fuse_naive(inner, knowledge, w_hat)  # eq. (3)
         return probs, self.critic(z).squeeze(-1), w_hat
@@ -342,7 +384,9 @@ for method, fusion in (("kian", "modified"), ("kian_naive", "naive")):
     torch.testing.assert_close(p_ours, p_lib)
     torch.testing.assert_close(v_ours, v_lib)
     torch.testing.assert_close(w_ours, e_lib["w_hat"])
-    print(f"{method:10} ({fusion} fusion): from scratch == kgrl_min on {len(obs)} states")
+    print(
+        f"{method:10} ({fusion} fusion): from scratch == kgrl_min on {len(obs)} states"
+    )
 
 # %% [markdown]
 # ## A run: naive against modified fusion under PPO
@@ -362,15 +406,27 @@ for method in ("kian_naive", "kian"):
     t = time.perf_counter()
     _, hist, _ = train(ENV, method, FRAMES, seed=0, progress=False)
     runs[method] = hist
-    print(f"{method:10}: {hist[-1]['frames']} frames in {time.perf_counter() - t:.0f} s, "
-          f"last running mean return {hist[-1]['return_mean']:.3f}, last inner weight {hist[-1]['w_inner']:.3f}")
+    print(
+        f"{method:10}: {hist[-1]['frames']} frames in {time.perf_counter() - t:.0f} s, "
+        f"last running mean return {hist[-1]['return_mean']:.3f}, last inner weight {hist[-1]['w_inner']:.3f}"
+    )
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
 for method, hist in runs.items():
     f = [r["frames"] for r in hist]
-    axes[0].plot(f, [r["return_mean"] for r in hist], label=method, marker="." if len(f) < 10 else None)
-    axes[1].plot(f, [r["w_inner"] for r in hist], label=method, marker="." if len(f) < 10 else None)
+    axes[0].plot(
+        f,
+        [r["return_mean"] for r in hist],
+        label=method,
+        marker="." if len(f) < 10 else None,
+    )
+    axes[1].plot(
+        f,
+        [r["w_inner"] for r in hist],
+        label=method,
+        marker="." if len(f) < 10 else None,
+    )
 axes[0].set_ylabel("running mean return")
 axes[1].set_ylabel("mean inner weight $\\hat w_{in}$ in the rollout")
 for ax in axes:
@@ -383,13 +439,16 @@ plt.show()
 for hist in runs.values():
     assert all(0 < r["w_inner"] < 1 for r in hist)
     cols = [k for k in hist[-1] if k.startswith("w_")]
-    assert abs(sum(hist[-1][k] for k in cols) - 1) < 1e-4, cols  # the logged weights are a distribution
+    # the logged weights are a distribution
+    assert abs(sum(hist[-1][k] for k in cols) - 1) < 1e-4, cols
 early = {m: np.mean([r["return_mean"] for r in h[:3]]) for m, h in runs.items()}
 late = {m: np.mean([r["return_mean"] for r in h[-3:]]) for m, h in runs.items()}
 w_end = {m: np.mean([r["w_inner"] for r in h[-3:]]) for m, h in runs.items()}
 for m in runs:
-    print(f"{m:10}: running mean return, first 3 updates {early[m]:.3f}, last 3 {late[m]:.3f}; "
-          f"inner weight over the last 3 updates {w_end[m]:.3f}")
+    print(
+        f"{m:10}: running mean return, first 3 updates {early[m]:.3f}, last 3 {late[m]:.3f}; "
+        f"inner weight over the last 3 updates {w_end[m]:.3f}"
+    )
 if BUDGET != "smoke":
     assert early["kian_naive"] > early["kian"]  # sharp rules steer from the first step
     assert min(late.values()) > 0.8  # both learn the task within the budget

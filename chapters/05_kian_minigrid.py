@@ -79,9 +79,18 @@ print("budget:", BUDGET)
 # %%
 PLAN = {
     "smoke": dict(tasks={"MiniGrid-DoorKey-5x5-v0": 2048}, seeds=[0], bc_episodes=16),
-    "tutorial": dict(tasks={"MiniGrid-DoorKey-5x5-v0": 40_960}, seeds=[0, 1, 2], bc_episodes=64),
-    "paper": dict(tasks={"MiniGrid-Empty-Random-5x5-v0": 75_000, "MiniGrid-DoorKey-5x5-v0": 75_000,
-                         "MiniGrid-Unlock-v0": 300_000}, seeds=list(range(10)), bc_episodes=200),
+    "tutorial": dict(
+        tasks={"MiniGrid-DoorKey-5x5-v0": 40_960}, seeds=[0, 1, 2], bc_episodes=64
+    ),
+    "paper": dict(
+        tasks={
+            "MiniGrid-Empty-Random-5x5-v0": 75_000,
+            "MiniGrid-DoorKey-5x5-v0": 75_000,
+            "MiniGrid-Unlock-v0": 300_000,
+        },
+        seeds=list(range(10)),
+        bc_episodes=200,
+    ),
 }[BUDGET]
 METHODS = ["ppo", "ppo_bc", "kogun", "a2t", "kian"]
 WORKERS = max(1, min(os.cpu_count() or 1, 4))
@@ -95,14 +104,23 @@ def run(env_id, method, frames, seed):
     return history, actor.state_dict()
 
 
-jobs = [(e, m, f, s) for e, f in PLAN["tasks"].items() for m in METHODS for s in PLAN["seeds"]]
+jobs = [
+    (e, m, f, s)
+    for e, f in PLAN["tasks"].items()
+    for m in METHODS
+    for s in PLAN["seeds"]
+]
 t = time.perf_counter()
 histories, weights = {}, {}
 with ProcessPoolExecutor(WORKERS, mp_context=mp.get_context("fork")) as pool:
     futures = {job: pool.submit(run, *job) for job in jobs}
     for job in tqdm(jobs, desc="training runs"):
-        histories[job[:2] + (job[3],)], weights[job[:2] + (job[3],)] = futures[job].result()
-print(f"{len(jobs)} runs, {sum(h[-1]['frames'] for h in histories.values())} frames in {time.perf_counter() - t:.0f} s")
+        histories[job[:2] + (job[3],)], weights[job[:2] + (job[3],)] = futures[
+            job
+        ].result()
+print(
+    f"{len(jobs)} runs, {sum(h[-1]['frames'] for h in histories.values())} frames in {time.perf_counter() - t:.0f} s"
+)
 
 # %% [markdown]
 # BC learns nothing, so instead of training it we evaluate the knowledge's mixture directly, with
@@ -113,9 +131,13 @@ bc_result = {}
 for env_id in PLAN["tasks"]:
     n = int(make_env(env_id).action_space.n)
     kset = knowledge_for(env_id, n_actions=n)
-    returns, _ = evaluate_actor(make_actor("bc", n, kset.names), kset, env_id, PLAN["bc_episodes"], seed=0)
+    returns, _ = evaluate_actor(
+        make_actor("bc", n, kset.names), kset, env_id, PLAN["bc_episodes"], seed=0
+    )
     bc_result[env_id] = (returns.mean(), returns.std() / np.sqrt(len(returns)))
-    print(f"BC on {env_id}: mean return {bc_result[env_id][0]:.3f} ± {bc_result[env_id][1]:.3f} (s.e.)")
+    print(
+        f"BC on {env_id}: mean return {bc_result[env_id][0]:.3f} ± {bc_result[env_id][1]:.3f} (s.e.)"
+    )
 
 # %% [markdown]
 # ## Sample efficiency: the learning curves
@@ -125,31 +147,54 @@ for env_id in PLAN["tasks"]:
 # t_{0.975,\,m-1}\, s / \sqrt{m}$ over $m$ seeds (with one seed there is no band).
 
 # %%
-COLORS = {"ppo": "tab:gray", "ppo_bc": "tab:brown", "kogun": "tab:orange", "a2t": "tab:blue", "kian": "tab:red"}
-LABELS = {"ppo": "RL (PPO)", "ppo_bc": "RL+BC", "kogun": "KoGuN", "a2t": "A2T", "kian": "KIAN"}
+COLORS = {
+    "ppo": "tab:gray",
+    "ppo_bc": "tab:brown",
+    "kogun": "tab:orange",
+    "a2t": "tab:blue",
+    "kian": "tab:red",
+}
+LABELS = {
+    "ppo": "RL (PPO)",
+    "ppo_bc": "RL+BC",
+    "kogun": "KoGuN",
+    "a2t": "A2T",
+    "kian": "KIAN",
+}
 
 
 def curves(env_id, method):
     hs = [histories[(env_id, method, s)] for s in PLAN["seeds"]]
     frames = np.array([r["frames"] for r in hs[0]])
     ret = np.array([[r["return_mean"] for r in h] for h in hs])  # (seeds, updates)
-    return frames, np.nan_to_num(ret, nan=0.0)  # an update with no finished episode counts as 0
+    # an update with no finished episode counts as 0
+    return frames, np.nan_to_num(ret, nan=0.0)
 
 
-fig, axes = plt.subplots(1, len(PLAN["tasks"]), figsize=(6.5 * len(PLAN["tasks"]), 4), squeeze=False)
+fig, axes = plt.subplots(
+    1, len(PLAN["tasks"]), figsize=(6.5 * len(PLAN["tasks"]), 4), squeeze=False
+)
 summary = {}
 for ax, env_id in zip(axes[0], PLAN["tasks"]):
     for m in METHODS:
         f, r = curves(env_id, m)
         mean = r.mean(0)
-        ax.plot(f, mean, color=COLORS[m], label=LABELS[m], marker="o" if len(f) < 5 else None)
+        ax.plot(
+            f,
+            mean,
+            color=COLORS[m],
+            label=LABELS[m],
+            marker="o" if len(f) < 5 else None,
+        )
         if len(r) > 1:
             half = stats.t.ppf(0.975, len(r) - 1) * r.std(0, ddof=1) / np.sqrt(len(r))
             ax.fill_between(f, mean - half, mean + half, color=COLORS[m], alpha=0.15)
         summary[(env_id, m)] = r
     bm, bs = bc_result[env_id]
     ax.axhline(bm, color="k", ls="--", lw=1, label="BC (knowledge only)")
-    ax.set_title(f"{env_id.removeprefix('MiniGrid-').removesuffix('-v0')}, {len(PLAN['seeds'])} seed(s)")
+    ax.set_title(
+        f"{env_id.removeprefix('MiniGrid-').removesuffix('-v0')}, {len(PLAN['seeds'])} seed(s)"
+    )
     ax.set_xlabel("frames")
     ax.set_ylabel("running mean return")
     ax.set_ylim(-0.02, 1.0)
@@ -170,10 +215,14 @@ for env_id in PLAN["tasks"]:
         r = summary[(env_id, m)]
         q = max(1, r.shape[1] // 4)
         last = r[:, -q:].mean(1)
-        reach = [frames_to_threshold(histories[(env_id, m, s)], 0.9) for s in PLAN["seeds"]]
+        reach = [
+            frames_to_threshold(histories[(env_id, m, s)], 0.9) for s in PLAN["seeds"]
+        ]
         table[(env_id, m)] = (last.mean(), last.std(), reach)
-        print(f"{env_id.removeprefix('MiniGrid-')[:22]:22} {m:9} {last.mean():10.3f} ± {last.std():.3f} (sd)   "
-              + " ".join("-" if x is None else f"{x // 1000}K" for x in reach))
+        print(
+            f"{env_id.removeprefix('MiniGrid-')[:22]:22} {m:9} {last.mean():10.3f} ± {last.std():.3f} (sd)   "
+            + " ".join("-" if x is None else f"{x // 1000}K" for x in reach)
+        )
 
 for h in histories.values():
     assert all(np.isfinite(r["fps"]) for r in h) and h[-1]["frames"] >= 2048
@@ -214,7 +263,9 @@ kian = make_actor("kian", 7, kset.names)
 kian.load_state_dict(weights[(env_id, "kian", PLAN["seeds"][0])])
 kian.eval()
 hist = histories[(env_id, "kian", PLAN["seeds"][0])]
-print(f"KIAN, seed {PLAN['seeds'][0]}: trained {hist[-1]['frames']} frames, last running mean return {hist[-1]['return_mean']:.3f}")
+print(
+    f"KIAN, seed {PLAN['seeds'][0]}: trained {hist[-1]['frames']} frames, last running mean return {hist[-1]['return_mean']:.3f}"
+)
 
 
 def play(actor, seed):
@@ -227,7 +278,9 @@ def play(actor, seed):
         door = next(o for o in u.grid.grid if o is not None and o.type == "door")
         has_key = u.carrying is not None and u.carrying.type == "key"
         with torch.no_grad():
-            probs, _, ex = actor(torch.from_numpy(obs[None]), knowledge_tensor(kset, obs[None], 7))
+            probs, _, ex = actor(
+                torch.from_numpy(obs[None]), knowledge_tensor(kset, obs[None], 7)
+            )
         a = int(torch.multinomial(probs[0], 1, generator=g))
         rows.append((ex["w_hat"][0].numpy(), has_key, door.is_open, a))
         obs, reward, term, trunc, _ = env.step(a)
@@ -239,19 +292,29 @@ def play(actor, seed):
 
 N_EPISODES = 5 if BUDGET == "smoke" else 20
 played = [play(kian, seed) for seed in range(1000, 1000 + N_EPISODES)]
-print(f"{N_EPISODES} episodes: mean return {np.mean([p[1] for p in played]):.3f}, "
-      f"reached the goal in {sum(p[2] for p in played)}")
+print(
+    f"{N_EPISODES} episodes: mean return {np.mean([p[1] for p in played]):.3f}, "
+    f"reached the goal in {sum(p[2] for p in played)}"
+)
 # the episode to draw: the first that reaches the goal (else the first)
 episode, ep_return, success = next((p for p in played if p[2]), played[0])
 W = np.stack([r[0] for r in episode])  # (steps, 1 + K)
 names = ["inner", *kset.names]
-print(f"drawn: an episode of {len(episode)} steps, return {ep_return:.3f}, reached the goal: {success}")
+print(
+    f"drawn: an episode of {len(episode)} steps, return {ep_return:.3f}, reached the goal: {success}"
+)
 assert W.shape == (len(episode), 1 + len(kset)) and np.allclose(W.sum(1), 1, atol=1e-5)
 
 # %%
 steps = np.arange(len(episode))
 fig, ax = plt.subplots(figsize=(9, 3.6))
-ax.stackplot(steps, W.T, labels=names, colors=["lightgray", "tab:green", "tab:blue", "tab:orange"][: len(names)], alpha=0.85)
+ax.stackplot(
+    steps,
+    W.T,
+    labels=names,
+    colors=["lightgray", "tab:green", "tab:blue", "tab:orange"][: len(names)],
+    alpha=0.85,
+)
 key_at = next((i for i, r in enumerate(episode) if r[1]), None)
 door_at = next((i for i, r in enumerate(episode) if r[2]), None)
 for at, what in ((key_at, "key picked up"), (door_at, "door open")):
@@ -263,7 +326,10 @@ ax.set_ylim(0, 1)
 ax.set_xlabel("step of the episode")
 ax.set_ylabel("attention weight $\\hat w$")
 ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
-ax.set_title(f"KIAN on DoorKey-5x5 after {hist[-1]['frames']} frames: who is trusted, step by step", fontsize=10)
+ax.set_title(
+    f"KIAN on DoorKey-5x5 after {hist[-1]['frames']} frames: who is trusted, step by step",
+    fontsize=10,
+)
 fig.tight_layout()
 plt.show()
 
@@ -274,12 +340,16 @@ phase_means = {}
 for p, label in enumerate(["before the key", "key, door shut", "door open"]):
     if (phase == p).any():
         phase_means[p] = dict(zip(names, W_all[phase == p].mean(0)))
-        print(f"{label:15} ({int((phase == p).sum()):4} steps): mean weights "
-              + ", ".join(f"{n} {w:.2f}" for n, w in phase_means[p].items()))
+        print(
+            f"{label:15} ({int((phase == p).sum()):4} steps): mean weights "
+            + ", ".join(f"{n} {w:.2f}" for n, w in phase_means[p].items())
+        )
 if BUDGET != "smoke":
     assert set(phase_means) == {0, 1, 2}
     # once the door is open, the goal rule gains weight and the door rule loses it
-    assert phase_means[2]["go_to_the_goal"] > max(phase_means[0]["go_to_the_goal"], phase_means[1]["go_to_the_goal"])
+    assert phase_means[2]["go_to_the_goal"] > max(
+        phase_means[0]["go_to_the_goal"], phase_means[1]["go_to_the_goal"]
+    )
     assert phase_means[2]["open_the_door"] < phase_means[1]["open_the_door"]
 
 # %% [markdown]

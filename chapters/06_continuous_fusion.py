@@ -10,30 +10,29 @@
 #     name: python3
 # ---
 
+
 # %% [markdown]
-# # 6. Continuous control
+# # 6. Fusing continuous policies
 #
 # **Overview.** In MiniGrid a policy is a point of a probability simplex, and fusing policies is
 # a weighted average of vectors (Chapter 4). In robot control an action is a vector of real
 # numbers, every policy is a Gaussian density, and the same weighted average is a *Gaussian
-# mixture*. This chapter follows the paper's continuous half (Secs. 4.2-4.4) and then runs it:
+# mixture*. This chapter follows the theory of the paper's continuous half (Secs. 4.2-4.4):
 #
 # 1. why an entropy (variance) bonus on a Gaussian mixture puts all the weight on the widest
 #    policy (Prop. 4.2) and pushes the means apart (Prop. 4.3), shown as pictures;
 # 2. KIAN's fix, the approximate probability (8), next to the exact mixture probability (9), and
 #    what the propositions built on it (4.4, 4.5) really say, with numbers;
 # 3. how KIAN picks one policy per step with a straight-through Gumbel-softmax;
-# 4. KIAN's continuous actor assembled from these pieces and checked equal to `kgrl_min`'s;
-# 5. soft actor-critic (SAC) with hindsight experience replay (HER), and a run of SAC and KIAN on
-#    the robot arm task FetchReach, with success rates and KIAN's attention weights.
+# 4. KIAN's continuous actor assembled from these pieces and checked equal to `kgrl_min`'s.
 #
-# Libraries: **Gymnasium-Robotics** provides the Fetch tasks (a 7-DoF arm simulated by
-# **MuJoCo**, through its official Python bindings) behind the **Gymnasium** API (`reset`,
-# `step`, dict observations with `achieved_goal` / `desired_goal`, and the task's own
-# `compute_reward`, which HER needs). **PyTorch** builds the networks and takes the gradients;
+# Chapter 7 trains this actor with soft actor-critic (SAC) and hindsight experience replay on
+# the robot-arm tasks of Gymnasium-Robotics.
+#
+# Libraries: **PyTorch** builds the networks and takes the gradients;
 # `kgrl_min.actors.continuous` holds the continuous actors, `kgrl_min.knowledge.fetch` the
-# paper's Fetch programs, `kgrl_min.fetch_envs` the batched Fetch envs and `kgrl_min.sac` SAC
-# + HER; NumPy does the quadratures and Matplotlib draws.
+# paper's Fetch programs and `kgrl_min.fetch_envs` the batched Fetch envs (Gymnasium-Robotics
+# on **MuJoCo**); NumPy does the quadratures and Matplotlib draws.
 
 # %%
 import time
@@ -51,12 +50,24 @@ import torch
 import torch.nn.functional as F
 
 from kgrl_min.actors.continuous import (
-    KIANActor, gaussian_log_prob_at_mean, gumbel_choice, kian_log_prob, make_continuous_actor, mixture_log_prob,
+    KIANActor,
+    gaussian_log_prob_at_mean,
+    gumbel_choice,
+    kian_log_prob,
+    make_continuous_actor,
+    mixture_log_prob,
 )
 from kgrl_min.fetch_envs import FetchBatch, goal_obs
 from kgrl_min.knowledge import knowledge_for
 from kgrl_min.knowledge.fetch import KNOWLEDGE_STD
-from kgrl_min.sac import HerReplayBuffer, evaluate_policy, first_frames_at, knowledge_means, preset_config, train
+from kgrl_min.sac import (
+    HerReplayBuffer,
+    evaluate_policy,
+    first_frames_at,
+    knowledge_means,
+    preset_config,
+    train,
+)
 
 torch.set_num_threads(1)
 print("budget:", BUDGET)
@@ -94,6 +105,7 @@ def normal_pdf(x, mu, var):
 #
 # The last term is the one that causes trouble: the spread *between* the components counts as
 # variance. We code the formula and check it against a numerical integral of the density.
+
 
 # %%
 def mixture_variance(w1, var1, var2, delta2):
@@ -164,16 +176,31 @@ fig, axes = plt.subplots(1, 2, figsize=(11, 4.0))
 argmax = {}
 for (label, v1, v2, d2), color in zip(CASES, ["tab:red", "tab:blue", "tab:gray"]):
     var_curve = mixture_variance(W1, v1, v2, d2)
-    ent_curve = np.array([entropy_by_quadrature(mixture_pdf(X, [w, 1 - w], [0.0, -math.sqrt(d2)], [v1, v2]))
-                          for w in W1[::5]])
+    ent_curve = np.array(
+        [
+            entropy_by_quadrature(
+                mixture_pdf(X, [w, 1 - w], [0.0, -math.sqrt(d2)], [v1, v2])
+            )
+            for w in W1[::5]
+        ]
+    )
     ws = w1_star(v1, v2, d2)
     argmax[label] = (W1[var_curve.argmax()], W1[::5][ent_curve.argmax()], ws)
-    axes[0].plot(W1, var_curve, color=color, label=f"{label}: $\\sigma_1^2$={v1}, $\\sigma_2^2$={v2}, $\\Delta^2$={d2}")
+    axes[0].plot(
+        W1,
+        var_curve,
+        color=color,
+        label=f"{label}: $\\sigma_1^2$={v1}, $\\sigma_2^2$={v2}, $\\Delta^2$={d2}",
+    )
     axes[0].plot(ws, mixture_variance(ws, v1, v2, d2), "o", color=color)
     axes[1].plot(W1[::5], ent_curve, color=color)
     axes[1].plot(argmax[label][1], ent_curve.max(), "o", color=color)
-axes[0].set_title("variance of the mixture (4); dot: closed-form maximiser", fontsize=10)
-axes[1].set_title("entropy of the mixture (4) (quadrature); dot: grid maximiser", fontsize=10)
+axes[0].set_title(
+    "variance of the mixture (4); dot: closed-form maximiser", fontsize=10
+)
+axes[1].set_title(
+    "entropy of the mixture (4) (quadrature); dot: grid maximiser", fontsize=10
+)
 for ax in axes:
     ax.set_xlabel("weight $\\hat w_1$ of policy 1")
 fig.legend(*axes[0].get_legend_handles_labels(), fontsize=8, loc="lower center", ncol=3)
@@ -181,11 +208,15 @@ fig.tight_layout(rect=(0, 0.1, 1, 1))
 plt.show()
 
 for label, (v_arg, h_arg, ws) in argmax.items():
-    print(f"{label:42} variance argmax {v_arg:.3f} (closed form {ws:.3f}), entropy argmax {h_arg:.3f}")
+    print(
+        f"{label:42} variance argmax {v_arg:.3f} (closed form {ws:.3f}), entropy argmax {h_arg:.3f}"
+    )
     assert abs(v_arg - ws) <= 0.005
 (_, h_a, ws_a), (_, h_b, ws_b), (_, h_c, ws_c) = argmax.values()
-assert ws_a == 1.0 and h_a == 1.0  # Prop. 4.2's regime: all weight on the wide policy, for both criteria
-assert abs(ws_b - 0.62375) < 1e-9 and h_b < 1.0  # drop "sigma1^2 >> Delta^2" and the weight stays inside
+# Prop. 4.2's regime: all weight on the wide policy, for both criteria
+assert ws_a == 1.0 and h_a == 1.0
+# drop "sigma1^2 >> Delta^2" and the weight stays inside
+assert abs(ws_b - 0.62375) < 1e-9 and h_b < 1.0
 assert ws_c == 0.5 and abs(h_c - 0.5) <= 0.025  # symmetric case
 
 # %% [markdown]
@@ -209,11 +240,14 @@ assert ws_c == 0.5 and abs(h_c - 0.5) <= 0.025  # symmetric case
 
 # %%
 w1, v1, v2, eta, steps = 0.7, 1.0, 0.05, 0.05, 60
-mu = torch.tensor([0.0, 0.4], dtype=torch.float64, requires_grad=True)  # (inner, knowledge)
+# (inner, knowledge)
+mu = torch.tensor([0.0, 0.4], dtype=torch.float64, requires_grad=True)
 trace_mu, trace_h = [], []
 for k in range(steps + 1):
     trace_mu.append(mu.detach().clone().numpy())
-    trace_h.append(entropy_by_quadrature(mixture_pdf(X, [w1, 1 - w1], trace_mu[-1], [v1, v2])))
+    trace_h.append(
+        entropy_by_quadrature(mixture_pdf(X, [w1, 1 - w1], trace_mu[-1], [v1, v2]))
+    )
     var = mixture_variance(w1, v1, v2, (mu[0] - mu[1]) ** 2)
     (grad,) = torch.autograd.grad(var, mu)
     with torch.no_grad():
@@ -227,20 +261,38 @@ assert np.all(np.diff(trace_h) > 0)  # the entropy rises all the way, too
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
 xs = np.linspace(-6, 8, 1401)
 for k, shade in zip([0, 20, 40, 60], [0.35, 0.55, 0.75, 1.0]):
-    axes[0].plot(xs, mixture_pdf(xs, [w1, 1 - w1], trace_mu[k], [v1, v2]), color=plt.cm.Reds(shade), label=f"step {k}")
-axes[0].set_title(f"the mixture (4) during variance ascent ($\\hat w_1$={w1}, $\\sigma_1^2$={v1}, $\\sigma_2^2$={v2})", fontsize=10)
+    axes[0].plot(
+        xs,
+        mixture_pdf(xs, [w1, 1 - w1], trace_mu[k], [v1, v2]),
+        color=plt.cm.Reds(shade),
+        label=f"step {k}",
+    )
+axes[0].set_title(
+    f"the mixture (4) during variance ascent ($\\hat w_1$={w1}, $\\sigma_1^2$={v1}, $\\sigma_2^2$={v2})",
+    fontsize=10,
+)
 axes[0].set_xlabel("action $a$")
 axes[0].legend(fontsize=8)
 ts = np.arange(steps + 1)
-axes[1].plot(ts, delta, "o", ms=3, color="tab:red", label="$\\mu_2-\\mu_1$ (autograd ascent)")
-axes[1].plot(ts, delta[0] * np.exp(4 * w1 * (1 - w1) * eta * ts), color="k", lw=1, label="$\\Delta_0\\,e^{4 \\hat w_1 \\hat w_2 \\eta k}$")
+axes[1].plot(
+    ts, delta, "o", ms=3, color="tab:red", label="$\\mu_2-\\mu_1$ (autograd ascent)"
+)
+axes[1].plot(
+    ts,
+    delta[0] * np.exp(4 * w1 * (1 - w1) * eta * ts),
+    color="k",
+    lw=1,
+    label="$\\Delta_0\\,e^{4 \\hat w_1 \\hat w_2 \\eta k}$",
+)
 axes[1].set_xlabel("ascent step $k$")
 axes[1].set_yscale("log")
 axes[1].legend(fontsize=8)
 axes[1].set_title("the distance between the means grows geometrically", fontsize=10)
 fig.tight_layout()
 plt.show()
-print(f"distance {delta[0]:.2f} -> {delta[-1]:.2f} in {steps} steps; entropy {trace_h[0]:.3f} -> {trace_h[-1]:.3f} nats")
+print(
+    f"distance {delta[0]:.2f} -> {delta[-1]:.2f} in {steps} steps; entropy {trace_h[0]:.3f} -> {trace_h[-1]:.3f} nats"
+)
 
 # %% [markdown]
 # For KGRL this is the bad news of Sec. 4.3: with the exact mixture, SAC's entropy bonus rewards
@@ -275,6 +327,7 @@ print(f"distance {delta[0]:.2f} -> {delta[-1]:.2f} in {steps} steps; entropy {tr
 # `kian_log_prob` and (9) is `mixture_log_prob`, both in log space. We write both directly, as
 # probabilities in float64, and compare with the library's versions on random inputs.
 
+
 # %%
 def kian_prob_eq8(w_hat, p_inner_at_sample, knowledge_std, d_a):
     """(8): w_in pi_in(a_in) + sum_j w_gj N(mu_gj; mu_gj, std_j^2 I). w_hat (B, 1+K), std (K,)."""
@@ -291,12 +344,15 @@ g = torch.Generator().manual_seed(1)
 B, K, d_a = 256, 2, 4
 w_hat = torch.softmax(2 * torch.randn(B, 1 + K, generator=g, dtype=torch.float64), -1)
 std_g = torch.rand(K, generator=g, dtype=torch.float64) * 0.9 + 0.1
-logp_in = torch.randn(B, generator=g, dtype=torch.float64) * 3 - 2  # log pi_in(a_in), any values
+# log pi_in(a_in), any values
+logp_in = torch.randn(B, generator=g, dtype=torch.float64) * 3 - 2
 comp = torch.randn(B, 1 + K, generator=g, dtype=torch.float64) * 3 - 2
 ours8 = kian_prob_eq8(w_hat, logp_in.exp(), std_g, d_a)
 lib8 = kian_log_prob(w_hat.log(), logp_in, gaussian_log_prob_at_mean(std_g, d_a)).exp()
 torch.testing.assert_close(ours8, lib8)
-torch.testing.assert_close(exact_prob_eq9(w_hat, comp.exp()), mixture_log_prob(w_hat.log(), comp).exp())
+torch.testing.assert_close(
+    exact_prob_eq9(w_hat, comp.exp()), mixture_log_prob(w_hat.log(), comp).exp()
+)
 print("(8) == kgrl_min kian_log_prob, (9) == kgrl_min mixture_log_prob")
 
 # %% [markdown]
@@ -320,7 +376,7 @@ print("(8) == kgrl_min kian_log_prob, (9) == kgrl_min mixture_log_prob")
 # $g_2=\mathcal N(-1, 1)$, $\hat w=(0.2, 0.4, 0.4)$, and KIAN's action $a_t=\mu_{g_2}=-1$.
 
 # %%
-MU = np.array([0.0, 0.05, -1.0])     # inner, g1, g2
+MU = np.array([0.0, 0.05, -1.0])  # inner, g1, g2
 SIG = np.array([1.0, 0.1, 1.0])
 W = np.array([0.2, 0.4, 0.4])
 A_IN, A_T = 0.0, -1.0
@@ -337,25 +393,63 @@ def eq10(a):
     return (W * inside / (2 * gamma)).sum(-1)
 
 
-p8 = float(kian_prob_eq8(torch.tensor(W)[None], torch.tensor(normal_pdf(A_IN, MU[0], SIG[0] ** 2)), torch.tensor(SIG[1:]), 1))
+p8 = float(
+    kian_prob_eq8(
+        torch.tensor(W)[None],
+        torch.tensor(normal_pdf(A_IN, MU[0], SIG[0] ** 2)),
+        torch.tensor(SIG[1:]),
+        1,
+    )
+)
 p9 = float(mixture_pdf(A_T, W, MU, SIG**2))
 p10 = float(eq10(A_T))
-print(f"at a_t = mu_g2 = -1: (8) = {p8:.3f}, (10) = {p10:.3f}, exact (9) = {p9:.3f}; (8) / (10) = {p8 / p10:.1f}")
+print(
+    f"at a_t = mu_g2 = -1: (8) = {p8:.3f}, (10) = {p10:.3f}, exact (9) = {p9:.3f}; (8) / (10) = {p8 / p10:.1f}"
+)
 assert (round(p8, 3), round(p10, 3), round(p9, 3)) == (1.835, 0.239, 0.208)
 assert p8 > 7 * p10  # the claimed lower bound fails by a factor of 7.7
 
 xs = np.linspace(-3.5, 3.5, 2001)
 fig, ax = plt.subplots(figsize=(9, 3.6))
 ax.plot(xs, mixture_pdf(xs, W, MU, SIG**2), color="k", label="exact mixture (9)")
-ax.plot(xs, eq10(xs), color="tab:blue", drawstyle="steps-mid", label="uniform mixture (10), centred at $\\mu_{in}$")
-eq8_curve = W[0] * normal_pdf(xs, MU[0], SIG[0] ** 2) + (W[1:] * normal_pdf(MU[1:], MU[1:], SIG[1:] ** 2)).sum()
-ax.plot(xs, eq8_curve, "--", color="tab:red", label="(8) as a function of the inner sample $a_{in}$")
+ax.plot(
+    xs,
+    eq10(xs),
+    color="tab:blue",
+    drawstyle="steps-mid",
+    label="uniform mixture (10), centred at $\\mu_{in}$",
+)
+eq8_curve = (
+    W[0] * normal_pdf(xs, MU[0], SIG[0] ** 2)
+    + (W[1:] * normal_pdf(MU[1:], MU[1:], SIG[1:] ** 2)).sum()
+)
+ax.plot(
+    xs,
+    eq8_curve,
+    "--",
+    color="tab:red",
+    label="(8) as a function of the inner sample $a_{in}$",
+)
 ax.plot([A_T] * 3, [p9, p10, p8], "o", color="tab:purple")
-for val, txt, dy in ((p9, "(9)", -9), (p10, "(10)", 7), (p8, "(8) with $a_{in}=0$", -10)):
-    ax.annotate(f"{txt}: {val:.3f}", (A_T, val), xytext=(-70, dy), textcoords="offset points", fontsize=8, va="center")
+for val, txt, dy in (
+    (p9, "(9)", -9),
+    (p10, "(10)", 7),
+    (p8, "(8) with $a_{in}=0$", -10),
+):
+    ax.annotate(
+        f"{txt}: {val:.3f}",
+        (A_T, val),
+        xytext=(-70, dy),
+        textcoords="offset points",
+        fontsize=8,
+        va="center",
+    )
 ax.set_xlabel("action $a$")
 ax.set_ylabel("probability density")
-ax.set_title("Prop. 4.4's counterexample: $\\mu_{in}=0$, $g_1=N(0.05, 0.1^2)$, $g_2=N(-1, 1)$, $\\hat w=(.2, .4, .4)$", fontsize=10)
+ax.set_title(
+    "Prop. 4.4's counterexample: $\\mu_{in}=0$, $g_1=N(0.05, 0.1^2)$, $g_2=N(-1, 1)$, $\\hat w=(.2, .4, .4)$",
+    fontsize=10,
+)
 ax.legend(fontsize=8, loc="upper right")
 fig.tight_layout()
 plt.show()
@@ -383,39 +477,83 @@ plt.show()
 # %%
 w1, s1, s2, n_mc = 0.6, 0.5, 0.3, 200_000
 gen = torch.Generator().manual_seed(0)
-z = torch.randn(n_mc, generator=gen, dtype=torch.float64)                 # common random numbers
-pick_inner = torch.rand(n_mc, generator=gen, dtype=torch.float64) < w1    # the choice e
+# common random numbers
+z = torch.randn(n_mc, generator=gen, dtype=torch.float64)
+pick_inner = torch.rand(n_mc, generator=gen, dtype=torch.float64) < w1  # the choice e
 deltas = np.linspace(0.0, 3.0, 13)
 sampled_var, entropy_est, exact_h = [], [], []
 for d in deltas:
-    a_in = s1 * z                                           # mu_1 = 0
+    a_in = s1 * z  # mu_1 = 0
     a = torch.where(pick_inner, a_in, torch.full_like(a_in, d))  # mu_2 = d
     sampled_var.append(float(a.var()))
     p_in = torch.from_numpy(normal_pdf(a_in.numpy(), 0.0, s1**2))
-    logp8 = kian_prob_eq8(torch.tensor([[w1, 1 - w1]], dtype=torch.float64), p_in, torch.tensor([s2], dtype=torch.float64), 1).log()
+    logp8 = kian_prob_eq8(
+        torch.tensor([[w1, 1 - w1]], dtype=torch.float64),
+        p_in,
+        torch.tensor([s2], dtype=torch.float64),
+        1,
+    ).log()
     entropy_est.append(float(-logp8.mean()))
-    exact_h.append(entropy_by_quadrature(mixture_pdf(X, [w1, 1 - w1], [0.0, d], [s1**2, s2**2])))
+    exact_h.append(
+        entropy_by_quadrature(mixture_pdf(X, [w1, 1 - w1], [0.0, d], [s1**2, s2**2]))
+    )
 sampled_var, entropy_est = np.array(sampled_var), np.array(entropy_est)
 kian_var = w1 * s1**2 + w1 * (1 - w1) * deltas**2
 surrogate_var = np.pi / 6 * (w1 * s1**2 + (1 - w1) * s2**2)
-assert np.allclose(sampled_var, kian_var, rtol=0.02)          # what KIAN samples: grows with Delta
-assert np.ptp(entropy_est) == 0.0                              # (8)'s entropy estimate: exactly flat
-assert np.all(np.diff(exact_h) > 0)                            # the exact mixture's entropy: grows
+# what KIAN samples: grows with Delta
+assert np.allclose(sampled_var, kian_var, rtol=0.02)
+# (8)'s entropy estimate: exactly flat
+assert np.ptp(entropy_est) == 0.0
+# the exact mixture's entropy: grows
+assert np.all(np.diff(exact_h) > 0)
 
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
-axes[0].plot(deltas, sampled_var, "o", color="tab:red", label="variance of KIAN's samples (Monte Carlo)")
-axes[0].plot(deltas, kian_var, color="tab:red", lw=1, label="$\\hat w_1\\sigma_1^2+\\hat w_1\\hat w_2\\Delta^2$")
-axes[0].plot(deltas, mixture_variance(w1, s1**2, s2**2, deltas**2), color="k", lw=1, label="variance of the exact mixture (4)")
-axes[0].axhline(surrogate_var, color="tab:blue", ls="--", label="Prop. 4.5's surrogate (10): $\\frac{\\pi}{6}(\\hat w_1\\sigma_1^2+\\hat w_2\\sigma_2^2)$")
+axes[0].plot(
+    deltas,
+    sampled_var,
+    "o",
+    color="tab:red",
+    label="variance of KIAN's samples (Monte Carlo)",
+)
+axes[0].plot(
+    deltas,
+    kian_var,
+    color="tab:red",
+    lw=1,
+    label="$\\hat w_1\\sigma_1^2+\\hat w_1\\hat w_2\\Delta^2$",
+)
+axes[0].plot(
+    deltas,
+    mixture_variance(w1, s1**2, s2**2, deltas**2),
+    color="k",
+    lw=1,
+    label="variance of the exact mixture (4)",
+)
+axes[0].axhline(
+    surrogate_var,
+    color="tab:blue",
+    ls="--",
+    label="Prop. 4.5's surrogate (10): $\\frac{\\pi}{6}(\\hat w_1\\sigma_1^2+\\hat w_2\\sigma_2^2)$",
+)
 axes[0].set_title("variance", fontsize=10)
 axes[0].legend(fontsize=7)
-axes[1].plot(deltas, exact_h, color="k", label="entropy of the exact mixture (quadrature)")
-axes[1].plot(deltas, entropy_est, "o-", color="tab:red", label="KIAN's estimate $-\\mathbb{E}\\log\\pi$, eq. (8)")
+axes[1].plot(
+    deltas, exact_h, color="k", label="entropy of the exact mixture (quadrature)"
+)
+axes[1].plot(
+    deltas,
+    entropy_est,
+    "o-",
+    color="tab:red",
+    label="KIAN's estimate $-\\mathbb{E}\\log\\pi$, eq. (8)",
+)
 axes[1].set_title("entropy (nats)", fontsize=10)
 axes[1].legend(fontsize=7)
 for ax in axes:
     ax.set_xlabel("distance between the means $\\Delta$")
-fig.suptitle(f"two policies, $\\hat w_1$={w1}, $\\sigma_1$={s1}, $\\sigma_2$={s2}", fontsize=10)
+fig.suptitle(
+    f"two policies, $\\hat w_1$={w1}, $\\sigma_1$={s1}, $\\sigma_2$={s2}", fontsize=10
+)
 fig.tight_layout()
 plt.show()
 
@@ -434,16 +572,37 @@ s_g = KNOWLEDGE_STD
 fig, ax = plt.subplots(figsize=(6.5, 3.2))
 W_IN = np.linspace(0.0, 1.0, 101)
 for s_in, color in zip([1.0, 0.25, 0.1], ["tab:red", "tab:orange", "tab:blue"]):
-    a_in = s_in * z[:50_000]  # inner samples, mu_in = 0 (the knowledge mean does not matter)
+    # inner samples, mu_in = 0 (the knowledge mean does not matter)
+    a_in = s_in * z[:50_000]
     p_in = torch.from_numpy(normal_pdf(a_in.numpy(), 0.0, s_in**2))
-    est = np.array([float(-kian_prob_eq8(torch.tensor([[wi, 1 - wi]], dtype=torch.float64), p_in,
-                                         torch.tensor([s_g], dtype=torch.float64), 1).log().mean()) for wi in W_IN])
+    est = np.array(
+        [
+            float(
+                -kian_prob_eq8(
+                    torch.tensor([[wi, 1 - wi]], dtype=torch.float64),
+                    p_in,
+                    torch.tensor([s_g], dtype=torch.float64),
+                    1,
+                )
+                .log()
+                .mean()
+            )
+            for wi in W_IN
+        ]
+    )
     best = W_IN[est.argmax()]
     assert best in (0.0, 1.0) and (best == 1.0) == (math.e * s_in**2 > s_g**2)
-    ax.plot(W_IN, est, color=color, label=f"$\\sigma_{{in}}$ = {s_in}: maximum at $\\hat w_{{in}}$ = {best:.0f}")
+    ax.plot(
+        W_IN,
+        est,
+        color=color,
+        label=f"$\\sigma_{{in}}$ = {s_in}: maximum at $\\hat w_{{in}}$ = {best:.0f}",
+    )
 ax.set_xlabel("weight of the inner policy $\\hat w_{in}$")
 ax.set_ylabel("$-\\mathbb{E}\\log\\pi$ from (8) (nats)")
-ax.set_title(f"KIAN's entropy estimate over the weights, knowledge std {s_g:.3f}", fontsize=10)
+ax.set_title(
+    f"KIAN's entropy estimate over the weights, knowledge std {s_g:.3f}", fontsize=10
+)
 ax.legend(fontsize=8)
 fig.tight_layout()
 plt.show()
@@ -461,9 +620,12 @@ plt.show()
 # $(\mathbf a_{t,in}, \boldsymbol\mu_{t,g_1},\dots,\boldsymbol\mu_{t,g_n})$, so the critic's gradient
 # reaches the weights through $y$.
 
+
 # %%
 def gumbel_st(log_w_hat, generator=None, tau=1.0):
-    u = torch.rand(log_w_hat.shape, generator=generator, dtype=log_w_hat.dtype).clamp_(1e-10, 1.0)
+    u = torch.rand(log_w_hat.shape, generator=generator, dtype=log_w_hat.dtype).clamp_(
+        1e-10, 1.0
+    )
     y = torch.softmax((log_w_hat - torch.log(-torch.log(u))) / tau, dim=-1)
     h = F.one_hot(y.argmax(-1), y.shape[-1]).to(y.dtype)
     return h + y - y.detach()
@@ -479,9 +641,12 @@ for fn in (gumbel_st, gumbel_choice):
     grads.append(grad)
 torch.testing.assert_close(outs[0], outs[1])
 torch.testing.assert_close(grads[0], grads[1])
-torch.testing.assert_close(outs[0], F.one_hot(outs[0].argmax(-1), 4).float())  # the forward value is one-hot
+# the forward value is one-hot
+torch.testing.assert_close(outs[0], F.one_hot(outs[0].argmax(-1), 4).float())
 assert grads[0].abs().sum() > 0  # ... and a gradient for the weights
-print("Gumbel straight-through == kgrl_min.actors.continuous.gumbel_choice (values and gradients)")
+print(
+    "Gumbel straight-through == kgrl_min.actors.continuous.gumbel_choice (values and gradients)"
+)
 
 # %% [markdown]
 # The frequencies of the choices should be the weights. Here are 20,000 draws for three weight
@@ -530,8 +695,10 @@ plt.show()
 ENV_ID = "FetchReach-v4"
 kset = knowledge_for(ENV_ID)
 envs = FetchBatch(ENV_ID, 8, seed=0)
-print(f"{ENV_ID}: goal-conditioned observation {envs.obs_dim} numbers, action {envs.act_dim}, "
-      f"{envs.horizon} steps per episode; knowledge set {kset.names} (std {KNOWLEDGE_STD:.3f})")
+print(
+    f"{ENV_ID}: goal-conditioned observation {envs.obs_dim} numbers, action {envs.act_dim}, "
+    f"{envs.horizon} steps per episode; knowledge set {kset.names} (std {KNOWLEDGE_STD:.3f})"
+)
 o = envs.reset()
 views = []
 for _ in range(6):
@@ -544,28 +711,37 @@ know = knowledge_means(kset, obs_np, 4)  # (B, K, 4): the programs' means
 print("observations", tuple(obs.shape), "knowledge means", tuple(know.shape))
 
 torch.manual_seed(0)
-kian = KIANActor(envs.obs_dim, 4, kset.names, [KNOWLEDGE_STD] * len(kset), hidden=(64, 64))
+kian = KIANActor(
+    envs.obs_dim, 4, kset.names, [KNOWLEDGE_STD] * len(kset), hidden=(64, 64)
+)
 torch.manual_seed(5)
 a_lib, logp_lib, ex = kian(obs, know)
 
-torch.manual_seed(5)  # the same random numbers, in the library's order: inner noise, then Gumbel noise
+# the same random numbers, in the library's order: inner noise, then Gumbel noise
+torch.manual_seed(5)
 mu, log_std = kian.inner_actor(obs)
 u = mu + torch.randn_like(mu) * log_std.exp()
 a_in = torch.tanh(u)
-logp_in = torch.distributions.Normal(mu, log_std.exp()).log_prob(u).sum(-1) - torch.log1p(-a_in**2).sum(-1)
+logp_in = torch.distributions.Normal(mu, log_std.exp()).log_prob(u).sum(
+    -1
+) - torch.log1p(-(a_in**2)).sum(-1)
 w = kian.query(obs) @ kian.keys_matrix().T  # (B, 1 + K): inner key first
 w_hat = torch.softmax(w, -1)
 choice = gumbel_st(torch.log_softmax(w, -1))
 a = (choice[..., None] * torch.cat([a_in[:, None], know], 1)).sum(1)
-logp = torch.log(kian_prob_eq8(w_hat, logp_in.exp(), torch.tensor([KNOWLEDGE_STD] * len(kset)), 4))
+logp = torch.log(
+    kian_prob_eq8(w_hat, logp_in.exp(), torch.tensor([KNOWLEDGE_STD] * len(kset)), 4)
+)
 
 torch.testing.assert_close(a, a_lib)
 torch.testing.assert_close(w_hat, ex["w_hat"])
 torch.testing.assert_close(choice.argmax(-1), ex["choice"])
 torch.testing.assert_close(logp, logp_lib, rtol=1e-4, atol=1e-4)
 assert a.abs().max() <= 1
-print(f"assembled actor == kgrl_min KIANActor on {len(obs)} FetchReach states; "
-      f"chose the knowledge in {int((ex['choice'] > 0).sum())} of them")
+print(
+    f"assembled actor == kgrl_min KIANActor on {len(obs)} FetchReach states; "
+    f"chose the knowledge in {int((ex['choice'] > 0).sum())} of them"
+)
 
 # %% [markdown]
 # And the property Prop. 4.5 is really about, on the library's actor: the gradient of the
@@ -578,7 +754,14 @@ print(f"assembled actor == kgrl_min KIANActor on {len(obs)} FetchReach states; "
 grad_norm = {}
 for fusion in ("modified", "naive"):
     torch.manual_seed(0)
-    actor = KIANActor(envs.obs_dim, 4, kset.names, [KNOWLEDGE_STD] * len(kset), hidden=(64, 64), fusion=fusion)
+    actor = KIANActor(
+        envs.obs_dim,
+        4,
+        kset.names,
+        [KNOWLEDGE_STD] * len(kset),
+        hidden=(64, 64),
+        fusion=fusion,
+    )
     k_in = know.clone().requires_grad_(True)
     _, lp, _ = actor(obs, k_in)
     (gk,) = torch.autograd.grad(lp.sum(), k_in, allow_unused=True)
@@ -587,258 +770,6 @@ print("|d log pi / d knowledge means|:", grad_norm)
 assert grad_norm["modified"] == 0.0 and grad_norm["naive"] > 0
 
 # %% [markdown]
-# ## SAC with hindsight experience replay
-#
-# **The task.** FetchReach: move the gripper of a simulated Fetch arm to a random 3-D goal
-# within 5 cm. The observation is a dict (`observation`: gripper position, finger state and
-# velocities, 10 numbers; `achieved_goal`: the gripper position; `desired_goal`); the actor and
-# critic read `concat(observation, desired_goal)`. The action moves the gripper's target by up to
-# 5 cm per axis (the fourth number, the gripper command, is ignored in Reach). The reward is
-# sparse: $-1$ per step until the gripper is within 5 cm of the goal, $0$ there; an episode lasts
-# 50 steps and success is being within 5 cm at the end. Reach is not one of the paper's tasks
-# (Push, Slide, Pick-and-Place, App. B); it is the one that a CPU learns in minutes. Its
-# knowledge set has one program, `move_forward_to_the_goal` (half the remaining distance per
-# step); the paper's other program, `move_forward_to_the_object`, has no object to move to.
-#
-# **SAC** (Haarnoja et al., 2018), as in `kgrl_min.sac`: twin critics $Q_1,Q_2$ with
-# Polyak-averaged targets $Q'_i$ ($\tau=0.05$), and for a batch from the replay buffer
-#
-# $$
-# y = r + \gamma\big(\min_i Q'_i(\mathbf s', \mathbf a') - \alpha\log\pi(\mathbf a'\mid\mathbf s')\big),\ \ \mathbf a'\sim\pi(\cdot\mid\mathbf s'),
-# \qquad
-# L_Q = \tfrac12\sum_i \mathbb E\big(Q_i(\mathbf s,\mathbf a)-y\big)^2,
-# $$
-#
-# $$
-# L_\pi = \mathbb E\big[\alpha\log\pi(\mathbf a\mid\mathbf s) - \min_i Q_i(\mathbf s,\mathbf a)\big],\ \ \mathbf a\sim\pi(\cdot\mid\mathbf s),
-# \qquad
-# L_\alpha = -\log\alpha\,\big(\log\pi(\mathbf a\mid\mathbf s) + \bar{\mathcal H}\big),\ \ \bar{\mathcal H}=-d_a .
-# $$
-#
-# For KIAN, $\log\pi$ in all three is the log of (8), and $\mathbf a$ is the Gumbel-chosen action,
-# so $L_\pi$ trains the inner policy, the query and the keys at once. Fetch episodes end only by
-# the time limit, so every transition bootstraps.
-#
-# **HER** (Andrychowicz et al., 2017), "future" strategy with $k=4$: a sampled transition keeps
-# its goal with probability $1/(1+k)$; otherwise the goal is replaced by the gripper position
-# reached at a *later* step of the same episode, and the reward is recomputed. With random
-# actions the real goal is almost never reached, but a relabelled goal often is, so the critic
-# sees rewards of $0$ from the first episode. We fill the library's `HerReplayBuffer` with a few
-# random episodes and recompute the relabelled rewards ourselves: Fetch's reward is
-# $-[\lVert \text{achieved} - \text{goal}\rVert > 0.05]$.
-
-# %%
-envs = FetchBatch(ENV_ID, 4, seed=1)
-buf = HerReplayBuffer(8 * envs.horizon, envs.horizon, envs.obs_dim - envs.goal_dim, envs.goal_dim, envs.act_dim,
-                      envs.compute_reward, n_sampled_goal=4, seed=0)
-rng = np.random.default_rng(0)
-o = envs.reset()
-slots = buf.start_episodes(4)
-for t in range(envs.horizon):
-    act = rng.uniform(-1, 1, (4, 4)).astype(np.float32)
-    buf.store(slots, t, o, act)
-    o, *_ = envs.step(act)
-buf.finish(slots, o)
-batch = buf.sample(4000)
-ours = -(np.linalg.norm(batch["next_achieved_goal"] - batch["goal"], axis=1) > 0.05).astype(np.float32)
-np.testing.assert_array_equal(ours, batch["reward"])
-rel = batch["relabelled"]
-print(f"relabelled {rel.mean():.2f} of the batch (k/(1+k) = 0.80); reward 0 in "
-      f"{(batch['reward'][~rel] == 0).mean():.3f} of the original transitions and "
-      f"{(batch['reward'][rel] == 0).mean():.3f} of the relabelled ones")
-assert abs(rel.mean() - 0.8) < 0.03
-assert (batch["reward"][rel] == 0).mean() > (batch["reward"][~rel] == 0).mean()
-
-# %% [markdown]
-# **How far the knowledge alone gets.** Before training anything, the knowledge alone (`bc`:
-# each step one program is picked and its mean is the action), evaluated greedily with
-# `kgrl_min.sac.evaluate_policy` on fresh episodes.
-
-# %%
-bc_episodes = 10 if BUDGET == "smoke" else 50
-bc = make_continuous_actor("bc", envs.obs_dim, envs.act_dim, kset.names, kset.stds.tolist())
-bc_ret, bc_succ = evaluate_policy(bc, kset, ENV_ID, bc_episodes, seed=123)
-envs.close()
-print(f"knowledge alone on {ENV_ID}: success {bc_succ.mean():.2f} over {bc_episodes} episodes, mean return {bc_ret.mean():.1f}")
-assert bc_ret.shape == bc_succ.shape == (bc_episodes,) and set(np.unique(bc_succ)) <= {0.0, 1.0}
-
-# %% [markdown]
-# On Reach the one program solves the task by itself: Reach is a check that the whole pipeline
-# (envs, knowledge, SAC, HER, KIAN) works and that KIAN learns to *use* a good program, not a test
-# of the paper's claim that KIAN improves on partial knowledge. That claim is made on Push, Slide and
-# Pick-and-Place (the `paper` budget below), where each program covers only a part of the task.
-#
-# ## The run: SAC against KIAN on FetchReach
-#
-# Both methods train through `kgrl_min.sac.train` with the same settings: the library's
-# `tutorial` preset (three hidden layers of 256, batch 256, learning rate $10^{-3}$, $\gamma=0.95$,
-# buffer $10^6$, one gradient step per env step after 1,000 random steps, automatic $\alpha$)
-# rather than the paper's App. B settings (3 x 512, batch 2048, learning rate $5\cdot10^{-4}$),
-# which run at about 2.6 env steps/s on a CPU core. Every 1,000 steps training pauses for a
-# greedy evaluation on 10 episodes. The `smoke` budget runs 300 steps with smaller networks
-# (3 x 64, batch 64), only to check the plumbing; the `paper` budget is the paper's FetchPush setting (1M steps, 10 seeds), days on
-# a CPU.
-
-# %%
-PLAN = {
-    "smoke": dict(env=ENV_ID, frames=300, seeds=[0], preset="tutorial",
-                  overrides=dict(hidden=(64, 64, 64), batch_size=64, learning_starts=100, eval_every=100,
-                                 eval_episodes=2)),
-    "tutorial": dict(env=ENV_ID, frames=10_000, seeds=[0], preset="tutorial",
-                     overrides=dict(eval_every=1000, eval_episodes=10)),
-    "paper": dict(env="FetchPush-v4", frames=1_000_000, seeds=list(range(10)), preset="paper",
-                  overrides=dict(eval_every=10_000, eval_episodes=10)),
-}[BUDGET]
-METHODS = ["sac", "kian"]
-print(PLAN)
-
-histories, agents, walls = {}, {}, {}
-for method in METHODS:
-    for seed in PLAN["seeds"]:
-        cfg = preset_config(PLAN["preset"], PLAN["env"], method, **PLAN["overrides"])
-        t = time.perf_counter()
-        agent, hist, run_kset = train(PLAN["env"], method, PLAN["frames"], seed=seed, cfg=cfg, progress=False)
-        walls[(method, seed)] = time.perf_counter() - t
-        histories[(method, seed)], agents[(method, seed)] = hist, agent
-        last = hist[-1]
-        print(f"{method:5} seed {seed}: {last['frames']} steps in {walls[(method, seed)]:.0f} s "
-              f"({last['fps']:.0f} steps/s), final greedy success {last['eval_success_rate']:.2f}, "
-              f"first >= 0.9 at {first_frames_at(hist)}")
-
-for (method, seed), hist in histories.items():
-    assert hist[-1]["frames"] >= PLAN["frames"] and all(h["frames"] % 50 == 0 for h in hist)
-    assert all(0.0 <= h["success_rate"] <= 1.0 for h in hist)
-    assert 0.0 <= hist[-1]["eval_success_rate"] <= 1.0 and np.isfinite(hist[-1]["critic_loss"])
-    if method == "kian":
-        w_rows = [h for h in hist if "w_inner" in h]
-        assert w_rows and all(abs(h["w_inner"] + sum(h[f"w_{n}"] for n in run_kset.names) - 1) < 1e-4 for h in w_rows)
-
-# %% [markdown]
-# ### Success rate
-#
-# Solid: the greedy evaluation success rate (10 fresh episodes every 1,000 steps, mean over
-# seeds). Thin: the training success rate, a running mean over the last 10 training episodes
-# (stochastic actions, random actions for the first 1,000 steps). Dashed: the knowledge alone.
-
-# %%
-COLORS = {"sac": "tab:gray", "kian": "tab:red"}
-LABELS = {"sac": "SAC (no knowledge)", "kian": "KIAN"}
-fig, ax = plt.subplots(figsize=(8, 3.6))
-for method in METHODS:
-    hs = [histories[(method, s)] for s in PLAN["seeds"]]
-    ev = [[(h["frames"], h["eval_success_rate"]) for h in hist if "eval_success_rate" in h] for hist in hs]
-    f_ev = np.array([x for x, _ in ev[0]])
-    s_ev = np.array([[y for _, y in e] for e in ev]).mean(0)
-    ax.plot(f_ev, s_ev, "o-", color=COLORS[method], label=f"{LABELS[method]}, greedy evaluation")
-    f_tr = np.array([h["frames"] for h in hs[0]])
-    s_tr = np.array([[h["success_rate"] for h in hist] for hist in hs]).mean(0)
-    ax.plot(f_tr, s_tr, color=COLORS[method], lw=0.8, alpha=0.6, label=f"{LABELS[method]}, training (last 10 episodes)")
-if PLAN["env"] == ENV_ID:
-    ax.axhline(bc_succ.mean(), color="k", ls="--", lw=1, label="knowledge alone (BC)")
-ax.set_xlabel("env steps")
-ax.set_ylabel("success rate")
-ax.set_ylim(-0.03, 1.03)
-ax.set_title(f"{PLAN['env']}, {len(PLAN['seeds'])} seed(s), {BUDGET} budget", fontsize=10)
-ax.legend(fontsize=7, loc="lower right")
-fig.tight_layout()
-plt.show()
-
-final = {m: np.mean([histories[(m, s)][-1]["eval_success_rate"] for s in PLAN["seeds"]]) for m in METHODS}
-reach = {m: [first_frames_at(histories[(m, s)]) for s in PLAN["seeds"]] for m in METHODS}
-print("final greedy success:", final, "| first evaluation >= 0.9 at:", reach)
-if BUDGET == "tutorial":
-    assert final["kian"] >= 0.9 and final["sac"] >= 0.9  # both learn Reach within 10K steps
-
-# %% [markdown]
-# ### What KIAN attends to
-#
-# Left: the mean weights over the replay batches of each logged stretch of training (the
-# `w_inner`, `w_move_forward_to_the_goal` columns of `metrics.csv`), which start after the random
-# phase. Right: one episode of the trained KIAN, played with stochastic choices: the weights per
-# step, the policy actually chosen (dots) and the gripper's distance to the goal.
-
-# %%
-seed0 = PLAN["seeds"][0]
-hist = histories[("kian", seed0)]
-actor = agents[("kian", seed0)].actor
-names = ["inner", *actor.knowledge_names]
-w_rows = [h for h in hist if "w_inner" in h]
-f_w = np.array([h["frames"] for h in w_rows])
-W_train = np.array([[h[f"w_{n}"] for n in names] for h in w_rows])
-
-envs = FetchBatch(PLAN["env"], 1, seed=2024)
-o = envs.reset()
-steps = []
-with torch.no_grad():
-    for t in range(envs.horizon):
-        flat = goal_obs(o)
-        torch.manual_seed(1000 + t)
-        a_t, _, ex = actor(torch.from_numpy(flat), knowledge_means(run_kset, flat, envs.act_dim))
-        dist = float(np.linalg.norm(o["achieved_goal"][0] - o["desired_goal"][0]))
-        steps.append((ex["w_hat"][0].numpy(), int(ex["choice"][0]), dist))
-        o, _, _, success = envs.step(a_t.numpy())
-envs.close()
-W_ep = np.stack([s[0] for s in steps])
-chosen = np.array([s[1] for s in steps])
-dists = np.array([s[2] for s in steps])
-assert W_ep.shape == (envs.horizon, len(names)) and np.allclose(W_ep.sum(1), 1, atol=1e-5)
-assert W_train.shape[1] == len(names) and np.allclose(W_train.sum(1), 1, atol=1e-4)
-print(f"episode: success {bool(success[0])}, final distance {np.linalg.norm(o['achieved_goal'][0] - o['desired_goal'][0]):.3f} m; "
-      f"chose the knowledge in {(chosen > 0).sum()} of {len(chosen)} steps; mean weights "
-      + ", ".join(f"{n} {x:.2f}" for n, x in zip(names, W_ep.mean(0))))
-
-fig, axes = plt.subplots(1, 2, figsize=(12, 3.6))
-for i, (n, c) in enumerate(zip(names, ["lightgray", "tab:green", "tab:blue"])):
-    axes[0].plot(f_w, W_train[:, i], color="k" if n == "inner" else c, label=n, marker="o" if len(f_w) < 8 else None)
-axes[0].set_xlim(0, hist[-1]["frames"])
-axes[0].set_xlabel("env steps")
-axes[0].set_ylabel("mean weight $\\hat w$ on replay batches")
-axes[0].set_ylim(0, 1)
-axes[0].legend(fontsize=8)
-axes[0].set_title("KIAN's weights during training", fontsize=10)
-ts = np.arange(len(steps))
-axes[1].stackplot(ts, W_ep.T, labels=names, colors=["lightgray", "tab:green", "tab:blue"][: len(names)], alpha=0.85)
-axes[1].scatter(ts, np.where(chosen == 0, 0.03, 0.97), c=np.where(chosen == 0, "k", "tab:green"), s=10, zorder=3,
-                label="chosen: inner (bottom) / knowledge (top)")
-axes[1].set_ylim(0, 1)
-axes[1].set_xlabel("step of the episode")
-axes[1].set_ylabel("weight $\\hat w$")
-twin = axes[1].twinx()
-twin.plot(ts, dists, color="tab:purple", lw=1.5)
-twin.axhline(0.05, color="tab:purple", ls=":", lw=1)
-twin.set_ylabel("distance to the goal (m)", color="tab:purple")
-axes[1].legend(fontsize=7, loc="upper right")
-axes[1].set_title("one episode of the trained KIAN (stochastic choices)", fontsize=10)
-fig.tight_layout()
-plt.show()
-
-# %% [markdown]
-# How to read this, with the printed numbers as the source of truth. In the run made while
-# writing this chapter (tutorial budget, seed 0, on a shared 2-core CPU: SAC 274 s, KIAN 335 s
-# for 10K steps), both methods learned FetchReach at the same pace: greedy success 0.0-0.1 up to
-# 4,000 steps and 1.0 at every evaluation from 5,000 steps on. So on this task the knowledge
-# brought no measurable gain in sample efficiency over SAC, with one seed; we make no claim
-# either way about the paper's tasks.
-#
-# The weights tell a clearer story, in two phases. As soon as updates began, with
-# $\alpha\approx 1$, the inner policy took all the weight ($\hat w_{in}$ 0.84 over the first
-# logged stretch, 1.00 from 1,500 steps): the pull toward a wide inner policy that the cell
-# "what (8) does not fix" predicts. As SAC's automatic $\alpha$ fell (0.95 at 1,000 steps, 0.05
-# at 4,000), the reward took over and, between 4,000 and 4,500 steps, the weights flipped to the
-# program ($\hat w_{in} = 0.00$ from 4,500 steps on). From then on KIAN *is* the program: its
-# entropy estimate is the constant $-\log\,(2\pi\sigma_g^2)^{-2}\approx -0.32$ nats, and the
-# greedy evaluation succeeded every time. KIAN learned to hand Reach to the rule that solves it,
-# after a detour caused by the entropy bonus; it did not keep an inner policy of its own. The
-# asserts below check both phases at the tutorial budget.
-
-# %%
-if BUDGET == "tutorial":
-    early = W_train[f_w <= PLAN["frames"] // 2, 0]
-    assert early.max() > 0.9  # the detour: the inner policy takes the weight while alpha is large
-    assert W_train[-1, 0] < 0.1 and W_ep[:, 0].mean() < 0.1  # ... and at the end KIAN follows the program
-
-# %% [markdown]
-#
 # ## Summary
 #
 # * Fusing Gaussian policies by weights gives a Gaussian mixture, whose variance
@@ -850,25 +781,15 @@ if BUDGET == "tutorial":
 #   false as stated for two or more knowledge policies; Prop. 4.5 is true only of its uniform
 #   stand-in. What holds exactly is that (8)'s entropy estimate ignores the knowledge means, so
 #   the entropy bonus gives the inner policy no reason to move away from them.
-# * `kgrl_min`'s continuous KIAN is the actor assembled here; SAC with HER trains it. On
-#   FetchReach, where one program solves the task, KIAN and SAC learned equally fast in our run;
-#   KIAN's weights first went to the wide inner policy while $\alpha$ was large, then all to the
-#   program.
+# * The actor assembled here from these pieces equals `kgrl_min`'s `KIANActor`, output for
+#   output; Chapter 7 trains it.
 #
 # ## Exercises
 #
-# 1. Add `kian_naive` (the exact mixture (9)) to `METHODS` and compare its weights with KIAN's.
-#    Does the inner policy's mean drift away from the program's suggestion, as Prop. 4.3 predicts?
-# 2. Run FetchPush for 80K steps (`PLAN["env"] = "FetchPush-v4"`, about two hours on a CPU) with
-#    `sac`, `kian` and `a2t`. Which of the two programs does KIAN trust, and when? (In the
-#    README's runs KIAN's weights went all to the inner policy within 100 updates and stayed
-#    there.) Why can a softmax over unbounded dot products not come back from a weight of
-#    $10^{-9}$, and would bounded (cosine) logits, as in the discrete KIAN, change that?
-# 3. Replace the knowledge std `e^-1` by 0.05 (`kgrl_min.knowledge.fetch.FetchProgram(std=...)`).
-#    Equation (8)'s constant term grows as $\sigma^{-d_a}$: what happens to KIAN's entropy estimate
-#    and to the learned $\alpha$?
-# 4. Repeat Prop. 4.4's counterexample with $n=1$ (drop $g_1$). Check the corrected bound of the
+# 1. Repeat Prop. 4.4's counterexample with $n=1$ (drop $g_1$). Check the corrected bound of the
 #    proof notebook, $e^{-\pi/4} < \pi_{KIAN}/\pi_{exact} < e^{\pi/4}$, on random samples.
+# 2. In the Gumbel-choice cell, lower the temperature of the softmax. How do the frequencies of
+#    the choices and the variance of the straight-through gradient change?
 
 # %%
 print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r}.")

@@ -11,7 +11,7 @@
 # ---
 
 # %% [markdown]
-# # 7. Bring your own knowledge
+# # 8. Bring your own knowledge
 #
 # **Overview.** The point of knowledge keys is that *anyone* can add a policy. This chapter writes a
 # new MiniGrid program from scratch, shows the checks that catch a broken one before it can poison

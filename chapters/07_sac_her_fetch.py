@@ -1,0 +1,437 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+
+# %% [markdown]
+# # 7. SAC, HER and KIAN on the Fetch robot arm
+#
+# **Overview.** Chapter 6 built KIAN's continuous actor and checked it against the paper's
+# theory. This chapter trains it. The paper's learner for continuous control is soft
+# actor-critic (SAC) with hindsight experience replay (HER); we build the two, check HER's
+# relabelled rewards, measure how far the knowledge alone gets, and then run SAC and KIAN on the
+# robot-arm task FetchReach, with success rates and KIAN's attention weights.
+#
+# Libraries: **Gymnasium-Robotics** provides the Fetch tasks (a 7-DoF arm simulated by
+# **MuJoCo**, through its official Python bindings) behind the **Gymnasium** API (`reset`,
+# `step`, dict observations with `achieved_goal` / `desired_goal`, and the task's own
+# `compute_reward`, which HER needs). `kgrl_min.sac` holds SAC + HER, `kgrl_min.fetch_envs`
+# the batched Fetch envs, `kgrl_min.knowledge.fetch` the paper's Fetch programs and
+# `kgrl_min.actors.continuous` the actors of Chapter 6.
+
+# %%
+import time
+
+from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+
+T0 = time.perf_counter()
+BUDGET = current_budget()
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+from kgrl_min.actors.continuous import make_continuous_actor
+from kgrl_min.fetch_envs import FetchBatch, goal_obs
+from kgrl_min.knowledge import knowledge_for
+from kgrl_min.sac import (
+    HerReplayBuffer,
+    evaluate_policy,
+    first_frames_at,
+    knowledge_means,
+    preset_config,
+    train,
+)
+
+torch.set_num_threads(1)
+print("budget:", BUDGET)
+ENV_ID = "FetchReach-v4"
+kset = knowledge_for(ENV_ID)
+
+# %% [markdown]
+# ## SAC with hindsight experience replay
+#
+# **The task.** FetchReach: move the gripper of a simulated Fetch arm to a random 3-D goal
+# within 5 cm. The observation is a dict (`observation`: gripper position, finger state and
+# velocities, 10 numbers; `achieved_goal`: the gripper position; `desired_goal`); the actor and
+# critic read `concat(observation, desired_goal)`. The action moves the gripper's target by up to
+# 5 cm per axis (the fourth number, the gripper command, is ignored in Reach). The reward is
+# sparse: $-1$ per step until the gripper is within 5 cm of the goal, $0$ there; an episode lasts
+# 50 steps and success is being within 5 cm at the end. Reach is not one of the paper's tasks
+# (Push, Slide, Pick-and-Place, App. B); it is the one that a CPU learns in minutes. Its
+# knowledge set has one program, `move_forward_to_the_goal` (half the remaining distance per
+# step); the paper's other program, `move_forward_to_the_object`, has no object to move to.
+#
+# **SAC** (Haarnoja et al., 2018), as in `kgrl_min.sac`: twin critics $Q_1,Q_2$ with
+# Polyak-averaged targets $Q'_i$ ($\tau=0.05$), and for a batch from the replay buffer
+#
+# $$
+# y = r + \gamma\big(\min_i Q'_i(\mathbf s', \mathbf a') - \alpha\log\pi(\mathbf a'\mid\mathbf s')\big),\ \ \mathbf a'\sim\pi(\cdot\mid\mathbf s'),
+# \qquad
+# L_Q = \tfrac12\sum_i \mathbb E\big(Q_i(\mathbf s,\mathbf a)-y\big)^2,
+# $$
+#
+# $$
+# L_\pi = \mathbb E\big[\alpha\log\pi(\mathbf a\mid\mathbf s) - \min_i Q_i(\mathbf s,\mathbf a)\big],\ \ \mathbf a\sim\pi(\cdot\mid\mathbf s),
+# \qquad
+# L_\alpha = -\log\alpha\,\big(\log\pi(\mathbf a\mid\mathbf s) + \bar{\mathcal H}\big),\ \ \bar{\mathcal H}=-d_a .
+# $$
+#
+# For KIAN, $\log\pi$ in all three is the log of (8), and $\mathbf a$ is the Gumbel-chosen action,
+# so $L_\pi$ trains the inner policy, the query and the keys at once. Fetch episodes end only by
+# the time limit, so every transition bootstraps.
+#
+# **HER** (Andrychowicz et al., 2017), "future" strategy with $k=4$: a sampled transition keeps
+# its goal with probability $1/(1+k)$; otherwise the goal is replaced by the gripper position
+# reached at a *later* step of the same episode, and the reward is recomputed. With random
+# actions the real goal is almost never reached, but a relabelled goal often is, so the critic
+# sees rewards of $0$ from the first episode. We fill the library's `HerReplayBuffer` with a few
+# random episodes and recompute the relabelled rewards ourselves: Fetch's reward is
+# $-[\lVert \text{achieved} - \text{goal}\rVert > 0.05]$.
+
+# %%
+envs = FetchBatch(ENV_ID, 4, seed=1)
+buf = HerReplayBuffer(
+    8 * envs.horizon,
+    envs.horizon,
+    envs.obs_dim - envs.goal_dim,
+    envs.goal_dim,
+    envs.act_dim,
+    envs.compute_reward,
+    n_sampled_goal=4,
+    seed=0,
+)
+rng = np.random.default_rng(0)
+o = envs.reset()
+slots = buf.start_episodes(4)
+for t in range(envs.horizon):
+    act = rng.uniform(-1, 1, (4, 4)).astype(np.float32)
+    buf.store(slots, t, o, act)
+    o, *_ = envs.step(act)
+buf.finish(slots, o)
+batch = buf.sample(4000)
+ours = -(
+    np.linalg.norm(batch["next_achieved_goal"] - batch["goal"], axis=1) > 0.05
+).astype(np.float32)
+np.testing.assert_array_equal(ours, batch["reward"])
+rel = batch["relabelled"]
+print(
+    f"relabelled {rel.mean():.2f} of the batch (k/(1+k) = 0.80); reward 0 in "
+    f"{(batch['reward'][~rel] == 0).mean():.3f} of the original transitions and "
+    f"{(batch['reward'][rel] == 0).mean():.3f} of the relabelled ones"
+)
+assert abs(rel.mean() - 0.8) < 0.03
+assert (batch["reward"][rel] == 0).mean() > (batch["reward"][~rel] == 0).mean()
+
+# %% [markdown]
+# **How far the knowledge alone gets.** Before training anything, the knowledge alone (`bc`:
+# each step one program is picked and its mean is the action), evaluated greedily with
+# `kgrl_min.sac.evaluate_policy` on fresh episodes.
+
+# %%
+bc_episodes = 10 if BUDGET == "smoke" else 50
+bc = make_continuous_actor(
+    "bc", envs.obs_dim, envs.act_dim, kset.names, kset.stds.tolist()
+)
+bc_ret, bc_succ = evaluate_policy(bc, kset, ENV_ID, bc_episodes, seed=123)
+envs.close()
+print(
+    f"knowledge alone on {ENV_ID}: success {bc_succ.mean():.2f} over {bc_episodes} episodes, mean return {bc_ret.mean():.1f}"
+)
+assert bc_ret.shape == bc_succ.shape == (bc_episodes,) and set(np.unique(bc_succ)) <= {
+    0.0,
+    1.0,
+}
+
+# %% [markdown]
+# On Reach the one program solves the task by itself: Reach is a check that the whole pipeline
+# (envs, knowledge, SAC, HER, KIAN) works and that KIAN learns to *use* a good program, not a test
+# of the paper's claim that KIAN improves on partial knowledge. That claim is made on Push, Slide and
+# Pick-and-Place (the `paper` budget below), where each program covers only a part of the task.
+#
+# ## The run: SAC against KIAN on FetchReach
+#
+# Both methods train through `kgrl_min.sac.train` with the same settings: the library's
+# `tutorial` preset (three hidden layers of 256, batch 256, learning rate $10^{-3}$, $\gamma=0.95$,
+# buffer $10^6$, one gradient step per env step after 1,000 random steps, automatic $\alpha$)
+# rather than the paper's App. B settings (3 x 512, batch 2048, learning rate $5\cdot10^{-4}$),
+# which run at about 2.6 env steps/s on a CPU core. Every 1,000 steps training pauses for a
+# greedy evaluation on 10 episodes. The `smoke` budget runs 300 steps with smaller networks
+# (3 x 64, batch 64), only to check the plumbing; the `paper` budget is the paper's FetchPush setting (1M steps, 10 seeds), days on
+# a CPU.
+
+# %%
+PLAN = {
+    "smoke": dict(
+        env=ENV_ID,
+        frames=300,
+        seeds=[0],
+        preset="tutorial",
+        overrides=dict(
+            hidden=(64, 64, 64),
+            batch_size=64,
+            learning_starts=100,
+            eval_every=100,
+            eval_episodes=2,
+        ),
+    ),
+    "tutorial": dict(
+        env=ENV_ID,
+        frames=10_000,
+        seeds=[0],
+        preset="tutorial",
+        overrides=dict(eval_every=1000, eval_episodes=10),
+    ),
+    "paper": dict(
+        env="FetchPush-v4",
+        frames=1_000_000,
+        seeds=list(range(10)),
+        preset="paper",
+        overrides=dict(eval_every=10_000, eval_episodes=10),
+    ),
+}[BUDGET]
+METHODS = ["sac", "kian"]
+print(PLAN)
+
+histories, agents, walls = {}, {}, {}
+for method in METHODS:
+    for seed in PLAN["seeds"]:
+        cfg = preset_config(PLAN["preset"], PLAN["env"], method, **PLAN["overrides"])
+        t = time.perf_counter()
+        agent, hist, run_kset = train(
+            PLAN["env"], method, PLAN["frames"], seed=seed, cfg=cfg, progress=False
+        )
+        walls[(method, seed)] = time.perf_counter() - t
+        histories[(method, seed)], agents[(method, seed)] = hist, agent
+        last = hist[-1]
+        print(
+            f"{method:5} seed {seed}: {last['frames']} steps in {walls[(method, seed)]:.0f} s "
+            f"({last['fps']:.0f} steps/s), final greedy success {last['eval_success_rate']:.2f}, "
+            f"first >= 0.9 at {first_frames_at(hist)}"
+        )
+
+for (method, seed), hist in histories.items():
+    assert hist[-1]["frames"] >= PLAN["frames"] and all(
+        h["frames"] % 50 == 0 for h in hist
+    )
+    assert all(0.0 <= h["success_rate"] <= 1.0 for h in hist)
+    assert 0.0 <= hist[-1]["eval_success_rate"] <= 1.0 and np.isfinite(
+        hist[-1]["critic_loss"]
+    )
+    if method == "kian":
+        w_rows = [h for h in hist if "w_inner" in h]
+        assert w_rows and all(
+            abs(h["w_inner"] + sum(h[f"w_{n}"] for n in run_kset.names) - 1) < 1e-4
+            for h in w_rows
+        )
+
+# %% [markdown]
+# ### Success rate
+#
+# Solid: the greedy evaluation success rate (10 fresh episodes every 1,000 steps, mean over
+# seeds). Thin: the training success rate, a running mean over the last 10 training episodes
+# (stochastic actions, random actions for the first 1,000 steps). Dashed: the knowledge alone.
+
+# %%
+COLORS = {"sac": "tab:gray", "kian": "tab:red"}
+LABELS = {"sac": "SAC (no knowledge)", "kian": "KIAN"}
+fig, ax = plt.subplots(figsize=(8, 3.6))
+for method in METHODS:
+    hs = [histories[(method, s)] for s in PLAN["seeds"]]
+    ev = [
+        [
+            (h["frames"], h["eval_success_rate"])
+            for h in hist
+            if "eval_success_rate" in h
+        ]
+        for hist in hs
+    ]
+    f_ev = np.array([x for x, _ in ev[0]])
+    s_ev = np.array([[y for _, y in e] for e in ev]).mean(0)
+    ax.plot(
+        f_ev,
+        s_ev,
+        "o-",
+        color=COLORS[method],
+        label=f"{LABELS[method]}, greedy evaluation",
+    )
+    f_tr = np.array([h["frames"] for h in hs[0]])
+    s_tr = np.array([[h["success_rate"] for h in hist] for hist in hs]).mean(0)
+    ax.plot(
+        f_tr,
+        s_tr,
+        color=COLORS[method],
+        lw=0.8,
+        alpha=0.6,
+        label=f"{LABELS[method]}, training (last 10 episodes)",
+    )
+if PLAN["env"] == ENV_ID:
+    ax.axhline(bc_succ.mean(), color="k", ls="--", lw=1, label="knowledge alone (BC)")
+ax.set_xlabel("env steps")
+ax.set_ylabel("success rate")
+ax.set_ylim(-0.03, 1.03)
+ax.set_title(
+    f"{PLAN['env']}, {len(PLAN['seeds'])} seed(s), {BUDGET} budget", fontsize=10
+)
+ax.legend(fontsize=7, loc="lower right")
+fig.tight_layout()
+plt.show()
+
+final = {
+    m: np.mean([histories[(m, s)][-1]["eval_success_rate"] for s in PLAN["seeds"]])
+    for m in METHODS
+}
+reach = {
+    m: [first_frames_at(histories[(m, s)]) for s in PLAN["seeds"]] for m in METHODS
+}
+print("final greedy success:", final, "| first evaluation >= 0.9 at:", reach)
+if BUDGET == "tutorial":
+    # both learn Reach within 10K steps
+    assert final["kian"] >= 0.9 and final["sac"] >= 0.9
+
+# %% [markdown]
+# ### What KIAN attends to
+#
+# Left: the mean weights over the replay batches of each logged stretch of training (the
+# `w_inner`, `w_move_forward_to_the_goal` columns of `metrics.csv`), which start after the random
+# phase. Right: one episode of the trained KIAN, played with stochastic choices: the weights per
+# step, the policy actually chosen (dots) and the gripper's distance to the goal.
+
+# %%
+seed0 = PLAN["seeds"][0]
+hist = histories[("kian", seed0)]
+actor = agents[("kian", seed0)].actor
+names = ["inner", *actor.knowledge_names]
+w_rows = [h for h in hist if "w_inner" in h]
+f_w = np.array([h["frames"] for h in w_rows])
+W_train = np.array([[h[f"w_{n}"] for n in names] for h in w_rows])
+
+envs = FetchBatch(PLAN["env"], 1, seed=2024)
+o = envs.reset()
+steps = []
+with torch.no_grad():
+    for t in range(envs.horizon):
+        flat = goal_obs(o)
+        torch.manual_seed(1000 + t)
+        a_t, _, ex = actor(
+            torch.from_numpy(flat), knowledge_means(run_kset, flat, envs.act_dim)
+        )
+        dist = float(np.linalg.norm(o["achieved_goal"][0] - o["desired_goal"][0]))
+        steps.append((ex["w_hat"][0].numpy(), int(ex["choice"][0]), dist))
+        o, _, _, success = envs.step(a_t.numpy())
+envs.close()
+W_ep = np.stack([s[0] for s in steps])
+chosen = np.array([s[1] for s in steps])
+dists = np.array([s[2] for s in steps])
+assert W_ep.shape == (envs.horizon, len(names)) and np.allclose(
+    W_ep.sum(1), 1, atol=1e-5
+)
+assert W_train.shape[1] == len(names) and np.allclose(W_train.sum(1), 1, atol=1e-4)
+print(
+    f"episode: success {bool(success[0])}, final distance {np.linalg.norm(o['achieved_goal'][0] - o['desired_goal'][0]):.3f} m; "
+    f"chose the knowledge in {(chosen > 0).sum()} of {len(chosen)} steps; mean weights "
+    + ", ".join(f"{n} {x:.2f}" for n, x in zip(names, W_ep.mean(0)))
+)
+
+fig, axes = plt.subplots(1, 2, figsize=(12, 3.6))
+for i, (n, c) in enumerate(zip(names, ["lightgray", "tab:green", "tab:blue"])):
+    axes[0].plot(
+        f_w,
+        W_train[:, i],
+        color="k" if n == "inner" else c,
+        label=n,
+        marker="o" if len(f_w) < 8 else None,
+    )
+axes[0].set_xlim(0, hist[-1]["frames"])
+axes[0].set_xlabel("env steps")
+axes[0].set_ylabel("mean weight $\\hat w$ on replay batches")
+axes[0].set_ylim(0, 1)
+axes[0].legend(fontsize=8)
+axes[0].set_title("KIAN's weights during training", fontsize=10)
+ts = np.arange(len(steps))
+axes[1].stackplot(
+    ts,
+    W_ep.T,
+    labels=names,
+    colors=["lightgray", "tab:green", "tab:blue"][: len(names)],
+    alpha=0.85,
+)
+axes[1].scatter(
+    ts,
+    np.where(chosen == 0, 0.03, 0.97),
+    c=np.where(chosen == 0, "k", "tab:green"),
+    s=10,
+    zorder=3,
+    label="chosen: inner (bottom) / knowledge (top)",
+)
+axes[1].set_ylim(0, 1)
+axes[1].set_xlabel("step of the episode")
+axes[1].set_ylabel("weight $\\hat w$")
+twin = axes[1].twinx()
+twin.plot(ts, dists, color="tab:purple", lw=1.5)
+twin.axhline(0.05, color="tab:purple", ls=":", lw=1)
+twin.set_ylabel("distance to the goal (m)", color="tab:purple")
+axes[1].legend(fontsize=7, loc="upper right")
+axes[1].set_title("one episode of the trained KIAN (stochastic choices)", fontsize=10)
+fig.tight_layout()
+plt.show()
+
+# %% [markdown]
+# How to read this, with the printed numbers as the source of truth. In the run made while
+# writing this chapter (tutorial budget, seed 0, on a shared 2-core CPU: SAC 274 s, KIAN 335 s
+# for 10K steps), both methods learned FetchReach at the same pace: greedy success 0.0-0.1 up to
+# 4,000 steps and 1.0 at every evaluation from 5,000 steps on. So on this task the knowledge
+# brought no measurable gain in sample efficiency over SAC, with one seed; we make no claim
+# either way about the paper's tasks.
+#
+# The weights tell a clearer story, in two phases. As soon as updates began, with
+# $\alpha\approx 1$, the inner policy took all the weight ($\hat w_{in}$ 0.84 over the first
+# logged stretch, 1.00 from 1,500 steps): the pull toward a wide inner policy that the cell
+# "what (8) does not fix" predicts. As SAC's automatic $\alpha$ fell (0.95 at 1,000 steps, 0.05
+# at 4,000), the reward took over and, between 4,000 and 4,500 steps, the weights flipped to the
+# program ($\hat w_{in} = 0.00$ from 4,500 steps on). From then on KIAN *is* the program: its
+# entropy estimate is the constant $-\log\,(2\pi\sigma_g^2)^{-2}\approx -0.32$ nats, and the
+# greedy evaluation succeeded every time. KIAN learned to hand Reach to the rule that solves it,
+# after a detour caused by the entropy bonus; it did not keep an inner policy of its own. The
+# asserts below check both phases at the tutorial budget.
+
+# %%
+if BUDGET == "tutorial":
+    early = W_train[f_w <= PLAN["frames"] // 2, 0]
+    # the detour: the inner policy takes the weight while alpha is large
+    assert early.max() > 0.9
+    # ... and at the end KIAN follows the program
+    assert W_train[-1, 0] < 0.1 and W_ep[:, 0].mean() < 0.1
+
+# %% [markdown]
+# ## Summary
+#
+# * SAC with HER learns goal-conditioned Fetch tasks from a sparse reward: relabelling a
+#   transition with a goal reached later in its episode turns failures into examples of
+#   success.
+# * `kgrl_min`'s continuous KIAN trains with the same SAC: $\log\pi$ in the critic target, the
+#   actor loss and the temperature loss is the log of (8), and the action is the Gumbel-chosen
+#   one, so one loss trains the inner policy, the query and the keys.
+#
+# ## Exercises
+#
+# 1. Add `kian_naive` (the exact mixture (9)) to `METHODS` and compare its weights with KIAN's.
+#    Does the inner policy's mean drift away from the program's suggestion, as Prop. 4.3 predicts?
+# 2. Run FetchPush for 80K steps (`PLAN["env"] = "FetchPush-v4"`, about two hours on a CPU) with
+#    `sac`, `kian` and `a2t`. Which of the two programs does KIAN trust, and when? Why can a
+#    softmax over unbounded dot products not come back from a weight of $10^{-9}$, and would
+#    bounded (cosine) logits, as in the discrete KIAN, change that?
+# 3. Replace the knowledge std `e^-1` by 0.05 (`kgrl_min.knowledge.fetch.FetchProgram(std=...)`).
+#    Equation (8)'s constant term grows as $\sigma^{-d_a}$: what happens to KIAN's entropy estimate
+#    and to the learned $\alpha$?
+
+# %%
+print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r}.")

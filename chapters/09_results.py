@@ -1,0 +1,195 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 9. Results: the paper's claims beside our measurements
+#
+# **Overview.** The chapters run small experiments at the reader's budget to show that the code
+# works. This page is where the paper's own experiments are compared with ours: every claim of
+# Sec. 5 and App. F, the paper's number or statement, our measurement on the same protocol, a
+# verdict, and the command that reproduces ours. Nothing on this page is typed in: the table is
+# computed by `kgrl_min.report.claims` from the runs stored in the repository's `results/`
+# folder, each with its provenance (commit, command, package versions, machine, date), and a
+# claim whose runs are not there yet says **not yet run**.
+#
+# The verdicts mean:
+#
+# * **reproduced**: our measurement agrees with the paper's claim on the same protocol (for a
+#   ranking: the same order, with the rliable interval of the difference excluding zero where
+#   the paper claims a difference);
+# * **not reproduced**: the runs are there and the claim does not hold in them;
+# * **not yet run**: `results/` does not hold the runs the claim needs.
+
+# %%
+import time
+
+from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+
+T0 = time.perf_counter()
+BUDGET = current_budget()
+
+from collections import Counter
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from IPython.display import Markdown, display
+
+import kgrl_min
+from kgrl_min import report
+from kgrl_min.plotting import book_style, show, width
+
+book_style()
+RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
+print("budget:", BUDGET, "(this page trains nothing: it reads results/)")
+print("results folder:", RESULTS, "(present)" if RESULTS.is_dir() else "(missing)")
+
+# %% [markdown]
+# ## The claims
+
+# %%
+claims = report.claims(RESULTS)
+VERDICTS = ("reproduced", "not reproduced", "not yet run")
+counts = Counter(c["verdict"] for c in claims)
+assert claims, "the paper's experiments define at least one claim"
+assert set(counts) <= set(VERDICTS), counts
+for c in claims:
+    assert (c["ours"] is None) == (c["verdict"] == "not yet run"), c["id"]
+    assert c["command"].startswith("python -m kgrl_min."), c["command"]
+print(f"{len(claims)} claims: " + ", ".join(f"{counts[v]} {v}" for v in VERDICTS))
+
+
+def cell(text) -> str:
+    """A Markdown table cell: no pipes or line breaks from the data."""
+    return "-" if text is None else str(text).replace("|", "/").replace("\n", " ")
+
+
+by_experiment = {}
+for c in claims:
+    by_experiment.setdefault(c["experiment"], []).append(c)
+lines = []
+for exp, rows in by_experiment.items():
+    lines += [
+        f"### `{exp}`",
+        "",
+        "| claim | paper | ours | verdict |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {cell(c['claim'])} | {cell(c['paper'])} | {cell(c['ours'])} | "
+        f"**{c['verdict']}** |"
+        for c in rows
+    ]
+    cmds = sorted({c["command"] for c in rows})
+    lines += ["", "Reproduce ours:", "", "```bash", *cmds, "```", ""]
+    sources = sorted({c["source"] for c in rows if c["source"]})
+    if sources:
+        lines += ["Stored runs: " + "; ".join(sources), ""]
+display(Markdown("\n".join(lines)))
+
+# %% [markdown]
+# ## Learning curves from the stored runs
+#
+# For every experiment with stored runs, the mean return over seeds against frames, with a
+# 95% band over seeds, one panel per task. (Chapter 5 draws the same curves beside its own
+# live runs.)
+
+
+# %%
+def draw_experiment(exp: str) -> int:
+    runs = report.load_runs(RESULTS, exp)
+    runs = [
+        r for r in runs if "frames" in r["metrics"] and "return_mean" in r["metrics"]
+    ]
+    if not runs:
+        return 0
+    tasks = sorted({r["task"] for r in runs})
+    shown = 0
+    for task in tasks:
+        fig, ax = plt.subplots(figsize=(width(), 3.4))
+        for method in sorted({r["method"] for r in runs if r["task"] == task}):
+            group = [r for r in runs if r["task"] == task and r["method"] == method]
+            n = min(len(r["metrics"]["frames"]) for r in group)
+            f = group[0]["metrics"]["frames"][:n]
+            y = np.array(
+                [np.nan_to_num(r["metrics"]["return_mean"][:n]) for r in group]
+            )
+            ax.plot(f, y.mean(0), label=f"{method} ({len(group)} seeds)")
+            if len(group) > 1:
+                half = 1.96 * y.std(0, ddof=1) / np.sqrt(len(group))
+                ax.fill_between(f, y.mean(0) - half, y.mean(0) + half, alpha=0.15)
+        ax.set_xlabel("frames")
+        ax.set_ylabel("running mean return")
+        ax.set_title(f"{exp}: {task}")
+        ax.legend(loc="lower right")
+        source = report.curve_source([r for r in runs if r["task"] == task])
+        show(
+            fig,
+            f"Stored runs of `{exp}` on {task}, mean over seeds with a 95% band. "
+            f"Source: results/ ({source}).",
+        )
+        shown += 1
+    return shown
+
+
+n_figures = sum(draw_experiment(exp) for exp in by_experiment)
+print(f"{n_figures} figure(s) from stored runs")
+
+# %%
+stored = [e for e, rows in by_experiment.items() if any(c["source"] for c in rows)]
+if stored:
+    text = (
+        f"Stored runs exist for {len(stored)} of the {len(by_experiment)} experiments "
+        f"({', '.join(f'`{e}`' for e in stored)}); the others are not yet run."
+    )
+else:
+    text = (
+        "No experiment has stored runs in this checkout yet: every claim above is "
+        "**not yet run**, and the chapters show their live runs only."
+    )
+display(Markdown(text))
+
+# %% [markdown]
+# ## Running more of the grid
+#
+# Every claim above names the command that produces its runs. The sweep runner skips what is
+# done and resumes what was interrupted, so the same command extends a sweep:
+#
+# ```bash
+# python -m kgrl_min.sweep run table1 --out results --seeds 0-9 --jobs 2
+# python -m kgrl_min.sweep status results
+# python -m kgrl_min.sweep report results     # rewrites results/REPORT.md and its figures
+# ```
+#
+# On a Ray cluster the same runs go out as Ray tasks, one CPU each
+# (`pip install -r requirements-ray.txt` on every node, then on the head node):
+#
+# ```bash
+# python -m kgrl_min.sweep run fig3 --out results --backend ray --address auto
+# ```
+#
+# Commit `results/` when runs finish; this page and Chapter 5 pick them up in the next build.
+#
+# ## Summary
+#
+# * The verdict of each claim is computed from stored runs with provenance, never typed.
+# * "Not yet run" is a verdict too: it says what is missing and the command that fills it in.
+#
+# ## Exercises
+#
+# 1. Pick one claim that is not yet run, run its command for two seeds, rebuild the book and
+#    watch its row change. How many seeds does the interval need before the verdict settles?
+# 2. Read `results/<experiment>/.../provenance.json` of one run and rerun exactly that command
+#    on your machine. Are the metrics identical? (They should be, on a CPU, with the same seed.)
+
+# %%
+print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r}.")
