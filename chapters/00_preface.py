@@ -14,8 +14,10 @@
 # # Preface
 #
 # This book rebuilds one paper from the ground up: *Knowledge-Grounded Reinforcement Learning*
-# and its actor, the **Knowledge-Inclusive Attention Network (KIAN)** (Chiu, Tuan, Wang and Yip,
-# NeurIPS 2023). Every chapter is a notebook you can run. Each one derives a piece of the method
+# and its actor, the **Knowledge-Inclusive Attention Network (KIAN)**, from Chiu, Tuan, Wang and
+# Yip, [*Flexible Attention-Based Multi-Policy Fusion for Efficient Deep Reinforcement
+# Learning*](https://arxiv.org/abs/2210.03729) (NeurIPS 2023). Every chapter is a notebook you
+# can run. Each one derives a piece of the method
 # from the paper's equations, builds it in a few lines of NumPy or PyTorch, checks it with
 # `assert`s, and then checks that it is *the same thing* as the small library `kgrl_min` that the
 # later chapters stand on. Nothing in the plots is typed in by hand: every number is computed by
@@ -49,16 +51,20 @@
 #
 # | | chapter | what you build |
 # |---|---|---|
-# | 1 | The KGRL problem | the KGMDP, MiniGrid, the eight knowledge programs, and how far they get alone |
-# | 2 | PPO from scratch | GAE and the clipped objective, checked against `kgrl_min.ppo` |
-# | 3 | Knowledge keys and the query | embedding-based attention (eqs. 1-2) and its properties |
-# | 4 | Fusing discrete policies | entropy imbalance, the modified fusion, KIAN's discrete actor |
-# | 5 | Training KIAN on MiniGrid | KIAN against PPO, PPO+BC, KoGuN, A2T and BC; what it attends to |
-# | 6 | Continuous control | Gaussian-mixture fusion and KIAN on Fetch |
-# | 7 | Bring your own knowledge | a new program, validated, plugged in, watched |
+# | 1 | [The KGRL problem](01_kgrl_problem.md) | the KGMDP, MiniGrid, the eight knowledge programs, and how far they get alone |
+# | 2 | [PPO from scratch](02_ppo_from_scratch.md) | GAE and the clipped objective, checked against `kgrl_min.ppo` |
+# | 3 | [Knowledge keys and the query](03_keys_and_query.md) | embedding-based attention (eqs. 1-2) and its properties |
+# | 4 | [Fusing discrete policies](04_fusing_discrete.md) | entropy imbalance, the modified fusion, KIAN's discrete actor |
+# | 5 | [Training KIAN on MiniGrid](05_kian_minigrid.md) | KIAN against PPO, PPO+BC, KoGuN, A2T and BC; what it attends to |
+# | 6 | [Fusing continuous policies](06_continuous_fusion.md) | Gaussian mixtures, Props. 4.2-4.5, the Gumbel choice, eq. (8) |
+# | 7 | [SAC, HER and KIAN on Fetch](07_sac_her_fetch.md) | soft actor-critic with hindsight replay; KIAN on a robot arm |
+# | 8 | [Bring your own knowledge](08_your_own_knowledge.md) | a new program, validated, plugged in, watched |
+# | 9 | [Results](09_results.md) | every claim of the paper's experiments beside our measurement |
 #
-# The appendix holds the proof notebooks: each proposition of the paper checked symbolically with
-# SymPy, with a verdict.
+# The appendix holds the [proof notebooks](../proofs/appendix.md): each proposition of the paper
+# checked symbolically with SymPy, with a verdict. The [notation page](../notation.md) lists every
+# symbol with its name in the code, the key equations and Algorithm 1 in pseudocode; the chapters
+# link their equation numbers there.
 #
 # ## Which library does what
 #
@@ -95,13 +101,21 @@
 #
 # | `KGRL_BUDGET` | meant for | time per chapter |
 # |---|---|---|
-# | `smoke` | CI: every cell runs and every assert is checked, learning is not expected | seconds |
-# | `tutorial` (default) | reading on a laptop CPU: learning visibly happens | minutes |
+# | `smoke` | CI: every cell runs, learning is not expected | seconds |
+# | `tutorial` (default) | reading on a laptop CPU: learning visibly happens | a minute or a few |
 # | `paper` | the paper's frame counts and seeds | hours to days on a CPU |
 #
-# For example `KGRL_BUDGET=smoke python chapters/05_kian_minigrid.py`. Every chapter ends by
-# printing how long it took, and the last page of the book lists the times of the build you are
-# reading.
+# For example `KGRL_BUDGET=smoke python chapters/05_kian_minigrid.py`. A budget changes sizes
+# (frames, seeds, episodes), never which checks run. A check that needs a long run, such as "KIAN
+# is ahead of PPO", states the evidence it needs (finished episodes, frames) and is asserted
+# whenever the run has that much; with less, the chapter prints that the claim was *not tested at
+# this size* instead of passing silently (`kgrl_min.claims`). Every chapter ends by printing how
+# long it took, and the last page of the book lists the times of the build you are reading.
+#
+# The chapters' own runs are small. The paper-scale runs (the paper's frames and seeds) are made
+# by the sweep runner (`python -m kgrl_min.sweep`), stored with their provenance in the
+# repository's `results/` folder, and drawn beside the live runs where a chapter shows one of
+# the paper's experiments; the [Results](09_results.md) page compares them with the paper.
 #
 # The cell below records the machine this copy of the book was executed on.
 
@@ -137,9 +151,8 @@ import kgrl_min
 
 print(f"budget        {BUDGET}")
 print(f"machine       {cpu_name()}, {os.cpu_count()} core(s) visible")
-print(
-    f"system        {platform.system()} {platform.release()}, Python {platform.python_version()}"
-)
+system = f"{platform.system()} {platform.release()}"
+print(f"system        {system}, Python {platform.python_version()}")
 for mod in (kgrl_min, torch, numpy, gymnasium, minigrid, matplotlib):
     print(f"{mod.__name__:13} {mod.__version__}")
 
@@ -209,6 +222,5 @@ assert torch.get_num_threads() == 1
 #    size does more than one thread start to pay off?
 
 # %%
-print(
-    f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r} on {cpu_name()}."
-)
+elapsed = time.perf_counter() - T0
+print(f"This chapter ran in {elapsed:.1f} s at budget {BUDGET!r} on {cpu_name()}.")

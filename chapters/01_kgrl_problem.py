@@ -46,6 +46,9 @@ from minigrid.core.constants import (
 from kgrl_min.envs import MINIGRID_TRAIN_IDS, make_env, make_vec_env
 from kgrl_min.knowledge import KnowledgeSet, knowledge_for
 from kgrl_min.knowledge.minigrid import PROGRAMS
+from kgrl_min.plotting import book_style, show, width
+
+book_style()
 
 torch.set_num_threads(1)
 print("budget:", BUDGET)
@@ -105,18 +108,16 @@ for env_id in TOUR:
     assert frames[env_id].ndim == 3 and frames[env_id].shape[2] == 3
 
 cols = 4
-fig, axes = plt.subplots(
-    -(-len(frames) // cols), cols, figsize=(3.2 * cols, 3.4 * -(-len(frames) // cols))
-)
+rows = -(-len(frames) // cols)
+fig, axes = plt.subplots(rows, cols, figsize=(width(), 2.0 * rows))
 for ax, (env_id, frame) in zip(np.ravel(axes), frames.items()):
     ax.imshow(frame)
     ax.set_title(env_id.removeprefix("MiniGrid-").removesuffix("-v0"), fontsize=9)
     ax.axis("off")
 for ax in np.ravel(axes)[len(frames) :]:
     ax.axis("off")
-fig.suptitle("The paper's MiniGrid tasks (seed 1, first state)")
-fig.tight_layout()
-plt.show()
+show(fig, f"The paper's MiniGrid tasks, {len(frames)} of them at the {BUDGET} budget: "
+     "the first state of seed 1, rendered (no training).")
 
 # %% [markdown]
 # ### What the agent sees
@@ -194,7 +195,8 @@ LEFT, RIGHT, FORWARD, PICKUP, TOGGLE = 0, 1, 2, 3, 5
 
 
 def as_distribution(suggested: set[int], n_actions: int) -> np.ndarray:
-    """Uniform over the suggested actions the env has; uniform over all if none (no opinion)."""
+    """Uniform over the suggested actions the env has; uniform over all if none
+    (no opinion)."""
     suggested = {a for a in suggested if a < n_actions}
     p = np.zeros(n_actions, np.float32)
     if not suggested:
@@ -320,13 +322,13 @@ speaks = {
     name: float((~np.isclose(PROGRAMS[name](views), uniform7).all(axis=1)).mean())
     for name in PROGRAMS
 }
-fig, ax = plt.subplots(figsize=(7, 3))
+fig, ax = plt.subplots(figsize=(width(), 3))
 ax.barh(list(speaks), list(speaks.values()), color="tab:blue")
 ax.set_xlabel(f"share of {len(views)} random-play views with an opinion")
 ax.set_xlim(0, 1)
 ax.invert_yaxis()
-fig.tight_layout()
-plt.show()
+show(fig, f"How often each program has an opinion (is not uniform), on {len(views)} "
+     f"views from random play in the eight tasks ({BUDGET} budget).")
 # every rule fires sometimes, none always
 assert all(0 < s < 1 for s in speaks.values()), speaks
 
@@ -342,14 +344,14 @@ print(kset)
 dists = kset(view[None], 7)  # (K, B, A)
 assert dists.shape == (len(kset), 1, 7)
 np.testing.assert_allclose(dists.sum(-1), 1.0, atol=1e-6)
-fig, axes = plt.subplots(1, len(kset), figsize=(3.3 * len(kset), 2.6), sharey=True)
+fig, axes = plt.subplots(1, len(kset), figsize=(width(), 2.8), sharey=True)
 for ax, name, d in zip(axes, kset.names, dists[:, 0]):
     ax.bar(ACTIONS, d, color="tab:green")
     ax.set_title(name, fontsize=9)
     ax.tick_params(axis="x", rotation=60)
 axes[0].set_ylabel("probability")
-fig.tight_layout()
-plt.show()
+show(fig, "What DoorKey's three programs suggest in the view decoded above "
+     "(one state, no training; the same at every budget).")
 
 # %% [markdown]
 # ## How far does the knowledge get on its own?
@@ -427,7 +429,7 @@ for env_id in EVAL_TASKS:
 # %%
 labels = [e.removeprefix("MiniGrid-").removesuffix("-v0") for e in results]
 x = np.arange(len(results))
-fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(results)), 3.5))
+fig, ax = plt.subplots(figsize=(width(), 3.5))
 for i, who in enumerate(("knowledge only (BC)", "uniform random")):
     m = [results[e][who][0] for e in results]
     s = [results[e][who][1] for e in results]
@@ -436,8 +438,8 @@ ax.set_xticks(x, labels, rotation=30, ha="right")
 ax.set_ylabel(f"mean return over {EPISODES} episodes (± s.e.)")
 ax.axhline(0, color="k", lw=0.5)
 ax.legend()
-fig.tight_layout()
-plt.show()
+show(fig, f"Mean return of the knowledge alone (BC) and of uniform random actions, "
+     f"{EPISODES} episodes per task ({BUDGET} budget), with standard errors.")
 
 # the claims of this section, checked on the numbers just measured
 for env_id, row in results.items():
@@ -448,16 +450,42 @@ dk = results["MiniGrid-DoorKey-5x5-v0"]["knowledge only (BC)"]
 assert dk[0] < 0.8, dk  # ... but following it does not solve DoorKey well
 
 # %% [markdown]
-# What the numbers say (the ones just measured; rerun at the `tutorial` budget for all eight
-# tasks). Following the knowledge is far better than acting at random in the key-and-door tasks,
-# and on the 5x5 Empty room it is close to optimal: `go_to_the_goal` alone nearly solves it. But
-# on DoorKey the mixture of three rules reaches the goal slowly, and often not at all within the
-# step limit: the rules pull in different directions when the key, the door and the goal are all
-# in view, and none of them knows what to do when nothing is in view. On the larger tasks
-# (LavaCrossing, MultiRoom, KeyCorridor) the knowledge alone almost never succeeds. The paper
-# reports the same picture: BC is well below the learning methods everywhere. Note that our BC is
-# one way of following several rules; the paper does not say how its BC combines them.
-#
+# What the numbers say, in words generated from the table just measured (so they always match
+# it):
+
+# %%
+from IPython.display import Markdown, display
+
+BC, RND = "knowledge only (BC)", "uniform random"
+
+
+def short(env_id):
+    return env_id.removeprefix("MiniGrid-").removesuffix("-v0")
+
+
+better = [short(e) for e, r in results.items() if r[BC][0] > r[RND][0]]
+hard = [
+    f"{short(e)} (success {r[BC][2]:.2f})"
+    for e, r in results.items()
+    if r[BC][2] < 0.5
+]
+easy = max(results, key=lambda e: results[e][BC][0])
+display(Markdown(
+    f"Following the knowledge beats acting at random in {len(better)} of the "
+    f"{len(results)} tasks evaluated ({', '.join(better)}). It scores best on "
+    f"{short(easy)}, mean return {results[easy][BC][0]:.2f} with success "
+    f"{results[easy][BC][2]:.2f}. On DoorKey-5x5 the mixture of three rules reaches "
+    f"a mean return of only {dk[0]:.2f}: the rules pull in different directions "
+    "when the key, the door and the goal are all in view, and none of them knows "
+    "what to do when nothing is in view. "
+    + (f"It succeeds in fewer than half of the episodes on {', '.join(hard)}. "
+       if hard else "")
+    + "The paper reports the same picture: BC is well below the learning methods "
+    "everywhere. Our BC is one way of following several rules; the paper does not "
+    "say how its BC combines them."
+))
+
+# %% [markdown]
 # That is the opening for KIAN: the rules are useful *in some states*. An agent that learns *when*
 # to trust which rule, and learns its own policy where none helps, should beat both the rules and
 # learning from scratch.

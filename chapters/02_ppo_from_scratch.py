@@ -46,7 +46,12 @@ from tqdm import tqdm
 
 from kgrl_min import ppo as kppo
 from kgrl_min.actors import make_actor
+from kgrl_min.claims import Claims
 from kgrl_min.knowledge import KnowledgeSet
+from kgrl_min.plotting import book_style, show, width
+
+book_style()
+claims = Claims()
 
 torch.set_num_threads(1)
 print("budget:", BUDGET)
@@ -88,7 +93,7 @@ print("budget:", BUDGET)
 
 # %%
 def gae_by_definition(rewards, values, dones, last_value, gamma, lam):
-    """Advantages and returns straight from the definition; inputs (T, N) numpy arrays."""
+    """Advantages and returns straight from the definition; inputs (T, N) arrays."""
     T, N = rewards.shape
     next_values = np.concatenate([values[1:], last_value[None]])
     delta = rewards + gamma * (1 - dones) * next_values - values
@@ -176,7 +181,7 @@ print("kgrl_min.ppo.gae == the definition on 20 random rollouts")
 def ppo_loss(
     probs, values, actions, old_logp, old_values, adv, ret, clip=0.2, c_v=0.5, c_h=0.01
 ):
-    """The PPO loss above for one minibatch; ``probs`` (B, A) is the policy's distribution."""
+    """The PPO loss above for one minibatch; ``probs`` (B, A) is the policy."""
     logp_all = probs.clamp_min(1e-12).log()
     logp = logp_all.gather(1, actions[:, None]).squeeze(1)
     entropy = -(probs * logp_all).sum(-1)
@@ -258,7 +263,8 @@ adv_def, ret_def = gae_by_definition(
 np.testing.assert_allclose(adv_lib.numpy(), adv_def, atol=1e-5)
 assert b.dones.sum() > 0
 print(
-    f"rollout: {tuple(b.rewards.shape)} steps x envs, {int(b.dones.sum())} episode ends, "
+    f"rollout: {tuple(b.rewards.shape)} steps x envs, "
+    f"{int(b.dones.sum())} episode ends, "
     f"advantages match the definition"
 )
 
@@ -307,7 +313,8 @@ gap = max(
     (actor.state_dict()[k] - ours.state_dict()[k]).abs().max().item() for k in before
 )
 print(
-    f"parameters moved by up to {moved:.2e}; kgrl_min vs from-scratch differ by at most {gap:.2e}"
+    f"parameters moved by up to {moved:.2e}; "
+    f"kgrl_min vs from-scratch differ by at most {gap:.2e}"
 )
 print(
     "kgrl_min's update statistics:", {k: round(float(v), 4) for k, v in stats.items()}
@@ -338,11 +345,12 @@ for seed in tqdm(RUN["seeds"], desc="seeds"):
     h = histories[seed]
     print(
         f"seed {seed}: {h[-1]['frames']} frames in {time.perf_counter() - t:.0f} s "
-        f"({h[-1]['fps']:.0f} frames/s), last running mean return {h[-1]['return_mean']:.3f}"
+        f"({h[-1]['fps']:.0f} frames/s), "
+        f"last running mean return {h[-1]['return_mean']:.3f}"
     )
 
 # %%
-fig, ax = plt.subplots(figsize=(6.5, 3.6))
+fig, ax = plt.subplots(figsize=(width(0.9), 3.6))
 for seed, h in histories.items():
     ax.plot(
         [row["frames"] for row in h],
@@ -357,8 +365,9 @@ ax.set_title(f"PPO on {ENV} ({BUDGET} budget)")
 ax.set_ylim(-0.02, 1.0)
 if len(histories) <= 3:
     ax.legend()
-fig.tight_layout()
-plt.show()
+show(fig, f"Plain PPO on DoorKey-5x5: running mean return per 2,048-frame update, "
+     f"{RUN['frames']:,} frames, {len(RUN['seeds'])} seed(s) ({BUDGET} budget). "
+     "Gaps: updates before 16 episodes had finished.")
 
 for h in histories.values():
     assert [row["frames"] for row in h] == [2048 * (i + 1) for i in range(len(h))]
@@ -366,21 +375,59 @@ for h in histories.values():
         np.isfinite([row["policy_loss"], row["value_loss"], row["entropy"]]).all()
         for row in h
     )
-if BUDGET != "smoke":
-    best = [max(row["return_mean"] for row in h[-10:]) for h in histories.values()]
-    print(
-        "best running mean return over the last 10 updates, per seed:",
-        np.round(best, 3),
-    )
-    assert np.median(best) > 0.8, best  # PPO learns DoorKey-5x5 within this budget
+# PPO (rl-starter-files' settings) first passes 0.9 on DoorKey-5x5 after about 50K
+# frames,
+# so the claim "PPO learns DoorKey-5x5" needs 60K frames of training to be tested.
+best = [
+    max((r["return_mean"] for r in h[-10:] if np.isfinite(r["return_mean"])),
+        default=np.nan)
+    for h in histories.values()
+]
+print("best running mean return over the last 10 updates, per seed:", np.round(best, 3))
+claims.check(
+    "PPO learns DoorKey-5x5 (median over seeds, best of the last 10 updates > 0.8)",
+    lambda: np.median(best) > 0.8,
+    have=min(h[-1]["frames"] for h in histories.values()),
+    need=60_000,
+    unit="frames",
+    detail=f"median {np.median(best):.3f}",
+)
 
 # %% [markdown]
-# At the tutorial budget the return stays near zero for the first tens of thousands of frames,
-# while random exploration rarely finds the key, the door *and* the goal, and then climbs steeply
-# once it does; the measurements in this repository's notes put plain PPO (rl-starter-files)
-# above 0.9 at about 50K frames. Those first flat frames are what knowledge should save: Chapter 5
-# puts KIAN on the same task.
-#
+# How the run went, in numbers from the run itself:
+
+# %%
+from IPython.display import Markdown, display
+
+
+def first_at(h, level):
+    return next((r["frames"] for r in h if r["return_mean"] >= level), None)
+
+
+h0 = histories[RUN["seeds"][0]]
+lift, solved = first_at(h0, 0.1), first_at(h0, 0.9)
+if solved is not None:
+    text = (
+        f"With seed {RUN['seeds'][0]} the running mean return first reached 0.1 after "
+        f"{lift:,} frames and 0.9 after {solved:,} frames: a long flat start, while "
+        "random exploration rarely finds the key, the door *and* the goal, then a "
+        "steep climb once it does."
+    )
+elif lift is not None:
+    text = (
+        f"With seed {RUN['seeds'][0]} the running mean return first reached 0.1 after "
+        f"{lift:,} frames and did not reach 0.9 within {h0[-1]['frames']:,} frames."
+    )
+else:
+    text = (
+        f"In {h0[-1]['frames']:,} frames (the {BUDGET} budget) the running mean return "
+        "never reached 0.1: random exploration has not yet found the key, the door "
+        "*and* the goal. Run the chapter at the `tutorial` budget to see the climb."
+    )
+display(Markdown(text + " Those first flat frames are what knowledge should save: "
+                 "Chapter 5 puts KIAN on the same task."))
+
+# %% [markdown]
 # ## Summary
 #
 # * GAE is an exponentially weighted sum of TD errors, cut at episode ends;
