@@ -48,6 +48,9 @@ from kgrl_min.ppo import knowledge_tensor
 
 torch.set_num_threads(1)
 print("budget:", BUDGET)
+from kgrl_min.plotting import book_style, show, width
+
+book_style()
 
 # %% [markdown]
 # ## The equations
@@ -81,7 +84,9 @@ print("budget:", BUDGET)
 
 # %%
 def attention(u, keys, normalise="cosine"):
-    """Eqs. (1)-(2). u: (B, d_k) queries; keys: (E, d_k), one row per policy. Returns w, w_hat."""
+    """Eqs. (1)-(2). u: (B, d_k) queries; keys: (E, d_k), one row per policy.
+
+    Returns w, w_hat."""
     dots = u @ keys.T  # (B, E): Phi(s) . k_e
     if normalise == "cosine":
         c = u.norm(dim=1, keepdim=True) * keys.norm(dim=1)[None, :]
@@ -162,7 +167,8 @@ p2, _, e2 = kian_perm(obs, know[:, perm])
 torch.testing.assert_close(p1, p2)
 torch.testing.assert_close(e1["w_hat"][:, 1:][:, perm], e2["w_hat"][:, 1:])
 print(
-    f"KIAN, order {kset.names} vs {names_perm}: same policy, weights permuted with the policies"
+    f"KIAN, order {kset.names} vs {names_perm}:\n"
+    "  same policy, weights permuted with the policies"
 )
 
 torch.manual_seed(2)
@@ -172,7 +178,8 @@ q2, _, _ = a2t(obs, know[:, perm])
 gap_a2t = (q1 - q2).abs().max().item()
 assert gap_a2t > 1e-3
 print(
-    f"A2T, same network, policies permuted: its action probabilities change by up to {gap_a2t:.3f}"
+    "A2T, same network, policies permuted: its action probabilities change by "
+    f"up to {gap_a2t:.3f}"
 )
 
 # %% [markdown]
@@ -340,7 +347,7 @@ rule_speaks = np.array(
 
 
 def mean_weights(actor):
-    """Mean weights per phase, over the states where that phase's rule has an opinion."""
+    """Mean weights per phase, over the states where the phase's rule has an opinion."""
     with torch.no_grad():
         _, _, e = actor(obs_all, know_all)
     return np.stack(
@@ -372,33 +379,32 @@ for step in range(STEPS):
     losses.append(loss.item())
 w_after = mean_weights(student)
 print(
-    f"cross-entropy: first 20 steps {np.mean(losses[:20]):.3f}, last 20 steps {np.mean(losses[-20:]):.3f}"
+    f"cross-entropy: first 20 steps {np.mean(losses[:20]):.3f}, "
+    f"last 20 steps {np.mean(losses[-20:]):.3f}"
 )
 
 # %%
 labels = [INNER, *kset.names]
-fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), sharey=True)
+fig, axes = plt.subplots(3, 1, figsize=(width(), 6.0), sharex=True, sharey=True)
 for p, ax in enumerate(axes):
     xs = np.arange(len(labels))
     ax.bar(xs - 0.2, w_before[p], 0.4, label="before", color="lightgray")
     ax.bar(xs + 0.2, w_after[p], 0.4, label="after", color="tab:purple")
-    ax.set_xticks(xs, labels, rotation=30, ha="right", fontsize=8)
-    ax.set_title(f"phase: {PHASES[p]}", fontsize=9)
+    ax.set_xticks(xs, labels)
+    ax.set_title(f"phase: {PHASES[p]}")
     ax.axhline(bound, ls=":", color="k", lw=1)
-axes[0].set_ylabel("mean weight $\\hat w$")
-axes[0].legend(fontsize=8)
-fig.suptitle(
-    "Attention weights per phase of the expert's episode, before and after fitting (dotted: the cosine cap)"
-)
-fig.tight_layout()
-plt.show()
+    ax.set_ylabel("mean weight $\\hat w$")
+axes[0].legend(loc="upper left")
+show(fig, f"Attention weights per phase of the expert's episodes, before and after "
+     f"fitting the query and keys for {STEPS} steps on {EPISODES} expert episodes "
+     f"({BUDGET} budget). Dotted: the cosine cap.")
 
-fig, ax = plt.subplots(figsize=(5, 2.6))
+fig, ax = plt.subplots(figsize=(width(0.7), 2.8))
 ax.plot(np.convolve(losses, np.ones(20) / 20, mode="valid"))
 ax.set_xlabel("gradient step")
 ax.set_ylabel("cross-entropy (20-step mean)")
-fig.tight_layout()
-plt.show()
+show(fig, f"Cross-entropy of the student against the expert's actions during fitting "
+     f"({BUDGET} budget).")
 
 assert np.mean(losses[-20:]) < np.mean(losses[:20]) - 0.1
 for p, rule in enumerate(PHASES):

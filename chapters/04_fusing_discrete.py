@@ -39,10 +39,14 @@ import torch
 from torch import nn
 
 from kgrl_min.actors import fuse_discrete, make_actor
+from kgrl_min.claims import Claims, finite_mean
 from kgrl_min.actors.kian import INNER
 from kgrl_min.envs import make_env
 from kgrl_min.knowledge import knowledge_for
+from kgrl_min.plotting import book_style, show, width
 from kgrl_min.ppo import knowledge_tensor
+
+book_style()
 
 torch.set_num_threads(1)
 print("budget:", BUDGET)
@@ -70,7 +74,7 @@ def entropy(p):
 
 # %%
 def fuse_naive(inner, knowledge, w_hat):
-    """Eq. (3). inner (B, A); knowledge (B, K, A); w_hat (B, 1 + K), inner weight first."""
+    """Eq. (3). inner (B, A); knowledge (B, K, A); w_hat (B, 1 + K), inner first."""
     return w_hat[:, :1] * inner + (w_hat[:, 1:, None] * knowledge).sum(1)
 
 
@@ -130,13 +134,15 @@ with torch.no_grad():
     _, _, ex = kian(obs, know)
 inner = ex["inner_probs"]
 print(
-    f"entropy (nats): fresh inner policy {entropy(inner).mean():.3f}, rules with an opinion "
+    f"entropy (nats): fresh inner policy {entropy(inner).mean():.3f}, "
+    "rules with an opinion "
     f"{entropy(know)[opinion].mean():.3f}, uniform {np.log(7):.3f}"
 )
 
 
 def maximise_entropy(fuse, steps, extra=()):
-    """Gradient ascent on the mean fused entropy over free weight logits (and any extra params).
+    """Gradient ascent on the mean fused entropy over free weight logits (and any
+    extra params).
 
     Returns a trace of the mean total weight on rules *with an opinion*, per step."""
     # start: equal weights
@@ -156,7 +162,8 @@ def maximise_entropy(fuse, steps, extra=()):
 STEPS = 300 if BUDGET == "smoke" else 1000
 w_naive, trace_naive = maximise_entropy(lambda w: fuse_naive(inner, know, w), STEPS)
 print(
-    f"naive fusion: weight on rules with an opinion {trace_naive[0]:.3f} -> {trace_naive[-1]:.3f} "
+    "naive fusion: weight on rules with an opinion "
+    f"{trace_naive[0]:.3f} -> {trace_naive[-1]:.3f} "
     f"after {STEPS} ascent steps; inner weight now {w_naive[states, 0].mean():.3f}"
 )
 # Prop. 4.1: the entropy maximiser drops every opinionated rule
@@ -201,7 +208,7 @@ assert trace_naive[-1] < 0.05
 
 # %%
 def fuse_modified(inner, knowledge, w_hat, beta):
-    """Eq. (5). beta (B, K): each rule passes through softmax(beta * pi_g) before mixing."""
+    """Eq. (5). beta (B, K): each rule goes through softmax(beta * pi_g) first."""
     sharpened = torch.softmax(beta[..., None] * knowledge, dim=-1)
     return w_hat[:, :1] * inner + (w_hat[:, 1:, None] * sharpened).sum(1)
 
@@ -219,15 +226,15 @@ betas = torch.linspace(0, 12, 61)
 sharp = torch.softmax(betas[:, None] * one_rule, -1)
 e_beta = np.exp(betas.numpy())
 np.testing.assert_allclose(sharp[:, 2].numpy(), e_beta / (e_beta + 6), rtol=1e-5)
-fig, ax = plt.subplots(figsize=(5.5, 3))
+fig, ax = plt.subplots(figsize=(width(0.8), 3))
 ax.plot(betas, entropy(sharp), label="entropy of softmax($\\beta\\,\\pi_g$)")
 ax.axhline(np.log(7), ls=":", color="k", lw=1, label="$\\log 7$ (uniform)")
 ax.set_xlabel("$\\beta$")
 ax.set_ylabel("nats")
-ax.legend(fontsize=8)
-ax.set_title("A one-action rule after the softmax of eq. (5)", fontsize=10)
-fig.tight_layout()
-plt.show()
+ax.legend()
+ax.set_title("A one-action rule after the softmax of eq. (5)")
+show(fig, "Entropy of a one-action rule after the softmax of eq. (5), as a function of "
+     "$\\beta$ (exact computation, no training; the same at every budget).")
 
 # %% [markdown]
 # Note also what eq. (5) does to a rule with *no opinion*: a uniform $\pi_g$ stays exactly uniform
@@ -246,13 +253,13 @@ with torch.no_grad():
     hidden = kian.inner_hidden(kian.encoder(obs))
     # cosine scores (eq. 6) and betas (eq. 7) of the fresh actor
     w0, _, beta0 = kian.attention(hidden)
+mean_beta = dict(zip(kset.names, beta0.mean(0).round(decimals=3).tolist()))
+print(f"fresh KIAN: query norm {kian.query(hidden).norm(dim=1).mean():.3f}")
+print(f"mean beta per rule {mean_beta}")
+h_soft = entropy(torch.softmax(beta0[..., None] * know, -1))[opinion].mean()
 print(
-    f"fresh KIAN: query norm {kian.query(hidden).norm(dim=1).mean():.3f}, "
-    f"mean beta per rule {dict(zip(kset.names, beta0.mean(0).round(decimals=3).tolist()))}"
-)
-print(
-    f"entropy of rules with an opinion: as given {entropy(know)[opinion].mean():.3f}, after softmax(beta pi_g) "
-    f"{entropy(torch.softmax(beta0[..., None] * know, -1))[opinion].mean():.3f}; inner {entropy(inner).mean():.3f}"
+    f"entropy of rules with an opinion: as given {entropy(know)[opinion].mean():.3f}, "
+    f"after softmax(beta pi_g) {h_soft:.3f}; inner {entropy(inner).mean():.3f}"
 )
 
 grads = {}
@@ -269,7 +276,8 @@ for name, fuse in (
     print(f"{name:18}: mean |dH/d(weight logits)| = {grads[name]:.2e}")
 ratio = grads["naive, eq. (3)"] / grads["modified, eq. (5)"]
 print(
-    f"the entropy term pushes the weights {ratio:.0f} times harder with the naive fusion"
+    f"the entropy term pushes the weights {ratio:.0f} times harder "
+    "with the naive fusion"
 )
 assert ratio > 10
 
@@ -296,20 +304,22 @@ h_mod = (
 )
 h_naive = entropy(fuse_naive(inner, know, w_naive))[states].mean().item()
 print(
-    f"modified fusion: weight on rules with an opinion {trace_mod[0]:.3f} -> {trace_mod[-1]:.3f}; "
+    "modified fusion: weight on rules with an opinion "
+    f"{trace_mod[0]:.3f} -> {trace_mod[-1]:.3f}; "
     f"entropy {h_mod:.4f} (naive reached {h_naive:.4f}; log 7 = {np.log(7):.4f})"
 )
 
-fig, ax = plt.subplots(figsize=(6, 3.2))
+fig, ax = plt.subplots(figsize=(width(0.85), 3.2))
 ax.plot(trace_naive, label="eq. (3), naive")
 ax.plot(trace_mod, label="eq. (5), modified, $\\beta$ free")
 ax.set_xlabel("entropy-ascent step")
 ax.set_ylabel("weight on rules with an opinion")
 ax.set_ylim(0, None)
 ax.legend()
-ax.set_title("Where pure entropy maximisation sends the weights", fontsize=10)
-fig.tight_layout()
-plt.show()
+ax.set_title("Where pure entropy maximisation sends the weights")
+show(fig, f"Weight on the rules with an opinion during {STEPS} steps of pure entropy "
+     f"ascent, naive fusion (3) against the modified fusion (5) with $\\beta$ free "
+     f"({BUDGET} budget; no environment interaction).")
 assert h_mod >= h_naive - 1e-4
 i = int(0.1 * STEPS)
 assert trace_mod[i] > trace_naive[i]  # slower to drain early on
@@ -408,11 +418,12 @@ for method in ("kian_naive", "kian"):
     runs[method] = hist
     print(
         f"{method:10}: {hist[-1]['frames']} frames in {time.perf_counter() - t:.0f} s, "
-        f"last running mean return {hist[-1]['return_mean']:.3f}, last inner weight {hist[-1]['w_inner']:.3f}"
+        f"last running mean return {hist[-1]['return_mean']:.3f}, "
+        f"last inner weight {hist[-1]['w_inner']:.3f}"
     )
 
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
+fig, axes = plt.subplots(2, 1, figsize=(width(), 5.2), sharex=True)
 for method, hist in runs.items():
     f = [r["frames"] for r in hist]
     axes[0].plot(
@@ -429,42 +440,90 @@ for method, hist in runs.items():
     )
 axes[0].set_ylabel("running mean return")
 axes[1].set_ylabel("mean inner weight $\\hat w_{in}$ in the rollout")
+axes[1].set_xlabel("frames")
 for ax in axes:
-    ax.set_xlabel("frames")
     ax.legend()
-fig.suptitle(f"DoorKey-5x5, seed 0, {BUDGET} budget", fontsize=10)
-fig.tight_layout()
-plt.show()
+show(fig, f"Naive (3) against modified (5) fusion under PPO on DoorKey-5x5, seed 0, "
+     f"{FRAMES:,} frames ({BUDGET} budget): running mean return (top; gaps before 16 "
+     "episodes had finished) and the mean inner weight in each rollout (bottom).")
 
 for hist in runs.values():
     assert all(0 < r["w_inner"] < 1 for r in hist)
     cols = [k for k in hist[-1] if k.startswith("w_")]
     # the logged weights are a distribution
     assert abs(sum(hist[-1][k] for k in cols) - 1) < 1e-4, cols
-early = {m: np.mean([r["return_mean"] for r in h[:3]]) for m, h in runs.items()}
-late = {m: np.mean([r["return_mean"] for r in h[-3:]]) for m, h in runs.items()}
-w_end = {m: np.mean([r["w_inner"] for r in h[-3:]]) for m, h in runs.items()}
+claims = Claims()
+N_EARLY = 32  # finished episodes before "early" return is a mean over real episodes
+# the first frame count at which both runs have finished N_EARLY episodes
+episodes_at = {m: {r["frames"]: r["episodes"] for r in h} for m, h in runs.items()}
+both = [f for f in episodes_at["kian"]
+        if all(e.get(f, 0) >= N_EARLY for e in episodes_at.values())]
+at = both[0] if both else None
+early = {m: next((r["return_mean"] for r in h if r["frames"] == at), np.nan)
+         for m, h in runs.items()}
+late = {m: finite_mean(r["return_mean"] for r in h[-3:]) for m, h in runs.items()}
+w_end = {m: finite_mean(r["w_inner"] for r in h[-3:]) for m, h in runs.items()}
 for m in runs:
     print(
-        f"{m:10}: running mean return, first 3 updates {early[m]:.3f}, last 3 {late[m]:.3f}; "
-        f"inner weight over the last 3 updates {w_end[m]:.3f}"
+        f"{m:10}: running mean return at {at} frames {early[m]:.3f}, "
+        f"last 3 updates {late[m]:.3f}; inner weight, last 3 updates {w_end[m]:.3f}"
     )
-if BUDGET != "smoke":
-    assert early["kian_naive"] > early["kian"]  # sharp rules steer from the first step
-    assert min(late.values()) > 0.8  # both learn the task within the budget
+claims.check(
+    "sharp rules steer from the start: the naive fusion is ahead early",
+    lambda: early["kian_naive"] > early["kian"],
+    have=0 if at is None else N_EARLY, need=N_EARLY, unit="finished episodes per run",
+    detail=f"at {at} frames: naive {early['kian_naive']:.3f}, "
+           f"modified {early['kian']:.3f}",
+)
+claims.check(
+    "both fusions learn DoorKey-5x5 (last 3 updates above 0.8)",
+    lambda: min(late.values()) > 0.8,
+    have=min(h[-1]["frames"] for h in runs.values()), need=60_000, unit="frames",
+    detail=", ".join(f"{m} {v:.3f}" for m, v in late.items()),
+)
 
 # %% [markdown]
-# What to look for, with the numbers printed above. The naive fusion passes the rules to the
-# policy as they are, sharp, so from the first update it behaves much like the knowledge alone
-# (Chapter 1's BC). The modified fusion starts with $\beta$ well below 1 (measured earlier in this
-# chapter), so its rules enter nearly flat and it starts close to plain PPO, catching up as the
-# query and keys grow. In the run made while writing this chapter (tutorial budget, seed 0) the
-# naive fusion started near 0.7, the modified one near 0, and both passed 0.9 by 60K frames.
-# Neither drove its inner weight toward 1: the imbalance of Prop. 4.1 is real for free weights,
-# but here the cosine cap of Chapter 3 and the reward term keep it in check. One seed on the
-# smallest DoorKey is not the paper's ablation (Fig. 5: ten seeds, with the harm growing with task
-# complexity); exercise 3 below is the next step toward it.
-#
+# What to look for. The naive fusion passes the rules to the policy as they are, sharp, so from
+# the first update it behaves much like the knowledge alone (Chapter 1's BC). The modified
+# fusion starts with $\beta$ well below 1 (measured earlier in this chapter), so its rules enter
+# nearly flat and it starts close to plain PPO, catching up as the query and keys grow. What
+# this build's run did, generated from its numbers:
+
+# %%
+from IPython.display import Markdown, display
+
+from kgrl_min.ppo import frames_to_threshold
+
+reach = {m: frames_to_threshold(h, 0.9) for m, h in runs.items()}
+if at is None:
+    start = (f"In {FRAMES:,} frames (the {BUDGET} budget) fewer than {N_EARLY} "
+             "episodes finished in at least one run, so there is no early return to "
+             "compare yet.")
+else:
+    start = (f"At {at:,} frames, the first point where both runs had finished "
+             f"{N_EARLY} episodes, the naive fusion's running mean return was "
+             f"{early['kian_naive']:.2f} and the modified fusion's "
+             f"{early['kian']:.2f}.")
+ends = "; ".join(
+    f"{m} first reached 0.9 at {x:,} frames" if x else f"{m} never reached 0.9"
+    for m, x in reach.items()
+)
+display(Markdown(
+    f"{start} By the end ({runs['kian'][-1]['frames']:,} frames): {ends}. "
+    "The inner weight over the last three updates was "
+    f"{w_end['kian_naive']:.2f} (naive) and {w_end['kian']:.2f} (modified): "
+    + ("neither drove it toward 1. The imbalance of Prop. 4.1 is real for free "
+       "weights, but here the cosine cap of Chapter 3 and the reward term keep it "
+       "in check." if max(w_end.values()) < 0.9
+       else "the imbalance of Prop. 4.1 shows in this run.")
+    + " One seed on the smallest DoorKey is not the paper's ablation (Fig. 5: ten "
+    "seeds, with the harm growing with task complexity); exercise 3 below is the next "
+    "step "
+    "toward it, and the Results page compares the stored `fig5` runs with the paper."
+))
+display(Markdown(claims.markdown()))
+
+# %% [markdown]
 # ## Summary
 #
 # * The weighted average (3) lets an entropy bonus buy entropy by shifting weight to the policies

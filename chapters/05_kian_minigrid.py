@@ -27,6 +27,7 @@
 # %%
 import os
 import time
+from pathlib import Path
 
 from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
 
@@ -46,12 +47,47 @@ from kgrl_min.actors import make_actor
 from kgrl_min.envs import make_env
 from kgrl_min.evaluate import evaluate_actor
 from kgrl_min.knowledge import knowledge_for
+from kgrl_min.claims import Claims, finite_mean
+from kgrl_min.plotting import book_style, show, width
 from kgrl_min.ppo import PPOConfig, frames_to_threshold, knowledge_tensor, train
+
+book_style()
+claims = Claims()
 
 torch.set_num_threads(1)
 print("budget:", BUDGET)
 
 # %% [markdown]
+# ## Key equations
+#
+# > **KIAN with PPO, discrete actions.** For a state $\mathbf s_t$ with query
+# > $\Phi(\mathbf s_t)$ and keys $\mathbf k_{in},\mathbf k_{g_1},\dots,\mathbf k_{g_n}$:
+# >
+# > $$w_{t,e}=\frac{\Phi(\mathbf s_t)\cdot\mathbf k_e}{\lVert\Phi(\mathbf s_t)\rVert\,\lVert\mathbf k_e\rVert}\ \text{(6)},\qquad \hat{\mathbf w}_t=\operatorname{softmax}(\mathbf w_t)\ \text{(2)},\qquad \beta_{t,g_j}=\lVert\Phi(\mathbf s_t)\rVert\,\lVert\mathbf k_{g_j}\rVert\ \text{(7)},$$
+# >
+# > $$\pi(\cdot\mid\mathbf s_t)=\hat w_{t,in}\,\pi_{in}(\cdot\mid\mathbf s_t)+\sum_{j=1}^n\hat w_{t,g_j}\operatorname{softmax}\big(\beta_{t,g_j}\pi_{g_j}(\cdot\mid\mathbf s_t)\big)\ \text{(5)},$$
+# >
+# > and PPO's clipped objective (Chapter 2) with $r_t=\pi(a_t\mid\mathbf s_t)/\pi_{old}(a_t\mid\mathbf s_t)$
+# > and the entropy bonus taken on the *fused* $\pi$ of (5).
+#
+# **Pseudocode** (the paper's Algorithm 1 with PPO as its learner; `kgrl_min.ppo.train`):
+#
+# ```text
+# init encoder, inner actor, critic, query and one key per policy (by name)
+# repeat until the frame budget is spent:
+#     for 128 steps in 16 envs:                    # rollout
+#         knowledge set -> pi_g(.|s) for every rule  (numpy, whole batch)
+#         query, keys -> w_hat (2, 6), beta (7);  pi from (5)
+#         a ~ pi; keep s, a, log pi(a|s), V(s), r, done
+#     advantages and returns by GAE(0.99, 0.95)
+#     4 epochs x minibatches of 256:                # update
+#         L = -min(r A, clip(r, 0.8, 1.2) A) + 0.5 (V - R)^2 - 0.01 H(pi)
+#         Adam step on every parameter: encoder, actor, critic, query, keys
+# ```
+#
+# The same algorithm with SAC for continuous actions is in Chapter 7; both are on the
+# [notation page](../notation.md#algorithm-1).
+#
 # ## The methods
 #
 # All six get the same knowledge set $\mathcal{G}^{init}$ of the task (Chapter 1) and, apart from
@@ -72,9 +108,11 @@ print("budget:", BUDGET)
 #
 # ## The budget
 #
-# The paper trains DoorKey-5x5 for 75K frames and every method for 10 seeds. The `tutorial`
-# budget keeps DoorKey-5x5 and cuts frames and seeds so that the chapter runs in minutes; `paper`
-# restores both for three of the paper's tasks.
+# The paper trains DoorKey-5x5 for 75K frames and every method for 10 seeds. This chapter's
+# live runs are small (the `tutorial` budget keeps DoorKey-5x5 and cuts frames and seeds so that
+# the chapter runs in minutes; `paper` restores both for three of the paper's tasks); the
+# paper-scale runs come from the sweep runner's stored `fig3` experiment in `results/`, drawn
+# beside the live runs when they are there.
 
 # %%
 PLAN = {
@@ -93,12 +131,12 @@ PLAN = {
     ),
 }[BUDGET]
 METHODS = ["ppo", "ppo_bc", "kogun", "a2t", "kian"]
-WORKERS = max(1, min(os.cpu_count() or 1, 4))
+WORKERS = max(1, min(os.cpu_count() or 1, 2))
 print(PLAN, f"{WORKERS} worker process(es)")
 
 
 def run(env_id, method, frames, seed):
-    """One training run: the per-update history (the rows of metrics.csv) and the trained weights."""
+    """One training run: the per-update history (metrics.csv's rows) and the weights."""
     torch.set_num_threads(1)
     actor, history, _ = train(env_id, method, frames, seed=seed, progress=False)
     return history, actor.state_dict()
@@ -114,13 +152,11 @@ t = time.perf_counter()
 histories, weights = {}, {}
 with ProcessPoolExecutor(WORKERS, mp_context=mp.get_context("fork")) as pool:
     futures = {job: pool.submit(run, *job) for job in jobs}
-    for job in tqdm(jobs, desc="training runs"):
-        histories[job[:2] + (job[3],)], weights[job[:2] + (job[3],)] = futures[
-            job
-        ].result()
-print(
-    f"{len(jobs)} runs, {sum(h[-1]['frames'] for h in histories.values())} frames in {time.perf_counter() - t:.0f} s"
-)
+    for job in tqdm(jobs, desc="training runs", ncols=80):
+        key = job[:2] + (job[3],)
+        histories[key], weights[key] = futures[job].result()
+total = sum(h[-1]["frames"] for h in histories.values())
+print(f"{len(jobs)} runs, {total:,} frames in {time.perf_counter() - t:.0f} s")
 
 # %% [markdown]
 # BC learns nothing, so instead of training it we evaluate the knowledge's mixture directly, with
@@ -136,7 +172,8 @@ for env_id in PLAN["tasks"]:
     )
     bc_result[env_id] = (returns.mean(), returns.std() / np.sqrt(len(returns)))
     print(
-        f"BC on {env_id}: mean return {bc_result[env_id][0]:.3f} ± {bc_result[env_id][1]:.3f} (s.e.)"
+        f"BC on {env_id}: mean return {bc_result[env_id][0]:.3f} "
+        f"± {bc_result[env_id][1]:.3f} (s.e.)"
     )
 
 # %% [markdown]
@@ -144,63 +181,82 @@ for env_id in PLAN["tasks"]:
 #
 # Each curve is the running mean return (the episodes finished during each 2048-frame update),
 # averaged over seeds; the band is a 95% confidence interval of that mean, $\bar x \pm
-# t_{0.975,\,m-1}\, s / \sqrt{m}$ over $m$ seeds (with one seed there is no band).
+# t_{0.975,\,m-1}\, s / \sqrt{m}$ over $m$ seeds (with one seed there is no band). An update
+# before 16 episodes have finished has no running mean yet (NaN) and is left out of the mean.
+# Where `results/` holds the sweep runner's `fig3` runs of the same task, they are drawn in a
+# second panel with the same colours: those are the paper-scale curves (the paper's frames, more
+# seeds); the live runs prove that this build's code learns.
 
 # %%
-COLORS = {
-    "ppo": "tab:gray",
-    "ppo_bc": "tab:brown",
-    "kogun": "tab:orange",
-    "a2t": "tab:blue",
-    "kian": "tab:red",
-}
-LABELS = {
-    "ppo": "RL (PPO)",
-    "ppo_bc": "RL+BC",
-    "kogun": "KoGuN",
-    "a2t": "A2T",
-    "kian": "KIAN",
-}
+import kgrl_min
+from kgrl_min import report
+
+COLORS = {"ppo": "tab:gray", "ppo_bc": "tab:brown", "kogun": "tab:orange",
+          "a2t": "tab:blue", "kian": "tab:red", "bc": "k"}
+LABELS = {"ppo": "RL (PPO)", "ppo_bc": "RL+BC", "kogun": "KoGuN", "a2t": "A2T",
+          "kian": "KIAN", "bc": "BC"}
+RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
 
 
 def curves(env_id, method):
     hs = [histories[(env_id, method, s)] for s in PLAN["seeds"]]
     frames = np.array([r["frames"] for r in hs[0]])
     ret = np.array([[r["return_mean"] for r in h] for h in hs])  # (seeds, updates)
-    # an update with no finished episode counts as 0
-    return frames, np.nan_to_num(ret, nan=0.0)
+    return frames, ret
 
 
-fig, axes = plt.subplots(
-    1, len(PLAN["tasks"]), figsize=(6.5 * len(PLAN["tasks"]), 4), squeeze=False
-)
-summary = {}
-for ax, env_id in zip(axes[0], PLAN["tasks"]):
+def band(ax, f, r, color, label):
+    """Mean over seeds with a 95% t-interval, NaN-safe (NaN: no finished episodes)."""
+    with np.errstate(all="ignore"):
+        m = np.isfinite(r).sum(0)
+        mean = np.where(m > 0, np.nansum(r, 0) / np.maximum(m, 1), np.nan)
+        ax.plot(f, mean, color=color, label=label, marker="o" if len(f) < 5 else None)
+        if r.shape[0] > 1:
+            sd = np.nanstd(r, 0, ddof=1)
+            t975 = stats.t.ppf(0.975, np.maximum(m - 1, 1))
+            half = t975 * sd / np.sqrt(np.maximum(m, 1))
+            ok = m > 1
+            ax.fill_between(f[ok], (mean - half)[ok], (mean + half)[ok],
+                            color=color, alpha=0.15)
+
+
+stored = {env_id: [r for r in report.load_runs(RESULTS, "fig3", task=env_id)
+                   if "return_mean" in r["metrics"]]
+          for env_id in PLAN["tasks"]}
+for env_id in PLAN["tasks"]:
+    short = env_id.removeprefix("MiniGrid-").removesuffix("-v0")
+    panels = 2 if stored[env_id] else 1
+    fig, axes = plt.subplots(panels, 1, figsize=(width(), 3.6 * panels), squeeze=False)
+    ax = axes[0, 0]
     for m in METHODS:
-        f, r = curves(env_id, m)
-        mean = r.mean(0)
-        ax.plot(
-            f,
-            mean,
-            color=COLORS[m],
-            label=LABELS[m],
-            marker="o" if len(f) < 5 else None,
-        )
-        if len(r) > 1:
-            half = stats.t.ppf(0.975, len(r) - 1) * r.std(0, ddof=1) / np.sqrt(len(r))
-            ax.fill_between(f, mean - half, mean + half, color=COLORS[m], alpha=0.15)
-        summary[(env_id, m)] = r
-    bm, bs = bc_result[env_id]
-    ax.axhline(bm, color="k", ls="--", lw=1, label="BC (knowledge only)")
-    ax.set_title(
-        f"{env_id.removeprefix('MiniGrid-').removesuffix('-v0')}, {len(PLAN['seeds'])} seed(s)"
-    )
-    ax.set_xlabel("frames")
-    ax.set_ylabel("running mean return")
-    ax.set_ylim(-0.02, 1.0)
-    ax.legend(fontsize=8, loc="lower right")
-fig.tight_layout()
-plt.show()
+        band(ax, *curves(env_id, m), COLORS[m], LABELS[m])
+    ax.axhline(bc_result[env_id][0], color="k", ls="--", lw=1, label="BC (rules only)")
+    ax.set_title(f"{short}: this build's runs, {len(PLAN['seeds'])} seed(s), "
+                 f"{BUDGET} budget")
+    caption = (f"{short}, running mean return, mean over {len(PLAN['seeds'])} seed(s) "
+               f"with a 95% band; this build's live runs at the {BUDGET} budget "
+               f"({PLAN['tasks'][env_id]:,} frames).")
+    if stored[env_id]:
+        ax2 = axes[1, 0]
+        for m in sorted({r["method"] for r in stored[env_id]}):
+            group = [r for r in stored[env_id] if r["method"] == m]
+            n = min(len(r["metrics"]["frames"]) for r in group)
+            f = np.asarray(group[0]["metrics"]["frames"][:n])
+            y = np.array([np.asarray(r["metrics"]["return_mean"][:n], float)
+                          for r in group])
+            label = f"{LABELS.get(m, m)} ({len(group)})"
+            band(ax2, f, y, COLORS.get(m, "tab:purple"), label)
+        ax2.set_title(f"{short}: stored fig3 runs from results/")
+        caption += (" Bottom: the stored paper-scale runs, source: results/ ("
+                    + report.curve_source(stored[env_id]) + ").")
+    else:
+        caption += " No stored fig3 runs of this task in results/ yet: live runs only."
+    for a in axes[:, 0]:
+        a.set_xlabel("frames")
+        a.set_ylabel("running mean return")
+        a.set_ylim(-0.02, 1.0)
+        a.legend(loc="lower right", ncol=2)
+    show(fig, caption)
 
 # %% [markdown]
 # The same runs as numbers: the mean return over the last quarter of training (mean over seeds,
@@ -208,19 +264,20 @@ plt.show()
 # (`kgrl_min.ppo.frames_to_threshold`; "-" where it never did).
 
 # %%
-print(f"{'task':22} {'method':9} {'last-quarter return':>22}  frames to 0.9 per seed")
+print(f"{'task':20} {'method':8} {'last-quarter return':>20}  frames to 0.9 per seed")
 table = {}
 for env_id in PLAN["tasks"]:
     for m in METHODS:
-        r = summary[(env_id, m)]
+        f, r = curves(env_id, m)
         q = max(1, r.shape[1] // 4)
-        last = r[:, -q:].mean(1)
-        reach = [
-            frames_to_threshold(histories[(env_id, m, s)], 0.9) for s in PLAN["seeds"]
-        ]
-        table[(env_id, m)] = (last.mean(), last.std(), reach)
+        last = np.array([finite_mean(row[-q:]) for row in r])
+        reach = [frames_to_threshold(histories[(env_id, m, s)], 0.9)
+                 for s in PLAN["seeds"]]
+        table[(env_id, m)] = (finite_mean(last), float(np.nanstd(last)) if
+                              np.isfinite(last).any() else np.nan, reach)
         print(
-            f"{env_id.removeprefix('MiniGrid-')[:22]:22} {m:9} {last.mean():10.3f} ± {last.std():.3f} (sd)   "
+            f"{env_id.removeprefix('MiniGrid-')[:20]:20} {m:8} "
+            f"{table[(env_id, m)][0]:10.3f} ± {table[(env_id, m)][1]:.3f} (sd)  "
             + " ".join("-" if x is None else f"{x // 1000}K" for x in reach)
         )
 
@@ -230,31 +287,60 @@ kian_rows = [histories[(e, "kian", s)] for e in PLAN["tasks"] for s in PLAN["see
 for h in kian_rows:
     w_cols = [k for k in h[-1] if k.startswith("w_")]
     assert len(w_cols) == 1 + len(knowledge_for(next(iter(PLAN["tasks"])))), w_cols
-if BUDGET != "smoke":
-    dk = "MiniGrid-DoorKey-5x5-v0"
-    kian_last, ppo_last = table[(dk, "kian")][0], table[(dk, "ppo")][0]
-    print(f"DoorKey-5x5, last quarter: KIAN {kian_last:.3f} vs PPO {ppo_last:.3f}")
-    assert kian_last > ppo_last  # the sample-efficiency claim, at this budget
+
+dk = "MiniGrid-DoorKey-5x5-v0"
+kian_last, ppo_last = table[(dk, "kian")][0], table[(dk, "ppo")][0]
+# the paper's sample-efficiency claim, at this chapter's size: KIAN ahead of plain PPO.
+# PPO leaves its flat start after roughly 30K frames, so the comparison needs 40K frames
+# per run and at least 3 seeds to say anything.
+claims.check(
+    "KIAN ahead of plain PPO on DoorKey-5x5 (last-quarter return, mean over seeds)",
+    lambda: kian_last > ppo_last,
+    have=min(h[-1]["frames"] for h in histories.values()) if len(PLAN["seeds"]) >= 3
+    else 0,
+    need=40_960, unit="frames per run (with 3+ seeds)",
+    detail=f"KIAN {kian_last:.3f} vs PPO {ppo_last:.3f}",
+)
 
 # %% [markdown]
-# How to read this, with the numbers above as the source of truth. In the runs made while writing
-# this chapter (tutorial budget: DoorKey-5x5, 40K frames, 3 seeds) every method that uses the
-# knowledge beat plain PPO, whose seeds mostly had not yet left the flat start. A2T started
-# highest: its plain mixture (eq. 3) passes the rules on sharp, so it begins near the knowledge
-# alone, like the naive fusion of Chapter 4, and it was first to 0.9 on every seed. KoGuN reached
-# 0.9 at about 36K frames. KIAN rose steadily from the first updates but had not reached 0.9 by
-# 40K frames (last-quarter return about 0.83). So at this budget we reproduce the paper's
-# qualitative claim that knowledge makes learning more sample-efficient than RL, but *not* its
-# ranking, in which KIAN leads on DoorKey-5x5 (Fig. 3: 75K frames, 10 seeds). One reason is
-# visible in Chapter 4: KIAN's modified fusion starts with $\beta < 1$, so its rules enter nearly
-# flat, and it has to learn to sharpen them. The `paper` budget, or more seeds, is the honest test.
+# How to read this: which of the paper's rankings this build's runs reproduce, generated from the
+# table above. The paper's Fig. 3 ranks KIAN first in sample efficiency on every MiniGrid task;
+# the ranking below is by last-quarter return at this chapter's budget.
+
+# %%
+from IPython.display import Markdown, display
+
+lines = []
+for env_id in PLAN["tasks"]:
+    short = env_id.removeprefix("MiniGrid-").removesuffix("-v0")
+    order = sorted(METHODS, key=lambda m: -np.nan_to_num(table[(env_id, m)][0], nan=-1))
+    ranked = " > ".join(f"{LABELS[m]} ({table[(env_id, m)][0]:.2f})" for m in order)
+    beats_rl = [LABELS[m] for m in METHODS
+                if m != "ppo" and table[(env_id, m)][0] > table[(env_id, "ppo")][0]]
+    first = order[0] == "kian"
+    lines.append(
+        f"* **{short}** ({PLAN['tasks'][env_id]:,} frames, {len(PLAN['seeds'])} "
+        f"seed(s), {BUDGET} budget): {ranked}. "
+        + (f"Ahead of plain RL: {', '.join(beats_rl)}. " if beats_rl
+           else "No method is ahead of plain RL. ")
+        + ("KIAN is first, as in the paper." if first else
+           f"The paper's ranking (KIAN first) is **not** reproduced at this size: "
+           f"{LABELS[order[0]]} leads.")
+    )
+display(Markdown("\n".join(lines)))
+
+# %% [markdown]
+# A small budget favours methods that use the rules at full strength from the first update
+# (A2T's plain mixture (3), KoGuN): KIAN's modified fusion starts with $\beta < 1$ (Chapter 4),
+# so its rules enter nearly flat and it has to learn to sharpen them. The paper-scale
+# comparison, with ten seeds and rliable's intervals, is on the [Results](09_results.md) page.
 #
 # ## What KIAN attends to along an episode
 #
 # The weights are state-dependent, so the interesting question is *when* KIAN trusts which policy.
-# We load the KIAN trained above on DoorKey-5x5 with the first seed, play one episode with it, and
-# record the weights $\hat w$ of every policy at every step, along with the task's hidden progress:
-# has the agent picked up the key, has it opened the door?
+# We load the KIAN trained above on DoorKey-5x5 with the first seed, play a few episodes with it,
+# and record the weights $\hat w$ of every policy at every step, along with the task's hidden
+# progress: has the agent picked up the key, has it opened the door?
 
 # %%
 env_id = "MiniGrid-DoorKey-5x5-v0"
@@ -264,7 +350,8 @@ kian.load_state_dict(weights[(env_id, "kian", PLAN["seeds"][0])])
 kian.eval()
 hist = histories[(env_id, "kian", PLAN["seeds"][0])]
 print(
-    f"KIAN, seed {PLAN['seeds'][0]}: trained {hist[-1]['frames']} frames, last running mean return {hist[-1]['return_mean']:.3f}"
+    f"KIAN, seed {PLAN['seeds'][0]}: trained {hist[-1]['frames']} frames, "
+    f"last running mean return {hist[-1]['return_mean']:.3f}"
 )
 
 
@@ -301,13 +388,14 @@ episode, ep_return, success = next((p for p in played if p[2]), played[0])
 W = np.stack([r[0] for r in episode])  # (steps, 1 + K)
 names = ["inner", *kset.names]
 print(
-    f"drawn: an episode of {len(episode)} steps, return {ep_return:.3f}, reached the goal: {success}"
+    f"drawn: an episode of {len(episode)} steps, return {ep_return:.3f}, "
+    f"reached the goal: {success}"
 )
 assert W.shape == (len(episode), 1 + len(kset)) and np.allclose(W.sum(1), 1, atol=1e-5)
 
 # %%
 steps = np.arange(len(episode))
-fig, ax = plt.subplots(figsize=(9, 3.6))
+fig, ax = plt.subplots(figsize=(width(), 3.8))
 ax.stackplot(
     steps,
     W.T,
@@ -320,53 +408,76 @@ door_at = next((i for i, r in enumerate(episode) if r[2]), None)
 for at, what in ((key_at, "key picked up"), (door_at, "door open")):
     if at is not None:
         ax.axvline(at, color="k", lw=1.2, ls="--")
-        ax.text(at + 0.3, 1.01, what, fontsize=8, va="bottom")
+        ax.text(at + 0.3, 1.01, what, fontsize=9, va="bottom")
 ax.set_xlim(0, max(1, len(episode) - 1))
 ax.set_ylim(0, 1)
 ax.set_xlabel("step of the episode")
 ax.set_ylabel("attention weight $\\hat w$")
-ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
-ax.set_title(
-    f"KIAN on DoorKey-5x5 after {hist[-1]['frames']} frames: who is trusted, step by step",
-    fontsize=10,
-)
-fig.tight_layout()
-plt.show()
+ax.legend(loc="lower left", ncol=2, framealpha=0.9)
+show(fig, f"KIAN on DoorKey-5x5 (seed {PLAN['seeds'][0]}, "
+     f"{hist[-1]['frames']:,} frames, {BUDGET} budget): the attention weight of every "
+     "policy at every step of one played episode; dashed lines: the key picked up, "
+     "the door open.")
 
 # the same, averaged over every step of all the episodes played, by phase of the task
 W_all = np.stack([r[0] for p in played for r in p[0]])
 phase = np.array([2 if r[2] else (1 if r[1] else 0) for p in played for r in p[0]])
+PHASE_NAMES = ["before the key", "key, door shut", "door open"]
 phase_means = {}
-for p, label in enumerate(["before the key", "key, door shut", "door open"]):
+for p, label in enumerate(PHASE_NAMES):
     if (phase == p).any():
         phase_means[p] = dict(zip(names, W_all[phase == p].mean(0)))
         print(
             f"{label:15} ({int((phase == p).sum()):4} steps): mean weights "
             + ", ".join(f"{n} {w:.2f}" for n, w in phase_means[p].items())
         )
-if BUDGET != "smoke":
-    assert set(phase_means) == {0, 1, 2}
-    # once the door is open, the goal rule gains weight and the door rule loses it
-    assert phase_means[2]["go_to_the_goal"] > max(
-        phase_means[0]["go_to_the_goal"], phase_means[1]["go_to_the_goal"]
-    )
-    assert phase_means[2]["open_the_door"] < phase_means[1]["open_the_door"]
+# a phase mean says something once the agent has spent a few dozen steps in every phase
+steps_per_phase = min(int((phase == p).sum()) for p in range(3))
+claims.check(
+    "once the door is open, the goal rule gains weight",
+    lambda: phase_means[2]["go_to_the_goal"]
+    > max(phase_means[0]["go_to_the_goal"], phase_means[1]["go_to_the_goal"]),
+    have=steps_per_phase, need=30, unit="steps in every phase",
+)
+claims.check(
+    "once the door is open, the door rule loses weight",
+    lambda: phase_means[2]["open_the_door"] < phase_means[1]["open_the_door"],
+    have=steps_per_phase, need=30, unit="steps in every phase",
+)
+
+# %%
+def phase_text():
+    if steps_per_phase == 0:
+        return (f"In this build's {N_EPISODES} episodes at least one phase of the task "
+                "never occurred, so the weights cannot be compared across phases yet.")
+    lead = {p: max(kset.names, key=lambda n: phase_means[p][n]) for p in phase_means}
+    parts = [f"{PHASE_NAMES[p]}: `{lead[p]}` led among the rules "
+             f"({phase_means[p][lead[p]]:.2f}), inner {phase_means[p]['inner']:.2f}"
+             for p in sorted(phase_means)]
+    return (f"Over the {N_EPISODES} episodes played, by phase of the task: "
+            + "; ".join(parts) + ". "
+            + f"`go_to_the_goal` had {phase_means[1]['go_to_the_goal']:.2f} with the "
+            "door shut and {phase_means[2]['go_to_the_goal']:.2f} once it was open; "
+            f"`open_the_door` went from {phase_means[1]['open_the_door']:.2f} to "
+            f"{phase_means[2]['open_the_door']:.2f}.")
+
+
+display(Markdown(
+    phase_text() + " The trained query switches between rules as the episode unfolds, "
+    "less crisply than in the supervised toy of Chapter 3: from PPO alone, the "
+    "attention gets little signal about *which* of two rules that point the same way "
+    "deserves the credit."
+))
+display(Markdown(claims.markdown()))
 
 # %% [markdown]
-# In the run made while writing this chapter (tutorial budget, seed 0, 20 episodes), the weights
-# followed the task's structure only in part. `open_the_door` was the most trusted rule from the
-# start of an episode until the door was open, *including* before the key was picked up, where
-# `pick_up_the_key` never led; once the door was open, `go_to_the_goal` gained weight (about 0.24,
-# from about 0.15) and `open_the_door` lost it (to about 0.23, from 0.40). The inner policy kept a
-# large share throughout. So the trained query does switch between rules as the episode unfolds,
-# but less crisply than in the supervised toy of Chapter 3; with 40K frames of PPO the attention
-# has had little signal about *which* of two rules that point the same way deserves the credit.
-# The asserts above check the two changes at the door, at the tutorial budget.
-#
 # ## Summary
 #
 # * `kgrl_min.ppo.train` runs the paper's six methods with one knowledge set and one PPO; the
-#   learning curves above are this chapter's own runs, with 95% bands over seeds.
+#   learning curves above are this build's runs, with 95% bands over seeds, beside the stored
+#   paper-scale runs where `results/` has them.
+# * Which of the paper's rankings the runs reproduce is stated above, generated from the runs;
+#   the [Results](09_results.md) page holds the paper-scale verdicts.
 # * The attention weights are a readable trace of the agent's strategy: per state, which rule it
 #   follows and how much it relies on its own policy.
 #

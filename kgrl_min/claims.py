@@ -13,6 +13,7 @@ a verdict that the run did not reach.
 from __future__ import annotations
 
 import math
+import textwrap
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,8 +49,8 @@ class Claims:
         have_f = float(have) if have is not None else math.nan
         if not math.isfinite(have_f) or have_f < need:
             self.items.append(Claim(name, "not tested at this size", have_f, need, unit, detail))
-            print(f"claim not tested at this size: {name} (needs {need:g} {unit}, "
-                  f"has {0 if not math.isfinite(have_f) else have_f:g})")
+            _say(f"claim not tested at this size: {name} (needs {need:g} {unit}, "
+                 f"has {0 if not math.isfinite(have_f) else have_f:g})")
             return False
         ok = holds() if callable(holds) else holds
         if ok is None or (isinstance(ok, float) and math.isnan(ok)):
@@ -57,7 +58,7 @@ class Claims:
         if not bool(ok):
             raise ClaimFailed(f"claim failed: {name} ({detail})" if detail else f"claim failed: {name}")
         self.items.append(Claim(name, "holds", have_f, need, unit, detail))
-        print(f"claim holds: {name}" + (f" ({detail})" if detail else ""))
+        _say(f"claim holds: {name}" + (f" ({detail})" if detail else ""))
         return True
 
     def tested(self, name: str) -> bool:
@@ -73,6 +74,11 @@ class Claims:
                 else "not tested at this size"
             rows.append(f"| {c.name} | {c.need:g} {c.unit} | {have} | {outcome} |")
         return "\n".join(rows)
+
+
+def _say(text: str) -> None:
+    # printed lines stay within the book's 88 columns
+    print(textwrap.fill(text, width=88, subsequent_indent="    "))
 
 
 def finite_mean(values) -> float:
