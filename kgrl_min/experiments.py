@@ -1,0 +1,421 @@
+"""The paper's experiments as data: tasks, methods, seeds, frames, evaluations, and
+the numbers the paper reports.
+
+Every experiment of Sec. 5, App. C and App. F is an :class:`Experiment`; ``cells()``
+expands it into one :class:`Cell` per (task, method, seed): one training run plus the
+evaluations that reuse its agent. ``kgrl_min.sweep`` runs cells; ``kgrl_min.report``
+compares them with the paper's numbers kept here (``TABLE1``, ``TABLE2``) and the
+statements of Figs. 3-5 and App. F (``FIGURE_CLAIMS``).
+
+Where a run lives: ``<results>/<home>/<task>/<method>/seed_<s>/``. Every intra-task
+training run (Sec. 5.1: one task, the initial knowledge set fixed) has
+``home = "fig3"``, because the paper evaluates Tables 1-2 and draws Fig. 5 "with the
+same policies": ``sweep run table1`` trains (or reuses) ``fig3/DoorKey-5x5/kian/seed_0``
+and adds its zero-shot evaluations there.
+
+Choices where App. C is ambiguous (each is also said where it is used):
+* Table 2 "DoorKey-5x5 -> Empty-Random": the test grid is Empty-Random-5x5.
+* Table 1 Fetch "5x" / "10x" goal range: ``target_range`` (0.15 m) times 5 and 10,
+  object range unchanged. Our Fetch envs have no goal-range option yet, so those
+  evaluations are ``blocked`` (listed, not run).
+* Fig. 4 Setup 6 "??": DoorKey-8x8's ``open_the_door`` key initialises KeyCorridor's
+  ``open_the_locked_door`` (the door the key opens, as in DoorKey).
+* Fig. 4 Fetch pairs are not named in the source; App. C gives M2 learning rates for
+  Push and PickAndPlace, so we take PickAndPlace -> Push and Push -> PickAndPlace.
+* App. F's irrelevant policies are real programs written for other tasks (none can
+  fire in Unlock: it has no ball, goal or lava), not random programs.
+* Evaluations sample actions (not argmax), 100 episodes, env seed
+  ``EVAL_SEED_OFFSET + seed``, so no evaluation episode shares a seed with training.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+#: evaluation env seeds start here (training envs use seeds seed .. seed + n_envs - 1)
+EVAL_SEED_OFFSET = 10_000
+EVAL_EPISODES = 100
+PAPER_SEEDS = tuple(range(10))
+
+#: the paper's row names (Tables 1-2) -> our method per action space
+PAPER_ROWS = {
+    "RL": ("ppo", "sac"),
+    "RL+BC": ("ppo_bc", "sac_bc"),
+    "KoGuN": ("kogun", "kogun"),
+    "A2T": ("a2t", "a2t"),
+    "KIAN": ("kian", "kian"),
+}
+MINIGRID_METHODS = ("ppo", "ppo_bc", "kogun", "a2t", "kian", "bc")
+FETCH_METHODS = ("sac", "sac_bc", "kogun", "a2t", "kian", "bc")
+#: the methods that the tables report (BC has no row there)
+TABLE_MINIGRID_METHODS = ("ppo", "ppo_bc", "kogun", "a2t", "kian")
+TABLE_FETCH_METHODS = ("sac", "sac_bc", "kogun", "a2t", "kian")
+
+
+@dataclass(frozen=True)
+class Eval:
+    """One zero-shot evaluation of a trained agent: ``eval_<name>.json`` in its run."""
+
+    name: str
+    env: str
+    episodes: int = EVAL_EPISODES
+    greedy: bool = False
+    #: why our CLI cannot run it yet (None: runnable)
+    blocked: str | None = None
+
+
+@dataclass(frozen=True)
+class Task:
+    label: str  # folder name, e.g. "DoorKey-5x5"
+    env: str
+    frames: int
+    train_args: tuple[str, ...] = ()
+    evals: tuple[Eval, ...] = ()
+    methods: tuple[str, ...] | None = None  # None: the experiment's
+    blocked: str | None = None  # why training cannot run with our CLI yet
+    home: str | None = None  # None: the experiment's
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One training run (and the evaluations of it that ``experiment`` asks for)."""
+
+    experiment: str
+    home: str
+    task: str
+    env: str
+    method: str
+    seed: int
+    frames: int
+    train_args: tuple[str, ...] = ()
+    evals: tuple[Eval, ...] = ()
+    blocked: str | None = None
+
+    @property
+    def rel_dir(self) -> str:
+        return f"{self.home}/{self.task}/{self.method}/seed_{self.seed}"
+
+    @property
+    def key(self) -> tuple:
+        """What makes two cells the same training run."""
+        return (self.home, self.task, self.method, self.seed)
+
+    def train_argv(self, out: str) -> list[str]:
+        return ["--env", self.env, "--method", self.method,
+                "--frames", str(self.frames), "--seed", str(self.seed),
+                "--out", out, "--no-progress", *self.train_args]
+
+    def eval_argv(self, ev: Eval, run_dir: str) -> list[str]:
+        argv = [run_dir, "--env", ev.env, "--episodes", str(ev.episodes),
+                "--seed", str(EVAL_SEED_OFFSET + self.seed)]
+        return argv + (["--greedy"] if ev.greedy else [])
+
+    def runnable_evals(self) -> tuple[Eval, ...]:
+        return tuple(e for e in self.evals if e.blocked is None)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    description: str
+    tasks: tuple[Task, ...]
+    methods: tuple[str, ...]
+    seeds: tuple[int, ...] = PAPER_SEEDS
+    home: str | None = None  # None: the experiment's own name
+    notes: tuple[str, ...] = field(default=())
+
+    def task(self, label: str) -> Task:
+        for t in self.tasks:
+            if t.label == label:
+                return t
+        raise KeyError(label)
+
+
+def mg(name: str) -> str:
+    return f"MiniGrid-{name}-v0"
+
+
+#: App. C: the eight MiniGrid tasks and their training frames; lr 1e-3 and batch 256 are
+#: the
+#: train CLI's defaults (rl-starter-files)
+MINIGRID_FRAMES = {
+    "Empty-Random-5x5": 75_000,
+    "Unlock": 300_000,
+    "DoorKey-5x5": 75_000,
+    "DoorKey-8x8": 3_000_000,
+    "Dynamic-Obstacles-16x16": 300_000,
+    "LavaCrossingS9N2": 5_000_000,
+    "MultiRoom-N4-S5": 500_000,
+    "KeyCorridorS3R2": 1_000_000,
+}
+#: App. C: Fetch env steps; the paper's SAC settings are ``--preset paper`` (lr per task
+#: there)
+FETCH_FRAMES = {"Push": 1_000_000, "Slide": 1_200_000, "PickAndPlace": 1_000_000}
+FETCH_IDS = {"Push": "FetchPush-v4", "Slide": "FetchSlide-v4",
+             "PickAndPlace": "FetchPickAndPlace-v4", "Reach": "FetchReach-v4"}
+
+GOAL_RANGE_BLOCK = ("needs a goal-range option (target_range x5 / x10) in "
+                    "kgrl_min.fetch_envs and kgrl_min.evaluate")
+
+
+def _intra_task(label: str, evals: tuple[Eval, ...] = ()) -> Task:
+    """A Sec. 5.1 training run (home fig3), with the evaluations an experiment adds."""
+    if label in MINIGRID_FRAMES:
+        return Task(label, mg(label), MINIGRID_FRAMES[label], evals=evals, home="fig3",
+                    methods=None)
+    return Task(label, FETCH_IDS[label], FETCH_FRAMES[label], ("--preset", "paper"),
+                evals, methods=FETCH_METHODS, home="fig3")
+
+
+def _mg_evals(*targets: str) -> tuple[Eval, ...]:
+    return tuple(Eval(t, mg(t)) for t in targets)
+
+
+# --- Table 1 (zero-shot S2C) and Table 2 (C2S) --------------------------------------
+#: (train task, test task) -> paper row -> (mean, std); the stds are those of the
+#: appendix's Tables 3-5
+def _row(*mean_std) -> dict:
+    """Paper row name -> (mean, std), in the tables' row order."""
+    return dict(zip(PAPER_ROWS, mean_std))
+
+
+TABLE1 = {
+    ("Empty-Random-5x5", "Empty-Random-6x6"):
+        _row((0.88, 0.06), (0.87, 0.03), (0.94, 0.01), (0.92, 0.01), (0.96, 0.02)),
+    ("Empty-Random-5x5", "Empty-8x8"):
+        _row((0.71, 0.20), (0.60, 0.14), (0.83, 0.03), (0.78, 0.11), (0.91, 0.01)),
+    ("Empty-Random-5x5", "Empty-16x16"):
+        _row((0.45, 0.35), (0.24, 0.17), (0.53, 0.11), (0.51, 0.30), (0.93, 0.02)),
+    ("DoorKey-5x5", "DoorKey-8x8"):
+        _row((0.29, 0.16), (0.40, 0.01), (0.77, 0.09), (0.53, 0.09), (0.76, 0.01)),
+    ("DoorKey-5x5", "DoorKey-16x16"):
+        _row((0.08, 0.10), (0.09, 0.08), (0.35, 0.08), (0.11, 0.03), (0.42, 0.08)),
+    ("Push", "Push-5x"):
+        _row((0.87, 0.05), (0.89, 0.02), (0.63, 0.49), (0.03, 0.00), (0.93, 0.05)),
+    ("Push", "Push-10x"):
+        _row((0.52, 0.11), (0.60, 0.09), (0.43, 0.32), (0.05, 0.00), (0.70, 0.02)),
+    ("Slide", "Slide-5x"):
+        _row((0.45, 0.07), (0.44, 0.10), (0.55, 0.07), (0.00, 0.00), (0.42, 0.10)),
+    ("Slide", "Slide-10x"):
+        _row((0.17, 0.05), (0.16, 0.02), (0.18, 0.04), (0.01, 0.00), (0.15, 0.04)),
+    ("PickAndPlace", "PickAndPlace-5x"):
+        _row((0.34, 0.54), (0.34, 0.55), (0.32, 0.52), (0.01, 0.00), (0.92, 0.00)),
+    ("PickAndPlace", "PickAndPlace-10x"):
+        _row((0.27, 0.44), (0.30, 0.50), (0.24, 0.38), (0.06, 0.00), (0.72, 0.03)),
+}
+TABLE2 = {
+    ("DoorKey-5x5", "Empty-Random-5x5"):
+        _row((0.83, 0.07), (0.85, 0.05), (0.90, 0.02), (0.84, 0.04), (0.91, 0.01)),
+    ("DoorKey-8x8", "Unlock"):
+        _row((0.92, 0.01), (0.87, 0.03), (0.91, 0.01), (0.92, 0.01), (0.94, 0.01)),
+    ("DoorKey-8x8", "DoorKey-5x5"):
+        _row((0.93, 0.01), (0.93, 0.01), (0.93, 0.01), (0.93, 0.00), (0.95, 0.00)),
+    ("PickAndPlace", "Reach"):
+        _row((0.80, 0.45), (0.80, 0.45), (0.45, 0.37), (0.01, 0.00), (1.00, 0.00)),
+    ("PickAndPlace", "Push"):
+        _row((0.31, 0.19), (0.31, 0.19), (0.05, 0.02), (0.05, 0.00), (0.30, 0.04)),
+    ("Push", "Reach"):
+        _row((0.16, 0.10), (0.16, 0.10), (0.20, 0.07), (0.20, 0.45), (0.24, 0.06)),
+    ("Slide", "Push"):
+        _row((0.09, 0.04), (0.09, 0.04), (0.07, 0.02), (0.05, 0.00), (0.13, 0.02)),
+}
+
+
+def _table_tasks(table: dict) -> tuple[Task, ...]:
+    """One training task per train column, with an evaluation per test column."""
+    by_train: dict[str, list[Eval]] = {}
+    for train, test in table:
+        if train in FETCH_FRAMES:
+            if test.endswith("x"):  # a goal-range variant of the training task
+                ev = Eval(test, FETCH_IDS[train], blocked=GOAL_RANGE_BLOCK)
+            else:
+                ev = Eval(test, FETCH_IDS[test])
+        else:
+            ev = Eval(test, mg(test))
+        by_train.setdefault(train, []).append(ev)
+    tasks = []
+    for train, evals in by_train.items():
+        t = _intra_task(train, tuple(evals))
+        fetch = train in FETCH_FRAMES
+        methods = TABLE_FETCH_METHODS if fetch else TABLE_MINIGRID_METHODS
+        tasks.append(replace(t, methods=methods))
+    return tuple(tasks)
+
+
+# --- Fig. 4: inter-task setups (App. C) ---------------------------------------------
+FIG4_BLOCK = ("needs kgrl_min.train options to start KIAN's external keys from an M1 "
+              "run (frozen, renamed per App. C) and to add M1's inner policy to the "
+              "knowledge set")
+
+
+@dataclass(frozen=True)
+class Setup:
+    name: str
+    m1: str
+    m2: str
+    #: KIAN's M2 key name -> M1 key it is initialised from (kept frozen in M2)
+    reuse: dict
+    note: str = ""
+
+
+FIG4_SETUPS = (
+    Setup("S1", "Dynamic-Obstacles-16x16", "LavaCrossingS9N2",
+          {"go_to_the_goal": "go_to_the_goal", "do_not_hit_lava": "do_not_hit_balls"}),
+    Setup("S2", "Unlock", "DoorKey-8x8",
+          {"pick_up_the_key": "pick_up_the_key", "open_the_door": "open_the_door"}),
+    Setup("S3", "Dynamic-Obstacles-16x16", "MultiRoom-N4-S5",
+          {"go_to_the_goal": "go_to_the_goal"}),
+    Setup("S4", "Unlock", "MultiRoom-N4-S5",
+          {"open_the_unlocked_door": "open_the_door"}),
+    Setup("S5", "Dynamic-Obstacles-16x16", "KeyCorridorS3R2",
+          {"pick_up_the_ball": "go_to_the_goal"}),
+    Setup("S6", "DoorKey-8x8", "KeyCorridorS3R2",
+          {"pick_up_the_key": "pick_up_the_key",
+           "open_the_locked_door": "open_the_door",
+           "pick_up_the_ball": "go_to_the_goal"},
+          note="App. C writes '??' for the target of 'open the door'; we chose "
+               "open_the_locked_door"),
+    # Fetch: App. C names no pairs; M2 gets 0.4M steps, lr 7.5e-4 (Push) / 1e-3
+    # (PickAndPlace)
+    Setup("F1", "PickAndPlace", "Push", {},
+          note="pair chosen by us; M2 lr 7.5e-4, 0.4M steps"),
+    Setup("F2", "Push", "PickAndPlace", {},
+          note="pair chosen by us; M2 lr 1e-3, 0.4M steps"),
+)
+
+
+def _fig4_tasks() -> tuple[Task, ...]:
+    tasks = []
+    for s in FIG4_SETUPS:
+        label = f"{s.name}-{s.m1}-to-{s.m2}"
+        if s.m2 in MINIGRID_FRAMES:
+            tasks.append(Task(label, mg(s.m2), MINIGRID_FRAMES[s.m2],
+                              methods=("ppo", "kogun", "a2t", "kian"),
+                              blocked=FIG4_BLOCK))
+        else:
+            lr = "7.5e-4" if s.m2 == "Push" else "1e-3"
+            tasks.append(Task(label, FETCH_IDS[s.m2], 400_000,
+                              ("--preset", "paper", "--sac-lr", lr),
+                              methods=("sac", "kogun", "a2t", "kian"),
+                              blocked=FIG4_BLOCK))
+    return tuple(tasks)
+
+
+# --- App. F: Unlock with irrelevant policies ----------------------------------------
+APPF_RELEVANT = ("pick_up_the_key", "open_the_door")
+#: real programs written for other tasks; none can fire in Unlock (no ball, no goal, no
+#: lava)
+APPF_IRRELEVANT = ("pick_up_the_ball", "go_to_the_goal", "do_not_hit_lava",
+                   "do_not_hit_balls")
+
+
+def _appf_tasks() -> tuple[Task, ...]:
+    base = _intra_task("Unlock")
+    tasks = [replace(base, label="Unlock")]  # 2 relevant: the fig3 runs themselves
+    for n in (2, 4):
+        names = ",".join(APPF_RELEVANT + APPF_IRRELEVANT[:n])
+        tasks.append(Task(f"Unlock-2+{n}", mg("Unlock"), MINIGRID_FRAMES["Unlock"],
+                          ("--knowledge", names), home="appF"))
+    return tuple(tasks)
+
+
+SMOKE_TRAIN_ARGS = ("--n-envs", "4", "--n-steps", "64")
+
+EXPERIMENTS: dict[str, Experiment] = {}
+
+
+def _add(exp: Experiment) -> None:
+    EXPERIMENTS[exp.name] = exp
+
+
+_add(Experiment(
+    "fig3", "Sample efficiency (Fig. 3): intra-task curves, 8 MiniGrid + 3 Fetch tasks",
+    tuple(_intra_task(t) for t in (*MINIGRID_FRAMES, *FETCH_FRAMES)), MINIGRID_METHODS))
+_add(Experiment(
+    "fig5", "Entropy imbalance (Fig. 5): kian (eq. 5 / 8) vs kian_naive (eq. 3 / 9)",
+    tuple(replace(_intra_task(t), methods=None)
+          for t in (*MINIGRID_FRAMES, *FETCH_FRAMES)),
+    ("kian", "kian_naive")))
+_add(Experiment("table1", "Zero-shot simple-to-complex (Table 1), the fig3 agents",
+                _table_tasks(TABLE1), TABLE_MINIGRID_METHODS))
+_add(Experiment("table2", "Zero-shot complex-to-simple (Table 2), the fig3 agents",
+                _table_tasks(TABLE2), TABLE_MINIGRID_METHODS))
+_add(Experiment("fig4", "Compositional and incremental learning (Fig. 4, App. C)",
+                _fig4_tasks(), ("ppo", "kogun", "a2t", "kian"),
+                notes=tuple(f"{s.name}: {s.note}" for s in FIG4_SETUPS if s.note)))
+_add(Experiment("appF", "Irrelevant policies (App. F): Unlock, 2, 2+2, 2+4 programs",
+                _appf_tasks(), ("ppo", "kian")))
+_add(Experiment(
+    "smoke", "A tiny grid for tests: seconds per run",
+    (Task("Empty-Random-5x5", mg("Empty-Random-5x5"), 512, SMOKE_TRAIN_ARGS,
+          (Eval("Empty-Random-6x6", mg("Empty-Random-6x6"), episodes=4),)),),
+    ("ppo", "kian"), seeds=(0,)))
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """``"0-9"``, ``"0,3,5-7"`` -> sorted unique seeds; ValueError names a bad part."""
+    seeds: set[int] = set()
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            if "-" in part:
+                lo, hi = (int(x) for x in part.split("-"))
+                if hi < lo:
+                    raise ValueError
+                seeds.update(range(lo, hi + 1))
+            else:
+                seeds.add(int(part))
+        except ValueError:
+            raise ValueError(f"bad seed range {part!r} (use e.g. 0-9 or 0,2,5-7)") \
+                from None
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f"bad seeds {text!r}")
+    return tuple(sorted(seeds))
+
+
+def get(name: str) -> Experiment:
+    if name not in EXPERIMENTS:
+        raise KeyError(f"unknown experiment {name!r}; "
+                       f"choose from {', '.join(EXPERIMENTS)}")
+    return EXPERIMENTS[name]
+
+
+def cells(exp: Experiment, seeds=None, methods=None, tasks=None) -> list[Cell]:
+    """The (task, method, seed) cells of ``exp``, optionally restricted.
+
+    A restriction that matches nothing in the experiment is an error naming it."""
+    labels = [t.label for t in exp.tasks]
+    for t in tasks or ():
+        if t not in labels:
+            raise ValueError(f"task {t!r} is not in {exp.name}; "
+                             f"choose from {', '.join(labels)}")
+    all_methods = {m for t in exp.tasks for m in (t.methods or exp.methods)}
+    for m in methods or ():
+        if m not in all_methods:
+            raise ValueError(f"method {m!r} is not in {exp.name}; "
+                             f"choose from {', '.join(sorted(all_methods))}")
+    out = []
+    for t in exp.tasks:
+        if tasks and t.label not in tasks:
+            continue
+        for m in t.methods or exp.methods:
+            if methods and m not in methods:
+                continue
+            for s in seeds if seeds is not None else exp.seeds:
+                home = t.home or exp.home or exp.name
+                out.append(Cell(exp.name, home, t.label, t.env, m, s, t.frames,
+                                t.train_args, t.evals, t.blocked))
+    return out
+
+
+# --- what Figs. 3-5 and App. F claim (their curves are not in the source) -----------
+FIGURE_CLAIMS = {
+    "fig3": "Given a knowledge set that cannot complete a task (as shown by BC), KIAN "
+            "exhibits better sample efficiency across all tasks (Fig. 3).",
+    "fig3/bc": "The external knowledge policies are sub-optimal for all environments.",
+    "fig5": "Without eqs. 5 / 8 (the naive fusion), KIAN fails to fully capitalise on "
+            "the external policies; the harm grows with task complexity (Fig. 5).",
+    "fig4": "Given the same updated knowledge set, KIAN needs fewer samples to solve "
+            "M2 than RL, KoGuN and A2T in all experiments (Fig. 4).",
+    "appF": "More irrelevant policies lead to a marginal decline in performance, but "
+            "agents still reach high rewards with small variance (App. F, Unlock).",
+}

@@ -1,0 +1,405 @@
+"""Read stored sweep runs, compute statistics, compare with the paper, write REPORT.md.
+
+* :func:`load_runs` reads the runs of one experiment from ``results/`` (layout: see
+  :mod:`kgrl_min.experiments`).
+* :func:`claims` gives one verdict per claim of Sec. 5 and App. F: "reproduced",
+  "not reproduced" or "not yet run" (no stored runs, or a cell our CLI cannot run yet).
+* :func:`write_report` writes ``REPORT.md`` and its figures (``python -m kgrl_min.sweep
+  report DIR``): Tables 1-2 with the paper's value beside ours, learning curves with 95%
+  bands, rliable's IQM with stratified-bootstrap intervals, performance profiles,
+  probability of improvement, frames to thresholds.
+
+Verdict rules (few seeds, so intervals, not single numbers, decide):
+* a table cell: reproduced when the paper's KIAN value lies within our KIAN mean's 95%
+  t-interval over seeds, widened to at least +-0.05 (a near-zero spread would otherwise
+  reject any difference of 0.01);
+* "KIAN best in most cells": reproduced when our KIAN mean is the highest in more than
+  half of the cells where every method has runs;
+* a Fig. 3 / Fig. 5 task: reproduced when the probability that a KIAN run has a larger
+  area under its learning curve than a run of the other method (rliable's probability of
+  improvement, one task) exceeds 0.5 for every other method with runs;
+* App. F: reproduced when KIAN's final return with 2+2 and 2+4 programs is within 0.1 of
+  that with the 2 relevant ones and its spread over seeds (std) is at most 0.1.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import experiments as E
+
+#: metrics.csv columns that measure time, not learning (they differ between reruns)
+TIMING_COLUMNS = ("fps",)
+#: a running mean over fewer finished episodes than this is not counted (16 envs)
+MIN_EPISODES = 16
+THRESHOLDS = (0.5, 0.8, 0.9)
+FINAL_UPDATES = 5
+BASELINES = {"minigrid": ("ppo", "ppo_bc", "kogun", "a2t"),
+             "fetch": ("sac", "sac_bc", "kogun", "a2t")}
+PAPER_NAME = {"ppo": "RL", "sac": "RL", "ppo_bc": "RL+BC", "sac_bc": "RL+BC",
+              "kogun": "KoGuN", "a2t": "A2T", "kian": "KIAN"}
+
+
+# --- reading runs -------------------------------------------------------------------
+def read_metrics(path: Path) -> dict[str, np.ndarray]:
+    """metrics.csv -> column -> float array (empty cells are nan)."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        return {}
+    cols = {}
+    for k in rows[0]:
+        vals = [r[k] for r in rows]
+        cols[k] = np.array([float(v) if v not in ("", None) else math.nan
+                            for v in vals])
+    return cols
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def run_state(run_dir: Path) -> str:
+    """done / running / failed / interrupted / missing (the runner's status.json)."""
+    st = _read_json(run_dir / "status.json")
+    if st is None:
+        return "missing"
+    return st.get("state", "missing")
+
+
+def training_done(run_dir: Path) -> bool:
+    cfg = _read_json(run_dir / "config.json")
+    return (bool(cfg) and not cfg.get("interrupted", False)
+            and (run_dir / "metrics.csv").exists())
+
+
+def load_run(run_dir: Path, task: str, method: str) -> dict:
+    seed = int(run_dir.name.split("_", 1)[1])
+    evals = {}
+    for p in sorted(run_dir.glob("eval_*.json")):
+        data = _read_json(p)
+        if data is not None:
+            evals[p.stem[len("eval_"):]] = data
+    return {"task": task, "method": method, "seed": seed, "dir": str(run_dir),
+            "config": _read_json(run_dir / "config.json") or {},
+            "metrics": read_metrics(run_dir / "metrics.csv"), "evals": evals,
+            "provenance": _read_json(run_dir / "provenance.json") or {}}
+
+
+def _pairs(experiment: str, task, method):
+    """(home folder, task, method) triples of a known experiment, else None."""
+    if experiment in E.EXPERIMENTS:
+        exp = E.get(experiment)
+        seen = []
+        for t in exp.tasks:
+            for m in t.methods or exp.methods:
+                item = (t.home or exp.home or exp.name, t.label, m)
+                if item not in seen:
+                    seen.append(item)
+        return [p for p in seen if (task is None or p[1] == task)
+                and (method is None or p[2] == method)]
+    return None
+
+
+def load_runs(results_dir, experiment: str, task: str | None = None,
+              method: str | None = None) -> list[dict]:
+    """The finished training runs of ``experiment`` stored under ``results_dir``.
+
+    Each: "task", "method", "seed", "config", "metrics" (column -> array), "evals"
+    (name -> the evaluation's JSON), "provenance", "dir". Every seed on disk counts, not
+    only the experiment's default seeds; unfinished runs are left out."""
+    root = Path(results_dir)
+    pairs = _pairs(experiment, task, method)
+    if pairs is None:  # a folder written by an experiment this module does not know
+        pairs = [(experiment, d.parent.name, d.name)
+                 for d in sorted(root.glob(f"{experiment}/*/*")) if d.is_dir()]
+        pairs = [p for p in pairs if (task is None or p[1] == task)
+                 and (method is None or p[2] == method)]
+    runs = []
+    for home, t, m in pairs:
+        seeds = sorted((root / home / t / m).glob("seed_*"),
+                       key=lambda p: int(p.name.split("_", 1)[1]))
+        runs += [load_run(d, t, m) for d in seeds if training_done(d)]
+    return runs
+
+
+def _seed_text(seeds) -> str:
+    seeds = sorted(set(seeds))
+    parts, i = [], 0
+    while i < len(seeds):
+        j = i
+        while j + 1 < len(seeds) and seeds[j + 1] == seeds[j] + 1:
+            j += 1
+        parts.append(str(seeds[i]) if i == j else f"{seeds[i]}-{seeds[j]}")
+        i = j + 1
+    return ",".join(parts)
+
+
+def curve_source(runs: list[dict]) -> str:
+    """One caption fragment: experiment, methods, seeds, frames, commit and date."""
+    if not runs:
+        return "no stored runs"
+    exps = sorted({r["provenance"].get("experiment", "?") for r in runs})
+    methods = sorted({r["method"] for r in runs})
+    seeds = _seed_text(r["seed"] for r in runs)
+    frames = sorted({int(r["config"].get("frames", 0)) for r in runs})
+    commits = sorted({(r["provenance"].get("commit") or "?")[:7] for r in runs})
+    dates = sorted({(r["provenance"].get("finished") or "?")[:10] for r in runs})
+    n = len({r["seed"] for r in runs})
+    date = dates[0] if len(dates) == 1 else f"{dates[0]} to {dates[-1]}"
+    return (f"{'/'.join(exps)} runs: {', '.join(methods)}; seeds {seeds} ({n}); "
+            f"{', '.join(f'{f:,}' for f in frames)} frames; "
+            f"commit {', '.join(commits)}; {date}")
+
+
+# --- per-run scores -----------------------------------------------------------------
+def curve(run) -> tuple[np.ndarray, np.ndarray]:
+    """(frames, running mean return) with updates before MIN_EPISODES episodes at 0."""
+    m = run["metrics"]
+    y = np.nan_to_num(m["return_mean"].copy(), nan=0.0)
+    if "episodes" in m:
+        y[m["episodes"] < MIN_EPISODES] = 0.0
+    return m["frames"], y
+
+
+def auc(run) -> float:
+    """Mean running-mean return over training: the area under the curve / budget."""
+    return float(curve(run)[1].mean())
+
+
+def final_return(run) -> float:
+    return float(curve(run)[1][-FINAL_UPDATES:].mean())
+
+
+def frames_to(run, threshold: float) -> float:
+    """First frames at which the running mean return reaches ``threshold`` (inf:
+    never)."""
+    x, y = curve(run)
+    hit = np.flatnonzero(y >= threshold)
+    return float(x[hit[0]]) if len(hit) else math.inf
+
+
+def eval_score(run, name: str) -> float | None:
+    ev = run["evals"].get(name)
+    return None if ev is None else float(ev["return_mean"])
+
+
+# --- statistics ---------------------------------------------------------------------
+def mean_ci(values, level: float = 0.95) -> tuple[float, float, float]:
+    """Mean and its t-interval over seeds (the paper's error bands)."""
+    from scipy import stats
+
+    v = np.asarray(values, dtype=float)
+    m = float(v.mean())
+    if len(v) < 2:
+        return m, math.nan, math.nan
+    t = stats.t.ppf(0.5 + level / 2, len(v) - 1)
+    half = float(t * v.std(ddof=1) / math.sqrt(len(v)))
+    return m, m - half, m + half
+
+
+def prob_improvement(x, y) -> float:
+    """P(X > Y) + P(X = Y) / 2 for one run of each: rliable's probability of improvement
+    on a single task (the Mann-Whitney U statistic over all pairs)."""
+    x, y = np.asarray(x, float)[:, None], np.asarray(y, float)[None, :]
+    return float(((x > y) + 0.5 * (x == y)).mean())
+
+
+# --- claims -------------------------------------------------------------------------
+def _cmd(exp: str, tasks=(), methods=(), seeds: str = "0-9") -> str:
+    parts = [f"python -m kgrl_min.sweep run {exp} --out results"]
+    if tasks:
+        parts.append("--tasks " + " ".join(tasks))
+    if methods:
+        parts.append("--methods " + " ".join(methods))
+    parts.append(f"--seeds {seeds}")
+    return " ".join(parts) + " && python -m kgrl_min.sweep report results"
+
+
+def _fmt_ci(values) -> str:
+    m, lo, hi = mean_ci(values)
+    if math.isnan(lo):
+        return f"{m:.2f} (1 seed)"
+    return f"{m:.2f} [{lo:.2f}, {hi:.2f}] ({len(values)} seeds)"
+
+
+def _family(task: str) -> str:
+    return "fetch" if task in E.FETCH_FRAMES else "minigrid"
+
+
+def _table_claims(root: Path, name: str, table: dict) -> list[dict]:
+    out, ranked = [], []
+    for (train, test), paper in table.items():
+        fam = _family(train)
+        cid = f"{name}/{train}->{test}"
+        best_name, (best_v, _) = max(((k, v) for k, v in paper.items() if k != "KIAN"),
+                                     key=lambda kv: kv[1][0])
+        claim = (f"Trained on {train}, KIAN's zero-shot mean return on {test} is "
+                 f"{paper['KIAN'][0]:.2f}; the best baseline ({best_name}) has "
+                 f"{best_v:.2f}.")
+        paper_txt = ", ".join(f"{k} {m:.2f}±{s:.2f}" for k, (m, s) in paper.items())
+        exp_task = E.get(name).task(train)
+        ev = next(e for e in exp_task.evals if e.name == test)
+        runs = [r for r in load_runs(root, name, task=train) if test in r["evals"]]
+        by_m: dict[str, list] = {}
+        for r in runs:
+            by_m.setdefault(r["method"], []).append(r)
+        kian = [eval_score(r, test) for r in by_m.get("kian", [])]
+        c = {"id": cid, "experiment": name, "claim": claim, "paper": paper_txt,
+             "ours": None, "verdict": "not yet run", "command": _cmd(name, [train]),
+             "source": None}
+        if ev.blocked:
+            c["ours"] = f"blocked: {ev.blocked}"
+        elif len(kian) >= 2:
+            m, lo, hi = mean_ci(kian)
+            tol = max(hi - m, 0.05)
+            ok = abs(m - paper["KIAN"][0]) <= tol
+            ours = [f"KIAN {_fmt_ci(kian)}"]
+            for meth in BASELINES[fam]:
+                vals = [eval_score(r, test) for r in by_m.get(meth, [])]
+                if vals:
+                    ours.append(f"{PAPER_NAME[meth]} {np.mean(vals):.2f} ({len(vals)})")
+            seeds = _seed_text(r["seed"] for r in runs)
+            c.update(ours="; ".join(ours),
+                     verdict="reproduced" if ok else "not reproduced",
+                     command=_cmd(name, [train], seeds=seeds),
+                     source=curve_source(runs))
+            if all(by_m.get(meth) for meth in (*BASELINES[fam], "kian")):
+                means = {meth: np.mean([eval_score(r, test) for r in by_m[meth]])
+                         for meth in (*BASELINES[fam], "kian")}
+                ranked.append((fam, max(means, key=means.get) == "kian", runs))
+        out.append(c)
+    for fam in ("minigrid", "fetch"):
+        cells = [(tr, te) for tr, te in table if _family(tr) == fam]
+        best = sum(max(table[k], key=lambda r: table[k][r][0]) == "KIAN" for k in cells)
+        mine = [x for x in ranked if x[0] == fam]
+        c = {"id": f"{name}/{fam}/kian-best", "experiment": name,
+             "claim": f"KIAN has the highest mean return in most {fam} cells of "
+                      f"{'Table 1' if name == 'table1' else 'Table 2'}.",
+             "paper": f"KIAN highest in {best} of {len(cells)} cells",
+             "ours": None, "verdict": "not yet run",
+             "command": _cmd(name, sorted({tr for tr, _ in cells})), "source": None}
+        if mine:
+            wins = sum(x[1] for x in mine)
+            runs = [r for x in mine for r in x[2]]
+            c.update(ours=f"KIAN highest in {wins} of {len(mine)} cells run "
+                          f"(of {len(cells)})",
+                     verdict="reproduced" if wins * 2 > len(mine) else "not reproduced",
+                     source=curve_source(runs))
+        out.append(c)
+    return out
+
+
+def _group(runs) -> dict[str, list]:
+    by_m: dict[str, list] = {}
+    for r in runs:
+        by_m.setdefault(r["method"], []).append(r)
+    return by_m
+
+
+def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper) -> dict:
+    c = {"id": cid, "experiment": exp, "claim": claim, "paper": paper, "ours": None,
+         "verdict": "not yet run", "command": _cmd(exp, [task]), "source": None}
+    runs = load_runs(root, exp, task=task)
+    by_m = _group(runs)
+    if len(by_m.get(kian_method, [])) < 2:
+        return c
+    k_auc = [auc(r) for r in by_m[kian_method]]
+    pis, parts = {}, [f"AUC {kian_method} {np.mean(k_auc):.2f}"]
+    for m in others:
+        if len(by_m.get(m, [])) >= 2:
+            pis[m] = prob_improvement(k_auc, [auc(r) for r in by_m[m]])
+            parts.append(f"P({kian_method} > {m}) {pis[m]:.2f}")
+    if not pis:
+        return c
+    med = np.median([frames_to(r, 0.9) for r in by_m[kian_method]])
+    parts.append(f"{kian_method} frames to 0.9 (median) "
+                 f"{'never' if math.isinf(med) else f'{med:,.0f}'}")
+    used = [r for r in runs if r["method"] in (kian_method, *pis)]
+    c.update(ours="; ".join(parts),
+             verdict="reproduced" if min(pis.values()) > 0.5 else "not reproduced",
+             command=_cmd(exp, [task], seeds=_seed_text(r["seed"] for r in used)),
+             source=curve_source(used))
+    return c
+
+
+def claims(results_dir) -> list[dict]:
+    """One dict per claim of the paper's experiments (keys: id, experiment, claim,
+    paper, ours, verdict, command, source); all "not yet run" when nothing is stored."""
+    root = Path(results_dir)
+    out = (_table_claims(root, "table1", E.TABLE1)
+           + _table_claims(root, "table2", E.TABLE2))
+    fig3 = E.get("fig3")
+    bc_parts, bc_ok, bc_runs = [], [], []
+    for t in fig3.tasks:
+        fam = _family(t.label)
+        out.append(_versus_claim(
+            root, "fig3", t.label, "kian", BASELINES[fam], f"fig3/{t.label}",
+            f"On {t.label}, KIAN learns faster (larger area under its learning curve) "
+            f"than {', '.join(BASELINES[fam])}.",
+            "KIAN more sample-efficient than every baseline (Fig. 3, 10 seeds; the "
+            "curves' values are not in the source)"))
+        by_m = _group(load_runs(root, "fig3", task=t.label))
+        if by_m.get("bc"):
+            bc = np.mean([final_return(r) for r in by_m["bc"]])
+            bc_parts.append(f"{t.label} {bc:.2f}")
+            bc_ok.append(bc < 0.9)
+            bc_runs += by_m["bc"]
+    c = {"id": "fig3/bc", "experiment": "fig3", "claim": E.FIGURE_CLAIMS["fig3/bc"] +
+         " (BC's final return below 0.9 on every task)",
+         "paper": "BC fails on every task (Fig. 3)", "ours": None,
+         "verdict": "not yet run", "command": _cmd("fig3", methods=["bc"]),
+         "source": None}
+    if bc_parts:
+        c.update(ours="BC final return: " + ", ".join(bc_parts),
+                 verdict="reproduced" if all(bc_ok) else "not reproduced",
+                 command=_cmd("fig3", methods=["bc"],
+                              seeds=_seed_text(r["seed"] for r in bc_runs)),
+                 source=curve_source(bc_runs))
+    out.append(c)
+    for t in E.get("fig5").tasks:
+        out.append(_versus_claim(
+            root, "fig5", t.label, "kian", ("kian_naive",), f"fig5/{t.label}",
+            f"On {t.label}, KIAN with the modified fusion learns faster than with the "
+            "naive one (kian_naive).", E.FIGURE_CLAIMS["fig5"]))
+    for s, t in zip(E.FIG4_SETUPS, E.get("fig4").tasks):
+        out.append({"id": f"fig4/{s.name}", "experiment": "fig4",
+                    "claim": f"{s.m1} -> {s.m2}: KIAN reusing its M1 keys needs fewer "
+                             "samples on M2 than RL, KoGuN and A2T.",
+                    "paper": E.FIGURE_CLAIMS["fig4"], "ours": f"blocked: {t.blocked}",
+                    "verdict": "not yet run", "command": _cmd("fig4", [t.label]),
+                    "source": None})
+    out.append(_appf_claim(root))
+    return out
+
+
+def _appf_claim(root: Path) -> dict:
+    c = {"id": "appF/Unlock", "experiment": "appF",
+         "claim": "With 2+2 and 2+4 irrelevant programs, KIAN's final return on Unlock "
+                  "stays within 0.1 of that with the 2 relevant ones, with a std over "
+                  "seeds of at most 0.1.",
+         "paper": E.FIGURE_CLAIMS["appF"], "ours": None, "verdict": "not yet run",
+         "command": _cmd("appF", methods=["ppo", "kian"]), "source": None}
+    finals, used = {}, []
+    for label in ("Unlock", "Unlock-2+2", "Unlock-2+4"):
+        runs = load_runs(root, "appF", task=label, method="kian")
+        if len(runs) >= 2:
+            finals[label] = [final_return(r) for r in runs]
+            used += runs
+    if len(finals) == 3:
+        base = np.mean(finals["Unlock"])
+        ok = all(abs(np.mean(v) - base) <= 0.1 and np.std(v, ddof=1) <= 0.1
+                 for v in finals.values())
+        c.update(ours="; ".join(f"{k}: {_fmt_ci(v)}" for k, v in finals.items()),
+                 verdict="reproduced" if ok else "not reproduced",
+                 command=_cmd("appF", methods=["ppo", "kian"],
+                              seeds=_seed_text(r["seed"] for r in used)),
+                 source=curve_source(used))
+    return c
