@@ -1,0 +1,553 @@
+"""Run the paper's experiments: ``python -m kgrl_min.sweep run|status|report``.
+
+``run EXPERIMENT --out DIR [--seeds 0-9] [--methods ...] [--tasks ...]
+[--backend local|ray] [--jobs N] [--address ADDR]`` runs every cell of an experiment of
+:mod:`kgrl_min.experiments` that is not done yet. One cell = one training
+(``python -m kgrl_min.train``) plus the evaluations that reuse its agent
+(``python -m kgrl_min.evaluate``), each in its own process with one torch thread,
+written to ``DIR/<home>/<task>/<method>/seed_<s>/``:
+
+* ``config.json``, ``metrics.csv``, ``model.safetensors``: the trainer's files;
+* ``eval_<name>.json``: the evaluation's JSON (its last stdout line);
+* ``provenance.json``: git commit, every command, package versions, machine, wall
+  times, frames/s;
+* ``status.json``: the runner's state of the run (done / running / failed /
+  interrupted) and, for a failure, the error.
+
+It is idempotent: finished runs are skipped, and a rerun runs only what is missing
+(evaluations another experiment added included). While training, the trainer writes to
+``seed_<s>/_train/``; an interrupted run resumes from its saved agent when the trainer
+has ``--resume`` and restarts from scratch otherwise. A failed run is recorded with its
+error and does not stop the others. SIGTERM or Ctrl-C stops the sweep: running trainings
+save their agent and are marked interrupted.
+
+Backends: ``local`` keeps ``--jobs`` runs going at once (default: the core count);
+``ray`` submits every run as a Ray task with ``num_cpus=1`` to the cluster at
+``--address`` (or to a new local Ray instance), and the files come back to ``DIR``.
+Ray is optional (``pip install -r requirements-ray.txt``).
+
+``status DIR`` counts done / running / failed / interrupted / missing / blocked runs per
+experiment; ``report DIR`` writes ``DIR/REPORT.md`` and figures
+(:mod:`kgrl_min.report`).
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import datetime as dt
+import json
+import os
+import platform
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from . import experiments as E
+
+REPO = Path(__file__).resolve().parent.parent
+TRAIN_DIR = "_train"
+PACKAGES = ("torch", "numpy", "gymnasium", "minigrid", "gymnasium-robotics", "mujoco",
+            "scipy")
+STATES = ("done", "running", "failed", "interrupted", "missing", "blocked")
+
+
+def now() -> str:
+    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_json(path: Path, data) -> None:
+    atomic_write(path, json.dumps(data, indent=2) + "\n")
+
+
+def read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+# --- what the driver knows once: code version, packages ------------------------------
+def git_info(repo: Path = REPO) -> dict:
+    def git(*args):
+        r = subprocess.run(["git", "-C", str(repo), *args], capture_output=True,
+                           text=True)
+        return r.stdout.strip() if r.returncode == 0 else None
+
+    status = git("status", "--porcelain", "--", ".", ":(exclude)results")
+    return {"commit": git("rev-parse", "HEAD"), "dirty": bool(status)}
+
+
+def package_versions() -> dict:
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def machine_info() -> dict:
+    return {"host": socket.gethostname(), "platform": platform.platform(),
+            "cpus": os.cpu_count(), "processor": platform.processor() or None}
+
+
+# --- running one cell (in any process: the driver's pool or a Ray worker) ------------
+class Stopper:
+    """Child processes of this process's runs, so that a stop reaches all of them."""
+
+    def __init__(self):
+        self.stopping = threading.Event()
+        self._lock = threading.Lock()
+        self._procs: set[subprocess.Popen] = set()
+
+    def run(self, argv, cwd, env) -> tuple[int, str, str, float]:
+        start = time.perf_counter()
+        with self._lock:
+            if self.stopping.is_set():
+                return 130, "", "stopped before start", 0.0
+            proc = subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True)
+            self._procs.add(proc)
+        try:
+            out, err = proc.communicate()
+        finally:
+            with self._lock:
+                self._procs.discard(proc)
+        return proc.returncode, out, err, time.perf_counter() - start
+
+    def stop(self) -> None:
+        with self._lock:
+            self.stopping.set()
+            for p in self._procs:
+                if p.poll() is None:
+                    # the trainer saves its agent and exits 130
+                    p.send_signal(signal.SIGTERM)
+
+
+STOPPER = Stopper()
+_HELP_CACHE: dict[str, str] = {}
+
+
+def train_help(python: str, code_dir: str, env) -> str:
+    if python not in _HELP_CACHE:
+        r = subprocess.run([python, "-m", "kgrl_min.train", "--help"], cwd=code_dir,
+                           env=env, capture_output=True, text=True)
+        _HELP_CACHE[python] = r.stdout
+    return _HELP_CACHE[python]
+
+
+def _child_env(code_dir: str) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = code_dir + os.pathsep + env.get("PYTHONPATH", "")
+    # one thread per process for every library that might start more
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        env[var] = "1"
+    return env
+
+
+def _tail(text: str, n: int = 2000) -> str:
+    return text[-n:].strip()
+
+
+def _last_json(stdout: str):
+    for line in reversed(stdout.strip().splitlines()):
+        try:
+            return json.loads(line)
+        except ValueError:
+            continue
+    return None
+
+
+def _short(argv: list[str], python: str) -> str:
+    """The command as a user would type it: ``python``, paths relative to the cwd."""
+    import shlex
+
+    cwd = os.getcwd() + os.sep
+    return " ".join("python" if a == python else shlex.quote(a.removeprefix(cwd))
+                    for a in argv)
+
+
+def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
+             python: str | None = None) -> dict:
+    """Train (unless done) and evaluate one cell into ``run_dir``; returns status.json.
+
+    ``cell``: :class:`kgrl_min.experiments.Cell` as a dict (``asdict``); ``info``: what
+    the driver recorded once (git commit, package versions, the sweep's command)."""
+    c = E.Cell(**{**cell, "evals": tuple(E.Eval(**e) for e in cell["evals"])})
+    run = Path(run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    python = python or sys.executable
+    code_dir = code_dir or str(REPO)
+    env = _child_env(code_dir)
+    prov = read_json(run / "provenance.json") or {
+        "experiment": c.home, "cell": {k: v for k, v in cell.items() if k != "evals"},
+        "steps": []}
+    prov.setdefault("requested_by", [])
+    if c.experiment not in prov["requested_by"]:
+        prov["requested_by"].append(c.experiment)
+    prov.update({k: info[k] for k in ("commit", "dirty", "versions", "sweep_command")
+                 if k in info})
+    prov["machine"] = machine_info()
+    status = {"state": "running", "pid": os.getpid(), "host": socket.gethostname(),
+              "started": now(), "error": None}
+    write_json(run / "status.json", status)
+
+    def step(kind, argv):
+        started = now()
+        rc, out, err, wall = STOPPER.run(argv, code_dir, env)
+        prov["steps"].append({"kind": kind, "command": _short(argv, python), "rc": rc,
+                              "started": started, "wall_s": round(wall, 2)})
+        return rc, out, err, wall
+
+    def finish(state, error=None):
+        status.update(state=state, error=error, finished=now())
+        prov["finished"] = status["finished"]
+        write_json(run / "provenance.json", prov)
+        write_json(run / "status.json", status)
+        return status
+
+    from .report import training_done
+
+    if not training_done(run):
+        tdir = run / TRAIN_DIR
+        resumable = ((tdir / "model.safetensors").exists()
+                     and (tdir / "config.json").exists())
+        argv = [python, "-m", "kgrl_min.train", *c.train_argv(str(tdir))]
+        rc = None
+        if resumable and "--resume" in train_help(python, code_dir, env):
+            i = argv.index("--out")
+            rc, out, err, wall = step("train-resume",
+                                      argv[:i] + ["--resume", str(tdir)] + argv[i + 2:])
+        if rc not in (0, 130):
+            if tdir.exists():  # nothing to resume from: start again from scratch
+                shutil.rmtree(tdir)
+            rc, out, err, wall = step("train", argv)
+        if rc == 130 or STOPPER.stopping.is_set():
+            return finish("interrupted", "stopped; rerun to continue")
+        if rc != 0:
+            return finish("failed", f"train exited {rc}: {_tail(err)}")
+        for f in tdir.iterdir():
+            os.replace(f, run / f.name)
+        tdir.rmdir()
+        result = _last_json(out) or {}
+        frames = int(result.get("frames", c.frames))
+        prov["train"] = {"frames": frames, "wall_s": round(wall, 2),
+                         "frames_per_s": round(frames / wall, 1) if wall else None,
+                         "result": result}
+    errors = []
+    for ev in c.runnable_evals():
+        path = run / f"eval_{ev.name}.json"
+        if path.exists():
+            continue
+        argv = [python, "-m", "kgrl_min.evaluate", *c.eval_argv(ev, str(run))]
+        rc, out, err, _ = step(f"eval_{ev.name}", argv)
+        if STOPPER.stopping.is_set():
+            return finish("interrupted", "stopped; rerun to continue")
+        data = _last_json(out) if rc == 0 else None
+        if data is None:
+            errors.append(f"eval {ev.name} exited {rc}: {_tail(err, 600)}")
+            continue
+        write_json(path, data)
+    if errors:
+        return finish("failed", "; ".join(errors))
+    return finish("done")
+
+
+def _ray_task(cell, files, info):
+    """Ray worker side: the run in a temporary folder, its files sent back as bytes."""
+    code_dir = str(REPO) if (REPO / "kgrl_min").is_dir() else os.getcwd()
+    with tempfile.TemporaryDirectory() as tmp:
+        run = Path(tmp) / "run"
+        for rel, data in files.items():
+            (run / rel).parent.mkdir(parents=True, exist_ok=True)
+            (run / rel).write_bytes(data)
+        try:
+            status = run_cell(cell, str(run), info, code_dir=code_dir)
+        except KeyboardInterrupt:  # ray.cancel: stop the trainer too (it saves, exits)
+            STOPPER.stop()
+            raise
+        back = {str(p.relative_to(run)): p.read_bytes()
+                for p in run.rglob("*") if p.is_file()}
+    return status, back
+
+
+# --- the driver ----------------------------------------------------------------------
+def cell_state(out: Path, cell: E.Cell) -> str:
+    """This experiment's view of a cell: done needs the training and its evaluations."""
+    from .report import training_done
+
+    if cell.blocked:
+        return "blocked"
+    run = out / cell.rel_dir
+    st = read_json(run / "status.json") or {}
+    state = st.get("state", "missing")
+    if state == "running":
+        alive = st.get("host") != socket.gethostname() or _pid_alive(st.get("pid"))
+        return "running" if alive else "interrupted"
+    if training_done(run) and all((run / f"eval_{e.name}.json").exists()
+                                  for e in cell.runnable_evals()):
+        return "done"
+    if state == "done":  # trained, but this experiment asks for more evaluations
+        return "missing"
+    return state
+
+
+def _pid_alive(pid) -> bool:
+    try:
+        os.kill(int(pid), 0)
+    except (TypeError, ValueError, ProcessLookupError):
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _cell_dict(cell: E.Cell) -> dict:
+    return asdict(cell)
+
+
+def run_cells(cells: list[E.Cell], out: Path, backend: str = "local",
+              jobs: int | None = None, address: str | None = None,
+              command: str | None = None, log=print) -> dict[str, int]:
+    """Run every cell that is not done; returns counts of the final states."""
+    out.mkdir(parents=True, exist_ok=True)
+    info = {**git_info(), "versions": package_versions(), "sweep_command": command}
+    todo, counts = [], {s: 0 for s in STATES}
+    seen = set()
+    for c in cells:
+        if c.key in seen:
+            continue
+        seen.add(c.key)
+        state = cell_state(out, c)
+        if state in ("done", "blocked", "running"):
+            counts[state] += 1
+            if state == "running":
+                log(f"skip {c.rel_dir}: running elsewhere")
+        else:
+            todo.append(c)
+    log(f"{len(todo)} runs to do, {counts['done']} done, {counts['blocked']} blocked")
+    if not todo:
+        return counts
+    STOPPER.stopping.clear()
+    previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+    if threading.current_thread() is threading.main_thread():
+        for s in previous:
+            signal.signal(s, lambda *_: STOPPER.stop())
+    try:
+        if backend == "ray":
+            results = _run_ray(todo, out, info, address, log)
+        else:
+            results = _run_local(todo, out, info, jobs or os.cpu_count() or 1, log)
+    finally:
+        if threading.current_thread() is threading.main_thread():
+            for s, h in previous.items():
+                signal.signal(s, h)
+    for c, st in results:
+        counts[st["state"]] += 1
+    return counts
+
+
+def _report_one(log, c: E.Cell, st: dict) -> None:
+    msg = f"{st['state']:11s} {c.rel_dir}"
+    if st.get("error"):
+        msg += f": {st['error'].splitlines()[-1][:200]}"
+    log(msg)
+
+
+def _run_local(todo, out, info, jobs, log):
+    results = []
+    with cf.ThreadPoolExecutor(max_workers=jobs) as pool:
+        futs = {pool.submit(run_cell, _cell_dict(c), str(out / c.rel_dir), info): c
+                for c in todo}
+        for f in cf.as_completed(futs):
+            c = futs[f]
+            try:
+                st = f.result()
+            except Exception as exc:  # a bug of the runner itself: record, go on
+                st = {"state": "failed", "error": f"runner: {exc!r}"}
+                write_json(out / c.rel_dir / "status.json", st)
+            results.append((c, st))
+            _report_one(log, c, st)
+    return results
+
+
+def _run_ray(todo, out, info, address, log):
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit("error: --backend ray needs Ray: "
+                         "pip install -r requirements-ray.txt") from None
+    init = {"include_dashboard": False, "log_to_driver": False}
+    if address:
+        # a remote cluster gets this checkout as its working dir (results stay here)
+        init["runtime_env"] = {"working_dir": str(REPO), "excludes": [
+            ".git", ".venv", "node_modules", "build", "results", "runs"]}
+        ray.init(address=address, **init)
+    else:
+        ray.init(num_cpus=os.cpu_count(), **init)
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
+    pending, results = {}, []
+    try:
+        for c in todo:
+            run = out / c.rel_dir
+            files = {str(p.relative_to(run)): p.read_bytes()
+                     for p in run.rglob("*") if p.is_file()} if run.exists() else {}
+            run.mkdir(parents=True, exist_ok=True)
+            write_json(run / "status.json", {"state": "running", "pid": os.getpid(),
+                                             "host": socket.gethostname(),
+                                             "backend": "ray", "started": now()})
+            pending[task.remote(_cell_dict(c), files, info)] = c
+        while pending:
+            if STOPPER.stopping.is_set():
+                for ref in pending:
+                    ray.cancel(ref)  # KeyboardInterrupt in the worker (_ray_task)
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+            for ref in ready:
+                c = pending.pop(ref)
+                run = out / c.rel_dir
+                try:
+                    st, back = ray.get(ref)
+                    for rel, data in back.items():
+                        (run / rel).parent.mkdir(parents=True, exist_ok=True)
+                        (run / rel).write_bytes(data)
+                    stale = run / TRAIN_DIR  # the worker moved its training files up
+                    if stale.exists() and not any(k.startswith(TRAIN_DIR)
+                                                  for k in back):
+                        shutil.rmtree(stale)
+                except Exception as exc:  # the task died (or was cancelled)
+                    state = "interrupted" if STOPPER.stopping.is_set() else "failed"
+                    st = {"state": state, "error": f"ray: {exc!r}"[:2000]}
+                    write_json(run / "status.json", st)
+                results.append((c, st))
+                _report_one(log, c, st)
+    finally:
+        ray.shutdown()
+    return results
+
+
+# --- status --------------------------------------------------------------------------
+def status(out: Path) -> dict:
+    """Per experiment: state -> count over its cells (its seeds and seeds on disk)."""
+    table = {}
+    for name, exp in E.EXPERIMENTS.items():
+        cells = []
+        for c in E.cells(exp):
+            cells.append(c)
+        extra = set()
+        for c in cells:
+            d = out / c.home / c.task / c.method
+            for s in d.glob("seed_*") if d.is_dir() else ():
+                seed = int(s.name.split("_", 1)[1])
+                if seed not in exp.seeds:
+                    extra.add((c.task, c.method, seed))
+        base = {(c.task, c.method): c for c in cells}
+        for task, method, seed in sorted(extra):
+            c = base[(task, method)]
+            cells.append(E.Cell(**{**asdict(c), "seed": seed,
+                                   "evals": c.evals}))
+        counts = {s: 0 for s in STATES}
+        failed = []
+        for c in cells:
+            st = cell_state(out, c)
+            counts[st] += 1
+            if st == "failed":
+                st_file = read_json(out / c.rel_dir / "status.json") or {}
+                err = (st_file.get("error") or "").strip()
+                last = err.splitlines()[-1][:160] if err else ""
+                failed.append(f"{c.rel_dir}: {last}")
+        table[name] = {"counts": counts, "failed": failed}
+    return table
+
+
+def print_status(out: Path) -> dict:
+    table = status(out)
+    print(f"{'experiment':10s} " + " ".join(f"{s:>11s}" for s in STATES))
+    for name, row in table.items():
+        print(f"{name:10s} " + " ".join(f"{row['counts'][s]:>11d}" for s in STATES))
+        for f in row["failed"]:
+            print(f"  failed: {f}")
+    print(json.dumps({k: v["counts"] for k, v in table.items()}))
+    return table
+
+
+# --- CLI -----------------------------------------------------------------------------
+def _names(values):
+    """``--methods a b`` and ``--methods a,b`` alike."""
+    if not values:
+        return None
+    return [n for v in values for n in v.split(",") if n]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m kgrl_min.sweep",
+                                description="Run, track and report the paper's "
+                                            "experiments.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run the cells of an experiment that are not done")
+    r.add_argument("experiment", help=f"one of {', '.join(E.EXPERIMENTS)}")
+    r.add_argument("--out", required=True, type=Path,
+                   help="results folder, e.g. results")
+    r.add_argument("--seeds", default=None, help="e.g. 0-9 or 0,2,5-7 (default: the "
+                                                 "experiment's, the paper's 0-9)")
+    r.add_argument("--methods", nargs="+", default=None)
+    r.add_argument("--tasks", nargs="+", default=None)
+    r.add_argument("--backend", choices=("local", "ray"), default="local")
+    r.add_argument("--jobs", type=int, default=None,
+                   help="local backend: runs at once (default: the core count)")
+    r.add_argument("--address", default=None,
+                   help="ray backend: a running cluster's address (default: a new "
+                        "local instance)")
+    s = sub.add_parser("status", help="done / running / failed / missing runs")
+    s.add_argument("out", type=Path)
+    rep = sub.add_parser("report", help="write DIR/REPORT.md and figures")
+    rep.add_argument("out", type=Path)
+    return p
+
+
+def main(argv=None) -> int:
+    p = build_parser()
+    args = p.parse_args(argv)
+    if args.cmd == "status":
+        print_status(args.out)
+        return 0
+    if args.cmd == "report":
+        from .report import write_report
+
+        path = write_report(args.out)
+        print(json.dumps({"report": str(path)}))
+        return 0
+    try:
+        exp = E.get(args.experiment)
+        seeds = E.parse_seeds(args.seeds) if args.seeds else None
+        cells = E.cells(exp, seeds, _names(args.methods), _names(args.tasks))
+    except (KeyError, ValueError) as exc:
+        p.error(str(exc).strip("'\""))
+    if args.jobs is not None and args.jobs < 1:
+        p.error("--jobs must be at least 1")
+    if args.address and args.backend != "ray":
+        p.error("--address needs --backend ray")
+    given = argv if argv is not None else sys.argv[1:]
+    command = "python -m kgrl_min.sweep " + " ".join(given)
+    counts = run_cells(cells, args.out, args.backend, args.jobs, args.address, command)
+    print(json.dumps(counts))
+    return 0 if counts["failed"] == 0 and counts["interrupted"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
