@@ -427,22 +427,23 @@ phase_means = {}
 for p, label in enumerate(PHASE_NAMES):
     if (phase == p).any():
         phase_means[p] = dict(zip(names, W_all[phase == p].mean(0)))
-        print(
-            f"{label:15} ({int((phase == p).sum()):4} steps): mean weights "
-            + ", ".join(f"{n} {w:.2f}" for n, w in phase_means[p].items())
-        )
-# a phase mean says something once the agent has spent a few dozen steps in every phase
+        print(f"{label:15} ({int((phase == p).sum()):4} steps): mean weights\n    "
+              + ", ".join(f"{n} {w:.2f}" for n, w in phase_means[p].items()))
+# The claims are about a trained KIAN: they need the training of the comparison above
+# (40K frames) and a few dozen played steps in every phase for the phase means.
 steps_per_phase = min(int((phase == p).sum()) for p in range(3))
+trained = hist[-1]["frames"] if steps_per_phase >= 30 else 0
+UNIT = "frames of training (and 30+ played steps in every phase)"
 claims.check(
     "once the door is open, the goal rule gains weight",
     lambda: phase_means[2]["go_to_the_goal"]
     > max(phase_means[0]["go_to_the_goal"], phase_means[1]["go_to_the_goal"]),
-    have=steps_per_phase, need=30, unit="steps in every phase",
+    have=trained, need=40_960, unit=UNIT,
 )
 claims.check(
     "once the door is open, the door rule loses weight",
     lambda: phase_means[2]["open_the_door"] < phase_means[1]["open_the_door"],
-    have=steps_per_phase, need=30, unit="steps in every phase",
+    have=trained, need=40_960, unit=UNIT,
 )
 
 # %%

@@ -69,7 +69,10 @@ from kgrl_min.sac import (
     train,
 )
 
+from kgrl_min.plotting import book_style, show, width
+
 torch.set_num_threads(1)
+book_style()
 print("budget:", BUDGET)
 
 
@@ -172,7 +175,7 @@ def w1_star(var1, var2, delta2):
     return float(np.clip(0.5 + (var1 - var2) / (2 * delta2), 0.0, 1.0))
 
 
-fig, axes = plt.subplots(1, 2, figsize=(11, 4.0))
+fig, axes = plt.subplots(2, 1, figsize=(width(), 6.4), sharex=True)
 argmax = {}
 for (label, v1, v2, d2), color in zip(CASES, ["tab:red", "tab:blue", "tab:gray"]):
     var_curve = mixture_variance(W1, v1, v2, d2)
@@ -195,17 +198,13 @@ for (label, v1, v2, d2), color in zip(CASES, ["tab:red", "tab:blue", "tab:gray"]
     axes[0].plot(ws, mixture_variance(ws, v1, v2, d2), "o", color=color)
     axes[1].plot(W1[::5], ent_curve, color=color)
     axes[1].plot(argmax[label][1], ent_curve.max(), "o", color=color)
-axes[0].set_title(
-    "variance of the mixture (4); dot: closed-form maximiser", fontsize=10
-)
-axes[1].set_title(
-    "entropy of the mixture (4) (quadrature); dot: grid maximiser", fontsize=10
-)
-for ax in axes:
-    ax.set_xlabel("weight $\\hat w_1$ of policy 1")
-fig.legend(*axes[0].get_legend_handles_labels(), fontsize=8, loc="lower center", ncol=3)
-fig.tight_layout(rect=(0, 0.1, 1, 1))
-plt.show()
+axes[0].set_title("variance of the mixture (4); dot: closed-form maximiser")
+axes[1].set_title("entropy of the mixture (4) (quadrature); dot: grid maximiser")
+axes[1].set_xlabel("weight $\\hat w_1$ of policy 1")
+axes[0].legend(loc="best")
+show(fig, "Variance and entropy of the two-Gaussian mixture (4) as functions of the "
+     "weight of policy 1, for three settings (exact formula and quadrature, no "
+     "training; the same at every budget).")
 
 for label, (v_arg, h_arg, ws) in argmax.items():
     print(
@@ -258,7 +257,7 @@ geometric = delta[0] * (1 + 4 * eta * w1 * (1 - w1)) ** np.arange(steps + 1)
 np.testing.assert_allclose(delta, geometric, rtol=1e-10)
 assert np.all(np.diff(trace_h) > 0)  # the entropy rises all the way, too
 
-fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
+fig, axes = plt.subplots(2, 1, figsize=(width(), 6.0))
 xs = np.linspace(-6, 8, 1401)
 for k, shade in zip([0, 20, 40, 60], [0.35, 0.55, 0.75, 1.0]):
     axes[0].plot(
@@ -269,10 +268,9 @@ for k, shade in zip([0, 20, 40, 60], [0.35, 0.55, 0.75, 1.0]):
     )
 axes[0].set_title(
     f"the mixture (4) during variance ascent ($\\hat w_1$={w1}, $\\sigma_1^2$={v1}, $\\sigma_2^2$={v2})",
-    fontsize=10,
-)
+    )
 axes[0].set_xlabel("action $a$")
-axes[0].legend(fontsize=8)
+axes[0].legend()
 ts = np.arange(steps + 1)
 axes[1].plot(
     ts, delta, "o", ms=3, color="tab:red", label="$\\mu_2-\\mu_1$ (autograd ascent)"
@@ -286,10 +284,11 @@ axes[1].plot(
 )
 axes[1].set_xlabel("ascent step $k$")
 axes[1].set_yscale("log")
-axes[1].legend(fontsize=8)
-axes[1].set_title("the distance between the means grows geometrically", fontsize=10)
-fig.tight_layout()
-plt.show()
+axes[1].legend()
+axes[1].set_title("the distance between the means grows geometrically")
+show(fig, "The mixture (4) during gradient ascent on its variance with the weights and "
+     "variances fixed (top), and the distance between the means (bottom), which grows "
+     "geometrically (exact computation, no training; the same at every budget).")
 print(
     f"distance {delta[0]:.2f} -> {delta[-1]:.2f} in {steps} steps; entropy {trace_h[0]:.3f} -> {trace_h[-1]:.3f} nats"
 )
@@ -410,7 +409,7 @@ assert (round(p8, 3), round(p10, 3), round(p9, 3)) == (1.835, 0.239, 0.208)
 assert p8 > 7 * p10  # the claimed lower bound fails by a factor of 7.7
 
 xs = np.linspace(-3.5, 3.5, 2001)
-fig, ax = plt.subplots(figsize=(9, 3.6))
+fig, ax = plt.subplots(figsize=(width(), 3.8))
 ax.plot(xs, mixture_pdf(xs, W, MU, SIG**2), color="k", label="exact mixture (9)")
 ax.plot(
     xs,
@@ -441,18 +440,17 @@ for val, txt, dy in (
         (A_T, val),
         xytext=(-70, dy),
         textcoords="offset points",
-        fontsize=8,
         va="center",
     )
 ax.set_xlabel("action $a$")
 ax.set_ylabel("probability density")
 ax.set_title(
     "Prop. 4.4's counterexample: $\\mu_{in}=0$, $g_1=N(0.05, 0.1^2)$, $g_2=N(-1, 1)$, $\\hat w=(.2, .4, .4)$",
-    fontsize=10,
-)
-ax.legend(fontsize=8, loc="upper right")
-fig.tight_layout()
-plt.show()
+    )
+ax.legend(loc="upper right")
+show(fig, "Prop. 4.4's counterexample: the exact mixture density (9), the uniform "
+     "mixture (10) and KIAN's (8) as a function of the inner sample (exact "
+     "computation, no training; the same at every budget).")
 
 # %% [markdown]
 # The red curve is not a density in $a$ at all: (8) gives the same number whichever policy was
@@ -507,7 +505,7 @@ assert np.ptp(entropy_est) == 0.0
 # the exact mixture's entropy: grows
 assert np.all(np.diff(exact_h) > 0)
 
-fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
+fig, axes = plt.subplots(2, 1, figsize=(width(), 6.0))
 axes[0].plot(
     deltas,
     sampled_var,
@@ -535,8 +533,8 @@ axes[0].axhline(
     ls="--",
     label="Prop. 4.5's surrogate (10): $\\frac{\\pi}{6}(\\hat w_1\\sigma_1^2+\\hat w_2\\sigma_2^2)$",
 )
-axes[0].set_title("variance", fontsize=10)
-axes[0].legend(fontsize=7)
+axes[0].set_title("variance")
+axes[0].legend()
 axes[1].plot(
     deltas, exact_h, color="k", label="entropy of the exact mixture (quadrature)"
 )
@@ -547,15 +545,16 @@ axes[1].plot(
     color="tab:red",
     label="KIAN's estimate $-\\mathbb{E}\\log\\pi$, eq. (8)",
 )
-axes[1].set_title("entropy (nats)", fontsize=10)
-axes[1].legend(fontsize=7)
+axes[1].set_title("entropy (nats)")
+axes[1].legend()
 for ax in axes:
     ax.set_xlabel("distance between the means $\\Delta$")
 fig.suptitle(
-    f"two policies, $\\hat w_1$={w1}, $\\sigma_1$={s1}, $\\sigma_2$={s2}", fontsize=10
+    f"two policies, $\\hat w_1$={w1}, $\\sigma_1$={s1}, $\\sigma_2$={s2}"
 )
-fig.tight_layout()
-plt.show()
+show(fig, f"Variance (top) and entropy (bottom) of KIAN's approximate probability (8) "
+     f"and of the exact mixture (9) for two policies, $\\hat w_1$={w1}, "
+     f"$\\sigma_1$={s1}, $\\sigma_2$={s2} (numerical integration, no training).")
 
 # %% [markdown]
 # **What (8) does not fix.** (8) removes the knowledge means from the entropy estimate, but not
@@ -569,7 +568,7 @@ plt.show()
 
 # %%
 s_g = KNOWLEDGE_STD
-fig, ax = plt.subplots(figsize=(6.5, 3.2))
+fig, ax = plt.subplots(figsize=(width(0.9), 3.2))
 W_IN = np.linspace(0.0, 1.0, 101)
 for s_in, color in zip([1.0, 0.25, 0.1], ["tab:red", "tab:orange", "tab:blue"]):
     # inner samples, mu_in = 0 (the knowledge mean does not matter)
@@ -601,11 +600,11 @@ for s_in, color in zip([1.0, 0.25, 0.1], ["tab:red", "tab:orange", "tab:blue"]):
 ax.set_xlabel("weight of the inner policy $\\hat w_{in}$")
 ax.set_ylabel("$-\\mathbb{E}\\log\\pi$ from (8) (nats)")
 ax.set_title(
-    f"KIAN's entropy estimate over the weights, knowledge std {s_g:.3f}", fontsize=10
+    f"KIAN's entropy estimate over the weights, knowledge std {s_g:.3f}"
 )
-ax.legend(fontsize=8)
-fig.tight_layout()
-plt.show()
+ax.legend()
+show(fig, f"KIAN's entropy estimate from (8) over the weights, knowledge std "
+     f"{s_g:.3f} (exact computation, no training; the same at every budget).")
 
 # %% [markdown]
 # ## Choosing one policy: the straight-through Gumbel-softmax
@@ -655,7 +654,7 @@ print(
 # %%
 N_DRAWS = 20_000
 WEIGHTS = [[0.6, 0.25, 0.1, 0.05], [0.25, 0.25, 0.25, 0.25], [0.97, 0.01, 0.01, 0.01]]
-fig, axes = plt.subplots(1, 3, figsize=(11, 3), sharey=True)
+fig, axes = plt.subplots(1, 3, figsize=(width(), 2.9), sharey=True)
 gen = torch.Generator().manual_seed(0)
 for ax, wv in zip(axes, WEIGHTS):
     wv = torch.tensor(wv)
@@ -667,10 +666,11 @@ for ax, wv in zip(axes, WEIGHTS):
     ax.bar(idx - 0.2, wv, 0.4, color="lightgray", label="weight $\\hat w_e$")
     ax.bar(idx + 0.2, freq, 0.4, yerr=2 * se, color="tab:red", label="frequency chosen")
     ax.set_xticks(idx, ["in", "$g_1$", "$g_2$", "$g_3$"])
-    ax.set_title(f"$\\hat w$ = {wv.tolist()}", fontsize=9)
-axes[0].legend(fontsize=8)
-fig.tight_layout()
-plt.show()
+    ax.set_title("$\\hat w$ = (" + ", ".join(f"{x:.2g}" for x in wv.tolist()) + ")")
+axes[0].legend()
+show(fig, f"How often the straight-through Gumbel-softmax chooses each policy in "
+     f"{N_DRAWS:,} draws, against the weights, with 2 standard errors (sampling, no "
+     "training; the same at every budget).")
 
 # %% [markdown]
 # ## KIAN's continuous actor, assembled

@@ -63,7 +63,8 @@ counts = Counter(c["verdict"] for c in claims)
 assert claims, "the paper's experiments define at least one claim"
 assert set(counts) <= set(VERDICTS), counts
 for c in claims:
-    assert (c["ours"] is None) == (c["verdict"] == "not yet run"), c["id"]
+    # a verdict other than "not yet run" always comes with our measurement
+    assert c["verdict"] == "not yet run" or c["ours"] is not None, c["id"]
     assert c["command"].startswith("python -m kgrl_min."), c["command"]
 print(f"{len(claims)} claims: " + ", ".join(f"{counts[v]} {v}" for v in VERDICTS))
 
