@@ -51,7 +51,12 @@ from kgrl_min.sac import (
     train,
 )
 
+from kgrl_min.claims import Claims
+from kgrl_min.plotting import book_style, show, width
+
 torch.set_num_threads(1)
+book_style()
+claims = Claims()
 print("budget:", BUDGET)
 ENV_ID = "FetchReach-v4"
 kset = knowledge_for(ENV_ID)
@@ -144,7 +149,8 @@ bc = make_continuous_actor(
 bc_ret, bc_succ = evaluate_policy(bc, kset, ENV_ID, bc_episodes, seed=123)
 envs.close()
 print(
-    f"knowledge alone on {ENV_ID}: success {bc_succ.mean():.2f} over {bc_episodes} episodes, mean return {bc_ret.mean():.1f}"
+    f"knowledge alone on {ENV_ID}: success {bc_succ.mean():.2f} over {bc_episodes} "
+    f"episodes, mean return {bc_ret.mean():.1f}"
 )
 assert bc_ret.shape == bc_succ.shape == (bc_episodes,) and set(np.unique(bc_succ)) <= {
     0.0,
@@ -164,9 +170,10 @@ assert bc_ret.shape == bc_succ.shape == (bc_episodes,) and set(np.unique(bc_succ
 # buffer $10^6$, one gradient step per env step after 1,000 random steps, automatic $\alpha$)
 # rather than the paper's App. B settings (3 x 512, batch 2048, learning rate $5\cdot10^{-4}$),
 # which run at about 2.6 env steps/s on a CPU core. Every 1,000 steps training pauses for a
-# greedy evaluation on 10 episodes. The `smoke` budget runs 300 steps with smaller networks
-# (3 x 64, batch 64), only to check the plumbing; the `paper` budget is the paper's FetchPush setting (1M steps, 10 seeds), days on
-# a CPU.
+# greedy evaluation on 10 episodes. The `tutorial` budget trains each method for 8,000 steps;
+# the `smoke` budget runs 300 steps with smaller networks (3 x 64, batch 64), only to check the
+# plumbing; the `paper` budget is the paper's FetchPush setting (1M steps, 10 seeds), days on a
+# CPU. The two methods train side by side in two processes when the machine has two cores.
 
 # %%
 PLAN = {
@@ -185,7 +192,7 @@ PLAN = {
     ),
     "tutorial": dict(
         env=ENV_ID,
-        frames=10_000,
+        frames=8_000,
         seeds=[0],
         preset="tutorial",
         overrides=dict(eval_every=1000, eval_episodes=10),
@@ -201,22 +208,39 @@ PLAN = {
 METHODS = ["sac", "kian"]
 print(PLAN)
 
-histories, agents, walls = {}, {}, {}
-for method in METHODS:
-    for seed in PLAN["seeds"]:
-        cfg = preset_config(PLAN["preset"], PLAN["env"], method, **PLAN["overrides"])
-        t = time.perf_counter()
-        agent, hist, run_kset = train(
-            PLAN["env"], method, PLAN["frames"], seed=seed, cfg=cfg, progress=False
-        )
-        walls[(method, seed)] = time.perf_counter() - t
-        histories[(method, seed)], agents[(method, seed)] = hist, agent
-        last = hist[-1]
-        print(
-            f"{method:5} seed {seed}: {last['frames']} steps in {walls[(method, seed)]:.0f} s "
-            f"({last['fps']:.0f} steps/s), final greedy success {last['eval_success_rate']:.2f}, "
-            f"first >= 0.9 at {first_frames_at(hist)}"
-        )
+import multiprocessing as mp
+import os
+from concurrent.futures import ProcessPoolExecutor
+
+
+def run(method, seed):
+    """One SAC-family run in its own process: its history, actor and knowledge set."""
+    torch.set_num_threads(1)
+    cfg = preset_config(PLAN["preset"], PLAN["env"], method, **PLAN["overrides"])
+    t = time.perf_counter()
+    agent, hist, run_kset = train(
+        PLAN["env"], method, PLAN["frames"], seed=seed, cfg=cfg, progress=False
+    )
+    return hist, agent.actor, run_kset, time.perf_counter() - t
+
+
+jobs = [(m, s) for m in METHODS for s in PLAN["seeds"]]
+workers = max(1, min(os.cpu_count() or 1, len(jobs), 2))
+with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
+    done = {job: pool.submit(run, *job) for job in jobs}
+    done = {job: f.result() for job, f in done.items()}
+histories = {job: r[0] for job, r in done.items()}
+actors = {job: r[1] for job, r in done.items()}
+walls = {job: r[3] for job, r in done.items()}
+run_kset = done[jobs[-1]][2]
+for (method, seed), hist in histories.items():
+    last = hist[-1]
+    print(
+        f"{method:5} seed {seed}: {last['frames']} steps in "
+        f"{walls[(method, seed)]:.0f} s "
+        f"({last['fps']:.0f} steps/s), final greedy success "
+        f"{last['eval_success_rate']:.2f}, first >= 0.9 at {first_frames_at(hist)}"
+    )
 
 for (method, seed), hist in histories.items():
     assert hist[-1]["frames"] >= PLAN["frames"] and all(
@@ -243,7 +267,7 @@ for (method, seed), hist in histories.items():
 # %%
 COLORS = {"sac": "tab:gray", "kian": "tab:red"}
 LABELS = {"sac": "SAC (no knowledge)", "kian": "KIAN"}
-fig, ax = plt.subplots(figsize=(8, 3.6))
+fig, ax = plt.subplots(figsize=(width(), 3.8))
 for method in METHODS:
     hs = [histories[(method, s)] for s in PLAN["seeds"]]
     ev = [
@@ -278,12 +302,12 @@ if PLAN["env"] == ENV_ID:
 ax.set_xlabel("env steps")
 ax.set_ylabel("success rate")
 ax.set_ylim(-0.03, 1.03)
-ax.set_title(
-    f"{PLAN['env']}, {len(PLAN['seeds'])} seed(s), {BUDGET} budget", fontsize=10
-)
-ax.legend(fontsize=7, loc="lower right")
-fig.tight_layout()
-plt.show()
+ax.set_title(f"{PLAN['env']}, {len(PLAN['seeds'])} seed(s), {BUDGET} budget")
+ax.legend(loc="upper left", fontsize=9)
+show(fig, f"SAC and KIAN on {PLAN['env']}: greedy evaluation success (dots, "
+     f"{PLAN['overrides']['eval_episodes']} episodes each) and training success "
+     "(thin), "
+     f"{PLAN['frames']:,} env steps, {len(PLAN['seeds'])} seed(s) ({BUDGET} budget).")
 
 final = {
     m: np.mean([histories[(m, s)][-1]["eval_success_rate"] for s in PLAN["seeds"]])
@@ -292,10 +316,19 @@ final = {
 reach = {
     m: [first_frames_at(histories[(m, s)]) for s in PLAN["seeds"]] for m in METHODS
 }
-print("final greedy success:", final, "| first evaluation >= 0.9 at:", reach)
-if BUDGET == "tutorial":
-    # both learn Reach within 10K steps
-    assert final["kian"] >= 0.9 and final["sac"] >= 0.9
+print("final greedy success:", ", ".join(f"{m} {v:.2f}" for m, v in final.items()))
+print("first evaluation >= 0.9 at:", reach)
+# SAC + HER (tutorial preset) first succeeds on Reach after about 5K steps; the claim
+# that
+# both methods learn it needs 8K steps of training to be tested.
+claims.check(
+    "both SAC and KIAN learn FetchReach (final greedy success >= 0.9)",
+    lambda: final["kian"] >= 0.9 and final["sac"] >= 0.9,
+    have=min(h[-1]["frames"] for h in histories.values())
+    if PLAN["env"] == ENV_ID else 0,
+    need=8_000, unit="env steps on FetchReach",
+    detail=", ".join(f"{m} {v:.2f}" for m, v in final.items()),
+)
 
 # %% [markdown]
 # ### What KIAN attends to
@@ -308,7 +341,7 @@ if BUDGET == "tutorial":
 # %%
 seed0 = PLAN["seeds"][0]
 hist = histories[("kian", seed0)]
-actor = agents[("kian", seed0)].actor
+actor = actors[("kian", seed0)]
 names = ["inner", *actor.knowledge_names]
 w_rows = [h for h in hist if "w_inner" in h]
 f_w = np.array([h["frames"] for h in w_rows])
@@ -336,12 +369,13 @@ assert W_ep.shape == (envs.horizon, len(names)) and np.allclose(
 )
 assert W_train.shape[1] == len(names) and np.allclose(W_train.sum(1), 1, atol=1e-4)
 print(
-    f"episode: success {bool(success[0])}, final distance {np.linalg.norm(o['achieved_goal'][0] - o['desired_goal'][0]):.3f} m; "
+    f"episode: success {bool(success[0])}, final distance "
+    f"{np.linalg.norm(o['achieved_goal'][0] - o['desired_goal'][0]):.3f} m;\n"
     f"chose the knowledge in {(chosen > 0).sum()} of {len(chosen)} steps; mean weights "
     + ", ".join(f"{n} {x:.2f}" for n, x in zip(names, W_ep.mean(0)))
 )
 
-fig, axes = plt.subplots(1, 2, figsize=(12, 3.6))
+fig, axes = plt.subplots(2, 1, figsize=(width(), 6.4))
 for i, (n, c) in enumerate(zip(names, ["lightgray", "tab:green", "tab:blue"])):
     axes[0].plot(
         f_w,
@@ -354,8 +388,8 @@ axes[0].set_xlim(0, hist[-1]["frames"])
 axes[0].set_xlabel("env steps")
 axes[0].set_ylabel("mean weight $\\hat w$ on replay batches")
 axes[0].set_ylim(0, 1)
-axes[0].legend(fontsize=8)
-axes[0].set_title("KIAN's weights during training", fontsize=10)
+axes[0].legend()
+axes[0].set_title("KIAN's weights during training")
 ts = np.arange(len(steps))
 axes[1].stackplot(
     ts,
@@ -379,37 +413,65 @@ twin = axes[1].twinx()
 twin.plot(ts, dists, color="tab:purple", lw=1.5)
 twin.axhline(0.05, color="tab:purple", ls=":", lw=1)
 twin.set_ylabel("distance to the goal (m)", color="tab:purple")
-axes[1].legend(fontsize=7, loc="upper right")
-axes[1].set_title("one episode of the trained KIAN (stochastic choices)", fontsize=10)
-fig.tight_layout()
-plt.show()
+axes[1].legend(loc="center right")
+axes[1].set_title("one episode of the trained KIAN (stochastic choices)")
+show(fig, f"KIAN on {PLAN['env']} ({PLAN['frames']:,} steps, seed {seed0}, {BUDGET} "
+     "budget): mean weights on the replay batches during training (top), and the "
+     "weights, the chosen policy and the distance to the goal along one episode "
+     "(bottom).")
 
 # %% [markdown]
-# How to read this, with the printed numbers as the source of truth. In the run made while
-# writing this chapter (tutorial budget, seed 0, on a shared 2-core CPU: SAC 274 s, KIAN 335 s
-# for 10K steps), both methods learned FetchReach at the same pace: greedy success 0.0-0.1 up to
-# 4,000 steps and 1.0 at every evaluation from 5,000 steps on. So on this task the knowledge
-# brought no measurable gain in sample efficiency over SAC, with one seed; we make no claim
-# either way about the paper's tasks.
-#
-# The weights tell a clearer story, in two phases. As soon as updates began, with
-# $\alpha\approx 1$, the inner policy took all the weight ($\hat w_{in}$ 0.84 over the first
-# logged stretch, 1.00 from 1,500 steps): the pull toward a wide inner policy that the cell
-# "what (8) does not fix" predicts. As SAC's automatic $\alpha$ fell (0.95 at 1,000 steps, 0.05
-# at 4,000), the reward took over and, between 4,000 and 4,500 steps, the weights flipped to the
-# program ($\hat w_{in} = 0.00$ from 4,500 steps on). From then on KIAN *is* the program: its
-# entropy estimate is the constant $-\log\,(2\pi\sigma_g^2)^{-2}\approx -0.32$ nats, and the
-# greedy evaluation succeeded every time. KIAN learned to hand Reach to the rule that solves it,
-# after a detour caused by the entropy bonus; it did not keep an inner policy of its own. The
-# asserts below check both phases at the tutorial budget.
+# How to read this. The success curves say whether the knowledge made learning faster on this
+# task; the weights say how KIAN used it. The entropy bonus pulls KIAN toward its wide inner
+# policy while SAC's temperature $\alpha$ is large (the pull that Chapter 6's cell "what (8)
+# does not fix" predicts), and the reward pulls it toward the program that solves Reach once
+# $\alpha$ has fallen. What this build's run did, generated from its numbers:
 
 # %%
-if BUDGET == "tutorial":
-    early = W_train[f_w <= PLAN["frames"] // 2, 0]
-    # the detour: the inner policy takes the weight while alpha is large
-    assert early.max() > 0.9
-    # ... and at the end KIAN follows the program
-    assert W_train[-1, 0] < 0.1 and W_ep[:, 0].mean() < 0.1
+from IPython.display import Markdown, display
+
+kian_hist = histories[("kian", seed0)]
+alpha = {h["frames"]: h["alpha"] for h in kian_hist if "alpha" in h}
+w_in = dict(zip(f_w.tolist(), W_train[:, 0].tolist()))
+flip = next((f for f, w in w_in.items() if f > 0 and w < 0.1 and max(
+    (v for g, v in w_in.items() if g < f), default=0) > 0.9), None)
+first = {m: first_frames_at(histories[(m, seed0)]) for m in METHODS}
+speed = "; ".join(
+    f"{LABELS[m]}: first greedy evaluation >= 0.9 at "
+    + (f"{first[m]:,} steps" if first[m] else "none")
+    for m in METHODS
+)
+text = (f"Seed {seed0}, {PLAN['frames']:,} steps: {speed}. "
+        "KIAN's inner weight on the replay batches was "
+        f"{W_train[0, 0]:.2f} in the first logged stretch, at most "
+        f"{W_train[:, 0].max():.2f} during training and "
+        f"{W_train[-1, 0]:.2f} at the end; along the episode played it averaged "
+        f"{W_ep[:, 0].mean():.2f}. ")
+if flip is not None and alpha:
+    near = min(alpha, key=lambda f: abs(f - flip))
+    text += (f"The weight moved from the inner policy to the program by {flip:,} "
+             f"steps, when $\\alpha$ had fallen to {alpha[near]:.2f}: KIAN learned to "
+             "hand Reach to the rule that solves it, after a detour caused by the "
+             "entropy bonus.")
+else:
+    text += ("In this run the weight did not move from the inner policy to the program "
+             "(at this size the detour caused by the entropy bonus is not over).")
+display(Markdown(text))
+
+# The two phases, as claims that need the run to be long enough to contain both.
+early = W_train[f_w <= PLAN["frames"] // 2, 0]
+n_steps = kian_hist[-1]["frames"] if PLAN["env"] == ENV_ID else 0
+claims.check(
+    "the detour: while alpha is large the inner policy takes the weight (> 0.9)",
+    lambda: early.size > 0 and early.max() > 0.9,
+    have=n_steps, need=8_000, unit="env steps on FetchReach",
+)
+claims.check(
+    "at the end KIAN follows the program (inner weight < 0.1, in training and episode)",
+    lambda: W_train[-1, 0] < 0.1 and W_ep[:, 0].mean() < 0.1,
+    have=n_steps, need=8_000, unit="env steps on FetchReach",
+)
+display(Markdown(claims.markdown()))
 
 # %% [markdown]
 # ## Summary
