@@ -37,7 +37,10 @@ from minigrid.core.constants import OBJECT_TO_IDX
 
 from kgrl_min.envs import make_env
 from kgrl_min.knowledge import KnowledgeError, KnowledgePolicy, KnowledgeSet, knowledge_for, knowledge_policy
+from kgrl_min.plotting import book_style, show, width
 from kgrl_min.ppo import train
+
+book_style()
 
 torch.set_num_threads(1)
 print("budget:", BUDGET)
@@ -161,7 +164,7 @@ for label, kset in (("DoorKey set", base), ("DoorKey set + look_around", plus)):
               f"last running mean return {hist[-1]['return_mean']:.3f}")
 
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(11, 3.5))
+fig, axes = plt.subplots(2, 1, figsize=(width(), 6.4), sharex=True)
 for (label, seed), (_, hist) in runs.items():
     f = [r["frames"] for r in hist]
     axes[0].plot(f, [r["return_mean"] for r in hist], label=f"{label}, seed {seed}", marker="." if len(f) < 10 else None)
@@ -173,25 +176,46 @@ for seed in SEEDS:
                      lw=2.5 if name == "look_around" else 1, marker="." if len(f) < 10 else None)
 axes[0].set_ylabel("running mean return")
 axes[1].set_ylabel("mean weight in the rollout")
-axes[1].set_title("KIAN with the new rule", fontsize=10)
+axes[1].set_title("KIAN with the new rule")
+axes[1].set_xlabel("frames")
 for ax in axes:
-    ax.set_xlabel("frames")
-    ax.legend(fontsize=7)
-fig.tight_layout()
-plt.show()
+    ax.legend()
+show(fig, f"KIAN on {ENV} with and without `look_around`, {FRAMES:,} frames, seed(s) "
+     f"{SEEDS} ({BUDGET} budget): running mean return (top) and the mean weight of "
+     "every policy in each rollout of the run with the new rule (bottom).")
 
 hist = runs[("DoorKey set + look_around", SEEDS[0])][1]
 assert "w_look_around" in hist[-1]
 assert abs(sum(hist[-1][f"w_{n}"] for n in ["inner", *plus.names]) - 1) < 1e-4
-print("new rule's mean weight: first update {:.3f}, last update {:.3f}".format(hist[0]["w_look_around"], hist[-1]["w_look_around"]))
+print("new rule's mean weight: first update {:.3f}, last update {:.3f}".format(
+    hist[0]["w_look_around"], hist[-1]["w_look_around"]))
 
 # %% [markdown]
 # The curves answer the question the weights were built for: *does the agent find the rule
-# useful?* In the run made while writing this chapter (tutorial budget, seed 0) it did not, much:
-# `look_around`'s mean weight fell from 0.17 to about 0.11 over training, and the two runs ended
-# with similar returns (0.78 without, 0.79 with the rule). Turning left when nothing is in view is
-# something the inner policy learns quickly by itself. A rule that earns weight is one that says
-# something the agent cannot easily learn; exercise 1 tries another.
+# useful?* What this build's runs say, generated from them:
+
+# %%
+from IPython.display import Markdown, display
+
+from kgrl_min.claims import finite_mean
+
+w_first, w_last = hist[0]["w_look_around"], hist[-1]["w_look_around"]
+end = {label: finite_mean(r["return_mean"] for r in runs[(label, SEEDS[0])][1][-3:])
+       for label in ("DoorKey set", "DoorKey set + look_around")}
+fair = 1 / (1 + len(plus))
+display(Markdown(
+    f"Seed {SEEDS[0]}, {FRAMES:,} frames: `look_around`'s mean weight went from "
+    f"{w_first:.2f} in the first update to {w_last:.2f} in the last (an equal share would "
+    f"be {fair:.2f}); the running mean return over the last three updates was "
+    f"{end['DoorKey set']:.2f} without the rule and "
+    f"{end['DoorKey set + look_around']:.2f} with it. "
+    + ("The agent gave the rule less weight as it trained: turning left when nothing is "
+       "in view is something the inner policy learns quickly by itself. "
+       if w_last < w_first else
+       "The agent gave the rule more weight as it trained. ")
+    + "A rule that earns weight is one that says something the agent cannot easily "
+    "learn; exercise 1 tries another."
+))
 #
 # ## Plugging it into a trained agent
 #
@@ -210,7 +234,7 @@ print("after add_knowledge: every old parameter identical; one new key")
 
 _, hist_after, _ = train(ENV, "kian", FRAMES, seed=SEEDS[0] + 100, knowledge=plus, actor=grown, progress=False)
 offset = hist_before[-1]["frames"]
-fig, axes = plt.subplots(1, 2, figsize=(11, 3.5))
+fig, axes = plt.subplots(2, 1, figsize=(width(), 6.4), sharex=True)
 f_all = [r["frames"] for r in hist_before] + [offset + r["frames"] for r in hist_after]
 axes[0].plot(f_all, [r["return_mean"] for r in hist_before + hist_after], color="tab:red")
 for name in ["inner", *plus.names]:
@@ -219,22 +243,30 @@ for name in ["inner", *plus.names]:
     axes[1].plot(f, w, label=name, lw=2.5 if name == "look_around" else 1, marker="." if len(f) < 10 else None)
 for ax in axes:
     ax.axvline(offset, color="k", ls="--", lw=1)
-    ax.set_xlabel("frames (dashed: look_around added)")
+axes[1].set_xlabel("frames (dashed: look_around added)")
 axes[0].set_ylabel("running mean return")
 axes[1].set_ylabel("mean weight in the rollout")
-axes[1].legend(fontsize=7)
-fig.tight_layout()
-plt.show()
+axes[1].legend()
+show(fig, f"The agent trained without `look_around` ({FRAMES:,} frames), then with the "
+     f"rule added as one new key for {FRAMES:,} more ({BUDGET} budget): running mean "
+     "return (top) and weights (bottom).")
 print("look_around's mean weight after it was added: first update {:.3f}, last update {:.3f}".format(
     hist_after[0]["w_look_around"], hist_after[-1]["w_look_around"]))
 assert all(0 < r["w_look_around"] < 1 for r in hist_after)
 
+# %%
+before = finite_mean(r["return_mean"] for r in hist_before[-3:])
+after = finite_mean(r["return_mean"] for r in hist_after[-3:])
+display(Markdown(
+    f"Across the change, the running mean return went from {before:.2f} (last three "
+    f"updates before) to {after:.2f} (last three after), and the new key found its "
+    f"place: `look_around` started at {hist_after[0]['w_look_around']:.2f} of the weight "
+    f"and ended at {hist_after[-1]['w_look_around']:.2f} after {FRAMES:,} more frames, "
+    f"against {w_last:.2f} when it was present from the start. Nothing had to be "
+    "retrained from scratch to find that out."
+))
+
 # %% [markdown]
-# The agent kept learning after the change (the return curve continues upward across the dashed
-# line), and the new key found its place: in the run made while writing this chapter,
-# `look_around` started at about 0.22 of the weight and was down to about 0.12 after
-# 30K more frames, much the level it reached when present from the start. Nothing had to be
-# retrained from scratch to find that out.
 #
 # ## Summary
 #
