@@ -482,6 +482,9 @@ display(Markdown(claims.markdown()))
 # * `kgrl_min`'s continuous KIAN trains with the same SAC: $\log\pi$ in the critic target, the
 #   actor loss and the temperature loss is the log of (8), and the action is the Gumbel-chosen
 #   one, so one loss trains the inner policy, the query and the keys.
+# * Reach is a check of the pipeline, not of the paper's claims: those are made on Push, Slide
+#   and Pick-and-Place at 1M steps, and the [Results](09_results.md) page compares the stored
+#   Fetch runs with the paper's Fig. 3 and Tables 1-2 as they come in.
 #
 # ## Exercises
 #
