@@ -6,6 +6,8 @@ envs batch ``n_envs`` copies so that actors and knowledge programs always see ``
 """
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import minigrid  # noqa: F401 - registers the MiniGrid-* ids with gymnasium
 from minigrid.wrappers import ImgObsWrapper
@@ -37,6 +39,11 @@ class UnknownEnvError(ValueError):
     """An env id that is not registered with Gymnasium."""
 
 
+# MultiRoom-N4-S5-v0 is the paper's id; Gymnasium warns that a v1 exists on every make(),
+# which would fill the book's outputs; we keep v0, the id the paper names.
+warnings.filterwarnings("ignore", message=r".*MultiRoom-N4-S5-v0 is out of date.*")
+
+
 def is_minigrid(env_id: str) -> bool:
     return env_id.startswith("MiniGrid-")
 
@@ -45,12 +52,24 @@ def is_fetch(env_id: str) -> bool:
     return env_id.startswith("Fetch")
 
 
+def _gymnasium_robotics():
+    """The gymnasium_robotics module (importing it registers the Fetch ids).
+
+    gymnasium-robotics 1.4.2 prints a notice about its Adroit envs, which this project does
+    not use, to stderr on import; it would land in every Fetch chapter's output.
+    """
+    import contextlib
+    import io
+
+    with contextlib.redirect_stderr(io.StringIO()):
+        import gymnasium_robotics
+    return gymnasium_robotics
+
+
 def check_env_id(env_id: str) -> None:
     """Raise :class:`UnknownEnvError` with close matches when ``env_id`` is not registered."""
     if is_fetch(env_id):
-        import gymnasium_robotics  # noqa: F401 - registers Fetch ids
-
-        gym.register_envs(gymnasium_robotics)
+        gym.register_envs(_gymnasium_robotics())
     if env_id in gym.registry:
         return
     import difflib
