@@ -116,8 +116,11 @@ for ax, (env_id, frame) in zip(np.ravel(axes), frames.items()):
     ax.axis("off")
 for ax in np.ravel(axes)[len(frames) :]:
     ax.axis("off")
-show(fig, f"The paper's MiniGrid tasks, {len(frames)} of them at the {BUDGET} budget: "
-     "the first state of seed 1, rendered (no training).")
+show(
+    fig,
+    f"The paper's MiniGrid tasks, {len(frames)} of them at the {BUDGET} budget: "
+    "the first state of seed 1, rendered (no training).",
+)
 
 # %% [markdown]
 # ### What the agent sees
@@ -327,8 +330,11 @@ ax.barh(list(speaks), list(speaks.values()), color="tab:blue")
 ax.set_xlabel(f"share of {len(views)} random-play views with an opinion")
 ax.set_xlim(0, 1)
 ax.invert_yaxis()
-show(fig, f"How often each program has an opinion (is not uniform), on {len(views)} "
-     f"views from random play in the eight tasks ({BUDGET} budget).")
+show(
+    fig,
+    f"How often each program has an opinion (is not uniform), on {len(views)} "
+    f"views from random play in the eight tasks ({BUDGET} budget).",
+)
 # every rule fires sometimes, none always
 assert all(0 < s < 1 for s in speaks.values()), speaks
 
@@ -350,8 +356,11 @@ for ax, name, d in zip(axes, kset.names, dists[:, 0]):
     ax.set_title(name, fontsize=9)
     ax.tick_params(axis="x", rotation=60)
 axes[0].set_ylabel("probability")
-show(fig, "What DoorKey's three programs suggest in the view decoded above "
-     "(one state, no training; the same at every budget).")
+show(
+    fig,
+    "What DoorKey's three programs suggest in the view decoded above "
+    "(one state, no training; the same at every budget).",
+)
 
 # %% [markdown]
 # ## How far does the knowledge get on its own?
@@ -438,8 +447,11 @@ ax.set_xticks(x, labels, rotation=30, ha="right")
 ax.set_ylabel(f"mean return over {EPISODES} episodes (± s.e.)")
 ax.axhline(0, color="k", lw=0.5)
 ax.legend()
-show(fig, f"Mean return of the knowledge alone (BC) and of uniform random actions, "
-     f"{EPISODES} episodes per task ({BUDGET} budget), with standard errors.")
+show(
+    fig,
+    f"Mean return of the knowledge alone (BC) and of uniform random actions, "
+    f"{EPISODES} episodes per task ({BUDGET} budget), with standard errors.",
+)
 
 # the claims of this section, checked on the numbers just measured
 for env_id, row in results.items():
@@ -465,25 +477,29 @@ def short(env_id):
 
 better = [short(e) for e, r in results.items() if r[BC][0] > r[RND][0]]
 hard = [
-    f"{short(e)} (success {r[BC][2]:.2f})"
-    for e, r in results.items()
-    if r[BC][2] < 0.5
+    f"{short(e)} (success {r[BC][2]:.2f})" for e, r in results.items() if r[BC][2] < 0.5
 ]
 easy = max(results, key=lambda e: results[e][BC][0])
-display(Markdown(
-    f"Following the knowledge beats acting at random in {len(better)} of the "
-    f"{len(results)} tasks evaluated ({', '.join(better)}). It scores best on "
-    f"{short(easy)}, mean return {results[easy][BC][0]:.2f} with success "
-    f"{results[easy][BC][2]:.2f}. On DoorKey-5x5 the mixture of three rules reaches "
-    f"a mean return of only {dk[0]:.2f}: the rules pull in different directions "
-    "when the key, the door and the goal are all in view, and none of them knows "
-    "what to do when nothing is in view. "
-    + (f"It succeeds in fewer than half of the episodes on {', '.join(hard)}. "
-       if hard else "")
-    + "The paper reports the same picture: BC is well below the learning methods "
-    "everywhere. Our BC is one way of following several rules; the paper does not "
-    "say how its BC combines them."
-))
+display(
+    Markdown(
+        f"Following the knowledge beats acting at random in {len(better)} of the "
+        f"{len(results)} tasks evaluated ({', '.join(better)}). It scores best on "
+        f"{short(easy)}, mean return {results[easy][BC][0]:.2f} with success "
+        f"{results[easy][BC][2]:.2f}. On DoorKey-5x5 the mixture of three rules "
+        "reaches "
+        f"a mean return of only {dk[0]:.2f}: the rules pull in different directions "
+        "when the key, the door and the goal are all in view, and none of them knows "
+        "what to do when nothing is in view. "
+        + (
+            f"It succeeds in fewer than half of the episodes on {', '.join(hard)}. "
+            if hard
+            else ""
+        )
+        + "The paper reports the same picture: BC is well below the learning methods "
+        "everywhere. Our BC is one way of following several rules; the paper does not "
+        "say how its BC combines them."
+    )
+)
 
 # %% [markdown]
 # That is the opening for KIAN: the rules are useful *in some states*. An agent that learns *when*

@@ -365,9 +365,12 @@ ax.set_title(f"PPO on {ENV} ({BUDGET} budget)")
 ax.set_ylim(-0.02, 1.0)
 if len(histories) <= 3:
     ax.legend()
-show(fig, f"Plain PPO on DoorKey-5x5: running mean return per 2,048-frame update, "
-     f"{RUN['frames']:,} frames, {len(RUN['seeds'])} seed(s) ({BUDGET} budget). "
-     "Gaps: updates before 16 episodes had finished.")
+show(
+    fig,
+    f"Plain PPO on DoorKey-5x5: running mean return per 2,048-frame update, "
+    f"{RUN['frames']:,} frames, {len(RUN['seeds'])} seed(s) ({BUDGET} budget). "
+    "Gaps: updates before 16 episodes had finished.",
+)
 
 for h in histories.values():
     assert [row["frames"] for row in h] == [2048 * (i + 1) for i in range(len(h))]
@@ -379,8 +382,10 @@ for h in histories.values():
 # frames,
 # so the claim "PPO learns DoorKey-5x5" needs 60K frames of training to be tested.
 best = [
-    max((r["return_mean"] for r in h[-10:] if np.isfinite(r["return_mean"])),
-        default=np.nan)
+    max(
+        (r["return_mean"] for r in h[-10:] if np.isfinite(r["return_mean"])),
+        default=np.nan,
+    )
     for h in histories.values()
 ]
 print("best running mean return over the last 10 updates, per seed:", np.round(best, 3))
@@ -424,8 +429,12 @@ else:
         "never reached 0.1: random exploration has not yet found the key, the door "
         "*and* the goal. Run the chapter at the `tutorial` budget to see the climb."
     )
-display(Markdown(text + " Those first flat frames are what knowledge should save: "
-                 "Chapter 5 puts KIAN on the same task."))
+display(
+    Markdown(
+        text + " Those first flat frames are what knowledge should save: "
+        "Chapter 5 puts KIAN on the same task."
+    )
+)
 
 # %% [markdown]
 # ## Summary

@@ -395,16 +395,22 @@ for p, ax in enumerate(axes):
     ax.axhline(bound, ls=":", color="k", lw=1)
     ax.set_ylabel("mean weight $\\hat w$")
 axes[0].legend(loc="upper left")
-show(fig, f"Attention weights per phase of the expert's episodes, before and after "
-     f"fitting the query and keys for {STEPS} steps on {EPISODES} expert episodes "
-     f"({BUDGET} budget). Dotted: the cosine cap.")
+show(
+    fig,
+    f"Attention weights per phase of the expert's episodes, before and after "
+    f"fitting the query and keys for {STEPS} steps on {EPISODES} expert episodes "
+    f"({BUDGET} budget). Dotted: the cosine cap.",
+)
 
 fig, ax = plt.subplots(figsize=(width(0.7), 2.8))
 ax.plot(np.convolve(losses, np.ones(20) / 20, mode="valid"))
 ax.set_xlabel("gradient step")
 ax.set_ylabel("cross-entropy (20-step mean)")
-show(fig, f"Cross-entropy of the student against the expert's actions during fitting "
-     f"({BUDGET} budget).")
+show(
+    fig,
+    f"Cross-entropy of the student against the expert's actions during fitting "
+    f"({BUDGET} budget).",
+)
 
 assert np.mean(losses[-20:]) < np.mean(losses[:20]) - 0.1
 for p, rule in enumerate(PHASES):

@@ -233,8 +233,11 @@ ax.set_xlabel("$\\beta$")
 ax.set_ylabel("nats")
 ax.legend()
 ax.set_title("A one-action rule after the softmax of eq. (5)")
-show(fig, "Entropy of a one-action rule after the softmax of eq. (5), as a function of "
-     "$\\beta$ (exact computation, no training; the same at every budget).")
+show(
+    fig,
+    "Entropy of a one-action rule after the softmax of eq. (5), as a function of "
+    "$\\beta$ (exact computation, no training; the same at every budget).",
+)
 
 # %% [markdown]
 # Note also what eq. (5) does to a rule with *no opinion*: a uniform $\pi_g$ stays exactly uniform
@@ -317,9 +320,12 @@ ax.set_ylabel("weight on rules with an opinion")
 ax.set_ylim(0, None)
 ax.legend()
 ax.set_title("Where pure entropy maximisation sends the weights")
-show(fig, f"Weight on the rules with an opinion during {STEPS} steps of pure entropy "
-     f"ascent, naive fusion (3) against the modified fusion (5) with $\\beta$ free "
-     f"({BUDGET} budget; no environment interaction).")
+show(
+    fig,
+    f"Weight on the rules with an opinion during {STEPS} steps of pure entropy "
+    f"ascent, naive fusion (3) against the modified fusion (5) with $\\beta$ free "
+    f"({BUDGET} budget; no environment interaction).",
+)
 assert h_mod >= h_naive - 1e-4
 i = int(0.1 * STEPS)
 assert trace_mod[i] > trace_naive[i]  # slower to drain early on
@@ -443,9 +449,12 @@ axes[1].set_ylabel("mean inner weight $\\hat w_{in}$ in the rollout")
 axes[1].set_xlabel("frames")
 for ax in axes:
     ax.legend()
-show(fig, f"Naive (3) against modified (5) fusion under PPO on DoorKey-5x5, seed 0, "
-     f"{FRAMES:,} frames ({BUDGET} budget): running mean return (top; gaps before 16 "
-     "episodes had finished) and the mean inner weight in each rollout (bottom).")
+show(
+    fig,
+    f"Naive (3) against modified (5) fusion under PPO on DoorKey-5x5, seed 0, "
+    f"{FRAMES:,} frames ({BUDGET} budget): running mean return (top; gaps before 16 "
+    "episodes had finished) and the mean inner weight in each rollout (bottom).",
+)
 
 for hist in runs.values():
     assert all(0 < r["w_inner"] < 1 for r in hist)
@@ -456,11 +465,16 @@ claims = Claims()
 N_EARLY = 32  # finished episodes before "early" return is a mean over real episodes
 # the first frame count at which both runs have finished N_EARLY episodes
 episodes_at = {m: {r["frames"]: r["episodes"] for r in h} for m, h in runs.items()}
-both = [f for f in episodes_at["kian"]
-        if all(e.get(f, 0) >= N_EARLY for e in episodes_at.values())]
+both = [
+    f
+    for f in episodes_at["kian"]
+    if all(e.get(f, 0) >= N_EARLY for e in episodes_at.values())
+]
 at = both[0] if both else None
-early = {m: next((r["return_mean"] for r in h if r["frames"] == at), np.nan)
-         for m, h in runs.items()}
+early = {
+    m: next((r["return_mean"] for r in h if r["frames"] == at), np.nan)
+    for m, h in runs.items()
+}
 late = {m: finite_mean(r["return_mean"] for r in h[-3:]) for m, h in runs.items()}
 w_end = {m: finite_mean(r["w_inner"] for r in h[-3:]) for m, h in runs.items()}
 for m in runs:
@@ -471,14 +485,18 @@ for m in runs:
 claims.check(
     "sharp rules steer from the start: the naive fusion is ahead early",
     lambda: early["kian_naive"] > early["kian"],
-    have=0 if at is None else N_EARLY, need=N_EARLY, unit="finished episodes per run",
+    have=0 if at is None else N_EARLY,
+    need=N_EARLY,
+    unit="finished episodes per run",
     detail=f"at {at} frames: naive {early['kian_naive']:.3f}, "
-           f"modified {early['kian']:.3f}",
+    f"modified {early['kian']:.3f}",
 )
 claims.check(
     "both fusions learn DoorKey-5x5 (last 3 updates above 0.8)",
     lambda: min(late.values()) > 0.8,
-    have=min(h[-1]["frames"] for h in runs.values()), need=60_000, unit="frames",
+    have=min(h[-1]["frames"] for h in runs.values()),
+    need=60_000,
+    unit="frames",
     detail=", ".join(f"{m} {v:.3f}" for m, v in late.items()),
 )
 
@@ -496,31 +514,42 @@ from kgrl_min.ppo import frames_to_threshold
 
 reach = {m: frames_to_threshold(h, 0.9) for m, h in runs.items()}
 if at is None:
-    start = (f"In {FRAMES:,} frames (the {BUDGET} budget) fewer than {N_EARLY} "
-             "episodes finished in at least one run, so there is no early return to "
-             "compare yet.")
+    start = (
+        f"In {FRAMES:,} frames (the {BUDGET} budget) fewer than {N_EARLY} "
+        "episodes finished in at least one run, so there is no early return to "
+        "compare yet."
+    )
 else:
-    start = (f"At {at:,} frames, the first point where both runs had finished "
-             f"{N_EARLY} episodes, the naive fusion's running mean return was "
-             f"{early['kian_naive']:.2f} and the modified fusion's "
-             f"{early['kian']:.2f}.")
+    start = (
+        f"At {at:,} frames, the first point where both runs had finished "
+        f"{N_EARLY} episodes, the naive fusion's running mean return was "
+        f"{early['kian_naive']:.2f} and the modified fusion's "
+        f"{early['kian']:.2f}."
+    )
 ends = "; ".join(
     f"{m} first reached 0.9 at {x:,} frames" if x else f"{m} never reached 0.9"
     for m, x in reach.items()
 )
-display(Markdown(
-    f"{start} By the end ({runs['kian'][-1]['frames']:,} frames): {ends}. "
-    "The inner weight over the last three updates was "
-    f"{w_end['kian_naive']:.2f} (naive) and {w_end['kian']:.2f} (modified): "
-    + ("neither drove it toward 1. The imbalance of Prop. 4.1 is real for free "
-       "weights, but here the cosine cap of Chapter 3 and the reward term keep it "
-       "in check." if max(w_end.values()) < 0.9
-       else "the imbalance of Prop. 4.1 shows in this run.")
-    + " One seed on the smallest DoorKey is not the paper's ablation (Fig. 5: ten "
-    "seeds, with the harm growing with task complexity); exercise 3 below is the next "
-    "step "
-    "toward it, and the Results page compares the stored `fig5` runs with the paper."
-))
+display(
+    Markdown(
+        f"{start} By the end ({runs['kian'][-1]['frames']:,} frames): {ends}. "
+        "The inner weight over the last three updates was "
+        f"{w_end['kian_naive']:.2f} (naive) and {w_end['kian']:.2f} (modified): "
+        + (
+            "neither drove it toward 1. The imbalance of Prop. 4.1 is real for free "
+            "weights, but here the cosine cap of Chapter 3 and the reward term keep it "
+            "in check."
+            if max(w_end.values()) < 0.9
+            else "the imbalance of Prop. 4.1 shows in this run."
+        )
+        + " One seed on the smallest DoorKey is not the paper's ablation (Fig. 5: ten "
+        "seeds, with the harm growing with task complexity); exercise 3 below is the "
+        "next "
+        "step "
+        "toward it, and the Results page compares the stored `fig5` runs with the "
+        "paper."
+    )
+)
 display(Markdown(claims.markdown()))
 
 # %% [markdown]

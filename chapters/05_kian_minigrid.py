@@ -191,10 +191,22 @@ for env_id in PLAN["tasks"]:
 import kgrl_min
 from kgrl_min import report
 
-COLORS = {"ppo": "tab:gray", "ppo_bc": "tab:brown", "kogun": "tab:orange",
-          "a2t": "tab:blue", "kian": "tab:red", "bc": "k"}
-LABELS = {"ppo": "RL (PPO)", "ppo_bc": "RL+BC", "kogun": "KoGuN", "a2t": "A2T",
-          "kian": "KIAN", "bc": "BC"}
+COLORS = {
+    "ppo": "tab:gray",
+    "ppo_bc": "tab:brown",
+    "kogun": "tab:orange",
+    "a2t": "tab:blue",
+    "kian": "tab:red",
+    "bc": "k",
+}
+LABELS = {
+    "ppo": "RL (PPO)",
+    "ppo_bc": "RL+BC",
+    "kogun": "KoGuN",
+    "a2t": "A2T",
+    "kian": "KIAN",
+    "bc": "BC",
+}
 RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
 
 
@@ -216,13 +228,19 @@ def band(ax, f, r, color, label):
             t975 = stats.t.ppf(0.975, np.maximum(m - 1, 1))
             half = t975 * sd / np.sqrt(np.maximum(m, 1))
             ok = m > 1
-            ax.fill_between(f[ok], (mean - half)[ok], (mean + half)[ok],
-                            color=color, alpha=0.15)
+            ax.fill_between(
+                f[ok], (mean - half)[ok], (mean + half)[ok], color=color, alpha=0.15
+            )
 
 
-stored = {env_id: [r for r in report.load_runs(RESULTS, "fig3", task=env_id)
-                   if "return_mean" in r["metrics"]]
-          for env_id in PLAN["tasks"]}
+stored = {
+    env_id: [
+        r
+        for r in report.load_runs(RESULTS, "fig3", task=env_id)
+        if "return_mean" in r["metrics"]
+    ]
+    for env_id in PLAN["tasks"]
+}
 for env_id in PLAN["tasks"]:
     short = env_id.removeprefix("MiniGrid-").removesuffix("-v0")
     panels = 2 if stored[env_id] else 1
@@ -231,24 +249,31 @@ for env_id in PLAN["tasks"]:
     for m in METHODS:
         band(ax, *curves(env_id, m), COLORS[m], LABELS[m])
     ax.axhline(bc_result[env_id][0], color="k", ls="--", lw=1, label="BC (rules only)")
-    ax.set_title(f"{short}: this build's runs, {len(PLAN['seeds'])} seed(s), "
-                 f"{BUDGET} budget")
-    caption = (f"{short}, running mean return, mean over {len(PLAN['seeds'])} seed(s) "
-               f"with a 95% band; this build's live runs at the {BUDGET} budget "
-               f"({PLAN['tasks'][env_id]:,} frames).")
+    ax.set_title(
+        f"{short}: this build's runs, {len(PLAN['seeds'])} seed(s), {BUDGET} budget"
+    )
+    caption = (
+        f"{short}, running mean return, mean over {len(PLAN['seeds'])} seed(s) "
+        f"with a 95% band; this build's live runs at the {BUDGET} budget "
+        f"({PLAN['tasks'][env_id]:,} frames)."
+    )
     if stored[env_id]:
         ax2 = axes[1, 0]
         for m in sorted({r["method"] for r in stored[env_id]}):
             group = [r for r in stored[env_id] if r["method"] == m]
             n = min(len(r["metrics"]["frames"]) for r in group)
             f = np.asarray(group[0]["metrics"]["frames"][:n])
-            y = np.array([np.asarray(r["metrics"]["return_mean"][:n], float)
-                          for r in group])
+            y = np.array(
+                [np.asarray(r["metrics"]["return_mean"][:n], float) for r in group]
+            )
             label = f"{LABELS.get(m, m)} ({len(group)})"
             band(ax2, f, y, COLORS.get(m, "tab:purple"), label)
         ax2.set_title(f"{short}: stored fig3 runs from results/")
-        caption += (" Bottom: the stored paper-scale runs, source: results/ ("
-                    + report.curve_source(stored[env_id]) + ").")
+        caption += (
+            " Bottom: the stored paper-scale runs, source: results/ ("
+            + report.curve_source(stored[env_id])
+            + ")."
+        )
     else:
         caption += " No stored fig3 runs of this task in results/ yet: live runs only."
     for a in axes[:, 0]:
@@ -271,10 +296,14 @@ for env_id in PLAN["tasks"]:
         f, r = curves(env_id, m)
         q = max(1, r.shape[1] // 4)
         last = np.array([finite_mean(row[-q:]) for row in r])
-        reach = [frames_to_threshold(histories[(env_id, m, s)], 0.9)
-                 for s in PLAN["seeds"]]
-        table[(env_id, m)] = (finite_mean(last), float(np.nanstd(last)) if
-                              np.isfinite(last).any() else np.nan, reach)
+        reach = [
+            frames_to_threshold(histories[(env_id, m, s)], 0.9) for s in PLAN["seeds"]
+        ]
+        table[(env_id, m)] = (
+            finite_mean(last),
+            float(np.nanstd(last)) if np.isfinite(last).any() else np.nan,
+            reach,
+        )
         print(
             f"{env_id.removeprefix('MiniGrid-')[:20]:20} {m:8} "
             f"{table[(env_id, m)][0]:10.3f} ± {table[(env_id, m)][1]:.3f} (sd)  "
@@ -296,9 +325,11 @@ kian_last, ppo_last = table[(dk, "kian")][0], table[(dk, "ppo")][0]
 claims.check(
     "KIAN ahead of plain PPO on DoorKey-5x5 (last-quarter return, mean over seeds)",
     lambda: kian_last > ppo_last,
-    have=min(h[-1]["frames"] for h in histories.values()) if len(PLAN["seeds"]) >= 3
+    have=min(h[-1]["frames"] for h in histories.values())
+    if len(PLAN["seeds"]) >= 3
     else 0,
-    need=40_960, unit="frames per run (with 3+ seeds)",
+    need=40_960,
+    unit="frames per run (with 3+ seeds)",
     detail=f"KIAN {kian_last:.3f} vs PPO {ppo_last:.3f}",
 )
 
@@ -315,17 +346,26 @@ for env_id in PLAN["tasks"]:
     short = env_id.removeprefix("MiniGrid-").removesuffix("-v0")
     order = sorted(METHODS, key=lambda m: -np.nan_to_num(table[(env_id, m)][0], nan=-1))
     ranked = " > ".join(f"{LABELS[m]} ({table[(env_id, m)][0]:.2f})" for m in order)
-    beats_rl = [LABELS[m] for m in METHODS
-                if m != "ppo" and table[(env_id, m)][0] > table[(env_id, "ppo")][0]]
+    beats_rl = [
+        LABELS[m]
+        for m in METHODS
+        if m != "ppo" and table[(env_id, m)][0] > table[(env_id, "ppo")][0]
+    ]
     first = order[0] == "kian"
     lines.append(
         f"* **{short}** ({PLAN['tasks'][env_id]:,} frames, {len(PLAN['seeds'])} "
         f"seed(s), {BUDGET} budget): {ranked}. "
-        + (f"Ahead of plain RL: {', '.join(beats_rl)}. " if beats_rl
-           else "No method is ahead of plain RL. ")
-        + ("KIAN is first, as in the paper." if first else
-           f"The paper's ranking (KIAN first) is **not** reproduced at this size: "
-           f"{LABELS[order[0]]} leads.")
+        + (
+            f"Ahead of plain RL: {', '.join(beats_rl)}. "
+            if beats_rl
+            else "No method is ahead of plain RL. "
+        )
+        + (
+            "KIAN is first, as in the paper."
+            if first
+            else "The paper's ranking (KIAN first) is **not** reproduced at this size: "
+            f"{LABELS[order[0]]} leads."
+        )
     )
 display(Markdown("\n".join(lines)))
 
@@ -414,10 +454,13 @@ ax.set_ylim(0, 1)
 ax.set_xlabel("step of the episode")
 ax.set_ylabel("attention weight $\\hat w$")
 ax.legend(loc="lower left", ncol=2, framealpha=0.9)
-show(fig, f"KIAN on DoorKey-5x5 (seed {PLAN['seeds'][0]}, "
-     f"{hist[-1]['frames']:,} frames, {BUDGET} budget): the attention weight of every "
-     "policy at every step of one played episode; dashed lines: the key picked up, "
-     "the door open.")
+show(
+    fig,
+    f"KIAN on DoorKey-5x5 (seed {PLAN['seeds'][0]}, "
+    f"{hist[-1]['frames']:,} frames, {BUDGET} budget): the attention weight of every "
+    "policy at every step of one played episode; dashed lines: the key picked up, "
+    "the door open.",
+)
 
 # the same, averaged over every step of all the episodes played, by phase of the task
 W_all = np.stack([r[0] for p in played for r in p[0]])
@@ -427,8 +470,10 @@ phase_means = {}
 for p, label in enumerate(PHASE_NAMES):
     if (phase == p).any():
         phase_means[p] = dict(zip(names, W_all[phase == p].mean(0)))
-        print(f"{label:15} ({int((phase == p).sum()):4} steps): mean weights\n    "
-              + ", ".join(f"{n} {w:.2f}" for n, w in phase_means[p].items()))
+        print(
+            f"{label:15} ({int((phase == p).sum()):4} steps): mean weights\n    "
+            + ", ".join(f"{n} {w:.2f}" for n, w in phase_means[p].items())
+        )
 # The claims are about a trained KIAN: they need the training of the comparison above
 # (40K frames) and a few dozen played steps in every phase for the phase means.
 steps_per_phase = min(int((phase == p).sum()) for p in range(3))
@@ -436,39 +481,57 @@ trained = hist[-1]["frames"] if steps_per_phase >= 30 else 0
 UNIT = "frames of training (and 30+ played steps in every phase)"
 claims.check(
     "once the door is open, the goal rule gains weight",
-    lambda: phase_means[2]["go_to_the_goal"]
-    > max(phase_means[0]["go_to_the_goal"], phase_means[1]["go_to_the_goal"]),
-    have=trained, need=40_960, unit=UNIT,
+    lambda: (
+        phase_means[2]["go_to_the_goal"]
+        > max(phase_means[0]["go_to_the_goal"], phase_means[1]["go_to_the_goal"])
+    ),
+    have=trained,
+    need=40_960,
+    unit=UNIT,
 )
 claims.check(
     "once the door is open, the door rule loses weight",
     lambda: phase_means[2]["open_the_door"] < phase_means[1]["open_the_door"],
-    have=trained, need=40_960, unit=UNIT,
+    have=trained,
+    need=40_960,
+    unit=UNIT,
 )
+
 
 # %%
 def phase_text():
     if steps_per_phase == 0:
-        return (f"In this build's {N_EPISODES} episodes at least one phase of the task "
-                "never occurred, so the weights cannot be compared across phases yet.")
+        return (
+            f"In this build's {N_EPISODES} episodes at least one phase of the task "
+            "never occurred, so the weights cannot be compared across phases yet."
+        )
     lead = {p: max(kset.names, key=lambda n: phase_means[p][n]) for p in phase_means}
-    parts = [f"{PHASE_NAMES[p]}: `{lead[p]}` led among the rules "
-             f"({phase_means[p][lead[p]]:.2f}), inner {phase_means[p]['inner']:.2f}"
-             for p in sorted(phase_means)]
-    return (f"Over the {N_EPISODES} episodes played, by phase of the task: "
-            + "; ".join(parts) + ". "
-            + f"`go_to_the_goal` had {phase_means[1]['go_to_the_goal']:.2f} with the "
-            "door shut and {phase_means[2]['go_to_the_goal']:.2f} once it was open; "
-            f"`open_the_door` went from {phase_means[1]['open_the_door']:.2f} to "
-            f"{phase_means[2]['open_the_door']:.2f}.")
+    parts = [
+        f"{PHASE_NAMES[p]}: `{lead[p]}` led among the rules "
+        f"({phase_means[p][lead[p]]:.2f}), inner {phase_means[p]['inner']:.2f}"
+        for p in sorted(phase_means)
+    ]
+    return (
+        f"Over the {N_EPISODES} episodes played, by phase of the task: "
+        + "; ".join(parts)
+        + ". "
+        + f"`go_to_the_goal` had {phase_means[1]['go_to_the_goal']:.2f} with the "
+        "door shut and {phase_means[2]['go_to_the_goal']:.2f} once it was open; "
+        f"`open_the_door` went from {phase_means[1]['open_the_door']:.2f} to "
+        f"{phase_means[2]['open_the_door']:.2f}."
+    )
 
 
-display(Markdown(
-    phase_text() + " The trained query switches between rules as the episode unfolds, "
-    "less crisply than in the supervised toy of Chapter 3: from PPO alone, the "
-    "attention gets little signal about *which* of two rules that point the same way "
-    "deserves the credit."
-))
+display(
+    Markdown(
+        phase_text()
+        + " The trained query switches between rules as the episode unfolds, "
+        "less crisply than in the supervised toy of Chapter 3: from PPO alone, the "
+        "attention gets little signal about *which* of two rules that point the same "
+        "way "
+        "deserves the credit."
+    )
+)
 display(Markdown(claims.markdown()))
 
 # %% [markdown]

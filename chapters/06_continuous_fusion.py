@@ -112,7 +112,7 @@ def normal_pdf(x, mu, var):
 
 # %%
 def mixture_variance(w1, var1, var2, delta2):
-    """Variance of w1 N(mu1, var1) + (1 - w1) N(mu2, var2) with (mu1 - mu2)^2 = delta2."""
+    """Variance of w1 N(mu1, var1) + (1 - w1) N(mu2, var2), (mu1 - mu2)^2 = delta2."""
     return w1 * var1 + (1 - w1) * var2 + w1 * (1 - w1) * delta2
 
 
@@ -202,13 +202,17 @@ axes[0].set_title("variance of the mixture (4); dot: closed-form maximiser")
 axes[1].set_title("entropy of the mixture (4) (quadrature); dot: grid maximiser")
 axes[1].set_xlabel("weight $\\hat w_1$ of policy 1")
 axes[0].legend(loc="best")
-show(fig, "Variance and entropy of the two-Gaussian mixture (4) as functions of the "
-     "weight of policy 1, for three settings (exact formula and quadrature, no "
-     "training; the same at every budget).")
+show(
+    fig,
+    "Variance and entropy of the two-Gaussian mixture (4) as functions of the "
+    "weight of policy 1, for three settings (exact formula and quadrature, no "
+    "training; the same at every budget).",
+)
 
 for label, (v_arg, h_arg, ws) in argmax.items():
     print(
-        f"{label:42} variance argmax {v_arg:.3f} (closed form {ws:.3f}), entropy argmax {h_arg:.3f}"
+        f"{label:42}\n    variance argmax {v_arg:.3f} (closed form {ws:.3f}), "
+        f"entropy argmax {h_arg:.3f}"
     )
     assert abs(v_arg - ws) <= 0.005
 (_, h_a, ws_a), (_, h_b, ws_b), (_, h_c, ws_c) = argmax.values()
@@ -267,8 +271,9 @@ for k, shade in zip([0, 20, 40, 60], [0.35, 0.55, 0.75, 1.0]):
         label=f"step {k}",
     )
 axes[0].set_title(
-    f"the mixture (4) during variance ascent ($\\hat w_1$={w1}, $\\sigma_1^2$={v1}, $\\sigma_2^2$={v2})",
-    )
+    f"the mixture (4) during variance ascent ($\\hat w_1$={w1}, "
+    f"$\\sigma_1^2$={v1}, $\\sigma_2^2$={v2})",
+)
 axes[0].set_xlabel("action $a$")
 axes[0].legend()
 ts = np.arange(steps + 1)
@@ -286,11 +291,15 @@ axes[1].set_xlabel("ascent step $k$")
 axes[1].set_yscale("log")
 axes[1].legend()
 axes[1].set_title("the distance between the means grows geometrically")
-show(fig, "The mixture (4) during gradient ascent on its variance with the weights and "
-     "variances fixed (top), and the distance between the means (bottom), which grows "
-     "geometrically (exact computation, no training; the same at every budget).")
+show(
+    fig,
+    "The mixture (4) during gradient ascent on its variance with the weights and "
+    "variances fixed (top), and the distance between the means (bottom), which grows "
+    "geometrically (exact computation, no training; the same at every budget).",
+)
 print(
-    f"distance {delta[0]:.2f} -> {delta[-1]:.2f} in {steps} steps; entropy {trace_h[0]:.3f} -> {trace_h[-1]:.3f} nats"
+    f"distance {delta[0]:.2f} -> {delta[-1]:.2f} in {steps} steps; "
+    f"entropy {trace_h[0]:.3f} -> {trace_h[-1]:.3f} nats"
 )
 
 # %% [markdown]
@@ -329,7 +338,9 @@ print(
 
 # %%
 def kian_prob_eq8(w_hat, p_inner_at_sample, knowledge_std, d_a):
-    """(8): w_in pi_in(a_in) + sum_j w_gj N(mu_gj; mu_gj, std_j^2 I). w_hat (B, 1+K), std (K,)."""
+    """(8): w_in pi_in(a_in) + sum_j w_gj N(mu_gj; mu_gj, std_j^2 I).
+
+    w_hat (B, 1+K), std (K,)."""
     at_mean = (2 * math.pi * knowledge_std**2) ** (-d_a / 2)
     return w_hat[:, 0] * p_inner_at_sample + (w_hat[:, 1:] * at_mean).sum(1)
 
@@ -403,7 +414,8 @@ p8 = float(
 p9 = float(mixture_pdf(A_T, W, MU, SIG**2))
 p10 = float(eq10(A_T))
 print(
-    f"at a_t = mu_g2 = -1: (8) = {p8:.3f}, (10) = {p10:.3f}, exact (9) = {p9:.3f}; (8) / (10) = {p8 / p10:.1f}"
+    f"at a_t = mu_g2 = -1: (8) = {p8:.3f}, (10) = {p10:.3f}, exact (9) = {p9:.3f}; "
+    f"(8) / (10) = {p8 / p10:.1f}"
 )
 assert (round(p8, 3), round(p10, 3), round(p9, 3)) == (1.835, 0.239, 0.208)
 assert p8 > 7 * p10  # the claimed lower bound fails by a factor of 7.7
@@ -445,12 +457,16 @@ for val, txt, dy in (
 ax.set_xlabel("action $a$")
 ax.set_ylabel("probability density")
 ax.set_title(
-    "Prop. 4.4's counterexample: $\\mu_{in}=0$, $g_1=N(0.05, 0.1^2)$, $g_2=N(-1, 1)$, $\\hat w=(.2, .4, .4)$",
-    )
+    "Prop. 4.4's counterexample: $\\mu_{in}=0$, $g_1=N(0.05, 0.1^2)$, "
+    "$g_2=N(-1, 1)$, $\\hat w=(.2, .4, .4)$",
+)
 ax.legend(loc="upper right")
-show(fig, "Prop. 4.4's counterexample: the exact mixture density (9), the uniform "
-     "mixture (10) and KIAN's (8) as a function of the inner sample (exact "
-     "computation, no training; the same at every budget).")
+show(
+    fig,
+    "Prop. 4.4's counterexample: the exact mixture density (9), the uniform "
+    "mixture (10) and KIAN's (8) as a function of the inner sample (exact "
+    "computation, no training; the same at every budget).",
+)
 
 # %% [markdown]
 # The red curve is not a density in $a$ at all: (8) gives the same number whichever policy was
@@ -531,7 +547,8 @@ axes[0].axhline(
     surrogate_var,
     color="tab:blue",
     ls="--",
-    label="Prop. 4.5's surrogate (10): $\\frac{\\pi}{6}(\\hat w_1\\sigma_1^2+\\hat w_2\\sigma_2^2)$",
+    label="Prop. 4.5's surrogate (10): "
+    "$\\frac{\\pi}{6}(\\hat w_1\\sigma_1^2+\\hat w_2\\sigma_2^2)$",
 )
 axes[0].set_title("variance")
 axes[0].legend()
@@ -549,12 +566,13 @@ axes[1].set_title("entropy (nats)")
 axes[1].legend()
 for ax in axes:
     ax.set_xlabel("distance between the means $\\Delta$")
-fig.suptitle(
-    f"two policies, $\\hat w_1$={w1}, $\\sigma_1$={s1}, $\\sigma_2$={s2}"
+fig.suptitle(f"two policies, $\\hat w_1$={w1}, $\\sigma_1$={s1}, $\\sigma_2$={s2}")
+show(
+    fig,
+    f"Variance (top) and entropy (bottom) of KIAN's approximate probability (8) "
+    f"and of the exact mixture (9) for two policies, $\\hat w_1$={w1}, "
+    f"$\\sigma_1$={s1}, $\\sigma_2$={s2} (numerical integration, no training).",
 )
-show(fig, f"Variance (top) and entropy (bottom) of KIAN's approximate probability (8) "
-     f"and of the exact mixture (9) for two policies, $\\hat w_1$={w1}, "
-     f"$\\sigma_1$={s1}, $\\sigma_2$={s2} (numerical integration, no training).")
 
 # %% [markdown]
 # **What (8) does not fix.** (8) removes the knowledge means from the entropy estimate, but not
@@ -599,12 +617,13 @@ for s_in, color in zip([1.0, 0.25, 0.1], ["tab:red", "tab:orange", "tab:blue"]):
     )
 ax.set_xlabel("weight of the inner policy $\\hat w_{in}$")
 ax.set_ylabel("$-\\mathbb{E}\\log\\pi$ from (8) (nats)")
-ax.set_title(
-    f"KIAN's entropy estimate over the weights, knowledge std {s_g:.3f}"
-)
+ax.set_title(f"KIAN's entropy estimate over the weights, knowledge std {s_g:.3f}")
 ax.legend()
-show(fig, f"KIAN's entropy estimate from (8) over the weights, knowledge std "
-     f"{s_g:.3f} (exact computation, no training; the same at every budget).")
+show(
+    fig,
+    f"KIAN's entropy estimate from (8) over the weights, knowledge std "
+    f"{s_g:.3f} (exact computation, no training; the same at every budget).",
+)
 
 # %% [markdown]
 # ## Choosing one policy: the straight-through Gumbel-softmax
@@ -644,7 +663,8 @@ torch.testing.assert_close(grads[0], grads[1])
 torch.testing.assert_close(outs[0], F.one_hot(outs[0].argmax(-1), 4).float())
 assert grads[0].abs().sum() > 0  # ... and a gradient for the weights
 print(
-    "Gumbel straight-through == kgrl_min.actors.continuous.gumbel_choice (values and gradients)"
+    "Gumbel straight-through == kgrl_min.actors.continuous.gumbel_choice\n"
+    "  (values and gradients)"
 )
 
 # %% [markdown]
@@ -668,9 +688,12 @@ for ax, wv in zip(axes, WEIGHTS):
     ax.set_xticks(idx, ["in", "$g_1$", "$g_2$", "$g_3$"])
     ax.set_title("$\\hat w$ = (" + ", ".join(f"{x:.2g}" for x in wv.tolist()) + ")")
 axes[0].legend()
-show(fig, f"How often the straight-through Gumbel-softmax chooses each policy in "
-     f"{N_DRAWS:,} draws, against the weights, with 2 standard errors (sampling, no "
-     "training; the same at every budget).")
+show(
+    fig,
+    f"How often the straight-through Gumbel-softmax chooses each policy in "
+    f"{N_DRAWS:,} draws, against the weights, with 2 standard errors (sampling, no "
+    "training; the same at every budget).",
+)
 
 # %% [markdown]
 # ## KIAN's continuous actor, assembled
@@ -696,8 +719,9 @@ ENV_ID = "FetchReach-v4"
 kset = knowledge_for(ENV_ID)
 envs = FetchBatch(ENV_ID, 8, seed=0)
 print(
-    f"{ENV_ID}: goal-conditioned observation {envs.obs_dim} numbers, action {envs.act_dim}, "
-    f"{envs.horizon} steps per episode; knowledge set {kset.names} (std {KNOWLEDGE_STD:.3f})"
+    f"{ENV_ID}: goal-conditioned observation {envs.obs_dim} numbers, "
+    f"action {envs.act_dim}, {envs.horizon} steps per episode;\n"
+    f"knowledge set {kset.names} (std {KNOWLEDGE_STD:.3f})"
 )
 o = envs.reset()
 views = []

@@ -304,10 +304,13 @@ ax.set_ylabel("success rate")
 ax.set_ylim(-0.03, 1.03)
 ax.set_title(f"{PLAN['env']}, {len(PLAN['seeds'])} seed(s), {BUDGET} budget")
 ax.legend(loc="upper left", fontsize=9)
-show(fig, f"SAC and KIAN on {PLAN['env']}: greedy evaluation success (dots, "
-     f"{PLAN['overrides']['eval_episodes']} episodes each) and training success "
-     "(thin), "
-     f"{PLAN['frames']:,} env steps, {len(PLAN['seeds'])} seed(s) ({BUDGET} budget).")
+show(
+    fig,
+    f"SAC and KIAN on {PLAN['env']}: greedy evaluation success (dots, "
+    f"{PLAN['overrides']['eval_episodes']} episodes each) and training success "
+    "(thin), "
+    f"{PLAN['frames']:,} env steps, {len(PLAN['seeds'])} seed(s) ({BUDGET} budget).",
+)
 
 final = {
     m: np.mean([histories[(m, s)][-1]["eval_success_rate"] for s in PLAN["seeds"]])
@@ -325,8 +328,10 @@ claims.check(
     "both SAC and KIAN learn FetchReach (final greedy success >= 0.9)",
     lambda: final["kian"] >= 0.9 and final["sac"] >= 0.9,
     have=min(h[-1]["frames"] for h in histories.values())
-    if PLAN["env"] == ENV_ID else 0,
-    need=8_000, unit="env steps on FetchReach",
+    if PLAN["env"] == ENV_ID
+    else 0,
+    need=8_000,
+    unit="env steps on FetchReach",
     detail=", ".join(f"{m} {v:.2f}" for m, v in final.items()),
 )
 
@@ -415,10 +420,13 @@ twin.axhline(0.05, color="tab:purple", ls=":", lw=1)
 twin.set_ylabel("distance to the goal (m)", color="tab:purple")
 axes[1].legend(loc="center right")
 axes[1].set_title("one episode of the trained KIAN (stochastic choices)")
-show(fig, f"KIAN on {PLAN['env']} ({PLAN['frames']:,} steps, seed {seed0}, {BUDGET} "
-     "budget): mean weights on the replay batches during training (top), and the "
-     "weights, the chosen policy and the distance to the goal along one episode "
-     "(bottom).")
+show(
+    fig,
+    f"KIAN on {PLAN['env']} ({PLAN['frames']:,} steps, seed {seed0}, {BUDGET} "
+    "budget): mean weights on the replay batches during training (top), and the "
+    "weights, the chosen policy and the distance to the goal along one episode "
+    "(bottom).",
+)
 
 # %% [markdown]
 # How to read this. The success curves say whether the knowledge made learning faster on this
@@ -433,29 +441,43 @@ from IPython.display import Markdown, display
 kian_hist = histories[("kian", seed0)]
 alpha = {h["frames"]: h["alpha"] for h in kian_hist if "alpha" in h}
 w_in = dict(zip(f_w.tolist(), W_train[:, 0].tolist()))
-flip = next((f for f, w in w_in.items() if f > 0 and w < 0.1 and max(
-    (v for g, v in w_in.items() if g < f), default=0) > 0.9), None)
+flip = next(
+    (
+        f
+        for f, w in w_in.items()
+        if f > 0
+        and w < 0.1
+        and max((v for g, v in w_in.items() if g < f), default=0) > 0.9
+    ),
+    None,
+)
 first = {m: first_frames_at(histories[(m, seed0)]) for m in METHODS}
 speed = "; ".join(
     f"{LABELS[m]}: first greedy evaluation >= 0.9 at "
     + (f"{first[m]:,} steps" if first[m] else "none")
     for m in METHODS
 )
-text = (f"Seed {seed0}, {PLAN['frames']:,} steps: {speed}. "
-        "KIAN's inner weight on the replay batches was "
-        f"{W_train[0, 0]:.2f} in the first logged stretch, at most "
-        f"{W_train[:, 0].max():.2f} during training and "
-        f"{W_train[-1, 0]:.2f} at the end; along the episode played it averaged "
-        f"{W_ep[:, 0].mean():.2f}. ")
+text = (
+    f"Seed {seed0}, {PLAN['frames']:,} steps: {speed}. "
+    "KIAN's inner weight on the replay batches was "
+    f"{W_train[0, 0]:.2f} in the first logged stretch, at most "
+    f"{W_train[:, 0].max():.2f} during training and "
+    f"{W_train[-1, 0]:.2f} at the end; along the episode played it averaged "
+    f"{W_ep[:, 0].mean():.2f}. "
+)
 if flip is not None and alpha:
     near = min(alpha, key=lambda f: abs(f - flip))
-    text += (f"The weight moved from the inner policy to the program by {flip:,} "
-             f"steps, when $\\alpha$ had fallen to {alpha[near]:.2f}: KIAN learned to "
-             "hand Reach to the rule that solves it, after a detour caused by the "
-             "entropy bonus.")
+    text += (
+        f"The weight moved from the inner policy to the program by {flip:,} "
+        f"steps, when $\\alpha$ had fallen to {alpha[near]:.2f}: KIAN learned to "
+        "hand Reach to the rule that solves it, after a detour caused by the "
+        "entropy bonus."
+    )
 else:
-    text += ("In this run the weight did not move from the inner policy to the program "
-             "(at this size the detour caused by the entropy bonus is not over).")
+    text += (
+        "In this run the weight did not move from the inner policy to the program "
+        "(at this size the detour caused by the entropy bonus is not over)."
+    )
 display(Markdown(text))
 
 # The two phases, as claims that need the run to be long enough to contain both.
@@ -464,12 +486,16 @@ n_steps = kian_hist[-1]["frames"] if PLAN["env"] == ENV_ID else 0
 claims.check(
     "the detour: while alpha is large the inner policy takes the weight (> 0.9)",
     lambda: early.size > 0 and early.max() > 0.9,
-    have=n_steps, need=8_000, unit="env steps on FetchReach",
+    have=n_steps,
+    need=8_000,
+    unit="env steps on FetchReach",
 )
 claims.check(
     "at the end KIAN follows the program (inner weight < 0.1, in training and episode)",
     lambda: W_train[-1, 0] < 0.1 and W_ep[:, 0].mean() < 0.1,
-    have=n_steps, need=8_000, unit="env steps on FetchReach",
+    have=n_steps,
+    need=8_000,
+    unit="env steps on FetchReach",
 )
 display(Markdown(claims.markdown()))
 
