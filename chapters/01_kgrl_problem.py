@@ -25,6 +25,7 @@
 # knowledge programs; Matplotlib draws.
 
 # %%
+import textwrap
 import time
 
 from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
@@ -155,9 +156,9 @@ for y in range(7):
     print(
         f"y={y} "
         + " ".join(
-            ("A" if (x, y) == (3, 6) else describe(view[x, y]))[:12].ljust(12)
+            ("A" if (x, y) == (3, 6) else describe(view[x, y]))[:11].ljust(11)
             for x in range(7)
-        )
+        ).rstrip()
     )
 
 # %% [markdown]
@@ -170,7 +171,8 @@ for y in range(7):
 n_actions = {
     env_id: int(make_env(env_id).action_space.n) for env_id in MINIGRID_TRAIN_IDS
 }
-print(n_actions)
+for env_id, n in n_actions.items():
+    print(f"{env_id:38} {n} actions")
 assert n_actions["MiniGrid-DoorKey-5x5-v0"] == 7
 assert n_actions["MiniGrid-Dynamic-Obstacles-16x16-v0"] == 3
 ACTIONS = ["left", "right", "forward", "pickup", "drop", "toggle", "done"]
@@ -269,7 +271,8 @@ READABLE = {
     "do_not_hit_balls": lambda v, n: do_not_hit(v, obj("ball"), n),
     "do_not_hit_lava": lambda v, n: do_not_hit(v, obj("lava"), n),
 }
-print(len(READABLE), "programs:", ", ".join(READABLE))
+print(f"{len(READABLE)} programs:")
+print(textwrap.fill(", ".join(READABLE), width=88))
 
 # %% [markdown]
 # Two choices, both also made by `kgrl_min` and worth knowing:
@@ -427,13 +430,9 @@ for env_id in EVAL_TASKS:
             success.mean(),
         )
     results[env_id] = row
-    print(
-        f"{env_id:38} "
-        + " | ".join(
-            f"{k}: return {m:.3f} ± {s:.3f}, success {p:.2f}"
-            for k, (m, s, p) in row.items()
-        )
-    )
+    print(env_id)
+    for k, (m, s, p) in row.items():
+        print(f"    {k:20} return {m:.3f} ± {s:.3f}, success {p:.2f}")
 
 # %%
 labels = [e.removeprefix("MiniGrid-").removesuffix("-v0") for e in results]

@@ -32,6 +32,7 @@
 
 # %%
 import copy
+import textwrap
 import time
 
 from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
@@ -244,7 +245,7 @@ print(
 
 # %%
 cfg = kppo.PPOConfig()
-print(cfg)
+print(textwrap.fill(repr(cfg), width=88, subsequent_indent="    "))
 torch.manual_seed(0)
 actor = make_actor("ppo", 7)
 algo = kppo.PPO("MiniGrid-Empty-Random-5x5-v0", actor, KnowledgeSet(), cfg, seed=0)
@@ -317,7 +318,8 @@ print(
     f"kgrl_min vs from-scratch differ by at most {gap:.2e}"
 )
 print(
-    "kgrl_min's update statistics:", {k: round(float(v), 4) for k, v in stats.items()}
+    "kgrl_min's update statistics:",
+    ", ".join(f"{k} {float(v):.4f}" for k, v in stats.items()),
 )
 assert moved > 1e-3 and gap < 1e-5
 

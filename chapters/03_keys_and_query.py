@@ -105,10 +105,8 @@ assert torch.all(w.abs() <= 1 + 1e-6)  # cosines
 torch.testing.assert_close(w_hat.sum(1), torch.ones(5))
 w_lib, norms = cosine_weights(u, keys)
 torch.testing.assert_close(w, w_lib)
-print(
-    "attention() == kgrl_min.actors.kian.cosine_weights; weights of state 0:",
-    w_hat[0].numpy().round(3),
-)
+print("attention() == kgrl_min.actors.kian.cosine_weights")
+print("weights of state 0:", w_hat[0].numpy().round(3))
 
 # %% [markdown]
 # Now the whole path inside `kgrl_min`'s KIAN actor: observations $\to$ encoder $\to$ the inner
@@ -131,10 +129,9 @@ know = knowledge_tensor(kset, obs.numpy(), 7)  # (B, K, A)
 
 torch.manual_seed(1)
 kian = make_actor("kian", 7, kset.names)
-print(
-    "knowledge keys, by name:",
-    {k: tuple(v.shape) for k, v in kian.knowledge_keys.items()},
-)
+print("knowledge keys, by name:")
+for k, v in kian.knowledge_keys.items():
+    print(f"    {k:16} {tuple(v.shape)}")
 _, _, extras = kian(obs, know)
 hidden = kian.inner_hidden(kian.encoder(obs))
 u = kian.query(hidden)
@@ -167,7 +164,8 @@ p2, _, e2 = kian_perm(obs, know[:, perm])
 torch.testing.assert_close(p1, p2)
 torch.testing.assert_close(e1["w_hat"][:, 1:][:, perm], e2["w_hat"][:, 1:])
 print(
-    f"KIAN, order {kset.names} vs {names_perm}:\n"
+    f"KIAN, order {kset.names}\n"
+    f"  vs order  {names_perm}:\n"
     "  same policy, weights permuted with the policies"
 )
 
@@ -214,12 +212,17 @@ torch.testing.assert_close(e_back["w_hat"], e_old["w_hat"])
 print("removed it again: exactly the original weights")
 
 a2t_grown = make_actor("a2t", 7, kset_grown.names)
-# noqa: E731
-shapes = lambda m: {
-    k: tuple(v.shape) for k, v in m.state_dict().items() if k.startswith("attention")
-}
-print("A2T attention layers with 3 policies:", shapes(a2t))
-print("A2T attention layers with 4 policies:", shapes(a2t_grown))
+def shapes(m):
+    return {
+        k: tuple(v.shape)
+        for k, v in m.state_dict().items()
+        if k.startswith("attention")
+    }
+
+
+for n, m in ((3, a2t), (4, a2t_grown)):
+    print(f"A2T attention layers with {n} policies:")
+    print("    " + ", ".join(f"{k} {v}" for k, v in shapes(m).items()))
 assert shapes(a2t) != shapes(a2t_grown)
 
 # %% [markdown]
@@ -243,7 +246,7 @@ moved = {
     k: (v.detach() - before[k]).abs().max().item()
     for k, v in frozen.knowledge_keys.items()
 }
-print({k: f"{m:.1e}" for k, m in moved.items()})
+print("largest key change:", ", ".join(f"{k} {m:.1e}" for k, m in moved.items()))
 assert moved["go_to_the_goal"] == 0.0 and all(
     m > 0 for k, m in moved.items() if k != "go_to_the_goal"
 )

@@ -124,7 +124,8 @@ know = knowledge_tensor(kset, obs.numpy(), 7)
 opinion = ~torch.isclose(know, torch.full_like(know, 1 / 7)).all(-1)
 states = opinion.any(1)  # states where at least one rule has an opinion
 print(
-    f"{int(states.sum())} of {len(obs)} states have at least one rule with an opinion; "
+    f"{int(states.sum())} of {len(obs)} states have at least one rule "
+    "with an opinion;\n"
     f"per rule: {dict(zip(kset.names, opinion.sum(0).tolist()))}"
 )
 
@@ -164,7 +165,7 @@ w_naive, trace_naive = maximise_entropy(lambda w: fuse_naive(inner, know, w), ST
 print(
     "naive fusion: weight on rules with an opinion "
     f"{trace_naive[0]:.3f} -> {trace_naive[-1]:.3f} "
-    f"after {STEPS} ascent steps; inner weight now {w_naive[states, 0].mean():.3f}"
+    f"after {STEPS} ascent steps;\ninner weight now {w_naive[states, 0].mean():.3f}"
 )
 # Prop. 4.1: the entropy maximiser drops every opinionated rule
 assert trace_naive[-1] < 0.05
@@ -256,9 +257,9 @@ with torch.no_grad():
     hidden = kian.inner_hidden(kian.encoder(obs))
     # cosine scores (eq. 6) and betas (eq. 7) of the fresh actor
     w0, _, beta0 = kian.attention(hidden)
-mean_beta = dict(zip(kset.names, beta0.mean(0).round(decimals=3).tolist()))
+mean_beta = dict(zip(kset.names, beta0.mean(0).tolist()))
 print(f"fresh KIAN: query norm {kian.query(hidden).norm(dim=1).mean():.3f}")
-print(f"mean beta per rule {mean_beta}")
+print("mean beta per rule:", ", ".join(f"{k} {v:.3f}" for k, v in mean_beta.items()))
 h_soft = entropy(torch.softmax(beta0[..., None] * know, -1))[opinion].mean()
 print(
     f"entropy of rules with an opinion: as given {entropy(know)[opinion].mean():.3f}, "
@@ -309,7 +310,7 @@ h_naive = entropy(fuse_naive(inner, know, w_naive))[states].mean().item()
 print(
     "modified fusion: weight on rules with an opinion "
     f"{trace_mod[0]:.3f} -> {trace_mod[-1]:.3f}; "
-    f"entropy {h_mod:.4f} (naive reached {h_naive:.4f}; log 7 = {np.log(7):.4f})"
+    f"\nentropy {h_mod:.4f} (naive reached {h_naive:.4f}; log 7 = {np.log(7):.4f})"
 )
 
 fig, ax = plt.subplots(figsize=(width(0.85), 3.2))
@@ -479,7 +480,8 @@ late = {m: finite_mean(r["return_mean"] for r in h[-3:]) for m, h in runs.items(
 w_end = {m: finite_mean(r["w_inner"] for r in h[-3:]) for m, h in runs.items()}
 for m in runs:
     print(
-        f"{m:10}: running mean return at {at} frames {early[m]:.3f}, "
+        f"{m:10}: running mean return at {at} frames {early[m]:.3f},\n"
+        "            "
         f"last 3 updates {late[m]:.3f}; inner weight, last 3 updates {w_end[m]:.3f}"
     )
 claims.check(
