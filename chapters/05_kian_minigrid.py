@@ -132,7 +132,8 @@ PLAN = {
 }[BUDGET]
 METHODS = ["ppo", "ppo_bc", "kogun", "a2t", "kian"]
 WORKERS = max(1, min(os.cpu_count() or 1, 2))
-print(PLAN, f"{WORKERS} worker process(es)")
+print("tasks and frames:", PLAN["tasks"])
+print(f"seeds {PLAN['seeds']}, BC episodes {PLAN['bc_episodes']}, {WORKERS} worker(s)")
 
 
 def run(env_id, method, frames, seed):

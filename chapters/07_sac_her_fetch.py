@@ -206,7 +206,9 @@ PLAN = {
     ),
 }[BUDGET]
 METHODS = ["sac", "kian"]
-print(PLAN)
+print(f"{PLAN['env']}, {PLAN['frames']:,} steps, seeds {PLAN['seeds']}, "
+      f"preset {PLAN['preset']!r}")
+print("overrides:", PLAN["overrides"])
 
 import multiprocessing as mp
 import os
