@@ -763,7 +763,7 @@ torch.testing.assert_close(choice.argmax(-1), ex["choice"])
 torch.testing.assert_close(logp, logp_lib, rtol=1e-4, atol=1e-4)
 assert a.abs().max() <= 1
 print(
-    f"assembled actor == kgrl_min KIANActor on {len(obs)} FetchReach states; "
+    f"assembled actor == kgrl_min KIANActor on {len(obs)} FetchReach states;\n"
     f"chose the knowledge in {int((ex['choice'] > 0).sum())} of them"
 )
 
