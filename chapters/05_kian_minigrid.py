@@ -541,11 +541,32 @@ display(Markdown(claims.markdown()))
 # * `kgrl_min.ppo.train` runs the paper's six methods with one knowledge set and one PPO; the
 #   learning curves above are this build's runs, with 95% bands over seeds, beside the stored
 #   paper-scale runs where `results/` has them.
-# * Which of the paper's rankings the runs reproduce is stated above, generated from the runs;
-#   the [Results](09_results.md) page holds the paper-scale verdicts.
 # * The attention weights are a readable trace of the agent's strategy: per state, which rule it
 #   follows and how much it relies on its own policy.
 #
+# Which of the paper's rankings our runs reproduce, and which they do not (generated from this
+# build's runs and from the stored `fig3` runs):
+
+# %% tags=["remove-input"]
+verdict_lines = []
+for env_id in PLAN["tasks"]:
+    short = env_id.removeprefix("MiniGrid-").removesuffix("-v0")
+    order = sorted(METHODS, key=lambda m: -np.nan_to_num(table[(env_id, m)][0], nan=-1))
+    ahead = table[(env_id, "kian")][0] > table[(env_id, "ppo")][0]
+    verdict_lines.append(
+        f"* Live runs, {short} ({BUDGET} budget): KIAN ahead of plain RL: "
+        f"**{'reproduced' if ahead else 'not reproduced'}**; KIAN first among the "
+        "knowledge methods: "
+        f"**{'reproduced' if order[0] == 'kian' else 'not reproduced'}**"
+        f" ({LABELS[order[0]]} leads)."
+    )
+fig3 = [c for c in report.claims(RESULTS) if c["experiment"] == "fig3"]
+for c in fig3:
+    verdict_lines.append(f"* Paper scale, {c['claim']} **{c['verdict']}**"
+                         + (f" (ours: {c['ours']})" if c["ours"] else "") + ".")
+display(Markdown("\n".join(verdict_lines)))
+
+# %% [markdown]
 # ## Exercises
 #
 # 1. Run this chapter with `KGRL_BUDGET=paper` on a machine with time to spare (or edit `PLAN`) and
