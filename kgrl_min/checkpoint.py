@@ -1,16 +1,28 @@
 """Checkpoints: tensors in safetensors, the configuration and knowledge-set names as JSON metadata.
 
 Writing is atomic (a temporary file in the same folder, flushed to disk, then renamed over the
-target), so a crash never leaves half a checkpoint under the real name. Loading never unpickles:
-safetensors holds only tensors and strings. A truncated or foreign file, and a checkpoint whose
-knowledge set does not match the one asked for, raise :class:`CheckpointError`.
+target), so a crash never leaves half a checkpoint under the real name; files get the mode the
+user's umask allows, like any other file they write. Loading never unpickles: safetensors holds
+only tensors and strings. A truncated or foreign file, and a checkpoint whose knowledge set does
+not match the one asked for, raise :class:`CheckpointError`.
+
+Resume state (``resume.safetensors`` in a run folder, see :class:`ResumeCheckpointer`): the same
+format, holding everything a run needs to continue bit for bit: weights, optimiser states,
+every random generator (torch, numpy, Python's ``random``, each env's), the episode log, the
+metrics rows so far and the algorithm's position. Generator states and counters are JSON in
+the metadata; arrays are tensors. The algorithms decide what goes in; this module only writes,
+reads and times it.
 """
 from __future__ import annotations
 
 import json
 import os
+import random
 import tempfile
+import time
 from pathlib import Path
+
+import numpy as np
 
 import torch
 from safetensors import SafetensorError
@@ -18,10 +30,21 @@ from safetensors.torch import load_file, save_file
 
 FORMAT = "kgrl_min-checkpoint-1"
 MODEL_FILE = "model.safetensors"
+RESUME_FILE = "resume.safetensors"
+CONFIG_FILE = "config.json"
+METRICS_FILE = "metrics.csv"
+#: what ``kgrl_min.train`` writes into a run folder (``--overwrite`` removes exactly these)
+RUN_FILES = (CONFIG_FILE, METRICS_FILE, MODEL_FILE, RESUME_FILE)
 
 
 class CheckpointError(ValueError):
     """A checkpoint that cannot be read, or does not fit what the caller asked for."""
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)  # the only way to read it is to set it; put it back at once
+    os.umask(mask)
+    return mask
 
 
 def atomic_write(path: str | os.PathLike, write) -> None:
@@ -32,6 +55,8 @@ def atomic_write(path: str | os.PathLike, write) -> None:
     os.close(fd)
     try:
         write(tmp)
+        # mkstemp makes the file 0600; a checkpoint is an ordinary file of the user's
+        os.chmod(tmp, 0o666 & ~_umask())
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -65,13 +90,17 @@ def read_tensors(path) -> tuple[dict[str, torch.Tensor], dict]:
         with safe_open(path, framework="pt") as fh:
             metadata = fh.metadata() or {}
     except (SafetensorError, OSError, ValueError) as exc:
-        raise CheckpointError(f"checkpoint {path} is unreadable (truncated or not a safetensors file): {exc}") from exc
+        raise CheckpointError(f"checkpoint {path} is unreadable (truncated or not a "
+                              f"safetensors file): {exc}") from exc
     if metadata.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not a kgrl_min checkpoint (format {metadata.get('format')!r})")
+        raise CheckpointError(f"{path} is not a kgrl_min checkpoint "
+                              f"(format {metadata.get('format')!r})")
     try:
         meta = json.loads(metadata["meta"])
     except (KeyError, json.JSONDecodeError) as exc:
         raise CheckpointError(f"checkpoint {path} has broken metadata: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"checkpoint {path} has broken metadata (not an object)")
     return tensors, meta
 
 
@@ -89,12 +118,13 @@ def check_knowledge(meta: dict, expected, path="checkpoint") -> None:
 
 
 def read_model(path, family: str, methods, knowledge=None) -> tuple[dict, dict]:
-    """``(tensors, meta)`` of a checkpoint that must hold a ``family`` model of one of ``methods``
-    (and, with ``knowledge``, that knowledge set)."""
+    """``(tensors, meta)`` of a checkpoint that must hold a ``family`` model of one of
+    ``methods`` (and, with ``knowledge``, that knowledge set)."""
     tensors, meta = read_tensors(path)
     check_knowledge(meta, knowledge, path)
     if meta.get("family") != family or meta.get("method") not in methods:
-        raise CheckpointError(f"{path} holds a {meta.get('family')}/{meta.get('method')} model, not a {family} actor")
+        raise CheckpointError(f"{path} holds a {meta.get('family')}/{meta.get('method')} "
+                              f"model, not a {family} actor")
     return tensors, meta
 
 
@@ -103,7 +133,19 @@ def load_state(path, module, state: dict, method: str) -> None:
     try:
         module.load_state_dict(state, strict=True)
     except RuntimeError as exc:
-        raise CheckpointError(f"{path} does not fit a {method} actor: {exc}") from exc
+        first = str(exc).strip().splitlines()
+        detail = " ".join(line.strip() for line in first[:3])
+        raise CheckpointError(f"{path}: its weights do not fit the {method} actor its "
+                              f"metadata describes ({detail})") from exc
+
+
+def build_from_meta(path, build):
+    """``build()``, with metadata that cannot make an actor reported as CheckpointError."""
+    try:
+        return build()
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path}: its metadata does not describe an actor this "
+                              f"kgrl_min can build ({type(exc).__name__}: {exc})") from exc
 
 
 def save_actor(path, actor, config: dict) -> None:
@@ -127,6 +169,112 @@ def load_actor(path, knowledge=None):
     from .actors import METHODS, make_actor
 
     tensors, meta = read_model(path, "minigrid", METHODS, knowledge)
-    actor = make_actor(meta["method"], meta["n_actions"], meta["knowledge"], **meta.get("actor_kwargs", {}))
+    actor = build_from_meta(path, lambda: make_actor(
+        meta["method"], int(meta["n_actions"]), meta["knowledge"],
+        **meta.get("actor_kwargs", {})))
     load_state(path, actor, tensors, meta["method"])
     return actor, meta
+
+
+# --- resume state -------------------------------------------------------------------------
+def rng_state() -> tuple[dict[str, torch.Tensor], dict]:
+    """Torch's, numpy's global and Python's ``random`` generator states: (tensors, JSON)."""
+    kind, keys, pos, has_gauss, cached = np.random.get_state()
+    version, py_state, py_gauss = random.getstate()
+    tensors = {"rng.torch": torch.get_rng_state(),
+               "rng.numpy": torch.from_numpy(keys.astype(np.int64))}
+    meta = {"numpy": [kind, int(pos), int(has_gauss), float(cached)],
+            "python": [version, list(py_state), py_gauss]}
+    return tensors, meta
+
+
+def set_rng_state(tensors: dict, meta: dict) -> None:
+    torch.set_rng_state(tensors["rng.torch"])
+    kind, pos, has_gauss, cached = meta["numpy"]
+    keys = tensors["rng.numpy"].numpy().astype(np.uint32)
+    np.random.set_state((kind, keys, pos, has_gauss, cached))
+    version, py_state, py_gauss = meta["python"]
+    random.setstate((version, tuple(py_state), py_gauss))
+
+
+def generator_state(gen: np.random.Generator) -> dict:
+    """A numpy Generator's bit-generator state as JSON (its 128-bit ints are plain ints)."""
+    return gen.bit_generator.state
+
+
+def set_generator_state(gen: np.random.Generator, state: dict) -> None:
+    gen.bit_generator.state = state
+
+
+def optimizer_state(prefix: str, opt) -> tuple[dict[str, torch.Tensor], dict]:
+    """An optimiser's ``state_dict`` split into tensors and JSON (no pickle)."""
+    sd = opt.state_dict()
+    tensors, state_meta = {}, {}
+    for pid, st in sd["state"].items():
+        names = []
+        for name, v in st.items():
+            if not isinstance(v, torch.Tensor):
+                raise TypeError(f"optimiser state {name!r} is not a tensor")
+            tensors[f"{prefix}.{pid}.{name}"] = v
+            names.append(name)
+        state_meta[str(pid)] = names
+    return tensors, {"state": state_meta, "param_groups": sd["param_groups"]}
+
+
+def load_optimizer_state(prefix: str, opt, tensors: dict, meta: dict) -> None:
+    state = {int(pid): {n: tensors[f"{prefix}.{pid}.{n}"] for n in names}
+             for pid, names in meta["state"].items()}
+    opt.load_state_dict({"state": state, "param_groups": meta["param_groups"]})
+
+
+class ResumeCheckpointer:
+    """Writes a run's resume state every ``every`` updates and/or every ``minutes`` minutes.
+
+    The algorithm calls :meth:`maybe_save` at each point where its state is whole (after a
+    PPO update, after a batch of SAC episodes) with a function that builds the state; the
+    state is built only when a checkpoint is due. ``every=0`` and ``minutes=0`` switch that
+    trigger off. A write is atomic: a kill during it leaves the previous checkpoint intact.
+    """
+
+    def __init__(self, folder, every: int = 0, minutes: float = 0.0):
+        self.path = Path(folder) / RESUME_FILE
+        self.every, self.minutes = int(every), float(minutes)
+        self._since = 0
+        self._last = time.monotonic()
+
+    def due(self) -> bool:
+        self._since += 1
+        if self.every > 0 and self._since >= self.every:
+            return True
+        return self.minutes > 0 and time.monotonic() - self._last >= 60.0 * self.minutes
+
+    def save(self, tensors: dict, meta: dict) -> None:
+        rng_t, rng_m = rng_state()
+        write_tensors(self.path, {**tensors, **rng_t}, {**meta, "rng": rng_m})
+        self._since = 0
+        self._last = time.monotonic()
+
+    def maybe_save(self, build) -> bool:
+        if not self.due():
+            return False
+        self.save(*build())
+        return True
+
+
+def read_resume(folder, family: str):
+    """``(tensors, meta)`` of a run folder's resume state, or None when it has none."""
+    path = Path(folder) / RESUME_FILE
+    if not path.exists():
+        return None
+    tensors, meta = read_tensors(path)
+    if meta.get("resume_family") != family:
+        raise CheckpointError(f"{path} holds resume state of a {meta.get('resume_family')!r} "
+                              f"run, not a {family!r} one")
+    return tensors, meta
+
+
+def restore_rng(tensors: dict, meta: dict, path="resume state") -> None:
+    try:
+        set_rng_state(tensors, meta["rng"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path} has broken generator states: {exc}") from exc

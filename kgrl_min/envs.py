@@ -77,6 +77,51 @@ def make_env_fn(env_id: str):
     return lambda: ImgObsWrapper(gym.make(env_id))
 
 
+class EpisodeRecorder(gym.Wrapper):
+    """Remembers how the current episode began and every action taken in it since.
+
+    A MiniGrid env has no state file, but it is deterministic given its random generator: its
+    state now is that of "reset from this generator state (or this seed), then these actions".
+    :meth:`snapshot` returns that as JSON and :meth:`restore` rebuilds it in a fresh env (in a
+    new process: ``--resume``). Costs one list append per step; the list is cleared at each
+    reset, so it never holds more than one episode.
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.start: dict | None = None
+        self.actions: list[int] = []
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self.start = {"seed": int(seed)}
+        else:  # the generator's state *before* reset draws the new layout from it
+            self.start = {"rng": self.unwrapped.np_random.bit_generator.state}
+        self.actions = []
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        self.actions.append(int(action))
+        return self.env.step(action)
+
+    def snapshot(self) -> dict:
+        return {"start": self.start, "actions": list(self.actions)}
+
+    def restore(self, snap: dict):
+        """Replay ``snap`` (from :meth:`snapshot`); returns the observation it ends on."""
+        start = snap["start"]
+        if "seed" in start:
+            obs, _ = self.reset(seed=start["seed"])
+        else:
+            self.unwrapped.np_random.bit_generator.state = start["rng"]
+            obs, _ = self.reset()
+        for a in snap["actions"]:
+            obs, _, term, trunc, _ = self.step(a)
+            if term or trunc:
+                raise ValueError("a replayed episode ended early: the env is not deterministic")
+        return obs
+
+
 def make_vec_env(env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = False) -> gym.vector.VectorEnv:
     """``n_envs`` copies of ``env_id`` in a Gymnasium vector env (autoreset: next step).
 

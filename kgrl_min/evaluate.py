@@ -15,7 +15,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .envs import UnknownEnvError, check_env_id, is_fetch, make_vec_env
+from .envs import UnknownEnvError, check_env_id, is_fetch, is_minigrid, make_vec_env
+
+
+class UsageError(ValueError):
+    """A bad command line or a run that cannot be evaluated as asked: one line, exit 2."""
 
 
 @torch.no_grad()
@@ -40,7 +44,7 @@ def evaluate_actor(actor, kset, env_id: str, episodes: int, seed: int = 0, greed
     returns, successes = [], []
     g = torch.Generator().manual_seed(seed)
     while (done_count < quota).any():
-        know = knowledge_tensor(kset, obs, n_actions) if len(kset) else None
+        know = knowledge_tensor(kset, obs, n_actions) if kset is not None and len(kset) else None
         probs, _, _ = actor(torch.from_numpy(obs), know if actor.uses_knowledge else None)
         action = probs.argmax(-1) if greedy else torch.multinomial(probs, 1, generator=g).squeeze(1)
         obs, reward, term, trunc, _ = envs.step(action.numpy())
@@ -55,53 +59,120 @@ def evaluate_actor(actor, kset, env_id: str, episodes: int, seed: int = 0, greed
     return np.array(returns), np.array(successes)
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m kgrl_min.evaluate", description=__doc__.split("\n\n")[0].strip("`"))
+def build_parser() -> argparse.ArgumentParser:
+    from .train import OneLineParser, _positive_int, parse_knowledge
+
+    p = OneLineParser(prog="python -m kgrl_min.evaluate",
+                      description=__doc__.split("\n\n")[0].strip("`"))
     p.add_argument("run_dir", type=Path, help="a folder written by kgrl_min.train")
     p.add_argument("--env", required=True)
-    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--episodes", type=_positive_int, default=100)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--greedy", action="store_true", help="argmax actions instead of sampling")
-    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--greedy", action=argparse.BooleanOptionalAction, default=False,
+                   help="argmax actions instead of sampling")
+    p.add_argument("--threads", type=_positive_int, default=1)
+    p.add_argument("--knowledge", type=parse_knowledge, default=None,
+                   help="the agent's knowledge set again, as given to kgrl_min.train; needed "
+                        "(and only then imported) when it includes your own programs")
+    return p
+
+
+def agent_knowledge(args, meta: dict, n_actions=None):
+    """The knowledge set an agent acts with: from ``--knowledge`` when the user gives it (the
+    only way user code is imported), else the built-in programs its checkpoint names."""
+    from .checkpoint import check_knowledge
+    from .knowledge import KnowledgeSet, knowledge_argument, resolve_knowledge
+
+    names = list(meta.get("knowledge", []))
+    config = meta.get("config") or {}
+    sources = config.get("knowledge_sources") or {}
+    kw = {} if n_actions is None else {"n_actions": n_actions}
+    if args.knowledge is not None:
+        kset, _ = resolve_knowledge(args.env, args.knowledge, **kw)
+        check_knowledge(meta, kset.names, args.run_dir)
+        return kset
+    if not names:
+        return KnowledgeSet()
+    user = sorted({s for n, s in sources.items() if s and n in names})
+    if user:
+        raise UsageError(f"{args.run_dir} was trained with your own knowledge "
+                         f"({', '.join(user)}); kgrl_min never imports code named in a "
+                         f"checkpoint, so name it: --knowledge {knowledge_argument(sources)}")
+    return resolve_knowledge(args.env, names, **kw)[0]
+
+
+def main(argv=None) -> int:
+    p = build_parser()
     args = p.parse_args(argv)
+    from .checkpoint import CheckpointError
+    from .knowledge import KnowledgeError
+
+    try:
+        return _main(args)
+    except (UsageError, CheckpointError, KnowledgeError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(args) -> int:
     torch.set_num_threads(args.threads)
     try:
         check_env_id(args.env)
     except UnknownEnvError as exc:
-        p.error(str(exc))
-    if args.episodes <= 0:
-        p.error("--episodes must be positive")
-    from .checkpoint import CheckpointError, read_tensors
+        raise UsageError(str(exc)) from None
+    if not (is_minigrid(args.env) or is_fetch(args.env)):
+        raise UsageError(f"--env {args.env} is neither a MiniGrid nor a Fetch task")
+    from .checkpoint import read_tensors
 
-    try:
-        _, meta = read_tensors(args.run_dir)
-    except CheckpointError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    if meta.get("family") != "minigrid" or is_fetch(args.env):
-        from .sac import evaluate_cli  # the continuous stack
-
-        return evaluate_cli(args, meta)
+    if args.run_dir.exists() and not args.run_dir.is_dir():
+        raise UsageError(f"{args.run_dir} is a file; pass the run folder kgrl_min.train wrote")
+    _, meta = read_tensors(args.run_dir)
+    family = meta.get("family")
+    if family == "fetch":
+        return _evaluate_fetch(args, meta)
+    if family != "minigrid":
+        raise UsageError(f"{args.run_dir} holds a {family!r} model, not one of kgrl_min's")
+    if is_fetch(args.env):
+        raise UsageError(f"{args.run_dir} holds a MiniGrid model; it cannot act in {args.env}")
     from .checkpoint import load_actor
-    from .knowledge import minigrid_knowledge
 
     actor, meta = load_actor(args.run_dir)
     actor.eval()
     # the agent keeps its own knowledge set on the new task: the programs read any MiniGrid view
-    kset = minigrid_knowledge(meta["knowledge"], meta["n_actions"])
+    kset = agent_knowledge(args, meta, meta["n_actions"]) if actor.uses_knowledge else None
     try:
-        returns, successes = evaluate_actor(actor, kset, args.env, args.episodes, args.seed, args.greedy)
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    result = {
+        returns, successes = evaluate_actor(actor, kset, args.env, args.episodes, args.seed,
+                                            args.greedy)
+    except ValueError as exc:  # not transferable (another action set)
+        raise UsageError(str(exc)) from None
+    print(json.dumps(_result(args, meta, returns, successes)))
+    return 0
+
+
+def _result(args, meta, returns, successes) -> dict:
+    return {
         "env": args.env, "episodes": int(len(returns)),
         "return_mean": float(returns.mean()), "return_std": float(returns.std()),
         "success_rate": float(successes.mean()),
-        "method": meta["method"], "train_env": meta["config"]["env"], "knowledge": meta["knowledge"],
-        "seed": args.seed, "greedy": args.greedy,
+        "method": meta["method"], "train_env": (meta.get("config") or {}).get("env"),
+        "knowledge": meta["knowledge"], "seed": args.seed, "greedy": bool(args.greedy),
     }
-    print(json.dumps(result))
+
+
+def _evaluate_fetch(args, meta) -> int:
+    from .sac import evaluate_policy, load_fetch_actor
+
+    if not is_fetch(args.env):
+        raise UsageError(f"{args.run_dir} holds a Fetch model; {args.env} is not a Fetch task")
+    torch.manual_seed(args.seed)
+    actor, meta = load_fetch_actor(args.run_dir)
+    kset = agent_knowledge(args, meta) if actor.uses_knowledge else None
+    try:
+        returns, successes = evaluate_policy(actor.eval(), kset, args.env, args.episodes,
+                                             args.seed, args.greedy)
+    except ValueError as exc:  # not transferable (another observation size)
+        raise UsageError(str(exc)) from None
+    print(json.dumps(_result(args, meta, returns, successes)))
     return 0
 
 

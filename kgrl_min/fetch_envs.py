@@ -105,6 +105,24 @@ class FetchBatch:
         success = np.array([float(o[4].get("is_success", 0.0)) for o in out], np.float32)
         return obs, reward, trunc, success
 
+    def snapshot(self) -> dict:
+        """JSON state between episodes (for resume): how many resets so far and each copy's
+        random generator. A Fetch reset rebuilds the simulation from constants
+        (``mj_resetData``) and draws only from that generator, so between episodes nothing
+        else carries over."""
+        return {"episodes": self._episodes,
+                "rng": [e.unwrapped.np_random.bit_generator.state for e in self.envs]}
+
+    def restore(self, snap: dict) -> None:
+        """Inverse of :meth:`snapshot`, in freshly made envs with the same seed."""
+        if len(snap["rng"]) != self.n:
+            raise ValueError(f"snapshot of {len(snap['rng'])} envs, this batch has {self.n}")
+        self._episodes = int(snap["episodes"])
+        if self._episodes == 0:
+            return  # never reset: the first reset seeds, as in the original run
+        for e, state in zip(self.envs, snap["rng"]):
+            e.unwrapped.np_random.bit_generator.state = state
+
     def close(self) -> None:
         for e in self.envs:
             e.close()

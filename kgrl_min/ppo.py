@@ -13,9 +13,10 @@ is the uniform mixture of the knowledge set (RL+BC; the reference uses 0.001).
 """
 from __future__ import annotations
 
+import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 import torch
@@ -52,6 +53,35 @@ class PPOConfig:
     #: 2-core machine, where no core is free for the worker.
     pipeline: bool = False
     env_groups: int = 1
+
+    def validate(self, flag=lambda name: name) -> None:
+        """Raise ValueError naming the first setting out of range (``flag`` spells its name,
+        e.g. as the CLI option ``--n-envs``)."""
+        validate_fields(self, _PPO_RULES, flag)
+
+
+#: setting -> (test, what it must be)
+_PPO_RULES = {
+    **{n: (lambda v: v >= 1, "a positive integer")
+       for n in ("n_envs", "n_steps", "epochs", "batch_size", "threads", "env_groups")},
+    **{n: (lambda v: v > 0, "a positive number")
+       for n in ("lr", "adam_eps", "clip", "max_grad_norm")},
+    **{n: (lambda v: 0 <= v <= 1, "between 0 and 1") for n in ("gamma", "gae_lambda")},
+    **{n: (lambda v: v >= 0, "zero or positive") for n in ("ent_coef", "vf_coef", "bc_coef")},
+}
+
+
+def validate_fields(cfg, rules: dict, flag=lambda name: name) -> None:
+    """Check each dataclass field of ``cfg`` named in ``rules``: finite, and passing its test."""
+    for f in fields(cfg):
+        if f.name not in rules:
+            continue
+        v = getattr(cfg, f.name)
+        test, what = rules[f.name]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"{flag(f.name)} must be {what}, got {v!r}")
+        if not math.isfinite(v) or not test(v):
+            raise ValueError(f"{flag(f.name)} must be {what}, got {v!r}")
 
 
 def gae(rewards, values, dones, last_value, gamma: float, lam: float):
@@ -156,9 +186,11 @@ class PPO:
         if actor.n_actions != self.n_actions:
             self.envs.close()
             raise ValueError(f"actor has {actor.n_actions} actions, {env_id} has {self.n_actions}")
-        if list(kset.names) != list(actor.knowledge_names) and actor.uses_knowledge:
+        try:
+            actor.check_knowledge_set(kset.names)
+        except ValueError:
             self.envs.close()
-            raise ValueError(f"knowledge set {kset.names} does not match the actor's {actor.knowledge_names}")
+            raise
         self.with_knowledge = actor.uses_knowledge or cfg.bc_coef > 0
         if self.with_knowledge and len(kset) == 0:
             self.envs.close()
@@ -274,6 +306,50 @@ class PPO:
         pl, vl, ent = np.mean(stats, axis=0)
         return {"policy_loss": pl, "value_loss": vl, "entropy": ent}
 
+    # --- resume (kgrl_min.checkpoint): the state between two updates ---
+    def resume_state(self) -> tuple[dict, dict]:
+        """Everything that decides the rest of the run, between two updates: weights,
+        optimiser, where every env is in its episode, the episode log (tensors, JSON).
+        (Global generators are added by the checkpointer; the rollout buffers need not be
+        saved: the next update fills them anew.)"""
+        from .checkpoint import optimizer_state
+
+        t = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
+        meta = {"frames": self.frames, "envs": self.envs.snapshot(),
+                "episodes_since_update": self.episodes.since_update, "optimizer": None}
+        if self.optimizer is not None:
+            opt_t, meta["optimizer"] = optimizer_state("optim", self.optimizer)
+            t.update(opt_t)
+        t["obs"] = torch.from_numpy(self.obs.copy())
+        t["ep_return"] = torch.from_numpy(self.ep_return.copy())
+        t["ep_len"] = torch.from_numpy(self.ep_len.copy())
+        t["episodes.returns"] = torch.tensor(self.episodes.returns, dtype=torch.float64)
+        t["episodes.lengths"] = torch.tensor(self.episodes.lengths, dtype=torch.int64)
+        return t, meta
+
+    def load_resume_state(self, t: dict, meta: dict) -> None:
+        """Inverse of :meth:`resume_state` (envs are replayed to where they were)."""
+        from .checkpoint import CheckpointError, load_optimizer_state, load_state
+
+        load_state("resume state", self.actor, {k[6:]: v for k, v in t.items()
+                                                if k.startswith("actor.")}, "this")
+        if self.optimizer is not None:
+            load_optimizer_state("optim", self.optimizer, t, meta["optimizer"])
+        try:
+            obs = self.envs.restore(meta["envs"])
+        except ValueError as exc:
+            raise CheckpointError(f"resume state: {exc}") from exc
+        if not np.array_equal(obs, t["obs"].numpy()):
+            raise CheckpointError("resume state: replaying the envs' episodes did not give "
+                                  "the saved observations (another env version?)")
+        self.obs = obs.copy()
+        self.ep_return = t["ep_return"].numpy().copy()
+        self.ep_len = t["ep_len"].numpy().copy()
+        self.episodes.returns = t["episodes.returns"].tolist()
+        self.episodes.lengths = t["episodes.lengths"].tolist()
+        self.episodes.since_update = int(meta["episodes_since_update"])
+        self.frames = int(meta["frames"])
+
     def close(self):
         self.envs.close()
 
@@ -282,9 +358,11 @@ METRIC_FIELDS = ["update", "frames", "fps", "return_mean", "return_std", "episod
                  "policy_loss", "value_loss", "entropy"]
 
 
-def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, cfg: PPOConfig | None = None,
-          metrics_path: str | os.PathLike | None = None, progress: bool = True, actor: ActorCritic | None = None,
-          actor_kwargs: dict | None = None, stop_on_interrupt: bool = False):
+def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None,
+          cfg: PPOConfig | None = None, metrics_path: str | os.PathLike | None = None,
+          progress: bool = True, actor: ActorCritic | None = None,
+          actor_kwargs: dict | None = None, stop_on_interrupt: bool = False,
+          checkpoint=None, resume=None):
     """Train ``method`` on ``env_id`` for at least ``frames`` env frames (whole updates).
 
     Returns ``(actor, history, kset)``; ``history`` is one dict per update (the CSV rows).
@@ -292,23 +370,51 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
     ``actor_kwargs``: extra constructor arguments of the actor (e.g. KIAN's ``temperature``).
     ``stop_on_interrupt``: a KeyboardInterrupt ends training after the last whole update instead
     of propagating (the history then ends short of ``frames``; the CLI saves the actor).
+    ``checkpoint``: a :class:`kgrl_min.checkpoint.ResumeCheckpointer`, offered the state after
+    every update. ``resume``: ``(tensors, meta)`` of such a checkpoint: the run continues from
+    there and ends exactly as the uninterrupted run would (same weights, same rows).
     """
     cfg = cfg or PPOConfig(bc_coef=0.001 if method == "ppo_bc" else 0.0)
+    cfg.validate()
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(seed)
     np.random.seed(seed)
     n_actions = n_actions_of(env_id)
-    kset = knowledge if isinstance(knowledge, KnowledgeSet) else knowledge_for(env_id, knowledge, n_actions)
+    if isinstance(knowledge, KnowledgeSet):
+        kset = knowledge
+    else:
+        kset = knowledge_for(env_id, knowledge, n_actions)
     actor = actor or make_actor(method, n_actions, kset.names, **(actor_kwargs or {}))
     algo = PPO(env_id, actor, kset, cfg, seed)
     per_update = cfg.n_steps * cfg.n_envs
     n_updates = max(1, -(-frames // per_update))
-    history = []
-    extra_fields = [f"w_{n}" for n in ["inner", *kset.names]] if hasattr(actor, "knowledge_keys") or method == "a2t" else []
+    history, elapsed = [], 0.0
+    if resume is not None:
+        from .checkpoint import restore_rng
+
+        try:
+            algo.load_resume_state(*resume)
+        except BaseException:
+            algo.close()
+            raise
+        restore_rng(*resume)
+        history, elapsed = list(resume[1]["history"]), float(resume[1]["elapsed"])
+    weighted = hasattr(actor, "knowledge_keys") or method == "a2t"
+    extra_fields = [f"w_{n}" for n in ["inner", *kset.names]] if weighted else []
     metrics = MetricsCSV(metrics_path, METRIC_FIELDS + extra_fields)
-    start = time.perf_counter()
+    for row in history:  # a resumed run's CSV: exactly the rows up to its checkpoint
+        metrics.write(row)
+    start = time.perf_counter() - elapsed
+
+    def state():
+        t, meta = algo.resume_state()
+        meta.update(resume_family="minigrid", history=history,
+                    elapsed=time.perf_counter() - start)
+        return t, meta
+
     try:
-        bar = tqdm(range(n_updates), desc=f"{method} {env_id}", unit="upd", disable=not progress, leave=False)
+        bar = tqdm(range(len(history), n_updates), desc=f"{method} {env_id}", unit="upd",
+                   disable=not progress, leave=False, initial=len(history), total=n_updates)
         for u in bar:
             adv, ret = algo.collect()
             row = {"update": u + 1, "frames": algo.frames}
@@ -321,10 +427,13 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
             history.append(row)
             metrics.write(row)
             bar.set_postfix(ret=f"{row['return_mean']:.2f}", fps=f"{row['fps']:.0f}")
+            if checkpoint is not None and u + 1 < n_updates:
+                checkpoint.maybe_save(state)
     except KeyboardInterrupt:
         if not stop_on_interrupt:
             raise
-        # the actor's weights are those of the last (possibly partial) update: still a valid policy
+        # the actor's weights are those of the last (possibly partial) update: still a valid
+        # policy; the resume checkpoint (if any) stays at its last whole update
     finally:
         algo.close()
         metrics.close()

@@ -82,6 +82,29 @@ class SACConfig:
     eval_episodes: int = 10
     threads: int = 1
 
+    def validate(self, flag=lambda name: name) -> None:
+        """Raise ValueError naming the first setting out of range (``flag`` spells its name,
+        e.g. as the CLI option ``--sac-batch-size``)."""
+        from .ppo import validate_fields
+
+        validate_fields(self, _SAC_RULES, flag)
+        if not self.hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1
+                                  for h in self.hidden):
+            raise ValueError(f"{flag('hidden')} must be positive widths, got {self.hidden!r}")
+
+
+_SAC_RULES = {
+    **{n: (lambda v: v >= 1, "a positive integer")
+       for n in ("batch_size", "buffer_size", "n_envs", "gradient_steps", "eval_episodes",
+                 "threads")},
+    **{n: (lambda v: v >= 0, "zero or a positive integer")
+       for n in ("learning_starts", "n_sampled_goal", "eval_every")},
+    **{n: (lambda v: v > 0, "a positive number") for n in ("lr", "init_alpha")},
+    "gamma": (lambda v: 0 <= v <= 1, "between 0 and 1"),
+    "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
+    "bc_coef": (lambda v: v >= 0, "zero or positive"),
+}
+
 
 PRESETS = {
     "paper": {},
@@ -158,10 +181,12 @@ class HerReplayBuffer:
         self.future_p = 1.0 - 1.0 / (1.0 + n_sampled_goal)
         self.rng = np.random.default_rng(seed)
         self._next = 0
+        self._started = 0  # episodes ever started: slots [0, min(started, n_slots)) hold data
 
     def start_episodes(self, count: int) -> np.ndarray:
         slots = (self._next + np.arange(count)) % self.n_slots
         self._next = int((self._next + count) % self.n_slots)
+        self._started += count
         self.valid[slots] = False  # being overwritten: not sampled until finished
         return slots
 
@@ -180,6 +205,29 @@ class HerReplayBuffer:
     @property
     def n_transitions(self) -> int:
         return int(self.valid.sum()) * self.T
+
+    # --- resume: the written part of the buffer, whole (the rule: nothing is dropped) ---
+    def resume_state(self) -> tuple[dict, dict]:
+        from .checkpoint import generator_state
+
+        used = min(self._started, self.n_slots)
+        t = {f"buffer.{k}": torch.from_numpy(getattr(self, k)[:used].copy())
+             for k in ("obs", "ag", "goal", "act", "valid")}
+        return t, {"next": self._next, "started": self._started,
+                   "rng": generator_state(self.rng)}
+
+    def load_resume_state(self, t: dict, meta: dict) -> None:
+        from .checkpoint import set_generator_state
+
+        used = min(int(meta["started"]), self.n_slots)
+        for k in ("obs", "ag", "goal", "act", "valid"):
+            arr = t[f"buffer.{k}"].numpy()
+            if arr.shape[1:] != getattr(self, k).shape[1:] or len(arr) != used:
+                raise ValueError(f"saved replay buffer {k} has shape {arr.shape}, this "
+                                 f"buffer {getattr(self, k).shape}")
+            getattr(self, k)[:used] = arr
+        self._next, self._started = int(meta["next"]), int(meta["started"])
+        set_generator_state(self.rng, meta["rng"])
 
     def sample(self, batch: int) -> dict:
         """``batch`` transitions, goals relabelled with probability ``k / (1 + k)``."""
@@ -368,6 +416,58 @@ class SAC:
         out["alpha"] = float(self.log_alpha.detach().exp())
         return out
 
+    # --- resume (kgrl_min.checkpoint): the state after a batch of episodes ended ---
+    def resume_state(self) -> tuple[dict, dict]:
+        """Everything that decides the rest of the run, between two batches of episodes:
+        weights of actor, critic and target critic, alpha, the three optimisers, the replay
+        buffer (every stored transition) with its generator, the exploration generator, the
+        envs' generators and the episode log (tensors, JSON)."""
+        from .checkpoint import generator_state, optimizer_state
+
+        if self._t != self.envs.horizon and self._obs is not None:
+            raise RuntimeError("SAC state is whole only between batches of episodes")
+        t = self.state_tensors()
+        t.update({f"critic_target.{k}": v for k, v in self.critic_target.state_dict().items()})
+        meta = {"steps": self.steps, "updates": self.updates, "started": self._obs is not None,
+                "rng": generator_state(self.rng), "envs": self.envs.snapshot(),
+                "optimizers": {}}
+        for name, opt in self._optimizers().items():
+            opt_t, meta["optimizers"][name] = optimizer_state(f"optim.{name}", opt)
+            t.update(opt_t)
+        buf_t, meta["buffer"] = self.buffer.resume_state()
+        t.update(buf_t)
+        t["episode_returns"] = torch.tensor(self.episode_returns, dtype=torch.float64)
+        t["episode_success"] = torch.tensor(self.episode_success, dtype=torch.float64)
+        return t, meta
+
+    def load_resume_state(self, t: dict, meta: dict) -> None:
+        from .checkpoint import load_optimizer_state, load_state, set_generator_state
+
+        def part(prefix):
+            return {k[len(prefix):]: v for k, v in t.items() if k.startswith(prefix)}
+
+        load_state("resume state", self.actor, part("actor."), "this")
+        load_state("resume state", self.critic, part("critic."), "critic")
+        load_state("resume state", self.critic_target, part("critic_target."), "critic")
+        with torch.no_grad():
+            self.log_alpha.copy_(t["log_alpha"])
+        for name, opt in self._optimizers().items():
+            load_optimizer_state(f"optim.{name}", opt, t, meta["optimizers"][name])
+        self.buffer.load_resume_state(t, meta["buffer"])
+        set_generator_state(self.rng, meta["rng"])
+        self.envs.restore(meta["envs"])
+        self.steps, self.updates = int(meta["steps"]), int(meta["updates"])
+        if meta["started"]:  # the next step resets the envs, as after any finished batch
+            self._obs, self._t = {}, self.envs.horizon
+        self.episode_returns = t["episode_returns"].tolist()
+        self.episode_success = t["episode_success"].tolist()
+
+    def _optimizers(self) -> dict:
+        opts = {"critic": self.critic_opt, "alpha": self.alpha_opt}
+        if self.actor_opt is not None:
+            opts["actor"] = self.actor_opt
+        return opts
+
     def state_tensors(self) -> dict:
         t = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
         t.update({f"critic.{k}": v for k, v in self.critic.state_dict().items()})
@@ -414,8 +514,9 @@ METRIC_FIELDS = ["frames", "episodes", "fps", "return_mean", "success_rate", "ev
                  "eval_success_rate", "critic_loss", "actor_loss", "bc_loss", "entropy", "alpha", "updates"]
 
 
-def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, cfg: SACConfig | None = None,
-          metrics_path=None, progress: bool = True, window: int = 10, stop_on_interrupt: bool = False):
+def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None,
+          cfg: SACConfig | None = None, metrics_path=None, progress: bool = True,
+          window: int = 10, stop_on_interrupt: bool = False, checkpoint=None, resume=None):
     """Train ``method`` on a Fetch task for at least ``frames`` env steps (whole episodes).
 
     Returns ``(agent, history, kset)``; ``history`` has one dict per finished batch of episodes
@@ -423,24 +524,60 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
     episodes, and, every ``cfg.eval_every`` steps and at the end, greedy evaluation numbers.
     ``stop_on_interrupt``: a KeyboardInterrupt ends training early instead of propagating, and
     ``agent.interrupted`` says so (the CLI then saves the agent).
+    ``checkpoint``: a :class:`kgrl_min.checkpoint.ResumeCheckpointer`, offered the state after
+    every batch of episodes. ``resume``: ``(tensors, meta)`` of such a checkpoint: the run
+    continues from there and ends exactly as the uninterrupted run would.
     """
     cfg = cfg or preset_config("paper", env_id, method)
+    cfg.validate()
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(seed)
-    kset = knowledge if isinstance(knowledge, KnowledgeSet) else knowledge_for(env_id, knowledge)
+    if isinstance(knowledge, KnowledgeSet):
+        kset = knowledge
+    else:
+        kset = knowledge_for(env_id, knowledge)
     probe = FetchBatch(env_id, 1, seed)
     obs_dim, act_dim = probe.obs_dim, probe.act_dim
     probe.close()
-    actor = make_continuous_actor(method, obs_dim, act_dim, kset.names, kset.stds.tolist() if len(kset) else (), hidden=cfg.hidden)
+    stds = kset.stds.tolist() if len(kset) else ()
+    actor = make_continuous_actor(method, obs_dim, act_dim, kset.names, stds, hidden=cfg.hidden)
     agent = SAC(env_id, actor, kset, cfg, seed)
     eval_envs = FetchBatch(env_id, max(1, min(10, cfg.eval_episodes)), seed + 10_000)
-    extra = [f"w_{n}" for n in ["inner", *kset.names]] if method in ("kian", "kian_naive", "a2t") else []
-    history = []
+    weighted = method in ("kian", "kian_naive", "a2t")
+    extra = [f"w_{n}" for n in ["inner", *kset.names]] if weighted else []
+    history, elapsed, next_eval = [], 0.0, cfg.eval_every
+    if resume is not None:
+        from .checkpoint import restore_rng
+
+        tensors, meta = resume
+        try:
+            agent.load_resume_state(tensors, meta)
+            eval_envs.restore(meta["eval_envs"])
+        except BaseException:
+            agent.close()
+            eval_envs.close()
+            raise
+        restore_rng(tensors, meta)
+        history, elapsed = list(meta["history"]), float(meta["elapsed"])
+        next_eval = int(meta["next_eval"])
     metrics = MetricsCSV(metrics_path, METRIC_FIELDS + extra)
-    start, next_eval = time.perf_counter(), cfg.eval_every
-    bar = tqdm(total=frames, desc=f"{method} {env_id}", unit="step", disable=not progress, leave=False)
+    for row in history:  # a resumed run's CSV: exactly the rows up to its checkpoint
+        metrics.write(row)
+    start = time.perf_counter() - elapsed
+
+    def state():
+        t, meta = agent.resume_state()
+        meta.update(resume_family="fetch", history=history, next_eval=next_eval,
+                    eval_envs=eval_envs.snapshot(), elapsed=time.perf_counter() - start)
+        return t, meta
+
+    bar = tqdm(total=frames, desc=f"{method} {env_id}", unit="step", disable=not progress,
+               leave=False, initial=agent.steps)
+    done = bool(history) and history[-1]["frames"] >= frames
     try:
-        while agent.steps < frames:
+        # whole batches of episodes, the last one reaching ``frames``: however small
+        # ``frames``, a run ends with a row (and a saved agent)
+        while not done:
             before = agent.steps
             ended = agent.step()
             bar.update(agent.steps - before)
@@ -449,10 +586,11 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
             r, s = agent.episode_returns[-window:], agent.episode_success[-window:]
             row = {"frames": agent.steps, "episodes": len(agent.episode_returns),
                    "fps": agent.steps / (time.perf_counter() - start),
-                   "return_mean": float(np.mean(r)), "success_rate": float(np.mean(s)), "updates": agent.updates}
+                   "return_mean": float(np.mean(r)), "success_rate": float(np.mean(s)),
+                   "updates": agent.updates}
             row.update(agent.pop_stats())
-            last = agent.steps >= frames
-            if last or (cfg.eval_every > 0 and agent.steps >= next_eval):
+            done = agent.steps >= frames
+            if done or (cfg.eval_every > 0 and agent.steps >= next_eval):
                 er, es = evaluate_policy(actor, kset, eval_envs, cfg.eval_episodes, greedy=True)
                 row.update(eval_return_mean=float(er.mean()), eval_success_rate=float(es.mean()))
                 while cfg.eval_every > 0 and next_eval <= agent.steps:
@@ -460,10 +598,12 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None, 
             history.append(row)
             metrics.write(row)
             bar.set_postfix(succ=f"{row['success_rate']:.2f}", fps=f"{row['fps']:.0f}")
+            if checkpoint is not None and not done:
+                checkpoint.maybe_save(state)
     except KeyboardInterrupt:
         if not stop_on_interrupt:
             raise
-        # Ctrl-C (or SIGTERM through train_cli) on a long run: keep what was learned for the
+        # Ctrl-C (or SIGTERM through the CLI) on a long run: keep what was learned for the
         # caller to save. The unfinished episode is dropped (the buffer never marks it valid).
         agent.interrupted = True
     finally:
@@ -499,19 +639,25 @@ def load_fetch_actor(path, knowledge=None):
     """``(actor, meta)`` from a Fetch checkpoint; with ``knowledge`` (names) check it matches."""
     from .checkpoint import load_state, read_model
 
+    from .checkpoint import build_from_meta
+
     tensors, meta = read_model(path, "fetch", CONTINUOUS_METHODS, knowledge)
-    kw = dict(meta.get("actor_kwargs", {}))
-    for k in ("hidden", "query_hidden", "attention_hidden"):
-        if k in kw:
-            kw[k] = tuple(kw[k])
-    actor = make_continuous_actor(meta["method"], meta["obs_dim"], meta["act_dim"], meta["knowledge"],
-                                  meta.get("knowledge_stds", ()), **kw)
+
+    def build():
+        kw = dict(meta.get("actor_kwargs", {}))
+        for k in ("hidden", "query_hidden", "attention_hidden"):
+            if k in kw:
+                kw[k] = tuple(kw[k])
+        return make_continuous_actor(meta["method"], int(meta["obs_dim"]), int(meta["act_dim"]),
+                                     meta["knowledge"], meta.get("knowledge_stds", ()), **kw)
+
+    actor = build_from_meta(path, build)
     state = {k[len("actor."):]: v for k, v in tensors.items() if k.startswith("actor.")}
     load_state(path, actor, state, meta["method"])
     return actor, meta
 
 
-# --- CLI glue (called by kgrl_min.train / kgrl_min.evaluate for Fetch ids) -----------------------
+# --- command-line options (kgrl_min.train adds them to its parser) -------------------------
 def _int_tuple(text: str) -> tuple:
     try:
         out = tuple(int(x) for x in text.split(",") if x.strip())
@@ -525,7 +671,7 @@ def _int_tuple(text: str) -> tuple:
 def add_sac_arguments(parser: argparse.ArgumentParser) -> None:
     """The Fetch-only options of ``kgrl_min.train`` (``--preset`` and ``--sac-*`` overrides)."""
     g = parser.add_argument_group("SAC + HER settings (Fetch only; --frames counts env steps)")
-    g.add_argument("--preset", choices=sorted(PRESETS), default="tutorial",
+    g.add_argument("--preset", choices=sorted(PRESETS), default=None,
                    help="tutorial: 3x256 nets, batch 256, lr 1e-3 (CPU, the default); "
                         "paper: App. B, 3x512, batch 2048, lr 5e-4 (Slide 4e-4)")
     for f in fields(SACConfig):
@@ -534,76 +680,3 @@ def add_sac_arguments(parser: argparse.ArgumentParser) -> None:
             g.add_argument(flag, type=_int_tuple, default=None, dest=dest, help="hidden widths, e.g. 256,256,256")
         else:
             g.add_argument(flag, type=type(f.default), default=None, dest=dest)
-
-
-def train_cli(args, parser) -> int:
-    from .checkpoint import MODEL_FILE, atomic_write_text
-
-    if args.method not in FETCH_METHODS:
-        parser.error(f"--method {args.method!r} is not a Fetch method; choose from {', '.join(FETCH_METHODS)}")
-    if getattr(args, "temperature", None) is not None:
-        parser.error("--temperature is for MiniGrid KIAN; continuous KIAN uses raw dot products (c = 1, Algorithm 1)")
-    ppo_given = sorted(k[4:] for k, v in vars(args).items() if k.startswith("ppo_") and v is not None)
-    if ppo_given:
-        parser.error(f"PPO options {ppo_given} do not apply to Fetch; use --preset and --sac-* options")
-    overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("sac_") and v is not None}
-    try:
-        cfg = preset_config(getattr(args, "preset", "tutorial"), args.env, args.method, **overrides)
-    except (TypeError, ValueError) as exc:
-        parser.error(str(exc))
-    args.out.mkdir(parents=True, exist_ok=True)
-    from .train import report_interrupt, sigterm_as_interrupt
-
-    try:
-        with sigterm_as_interrupt():
-            agent, history, kset = train(args.env, args.method, args.frames, args.seed, args.knowledge, cfg,
-                                         metrics_path=args.out / "metrics.csv", progress=not args.no_progress,
-                                         stop_on_interrupt=True)
-    except KnowledgeError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    if not history:
-        print("error: stopped before the first episode ended; nothing saved", file=sys.stderr)
-        return 130
-    last = history[-1]
-    config = {"env": args.env, "method": args.method, "frames": args.frames, "seed": args.seed,
-              "knowledge": list(agent.actor.knowledge_names) if (agent.actor.uses_knowledge or cfg.bc_coef > 0) else [],
-              "preset": getattr(args, "preset", "tutorial"), "sac": {**asdict(cfg), "hidden": list(cfg.hidden)},
-              "frames_done": agent.steps, "interrupted": agent.interrupted}
-    save_agent(args.out / MODEL_FILE, agent, config)
-    atomic_write_text(args.out / "config.json", json.dumps(config, indent=2) + "\n")
-    if agent.interrupted:
-        report_interrupt(agent.steps, args.frames, args.out)
-    print(json.dumps({"out": str(args.out), "frames": last["frames"], "return_mean": last["return_mean"],
-                      "success_rate": last["success_rate"], "eval_success_rate": last.get("eval_success_rate"),
-                      "fps": round(last["fps"], 1), "interrupted": agent.interrupted}))
-    return 130 if agent.interrupted else 0
-
-
-def evaluate_cli(args, meta) -> int:
-    from .checkpoint import CheckpointError
-    from .envs import is_fetch
-
-    if meta.get("family") != "fetch":
-        print(f"error: {args.run_dir} holds a {meta.get('family')} model; it cannot act in {args.env}", file=sys.stderr)
-        return 2
-    if not is_fetch(args.env):
-        print(f"error: {args.run_dir} holds a Fetch model; {args.env} is not a Fetch task", file=sys.stderr)
-        return 2
-    torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
-    try:
-        actor, meta = load_fetch_actor(args.run_dir)
-        kset = knowledge_for(args.env, meta["knowledge"]) if meta["knowledge"] else KnowledgeSet()
-        returns, successes = evaluate_policy(actor.eval(), kset, args.env, args.episodes, args.seed, args.greedy)
-    except (CheckpointError, KnowledgeError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print(json.dumps({
-        "env": args.env, "episodes": int(len(returns)),
-        "return_mean": float(returns.mean()), "return_std": float(returns.std()),
-        "success_rate": float(successes.mean()),
-        "method": meta["method"], "train_env": meta["config"]["env"], "knowledge": meta["knowledge"],
-        "seed": args.seed, "greedy": bool(args.greedy),
-    }))
-    return 0

@@ -1,9 +1,23 @@
 """``python -m kgrl_min.train --env ENV_ID --method METHOD --frames N --seed S --out DIR``
 
-Writes ``DIR/config.json`` (everything needed to rerun), ``DIR/metrics.csv`` (one row per
-update: at least ``frames,return_mean``) and the checkpoint ``DIR/model.safetensors``.
-Ctrl-C or ``kill`` (SIGTERM) stops a run early and still saves the agent trained so far
-(``config.json`` says ``"interrupted": true``); the exit status is then 130.
+Writes ``DIR/config.json`` (everything needed to rerun or resume; written first, completed at
+the end), ``DIR/metrics.csv`` (one row per update: at least ``frames,return_mean``) and the
+checkpoint ``DIR/model.safetensors``.
+
+* ``--out`` refuses a folder that already holds a run; ``--overwrite`` replaces that run's
+  files (and only those), ``--resume DIR`` continues it.
+* While it trains, the run writes ``DIR/resume.safetensors`` every ``--checkpoint-minutes``
+  minutes and/or every ``--checkpoint-every`` updates (PPO) or batches of episodes (SAC):
+  weights, optimisers, every random generator, the envs' positions, the episode log and the
+  metrics so far (the SAC replay buffer too). A run killed at any moment, even with SIGKILL,
+  continues with ``python -m kgrl_min.train --resume DIR`` and ends exactly as if it had never
+  stopped: the same weights bit for bit, the same metrics apart from the ``fps`` column.
+  The file is removed when the run completes.
+* Ctrl-C or ``kill`` (SIGTERM) stops a run early and still saves the agent trained so far
+  (``config.json`` says ``"interrupted": true``); the exit status is then 130.
+* ``--knowledge`` takes built-in program names and import paths ``package.module:NAME`` of
+  your own programs (a program, a list of programs or a factory); see the README.
+* A bad argument is one line on stderr and exit status 2, never a traceback.
 """
 from __future__ import annotations
 
@@ -15,10 +29,22 @@ import sys
 from dataclasses import asdict, fields
 from pathlib import Path
 
-from .envs import UnknownEnvError, check_env_id, is_fetch
+from .envs import UnknownEnvError, check_env_id, is_fetch, is_minigrid
 from .knowledge import KnowledgeError
 
 DISCRETE_METHODS = ("bc", "ppo", "ppo_bc", "kogun", "a2t", "kian", "kian_naive")
+CHECKPOINT_MINUTES = 5.0
+
+
+class UsageError(ValueError):
+    """A bad command line: reported as one line, exit status 2."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but an error is one line (the usage of ``train`` is 60 lines long)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
 def parse_knowledge(text):
@@ -28,6 +54,36 @@ def parse_knowledge(text):
     if not names:
         raise argparse.ArgumentTypeError("--knowledge needs at least one name")
     return names
+
+
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _count(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 0 or a positive integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 or a positive integer, got {text!r}")
+    return v
+
+
+def _minutes(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected minutes (a number >= 0), got {text!r}") from None
+    if not v >= 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected minutes (a number >= 0), got {text!r}")
+    return v
 
 
 def _raise_interrupt(signum, frame):
@@ -45,82 +101,366 @@ def sigterm_as_interrupt():
 
 
 def report_interrupt(frames_done: int, frames: int, out) -> None:
-    print(f"interrupted after {frames_done} of {frames} frames; saved the agent to {out}", file=sys.stderr)
+    print(f"interrupted after {frames_done} of {frames} frames; saved the agent to {out} "
+          f"(continue with --resume {out})", file=sys.stderr)
+
+
+#: flags that define a run: with --resume they come from the run's config.json instead
+RUN_FLAGS = ("env", "method", "frames", "seed", "out", "temperature", "preset", "overwrite")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m kgrl_min.train", description=__doc__.split("\n\n")[0].strip("`"))
-    p.add_argument("--env", required=True, help="Gymnasium id, e.g. MiniGrid-DoorKey-5x5-v0 or FetchReach-v4")
-    p.add_argument("--method", required=True, help="bc, ppo, ppo_bc, kogun, a2t, kian, kian_naive (Fetch: sac, sac_bc, ...)")
-    p.add_argument("--frames", type=int, required=True, help="env frames (Fetch: env steps) to train for")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, type=Path, help="output folder")
+    p = OneLineParser(prog="python -m kgrl_min.train",
+                      description=__doc__.split("\n\n")[0].strip("`"))
+    p.add_argument("--env", help="Gymnasium id, e.g. MiniGrid-DoorKey-5x5-v0 or FetchReach-v4")
+    p.add_argument("--method", help="bc, ppo, ppo_bc, kogun, a2t, kian, kian_naive "
+                                    "(Fetch: sac, sac_bc, ...)")
+    p.add_argument("--frames", type=_positive_int,
+                   help="env frames (Fetch: env steps) to train for")
+    p.add_argument("--seed", type=int, default=None, help="default 0")
+    p.add_argument("--out", type=Path, help="output folder (must not hold a run yet)")
+    p.add_argument("--overwrite", action="store_true", default=None,
+                   help="replace the run in --out (its config, metrics, model, resume state)")
+    p.add_argument("--resume", type=Path, metavar="DIR",
+                   help="continue the run in DIR with its own config (no other run flags)")
     p.add_argument("--knowledge", type=parse_knowledge, default=None,
-                   help="comma-separated knowledge-program names (default: the paper's set for the task)")
-    p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+                   help="comma-separated program names and/or import paths "
+                        "package.module:NAME (default: the paper's set for the task)")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                   help="tqdm bar")
     p.add_argument("--temperature", type=float, default=None,
-                   help="KIAN: divide the cosine weight logits by this before the softmax (paper: 1)")
+                   help="KIAN: divide the cosine weight logits by this before the softmax "
+                        "(paper: 1)")
+    c = p.add_argument_group("resume checkpoints (DIR/resume.safetensors)")
+    c.add_argument("--checkpoint-every", type=_count, default=0, metavar="N",
+                   help="every N PPO updates / SAC batches of episodes (default 0: off)")
+    c.add_argument("--checkpoint-minutes", type=_minutes, default=CHECKPOINT_MINUTES,
+                   metavar="M", help=f"every M minutes (default {CHECKPOINT_MINUTES:g}; "
+                                     "0: off)")
     g = p.add_argument_group("PPO settings (MiniGrid; defaults: rl-starter-files as in the paper)")
     from .ppo import PPOConfig
 
     for f in fields(PPOConfig):
-        g.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=None, dest=f"ppo_{f.name}")
+        flag, dest = f"--{f.name.replace('_', '-')}", f"ppo_{f.name}"
+        if isinstance(f.default, bool):
+            g.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, dest=dest,
+                           help=f"default {'on' if f.default else 'off'}")
+        else:
+            g.add_argument(flag, type=type(f.default), default=None, dest=dest,
+                           help=f"default {f.default}")
     from .sac import add_sac_arguments  # the Fetch group: --preset and --sac-* overrides
 
     add_sac_arguments(p)
     return p
 
 
+def _flag(dest: str) -> str:
+    """The option that sets ``args.<dest>``: ``ppo_n_envs`` -> ``--n-envs``."""
+    if dest.startswith("ppo_"):
+        dest = dest[4:]
+    return "--" + dest.replace("_", "-")
+
+
+def _given(args, prefix: str) -> list[str]:
+    return sorted(k for k, v in vars(args).items() if k.startswith(prefix) and v is not None)
+
+
+# --- the run folder -------------------------------------------------------------------------
+class RunFolder:
+    """``--out``: refuse an existing run unless asked to replace it; after a failed start,
+    leave nothing behind (no half-written files, no empty folder)."""
+
+    def __init__(self, path: Path, overwrite: bool = False, resume: bool = False):
+        from .checkpoint import RUN_FILES
+
+        self.path = path
+        if path.exists() and not path.is_dir():
+            raise UsageError(f"--out {path} is a file, not a folder")
+        self.created = not path.exists()
+        self.existing = [f for f in RUN_FILES if (path / f).exists()] if path.is_dir() else []
+        if self.existing and not (overwrite or resume):
+            raise UsageError(f"--out {path} already holds a run ({', '.join(self.existing)}); "
+                             f"continue it with --resume {path}, or replace it with --overwrite")
+
+    def prepare(self, overwrite: bool) -> None:
+        """Make the folder; with ``overwrite``, remove the old run's files first."""
+        from .checkpoint import RUN_FILES
+
+        if overwrite:
+            for f in RUN_FILES:
+                (self.path / f).unlink(missing_ok=True)
+            self.emptied = bool(self.existing)
+        self.path.mkdir(parents=True, exist_ok=True)
+
+    def discard(self) -> None:
+        """A run that failed before its first update: remove what it wrote."""
+        from .checkpoint import RUN_FILES
+
+        for f in RUN_FILES:
+            (self.path / f).unlink(missing_ok=True)
+        for tmp in self.path.glob(".*.tmp"):
+            tmp.unlink(missing_ok=True)
+        if (self.created or getattr(self, "emptied", False)) and self.path.is_dir() \
+                and not any(self.path.iterdir()):
+            self.path.rmdir()
+
+
+def load_run_config(folder: Path) -> dict:
+    from .checkpoint import CONFIG_FILE
+
+    path = folder / CONFIG_FILE
+    if not folder.is_dir():
+        raise UsageError(f"--resume {folder}: no such folder")
+    if not path.exists():
+        raise UsageError(f"--resume {folder}: not a kgrl_min run (no {CONFIG_FILE})")
+    try:
+        cfg = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UsageError(f"--resume {folder}: {CONFIG_FILE} is unreadable ({exc})") from None
+    need = {"env", "method", "frames", "seed"}
+    if not isinstance(cfg, dict) or not need <= set(cfg):
+        raise UsageError(f"--resume {folder}: {CONFIG_FILE} lacks {sorted(need)}")
+    return cfg
+
+
+def resume_arguments(args, parser):
+    """Fill ``args`` from the run's own config.json; refuse flags that would change the run."""
+    given = [k for k in RUN_FLAGS if getattr(args, k) is not None]
+    given += _given(args, "ppo_") + _given(args, "sac_")
+    if given:
+        raise UsageError(f"--resume continues {args.resume} with its own config; drop "
+                         f"{', '.join(_flag(k) for k in given)}")
+    cfg = load_run_config(args.resume)
+    args.env, args.method, args.frames, args.seed = (cfg["env"], cfg["method"], int(cfg["frames"]),
+                                                     int(cfg["seed"]))
+    args.out, args.temperature = args.resume, cfg.get("temperature")
+    args.preset = cfg.get("preset")
+    sources = cfg.get("knowledge_sources") or {}
+    user = sorted({s for s in sources.values() if s})
+    if args.knowledge is None:
+        if user:
+            from .knowledge import knowledge_argument
+
+            raise UsageError(
+                f"{args.resume} was trained with your own knowledge ({', '.join(user)}); "
+                "kgrl_min never imports code named in a run folder, so say it again: "
+                f"--resume {args.resume} --knowledge {knowledge_argument(sources)}")
+        args.knowledge = cfg.get("knowledge_arg")
+    return cfg
+
+
+# --- main -----------------------------------------------------------------------------------
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from .checkpoint import CheckpointError
+
+    try:
+        return _main(args, parser)
+    except (UsageError, KnowledgeError, CheckpointError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(args, parser) -> int:
+    resumed = None
+    if args.resume is not None:
+        resumed = resume_arguments(args, parser)
+        done = int(resumed.get("frames_done", 0)) >= int(resumed["frames"])
+        if resumed.get("complete", done and not resumed.get("interrupted", True)):
+            print(f"{args.out} is already complete ({resumed.get('frames_done')} frames); "
+                  "nothing to do", file=sys.stderr)
+            print(json.dumps({"out": str(args.out), "frames": resumed.get("frames_done"),
+                              "complete": True}))
+            return 0
+    else:
+        missing = [_flag(k) for k in ("env", "method", "frames", "out") if getattr(args, k) is None]
+        if missing:
+            parser.error(f"the following arguments are required: {', '.join(missing)} "
+                         "(or --resume DIR)")
+    if args.seed is None:
+        args.seed = 0
     try:
         check_env_id(args.env)
     except UnknownEnvError as exc:
-        parser.error(str(exc))
-    if args.frames <= 0:
-        parser.error("--frames must be positive")
+        raise UsageError(str(exc)) from None
+    if not (is_minigrid(args.env) or is_fetch(args.env)):
+        raise UsageError(f"--env {args.env} is neither a MiniGrid (MiniGrid-*) nor a Fetch "
+                         "(Fetch*) task; kgrl_min trains only those")
     if is_fetch(args.env):
-        from .sac import train_cli  # the continuous stack: SAC + HER on Fetch
+        return _train_fetch(args, parser, resumed)
+    return _train_minigrid(args, parser, resumed)
 
-        return train_cli(args, parser)
-    if args.method not in DISCRETE_METHODS:
-        parser.error(f"--method {args.method!r} is not a MiniGrid method; choose from {', '.join(DISCRETE_METHODS)}")
 
-    from .checkpoint import MODEL_FILE, atomic_write_text, save_actor
-    from .ppo import PPOConfig, train
+def _common_config(args, kset, sources) -> dict:
+    return {"env": args.env, "method": args.method, "frames": args.frames, "seed": args.seed,
+            "knowledge_arg": args.knowledge, "knowledge_sources": sources,
+            "temperature": args.temperature}
 
-    overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("ppo_") and v is not None}
-    cfg = PPOConfig(**{"bc_coef": 0.001 if args.method == "ppo_bc" else 0.0, **overrides})
-    args.out.mkdir(parents=True, exist_ok=True)
+
+def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
+    """Shared by both stacks: write config.json, train with checkpoints, save the model.
+
+    ``train_fn(checkpoint, resume, metrics_path)`` returns ``(actor, history, frames_done,
+    interrupted, summary)``.
+    """
+    from .checkpoint import (CONFIG_FILE, METRICS_FILE, MODEL_FILE, RESUME_FILE,
+                             ResumeCheckpointer, atomic_write_text, read_resume)
+
+    out = args.out
+    resume = read_resume(out, family) if resumed is not None else None
+    folder.prepare(overwrite=bool(args.overwrite))
+    config.update(frames_done=0, interrupted=False, complete=False)
+    if resumed is None or not (out / CONFIG_FILE).exists():
+        atomic_write_text(out / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
+    checkpointer = ResumeCheckpointer(out, args.checkpoint_every, args.checkpoint_minutes)
     try:
-        actor_kwargs = {}
-        if args.temperature is not None:
-            if not args.method.startswith("kian"):
-                parser.error("--temperature applies to kian and kian_naive only")
-            actor_kwargs["temperature"] = args.temperature
         with sigterm_as_interrupt():
-            actor, history, kset = train(args.env, args.method, args.frames, args.seed, args.knowledge, cfg,
-                                         metrics_path=args.out / "metrics.csv", progress=not args.no_progress,
-                                         actor_kwargs=actor_kwargs, stop_on_interrupt=True)
-    except KnowledgeError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+            actor_save, history, frames_done, interrupted, summary = train_fn(
+                checkpointer, resume, out / METRICS_FILE)
+    except BaseException:
+        if resumed is None and not (out / RESUME_FILE).exists():
+            folder.discard()
+        raise
     if not history:
+        if resumed is None:
+            folder.discard()
         print("error: stopped before the first update ended; nothing saved", file=sys.stderr)
         return 130
-    last = history[-1]
-    interrupted = last["frames"] < args.frames  # whole updates reach at least --frames
-    config = {"env": args.env, "method": args.method, "frames": args.frames, "seed": args.seed,
-              "knowledge": kset.names if actor.uses_knowledge or cfg.bc_coef > 0 else [],
-              "ppo": asdict(cfg), "frames_done": last["frames"], "interrupted": interrupted}
-    save_actor(args.out / MODEL_FILE, actor, config)
-    atomic_write_text(args.out / "config.json", json.dumps(config, indent=2) + "\n")
+    config.update(frames_done=frames_done, interrupted=interrupted, complete=not interrupted)
+    actor_save(out / MODEL_FILE, config)
+    atomic_write_text(out / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
     if interrupted:
-        report_interrupt(last["frames"], args.frames, args.out)
-    print(json.dumps({"out": str(args.out), "frames": last["frames"], "return_mean": last["return_mean"],
-                      "fps": round(last["fps"]), "interrupted": interrupted}))
+        report_interrupt(frames_done, args.frames, out)
+    else:
+        (out / RESUME_FILE).unlink(missing_ok=True)  # a complete run needs no resume state
+    print(json.dumps({"out": str(out), **summary, "interrupted": interrupted}))
     return 130 if interrupted else 0
+
+
+def _knowledge(args, uses: bool, n_actions=None):
+    """The knowledge set the command line names (imports user code it names, only then)."""
+    from .actors.kian import INNER
+    from .knowledge import KnowledgeSet, resolve_knowledge
+
+    if not uses and args.knowledge is None:
+        return KnowledgeSet(), {}  # a method that ignores knowledge needs no default set
+    if n_actions is None:
+        kset, sources = resolve_knowledge(args.env, args.knowledge)
+    else:
+        kset, sources = resolve_knowledge(args.env, args.knowledge, n_actions)
+    if INNER in kset.names:
+        raise UsageError(f"a knowledge policy may not be called {INNER!r}: KIAN's inner "
+                         "policy has that name")
+    return kset, sources
+
+
+def _check_resumed_knowledge(resumed, kset, uses) -> None:
+    if resumed is None or not uses:
+        return
+    saved = sorted(resumed.get("knowledge", []))
+    if saved and sorted(kset.names) != saved:
+        raise UsageError(f"--knowledge names {sorted(kset.names)}, but the run was trained "
+                         f"with {saved}")
+
+
+def _train_minigrid(args, parser, resumed) -> int:
+    if args.method not in DISCRETE_METHODS:
+        raise UsageError(f"--method {args.method!r} is not a MiniGrid method; choose from "
+                         f"{', '.join(DISCRETE_METHODS)}")
+    sac_given = _given(args, "sac_") + (["preset"] if args.preset is not None else [])
+    if sac_given:
+        raise UsageError(f"{', '.join(_flag(k) for k in sac_given)} apply to Fetch tasks only")
+    if args.temperature is not None and not args.method.startswith("kian"):
+        raise UsageError("--temperature applies to kian and kian_naive only")
+    from .checkpoint import save_actor
+    from .ppo import PPOConfig, n_actions_of, train
+
+    if resumed is not None:
+        cfg = PPOConfig(**resumed["ppo"])
+    else:
+        overrides = {k[4:]: v for k, v in vars(args).items()
+                     if k.startswith("ppo_") and v is not None}
+        cfg = PPOConfig(**{"bc_coef": 0.001 if args.method == "ppo_bc" else 0.0, **overrides})
+    try:
+        cfg.validate(flag=_flag)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    folder = RunFolder(args.out, bool(args.overwrite), resumed is not None)
+    uses = args.method != "ppo" or cfg.bc_coef > 0
+    kset, sources = _knowledge(args, uses, n_actions_of(args.env))
+    _check_resumed_knowledge(resumed, kset, uses)
+    actor_kwargs = {} if args.temperature is None else {"temperature": args.temperature}
+    config = _common_config(args, kset, sources)
+    config.update(knowledge=kset.names if uses else [], ppo=asdict(cfg))
+
+    def train_fn(checkpoint, resume, metrics_path):
+        actor, history, _ = train(args.env, args.method, args.frames, args.seed, kset, cfg,
+                                  metrics_path=metrics_path, progress=args.progress,
+                                  actor_kwargs=actor_kwargs, stop_on_interrupt=True,
+                                  checkpoint=checkpoint, resume=resume)
+        if not history:
+            return None, history, 0, True, {}
+        last = history[-1]
+        interrupted = last["frames"] < args.frames  # whole updates reach at least --frames
+        summary = {"frames": last["frames"], "return_mean": last["return_mean"],
+                   "fps": round(last["fps"])}
+        return (lambda path, conf: save_actor(path, actor, conf)), history, last["frames"], \
+            interrupted, summary
+
+    return _run(args, resumed, folder, "minigrid", config, train_fn)
+
+
+def _train_fetch(args, parser, resumed) -> int:
+    from .sac import FETCH_METHODS, SACConfig, preset_config, save_agent, train
+
+    if args.method not in FETCH_METHODS:
+        raise UsageError(f"--method {args.method!r} is not a Fetch method; choose from "
+                         f"{', '.join(FETCH_METHODS)}")
+    if args.temperature is not None:
+        raise UsageError("--temperature is for MiniGrid KIAN; continuous KIAN uses raw dot "
+                         "products (c = 1, Algorithm 1)")
+    ppo_given = _given(args, "ppo_")
+    if ppo_given:
+        raise UsageError(f"PPO options {', '.join(_flag(k) for k in ppo_given)} do not "
+                         "apply to Fetch; use --preset and --sac-* options")
+    preset = args.preset or "tutorial"
+    if resumed is not None:
+        cfg = SACConfig(**{**resumed["sac"], "hidden": tuple(resumed["sac"]["hidden"])})
+    else:
+        overrides = {k[4:]: v for k, v in vars(args).items()
+                     if k.startswith("sac_") and v is not None}
+        try:
+            cfg = preset_config(preset, args.env, args.method, **overrides)
+        except (TypeError, ValueError) as exc:
+            raise UsageError(str(exc)) from None
+    try:
+        cfg.validate(flag=lambda n: _flag("sac_" + n))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    folder = RunFolder(args.out, bool(args.overwrite), resumed is not None)
+    uses = args.method != "sac" or cfg.bc_coef > 0
+    kset, sources = _knowledge(args, uses)
+    _check_resumed_knowledge(resumed, kset, uses)
+    config = _common_config(args, kset, sources)
+    config.update(knowledge=kset.names if uses else [], preset=preset,
+                  sac={**asdict(cfg), "hidden": list(cfg.hidden)})
+
+    def train_fn(checkpoint, resume, metrics_path):
+        agent, history, _ = train(args.env, args.method, args.frames, args.seed, kset, cfg,
+                                  metrics_path=metrics_path, progress=args.progress,
+                                  stop_on_interrupt=True, checkpoint=checkpoint, resume=resume)
+        if not history:
+            return None, history, 0, True, {}
+        last = history[-1]
+        summary = {"frames": last["frames"], "return_mean": last["return_mean"],
+                   "success_rate": last["success_rate"],
+                   "eval_success_rate": last.get("eval_success_rate"),
+                   "fps": round(last["fps"], 1)}
+        return (lambda path, conf: save_agent(path, agent, conf)), history, agent.steps, \
+            agent.interrupted, summary
+
+    return _run(args, resumed, folder, "fetch", config, train_fn)
 
 
 if __name__ == "__main__":

@@ -23,9 +23,13 @@ import numpy as np
 
 
 def make_sync(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
-    from .envs import make_env_fn
+    from .envs import EpisodeRecorder, make_env_fn
 
-    return gym.vector.SyncVectorEnv([make_env_fn(env_id) for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    def one():
+        return EpisodeRecorder(make_env_fn(env_id)())
+
+    return gym.vector.SyncVectorEnv([one for _ in range(n)],
+                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 
 
 class _Groups:
@@ -45,6 +49,16 @@ class _Groups:
         o, r, te, tr, _ = self.envs[g].step(self.actions[a:b])
         self.obs[a:b], self.rewards[a:b], self.terms[a:b], self.truncs[a:b] = o, r, te, tr
 
+    def snapshot(self):
+        """Every env's episode so far (see :class:`kgrl_min.envs.EpisodeRecorder`)."""
+        return [e.snapshot() for env in self.envs for e in env.envs]
+
+    def restore(self, snaps):
+        """Replay ``snaps`` into the envs; the observations land in the shared array."""
+        flat = [e for env in self.envs for e in env.envs]
+        for i, (e, snap) in enumerate(zip(flat, snaps)):
+            self.obs[i] = e.restore(snap)
+
     def close(self):
         for env in self.envs:
             env.close()
@@ -61,13 +75,21 @@ def _worker(env_id, bounds, raws, shapes, dtypes, conn):
     try:
         while True:
             cmd, arg = conn.recv()
+            reply = None
             if cmd == "step":
                 groups.step(arg)
             elif cmd == "reset":
                 groups.reset(arg)
+            elif cmd == "snapshot":
+                reply = groups.snapshot()
+            elif cmd == "restore":
+                try:
+                    groups.restore(arg)
+                except ValueError as exc:
+                    reply = str(exc)
             elif cmd == "close":
                 break
-            conn.send(None)
+            conn.send(reply)
     except (EOFError, KeyboardInterrupt):
         pass
     finally:
@@ -112,7 +134,29 @@ class GroupedVectorEnv:
 
     def _wait(self):
         if self._local is None:
-            self._conn.recv()
+            return self._conn.recv()
+        return None
+
+    def snapshot(self) -> list[dict]:
+        """JSON state of every env's current episode, for a resume checkpoint."""
+        if self._local is not None:
+            return self._local.snapshot()
+        self._conn.send(("snapshot", None))
+        return self._conn.recv()
+
+    def restore(self, snaps: list[dict]) -> np.ndarray:
+        """Bring every env back to a :meth:`snapshot` (replaying its episode); its obs."""
+        if len(snaps) != self.n_envs:
+            raise ValueError(f"the snapshot holds {len(snaps)} envs, this vector env "
+                             f"{self.n_envs}")
+        if self._local is not None:
+            self._local.restore(snaps)
+        else:
+            self._conn.send(("restore", snaps))
+            problem = self._conn.recv()
+            if problem:
+                raise ValueError(problem)
+        return self.obs
 
     def reset(self) -> np.ndarray:
         self._call("reset", self.seed)

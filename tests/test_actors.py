@@ -67,18 +67,37 @@ def test_cosine_weights_and_betas():
     torch.testing.assert_close(norms, torch.tensor([[5.0, 10.0, 25.0]]))
 
 
-@pytest.mark.parametrize("method", ["kian", "kian_naive", "bc"])
-def test_permuting_the_knowledge_set_permutes_nothing(method):
+@pytest.mark.parametrize("method", ["kian", "kian_naive", "bc", "a2t", "kogun"])
+def test_permuting_the_knowledge_names_permutes_nothing(method):
+    """An actor built with the names in any order reads knowledge in a KnowledgeSet's order
+    (sorted by name), so it agrees with a set of the same names, column for column."""
+    from kgrl_min.knowledge import KnowledgeSet, knowledge_policy
+
     torch.manual_seed(0)
     actor = make_actor(method, 7, NAMES)
-    obs, know = random_inputs(5, 3)
+    obs, _ = random_inputs(5, 3)
+    probs_by_name = {n: torch.softmax(torch.randn(5, 7), -1) for n in NAMES}
+    kset = KnowledgeSet(knowledge_policy(n)(lambda o, p=p: p.numpy()) for n, p in
+                        reversed(probs_by_name.items()))
+    know = torch.from_numpy(kset(obs.numpy(), 7)).transpose(0, 1)
     probs, _, _ = actor(obs, know)
-    perm = [2, 0, 1]
     state = actor.state_dict()
-    permuted = make_actor(method, 7, [NAMES[i] for i in perm])
-    permuted.load_state_dict(state)  # keys are addressed by name, so any order loads
-    probs2, _, _ = permuted(obs, know[:, perm])
-    torch.testing.assert_close(probs, probs2)
+    for perm in ([2, 0, 1], [1, 2, 0], [2, 1, 0]):
+        permuted = make_actor(method, 7, [NAMES[i] for i in perm])
+        assert permuted.knowledge_names == kset.names == sorted(NAMES)
+        permuted.load_state_dict(state)
+        probs2, _, _ = permuted(obs, know)
+        torch.testing.assert_close(probs, probs2)
+
+
+def test_an_actor_refuses_a_knowledge_set_of_other_names():
+    actor = make_actor("kian", 7, NAMES)
+    actor.check_knowledge_set(list(reversed(NAMES)))  # the same names: fine
+    with pytest.raises(ValueError, match=r"missing \['open_the_door'\].*unknown to the actor "
+                                         r"\['do_not_hit_walls'\]"):
+        actor.check_knowledge_set(["go_to_the_goal", "pick_up_the_key", "do_not_hit_walls"])
+    with pytest.raises(ValueError, match="more than once"):
+        make_actor("kian", 7, ["go_to_the_goal", "go_to_the_goal"])
 
 
 def test_adding_removing_freezing_leave_other_weight_logits_unchanged():

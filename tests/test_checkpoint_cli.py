@@ -160,15 +160,17 @@ def test_cli_custom_knowledge_and_errors(tmp_path, capsys):
                                            "--out", str(out), "--knowledge", "pick_up_the_key,go_to_the_goal", *TINY], capsys)
     assert code == 0, err
     assert json.loads((out / "config.json").read_text())["knowledge"] == ["go_to_the_goal", "pick_up_the_key"]
+    bad = tmp_path / "bad"  # each bad command below would write here; none may leave it behind
     code, _, err = call("kgrl_min.train", ["--env", "MiniGrid-Nope-v0", "--method", "kian", "--frames", "10",
-                                           "--out", str(out)], capsys)
+                                           "--out", str(bad)], capsys)
     assert code != 0 and "unknown env id 'MiniGrid-Nope-v0'" in err
     code, _, err = call("kgrl_min.train", ["--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kian", "--frames", "10",
-                                           "--out", str(out), "--knowledge", "pick_up_the_kee"], capsys)
+                                           "--out", str(bad), "--knowledge", "pick_up_the_kee"], capsys)
     assert code != 0 and "pick_up_the_kee" in err
     code, _, err = call("kgrl_min.train", ["--env", "MiniGrid-DoorKey-5x5-v0", "--method", "kain", "--frames", "10",
-                                           "--out", str(out)], capsys)
+                                           "--out", str(bad)], capsys)
     assert code != 0 and "kain" in err
+    assert not bad.exists()
     # Dynamic-Obstacles has 3 actions: a 7-action agent cannot be evaluated there
     code, _, err = call("kgrl_min.evaluate", [str(out), "--env", "MiniGrid-Dynamic-Obstacles-16x16-v0", "--episodes", "2"], capsys)
     assert code != 0 and "not transferable" in err

@@ -1,7 +1,9 @@
 """The actor-critic interface that the PPO loop uses, shared by KIAN and every baseline.
 
 ``actor(obs, knowledge)`` takes a batch of uint8 views ``(B, 7, 7, 3)`` and the knowledge
-set's distributions ``(B, K, A)`` (ordered like ``actor.knowledge_names``) and returns the
+set's distributions ``(B, K, A)`` (ordered like ``actor.knowledge_names``, which is always
+sorted by name: the order of a :class:`~kgrl_min.knowledge.KnowledgeSet`, whatever order the
+names were given in, so an actor and a set of the same names always agree) and returns the
 policy's action probabilities ``(B, A)`` (the *fused* distribution, on the simplex), the state
 values ``(B,)`` and a dict of extras (KIAN: the attention weights).
 """
@@ -22,7 +24,12 @@ class ActorCritic(nn.Module):
     def __init__(self, n_actions: int, knowledge_names=()):
         super().__init__()
         self.n_actions = n_actions
-        self.knowledge_names = list(knowledge_names)
+        names = list(knowledge_names)
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"knowledge names {dup} are listed more than once")
+        # the canonical order of a KnowledgeSet (by name), whatever order they were listed in
+        self.knowledge_names = sorted(names)
         self.encoder = MiniGridEncoder()
         self.critic = mlp_head(self.encoder.out_dim, 1)
 
@@ -42,6 +49,17 @@ class ActorCritic(nn.Module):
                 f"{type(self).__name__} expects knowledge of shape ({batch}, {k}, {self.n_actions}) "
                 f"for {self.knowledge_names}, got {got}"
             )
+
+    def check_knowledge_set(self, names) -> None:
+        """Refuse a knowledge set whose names are not this actor's (the columns of its
+        output would be fed to the wrong policies' weights)."""
+        if self.uses_knowledge and sorted(names) != self.knowledge_names:
+            missing = sorted(set(self.knowledge_names) - set(names))
+            extra = sorted(set(names) - set(self.knowledge_names))
+            raise ValueError(f"knowledge set {sorted(names)} does not match the actor's "
+                             f"{self.knowledge_names}"
+                             + (f"; missing {missing}" if missing else "")
+                             + (f"; unknown to the actor {extra}" if extra else ""))
 
     def extra_config(self) -> dict:
         """Constructor arguments beyond ``n_actions`` and ``knowledge_names`` (for checkpoints)."""

@@ -276,6 +276,9 @@ class KIANActor(ContinuousActor):
         self.knowledge_stds = [self.knowledge_stds[i] for i in keep]
 
     def freeze_knowledge(self, name: str, frozen: bool = True) -> None:
+        if name not in self.knowledge_keys:
+            raise ValueError(f"no knowledge policy {name!r} to freeze; keys: "
+                             f"{list(self.knowledge_keys)}")
         self.knowledge_keys[name].requires_grad_(not frozen)
 
     def keys_matrix(self) -> torch.Tensor:

@@ -87,6 +87,9 @@ class KIANActorCritic(ActorCritic):
         self.knowledge_names = [n for n in self.knowledge_names if n != name]
 
     def freeze_knowledge(self, name: str, frozen: bool = True) -> None:
+        if name not in self.knowledge_keys:
+            raise ValueError(f"no knowledge policy {name!r} to freeze; keys: "
+                             f"{list(self.knowledge_keys)}")
         self.knowledge_keys[name].requires_grad_(not frozen)
 
     def reuse_keys(self, source: "KIANActorCritic", mapping=None, freeze: bool = True) -> None:
@@ -97,6 +100,11 @@ class KIANActorCritic(ActorCritic):
         for mine, theirs in mapping.items():
             if mine not in self.knowledge_keys or theirs not in source.knowledge_keys:
                 raise ValueError(f"cannot map {theirs!r} of the source onto {mine!r} here")
+            there, here = source.knowledge_keys[theirs], self.knowledge_keys[mine]
+            if there.shape != here.shape:
+                raise ValueError(f"key {theirs!r} of the source has d_k = {there.shape[-1]}, "
+                                 f"key {mine!r} here d_k = {here.shape[-1]}: keys of "
+                                 "different sizes cannot be reused")
             with torch.no_grad():
                 self.knowledge_keys[mine].copy_(source.knowledge_keys[theirs])
             self.freeze_knowledge(mine, freeze)

@@ -1,7 +1,9 @@
 """External knowledge: the policy interface, validation, and the paper's programs."""
-from .base import FunctionPolicy, KnowledgeError, KnowledgePolicy, KnowledgeSet, knowledge_policy, validate_output
+from .base import (FunctionPolicy, KnowledgeError, KnowledgePolicy, KnowledgeSet, knowledge_policy,
+                   validate_output)
 from .fetch import FETCH_TASK_KNOWLEDGE, FetchProgram, fetch_knowledge
-from .sets import TASK_KNOWLEDGE, default_knowledge_names, knowledge_for, minigrid_knowledge
+from .sets import (TASK_KNOWLEDGE, default_knowledge_names, knowledge_argument, knowledge_for,
+                   minigrid_knowledge, resolve_knowledge)
 
 __all__ = [
     "FETCH_TASK_KNOWLEDGE",
@@ -14,7 +16,9 @@ __all__ = [
     "TASK_KNOWLEDGE",
     "default_knowledge_names",
     "knowledge_for",
+    "knowledge_argument",
     "knowledge_policy",
     "minigrid_knowledge",
+    "resolve_knowledge",
     "validate_output",
 ]

@@ -69,6 +69,9 @@ def knowledge_policy(name: str | None = None, kind: str = "discrete", std: float
 def _as_array(policy: KnowledgePolicy, out, batch: int, action_dim: int) -> np.ndarray:
     """Shape and dtype checks of one policy's output (cheap; done for every policy)."""
     who = f"knowledge policy {policy.name!r}"
+    if out is None:
+        raise KnowledgeError(f"{who} returned None, not a ({batch}, {action_dim}) array "
+                             "(a missing return statement?)")
     if not isinstance(out, np.ndarray):
         try:
             out = np.asarray(out)
@@ -79,9 +82,21 @@ def _as_array(policy: KnowledgePolicy, out, batch: int, action_dim: int) -> np.n
             f"{who} returned shape {tuple(out.shape)}, expected ({batch}, {action_dim}) "
             f"(batch of {batch} observations, {action_dim} actions)"
         )
-    if not np.issubdtype(out.dtype, np.number) or np.issubdtype(out.dtype, np.complexfloating):
+    kind = out.dtype.kind
+    if kind not in "biuf" or kind == "b":  # bool, complex, text, objects, dates: not numbers
         raise KnowledgeError(f"{who} returned dtype {out.dtype}, expected real numbers")
     return out
+
+
+def _call(policy: KnowledgePolicy, obs: np.ndarray):
+    """``policy(obs)``; an exception inside the user's program is re-raised naming it."""
+    try:
+        return policy(obs)
+    except KnowledgeError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a bug in a knowledge program: name the program
+        raise KnowledgeError(f"knowledge policy {policy.name!r} raised "
+                             f"{type(exc).__name__}: {exc}") from exc
 
 
 def _value_problems(out: np.ndarray, kind: str, action_dim: int):
@@ -120,7 +135,8 @@ def validate_output(policy: KnowledgePolicy, out, batch: int, action_dim: int) -
     Discrete policies must return rows of the simplex; gaussian ones finite means.
     """
     if policy.kind not in ("discrete", "gaussian"):
-        raise KnowledgeError(f"knowledge policy {policy.name!r} has unknown kind {policy.kind!r} (use 'discrete' or 'gaussian')")
+        raise KnowledgeError(f"knowledge policy {policy.name!r} has unknown kind "
+                             f"{policy.kind!r} (use 'discrete' or 'gaussian')")
     out = _as_array(policy, out, batch, action_dim).astype(np.float32, copy=False)
     _raise_for(policy, out, action_dim)
     return out
@@ -135,6 +151,13 @@ class KnowledgeSet:
 
     def __init__(self, policies: Iterable[KnowledgePolicy] = ()):
         policies = list(policies)
+        for p in policies:
+            if not isinstance(p, KnowledgePolicy):
+                raise KnowledgeError(f"a knowledge set holds KnowledgePolicy objects, not "
+                                     f"{type(p).__name__} ({p!r:.60})")
+            if not isinstance(getattr(p, "name", None), str) or not p.name:
+                raise KnowledgeError(f"knowledge policy of type {type(p).__name__} has no name "
+                                     f"(got {getattr(p, 'name', None)!r:.60})")
         names = [p.name for p in policies]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -187,7 +210,8 @@ class KnowledgeSet:
         batch = len(obs)
         if not self._by_name:
             return np.zeros((0, batch, action_dim), np.float32)
-        out = np.stack([_as_array(p, p(obs), batch, action_dim) for p in self]).astype(np.float32, copy=False)
+        out = np.stack([_as_array(p, _call(p, obs), batch, action_dim) for p in self])
+        out = out.astype(np.float32, copy=False)
         # the value checks run once over the stacked (K, B, A) array; only when something is
         # wrong do we go policy by policy to name the culprit
         if any(m.any() for m in _value_problems(out, self.kind, action_dim) if m is not None):

@@ -1,10 +1,13 @@
-"""Which knowledge programs each paper task gets (G^init, App. B.2).
+"""Which knowledge programs each paper task gets (G^init, App. B.2), and how a command line
+names a knowledge set: built-in program names and import paths of the user's own programs.
 
 The reference code's choice per task family, with the paper's program names.
 """
 from __future__ import annotations
 
-from .base import KnowledgeError, KnowledgeSet
+import importlib
+
+from .base import KnowledgeError, KnowledgePolicy, KnowledgeSet
 from .minigrid import N_MINIGRID_ACTIONS, PROGRAMS
 
 TASK_KNOWLEDGE = {
@@ -13,7 +16,8 @@ TASK_KNOWLEDGE = {
     "MiniGrid-DoorKey": ("pick_up_the_key", "open_the_door", "go_to_the_goal"),
     "MiniGrid-Dynamic-Obstacles": ("go_to_the_goal", "do_not_hit_balls"),
     "MiniGrid-LavaCrossing": ("go_to_the_goal", "do_not_hit_walls", "do_not_hit_lava"),
-    "MiniGrid-KeyCorridor": ("open_the_unlocked_door", "open_the_locked_door", "pick_up_the_key", "pick_up_the_ball"),
+    "MiniGrid-KeyCorridor": ("open_the_unlocked_door", "open_the_locked_door",
+                             "pick_up_the_key", "pick_up_the_ball"),
     "MiniGrid-MultiRoom": ("open_the_unlocked_door", "go_to_the_goal", "do_not_hit_walls"),
 }
 
@@ -22,16 +26,27 @@ def default_knowledge_names(env_id: str) -> tuple[str, ...]:
     """The paper's knowledge-program names for ``env_id`` (longest matching family prefix)."""
     fams = [f for f in TASK_KNOWLEDGE if env_id.startswith(f)]
     if not fams:
-        raise KnowledgeError(f"no default knowledge set for {env_id!r}; pass --knowledge NAME,NAME,...")
+        raise KnowledgeError(f"no default knowledge set for {env_id!r}; "
+                             "pass --knowledge NAME,NAME,...")
     return TASK_KNOWLEDGE[max(fams, key=len)]
 
 
+def for_actions(policy: KnowledgePolicy, n_actions: int) -> KnowledgePolicy:
+    """``policy`` for an env with ``n_actions`` actions: the paper's programs (and any policy
+    with a ``with_actions`` method) adapt; any other policy is used as written, and the
+    knowledge set's validation refuses it if its rows have the wrong length."""
+    adapt = getattr(policy, "with_actions", None)
+    return adapt(n_actions) if callable(adapt) else policy
+
+
 def minigrid_knowledge(names, n_actions: int = N_MINIGRID_ACTIONS) -> KnowledgeSet:
-    """A :class:`KnowledgeSet` of the named MiniGrid programs for an env with ``n_actions`` actions."""
+    """A :class:`KnowledgeSet` of the named MiniGrid programs for an env with ``n_actions``
+    actions."""
     unknown = [n for n in names if n not in PROGRAMS]
     if unknown:
-        raise KnowledgeError(f"unknown knowledge program(s) {unknown}; known: {sorted(PROGRAMS)}")
-    return KnowledgeSet(PROGRAMS[n].with_actions(n_actions) for n in names)
+        raise KnowledgeError(f"unknown knowledge program(s) {unknown}; known: {sorted(PROGRAMS)}"
+                             "; your own: --knowledge package.module:NAME")
+    return KnowledgeSet(for_actions(PROGRAMS[n], n_actions) for n in names)
 
 
 def knowledge_for(env_id: str, names=None, n_actions: int = N_MINIGRID_ACTIONS) -> KnowledgeSet:
@@ -43,4 +58,105 @@ def knowledge_for(env_id: str, names=None, n_actions: int = N_MINIGRID_ACTIONS) 
         from .fetch import fetch_knowledge
 
         return fetch_knowledge(task_of(env_id), names)
-    return minigrid_knowledge(default_knowledge_names(env_id) if names is None else names, n_actions)
+    if names is None:
+        names = default_knowledge_names(env_id)
+    return minigrid_knowledge(names, n_actions)
+
+
+# --- your own knowledge on the command line -----------------------------------------------
+def is_import_path(item: str) -> bool:
+    return ":" in item
+
+
+def import_object(spec: str):
+    """The object named by ``package.module:NAME`` (``NAME`` may be dotted)."""
+    module, sep, attr = spec.partition(":")
+    if not sep or not module or not attr or ":" in attr:
+        raise KnowledgeError(f"--knowledge item {spec!r} is not an import path of the form "
+                             "package.module:NAME")
+    try:
+        obj = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        raise KnowledgeError(f"cannot import {module!r} for --knowledge {spec} ({exc}); is "
+                             "its folder the current directory or on PYTHONPATH?") from None
+    except Exception as exc:  # noqa: BLE001 - the user's module failed: say which and how
+        raise KnowledgeError(f"importing {module!r} for --knowledge {spec} failed: "
+                             f"{type(exc).__name__}: {exc}") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise KnowledgeError(f"{module!r} has no {attr!r} (--knowledge {spec})")
+        obj = getattr(obj, part)
+    return obj
+
+
+def policies_from(obj, spec: str) -> list[KnowledgePolicy]:
+    """A program, a list (tuple, KnowledgeSet) of programs, or a factory (called with no
+    arguments) that returns one of those."""
+    if isinstance(obj, KnowledgePolicy):
+        return [obj]
+    if isinstance(obj, (KnowledgeSet, list, tuple)):
+        items = list(obj)
+        bad = [type(p).__name__ for p in items if not isinstance(p, KnowledgePolicy)]
+        if bad or not items:
+            what = f"holds {bad[0]}" if bad else "is empty"
+            raise KnowledgeError(f"--knowledge {spec} {what}; it must name knowledge policies "
+                                 "(@knowledge_policy functions or KnowledgePolicy objects)")
+        return items
+    if callable(obj):
+        try:
+            made = obj()
+        except Exception as exc:  # noqa: BLE001 - the user's factory failed
+            raise KnowledgeError(
+                f"--knowledge {spec} is a callable but not a knowledge policy, and calling it "
+                f"as a factory with no arguments failed ({type(exc).__name__}: {exc}); a "
+                "program needs the @knowledge_policy decorator") from None
+        if isinstance(made, (KnowledgePolicy, KnowledgeSet, list, tuple)):
+            return policies_from(made, f"{spec} (its result)")
+        raise KnowledgeError(f"--knowledge {spec}: the factory returned "
+                             f"{type(made).__name__}, not knowledge policies")
+    raise KnowledgeError(f"--knowledge {spec} is a {type(obj).__name__}, not a knowledge "
+                         "policy, a list of them or a factory")
+
+
+def resolve_knowledge(env_id: str, items=None, n_actions: int = N_MINIGRID_ACTIONS):
+    """The knowledge set a command line names, and where each policy came from.
+
+    ``items``: None (the paper's set for the task) or strings, each a built-in program name
+    or an import path ``package.module:NAME``. Importing runs the user's module: only call
+    this with items the user typed. Returns ``(kset, sources)`` with ``sources`` mapping each
+    policy name to its import path (None for built-in programs).
+    """
+    if items is None:
+        return knowledge_for(env_id, None, n_actions), {}
+    fetch = env_id.startswith("Fetch")
+    builtin = [i for i in items if not is_import_path(i)]
+    base = knowledge_for(env_id, builtin, n_actions) if builtin else KnowledgeSet()
+    sources = {n: None for n in base.names}
+    policies = list(base)
+    for spec in (i for i in items if is_import_path(i)):
+        for p in policies_from(import_object(spec), spec):
+            want = "gaussian" if fetch else "discrete"
+            if getattr(p, "kind", None) != want:
+                raise KnowledgeError(f"knowledge policy {getattr(p, 'name', '?')!r} "
+                                     f"({spec}) is {getattr(p, 'kind', None)!r}; "
+                                     f"{env_id} needs {want} policies")
+            name = getattr(p, "name", None)
+            if not isinstance(name, str) or not name:
+                raise KnowledgeError(f"a knowledge policy from {spec} has no name "
+                                     f"(got {name!r})")
+            if name in sources:
+                raise KnowledgeError(f"knowledge policy name {name!r} ({spec}) is taken by "
+                                     f"{sources[name] or 'a built-in program'}")
+            sources[name] = spec
+            policies.append(p if fetch else for_actions(p, n_actions))
+    return KnowledgeSet(policies), sources
+
+
+def knowledge_argument(sources: dict) -> str:
+    """The ``--knowledge`` value that names a set with these sources again."""
+    items = []
+    for name, spec in sorted(sources.items()):
+        item = spec or name
+        if item not in items:
+            items.append(item)
+    return ",".join(items)
