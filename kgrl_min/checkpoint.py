@@ -250,7 +250,7 @@ class ResumeCheckpointer:
 
     def save(self, tensors: dict, meta: dict) -> None:
         rng_t, rng_m = rng_state()
-        write_tensors(self.path, {**tensors, **rng_t}, {**meta, "rng": rng_m})
+        write_tensors(self.path, {**tensors, **rng_t}, {**meta, "global_rng": rng_m})
         self._since = 0
         self._last = time.monotonic()
 
@@ -275,6 +275,6 @@ def read_resume(folder, family: str):
 
 def restore_rng(tensors: dict, meta: dict, path="resume state") -> None:
     try:
-        set_rng_state(tensors, meta["rng"])
+        set_rng_state(tensors, meta["global_rng"])
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{path} has broken generator states: {exc}") from exc

@@ -191,6 +191,16 @@ class RunFolder:
                 (self.path / f).unlink(missing_ok=True)
             self.emptied = bool(self.existing)
         self.path.mkdir(parents=True, exist_ok=True)
+        self.remove_temporaries()
+
+    def remove_temporaries(self) -> None:
+        """Half-written files of a process killed while writing (never read: they are
+        renamed into place only once complete)."""
+        from .checkpoint import RUN_FILES
+
+        for f in RUN_FILES:
+            for tmp in self.path.glob(f".{f}.*.tmp"):
+                tmp.unlink(missing_ok=True)
 
     def discard(self) -> None:
         """A run that failed before its first update: remove what it wrote."""
@@ -198,8 +208,7 @@ class RunFolder:
 
         for f in RUN_FILES:
             (self.path / f).unlink(missing_ok=True)
-        for tmp in self.path.glob(".*.tmp"):
-            tmp.unlink(missing_ok=True)
+        self.remove_temporaries()
         if (self.created or getattr(self, "emptied", False)) and self.path.is_dir() \
                 and not any(self.path.iterdir()):
             self.path.rmdir()
