@@ -379,7 +379,8 @@ def _train_minigrid(args, parser, resumed) -> int:
                          f"{', '.join(DISCRETE_METHODS)}")
     sac_given = _given(args, "sac_") + (["preset"] if args.preset is not None else [])
     if sac_given:
-        raise UsageError(f"{', '.join(_flag(k) for k in sac_given)} apply to Fetch tasks only")
+        raise UsageError(f"Fetch options ({', '.join(_flag(k) for k in sac_given)}) do not "
+                         "apply to MiniGrid tasks")
     if args.temperature is not None and not args.method.startswith("kian"):
         raise UsageError("--temperature applies to kian and kian_naive only")
     from .checkpoint import save_actor
