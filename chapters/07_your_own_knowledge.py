@@ -235,7 +235,112 @@ assert all(0 < r["w_look_around"] < 1 for r in hist_after)
 # `look_around` started at about 0.22 of the weight and was down to about 0.12 after
 # 30K more frames, much the level it reached when present from the start. Nothing had to be
 # retrained from scratch to find that out.
+
+# %% [markdown]
+# ## From the shell: your program on the command line
 #
+# Everything above ran inside this notebook. The command-line tools take your programs
+# too: put the program in a module of its own and name it by its import path,
+# `package.module:NAME`, beside the built-in names. `NAME` may be one program, a list of
+# them, or a factory (called with no arguments) returning either. Here the module is
+# written to a scratch folder, and that folder is put on `PYTHONPATH` for the commands.
+
+# %%
+import json
+import os
+import shlex
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import kgrl_min
+
+ROOT = Path(kgrl_min.__file__).resolve().parents[1]
+WORK = ROOT / "build" / "ch07_cli"
+WORK.mkdir(parents=True, exist_ok=True)
+(WORK / "my_rules.py").write_text('''"""My knowledge programs for kgrl_min."""
+import numpy as np
+from minigrid.core.constants import OBJECT_TO_IDX
+
+from kgrl_min.knowledge import knowledge_policy
+
+LEFT = 0
+INTERESTING = [OBJECT_TO_IDX[o] for o in ("key", "door", "goal")]
+
+
+@knowledge_policy(name="look_around")
+def look_around(obs):
+    """Turn left when no key, door or goal is in view; else no opinion (uniform)."""
+    seen = np.isin(obs[..., 0], INTERESTING).any(axis=(1, 2))
+    out = np.full((len(obs), 7), 1 / 7, np.float32)
+    out[~seen] = 0.0
+    out[~seen, LEFT] = 1.0
+    return out
+''')
+SHELL_ENV = {**os.environ,
+             "PYTHONPATH": os.pathsep.join([str(WORK), str(ROOT),
+                                            os.environ.get("PYTHONPATH", "")])}
+
+
+def shell(module, *args):
+    """Run ``python -m module args`` as from a shell; print the command, wrapped."""
+    cmd = [sys.executable, "-m", module, *map(str, args)]
+    words, lines = ["$ python -m", module], []
+    for a in args:  # "--flag value" stays on one line
+        if str(a).startswith("--") or not words:
+            words.append(shlex.quote(str(a)))
+        else:
+            words[-1] += " " + shlex.quote(str(a))
+    for w in words:
+        if lines and len(lines[-1]) + 1 + len(w) <= 86:
+            lines[-1] += " " + w
+        else:
+            lines.append(w if not lines else "    " + w)
+    print(" \\\n".join(lines))
+    r = subprocess.run(cmd, capture_output=True, text=True, env=SHELL_ENV, cwd=WORK)
+    for line in r.stderr.strip().splitlines():
+        if "error" in line:
+            print(textwrap.fill(line, 88, subsequent_indent="    "))
+    return r
+
+
+KNOWLEDGE = ",".join([*base.names, "my_rules:look_around"])
+RUN = WORK / "kian_look_around"  # the commands run in WORK: they say kian_look_around
+CLI_FRAMES = {"smoke": 2048, "tutorial": 8192, "paper": 30_720}[BUDGET]
+r = shell("kgrl_min.train", "--env", ENV, "--method", "kian", "--frames", CLI_FRAMES,
+          "--seed", 0, "--out", RUN.name, "--knowledge", KNOWLEDGE, "--no-progress",
+          "--overwrite")
+assert r.returncode == 0, r.stderr
+trained = json.loads(r.stdout.strip().splitlines()[-1])
+config = json.loads((RUN / "config.json").read_text())
+print("frames:", trained["frames"])
+for name, source in config["knowledge_sources"].items():
+    print(f"  {name:16} from {source or 'kgrl_min (built in)'}")
+assert config["knowledge_sources"]["look_around"] == "my_rules:look_around"
+assert config["complete"] and not (RUN / "resume.safetensors").exists()
+
+# %% [markdown]
+# The run folder records each policy's name and import path, but a checkpoint never
+# makes `kgrl_min` import code: someone else's run folder could name any module. So
+# evaluate asks for the knowledge again (and tells you the exact flag), then checks that
+# it names the same policies as the checkpoint. `--resume` of such a run follows the
+# same rule.
+
+# %%
+TEST_ENV = "MiniGrid-DoorKey-6x6-v0"
+r = shell("kgrl_min.evaluate", RUN.name, "--env", TEST_ENV, "--episodes", 20)
+assert r.returncode == 2 and "--knowledge" in r.stderr
+assert "my_rules:look_around" in r.stderr  # the message names the exact flag to pass
+r = shell("kgrl_min.evaluate", RUN.name, "--env", TEST_ENV, "--episodes", 20,
+          "--knowledge", KNOWLEDGE)
+assert r.returncode == 0, r.stderr
+result = json.loads(r.stdout.strip().splitlines()[-1])
+print(f"zero-shot on {result['env']}: success {result['success_rate']:.2f} "
+      f"({result['episodes']} episodes, budget {BUDGET!r})")
+assert result["knowledge"] == sorted(KNOWLEDGE.replace("my_rules:", "").split(","))
+
+# %% [markdown]
 # ## Summary
 #
 # * A knowledge policy is any function from a batch of views to a batch of distributions; the
@@ -244,6 +349,9 @@ assert all(0 < r["w_look_around"] < 1 for r in hist_after)
 #   do not sum to one, NaNs, duplicate names and mixed kinds are all refused.
 # * A new rule joins KIAN as one new key, from the start or under an agent that has already
 #   trained; its weight in the logs shows whether the agent finds it useful.
+# * From the shell, `--knowledge package.module:NAME` adds your programs to
+#   `kgrl_min.train` and `kgrl_min.evaluate`; a run folder records the import paths but
+#   never triggers an import, so evaluating (or resuming) such a run names them again.
 #
 # ## Exercises
 #
