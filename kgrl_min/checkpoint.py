@@ -13,6 +13,7 @@ metrics rows so far and the algorithm's position. Generator states and counters 
 the metadata; arrays are tensors. The algorithms decide what goes in; this module only writes,
 reads and times it.
 """
+
 from __future__ import annotations
 
 import json
@@ -90,11 +91,14 @@ def read_tensors(path) -> tuple[dict[str, torch.Tensor], dict]:
         with safe_open(path, framework="pt") as fh:
             metadata = fh.metadata() or {}
     except (SafetensorError, OSError, ValueError) as exc:
-        raise CheckpointError(f"checkpoint {path} is unreadable (truncated or not a "
-                              f"safetensors file): {exc}") from exc
+        raise CheckpointError(
+            f"checkpoint {path} is unreadable (truncated or not a "
+            f"safetensors file): {exc}"
+        ) from exc
     if metadata.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not a kgrl_min checkpoint "
-                              f"(format {metadata.get('format')!r})")
+        raise CheckpointError(
+            f"{path} is not a kgrl_min checkpoint (format {metadata.get('format')!r})"
+        )
     try:
         meta = json.loads(metadata["meta"])
     except (KeyError, json.JSONDecodeError) as exc:
@@ -123,8 +127,10 @@ def read_model(path, family: str, methods, knowledge=None) -> tuple[dict, dict]:
     tensors, meta = read_tensors(path)
     check_knowledge(meta, knowledge, path)
     if meta.get("family") != family or meta.get("method") not in methods:
-        raise CheckpointError(f"{path} holds a {meta.get('family')}/{meta.get('method')} "
-                              f"model, not a {family} actor")
+        raise CheckpointError(
+            f"{path} holds a {meta.get('family')}/{meta.get('method')} "
+            f"model, not a {family} actor"
+        )
     return tensors, meta
 
 
@@ -135,8 +141,10 @@ def load_state(path, module, state: dict, method: str) -> None:
     except RuntimeError as exc:
         first = str(exc).strip().splitlines()
         detail = " ".join(line.strip() for line in first[:3])
-        raise CheckpointError(f"{path}: its weights do not fit the {method} actor its "
-                              f"metadata describes ({detail})") from exc
+        raise CheckpointError(
+            f"{path}: its weights do not fit the {method} actor its "
+            f"metadata describes ({detail})"
+        ) from exc
 
 
 def build_from_meta(path, build):
@@ -144,8 +152,10 @@ def build_from_meta(path, build):
     try:
         return build()
     except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"{path}: its metadata does not describe an actor this "
-                              f"kgrl_min can build ({type(exc).__name__}: {exc})") from exc
+        raise CheckpointError(
+            f"{path}: its metadata does not describe an actor this "
+            f"kgrl_min can build ({type(exc).__name__}: {exc})"
+        ) from exc
 
 
 def save_actor(path, actor, config: dict) -> None:
@@ -169,9 +179,15 @@ def load_actor(path, knowledge=None):
     from .actors import METHODS, make_actor
 
     tensors, meta = read_model(path, "minigrid", METHODS, knowledge)
-    actor = build_from_meta(path, lambda: make_actor(
-        meta["method"], int(meta["n_actions"]), meta["knowledge"],
-        **meta.get("actor_kwargs", {})))
+    actor = build_from_meta(
+        path,
+        lambda: make_actor(
+            meta["method"],
+            int(meta["n_actions"]),
+            meta["knowledge"],
+            **meta.get("actor_kwargs", {}),
+        ),
+    )
     load_state(path, actor, tensors, meta["method"])
     return actor, meta
 
@@ -181,10 +197,14 @@ def rng_state() -> tuple[dict[str, torch.Tensor], dict]:
     """Torch's, numpy's global and Python's ``random`` generator states: (tensors, JSON)."""
     kind, keys, pos, has_gauss, cached = np.random.get_state()
     version, py_state, py_gauss = random.getstate()
-    tensors = {"rng.torch": torch.get_rng_state(),
-               "rng.numpy": torch.from_numpy(keys.astype(np.int64))}
-    meta = {"numpy": [kind, int(pos), int(has_gauss), float(cached)],
-            "python": [version, list(py_state), py_gauss]}
+    tensors = {
+        "rng.torch": torch.get_rng_state(),
+        "rng.numpy": torch.from_numpy(keys.astype(np.int64)),
+    }
+    meta = {
+        "numpy": [kind, int(pos), int(has_gauss), float(cached)],
+        "python": [version, list(py_state), py_gauss],
+    }
     return tensors, meta
 
 
@@ -222,8 +242,10 @@ def optimizer_state(prefix: str, opt) -> tuple[dict[str, torch.Tensor], dict]:
 
 
 def load_optimizer_state(prefix: str, opt, tensors: dict, meta: dict) -> None:
-    state = {int(pid): {n: tensors[f"{prefix}.{pid}.{n}"] for n in names}
-             for pid, names in meta["state"].items()}
+    state = {
+        int(pid): {n: tensors[f"{prefix}.{pid}.{n}"] for n in names}
+        for pid, names in meta["state"].items()
+    }
     opt.load_state_dict({"state": state, "param_groups": meta["param_groups"]})
 
 
@@ -268,8 +290,10 @@ def read_resume(folder, family: str):
         return None
     tensors, meta = read_tensors(path)
     if meta.get("resume_family") != family:
-        raise CheckpointError(f"{path} holds resume state of a {meta.get('resume_family')!r} "
-                              f"run, not a {family!r} one")
+        raise CheckpointError(
+            f"{path} holds resume state of a {meta.get('resume_family')!r} "
+            f"run, not a {family!r} one"
+        )
     return tensors, meta
 
 

@@ -4,6 +4,7 @@ MiniGrid renders a 7x7 egocentric view; :class:`minigrid.wrappers.ImgObsWrapper`
 that image, a ``(7, 7, 3)`` uint8 array of (object, colour, state) codes. Gymnasium's vector
 envs batch ``n_envs`` copies so that actors and knowledge programs always see ``(B, 7, 7, 3)``.
 """
+
 from __future__ import annotations
 
 import gymnasium as gym
@@ -57,14 +58,18 @@ def check_env_id(env_id: str) -> None:
 
     close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.6)
     hint = f"; did you mean {', '.join(close)}?" if close else ""
-    raise UnknownEnvError(f"unknown env id {env_id!r}{hint} (paper ids: kgrl_min.envs.MINIGRID_IDS)")
+    raise UnknownEnvError(
+        f"unknown env id {env_id!r}{hint} (paper ids: kgrl_min.envs.MINIGRID_IDS)"
+    )
 
 
 def make_env(env_id: str, seed: int | None = None, **kwargs) -> gym.Env:
     """One MiniGrid env returning the 7x7x3 view; reset once with ``seed`` when given."""
     check_env_id(env_id)
     if not is_minigrid(env_id):
-        raise UnknownEnvError(f"{env_id!r} is not a MiniGrid id; Fetch envs are built by kgrl_min.fetch_envs")
+        raise UnknownEnvError(
+            f"{env_id!r} is not a MiniGrid id; Fetch envs are built by kgrl_min.fetch_envs"
+        )
     env = ImgObsWrapper(gym.make(env_id, **kwargs))
     if seed is not None:
         env.reset(seed=seed)
@@ -118,11 +123,15 @@ class EpisodeRecorder(gym.Wrapper):
         for a in snap["actions"]:
             obs, _, term, trunc, _ = self.step(a)
             if term or trunc:
-                raise ValueError("a replayed episode ended early: the env is not deterministic")
+                raise ValueError(
+                    "a replayed episode ended early: the env is not deterministic"
+                )
         return obs
 
 
-def make_vec_env(env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = False) -> gym.vector.VectorEnv:
+def make_vec_env(
+    env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = False
+) -> gym.vector.VectorEnv:
     """``n_envs`` copies of ``env_id`` in a Gymnasium vector env (autoreset: next step).
 
     Copy ``i`` is seeded with ``seed + i`` at the first ``reset(seed=seed)`` (Gymnasium's

@@ -5,6 +5,7 @@ with its own knowledge set, and prints as the last stdout line one JSON object:
 ``{"env", "episodes", "return_mean", "return_std", "success_rate", ...}``.
 A MiniGrid episode is a success when it terminates with a positive reward (the goal reached).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,7 +24,15 @@ class UsageError(ValueError):
 
 
 @torch.no_grad()
-def evaluate_actor(actor, kset, env_id: str, episodes: int, seed: int = 0, greedy: bool = False, n_envs: int = 16):
+def evaluate_actor(
+    actor,
+    kset,
+    env_id: str,
+    episodes: int,
+    seed: int = 0,
+    greedy: bool = False,
+    n_envs: int = 16,
+):
     """Per-episode returns and successes of ``actor`` on ``env_id``.
 
     Each of the ``n_envs`` copies plays a fixed quota of episodes, so short episodes are not
@@ -38,15 +47,27 @@ def evaluate_actor(actor, kset, env_id: str, episodes: int, seed: int = 0, greed
     n_actions = int(envs.single_action_space.n)
     if n_actions != actor.n_actions:
         envs.close()
-        raise ValueError(f"agent has {actor.n_actions} actions, {env_id} has {n_actions}: not transferable")
+        raise ValueError(
+            f"agent has {actor.n_actions} actions, {env_id} has {n_actions}: not transferable"
+        )
     obs, _ = envs.reset(seed=seed)
     ret, done_count = np.zeros(n_envs), np.zeros(n_envs, dtype=int)
     returns, successes = [], []
     g = torch.Generator().manual_seed(seed)
     while (done_count < quota).any():
-        know = knowledge_tensor(kset, obs, n_actions) if kset is not None and len(kset) else None
-        probs, _, _ = actor(torch.from_numpy(obs), know if actor.uses_knowledge else None)
-        action = probs.argmax(-1) if greedy else torch.multinomial(probs, 1, generator=g).squeeze(1)
+        know = (
+            knowledge_tensor(kset, obs, n_actions)
+            if kset is not None and len(kset)
+            else None
+        )
+        probs, _, _ = actor(
+            torch.from_numpy(obs), know if actor.uses_knowledge else None
+        )
+        action = (
+            probs.argmax(-1)
+            if greedy
+            else torch.multinomial(probs, 1, generator=g).squeeze(1)
+        )
         obs, reward, term, trunc, _ = envs.step(action.numpy())
         ret += reward
         for i in np.flatnonzero(term | trunc):
@@ -62,18 +83,28 @@ def evaluate_actor(actor, kset, env_id: str, episodes: int, seed: int = 0, greed
 def build_parser() -> argparse.ArgumentParser:
     from .train import OneLineParser, _positive_int, parse_knowledge
 
-    p = OneLineParser(prog="python -m kgrl_min.evaluate",
-                      description=__doc__.split("\n\n")[0].strip("`"))
+    p = OneLineParser(
+        prog="python -m kgrl_min.evaluate",
+        description=__doc__.split("\n\n")[0].strip("`"),
+    )
     p.add_argument("run_dir", type=Path, help="a folder written by kgrl_min.train")
     p.add_argument("--env", required=True)
     p.add_argument("--episodes", type=_positive_int, default=100)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--greedy", action=argparse.BooleanOptionalAction, default=False,
-                   help="argmax actions instead of sampling")
+    p.add_argument(
+        "--greedy",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="argmax actions instead of sampling",
+    )
     p.add_argument("--threads", type=_positive_int, default=1)
-    p.add_argument("--knowledge", type=parse_knowledge, default=None,
-                   help="the agent's knowledge set again, as given to kgrl_min.train; needed "
-                        "(and only then imported) when it includes your own programs")
+    p.add_argument(
+        "--knowledge",
+        type=parse_knowledge,
+        default=None,
+        help="the agent's knowledge set again, as given to kgrl_min.train; needed "
+        "(and only then imported) when it includes your own programs",
+    )
     return p
 
 
@@ -95,9 +126,11 @@ def agent_knowledge(args, meta: dict, n_actions=None):
         return KnowledgeSet()
     user = sorted({s for n, s in sources.items() if s and n in names})
     if user:
-        raise UsageError(f"{args.run_dir} was trained with your own knowledge "
-                         f"({', '.join(user)}); kgrl_min never imports code named in a "
-                         f"checkpoint, so name it: --knowledge {knowledge_argument(sources)}")
+        raise UsageError(
+            f"{args.run_dir} was trained with your own knowledge "
+            f"({', '.join(user)}); kgrl_min never imports code named in a "
+            f"checkpoint, so name it: --knowledge {knowledge_argument(sources)}"
+        )
     return resolve_knowledge(args.env, names, **kw)[0]
 
 
@@ -125,24 +158,33 @@ def _main(args) -> int:
     from .checkpoint import read_tensors
 
     if args.run_dir.exists() and not args.run_dir.is_dir():
-        raise UsageError(f"{args.run_dir} is a file; pass the run folder kgrl_min.train wrote")
+        raise UsageError(
+            f"{args.run_dir} is a file; pass the run folder kgrl_min.train wrote"
+        )
     _, meta = read_tensors(args.run_dir)
     family = meta.get("family")
     if family == "fetch":
         return _evaluate_fetch(args, meta)
     if family != "minigrid":
-        raise UsageError(f"{args.run_dir} holds a {family!r} model, not one of kgrl_min's")
+        raise UsageError(
+            f"{args.run_dir} holds a {family!r} model, not one of kgrl_min's"
+        )
     if is_fetch(args.env):
-        raise UsageError(f"{args.run_dir} holds a MiniGrid model; it cannot act in {args.env}")
+        raise UsageError(
+            f"{args.run_dir} holds a MiniGrid model; it cannot act in {args.env}"
+        )
     from .checkpoint import load_actor
 
     actor, meta = load_actor(args.run_dir)
     actor.eval()
     # the agent keeps its own knowledge set on the new task: the programs read any MiniGrid view
-    kset = agent_knowledge(args, meta, meta["n_actions"]) if actor.uses_knowledge else None
+    kset = (
+        agent_knowledge(args, meta, meta["n_actions"]) if actor.uses_knowledge else None
+    )
     try:
-        returns, successes = evaluate_actor(actor, kset, args.env, args.episodes, args.seed,
-                                            args.greedy)
+        returns, successes = evaluate_actor(
+            actor, kset, args.env, args.episodes, args.seed, args.greedy
+        )
     except ValueError as exc:  # not transferable (another action set)
         raise UsageError(str(exc)) from None
     print(json.dumps(_result(args, meta, returns, successes)))
@@ -151,11 +193,16 @@ def _main(args) -> int:
 
 def _result(args, meta, returns, successes) -> dict:
     return {
-        "env": args.env, "episodes": int(len(returns)),
-        "return_mean": float(returns.mean()), "return_std": float(returns.std()),
+        "env": args.env,
+        "episodes": int(len(returns)),
+        "return_mean": float(returns.mean()),
+        "return_std": float(returns.std()),
         "success_rate": float(successes.mean()),
-        "method": meta["method"], "train_env": (meta.get("config") or {}).get("env"),
-        "knowledge": meta["knowledge"], "seed": args.seed, "greedy": bool(args.greedy),
+        "method": meta["method"],
+        "train_env": (meta.get("config") or {}).get("env"),
+        "knowledge": meta["knowledge"],
+        "seed": args.seed,
+        "greedy": bool(args.greedy),
     }
 
 
@@ -163,13 +210,16 @@ def _evaluate_fetch(args, meta) -> int:
     from .sac import evaluate_policy, load_fetch_actor
 
     if not is_fetch(args.env):
-        raise UsageError(f"{args.run_dir} holds a Fetch model; {args.env} is not a Fetch task")
+        raise UsageError(
+            f"{args.run_dir} holds a Fetch model; {args.env} is not a Fetch task"
+        )
     torch.manual_seed(args.seed)
     actor, meta = load_fetch_actor(args.run_dir)
     kset = agent_knowledge(args, meta) if actor.uses_knowledge else None
     try:
-        returns, successes = evaluate_policy(actor.eval(), kset, args.env, args.episodes,
-                                             args.seed, args.greedy)
+        returns, successes = evaluate_policy(
+            actor.eval(), kset, args.env, args.episodes, args.seed, args.greedy
+        )
     except ValueError as exc:  # not transferable (another observation size)
         raise UsageError(str(exc)) from None
     print(json.dumps(_result(args, meta, returns, successes)))

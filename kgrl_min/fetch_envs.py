@@ -20,6 +20,7 @@ list (for MiniGrid that was cheaper than Gymnasium's vector env on 2 cores, FACT
 returns stacked arrays. SAC makes one gradient step per env step, so one env is the default;
 evaluation runs its episodes 10 at a time to batch the actor's forward passes.
 """
+
 from __future__ import annotations
 
 import gymnasium as gym
@@ -41,7 +42,9 @@ def task_of(env_id: str) -> str:
     for prefix, task in TASKS.items():
         if env_id.startswith(prefix + "-") or env_id == prefix:
             return task
-    raise UnknownEnvError(f"{env_id!r} is not a Fetch task id (known: {', '.join(FETCH_IDS)})")
+    raise UnknownEnvError(
+        f"{env_id!r} is not a Fetch task id (known: {', '.join(FETCH_IDS)})"
+    )
 
 
 def goal_obs(obs: dict) -> np.ndarray:
@@ -49,7 +52,9 @@ def goal_obs(obs: dict) -> np.ndarray:
 
     Works on one dict (arrays (d,)) or a stacked batch (arrays (B, d)).
     """
-    return np.concatenate([obs["observation"], obs["desired_goal"]], axis=-1).astype(np.float32)
+    return np.concatenate([obs["observation"], obs["desired_goal"]], axis=-1).astype(
+        np.float32
+    )
 
 
 def make_fetch_env(env_id: str, seed: int | None = None) -> gym.Env:
@@ -90,19 +95,28 @@ class FetchBatch:
     def reset(self) -> dict:
         # The first reset fixes each copy's random stream; later ones continue it.
         first = self._episodes == 0
-        obs = [e.reset(seed=self.seed + i if first else None)[0] for i, e in enumerate(self.envs)]
+        obs = [
+            e.reset(seed=self.seed + i if first else None)[0]
+            for i, e in enumerate(self.envs)
+        ]
         self._episodes += 1
         return self._stack(obs)
 
     def step(self, actions: np.ndarray):
-        out = [e.step(a) for e, a in zip(self.envs, np.asarray(actions, dtype=np.float64))]
+        out = [
+            e.step(a) for e, a in zip(self.envs, np.asarray(actions, dtype=np.float64))
+        ]
         obs = self._stack([o[0] for o in out])
         reward = np.array([o[1] for o in out], np.float32)
         term = np.array([o[2] for o in out])
         trunc = np.array([o[3] for o in out])
         if term.any():  # not a Fetch behaviour; the lockstep HER buffer relies on it
-            raise RuntimeError(f"{self.env_id} terminated early; kgrl_min assumes fixed-length Fetch episodes")
-        success = np.array([float(o[4].get("is_success", 0.0)) for o in out], np.float32)
+            raise RuntimeError(
+                f"{self.env_id} terminated early; kgrl_min assumes fixed-length Fetch episodes"
+            )
+        success = np.array(
+            [float(o[4].get("is_success", 0.0)) for o in out], np.float32
+        )
         return obs, reward, trunc, success
 
     def snapshot(self) -> dict:
@@ -110,13 +124,17 @@ class FetchBatch:
         random generator. A Fetch reset rebuilds the simulation from constants
         (``mj_resetData``) and draws only from that generator, so between episodes nothing
         else carries over."""
-        return {"episodes": self._episodes,
-                "rng": [e.unwrapped.np_random.bit_generator.state for e in self.envs]}
+        return {
+            "episodes": self._episodes,
+            "rng": [e.unwrapped.np_random.bit_generator.state for e in self.envs],
+        }
 
     def restore(self, snap: dict) -> None:
         """Inverse of :meth:`snapshot`, in freshly made envs with the same seed."""
         if len(snap["rng"]) != self.n:
-            raise ValueError(f"snapshot of {len(snap['rng'])} envs, this batch has {self.n}")
+            raise ValueError(
+                f"snapshot of {len(snap['rng'])} envs, this batch has {self.n}"
+            )
         self._episodes = int(snap["episodes"])
         if self._episodes == 0:
             return  # never reset: the first reset seeds, as in the original run

@@ -11,6 +11,7 @@ entropy bonus is that of the fused policy, and log-probabilities are log pi(a|s)
 With ``bc_coef > 0`` (method ``ppo_bc``) the loss adds ``bc_coef * KL(pi_G || pi)``, where pi_G
 is the uniform mixture of the knowledge set (RL+BC; the reference uses 0.001).
 """
+
 from __future__ import annotations
 
 import math
@@ -62,12 +63,19 @@ class PPOConfig:
 
 #: setting -> (test, what it must be)
 _PPO_RULES = {
-    **{n: (lambda v: v >= 1, "a positive integer")
-       for n in ("n_envs", "n_steps", "epochs", "batch_size", "threads", "env_groups")},
-    **{n: (lambda v: v > 0, "a positive number")
-       for n in ("lr", "adam_eps", "clip", "max_grad_norm")},
+    **{
+        n: (lambda v: v >= 1, "a positive integer")
+        for n in ("n_envs", "n_steps", "epochs", "batch_size", "threads", "env_groups")
+    },
+    **{
+        n: (lambda v: v > 0, "a positive number")
+        for n in ("lr", "adam_eps", "clip", "max_grad_norm")
+    },
     **{n: (lambda v: 0 <= v <= 1, "between 0 and 1") for n in ("gamma", "gae_lambda")},
-    **{n: (lambda v: v >= 0, "zero or positive") for n in ("ent_coef", "vf_coef", "bc_coef")},
+    **{
+        n: (lambda v: v >= 0, "zero or positive")
+        for n in ("ent_coef", "vf_coef", "bc_coef")
+    },
 }
 
 
@@ -104,8 +112,14 @@ def gae(rewards, values, dones, last_value, gamma: float, lam: float):
 
 def sample(probs: torch.Tensor) -> torch.Tensor:
     """One action per row of ``probs`` by inverting the CDF (torch's global RNG, so seeded)."""
-    u = 1.0 - torch.rand(probs.shape[0], 1)  # in (0, 1]: a zero-probability first action is never drawn
-    return (probs.cumsum(-1) < u * probs.sum(-1, keepdim=True)).sum(-1).clamp_max(probs.shape[-1] - 1)
+    u = 1.0 - torch.rand(
+        probs.shape[0], 1
+    )  # in (0, 1]: a zero-probability first action is never drawn
+    return (
+        (probs.cumsum(-1) < u * probs.sum(-1, keepdim=True))
+        .sum(-1)
+        .clamp_max(probs.shape[-1] - 1)
+    )
 
 
 def log_prob_entropy(probs: torch.Tensor, actions: torch.Tensor):
@@ -133,7 +147,10 @@ class Rollout:
             obs=z(T, N, *obs_shape, dtype=torch.uint8),
             knowledge=z(T, N, n_knowledge, n_actions) if with_knowledge else None,
             actions=z(T, N, dtype=torch.long),
-            logprobs=z(T, N), values=z(T, N), rewards=z(T, N), dones=z(T, N),
+            logprobs=z(T, N),
+            values=z(T, N),
+            rewards=z(T, N),
+            dones=z(T, N),
         )
 
 
@@ -159,8 +176,16 @@ class EpisodeLog:
         r, l = self.returns[-n:], self.lengths[-n:]
         self.since_update = 0
         if len(self.returns) < self.window:
-            return {"return_mean": float("nan"), "return_std": float("nan"), "episode_len": float("nan")}
-        return {"return_mean": float(np.mean(r)), "return_std": float(np.std(r)), "episode_len": float(np.mean(l))}
+            return {
+                "return_mean": float("nan"),
+                "return_std": float("nan"),
+                "episode_len": float("nan"),
+            }
+        return {
+            "return_mean": float(np.mean(r)),
+            "return_std": float(np.std(r)),
+            "episode_len": float(np.mean(l)),
+        }
 
 
 def n_actions_of(env_id: str) -> int:
@@ -170,7 +195,9 @@ def n_actions_of(env_id: str) -> int:
     return n
 
 
-def knowledge_tensor(kset: KnowledgeSet, obs_np: np.ndarray, n_actions: int) -> torch.Tensor:
+def knowledge_tensor(
+    kset: KnowledgeSet, obs_np: np.ndarray, n_actions: int
+) -> torch.Tensor:
     """The knowledge set on a numpy batch, as the (B, K, A) tensor actors take: the one place
     numpy knowledge meets torch."""
     return torch.from_numpy(kset(obs_np, n_actions)).transpose(0, 1)
@@ -179,13 +206,24 @@ def knowledge_tensor(kset: KnowledgeSet, obs_np: np.ndarray, n_actions: int) -> 
 class PPO:
     """Owns the vector env, the actor, its optimiser and the rollout buffers."""
 
-    def __init__(self, env_id: str, actor: ActorCritic, kset: KnowledgeSet, cfg: PPOConfig, seed: int = 0):
+    def __init__(
+        self,
+        env_id: str,
+        actor: ActorCritic,
+        kset: KnowledgeSet,
+        cfg: PPOConfig,
+        seed: int = 0,
+    ):
         self.cfg, self.actor, self.kset, self.seed = cfg, actor, kset, seed
-        self.envs = GroupedVectorEnv(env_id, cfg.n_envs, seed, cfg.env_groups, cfg.pipeline)
+        self.envs = GroupedVectorEnv(
+            env_id, cfg.n_envs, seed, cfg.env_groups, cfg.pipeline
+        )
         self.n_actions = int(self.envs.single_action_space.n)
         if actor.n_actions != self.n_actions:
             self.envs.close()
-            raise ValueError(f"actor has {actor.n_actions} actions, {env_id} has {self.n_actions}")
+            raise ValueError(
+                f"actor has {actor.n_actions} actions, {env_id} has {self.n_actions}"
+            )
         try:
             actor.check_knowledge_set(kset.names)
         except ValueError:
@@ -196,9 +234,20 @@ class PPO:
             self.envs.close()
             raise ValueError("this method needs a non-empty knowledge set")
         params = [p for p in actor.parameters() if p.requires_grad]
-        self.optimizer = torch.optim.Adam(params, lr=cfg.lr, eps=cfg.adam_eps) if actor.learns else None
+        self.optimizer = (
+            torch.optim.Adam(params, lr=cfg.lr, eps=cfg.adam_eps)
+            if actor.learns
+            else None
+        )
         self.obs = self.envs.reset().copy()
-        self.buf = Rollout.empty(cfg.n_steps, cfg.n_envs, self.obs.shape[1:], len(kset), self.n_actions, self.with_knowledge)
+        self.buf = Rollout.empty(
+            cfg.n_steps,
+            cfg.n_envs,
+            self.obs.shape[1:],
+            len(kset),
+            self.n_actions,
+            self.with_knowledge,
+        )
         self.ep_return = np.zeros(cfg.n_envs)
         self.ep_len = np.zeros(cfg.n_envs, dtype=np.int64)
         self.episodes = EpisodeLog(window=cfg.n_envs)
@@ -206,7 +255,11 @@ class PPO:
         self.weights_sum = None
 
     def knowledge(self, obs_np):
-        return knowledge_tensor(self.kset, obs_np, self.n_actions) if self.with_knowledge else None
+        return (
+            knowledge_tensor(self.kset, obs_np, self.n_actions)
+            if self.with_knowledge
+            else None
+        )
 
     @torch.no_grad()
     def act(self, t: int, g: int, obs_np: np.ndarray):
@@ -217,7 +270,9 @@ class PPO:
         probs, value, extras = self.actor(obs_t, know)
         action = sample(probs)
         b.obs[t, sl], b.actions[t, sl], b.values[t, sl] = obs_t, action, value
-        b.logprobs[t, sl] = probs.gather(1, action[:, None]).squeeze(1).clamp_min(LOG_EPS).log()
+        b.logprobs[t, sl] = (
+            probs.gather(1, action[:, None]).squeeze(1).clamp_min(LOG_EPS).log()
+        )
         if know is not None:
             b.knowledge[t, sl] = know
         if "w_hat" in extras:
@@ -246,7 +301,9 @@ class PPO:
         """
         T, groups = self.cfg.n_steps, range(len(self.envs.slices))
         self._w_sum = torch.zeros(1 + len(self.kset))
-        self._rewards = np.zeros((T, self.cfg.n_envs), np.float32)  # numpy while stepping: cheaper
+        self._rewards = np.zeros(
+            (T, self.cfg.n_envs), np.float32
+        )  # numpy while stepping: cheaper
         self._dones = np.zeros((T, self.cfg.n_envs), np.float32)
         obs = [self.obs[sl] for sl in self.envs.slices]
         for t in range(T):
@@ -263,10 +320,19 @@ class PPO:
         self.buf.rewards.copy_(torch.from_numpy(self._rewards))
         self.buf.dones.copy_(torch.from_numpy(self._dones))
         self.frames += T * self.cfg.n_envs
-        self.weights_sum = self._w_sum / (T * self.cfg.n_envs) if self._w_sum.abs().sum() > 0 else None
+        self.weights_sum = (
+            self._w_sum / (T * self.cfg.n_envs) if self._w_sum.abs().sum() > 0 else None
+        )
         last_value = self.actor.value(torch.from_numpy(self.obs))
         b = self.buf
-        return gae(b.rewards, b.values, b.dones, last_value, self.cfg.gamma, self.cfg.gae_lambda)
+        return gae(
+            b.rewards,
+            b.values,
+            b.dones,
+            last_value,
+            self.cfg.gamma,
+            self.cfg.gae_lambda,
+        )
 
     def update(self, advantages, returns):
         """cfg.epochs passes of clipped-PPO minibatch steps over the rollout."""
@@ -275,7 +341,12 @@ class PPO:
             return {}
         n = cfg.n_steps * cfg.n_envs
         flat = lambda x: x.reshape(n, *x.shape[2:])  # noqa: E731
-        obs, acts, old_logp, old_v = flat(b.obs), flat(b.actions), flat(b.logprobs), flat(b.values)
+        obs, acts, old_logp, old_v = (
+            flat(b.obs),
+            flat(b.actions),
+            flat(b.logprobs),
+            flat(b.values),
+        )
         know = flat(b.knowledge) if b.knowledge is not None else None
         adv, ret = flat(advantages), flat(returns)
         if cfg.bc_coef > 0:
@@ -286,23 +357,47 @@ class PPO:
             for start in range(0, n, cfg.batch_size):
                 idx = perm[start : start + cfg.batch_size]
                 k = know[idx] if know is not None else None
-                probs, value, _ = self.actor(obs[idx], k if self.actor.uses_knowledge else None)
+                probs, value, _ = self.actor(
+                    obs[idx], k if self.actor.uses_knowledge else None
+                )
                 logp, entropy = log_prob_entropy(probs, acts[idx])
                 ratio = (logp - old_logp[idx]).exp()
                 a = adv[idx]
-                policy_loss = -torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a).mean()
+                policy_loss = -torch.min(
+                    ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a
+                ).mean()
                 v_clipped = old_v[idx] + (value - old_v[idx]).clamp(-cfg.clip, cfg.clip)
-                value_loss = torch.max((value - ret[idx]) ** 2, (v_clipped - ret[idx]) ** 2).mean()
-                loss = policy_loss - cfg.ent_coef * entropy.mean() + cfg.vf_coef * value_loss
+                value_loss = torch.max(
+                    (value - ret[idx]) ** 2, (v_clipped - ret[idx]) ** 2
+                ).mean()
+                loss = (
+                    policy_loss
+                    - cfg.ent_coef * entropy.mean()
+                    + cfg.vf_coef * value_loss
+                )
                 if cfg.bc_coef > 0:
                     t = target[idx]
-                    bc = (t * (t.clamp_min(LOG_EPS).log() - probs.clamp_min(LOG_EPS).log())).sum(-1).mean()
+                    bc = (
+                        (
+                            t
+                            * (
+                                t.clamp_min(LOG_EPS).log()
+                                - probs.clamp_min(LOG_EPS).log()
+                            )
+                        )
+                        .sum(-1)
+                        .mean()
+                    )
                     loss = loss + cfg.bc_coef * bc
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
+                torch.nn.utils.clip_grad_norm_(
+                    self.actor.parameters(), cfg.max_grad_norm
+                )
                 self.optimizer.step()
-                stats.append((policy_loss.item(), value_loss.item(), entropy.mean().item()))
+                stats.append(
+                    (policy_loss.item(), value_loss.item(), entropy.mean().item())
+                )
         pl, vl, ent = np.mean(stats, axis=0)
         return {"policy_loss": pl, "value_loss": vl, "entropy": ent}
 
@@ -315,8 +410,12 @@ class PPO:
         from .checkpoint import optimizer_state
 
         t = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
-        meta = {"frames": self.frames, "envs": self.envs.snapshot(),
-                "episodes_since_update": self.episodes.since_update, "optimizer": None}
+        meta = {
+            "frames": self.frames,
+            "envs": self.envs.snapshot(),
+            "episodes_since_update": self.episodes.since_update,
+            "optimizer": None,
+        }
         if self.optimizer is not None:
             opt_t, meta["optimizer"] = optimizer_state("optim", self.optimizer)
             t.update(opt_t)
@@ -331,8 +430,12 @@ class PPO:
         """Inverse of :meth:`resume_state` (envs are replayed to where they were)."""
         from .checkpoint import CheckpointError, load_optimizer_state, load_state
 
-        load_state("resume state", self.actor, {k[6:]: v for k, v in t.items()
-                                                if k.startswith("actor.")}, "this")
+        load_state(
+            "resume state",
+            self.actor,
+            {k[6:]: v for k, v in t.items() if k.startswith("actor.")},
+            "this",
+        )
         if self.optimizer is not None:
             load_optimizer_state("optim", self.optimizer, t, meta["optimizer"])
         try:
@@ -340,8 +443,10 @@ class PPO:
         except ValueError as exc:
             raise CheckpointError(f"resume state: {exc}") from exc
         if not np.array_equal(obs, t["obs"].numpy()):
-            raise CheckpointError("resume state: replaying the envs' episodes did not give "
-                                  "the saved observations (another env version?)")
+            raise CheckpointError(
+                "resume state: replaying the envs' episodes did not give "
+                "the saved observations (another env version?)"
+            )
         self.obs = obs.copy()
         self.ep_return = t["ep_return"].numpy().copy()
         self.ep_len = t["ep_len"].numpy().copy()
@@ -354,15 +459,35 @@ class PPO:
         self.envs.close()
 
 
-METRIC_FIELDS = ["update", "frames", "fps", "return_mean", "return_std", "episode_len", "episodes",
-                 "policy_loss", "value_loss", "entropy"]
+METRIC_FIELDS = [
+    "update",
+    "frames",
+    "fps",
+    "return_mean",
+    "return_std",
+    "episode_len",
+    "episodes",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+]
 
 
-def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None,
-          cfg: PPOConfig | None = None, metrics_path: str | os.PathLike | None = None,
-          progress: bool = True, actor: ActorCritic | None = None,
-          actor_kwargs: dict | None = None, stop_on_interrupt: bool = False,
-          checkpoint=None, resume=None):
+def train(
+    env_id: str,
+    method: str,
+    frames: int,
+    seed: int = 0,
+    knowledge=None,
+    cfg: PPOConfig | None = None,
+    metrics_path: str | os.PathLike | None = None,
+    progress: bool = True,
+    actor: ActorCritic | None = None,
+    actor_kwargs: dict | None = None,
+    stop_on_interrupt: bool = False,
+    checkpoint=None,
+    resume=None,
+):
     """Train ``method`` on ``env_id`` for at least ``frames`` env frames (whole updates).
 
     Returns ``(actor, history, kset)``; ``history`` is one dict per update (the CSV rows).
@@ -408,13 +533,23 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None,
 
     def state():
         t, meta = algo.resume_state()
-        meta.update(resume_family="minigrid", history=history,
-                    elapsed=time.perf_counter() - start)
+        meta.update(
+            resume_family="minigrid",
+            history=history,
+            elapsed=time.perf_counter() - start,
+        )
         return t, meta
 
     try:
-        bar = tqdm(range(len(history), n_updates), desc=f"{method} {env_id}", unit="upd",
-                   disable=not progress, leave=False, initial=len(history), total=n_updates)
+        bar = tqdm(
+            range(len(history), n_updates),
+            desc=f"{method} {env_id}",
+            unit="upd",
+            disable=not progress,
+            leave=False,
+            initial=len(history),
+            total=n_updates,
+        )
         for u in bar:
             adv, ret = algo.collect()
             row = {"update": u + 1, "frames": algo.frames}
@@ -423,7 +558,9 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None,
             row["episodes"] = len(algo.episodes.returns)
             row["fps"] = algo.frames / (time.perf_counter() - start)
             if extra_fields and algo.weights_sum is not None:
-                row.update({f: float(v) for f, v in zip(extra_fields, algo.weights_sum)})
+                row.update(
+                    {f: float(v) for f, v in zip(extra_fields, algo.weights_sum)}
+                )
             history.append(row)
             metrics.write(row)
             bar.set_postfix(ret=f"{row['return_mean']:.2f}", fps=f"{row['fps']:.0f}")

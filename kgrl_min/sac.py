@@ -37,21 +37,24 @@ network (``torch.baddbmm`` over a leading axis of 2), the actor loss skips the c
 gradients, Adam runs fused, the target update is one ``_foreach_lerp_``, HER sampling is numpy
 over the whole batch, and torch uses 1 thread (FACTS.md: 2 threads on 2 busy cores are slower).
 """
+
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import sys
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 import torch
 from torch import nn
 from tqdm import tqdm
 
-from .actors.continuous import CONTINUOUS_METHODS, ContinuousActor, make_continuous_actor
+from .actors.continuous import (
+    CONTINUOUS_METHODS,
+    ContinuousActor,
+    make_continuous_actor,
+)
 from .fetch_envs import FetchBatch, goal_obs, task_of
 from .knowledge import KnowledgeError, KnowledgeSet, knowledge_for
 from .metrics import MetricsCSV
@@ -88,17 +91,30 @@ class SACConfig:
         from .ppo import validate_fields
 
         validate_fields(self, _SAC_RULES, flag)
-        if not self.hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1
-                                  for h in self.hidden):
-            raise ValueError(f"{flag('hidden')} must be positive widths, got {self.hidden!r}")
+        if not self.hidden or any(
+            isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden
+        ):
+            raise ValueError(
+                f"{flag('hidden')} must be positive widths, got {self.hidden!r}"
+            )
 
 
 _SAC_RULES = {
-    **{n: (lambda v: v >= 1, "a positive integer")
-       for n in ("batch_size", "buffer_size", "n_envs", "gradient_steps", "eval_episodes",
-                 "threads")},
-    **{n: (lambda v: v >= 0, "zero or a positive integer")
-       for n in ("learning_starts", "n_sampled_goal", "eval_every")},
+    **{
+        n: (lambda v: v >= 1, "a positive integer")
+        for n in (
+            "batch_size",
+            "buffer_size",
+            "n_envs",
+            "gradient_steps",
+            "eval_episodes",
+            "threads",
+        )
+    },
+    **{
+        n: (lambda v: v >= 0, "zero or a positive integer")
+        for n in ("learning_starts", "n_sampled_goal", "eval_every")
+    },
     **{n: (lambda v: v > 0, "a positive number") for n in ("lr", "init_alpha")},
     "gamma": (lambda v: 0 <= v <= 1, "between 0 and 1"),
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
@@ -143,8 +159,12 @@ class TwinQ(nn.Module):
         self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
         for d_in, d_out in zip(dims[:-1], dims[1:]):
             bound = 1.0 / math.sqrt(d_in)
-            self.weights.append(nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound)))
-            self.biases.append(nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound)))
+            self.weights.append(
+                nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound))
+            )
+            self.biases.append(
+                nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound))
+            )
 
     def forward(self, obs, act, detach_params: bool = False):
         """Q values ``(n, B)``; ``detach_params``: gradients reach the inputs, not the weights."""
@@ -167,8 +187,17 @@ class HerReplayBuffer:
     rows), desired goals and actions at steps 0..T-1. Slots are reused in a ring.
     """
 
-    def __init__(self, capacity: int, horizon: int, obs_dim: int, goal_dim: int, act_dim: int,
-                 compute_reward, n_sampled_goal: int = 4, seed: int = 0):
+    def __init__(
+        self,
+        capacity: int,
+        horizon: int,
+        obs_dim: int,
+        goal_dim: int,
+        act_dim: int,
+        compute_reward,
+        n_sampled_goal: int = 4,
+        seed: int = 0,
+    ):
         self.T, self.compute_reward = horizon, compute_reward
         self.n_slots = max(1, capacity // horizon)
         n, T = self.n_slots, horizon
@@ -181,7 +210,9 @@ class HerReplayBuffer:
         self.future_p = 1.0 - 1.0 / (1.0 + n_sampled_goal)
         self.rng = np.random.default_rng(seed)
         self._next = 0
-        self._started = 0  # episodes ever started: slots [0, min(started, n_slots)) hold data
+        self._started = (
+            0  # episodes ever started: slots [0, min(started, n_slots)) hold data
+        )
 
     def start_episodes(self, count: int) -> np.ndarray:
         slots = (self._next + np.arange(count)) % self.n_slots
@@ -211,10 +242,15 @@ class HerReplayBuffer:
         from .checkpoint import generator_state
 
         used = min(self._started, self.n_slots)
-        t = {f"buffer.{k}": torch.from_numpy(getattr(self, k)[:used].copy())
-             for k in ("obs", "ag", "goal", "act", "valid")}
-        return t, {"next": self._next, "started": self._started,
-                   "rng": generator_state(self.rng)}
+        t = {
+            f"buffer.{k}": torch.from_numpy(getattr(self, k)[:used].copy())
+            for k in ("obs", "ag", "goal", "act", "valid")
+        }
+        return t, {
+            "next": self._next,
+            "started": self._started,
+            "rng": generator_state(self.rng),
+        }
 
     def load_resume_state(self, t: dict, meta: dict) -> None:
         from .checkpoint import set_generator_state
@@ -223,8 +259,10 @@ class HerReplayBuffer:
         for k in ("obs", "ag", "goal", "act", "valid"):
             arr = t[f"buffer.{k}"].numpy()
             if arr.shape[1:] != getattr(self, k).shape[1:] or len(arr) != used:
-                raise ValueError(f"saved replay buffer {k} has shape {arr.shape}, this "
-                                 f"buffer {getattr(self, k).shape}")
+                raise ValueError(
+                    f"saved replay buffer {k} has shape {arr.shape}, this "
+                    f"buffer {getattr(self, k).shape}"
+                )
             getattr(self, k)[:used] = arr
         self._next, self._started = int(meta["next"]), int(meta["started"])
         set_generator_state(self.rng, meta["rng"])
@@ -238,19 +276,29 @@ class HerReplayBuffer:
         ep = slots[rng.integers(len(slots), size=batch)]
         t = rng.integers(self.T, size=batch)
         relabel = rng.random(batch) < self.future_p
-        future_t = rng.integers(t + 1, self.T + 1)  # achieved goals of the steps after t
+        future_t = rng.integers(
+            t + 1, self.T + 1
+        )  # achieved goals of the steps after t
         goal = np.where(relabel[:, None], self.ag[ep, future_t], self.goal[ep, t])
         next_ag = self.ag[ep, t + 1]
         reward = np.asarray(self.compute_reward(next_ag, goal, {}), np.float32)
         return {
             "obs": np.concatenate([self.obs[ep, t], goal], axis=1),
             "next_obs": np.concatenate([self.obs[ep, t + 1], goal], axis=1),
-            "action": self.act[ep, t], "reward": reward, "goal": goal, "next_achieved_goal": next_ag,
-            "relabelled": relabel, "episode": ep, "t": t, "future_t": np.where(relabel, future_t, -1),
+            "action": self.act[ep, t],
+            "reward": reward,
+            "goal": goal,
+            "next_achieved_goal": next_ag,
+            "relabelled": relabel,
+            "episode": ep,
+            "t": t,
+            "future_t": np.where(relabel, future_t, -1),
         }
 
 
-def knowledge_means(kset: KnowledgeSet, obs_np: np.ndarray, act_dim: int) -> torch.Tensor:
+def knowledge_means(
+    kset: KnowledgeSet, obs_np: np.ndarray, act_dim: int
+) -> torch.Tensor:
     """The knowledge set's means on a numpy batch as the (B, K, d_a) tensor actors take."""
     return torch.from_numpy(kset(obs_np, act_dim)).transpose(0, 1)
 
@@ -267,20 +315,39 @@ def _adam(params, lr):
 class SAC:
     """Owns the envs, the actor, the critics, their optimisers and the HER buffer."""
 
-    def __init__(self, env_id: str, actor: ContinuousActor, kset: KnowledgeSet, cfg: SACConfig, seed: int = 0):
-        self.env_id, self.actor, self.kset, self.cfg, self.seed = env_id, actor, kset, cfg, seed
+    def __init__(
+        self,
+        env_id: str,
+        actor: ContinuousActor,
+        kset: KnowledgeSet,
+        cfg: SACConfig,
+        seed: int = 0,
+    ):
+        self.env_id, self.actor, self.kset, self.cfg, self.seed = (
+            env_id,
+            actor,
+            kset,
+            cfg,
+            seed,
+        )
         self.envs = FetchBatch(env_id, cfg.n_envs, seed)
         self.obs_dim, self.act_dim = self.envs.obs_dim, self.envs.act_dim
         if (actor.obs_dim, actor.act_dim) != (self.obs_dim, self.act_dim):
-            raise ValueError(f"actor is for obs {actor.obs_dim} / actions {actor.act_dim}, {env_id} has {self.obs_dim} / {self.act_dim}")
+            raise ValueError(
+                f"actor is for obs {actor.obs_dim} / actions {actor.act_dim}, {env_id} has {self.obs_dim} / {self.act_dim}"
+            )
         self.with_knowledge = actor.uses_knowledge or cfg.bc_coef > 0
         if self.with_knowledge:
             if len(kset) == 0:
                 raise KnowledgeError("this method needs a non-empty knowledge set")
             if kset.kind != "gaussian":
-                raise KnowledgeError(f"Fetch needs gaussian knowledge policies, got {kset.kind!r} ones")
+                raise KnowledgeError(
+                    f"Fetch needs gaussian knowledge policies, got {kset.kind!r} ones"
+                )
             if list(kset.names) != list(actor.knowledge_names):
-                raise KnowledgeError(f"knowledge set {kset.names} does not match the actor's {actor.knowledge_names}")
+                raise KnowledgeError(
+                    f"knowledge set {kset.names} does not match the actor's {actor.knowledge_names}"
+                )
         self.critic = TwinQ(self.obs_dim, self.act_dim, cfg.hidden)
         self.critic_target = TwinQ(self.obs_dim, self.act_dim, cfg.hidden)
         self.critic_target.load_state_dict(self.critic.state_dict())
@@ -289,15 +356,26 @@ class SAC:
         self.target_entropy = -float(self.act_dim)
         self.critic_opt = _adam(self.critic.parameters(), cfg.lr)
         trainable = [p for p in actor.parameters() if p.requires_grad]
-        self.actor_opt = _adam(trainable, cfg.lr) if actor.learns and trainable else None
+        self.actor_opt = (
+            _adam(trainable, cfg.lr) if actor.learns and trainable else None
+        )
         self.alpha_opt = _adam([self.log_alpha], cfg.lr)
-        self.buffer = HerReplayBuffer(cfg.buffer_size, self.envs.horizon, self.obs_dim - self.envs.goal_dim,
-                                      self.envs.goal_dim, self.act_dim, self.envs.compute_reward,
-                                      cfg.n_sampled_goal, seed)
+        self.buffer = HerReplayBuffer(
+            cfg.buffer_size,
+            self.envs.horizon,
+            self.obs_dim - self.envs.goal_dim,
+            self.envs.goal_dim,
+            self.act_dim,
+            self.envs.compute_reward,
+            cfg.n_sampled_goal,
+            seed,
+        )
         self.rng = np.random.default_rng(seed + 1)
         self.steps = 0
         self.updates = 0
-        self.interrupted = False  # set by train() when a KeyboardInterrupt ended it early
+        self.interrupted = (
+            False  # set by train() when a KeyboardInterrupt ended it early
+        )
         self._t = 0
         self._obs = None
         self._slots = None
@@ -309,12 +387,20 @@ class SAC:
         self._online_params = list(self.critic.parameters())
 
     def knowledge(self, obs_np):
-        return knowledge_means(self.kset, obs_np, self.act_dim) if self.with_knowledge else None
+        return (
+            knowledge_means(self.kset, obs_np, self.act_dim)
+            if self.with_knowledge
+            else None
+        )
 
     @torch.no_grad()
     def act(self, obs_np: np.ndarray, greedy: bool = False) -> np.ndarray:
         know = self.knowledge(obs_np)
-        a, _, _ = self.actor(torch.from_numpy(obs_np), know if self.actor.uses_knowledge else None, greedy)
+        a, _, _ = self.actor(
+            torch.from_numpy(obs_np),
+            know if self.actor.uses_knowledge else None,
+            greedy,
+        )
         return a.numpy()
 
     def _log(self, **values):
@@ -328,8 +414,10 @@ class SAC:
         obs, next_obs = torch.from_numpy(b["obs"]), torch.from_numpy(b["next_obs"])
         action, reward = torch.from_numpy(b["action"]), torch.from_numpy(b["reward"])
         if self.with_knowledge:
-            both = knowledge_means(self.kset, np.concatenate([b["obs"], b["next_obs"]]), self.act_dim)
-            know, next_know = both[: cfg.batch_size], both[cfg.batch_size:]
+            both = knowledge_means(
+                self.kset, np.concatenate([b["obs"], b["next_obs"]]), self.act_dim
+            )
+            know, next_know = both[: cfg.batch_size], both[cfg.batch_size :]
         else:
             know = next_know = None
         uses = self.actor.uses_knowledge
@@ -337,7 +425,9 @@ class SAC:
 
         with torch.no_grad():
             next_a, next_logp, _ = self.actor(next_obs, next_know if uses else None)
-            next_q = self.critic_target(next_obs, next_a).min(0).values - alpha * next_logp
+            next_q = (
+                self.critic_target(next_obs, next_a).min(0).values - alpha * next_logp
+            )
             target = reward + cfg.gamma * next_q  # no terminal states in Fetch
         q = self.critic(obs, action)
         critic_loss = 0.5 * ((q - target) ** 2).mean(1).sum()
@@ -365,7 +455,11 @@ class SAC:
         with torch.no_grad():
             torch._foreach_lerp_(self._target_params, self._online_params, cfg.tau)
         self.updates += 1
-        self._log(critic_loss=critic_loss.item(), actor_loss=actor_loss.item(), entropy=-logp.mean().item())
+        self._log(
+            critic_loss=critic_loss.item(),
+            actor_loss=actor_loss.item(),
+            entropy=-logp.mean().item(),
+        )
         if "w_hat" in extras:
             self._log(w_hat=extras["w_hat"].detach().mean(0).numpy())
 
@@ -379,7 +473,9 @@ class SAC:
             self._ep_return[:] = 0.0
         flat = goal_obs(self._obs)
         if self.actor.learns and self.steps < cfg.learning_starts:
-            action = self.rng.uniform(-1.0, 1.0, (cfg.n_envs, self.act_dim)).astype(np.float32)
+            action = self.rng.uniform(-1.0, 1.0, (cfg.n_envs, self.act_dim)).astype(
+                np.float32
+            )
         else:
             action = self.act(flat)
         self.buffer.store(self._slots, self._t, self._obs, action)
@@ -393,7 +489,11 @@ class SAC:
             self.buffer.finish(self._slots, self._obs)
             self.episode_returns.extend(self._ep_return.tolist())
             self.episode_success.extend(success.tolist())
-        if self.actor_opt is not None and self.steps >= cfg.learning_starts and self.buffer.n_transitions > 0:
+        if (
+            self.actor_opt is not None
+            and self.steps >= cfg.learning_starts
+            and self.buffer.n_transitions > 0
+        ):
             for _ in range(cfg.n_envs * cfg.gradient_steps):
                 self.update()
         return ended
@@ -409,7 +509,12 @@ class SAC:
         for k, v in self._stats.items():
             if k == "w_hat":
                 mean = np.mean(v, axis=0)
-                out.update({f"w_{n}": float(x) for n, x in zip(["inner", *self.actor.knowledge_names], mean)})
+                out.update(
+                    {
+                        f"w_{n}": float(x)
+                        for n, x in zip(["inner", *self.actor.knowledge_names], mean)
+                    }
+                )
             else:
                 out[k] = float(np.mean(v))
         self._stats = {}
@@ -427,10 +532,20 @@ class SAC:
         if self._t != self.envs.horizon and self._obs is not None:
             raise RuntimeError("SAC state is whole only between batches of episodes")
         t = self.state_tensors()
-        t.update({f"critic_target.{k}": v for k, v in self.critic_target.state_dict().items()})
-        meta = {"steps": self.steps, "updates": self.updates, "started": self._obs is not None,
-                "rng": generator_state(self.rng), "envs": self.envs.snapshot(),
-                "optimizers": {}}
+        t.update(
+            {
+                f"critic_target.{k}": v
+                for k, v in self.critic_target.state_dict().items()
+            }
+        )
+        meta = {
+            "steps": self.steps,
+            "updates": self.updates,
+            "started": self._obs is not None,
+            "rng": generator_state(self.rng),
+            "envs": self.envs.snapshot(),
+            "optimizers": {},
+        }
         for name, opt in self._optimizers().items():
             opt_t, meta["optimizers"][name] = optimizer_state(f"optim.{name}", opt)
             t.update(opt_t)
@@ -444,7 +559,7 @@ class SAC:
         from .checkpoint import load_optimizer_state, load_state, set_generator_state
 
         def part(prefix):
-            return {k[len(prefix):]: v for k, v in t.items() if k.startswith(prefix)}
+            return {k[len(prefix) :]: v for k, v in t.items() if k.startswith(prefix)}
 
         load_state("resume state", self.actor, part("actor."), "this")
         load_state("resume state", self.critic, part("critic."), "critic")
@@ -457,7 +572,9 @@ class SAC:
         set_generator_state(self.rng, meta["rng"])
         self.envs.restore(meta["envs"])
         self.steps, self.updates = int(meta["steps"]), int(meta["updates"])
-        if meta["started"]:  # the next step resets the envs, as after any finished batch
+        if meta[
+            "started"
+        ]:  # the next step resets the envs, as after any finished batch
             self._obs, self._t = {}, self.envs.horizon
         self.episode_returns = t["episode_returns"].tolist()
         self.episode_success = t["episode_success"].tolist()
@@ -480,17 +597,30 @@ class SAC:
 
 # --- evaluation ---------------------------------------------------------------------------------
 @torch.no_grad()
-def evaluate_policy(actor: ContinuousActor, kset: KnowledgeSet, env_id: str | FetchBatch, episodes: int,
-                    seed: int = 0, greedy: bool = True, n_envs: int = 10):
+def evaluate_policy(
+    actor: ContinuousActor,
+    kset: KnowledgeSet,
+    env_id: str | FetchBatch,
+    episodes: int,
+    seed: int = 0,
+    greedy: bool = True,
+    n_envs: int = 10,
+):
     """Returns and successes (``info['is_success']`` at the last step) of ``episodes`` episodes.
 
     Episodes run ``n_envs`` at a time in lockstep (all Fetch episodes last 50 steps, so taking
     the first ``episodes`` of them favours none).
     """
-    envs = env_id if isinstance(env_id, FetchBatch) else FetchBatch(env_id, max(1, min(n_envs, episodes)), seed)
+    envs = (
+        env_id
+        if isinstance(env_id, FetchBatch)
+        else FetchBatch(env_id, max(1, min(n_envs, episodes)), seed)
+    )
     if (envs.obs_dim, envs.act_dim) != (actor.obs_dim, actor.act_dim):
-        raise ValueError(f"agent is for obs {actor.obs_dim} / actions {actor.act_dim}, {envs.env_id} has "
-                         f"{envs.obs_dim} / {envs.act_dim}: not transferable")
+        raise ValueError(
+            f"agent is for obs {actor.obs_dim} / actions {actor.act_dim}, {envs.env_id} has "
+            f"{envs.obs_dim} / {envs.act_dim}: not transferable"
+        )
     with_k = actor.uses_knowledge
     returns, successes = [], []
     while len(returns) < episodes:
@@ -510,13 +640,37 @@ def evaluate_policy(actor: ContinuousActor, kset: KnowledgeSet, env_id: str | Fe
 
 
 # --- training -----------------------------------------------------------------------------------
-METRIC_FIELDS = ["frames", "episodes", "fps", "return_mean", "success_rate", "eval_return_mean",
-                 "eval_success_rate", "critic_loss", "actor_loss", "bc_loss", "entropy", "alpha", "updates"]
+METRIC_FIELDS = [
+    "frames",
+    "episodes",
+    "fps",
+    "return_mean",
+    "success_rate",
+    "eval_return_mean",
+    "eval_success_rate",
+    "critic_loss",
+    "actor_loss",
+    "bc_loss",
+    "entropy",
+    "alpha",
+    "updates",
+]
 
 
-def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None,
-          cfg: SACConfig | None = None, metrics_path=None, progress: bool = True,
-          window: int = 10, stop_on_interrupt: bool = False, checkpoint=None, resume=None):
+def train(
+    env_id: str,
+    method: str,
+    frames: int,
+    seed: int = 0,
+    knowledge=None,
+    cfg: SACConfig | None = None,
+    metrics_path=None,
+    progress: bool = True,
+    window: int = 10,
+    stop_on_interrupt: bool = False,
+    checkpoint=None,
+    resume=None,
+):
     """Train ``method`` on a Fetch task for at least ``frames`` env steps (whole episodes).
 
     Returns ``(agent, history, kset)``; ``history`` has one dict per finished batch of episodes
@@ -540,7 +694,9 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None,
     obs_dim, act_dim = probe.obs_dim, probe.act_dim
     probe.close()
     stds = kset.stds.tolist() if len(kset) else ()
-    actor = make_continuous_actor(method, obs_dim, act_dim, kset.names, stds, hidden=cfg.hidden)
+    actor = make_continuous_actor(
+        method, obs_dim, act_dim, kset.names, stds, hidden=cfg.hidden
+    )
     agent = SAC(env_id, actor, kset, cfg, seed)
     eval_envs = FetchBatch(env_id, max(1, min(10, cfg.eval_episodes)), seed + 10_000)
     weighted = method in ("kian", "kian_naive", "a2t")
@@ -567,12 +723,23 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None,
 
     def state():
         t, meta = agent.resume_state()
-        meta.update(resume_family="fetch", history=history, next_eval=next_eval,
-                    eval_envs=eval_envs.snapshot(), elapsed=time.perf_counter() - start)
+        meta.update(
+            resume_family="fetch",
+            history=history,
+            next_eval=next_eval,
+            eval_envs=eval_envs.snapshot(),
+            elapsed=time.perf_counter() - start,
+        )
         return t, meta
 
-    bar = tqdm(total=frames, desc=f"{method} {env_id}", unit="step", disable=not progress,
-               leave=False, initial=agent.steps)
+    bar = tqdm(
+        total=frames,
+        desc=f"{method} {env_id}",
+        unit="step",
+        disable=not progress,
+        leave=False,
+        initial=agent.steps,
+    )
     done = bool(history) and history[-1]["frames"] >= frames
     try:
         # whole batches of episodes, the last one reaching ``frames``: however small
@@ -584,15 +751,24 @@ def train(env_id: str, method: str, frames: int, seed: int = 0, knowledge=None,
             if not ended:
                 continue
             r, s = agent.episode_returns[-window:], agent.episode_success[-window:]
-            row = {"frames": agent.steps, "episodes": len(agent.episode_returns),
-                   "fps": agent.steps / (time.perf_counter() - start),
-                   "return_mean": float(np.mean(r)), "success_rate": float(np.mean(s)),
-                   "updates": agent.updates}
+            row = {
+                "frames": agent.steps,
+                "episodes": len(agent.episode_returns),
+                "fps": agent.steps / (time.perf_counter() - start),
+                "return_mean": float(np.mean(r)),
+                "success_rate": float(np.mean(s)),
+                "updates": agent.updates,
+            }
             row.update(agent.pop_stats())
             done = agent.steps >= frames
             if done or (cfg.eval_every > 0 and agent.steps >= next_eval):
-                er, es = evaluate_policy(actor, kset, eval_envs, cfg.eval_episodes, greedy=True)
-                row.update(eval_return_mean=float(er.mean()), eval_success_rate=float(es.mean()))
+                er, es = evaluate_policy(
+                    actor, kset, eval_envs, cfg.eval_episodes, greedy=True
+                )
+                row.update(
+                    eval_return_mean=float(er.mean()),
+                    eval_success_rate=float(es.mean()),
+                )
                 while cfg.eval_every > 0 and next_eval <= agent.steps:
                     next_eval += cfg.eval_every
             history.append(row)
@@ -628,10 +804,17 @@ def save_agent(path, agent: SAC, config: dict) -> None:
     from .checkpoint import write_tensors
 
     actor = agent.actor
-    meta = {"family": "fetch", "method": config["method"], "env": config["env"],
-            "obs_dim": actor.obs_dim, "act_dim": actor.act_dim,
-            "knowledge": list(actor.knowledge_names), "knowledge_stds": list(actor.knowledge_stds),
-            "actor_kwargs": actor.extra_config(), "config": config}
+    meta = {
+        "family": "fetch",
+        "method": config["method"],
+        "env": config["env"],
+        "obs_dim": actor.obs_dim,
+        "act_dim": actor.act_dim,
+        "knowledge": list(actor.knowledge_names),
+        "knowledge_stds": list(actor.knowledge_stds),
+        "actor_kwargs": actor.extra_config(),
+        "config": config,
+    }
     write_tensors(path, agent.state_tensors(), meta)
 
 
@@ -648,11 +831,19 @@ def load_fetch_actor(path, knowledge=None):
         for k in ("hidden", "query_hidden", "attention_hidden"):
             if k in kw:
                 kw[k] = tuple(kw[k])
-        return make_continuous_actor(meta["method"], int(meta["obs_dim"]), int(meta["act_dim"]),
-                                     meta["knowledge"], meta.get("knowledge_stds", ()), **kw)
+        return make_continuous_actor(
+            meta["method"],
+            int(meta["obs_dim"]),
+            int(meta["act_dim"]),
+            meta["knowledge"],
+            meta.get("knowledge_stds", ()),
+            **kw,
+        )
 
     actor = build_from_meta(path, build)
-    state = {k[len("actor."):]: v for k, v in tensors.items() if k.startswith("actor.")}
+    state = {
+        k[len("actor.") :]: v for k, v in tensors.items() if k.startswith("actor.")
+    }
     load_state(path, actor, state, meta["method"])
     return actor, meta
 
@@ -662,7 +853,9 @@ def _int_tuple(text: str) -> tuple:
     try:
         out = tuple(int(x) for x in text.split(",") if x.strip())
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated widths like 256,256,256, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated widths like 256,256,256, got {text!r}"
+        ) from None
     if not out or min(out) <= 0:
         raise argparse.ArgumentTypeError(f"expected positive widths, got {text!r}")
     return out
@@ -670,13 +863,25 @@ def _int_tuple(text: str) -> tuple:
 
 def add_sac_arguments(parser: argparse.ArgumentParser) -> None:
     """The Fetch-only options of ``kgrl_min.train`` (``--preset`` and ``--sac-*`` overrides)."""
-    g = parser.add_argument_group("SAC + HER settings (Fetch only; --frames counts env steps)")
-    g.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                   help="tutorial: 3x256 nets, batch 256, lr 1e-3 (CPU, the default); "
-                        "paper: App. B, 3x512, batch 2048, lr 5e-4 (Slide 4e-4)")
+    g = parser.add_argument_group(
+        "SAC + HER settings (Fetch only; --frames counts env steps)"
+    )
+    g.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        default=None,
+        help="tutorial: 3x256 nets, batch 256, lr 1e-3 (CPU, the default); "
+        "paper: App. B, 3x512, batch 2048, lr 5e-4 (Slide 4e-4)",
+    )
     for f in fields(SACConfig):
         flag, dest = f"--sac-{f.name.replace('_', '-')}", f"sac_{f.name}"
         if f.name == "hidden":
-            g.add_argument(flag, type=_int_tuple, default=None, dest=dest, help="hidden widths, e.g. 256,256,256")
+            g.add_argument(
+                flag,
+                type=_int_tuple,
+                default=None,
+                dest=dest,
+                help="hidden widths, e.g. 256,256,256",
+            )
         else:
             g.add_argument(flag, type=type(f.default), default=None, dest=dest)

@@ -19,6 +19,7 @@ checkpoint ``DIR/model.safetensors``.
   your own programs (a program, a list of programs or a factory); see the README.
 * A bad argument is one line on stderr and exit status 2, never a traceback.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -60,7 +61,9 @@ def _positive_int(text):
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected a positive integer, got {text!r}"
+        ) from None
     if v <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return v
@@ -70,9 +73,13 @@ def _count(text):
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 0 or a positive integer, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected 0 or a positive integer, got {text!r}"
+        ) from None
     if v < 0:
-        raise argparse.ArgumentTypeError(f"expected 0 or a positive integer, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected 0 or a positive integer, got {text!r}"
+        )
     return v
 
 
@@ -80,9 +87,13 @@ def _minutes(text):
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected minutes (a number >= 0), got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected minutes (a number >= 0), got {text!r}"
+        ) from None
     if not v >= 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected minutes (a number >= 0), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected minutes (a number >= 0), got {text!r}"
+        )
     return v
 
 
@@ -101,54 +112,117 @@ def sigterm_as_interrupt():
 
 
 def report_interrupt(frames_done: int, frames: int, out) -> None:
-    print(f"interrupted after {frames_done} of {frames} frames; saved the agent to {out} "
-          f"(continue with --resume {out})", file=sys.stderr)
+    print(
+        f"interrupted after {frames_done} of {frames} frames; saved the agent to {out} "
+        f"(continue with --resume {out})",
+        file=sys.stderr,
+    )
 
 
 #: flags that define a run: with --resume they come from the run's config.json instead
-RUN_FLAGS = ("env", "method", "frames", "seed", "out", "temperature", "preset", "overwrite")
+RUN_FLAGS = (
+    "env",
+    "method",
+    "frames",
+    "seed",
+    "out",
+    "temperature",
+    "preset",
+    "overwrite",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="python -m kgrl_min.train",
-                      description=__doc__.split("\n\n")[0].strip("`"))
-    p.add_argument("--env", help="Gymnasium id, e.g. MiniGrid-DoorKey-5x5-v0 or FetchReach-v4")
-    p.add_argument("--method", help="bc, ppo, ppo_bc, kogun, a2t, kian, kian_naive "
-                                    "(Fetch: sac, sac_bc, ...)")
-    p.add_argument("--frames", type=_positive_int,
-                   help="env frames (Fetch: env steps) to train for")
+    p = OneLineParser(
+        prog="python -m kgrl_min.train", description=__doc__.split("\n\n")[0].strip("`")
+    )
+    p.add_argument(
+        "--env", help="Gymnasium id, e.g. MiniGrid-DoorKey-5x5-v0 or FetchReach-v4"
+    )
+    p.add_argument(
+        "--method",
+        help="bc, ppo, ppo_bc, kogun, a2t, kian, kian_naive (Fetch: sac, sac_bc, ...)",
+    )
+    p.add_argument(
+        "--frames",
+        type=_positive_int,
+        help="env frames (Fetch: env steps) to train for",
+    )
     p.add_argument("--seed", type=int, default=None, help="default 0")
     p.add_argument("--out", type=Path, help="output folder (must not hold a run yet)")
-    p.add_argument("--overwrite", action="store_true", default=None,
-                   help="replace the run in --out (its config, metrics, model, resume state)")
-    p.add_argument("--resume", type=Path, metavar="DIR",
-                   help="continue the run in DIR with its own config (no other run flags)")
-    p.add_argument("--knowledge", type=parse_knowledge, default=None,
-                   help="comma-separated program names and/or import paths "
-                        "package.module:NAME (default: the paper's set for the task)")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
-                   help="tqdm bar")
-    p.add_argument("--temperature", type=float, default=None,
-                   help="KIAN: divide the cosine weight logits by this before the softmax "
-                        "(paper: 1)")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        default=None,
+        help="replace the run in --out (its config, metrics, model, resume state)",
+    )
+    p.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="continue the run in DIR with its own config (no other run flags)",
+    )
+    p.add_argument(
+        "--knowledge",
+        type=parse_knowledge,
+        default=None,
+        help="comma-separated program names and/or import paths "
+        "package.module:NAME (default: the paper's set for the task)",
+    )
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="tqdm bar",
+    )
+    p.add_argument(
+        "--temperature",
+        type=float,
+        default=None,
+        help="KIAN: divide the cosine weight logits by this before the softmax "
+        "(paper: 1)",
+    )
     c = p.add_argument_group("resume checkpoints (DIR/resume.safetensors)")
-    c.add_argument("--checkpoint-every", type=_count, default=0, metavar="N",
-                   help="every N PPO updates / SAC batches of episodes (default 0: off)")
-    c.add_argument("--checkpoint-minutes", type=_minutes, default=CHECKPOINT_MINUTES,
-                   metavar="M", help=f"every M minutes (default {CHECKPOINT_MINUTES:g}; "
-                                     "0: off)")
-    g = p.add_argument_group("PPO settings (MiniGrid; defaults: rl-starter-files as in the paper)")
+    c.add_argument(
+        "--checkpoint-every",
+        type=_count,
+        default=0,
+        metavar="N",
+        help="every N PPO updates / SAC batches of episodes (default 0: off)",
+    )
+    c.add_argument(
+        "--checkpoint-minutes",
+        type=_minutes,
+        default=CHECKPOINT_MINUTES,
+        metavar="M",
+        help=f"every M minutes (default {CHECKPOINT_MINUTES:g}; 0: off)",
+    )
+    g = p.add_argument_group(
+        "PPO settings (MiniGrid; defaults: rl-starter-files as in the paper)"
+    )
     from .ppo import PPOConfig
 
     for f in fields(PPOConfig):
         flag, dest = f"--{f.name.replace('_', '-')}", f"ppo_{f.name}"
         if isinstance(f.default, bool):
-            g.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, dest=dest,
-                           help=f"default {'on' if f.default else 'off'}")
+            g.add_argument(
+                flag,
+                action=argparse.BooleanOptionalAction,
+                default=None,
+                dest=dest,
+                help=f"default {'on' if f.default else 'off'}",
+            )
         else:
-            g.add_argument(flag, type=type(f.default), default=None, dest=dest,
-                           help=f"default {f.default}")
-    from .sac import add_sac_arguments  # the Fetch group: --preset and --sac-* overrides
+            g.add_argument(
+                flag,
+                type=type(f.default),
+                default=None,
+                dest=dest,
+                help=f"default {f.default}",
+            )
+    from .sac import (
+        add_sac_arguments,
+    )  # the Fetch group: --preset and --sac-* overrides
 
     add_sac_arguments(p)
     return p
@@ -162,7 +236,9 @@ def _flag(dest: str) -> str:
 
 
 def _given(args, prefix: str) -> list[str]:
-    return sorted(k for k, v in vars(args).items() if k.startswith(prefix) and v is not None)
+    return sorted(
+        k for k, v in vars(args).items() if k.startswith(prefix) and v is not None
+    )
 
 
 # --- the run folder -------------------------------------------------------------------------
@@ -177,10 +253,14 @@ class RunFolder:
         if path.exists() and not path.is_dir():
             raise UsageError(f"--out {path} is a file, not a folder")
         self.created = not path.exists()
-        self.existing = [f for f in RUN_FILES if (path / f).exists()] if path.is_dir() else []
+        self.existing = (
+            [f for f in RUN_FILES if (path / f).exists()] if path.is_dir() else []
+        )
         if self.existing and not (overwrite or resume):
-            raise UsageError(f"--out {path} already holds a run ({', '.join(self.existing)}); "
-                             f"continue it with --resume {path}, or replace it with --overwrite")
+            raise UsageError(
+                f"--out {path} already holds a run ({', '.join(self.existing)}); "
+                f"continue it with --resume {path}, or replace it with --overwrite"
+            )
 
     def prepare(self, overwrite: bool) -> None:
         """Make the folder; with ``overwrite``, remove the old run's files first."""
@@ -209,8 +289,11 @@ class RunFolder:
         for f in RUN_FILES:
             (self.path / f).unlink(missing_ok=True)
         self.remove_temporaries()
-        if (self.created or getattr(self, "emptied", False)) and self.path.is_dir() \
-                and not any(self.path.iterdir()):
+        if (
+            (self.created or getattr(self, "emptied", False))
+            and self.path.is_dir()
+            and not any(self.path.iterdir())
+        ):
             self.path.rmdir()
 
 
@@ -225,7 +308,9 @@ def load_run_config(folder: Path) -> dict:
     try:
         cfg = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UsageError(f"--resume {folder}: {CONFIG_FILE} is unreadable ({exc})") from None
+        raise UsageError(
+            f"--resume {folder}: {CONFIG_FILE} is unreadable ({exc})"
+        ) from None
     need = {"env", "method", "frames", "seed"}
     if not isinstance(cfg, dict) or not need <= set(cfg):
         raise UsageError(f"--resume {folder}: {CONFIG_FILE} lacks {sorted(need)}")
@@ -237,11 +322,17 @@ def resume_arguments(args, parser):
     given = [k for k in RUN_FLAGS if getattr(args, k) is not None]
     given += _given(args, "ppo_") + _given(args, "sac_")
     if given:
-        raise UsageError(f"--resume continues {args.resume} with its own config; drop "
-                         f"{', '.join(_flag(k) for k in given)}")
+        raise UsageError(
+            f"--resume continues {args.resume} with its own config; drop "
+            f"{', '.join(_flag(k) for k in given)}"
+        )
     cfg = load_run_config(args.resume)
-    args.env, args.method, args.frames, args.seed = (cfg["env"], cfg["method"], int(cfg["frames"]),
-                                                     int(cfg["seed"]))
+    args.env, args.method, args.frames, args.seed = (
+        cfg["env"],
+        cfg["method"],
+        int(cfg["frames"]),
+        int(cfg["seed"]),
+    )
     args.out, args.temperature = args.resume, cfg.get("temperature")
     args.preset = cfg.get("preset")
     sources = cfg.get("knowledge_sources") or {}
@@ -253,7 +344,8 @@ def resume_arguments(args, parser):
             raise UsageError(
                 f"{args.resume} was trained with your own knowledge ({', '.join(user)}); "
                 "kgrl_min never imports code named in a run folder, so say it again: "
-                f"--resume {args.resume} --knowledge {knowledge_argument(sources)}")
+                f"--resume {args.resume} --knowledge {knowledge_argument(sources)}"
+            )
         args.knowledge = cfg.get("knowledge_arg")
     return cfg
 
@@ -277,16 +369,32 @@ def _main(args, parser) -> int:
         resumed = resume_arguments(args, parser)
         done = int(resumed.get("frames_done", 0)) >= int(resumed["frames"])
         if resumed.get("complete", done and not resumed.get("interrupted", True)):
-            print(f"{args.out} is already complete ({resumed.get('frames_done')} frames); "
-                  "nothing to do", file=sys.stderr)
-            print(json.dumps({"out": str(args.out), "frames": resumed.get("frames_done"),
-                              "complete": True}))
+            print(
+                f"{args.out} is already complete ({resumed.get('frames_done')} frames); "
+                "nothing to do",
+                file=sys.stderr,
+            )
+            print(
+                json.dumps(
+                    {
+                        "out": str(args.out),
+                        "frames": resumed.get("frames_done"),
+                        "complete": True,
+                    }
+                )
+            )
             return 0
     else:
-        missing = [_flag(k) for k in ("env", "method", "frames", "out") if getattr(args, k) is None]
+        missing = [
+            _flag(k)
+            for k in ("env", "method", "frames", "out")
+            if getattr(args, k) is None
+        ]
         if missing:
-            parser.error(f"the following arguments are required: {', '.join(missing)} "
-                         "(or --resume DIR)")
+            parser.error(
+                f"the following arguments are required: {', '.join(missing)} "
+                "(or --resume DIR)"
+            )
     if args.seed is None:
         args.seed = 0
     try:
@@ -294,17 +402,25 @@ def _main(args, parser) -> int:
     except UnknownEnvError as exc:
         raise UsageError(str(exc)) from None
     if not (is_minigrid(args.env) or is_fetch(args.env)):
-        raise UsageError(f"--env {args.env} is neither a MiniGrid (MiniGrid-*) nor a Fetch "
-                         "(Fetch*) task; kgrl_min trains only those")
+        raise UsageError(
+            f"--env {args.env} is neither a MiniGrid (MiniGrid-*) nor a Fetch "
+            "(Fetch*) task; kgrl_min trains only those"
+        )
     if is_fetch(args.env):
         return _train_fetch(args, parser, resumed)
     return _train_minigrid(args, parser, resumed)
 
 
 def _common_config(args, kset, sources) -> dict:
-    return {"env": args.env, "method": args.method, "frames": args.frames, "seed": args.seed,
-            "knowledge_arg": args.knowledge, "knowledge_sources": sources,
-            "temperature": args.temperature}
+    return {
+        "env": args.env,
+        "method": args.method,
+        "frames": args.frames,
+        "seed": args.seed,
+        "knowledge_arg": args.knowledge,
+        "knowledge_sources": sources,
+        "temperature": args.temperature,
+    }
 
 
 def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
@@ -313,8 +429,15 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
     ``train_fn(checkpoint, resume, metrics_path)`` returns ``(actor, history, frames_done,
     interrupted, summary)``.
     """
-    from .checkpoint import (CONFIG_FILE, METRICS_FILE, MODEL_FILE, RESUME_FILE,
-                             ResumeCheckpointer, atomic_write_text, read_resume)
+    from .checkpoint import (
+        CONFIG_FILE,
+        METRICS_FILE,
+        MODEL_FILE,
+        RESUME_FILE,
+        ResumeCheckpointer,
+        atomic_write_text,
+        read_resume,
+    )
 
     out = args.out
     resume = read_resume(out, family) if resumed is not None else None
@@ -322,11 +445,14 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
     config.update(frames_done=0, interrupted=False, complete=False)
     if resumed is None or not (out / CONFIG_FILE).exists():
         atomic_write_text(out / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
-    checkpointer = ResumeCheckpointer(out, args.checkpoint_every, args.checkpoint_minutes)
+    checkpointer = ResumeCheckpointer(
+        out, args.checkpoint_every, args.checkpoint_minutes
+    )
     try:
         with sigterm_as_interrupt():
             actor_save, history, frames_done, interrupted, summary = train_fn(
-                checkpointer, resume, out / METRICS_FILE)
+                checkpointer, resume, out / METRICS_FILE
+            )
     except BaseException:
         if resumed is None and not (out / RESUME_FILE).exists():
             folder.discard()
@@ -334,15 +460,22 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
     if not history:
         if resumed is None:
             folder.discard()
-        print("error: stopped before the first update ended; nothing saved", file=sys.stderr)
+        print(
+            "error: stopped before the first update ended; nothing saved",
+            file=sys.stderr,
+        )
         return 130
-    config.update(frames_done=frames_done, interrupted=interrupted, complete=not interrupted)
+    config.update(
+        frames_done=frames_done, interrupted=interrupted, complete=not interrupted
+    )
     actor_save(out / MODEL_FILE, config)
     atomic_write_text(out / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
     if interrupted:
         report_interrupt(frames_done, args.frames, out)
     else:
-        (out / RESUME_FILE).unlink(missing_ok=True)  # a complete run needs no resume state
+        (out / RESUME_FILE).unlink(
+            missing_ok=True
+        )  # a complete run needs no resume state
     print(json.dumps({"out": str(out), **summary, "interrupted": interrupted}))
     return 130 if interrupted else 0
 
@@ -353,14 +486,19 @@ def _knowledge(args, uses: bool, n_actions=None):
     from .knowledge import KnowledgeSet, resolve_knowledge
 
     if not uses and args.knowledge is None:
-        return KnowledgeSet(), {}  # a method that ignores knowledge needs no default set
+        return (
+            KnowledgeSet(),
+            {},
+        )  # a method that ignores knowledge needs no default set
     if n_actions is None:
         kset, sources = resolve_knowledge(args.env, args.knowledge)
     else:
         kset, sources = resolve_knowledge(args.env, args.knowledge, n_actions)
     if INNER in kset.names:
-        raise UsageError(f"a knowledge policy may not be called {INNER!r}: KIAN's inner "
-                         "policy has that name")
+        raise UsageError(
+            f"a knowledge policy may not be called {INNER!r}: KIAN's inner "
+            "policy has that name"
+        )
     return kset, sources
 
 
@@ -369,18 +507,24 @@ def _check_resumed_knowledge(resumed, kset, uses) -> None:
         return
     saved = sorted(resumed.get("knowledge", []))
     if saved and sorted(kset.names) != saved:
-        raise UsageError(f"--knowledge names {sorted(kset.names)}, but the run was trained "
-                         f"with {saved}")
+        raise UsageError(
+            f"--knowledge names {sorted(kset.names)}, but the run was trained "
+            f"with {saved}"
+        )
 
 
 def _train_minigrid(args, parser, resumed) -> int:
     if args.method not in DISCRETE_METHODS:
-        raise UsageError(f"--method {args.method!r} is not a MiniGrid method; choose from "
-                         f"{', '.join(DISCRETE_METHODS)}")
+        raise UsageError(
+            f"--method {args.method!r} is not a MiniGrid method; choose from "
+            f"{', '.join(DISCRETE_METHODS)}"
+        )
     sac_given = _given(args, "sac_") + (["preset"] if args.preset is not None else [])
     if sac_given:
-        raise UsageError(f"Fetch options ({', '.join(_flag(k) for k in sac_given)}) do not "
-                         "apply to MiniGrid tasks")
+        raise UsageError(
+            f"Fetch options ({', '.join(_flag(k) for k in sac_given)}) do not "
+            "apply to MiniGrid tasks"
+        )
     if args.temperature is not None and not args.method.startswith("kian"):
         raise UsageError("--temperature applies to kian and kian_naive only")
     from .checkpoint import save_actor
@@ -389,9 +533,14 @@ def _train_minigrid(args, parser, resumed) -> int:
     if resumed is not None:
         cfg = PPOConfig(**resumed["ppo"])
     else:
-        overrides = {k[4:]: v for k, v in vars(args).items()
-                     if k.startswith("ppo_") and v is not None}
-        cfg = PPOConfig(**{"bc_coef": 0.001 if args.method == "ppo_bc" else 0.0, **overrides})
+        overrides = {
+            k[4:]: v
+            for k, v in vars(args).items()
+            if k.startswith("ppo_") and v is not None
+        }
+        cfg = PPOConfig(
+            **{"bc_coef": 0.001 if args.method == "ppo_bc" else 0.0, **overrides}
+        )
     try:
         cfg.validate(flag=_flag)
     except ValueError as exc:
@@ -405,18 +554,38 @@ def _train_minigrid(args, parser, resumed) -> int:
     config.update(knowledge=kset.names if uses else [], ppo=asdict(cfg))
 
     def train_fn(checkpoint, resume, metrics_path):
-        actor, history, _ = train(args.env, args.method, args.frames, args.seed, kset, cfg,
-                                  metrics_path=metrics_path, progress=args.progress,
-                                  actor_kwargs=actor_kwargs, stop_on_interrupt=True,
-                                  checkpoint=checkpoint, resume=resume)
+        actor, history, _ = train(
+            args.env,
+            args.method,
+            args.frames,
+            args.seed,
+            kset,
+            cfg,
+            metrics_path=metrics_path,
+            progress=args.progress,
+            actor_kwargs=actor_kwargs,
+            stop_on_interrupt=True,
+            checkpoint=checkpoint,
+            resume=resume,
+        )
         if not history:
             return None, history, 0, True, {}
         last = history[-1]
-        interrupted = last["frames"] < args.frames  # whole updates reach at least --frames
-        summary = {"frames": last["frames"], "return_mean": last["return_mean"],
-                   "fps": round(last["fps"])}
-        return (lambda path, conf: save_actor(path, actor, conf)), history, last["frames"], \
-            interrupted, summary
+        interrupted = (
+            last["frames"] < args.frames
+        )  # whole updates reach at least --frames
+        summary = {
+            "frames": last["frames"],
+            "return_mean": last["return_mean"],
+            "fps": round(last["fps"]),
+        }
+        return (
+            (lambda path, conf: save_actor(path, actor, conf)),
+            history,
+            last["frames"],
+            interrupted,
+            summary,
+        )
 
     return _run(args, resumed, folder, "minigrid", config, train_fn)
 
@@ -425,21 +594,30 @@ def _train_fetch(args, parser, resumed) -> int:
     from .sac import FETCH_METHODS, SACConfig, preset_config, save_agent, train
 
     if args.method not in FETCH_METHODS:
-        raise UsageError(f"--method {args.method!r} is not a Fetch method; choose from "
-                         f"{', '.join(FETCH_METHODS)}")
+        raise UsageError(
+            f"--method {args.method!r} is not a Fetch method; choose from "
+            f"{', '.join(FETCH_METHODS)}"
+        )
     if args.temperature is not None:
-        raise UsageError("--temperature is for MiniGrid KIAN; continuous KIAN uses raw dot "
-                         "products (c = 1, Algorithm 1)")
+        raise UsageError(
+            "--temperature is for MiniGrid KIAN; continuous KIAN uses raw dot "
+            "products (c = 1, Algorithm 1)"
+        )
     ppo_given = _given(args, "ppo_")
     if ppo_given:
-        raise UsageError(f"PPO options {', '.join(_flag(k) for k in ppo_given)} do not "
-                         "apply to Fetch; use --preset and --sac-* options")
+        raise UsageError(
+            f"PPO options {', '.join(_flag(k) for k in ppo_given)} do not "
+            "apply to Fetch; use --preset and --sac-* options"
+        )
     preset = args.preset or "tutorial"
     if resumed is not None:
         cfg = SACConfig(**{**resumed["sac"], "hidden": tuple(resumed["sac"]["hidden"])})
     else:
-        overrides = {k[4:]: v for k, v in vars(args).items()
-                     if k.startswith("sac_") and v is not None}
+        overrides = {
+            k[4:]: v
+            for k, v in vars(args).items()
+            if k.startswith("sac_") and v is not None
+        }
         try:
             cfg = preset_config(preset, args.env, args.method, **overrides)
         except (TypeError, ValueError) as exc:
@@ -453,22 +631,43 @@ def _train_fetch(args, parser, resumed) -> int:
     kset, sources = _knowledge(args, uses)
     _check_resumed_knowledge(resumed, kset, uses)
     config = _common_config(args, kset, sources)
-    config.update(knowledge=kset.names if uses else [], preset=preset,
-                  sac={**asdict(cfg), "hidden": list(cfg.hidden)})
+    config.update(
+        knowledge=kset.names if uses else [],
+        preset=preset,
+        sac={**asdict(cfg), "hidden": list(cfg.hidden)},
+    )
 
     def train_fn(checkpoint, resume, metrics_path):
-        agent, history, _ = train(args.env, args.method, args.frames, args.seed, kset, cfg,
-                                  metrics_path=metrics_path, progress=args.progress,
-                                  stop_on_interrupt=True, checkpoint=checkpoint, resume=resume)
+        agent, history, _ = train(
+            args.env,
+            args.method,
+            args.frames,
+            args.seed,
+            kset,
+            cfg,
+            metrics_path=metrics_path,
+            progress=args.progress,
+            stop_on_interrupt=True,
+            checkpoint=checkpoint,
+            resume=resume,
+        )
         if not history:
             return None, history, 0, True, {}
         last = history[-1]
-        summary = {"frames": last["frames"], "return_mean": last["return_mean"],
-                   "success_rate": last["success_rate"],
-                   "eval_success_rate": last.get("eval_success_rate"),
-                   "fps": round(last["fps"], 1)}
-        return (lambda path, conf: save_agent(path, agent, conf)), history, agent.steps, \
-            agent.interrupted, summary
+        summary = {
+            "frames": last["frames"],
+            "return_mean": last["return_mean"],
+            "success_rate": last["success_rate"],
+            "eval_success_rate": last.get("eval_success_rate"),
+            "fps": round(last["fps"], 1),
+        }
+        return (
+            (lambda path, conf: save_agent(path, agent, conf)),
+            history,
+            agent.steps,
+            agent.interrupted,
+            summary,
+        )
 
     return _run(args, resumed, folder, "fetch", config, train_fn)
 

@@ -14,6 +14,7 @@ Observations, rewards and done flags come back through shared memory; the pipe c
 (A plain loop over the envs instead of ``SyncVectorEnv`` was measured too: 4,114 vs 4,126
 frames/s on DoorKey-5x5, no gain, so Gymnasium's vector env stays.)
 """
+
 from __future__ import annotations
 
 import multiprocessing as mp
@@ -28,8 +29,9 @@ def make_sync(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
     def one():
         return EpisodeRecorder(make_env_fn(env_id)())
 
-    return gym.vector.SyncVectorEnv([one for _ in range(n)],
-                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    return gym.vector.SyncVectorEnv(
+        [one for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP
+    )
 
 
 class _Groups:
@@ -47,7 +49,12 @@ class _Groups:
     def step(self, g):
         a, b = self.bounds[g]
         o, r, te, tr, _ = self.envs[g].step(self.actions[a:b])
-        self.obs[a:b], self.rewards[a:b], self.terms[a:b], self.truncs[a:b] = o, r, te, tr
+        self.obs[a:b], self.rewards[a:b], self.terms[a:b], self.truncs[a:b] = (
+            o,
+            r,
+            te,
+            tr,
+        )
 
     def snapshot(self):
         """Every env's episode so far (see :class:`kgrl_min.envs.EpisodeRecorder`)."""
@@ -70,7 +77,9 @@ def _shared(ctx, shape, dtype):
 
 
 def _worker(env_id, bounds, raws, shapes, dtypes, conn):
-    arrays = [np.frombuffer(r, dtype=d).reshape(s) for r, s, d in zip(raws, shapes, dtypes)]
+    arrays = [
+        np.frombuffer(r, dtype=d).reshape(s) for r, s, d in zip(raws, shapes, dtypes)
+    ]
     groups = _Groups(env_id, bounds, arrays)
     try:
         while True:
@@ -99,7 +108,14 @@ def _worker(env_id, bounds, raws, shapes, dtypes, conn):
 class GroupedVectorEnv:
     """``n_envs`` copies of ``env_id`` in ``n_groups`` groups; see the module docstring."""
 
-    def __init__(self, env_id: str, n_envs: int, seed: int = 0, n_groups: int = 1, pipeline: bool = False):
+    def __init__(
+        self,
+        env_id: str,
+        n_envs: int,
+        seed: int = 0,
+        n_groups: int = 1,
+        pipeline: bool = False,
+    ):
         n_groups = max(1, min(n_groups, n_envs))
         edges = np.linspace(0, n_envs, n_groups + 1).round().astype(int)
         self.bounds = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
@@ -109,14 +125,32 @@ class GroupedVectorEnv:
         self.single_action_space = probe.single_action_space
         probe.close()
         self.n_envs, self.seed, self.pipeline = n_envs, seed, pipeline
-        shapes = [(n_envs, *self.single_observation_space.shape), (n_envs,), (n_envs,), (n_envs,), (n_envs,)]
-        dtypes = [self.single_observation_space.dtype, np.int64, np.float64, np.bool_, np.bool_]
+        shapes = [
+            (n_envs, *self.single_observation_space.shape),
+            (n_envs,),
+            (n_envs,),
+            (n_envs,),
+            (n_envs,),
+        ]
+        dtypes = [
+            self.single_observation_space.dtype,
+            np.int64,
+            np.float64,
+            np.bool_,
+            np.bool_,
+        ]
         if pipeline:
-            ctx = mp.get_context("fork")  # the worker imports nothing new and uses no torch
+            ctx = mp.get_context(
+                "fork"
+            )  # the worker imports nothing new and uses no torch
             shared = [_shared(ctx, s, d) for s, d in zip(shapes, dtypes)]
             raws, arrays = zip(*shared)
             self._conn, child = ctx.Pipe()
-            self._proc = ctx.Process(target=_worker, args=(env_id, self.bounds, raws, shapes, dtypes, child), daemon=True)
+            self._proc = ctx.Process(
+                target=_worker,
+                args=(env_id, self.bounds, raws, shapes, dtypes, child),
+                daemon=True,
+            )
             self._proc.start()
             child.close()
             self._local = None
@@ -147,8 +181,9 @@ class GroupedVectorEnv:
     def restore(self, snaps: list[dict]) -> np.ndarray:
         """Bring every env back to a :meth:`snapshot` (replaying its episode); its obs."""
         if len(snaps) != self.n_envs:
-            raise ValueError(f"the snapshot holds {len(snaps)} envs, this vector env "
-                             f"{self.n_envs}")
+            raise ValueError(
+                f"the snapshot holds {len(snaps)} envs, this vector env {self.n_envs}"
+            )
         if self._local is not None:
             self._local.restore(snaps)
         else:

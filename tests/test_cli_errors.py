@@ -1,6 +1,7 @@
 """Every bad input a new user tried (issue 10): one line naming the culprit, exit status 2, no
 traceback, nothing left on disk. Plus the flags' semantics: booleans, exit 0 for a complete
 run however short, file modes, existing runs."""
+
 import json
 import os
 import stat
@@ -8,7 +9,6 @@ import string
 
 import numpy as np
 import pytest
-import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -17,8 +17,21 @@ from kgrl_min.actors import make_actor
 from kgrl_min.checkpoint import atomic_write_text, save_actor, write_tensors
 
 ENV = "MiniGrid-DoorKey-5x5-v0"
-TINY = ["--method", "kian", "--frames", "32", "--n-envs", "2", "--n-steps", "16",
-        "--batch-size", "16", "--epochs", "1", "--no-progress"]
+TINY = [
+    "--method",
+    "kian",
+    "--frames",
+    "32",
+    "--n-envs",
+    "2",
+    "--n-steps",
+    "16",
+    "--batch-size",
+    "16",
+    "--epochs",
+    "1",
+    "--no-progress",
+]
 
 
 def call(module, argv, capsys):
@@ -39,23 +52,26 @@ def one_line_error(err: str) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("extra, culprit", [
-    (["--env", "CartPole-v1"], "CartPole-v1"),
-    (["--env", ENV, "--threads", "0"], "--threads"),
-    (["--env", ENV, "--n-envs", "0"], "--n-envs"),
-    (["--env", ENV, "--batch-size", "-3"], "--batch-size"),
-    (["--env", ENV, "--lr", "nan"], "--lr"),
-    (["--env", ENV, "--gamma", "1.5"], "--gamma"),
-    (["--env", ENV, "--pipeline", "False"], "False"),  # a boolean takes no value
-    (["--env", ENV, "--frames", "0"], "--frames"),
-    (["--env", ENV, "--knowledge", "go_to_the_goal,avoid_lava"], "avoid_lava"),
-    (["--env", ENV, "--knowledge", "kgrl_no_such_module:x"], "kgrl_no_such_module"),
-    (["--env", ENV, "--knowledge", "a:b:c"], "a:b:c"),
-    (["--env", ENV, "--sac-batch-size", "8"], "--sac-batch-size"),
-    (["--env", ENV, "--checkpoint-minutes", "-1"], "--checkpoint-minutes"),
-    (["--env", "FetchReach-v4", "--sac-tau", "0"], "--sac-tau"),
-    (["--env", "FetchReach-v4", "--lr", "0.1"], "--lr"),
-])
+@pytest.mark.parametrize(
+    "extra, culprit",
+    [
+        (["--env", "CartPole-v1"], "CartPole-v1"),
+        (["--env", ENV, "--threads", "0"], "--threads"),
+        (["--env", ENV, "--n-envs", "0"], "--n-envs"),
+        (["--env", ENV, "--batch-size", "-3"], "--batch-size"),
+        (["--env", ENV, "--lr", "nan"], "--lr"),
+        (["--env", ENV, "--gamma", "1.5"], "--gamma"),
+        (["--env", ENV, "--pipeline", "False"], "False"),  # a boolean takes no value
+        (["--env", ENV, "--frames", "0"], "--frames"),
+        (["--env", ENV, "--knowledge", "go_to_the_goal,avoid_lava"], "avoid_lava"),
+        (["--env", ENV, "--knowledge", "kgrl_no_such_module:x"], "kgrl_no_such_module"),
+        (["--env", ENV, "--knowledge", "a:b:c"], "a:b:c"),
+        (["--env", ENV, "--sac-batch-size", "8"], "--sac-batch-size"),
+        (["--env", ENV, "--checkpoint-minutes", "-1"], "--checkpoint-minutes"),
+        (["--env", "FetchReach-v4", "--sac-tau", "0"], "--sac-tau"),
+        (["--env", "FetchReach-v4", "--lr", "0.1"], "--lr"),
+    ],
+)
 def test_bad_train_arguments(tmp_path, capsys, extra, culprit):
     out = tmp_path / "run"
     base = ["--method", "sac", "--frames", "50"] if "FetchReach-v4" in extra else TINY
@@ -74,21 +90,57 @@ def test_out_naming_a_file(tmp_path, capsys):
 
 def test_existing_run_is_refused_then_overwritten(tmp_path, capsys):
     out = tmp_path / "run"
-    assert call(train, ["--env", ENV, *TINY, "--out", str(out), "--seed", "1"], capsys)[0] == 0
+    assert (
+        call(train, ["--env", ENV, *TINY, "--out", str(out), "--seed", "1"], capsys)[0]
+        == 0
+    )
     (out / "notes.txt").write_text("the user's own file")
     before = (out / "model.safetensors").read_bytes()
     # another env, method and seed: refused, and the run is untouched
-    code, _, err = call(train, ["--env", "MiniGrid-Empty-5x5-v0", *TINY, "--method", "ppo",
-                                "--seed", "2", "--out", str(out)], capsys)
+    code, _, err = call(
+        train,
+        [
+            "--env",
+            "MiniGrid-Empty-5x5-v0",
+            *TINY,
+            "--method",
+            "ppo",
+            "--seed",
+            "2",
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
     line = one_line_error(err)
     assert code == 2 and "--resume" in line and "--overwrite" in line
     assert (out / "model.safetensors").read_bytes() == before
-    code, _, err = call(train, ["--env", "MiniGrid-Empty-5x5-v0", *TINY, "--method", "ppo",
-                                "--seed", "2", "--out", str(out), "--overwrite"], capsys)
+    code, _, err = call(
+        train,
+        [
+            "--env",
+            "MiniGrid-Empty-5x5-v0",
+            *TINY,
+            "--method",
+            "ppo",
+            "--seed",
+            "2",
+            "--out",
+            str(out),
+            "--overwrite",
+        ],
+        capsys,
+    )
     assert code == 0, err
     cfg = json.loads((out / "config.json").read_text())
-    assert (cfg["env"], cfg["method"], cfg["seed"]) == ("MiniGrid-Empty-5x5-v0", "ppo", 2)
-    assert (out / "notes.txt").read_text() == "the user's own file"  # only run files replaced
+    assert (cfg["env"], cfg["method"], cfg["seed"]) == (
+        "MiniGrid-Empty-5x5-v0",
+        "ppo",
+        2,
+    )
+    assert (
+        out / "notes.txt"
+    ).read_text() == "the user's own file"  # only run files replaced
 
 
 def test_an_empty_existing_folder_is_used(tmp_path, capsys):
@@ -104,7 +156,10 @@ def test_booleans_are_flags(tmp_path):
     assert p.parse_args([*base, "--pipeline"]).ppo_pipeline is True
     assert p.parse_args([*base, "--no-pipeline"]).ppo_pipeline is False
     assert p.parse_args([*base, "--no-progress"]).progress is False
-    assert evaluate.build_parser().parse_args(["d", "--env", ENV, "--greedy"]).greedy is True
+    assert (
+        evaluate.build_parser().parse_args(["d", "--env", ENV, "--greedy"]).greedy
+        is True
+    )
 
 
 def test_files_follow_the_umask(tmp_path, capsys):
@@ -125,39 +180,73 @@ def test_a_short_fetch_run_completes(tmp_path, capsys):
     """--frames 10 is less than one 50-step episode: the run trains whole episodes, so it
     completes one, saves the agent and exits 0 (it used to say "nothing saved", exit 130)."""
     out = tmp_path / "short"
-    code, stdout, err = call(train, ["--env", "FetchReach-v4", "--method", "sac", "--frames",
-                                     "10", "--out", str(out), "--no-progress", "--sac-hidden",
-                                     "8,8"], capsys)
+    code, stdout, err = call(
+        train,
+        [
+            "--env",
+            "FetchReach-v4",
+            "--method",
+            "sac",
+            "--frames",
+            "10",
+            "--out",
+            str(out),
+            "--no-progress",
+            "--sac-hidden",
+            "8,8",
+        ],
+        capsys,
+    )
     assert code == 0, err
     cfg = json.loads((out / "config.json").read_text())
-    assert cfg["frames_done"] == 50 and cfg["complete"] is True and not cfg["interrupted"]
+    assert (
+        cfg["frames_done"] == 50 and cfg["complete"] is True and not cfg["interrupted"]
+    )
     assert (out / "model.safetensors").exists()
 
 
 def test_checkpoint_whose_metadata_and_weights_disagree(tmp_path, capsys):
     actor = make_actor("kian", 7, ["go_to_the_goal"])
-    meta = {"family": "minigrid", "method": "kian", "n_actions": 3,  # the weights have 7
-            "knowledge": ["go_to_the_goal"], "actor_kwargs": actor.extra_config(),
-            "config": {"env": ENV}}
+    meta = {
+        "family": "minigrid",
+        "method": "kian",
+        "n_actions": 3,  # the weights have 7
+        "knowledge": ["go_to_the_goal"],
+        "actor_kwargs": actor.extra_config(),
+        "config": {"env": ENV},
+    }
     write_tensors(tmp_path / "model.safetensors", actor.state_dict(), meta)
-    code, _, err = call(evaluate, [str(tmp_path), "--env", ENV, "--episodes", "1"], capsys)
+    code, _, err = call(
+        evaluate, [str(tmp_path), "--env", ENV, "--episodes", "1"], capsys
+    )
     assert code == 2 and "do not fit" in one_line_error(err)
     meta.update(n_actions=7, actor_kwargs={"no_such_argument": 1})
     write_tensors(tmp_path / "model.safetensors", actor.state_dict(), meta)
-    code, _, err = call(evaluate, [str(tmp_path), "--env", ENV, "--episodes", "1"], capsys)
+    code, _, err = call(
+        evaluate, [str(tmp_path), "--env", ENV, "--episodes", "1"], capsys
+    )
     assert code == 2 and "no_such_argument" in one_line_error(err)
 
 
-@pytest.mark.parametrize("argv, culprit", [
-    (["--episodes", "0"], "--episodes"),
-    (["--threads", "0"], "--threads"),
-    (["--env", "CartPole-v1"], "CartPole-v1"),
-    (["--env", "MiniGrid-Nope-v0"], "MiniGrid-Nope-v0"),
-    (["--env", "FetchReach-v4"], "FetchReach-v4"),  # a MiniGrid agent cannot act there
-])
+@pytest.mark.parametrize(
+    "argv, culprit",
+    [
+        (["--episodes", "0"], "--episodes"),
+        (["--threads", "0"], "--threads"),
+        (["--env", "CartPole-v1"], "CartPole-v1"),
+        (["--env", "MiniGrid-Nope-v0"], "MiniGrid-Nope-v0"),
+        (
+            ["--env", "FetchReach-v4"],
+            "FetchReach-v4",
+        ),  # a MiniGrid agent cannot act there
+    ],
+)
 def test_bad_evaluate_arguments(tmp_path, capsys, argv, culprit):
-    save_actor(tmp_path / "model.safetensors", make_actor("ppo", 7),
-               {"method": "ppo", "env": ENV})
+    save_actor(
+        tmp_path / "model.safetensors",
+        make_actor("ppo", 7),
+        {"method": "ppo", "env": ENV},
+    )
     code, _, err = call(evaluate, [str(tmp_path), "--env", ENV, *argv], capsys)
     assert code == 2 and culprit in one_line_error(err)
 
@@ -196,13 +285,21 @@ def test_a_program_returning_none_is_named():
 
 
 # --- property tests: random bad input never gives a traceback ------------------------------
-POS_INT = ["--n-envs", "--n-steps", "--epochs", "--batch-size", "--threads", "--env-groups",
-           "--frames"]
+POS_INT = [
+    "--n-envs",
+    "--n-steps",
+    "--epochs",
+    "--batch-size",
+    "--threads",
+    "--env-groups",
+    "--frames",
+]
 POS_FLOAT = ["--lr", "--adam-eps", "--clip", "--max-grad-norm"]
 UNIT = ["--gamma", "--gae-lambda"]
 NON_NEG = ["--ent-coef", "--vf-coef", "--bc-coef", "--checkpoint-minutes"]
 junk = st.text(string.ascii_letters + "_.é ", min_size=1, max_size=8).filter(
-    lambda s: s.strip() and not s.startswith("-"))
+    lambda s: s.strip() and not s.startswith("-")
+)
 nan_inf = st.sampled_from(["nan", "inf", "-inf"])
 
 
@@ -210,13 +307,22 @@ def bad_value(flag):
     if flag in POS_INT:
         return st.one_of(st.integers(max_value=0).map(str), junk, st.just("1.5"))
     if flag in POS_FLOAT:
-        return st.one_of(st.floats(max_value=0, allow_nan=False).map(repr), nan_inf, junk)
+        return st.one_of(
+            st.floats(max_value=0, allow_nan=False).map(repr), nan_inf, junk
+        )
     if flag in UNIT:
-        return st.one_of(st.floats(min_value=1.0001, allow_infinity=False).map(repr),
-                         st.floats(max_value=-1e-9, allow_infinity=False).map(repr), nan_inf, junk)
+        return st.one_of(
+            st.floats(min_value=1.0001, allow_infinity=False).map(repr),
+            st.floats(max_value=-1e-9, allow_infinity=False).map(repr),
+            nan_inf,
+            junk,
+        )
     if flag in NON_NEG:
-        return st.one_of(st.floats(max_value=-1e-9, allow_infinity=False).map(repr),
-                         st.sampled_from(["nan", "inf"]), junk)
+        return st.one_of(
+            st.floats(max_value=-1e-9, allow_infinity=False).map(repr),
+            st.sampled_from(["nan", "inf"]),
+            junk,
+        )
     if flag == "--checkpoint-every":
         return st.one_of(st.integers(max_value=-1).map(str), junk)
     if flag == "--env":
@@ -227,21 +333,36 @@ def bad_value(flag):
         from kgrl_min.knowledge.minigrid import PROGRAMS
 
         name = st.text(string.ascii_lowercase + "_", min_size=1, max_size=8).filter(
-            lambda s: s not in PROGRAMS)
+            lambda s: s not in PROGRAMS
+        )
         path = st.text(string.ascii_lowercase, min_size=1, max_size=6).map(
-            lambda s: f"kgrl_no_such_{s}:x")
+            lambda s: f"kgrl_no_such_{s}:x"
+        )
         return st.one_of(name, path, st.sampled_from([":x", "m:", "a:b:c"]))
     raise AssertionError(flag)
 
 
-FLAGS = [*POS_INT, *POS_FLOAT, *UNIT, *NON_NEG, "--checkpoint-every", "--env", "--method",
-         "--knowledge"]
+FLAGS = [
+    *POS_INT,
+    *POS_FLOAT,
+    *UNIT,
+    *NON_NEG,
+    "--checkpoint-every",
+    "--env",
+    "--method",
+    "--knowledge",
+]
 
 
-@settings(max_examples=80, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=80,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 @given(data=st.data())
-def test_random_bad_train_arguments_give_one_line_naming_the_culprit(tmp_path, capsys, data):
+def test_random_bad_train_arguments_give_one_line_naming_the_culprit(
+    tmp_path, capsys, data
+):
     flag = data.draw(st.sampled_from(FLAGS), label="flag")
     value = data.draw(bad_value(flag), label="value")
     out = tmp_path / "never"
@@ -254,14 +375,22 @@ def test_random_bad_train_arguments_give_one_line_naming_the_culprit(tmp_path, c
     assert not out.exists()
 
 
-@settings(max_examples=30, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=30,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 @given(flag=st.sampled_from(["--episodes", "--threads", "--env"]), data=st.data())
 def test_random_bad_evaluate_arguments(tmp_path, capsys, flag, data):
     if not (tmp_path / "model.safetensors").exists():
-        save_actor(tmp_path / "model.safetensors", make_actor("ppo", 7),
-                   {"method": "ppo", "env": ENV})
-    value = data.draw(bad_value("--env" if flag == "--env" else "--frames"), label="value")
+        save_actor(
+            tmp_path / "model.safetensors",
+            make_actor("ppo", 7),
+            {"method": "ppo", "env": ENV},
+        )
+    value = data.draw(
+        bad_value("--env" if flag == "--env" else "--frames"), label="value"
+    )
     code, _, err = call(evaluate, [str(tmp_path), "--env", ENV, flag, value], capsys)
     line = one_line_error(err)
     assert code == 2 and any(n in line for n in (flag, value, repr(value))), line
@@ -270,18 +399,34 @@ def test_random_bad_evaluate_arguments(tmp_path, capsys, flag, data):
 def _outputs():
     from hypothesis.extra import numpy as hnp
 
-    dtypes = st.one_of(hnp.floating_dtypes(), hnp.integer_dtypes(), hnp.boolean_dtypes(),
-                       hnp.complex_number_dtypes(), hnp.unicode_string_dtypes(max_len=3))
+    dtypes = st.one_of(
+        hnp.floating_dtypes(),
+        hnp.integer_dtypes(),
+        hnp.boolean_dtypes(),
+        hnp.complex_number_dtypes(),
+        hnp.unicode_string_dtypes(max_len=3),
+    )
     arrays = hnp.arrays(dtypes, hnp.array_shapes(min_dims=0, max_dims=3, max_side=8))
-    return st.one_of(arrays, st.none(), st.text(max_size=5), st.integers(),
-                     st.lists(st.lists(st.floats(), max_size=8), max_size=3),
-                     st.dictionaries(st.text(max_size=2), st.integers(), max_size=2))
+    return st.one_of(
+        arrays,
+        st.none(),
+        st.text(max_size=5),
+        st.integers(),
+        st.lists(st.lists(st.floats(), max_size=8), max_size=3),
+        st.dictionaries(st.text(max_size=2), st.integers(), max_size=2),
+    )
 
 
 @settings(max_examples=200, deadline=None)
-@given(output=_outputs(), n_actions=st.integers(1, 8), batch=st.integers(1, 4),
-       name=st.text(string.ascii_letters, min_size=1, max_size=10))
-def test_knowledge_set_names_the_culprit_of_any_bad_output(output, n_actions, batch, name):
+@given(
+    output=_outputs(),
+    n_actions=st.integers(1, 8),
+    batch=st.integers(1, 4),
+    name=st.text(string.ascii_letters, min_size=1, max_size=10),
+)
+def test_knowledge_set_names_the_culprit_of_any_bad_output(
+    output, n_actions, batch, name
+):
     from kgrl_min.knowledge import KnowledgeError, KnowledgeSet, knowledge_policy
 
     @knowledge_policy(name=name)
@@ -303,8 +448,12 @@ def test_knowledge_set_names_the_culprit_of_any_bad_output(output, n_actions, ba
 
 
 @settings(max_examples=50, deadline=None)
-@given(exc=st.sampled_from([ValueError, IndexError, ZeroDivisionError, KeyError, TypeError]),
-       msg=st.text(max_size=10))
+@given(
+    exc=st.sampled_from(
+        [ValueError, IndexError, ZeroDivisionError, KeyError, TypeError]
+    ),
+    msg=st.text(max_size=10),
+)
 def test_a_program_that_raises_is_named(exc, msg):
     from kgrl_min.knowledge import KnowledgeError, KnowledgeSet, knowledge_policy
 
@@ -314,4 +463,3 @@ def test_a_program_that_raises_is_named(exc, msg):
 
     with pytest.raises(KnowledgeError, match=f"'buggy' raised {exc.__name__}"):
         KnowledgeSet([buggy])(np.zeros((1, 7, 7, 3), np.uint8), 7)
-

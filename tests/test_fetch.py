@@ -262,9 +262,10 @@ def test_cli_train_evaluate_round_trip(tmp_path, capsys):
     assert {"return_mean", "return_std", "method"} <= set(res)
     # a Reach agent cannot act in Push (different observation size): a clean error, not a crash
     assert evaluate.main([str(out), "--env", "FetchPush-v4", "--episodes", "1"]) == 2
-    # a MiniGrid method name is refused for Fetch
-    with pytest.raises(SystemExit):
-        train.main(["--env", "FetchReach-v4", "--method", "ppo", "--frames", "10", "--out", str(tmp_path / "x")])
+    # a MiniGrid method name is refused for Fetch: one line, exit 2, no folder left behind
+    assert train.main(["--env", "FetchReach-v4", "--method", "ppo", "--frames", "10",
+                       "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()
 
 
 def test_cli_kill_saves_the_agent(tmp_path):

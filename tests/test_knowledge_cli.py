@@ -1,5 +1,6 @@
 """Your own knowledge on the command line: ``--knowledge package.module:NAME`` for train,
 evaluate and resume; a run folder or checkpoint never makes kgrl_min import anything."""
+
 import json
 import sys
 
@@ -11,10 +12,25 @@ from kgrl_min.knowledge import KnowledgeError, knowledge_policy, resolve_knowled
 from kgrl_min.knowledge.minigrid import PROGRAMS
 
 ENV = "MiniGrid-DoorKey-5x5-v0"
-TINY = ["--env", ENV, "--method", "kian", "--frames", "32", "--n-envs", "2", "--n-steps", "16",
-        "--batch-size", "16", "--epochs", "1", "--no-progress"]
+TINY = [
+    "--env",
+    ENV,
+    "--method",
+    "kian",
+    "--frames",
+    "32",
+    "--n-envs",
+    "2",
+    "--n-steps",
+    "16",
+    "--batch-size",
+    "16",
+    "--epochs",
+    "1",
+    "--no-progress",
+]
 
-USER_MODULE = '''
+USER_MODULE = """
 import builtins
 
 import numpy as np
@@ -49,7 +65,7 @@ def not_a_program(obs):
 
 GAUSS = knowledge_policy("gauss", kind="gaussian")(lambda obs: np.zeros((len(obs), 4)))
 NUMBER = 3
-'''
+"""
 
 
 @pytest.fixture
@@ -59,7 +75,9 @@ def user_module(tmp_path, monkeypatch):
     import builtins
 
     name = f"my_rules_{tmp_path.name.replace('-', '_')}"
-    (tmp_path / f"{name}.py").write_text(USER_MODULE.replace("IMPORTS", "builtins._kgrl_imports"))
+    (tmp_path / f"{name}.py").write_text(
+        USER_MODULE.replace("IMPORTS", "builtins._kgrl_imports")
+    )
     imports = []
     monkeypatch.setattr(builtins, "_kgrl_imports", imports, raising=False)
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -76,27 +94,35 @@ def call(module, argv, capsys):
     return code, out.out, out.err
 
 
-@pytest.mark.parametrize("attr, names", [
-    ("turn_left", ["turn_left"]),
-    ("BOTH", ["turn_left", "uniform"]),
-    ("SET", ["turn_left", "uniform"]),
-    ("make", ["turn_left"]),
-])
-def test_an_import_path_names_a_program_a_list_a_set_or_a_factory(user_module, attr, names):
+@pytest.mark.parametrize(
+    "attr, names",
+    [
+        ("turn_left", ["turn_left"]),
+        ("BOTH", ["turn_left", "uniform"]),
+        ("SET", ["turn_left", "uniform"]),
+        ("make", ["turn_left"]),
+    ],
+)
+def test_an_import_path_names_a_program_a_list_a_set_or_a_factory(
+    user_module, attr, names
+):
     mod, _ = user_module
     kset, sources = resolve_knowledge(ENV, ["go_to_the_goal", f"{mod}:{attr}"])
     assert kset.names == sorted(["go_to_the_goal", *names])
     assert sources == {"go_to_the_goal": None, **{n: f"{mod}:{attr}" for n in names}}
 
 
-@pytest.mark.parametrize("item, message", [
-    ("{mod}:nope", "has no 'nope'"),
-    ("{mod}:NUMBER", "is a int, not a knowledge policy"),
-    ("{mod}:not_a_program", "@knowledge_policy decorator"),
-    ("{mod}:GAUSS", "'gauss'.*is 'gaussian'.*needs discrete"),
-    ("kgrl_no_such_pkg.rules:x", "cannot import 'kgrl_no_such_pkg.rules'"),
-    ("{mod}:", "not an import path"),
-])
+@pytest.mark.parametrize(
+    "item, message",
+    [
+        ("{mod}:nope", "has no 'nope'"),
+        ("{mod}:NUMBER", "is a int, not a knowledge policy"),
+        ("{mod}:not_a_program", "@knowledge_policy decorator"),
+        ("{mod}:GAUSS", "'gauss'.*is 'gaussian'.*needs discrete"),
+        ("kgrl_no_such_pkg.rules:x", "cannot import 'kgrl_no_such_pkg.rules'"),
+        ("{mod}:", "not an import path"),
+    ],
+)
 def test_bad_import_paths_are_named(user_module, item, message):
     mod, _ = user_module
     with pytest.raises(KnowledgeError, match=message):
@@ -106,7 +132,8 @@ def test_bad_import_paths_are_named(user_module, item, message):
 def test_a_user_program_may_not_take_a_built_in_name(user_module, tmp_path):
     mod, _ = user_module
     (tmp_path / "clash_rules.py").write_text(
-        "from kgrl_min.knowledge.minigrid import go_to_the_goal as mine\n")
+        "from kgrl_min.knowledge.minigrid import go_to_the_goal as mine\n"
+    )
     with pytest.raises(KnowledgeError, match="'go_to_the_goal'.*taken by a built-in"):
         resolve_knowledge(ENV, ["go_to_the_goal", "clash_rules:mine"])
     sys.modules.pop("clash_rules", None)
@@ -121,7 +148,10 @@ def test_train_evaluate_resume_round_trip(user_module, tmp_path, capsys):
     assert imports == [mod]
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["knowledge"] == ["go_to_the_goal", "turn_left"]
-    assert cfg["knowledge_sources"] == {"go_to_the_goal": None, "turn_left": f"{mod}:turn_left"}
+    assert cfg["knowledge_sources"] == {
+        "go_to_the_goal": None,
+        "turn_left": f"{mod}:turn_left",
+    }
     from kgrl_min.checkpoint import read_tensors
 
     _, meta = read_tensors(out)  # the checkpoint records names and import paths
@@ -136,7 +166,10 @@ def test_train_evaluate_resume_round_trip(user_module, tmp_path, capsys):
     assert imports == [mod] and mod not in sys.modules
     code, stdout, err = call(evaluate, [*args, "--knowledge", spec], capsys)
     assert code == 0, err
-    assert json.loads(stdout.splitlines()[-1])["knowledge"] == ["go_to_the_goal", "turn_left"]
+    assert json.loads(stdout.splitlines()[-1])["knowledge"] == [
+        "go_to_the_goal",
+        "turn_left",
+    ]
     assert imports == [mod, mod]
     code, _, err = call(evaluate, [*args, "--knowledge", f"{mod}:BOTH"], capsys)
     assert code == 2 and "missing ['go_to_the_goal']" in err and "['uniform']" in err
@@ -156,6 +189,7 @@ def test_train_evaluate_resume_round_trip(user_module, tmp_path, capsys):
 def test_a_decorated_program_in_the_registry_works(monkeypatch):
     """Putting a @knowledge_policy program into PROGRAMS by hand used to crash (no
     ``with_actions``); it is now used as written."""
+
     @knowledge_policy(name="always_forward")
     def always_forward(obs):
         out = np.zeros((len(obs), 7), np.float32)
@@ -170,9 +204,13 @@ def test_a_decorated_program_in_the_registry_works(monkeypatch):
 
 def test_fetch_takes_user_gaussian_programs(user_module):
     mod, _ = user_module
-    kset, sources = resolve_knowledge("FetchReach-v4", [f"{mod}:GAUSS",
-                                                        "move_forward_to_the_goal"])
-    assert kset.names == ["gauss", "move_forward_to_the_goal"] and kset.kind == "gaussian"
-    with pytest.raises(KnowledgeError, match="'turn_left'.*is 'discrete'.*needs gaussian"):
+    kset, sources = resolve_knowledge(
+        "FetchReach-v4", [f"{mod}:GAUSS", "move_forward_to_the_goal"]
+    )
+    assert (
+        kset.names == ["gauss", "move_forward_to_the_goal"] and kset.kind == "gaussian"
+    )
+    with pytest.raises(
+        KnowledgeError, match="'turn_left'.*is 'discrete'.*needs gaussian"
+    ):
         resolve_knowledge("FetchReach-v4", [f"{mod}:turn_left"])
-

@@ -7,6 +7,7 @@ time limit. The chain kill -> resume -> kill -> resume -> finish must end with t
 weights (bit for bit), the same metrics.csv (apart from its timing column ``fps``) and the
 same config.json as one run that was never stopped, checkpointing at another rate.
 """
+
 import csv
 import json
 import os
@@ -62,9 +63,17 @@ sys.exit(main(sys.argv[2:]))
 
 def killed(point, argv):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    r = subprocess.run([sys.executable, "-c", KILLER, point, *argv], capture_output=True,
-                       text=True, cwd=ROOT, env=env, timeout=300)
-    assert r.returncode == -9, f"not killed at {point} (exit {r.returncode}): {r.stderr[-800:]}"
+    r = subprocess.run(
+        [sys.executable, "-c", KILLER, point, *argv],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=300,
+    )
+    assert r.returncode == -9, (
+        f"not killed at {point} (exit {r.returncode}): {r.stderr[-800:]}"
+    )
 
 
 def rows(path):
@@ -78,8 +87,12 @@ def same_run(a: Path, b: Path):
     for k in ta:
         assert torch.equal(ta[k], tb[k]), f"{k} differs"
     assert rows(a / "metrics.csv") == rows(b / "metrics.csv")
-    assert json.loads((a / "config.json").read_text()) == json.loads((b / "config.json").read_text())
-    assert not (b / "resume.safetensors").exists(), "a complete run keeps no resume state"
+    assert json.loads((a / "config.json").read_text()) == json.loads(
+        (b / "config.json").read_text()
+    )
+    assert not (b / "resume.safetensors").exists(), (
+        "a complete run keeps no resume state"
+    )
     assert not list(b.glob(".*.tmp")), "a temporary file outlived the resume"
 
 
@@ -89,7 +102,9 @@ def chain(tmp_path, argv, kills):
     assert train.main([*argv, "--out", str(ref)]) == 0
     killed(kills[0], [*argv, "--out", str(cut), "--checkpoint-every", "1"])
     for point in kills[1:]:
-        killed(point, ["--resume", str(cut), "--checkpoint-every", "1", "--no-progress"])
+        killed(
+            point, ["--resume", str(cut), "--checkpoint-every", "1", "--no-progress"]
+        )
     assert train.main(["--resume", str(cut), "--no-progress"]) == 0
     same_run(ref, cut)
     return ref, cut
@@ -97,9 +112,25 @@ def chain(tmp_path, argv, kills):
 
 # Dynamic-Obstacles: its obstacles move at random in every step, so the envs' generators are
 # used mid-episode, not only at reset; episodes are short, so many resets fall in a run.
-PPO_ARGS = ["--env", "MiniGrid-Dynamic-Obstacles-5x5-v0", "--method", "kian", "--seed", "3",
-            "--frames", "256", "--n-envs", "2", "--n-steps", "16", "--batch-size", "16",
-            "--epochs", "2", "--no-progress"]
+PPO_ARGS = [
+    "--env",
+    "MiniGrid-Dynamic-Obstacles-5x5-v0",
+    "--method",
+    "kian",
+    "--seed",
+    "3",
+    "--frames",
+    "256",
+    "--n-envs",
+    "2",
+    "--n-steps",
+    "16",
+    "--batch-size",
+    "16",
+    "--epochs",
+    "2",
+    "--no-progress",
+]
 
 
 def test_ppo_killed_three_times_ends_as_if_never_stopped(tmp_path):
@@ -111,15 +142,35 @@ def test_ppo_killed_three_times_ends_as_if_never_stopped(tmp_path):
 def test_ppo_killed_before_its_first_checkpoint_starts_again(tmp_path):
     ref, cut = tmp_path / "ref", tmp_path / "cut"
     assert train.main([*PPO_ARGS, "--out", str(ref)]) == 0
-    killed("step:5", [*PPO_ARGS, "--out", str(cut)])  # default: checkpoints by time only
+    killed(
+        "step:5", [*PPO_ARGS, "--out", str(cut)]
+    )  # default: checkpoints by time only
     assert not (cut / "resume.safetensors").exists() and (cut / "config.json").exists()
     assert train.main(["--resume", str(cut), "--no-progress"]) == 0
     same_run(ref, cut)
 
 
-SAC_ARGS = ["--env", "FetchReach-v4", "--method", "kian", "--seed", "2", "--frames", "300",
-            "--sac-hidden", "16,16", "--sac-batch-size", "16", "--sac-learning-starts", "60",
-            "--sac-eval-every", "100", "--sac-eval-episodes", "2", "--no-progress"]
+SAC_ARGS = [
+    "--env",
+    "FetchReach-v4",
+    "--method",
+    "kian",
+    "--seed",
+    "2",
+    "--frames",
+    "300",
+    "--sac-hidden",
+    "16,16",
+    "--sac-batch-size",
+    "16",
+    "--sac-learning-starts",
+    "60",
+    "--sac-eval-every",
+    "100",
+    "--sac-eval-episodes",
+    "2",
+    "--no-progress",
+]
 
 
 def test_sac_killed_twice_ends_as_if_never_stopped(tmp_path):
@@ -161,10 +212,12 @@ def test_env_snapshot_replays_to_the_same_state(pipeline):
 
     from kgrl_min.vec import GroupedVectorEnv
 
-    a = GroupedVectorEnv("MiniGrid-Dynamic-Obstacles-5x5-v0", 4, seed=5, n_groups=2,
-                         pipeline=pipeline)
-    b = GroupedVectorEnv("MiniGrid-Dynamic-Obstacles-5x5-v0", 4, seed=5, n_groups=2,
-                         pipeline=pipeline)
+    a = GroupedVectorEnv(
+        "MiniGrid-Dynamic-Obstacles-5x5-v0", 4, seed=5, n_groups=2, pipeline=pipeline
+    )
+    b = GroupedVectorEnv(
+        "MiniGrid-Dynamic-Obstacles-5x5-v0", 4, seed=5, n_groups=2, pipeline=pipeline
+    )
     rng = np.random.default_rng(0)
     try:
         a.reset()
@@ -182,7 +235,9 @@ def test_env_snapshot_replays_to_the_same_state(pipeline):
                 act = rng.integers(0, 3, 2)
                 a.step_async(g, act)
                 b.step_async(g, act)
-                for x, y in zip(a.step_wait(g), b.step_wait(g)):  # obs, reward, term, trunc
+                for x, y in zip(
+                    a.step_wait(g), b.step_wait(g)
+                ):  # obs, reward, term, trunc
                     np.testing.assert_array_equal(x, y)
     finally:
         a.close()
@@ -203,6 +258,7 @@ def test_checkpoints_do_not_change_the_run(tmp_path):
     assert (tmp_path / "resume.safetensors").exists()
     for k, v in a.state_dict().items():
         assert torch.equal(v, b.state_dict()[k])
+
     def strip(h):  # JSON: NaN (no return yet) compares equal to NaN
         return json.dumps([{k: v for k, v in r.items() if k != "fps"} for r in h])
 

@@ -7,6 +7,7 @@ names were given in, so an actor and a set of the same names always agree) and r
 policy's action probabilities ``(B, A)`` (the *fused* distribution, on the simplex), the state
 values ``(B,)`` and a dict of extras (KIAN: the attention weights).
 """
+
 from __future__ import annotations
 
 import torch
@@ -56,10 +57,12 @@ class ActorCritic(nn.Module):
         if self.uses_knowledge and sorted(names) != self.knowledge_names:
             missing = sorted(set(self.knowledge_names) - set(names))
             extra = sorted(set(names) - set(self.knowledge_names))
-            raise ValueError(f"knowledge set {sorted(names)} does not match the actor's "
-                             f"{self.knowledge_names}"
-                             + (f"; missing {missing}" if missing else "")
-                             + (f"; unknown to the actor {extra}" if extra else ""))
+            raise ValueError(
+                f"knowledge set {sorted(names)} does not match the actor's "
+                f"{self.knowledge_names}"
+                + (f"; missing {missing}" if missing else "")
+                + (f"; unknown to the actor {extra}" if extra else "")
+            )
 
     def extra_config(self) -> dict:
         """Constructor arguments beyond ``n_actions`` and ``knowledge_names`` (for checkpoints)."""

@@ -37,6 +37,7 @@ External policies are plain Gaussians ``N(mu_g, std_g^2)`` whose mean is already
 inner policy's density is the squashed one (the Jacobian of tanh included). The reference does
 the same.
 """
+
 from __future__ import annotations
 
 import math
@@ -95,7 +96,9 @@ def kian_log_prob(log_w_hat, inner_log_prob, external_log_prob):
     (B, K) or (K,) at each policy's own mean.
     """
     ext = external_log_prob.expand(log_w_hat.shape[0], -1)
-    return torch.logsumexp(log_w_hat + torch.cat([inner_log_prob[:, None], ext], dim=1), dim=1)
+    return torch.logsumexp(
+        log_w_hat + torch.cat([inner_log_prob[:, None], ext], dim=1), dim=1
+    )
 
 
 def mixture_log_prob(log_w_hat, component_log_prob):
@@ -112,7 +115,9 @@ def gumbel_choice(log_w_hat, greedy: bool = False, generator=None):
     """
     if greedy:
         return F.one_hot(log_w_hat.argmax(-1), log_w_hat.shape[-1]).to(log_w_hat.dtype)
-    u = torch.rand(log_w_hat.shape, generator=generator, dtype=log_w_hat.dtype).clamp_(1e-10, 1.0)
+    u = torch.rand(log_w_hat.shape, generator=generator, dtype=log_w_hat.dtype).clamp_(
+        1e-10, 1.0
+    )
     soft = torch.softmax(log_w_hat - torch.log(-torch.log(u)), dim=-1)
     hard = F.one_hot(soft.argmax(-1), soft.shape[-1]).to(soft.dtype)
     return hard - soft.detach() + soft
@@ -144,7 +149,14 @@ class ContinuousActor(nn.Module):
     #: does SAC update it? (BC only follows the knowledge)
     learns = True
 
-    def __init__(self, obs_dim: int, act_dim: int, knowledge_names=(), knowledge_stds=(), hidden=(256, 256, 256)):
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        knowledge_names=(),
+        knowledge_stds=(),
+        hidden=(256, 256, 256),
+    ):
         super().__init__()
         self.obs_dim, self.act_dim, self.hidden = obs_dim, act_dim, tuple(hidden)
         names = list(knowledge_names)
@@ -162,8 +174,10 @@ class ContinuousActor(nn.Module):
         k = len(self.knowledge_names)
         if knowledge is None or tuple(knowledge.shape) != (batch, k, self.act_dim):
             got = None if knowledge is None else tuple(knowledge.shape)
-            raise ValueError(f"{type(self).__name__} expects knowledge means of shape ({batch}, {k}, {self.act_dim}) "
-                             f"for {self.knowledge_names}, got {got}")
+            raise ValueError(
+                f"{type(self).__name__} expects knowledge means of shape ({batch}, {k}, {self.act_dim}) "
+                f"for {self.knowledge_names}, got {got}"
+            )
 
     def extra_config(self) -> dict:
         """Constructor arguments besides the dims and the knowledge set (for checkpoints)."""
@@ -175,7 +189,14 @@ class SACActor(ContinuousActor):
 
     uses_knowledge = False
 
-    def __init__(self, obs_dim, act_dim, knowledge_names=(), knowledge_stds=(), hidden=(256, 256, 256)):
+    def __init__(
+        self,
+        obs_dim,
+        act_dim,
+        knowledge_names=(),
+        knowledge_stds=(),
+        hidden=(256, 256, 256),
+    ):
         super().__init__(obs_dim, act_dim, knowledge_names, knowledge_stds, hidden)
         self.inner_actor = TanhGaussianActor(obs_dim, act_dim, hidden)
 
@@ -202,13 +223,24 @@ class BCActor(ContinuousActor):
 
 
 class KoGuNActor(ContinuousActor):
-    def __init__(self, obs_dim, act_dim, knowledge_names=(), knowledge_stds=(), hidden=(256, 256, 256)):
+    def __init__(
+        self,
+        obs_dim,
+        act_dim,
+        knowledge_names=(),
+        knowledge_stds=(),
+        hidden=(256, 256, 256),
+    ):
         super().__init__(obs_dim, act_dim, knowledge_names, knowledge_stds, hidden)
-        self.inner_actor = TanhGaussianActor(obs_dim + len(self.knowledge_names) * act_dim, act_dim, hidden)
+        self.inner_actor = TanhGaussianActor(
+            obs_dim + len(self.knowledge_names) * act_dim, act_dim, hidden
+        )
 
     def forward(self, obs, knowledge, greedy: bool = False):
         self.check_knowledge(knowledge, len(obs))
-        a, logp, _, _ = self.inner_actor.sample(torch.cat([obs, knowledge.flatten(1)], dim=1), greedy)
+        a, logp, _, _ = self.inner_actor.sample(
+            torch.cat([obs, knowledge.flatten(1)], dim=1), greedy
+        )
         return a, logp, {}
 
 
@@ -216,12 +248,21 @@ class A2TActor(ContinuousActor):
     #: w_in never reaches 0 exactly; this floor keeps -d_a log w_in finite
     W_MIN = 1e-6
 
-    def __init__(self, obs_dim, act_dim, knowledge_names=(), knowledge_stds=(), hidden=(256, 256, 256),
-                 attention_hidden=ATTENTION_HIDDEN):
+    def __init__(
+        self,
+        obs_dim,
+        act_dim,
+        knowledge_names=(),
+        knowledge_stds=(),
+        hidden=(256, 256, 256),
+        attention_hidden=ATTENTION_HIDDEN,
+    ):
         super().__init__(obs_dim, act_dim, knowledge_names, knowledge_stds, hidden)
         self.attention_hidden = tuple(attention_hidden)
         self.inner_actor = TanhGaussianActor(obs_dim, act_dim, hidden)
-        self.attention = mlp(obs_dim, self.attention_hidden, 1 + len(self.knowledge_names))
+        self.attention = mlp(
+            obs_dim, self.attention_hidden, 1 + len(self.knowledge_names)
+        )
 
     def forward(self, obs, knowledge, greedy: bool = False):
         self.check_knowledge(knowledge, len(obs))
@@ -233,7 +274,10 @@ class A2TActor(ContinuousActor):
         return a, logp, {"w_hat": w_hat}
 
     def extra_config(self) -> dict:
-        return {**super().extra_config(), "attention_hidden": list(self.attention_hidden)}
+        return {
+            **super().extra_config(),
+            "attention_hidden": list(self.attention_hidden),
+        }
 
 
 class KIANActor(ContinuousActor):
@@ -243,11 +287,22 @@ class KIANActor(ContinuousActor):
     a policy leaves every other key, and its weight logit ``Phi(s) . k``, unchanged.
     """
 
-    def __init__(self, obs_dim, act_dim, knowledge_names=(), knowledge_stds=(), hidden=(256, 256, 256),
-                 d_k: int = D_K, query_hidden=QUERY_HIDDEN, fusion: str = "modified"):
+    def __init__(
+        self,
+        obs_dim,
+        act_dim,
+        knowledge_names=(),
+        knowledge_stds=(),
+        hidden=(256, 256, 256),
+        d_k: int = D_K,
+        query_hidden=QUERY_HIDDEN,
+        fusion: str = "modified",
+    ):
         super().__init__(obs_dim, act_dim, knowledge_names, knowledge_stds, hidden)
         if fusion not in ("modified", "naive"):
-            raise ValueError(f"fusion must be 'modified' (eq. 8) or 'naive' (eq. 9), not {fusion!r}")
+            raise ValueError(
+                f"fusion must be 'modified' (eq. 8) or 'naive' (eq. 9), not {fusion!r}"
+            )
         if INNER in self.knowledge_names:
             raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
         self.d_k, self.fusion, self.query_hidden = d_k, fusion, tuple(query_hidden)
@@ -259,11 +314,17 @@ class KIANActor(ContinuousActor):
             self.knowledge_keys[name] = nn.Parameter(torch.randn(d_k))
 
     # --- the knowledge set can change under a trained actor (Sec. 4.1) ---
-    def add_knowledge(self, name: str, std: float = math.exp(-1.0), key: torch.Tensor | None = None) -> None:
+    def add_knowledge(
+        self, name: str, std: float = math.exp(-1.0), key: torch.Tensor | None = None
+    ) -> None:
         if name in self.knowledge_keys:
             raise ValueError(f"knowledge policy {name!r} already has a key")
-        self.knowledge_keys[name] = nn.Parameter(torch.randn(self.d_k) if key is None else key.detach().clone())
-        by_name = dict(zip(self.knowledge_names, self.knowledge_stds)) | {name: float(std)}
+        self.knowledge_keys[name] = nn.Parameter(
+            torch.randn(self.d_k) if key is None else key.detach().clone()
+        )
+        by_name = dict(zip(self.knowledge_names, self.knowledge_stds)) | {
+            name: float(std)
+        }
         self.knowledge_names = sorted(by_name)
         self.knowledge_stds = [by_name[n] for n in self.knowledge_names]
 
@@ -277,13 +338,20 @@ class KIANActor(ContinuousActor):
 
     def freeze_knowledge(self, name: str, frozen: bool = True) -> None:
         if name not in self.knowledge_keys:
-            raise ValueError(f"no knowledge policy {name!r} to freeze; keys: "
-                             f"{list(self.knowledge_keys)}")
+            raise ValueError(
+                f"no knowledge policy {name!r} to freeze; keys: "
+                f"{list(self.knowledge_keys)}"
+            )
         self.knowledge_keys[name].requires_grad_(not frozen)
 
     def keys_matrix(self) -> torch.Tensor:
         """(1 + K, d_k): the inner key first, then the knowledge keys in ``knowledge_names`` order."""
-        return torch.stack([self.knowledge_keys[INNER], *(self.knowledge_keys[n] for n in self.knowledge_names)])
+        return torch.stack(
+            [
+                self.knowledge_keys[INNER],
+                *(self.knowledge_keys[n] for n in self.knowledge_names),
+            ]
+        )
 
     def attention(self, obs):
         """Weight logits ``w = Phi(s) . k_e`` (c = 1, Algorithm 1) and ``log w_hat`` (eq. 2), (B, 1+K)."""
@@ -294,23 +362,42 @@ class KIANActor(ContinuousActor):
         self.check_knowledge(knowledge, len(obs))
         a_in, logp_in, mu, log_std = self.inner_actor.sample(obs, greedy)
         w, log_w_hat = self.attention(obs)
-        choice = gumbel_choice(log_w_hat, greedy)                      # (B, 1+K) one-hot (ST)
-        candidates = torch.cat([a_in[:, None], knowledge], dim=1)      # (B, 1+K, d_a)
+        choice = gumbel_choice(log_w_hat, greedy)  # (B, 1+K) one-hot (ST)
+        candidates = torch.cat([a_in[:, None], knowledge], dim=1)  # (B, 1+K, d_a)
         a = (choice[..., None] * candidates).sum(1)
         stds = torch.tensor(self.knowledge_stds, dtype=obs.dtype)
         if self.fusion == "modified":
-            logp = kian_log_prob(log_w_hat, logp_in, gaussian_log_prob_at_mean(stds, self.act_dim))
+            logp = kian_log_prob(
+                log_w_hat, logp_in, gaussian_log_prob_at_mean(stds, self.act_dim)
+            )
         else:
             chose_inner = choice[:, 0].detach() > 0.5
             # pi_in at the action taken; where that action is a_in itself use the exact density
             # of the sample (atanh of a value near +-1 loses precision).
-            inner_at_a = torch.where(chose_inner, logp_in, tanh_gaussian_log_prob(a, mu, log_std))
-            ext_at_a = gaussian_log_prob(a[:, None], knowledge, torch.log(stds)[None, :, None].expand_as(knowledge))
-            logp = mixture_log_prob(log_w_hat, torch.cat([inner_at_a[:, None], ext_at_a], dim=1))
-        return a, logp, {"w_hat": log_w_hat.exp(), "w": w, "choice": choice.detach().argmax(-1)}
+            inner_at_a = torch.where(
+                chose_inner, logp_in, tanh_gaussian_log_prob(a, mu, log_std)
+            )
+            ext_at_a = gaussian_log_prob(
+                a[:, None],
+                knowledge,
+                torch.log(stds)[None, :, None].expand_as(knowledge),
+            )
+            logp = mixture_log_prob(
+                log_w_hat, torch.cat([inner_at_a[:, None], ext_at_a], dim=1)
+            )
+        return (
+            a,
+            logp,
+            {"w_hat": log_w_hat.exp(), "w": w, "choice": choice.detach().argmax(-1)},
+        )
 
     def extra_config(self) -> dict:
-        return {**super().extra_config(), "d_k": self.d_k, "query_hidden": list(self.query_hidden), "fusion": self.fusion}
+        return {
+            **super().extra_config(),
+            "d_k": self.d_k,
+            "query_hidden": list(self.query_hidden),
+            "fusion": self.fusion,
+        }
 
 
 #: Fetch method name -> (actor class, fixed constructor arguments)
@@ -325,11 +412,26 @@ CONTINUOUS_METHODS = {
 }
 
 
-def make_continuous_actor(method: str, obs_dim: int, act_dim: int, knowledge_names=(), knowledge_stds=(), **kwargs):
+def make_continuous_actor(
+    method: str,
+    obs_dim: int,
+    act_dim: int,
+    knowledge_names=(),
+    knowledge_stds=(),
+    **kwargs,
+):
     """The continuous actor of ``method`` (one of :data:`CONTINUOUS_METHODS`)."""
     if method not in CONTINUOUS_METHODS:
-        raise ValueError(f"unknown Fetch method {method!r}; choose from {', '.join(CONTINUOUS_METHODS)}")
+        raise ValueError(
+            f"unknown Fetch method {method!r}; choose from {', '.join(CONTINUOUS_METHODS)}"
+        )
     cls, fixed = CONTINUOUS_METHODS[method]
     if method == "sac":
         knowledge_names, knowledge_stds = (), ()
-    return cls(obs_dim, act_dim, list(knowledge_names), list(knowledge_stds), **{**fixed, **kwargs})
+    return cls(
+        obs_dim,
+        act_dim,
+        list(knowledge_names),
+        list(knowledge_stds),
+        **{**fixed, **kwargs},
+    )

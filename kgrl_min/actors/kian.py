@@ -23,6 +23,7 @@ Cosine weights lie in [-1, 1], so with K external policies the inner weight can 
 e^2 / (e^2 + K) (0.71 for K = 3): the agent never fully ignores its knowledge. ``temperature``
 (default 1, the paper) divides the cosines before the softmax for those who want to lift that cap.
 """
+
 from __future__ import annotations
 
 import torch
@@ -54,18 +55,31 @@ def fuse_discrete(inner_probs, knowledge_probs, w_hat, beta=None):
     """
     if beta is not None:
         knowledge_probs = torch.softmax(beta.unsqueeze(-1) * knowledge_probs, dim=-1)
-    return w_hat[:, :1] * inner_probs + (w_hat[:, 1:, None] * knowledge_probs).sum(dim=1)
+    return w_hat[:, :1] * inner_probs + (w_hat[:, 1:, None] * knowledge_probs).sum(
+        dim=1
+    )
 
 
 class KIANActorCritic(ActorCritic):
-    def __init__(self, n_actions: int, knowledge_names=(), d_k: int = D_K, fusion: str = "modified", temperature: float = 1.0):
+    def __init__(
+        self,
+        n_actions: int,
+        knowledge_names=(),
+        d_k: int = D_K,
+        fusion: str = "modified",
+        temperature: float = 1.0,
+    ):
         super().__init__(n_actions, knowledge_names)
         if fusion not in ("modified", "naive"):
-            raise ValueError(f"fusion must be 'modified' (eq. 5) or 'naive' (eq. 3), not {fusion!r}")
+            raise ValueError(
+                f"fusion must be 'modified' (eq. 5) or 'naive' (eq. 3), not {fusion!r}"
+            )
         if INNER in self.knowledge_names:
             raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
         self.d_k, self.fusion, self.temperature = d_k, fusion, temperature
-        self.inner_hidden = nn.Sequential(linear(self.encoder.out_dim, HIDDEN), nn.Tanh())
+        self.inner_hidden = nn.Sequential(
+            linear(self.encoder.out_dim, HIDDEN), nn.Tanh()
+        )
         self.inner_logits = linear(HIDDEN, n_actions)
         self.query = linear(HIDDEN, d_k)
         # N(0, 1) like nn.Embedding (App. B.3), but addressed by name, not by position.
@@ -77,7 +91,9 @@ class KIANActorCritic(ActorCritic):
     def add_knowledge(self, name: str, key: torch.Tensor | None = None) -> None:
         if name in self.knowledge_keys:
             raise ValueError(f"knowledge policy {name!r} already has a key")
-        self.knowledge_keys[name] = nn.Parameter(torch.randn(self.d_k) if key is None else key.detach().clone())
+        self.knowledge_keys[name] = nn.Parameter(
+            torch.randn(self.d_k) if key is None else key.detach().clone()
+        )
         self.knowledge_names = sorted([*self.knowledge_names, name])
 
     def remove_knowledge(self, name: str) -> None:
@@ -88,30 +104,45 @@ class KIANActorCritic(ActorCritic):
 
     def freeze_knowledge(self, name: str, frozen: bool = True) -> None:
         if name not in self.knowledge_keys:
-            raise ValueError(f"no knowledge policy {name!r} to freeze; keys: "
-                             f"{list(self.knowledge_keys)}")
+            raise ValueError(
+                f"no knowledge policy {name!r} to freeze; keys: "
+                f"{list(self.knowledge_keys)}"
+            )
         self.knowledge_keys[name].requires_grad_(not frozen)
 
-    def reuse_keys(self, source: "KIANActorCritic", mapping=None, freeze: bool = True) -> None:
+    def reuse_keys(
+        self, source: "KIANActorCritic", mapping=None, freeze: bool = True
+    ) -> None:
         """Copy learned knowledge keys from a trained ``source`` (App. C, compositional and
         incremental learning): ``mapping`` is ``{name_here: name_in_source}`` (default: every
         shared name); the copied keys are frozen unless ``freeze=False``."""
-        mapping = mapping or {n: n for n in self.knowledge_names if n in source.knowledge_keys}
+        mapping = mapping or {
+            n: n for n in self.knowledge_names if n in source.knowledge_keys
+        }
         for mine, theirs in mapping.items():
             if mine not in self.knowledge_keys or theirs not in source.knowledge_keys:
-                raise ValueError(f"cannot map {theirs!r} of the source onto {mine!r} here")
+                raise ValueError(
+                    f"cannot map {theirs!r} of the source onto {mine!r} here"
+                )
             there, here = source.knowledge_keys[theirs], self.knowledge_keys[mine]
             if there.shape != here.shape:
-                raise ValueError(f"key {theirs!r} of the source has d_k = {there.shape[-1]}, "
-                                 f"key {mine!r} here d_k = {here.shape[-1]}: keys of "
-                                 "different sizes cannot be reused")
+                raise ValueError(
+                    f"key {theirs!r} of the source has d_k = {there.shape[-1]}, "
+                    f"key {mine!r} here d_k = {here.shape[-1]}: keys of "
+                    "different sizes cannot be reused"
+                )
             with torch.no_grad():
                 self.knowledge_keys[mine].copy_(source.knowledge_keys[theirs])
             self.freeze_knowledge(mine, freeze)
 
     def keys_matrix(self) -> torch.Tensor:
         """(1 + K, d_k): the inner key first, then the knowledge keys in ``knowledge_names`` order."""
-        return torch.stack([self.knowledge_keys[INNER], *(self.knowledge_keys[n] for n in self.knowledge_names)])
+        return torch.stack(
+            [
+                self.knowledge_keys[INNER],
+                *(self.knowledge_keys[n] for n in self.knowledge_names),
+            ]
+        )
 
     def attention(self, hidden: torch.Tensor):
         """Weight logits w (B, 1+K, eq. 6), weights w_hat (eq. 2) and betas (B, K, eq. 7)."""
@@ -125,8 +156,14 @@ class KIANActorCritic(ActorCritic):
         hidden = self.inner_hidden(z)
         inner_probs = torch.softmax(self.inner_logits(hidden), dim=-1)
         w, w_hat, beta = self.attention(hidden)
-        probs = fuse_discrete(inner_probs, knowledge, w_hat, beta if self.fusion == "modified" else None)
-        return probs, self.critic(z).squeeze(-1), {"w": w, "w_hat": w_hat, "inner_probs": inner_probs}
+        probs = fuse_discrete(
+            inner_probs, knowledge, w_hat, beta if self.fusion == "modified" else None
+        )
+        return (
+            probs,
+            self.critic(z).squeeze(-1),
+            {"w": w, "w_hat": w_hat, "inner_probs": inner_probs},
+        )
 
     def extra_config(self) -> dict:
         return {"d_k": self.d_k, "fusion": self.fusion, "temperature": self.temperature}

@@ -1,9 +1,22 @@
 """External knowledge: the policy interface, validation, and the paper's programs."""
-from .base import (FunctionPolicy, KnowledgeError, KnowledgePolicy, KnowledgeSet, knowledge_policy,
-                   validate_output)
+
+from .base import (
+    FunctionPolicy,
+    KnowledgeError,
+    KnowledgePolicy,
+    KnowledgeSet,
+    knowledge_policy,
+    validate_output,
+)
 from .fetch import FETCH_TASK_KNOWLEDGE, FetchProgram, fetch_knowledge
-from .sets import (TASK_KNOWLEDGE, default_knowledge_names, knowledge_argument, knowledge_for,
-                   minigrid_knowledge, resolve_knowledge)
+from .sets import (
+    TASK_KNOWLEDGE,
+    default_knowledge_names,
+    knowledge_argument,
+    knowledge_for,
+    minigrid_knowledge,
+    resolve_knowledge,
+)
 
 __all__ = [
     "FETCH_TASK_KNOWLEDGE",

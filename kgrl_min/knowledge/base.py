@@ -10,6 +10,7 @@ Anyone can write a policy: subclass :class:`KnowledgePolicy` or wrap a plain fun
 :func:`knowledge_policy`. Outputs are checked by :class:`KnowledgeSet` on every call, and a bad
 output raises :class:`KnowledgeError` naming the policy and what is wrong with it.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
@@ -70,20 +71,26 @@ def _as_array(policy: KnowledgePolicy, out, batch: int, action_dim: int) -> np.n
     """Shape and dtype checks of one policy's output (cheap; done for every policy)."""
     who = f"knowledge policy {policy.name!r}"
     if out is None:
-        raise KnowledgeError(f"{who} returned None, not a ({batch}, {action_dim}) array "
-                             "(a missing return statement?)")
+        raise KnowledgeError(
+            f"{who} returned None, not a ({batch}, {action_dim}) array "
+            "(a missing return statement?)"
+        )
     if not isinstance(out, np.ndarray):
         try:
             out = np.asarray(out)
         except Exception as exc:  # noqa: BLE001 - re-raised with the culprit's name
-            raise KnowledgeError(f"{who} returned {type(out).__name__}, not an array") from exc
+            raise KnowledgeError(
+                f"{who} returned {type(out).__name__}, not an array"
+            ) from exc
     if out.shape != (batch, action_dim):
         raise KnowledgeError(
             f"{who} returned shape {tuple(out.shape)}, expected ({batch}, {action_dim}) "
             f"(batch of {batch} observations, {action_dim} actions)"
         )
     kind = out.dtype.kind
-    if kind not in "biuf" or kind == "b":  # bool, complex, text, objects, dates: not numbers
+    if (
+        kind not in "biuf" or kind == "b"
+    ):  # bool, complex, text, objects, dates: not numbers
         raise KnowledgeError(f"{who} returned dtype {out.dtype}, expected real numbers")
     return out
 
@@ -95,8 +102,9 @@ def _call(policy: KnowledgePolicy, obs: np.ndarray):
     except KnowledgeError:
         raise
     except Exception as exc:  # noqa: BLE001 - a bug in a knowledge program: name the program
-        raise KnowledgeError(f"knowledge policy {policy.name!r} raised "
-                             f"{type(exc).__name__}: {exc}") from exc
+        raise KnowledgeError(
+            f"knowledge policy {policy.name!r} raised {type(exc).__name__}: {exc}"
+        ) from exc
 
 
 def _value_problems(out: np.ndarray, kind: str, action_dim: int):
@@ -114,7 +122,9 @@ def _raise_for(policy: KnowledgePolicy, out: np.ndarray, action_dim: int) -> Non
     nonfinite, negative, off = _value_problems(out, policy.kind, action_dim)
     if nonfinite.any():
         row = int(np.argmax(nonfinite))
-        raise KnowledgeError(f"{who} returned NaN or inf (first in row {row}: {out[row].tolist()})")
+        raise KnowledgeError(
+            f"{who} returned NaN or inf (first in row {row}: {out[row].tolist()})"
+        )
     if negative is not None and negative.any():
         row = int(np.argmax(negative))
         raise KnowledgeError(
@@ -129,14 +139,18 @@ def _raise_for(policy: KnowledgePolicy, out: np.ndarray, action_dim: int) -> Non
         )
 
 
-def validate_output(policy: KnowledgePolicy, out, batch: int, action_dim: int) -> np.ndarray:
+def validate_output(
+    policy: KnowledgePolicy, out, batch: int, action_dim: int
+) -> np.ndarray:
     """Check one policy's output for a batch; return it as float32 ``(batch, action_dim)``.
 
     Discrete policies must return rows of the simplex; gaussian ones finite means.
     """
     if policy.kind not in ("discrete", "gaussian"):
-        raise KnowledgeError(f"knowledge policy {policy.name!r} has unknown kind "
-                             f"{policy.kind!r} (use 'discrete' or 'gaussian')")
+        raise KnowledgeError(
+            f"knowledge policy {policy.name!r} has unknown kind "
+            f"{policy.kind!r} (use 'discrete' or 'gaussian')"
+        )
     out = _as_array(policy, out, batch, action_dim).astype(np.float32, copy=False)
     _raise_for(policy, out, action_dim)
     return out
@@ -153,11 +167,15 @@ class KnowledgeSet:
         policies = list(policies)
         for p in policies:
             if not isinstance(p, KnowledgePolicy):
-                raise KnowledgeError(f"a knowledge set holds KnowledgePolicy objects, not "
-                                     f"{type(p).__name__} ({p!r:.60})")
+                raise KnowledgeError(
+                    f"a knowledge set holds KnowledgePolicy objects, not "
+                    f"{type(p).__name__} ({p!r:.60})"
+                )
             if not isinstance(getattr(p, "name", None), str) or not p.name:
-                raise KnowledgeError(f"knowledge policy of type {type(p).__name__} has no name "
-                                     f"(got {getattr(p, 'name', None)!r:.60})")
+                raise KnowledgeError(
+                    f"knowledge policy of type {type(p).__name__} has no name "
+                    f"(got {getattr(p, 'name', None)!r:.60})"
+                )
         names = [p.name for p in policies]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -165,7 +183,9 @@ class KnowledgeSet:
         kinds = {p.kind for p in policies}
         unknown = kinds - {"discrete", "gaussian"}
         if unknown:
-            raise KnowledgeError(f"unknown policy kind(s) {sorted(unknown)} (use 'discrete' or 'gaussian')")
+            raise KnowledgeError(
+                f"unknown policy kind(s) {sorted(unknown)} (use 'discrete' or 'gaussian')"
+            )
         if len(kinds) > 1:
             raise KnowledgeError(f"knowledge set mixes policy kinds {sorted(kinds)}")
         self._by_name = {p.name: p for p in sorted(policies, key=lambda p: p.name)}
@@ -191,7 +211,9 @@ class KnowledgeSet:
         try:
             return self._by_name[name]
         except KeyError:
-            raise KnowledgeError(f"no knowledge policy named {name!r} in {self.names}") from None
+            raise KnowledgeError(
+                f"no knowledge policy named {name!r} in {self.names}"
+            ) from None
 
     def __repr__(self) -> str:
         return f"KnowledgeSet({self.names})"
@@ -214,7 +236,11 @@ class KnowledgeSet:
         out = out.astype(np.float32, copy=False)
         # the value checks run once over the stacked (K, B, A) array; only when something is
         # wrong do we go policy by policy to name the culprit
-        if any(m.any() for m in _value_problems(out, self.kind, action_dim) if m is not None):
+        if any(
+            m.any()
+            for m in _value_problems(out, self.kind, action_dim)
+            if m is not None
+        ):
             for p, o in zip(self, out):
                 _raise_for(p, o, action_dim)
         return out

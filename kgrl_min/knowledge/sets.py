@@ -3,6 +3,7 @@ names a knowledge set: built-in program names and import paths of the user's own
 
 The reference code's choice per task family, with the paper's program names.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -16,9 +17,17 @@ TASK_KNOWLEDGE = {
     "MiniGrid-DoorKey": ("pick_up_the_key", "open_the_door", "go_to_the_goal"),
     "MiniGrid-Dynamic-Obstacles": ("go_to_the_goal", "do_not_hit_balls"),
     "MiniGrid-LavaCrossing": ("go_to_the_goal", "do_not_hit_walls", "do_not_hit_lava"),
-    "MiniGrid-KeyCorridor": ("open_the_unlocked_door", "open_the_locked_door",
-                             "pick_up_the_key", "pick_up_the_ball"),
-    "MiniGrid-MultiRoom": ("open_the_unlocked_door", "go_to_the_goal", "do_not_hit_walls"),
+    "MiniGrid-KeyCorridor": (
+        "open_the_unlocked_door",
+        "open_the_locked_door",
+        "pick_up_the_key",
+        "pick_up_the_ball",
+    ),
+    "MiniGrid-MultiRoom": (
+        "open_the_unlocked_door",
+        "go_to_the_goal",
+        "do_not_hit_walls",
+    ),
 }
 
 
@@ -26,8 +35,9 @@ def default_knowledge_names(env_id: str) -> tuple[str, ...]:
     """The paper's knowledge-program names for ``env_id`` (longest matching family prefix)."""
     fams = [f for f in TASK_KNOWLEDGE if env_id.startswith(f)]
     if not fams:
-        raise KnowledgeError(f"no default knowledge set for {env_id!r}; "
-                             "pass --knowledge NAME,NAME,...")
+        raise KnowledgeError(
+            f"no default knowledge set for {env_id!r}; pass --knowledge NAME,NAME,..."
+        )
     return TASK_KNOWLEDGE[max(fams, key=len)]
 
 
@@ -44,12 +54,16 @@ def minigrid_knowledge(names, n_actions: int = N_MINIGRID_ACTIONS) -> KnowledgeS
     actions."""
     unknown = [n for n in names if n not in PROGRAMS]
     if unknown:
-        raise KnowledgeError(f"unknown knowledge program(s) {unknown}; known: {sorted(PROGRAMS)}"
-                             "; your own: --knowledge package.module:NAME")
+        raise KnowledgeError(
+            f"unknown knowledge program(s) {unknown}; known: {sorted(PROGRAMS)}"
+            "; your own: --knowledge package.module:NAME"
+        )
     return KnowledgeSet(for_actions(PROGRAMS[n], n_actions) for n in names)
 
 
-def knowledge_for(env_id: str, names=None, n_actions: int = N_MINIGRID_ACTIONS) -> KnowledgeSet:
+def knowledge_for(
+    env_id: str, names=None, n_actions: int = N_MINIGRID_ACTIONS
+) -> KnowledgeSet:
     """The knowledge set of a task: ``names`` if given, else the paper's default for ``env_id``.
 
     Fetch ids get the Gaussian programs of :mod:`.fetch` (``n_actions`` is then always 4)."""
@@ -72,16 +86,22 @@ def import_object(spec: str):
     """The object named by ``package.module:NAME`` (``NAME`` may be dotted)."""
     module, sep, attr = spec.partition(":")
     if not sep or not module or not attr or ":" in attr:
-        raise KnowledgeError(f"--knowledge item {spec!r} is not an import path of the form "
-                             "package.module:NAME")
+        raise KnowledgeError(
+            f"--knowledge item {spec!r} is not an import path of the form "
+            "package.module:NAME"
+        )
     try:
         obj = importlib.import_module(module)
     except ModuleNotFoundError as exc:
-        raise KnowledgeError(f"cannot import {module!r} for --knowledge {spec} ({exc}); is "
-                             "its folder the current directory or on PYTHONPATH?") from None
+        raise KnowledgeError(
+            f"cannot import {module!r} for --knowledge {spec} ({exc}); is "
+            "its folder the current directory or on PYTHONPATH?"
+        ) from None
     except Exception as exc:  # noqa: BLE001 - the user's module failed: say which and how
-        raise KnowledgeError(f"importing {module!r} for --knowledge {spec} failed: "
-                             f"{type(exc).__name__}: {exc}") from None
+        raise KnowledgeError(
+            f"importing {module!r} for --knowledge {spec} failed: "
+            f"{type(exc).__name__}: {exc}"
+        ) from None
     for part in attr.split("."):
         if not hasattr(obj, part):
             raise KnowledgeError(f"{module!r} has no {attr!r} (--knowledge {spec})")
@@ -99,8 +119,10 @@ def policies_from(obj, spec: str) -> list[KnowledgePolicy]:
         bad = [type(p).__name__ for p in items if not isinstance(p, KnowledgePolicy)]
         if bad or not items:
             what = f"holds {bad[0]}" if bad else "is empty"
-            raise KnowledgeError(f"--knowledge {spec} {what}; it must name knowledge policies "
-                                 "(@knowledge_policy functions or KnowledgePolicy objects)")
+            raise KnowledgeError(
+                f"--knowledge {spec} {what}; it must name knowledge policies "
+                "(@knowledge_policy functions or KnowledgePolicy objects)"
+            )
         return items
     if callable(obj):
         try:
@@ -109,13 +131,18 @@ def policies_from(obj, spec: str) -> list[KnowledgePolicy]:
             raise KnowledgeError(
                 f"--knowledge {spec} is a callable but not a knowledge policy, and calling it "
                 f"as a factory with no arguments failed ({type(exc).__name__}: {exc}); a "
-                "program needs the @knowledge_policy decorator") from None
+                "program needs the @knowledge_policy decorator"
+            ) from None
         if isinstance(made, (KnowledgePolicy, KnowledgeSet, list, tuple)):
             return policies_from(made, f"{spec} (its result)")
-        raise KnowledgeError(f"--knowledge {spec}: the factory returned "
-                             f"{type(made).__name__}, not knowledge policies")
-    raise KnowledgeError(f"--knowledge {spec} is a {type(obj).__name__}, not a knowledge "
-                         "policy, a list of them or a factory")
+        raise KnowledgeError(
+            f"--knowledge {spec}: the factory returned "
+            f"{type(made).__name__}, not knowledge policies"
+        )
+    raise KnowledgeError(
+        f"--knowledge {spec} is a {type(obj).__name__}, not a knowledge "
+        "policy, a list of them or a factory"
+    )
 
 
 def resolve_knowledge(env_id: str, items=None, n_actions: int = N_MINIGRID_ACTIONS):
@@ -137,16 +164,21 @@ def resolve_knowledge(env_id: str, items=None, n_actions: int = N_MINIGRID_ACTIO
         for p in policies_from(import_object(spec), spec):
             want = "gaussian" if fetch else "discrete"
             if getattr(p, "kind", None) != want:
-                raise KnowledgeError(f"knowledge policy {getattr(p, 'name', '?')!r} "
-                                     f"({spec}) is {getattr(p, 'kind', None)!r}; "
-                                     f"{env_id} needs {want} policies")
+                raise KnowledgeError(
+                    f"knowledge policy {getattr(p, 'name', '?')!r} "
+                    f"({spec}) is {getattr(p, 'kind', None)!r}; "
+                    f"{env_id} needs {want} policies"
+                )
             name = getattr(p, "name", None)
             if not isinstance(name, str) or not name:
-                raise KnowledgeError(f"a knowledge policy from {spec} has no name "
-                                     f"(got {name!r})")
+                raise KnowledgeError(
+                    f"a knowledge policy from {spec} has no name (got {name!r})"
+                )
             if name in sources:
-                raise KnowledgeError(f"knowledge policy name {name!r} ({spec}) is taken by "
-                                     f"{sources[name] or 'a built-in program'}")
+                raise KnowledgeError(
+                    f"knowledge policy name {name!r} ({spec}) is taken by "
+                    f"{sources[name] or 'a built-in program'}"
+                )
             sources[name] = spec
             policies.append(p if fetch else for_actions(p, n_actions))
     return KnowledgeSet(policies), sources
