@@ -158,7 +158,7 @@ SAC_ARGS = [
     "--seed",
     "2",
     "--frames",
-    "300",
+    "200",
     "--sac-hidden",
     "16,16",
     "--sac-batch-size",
@@ -174,11 +174,12 @@ SAC_ARGS = [
 
 
 def test_sac_killed_twice_ends_as_if_never_stopped(tmp_path):
-    # 6 episodes of 50 steps, gradient steps from step 60: killed at the 70th gradient step
-    # (in the 3rd episode), then in the 2nd resumed episode's steps
-    _, cut = chain(tmp_path, SAC_ARGS, ["update:70", "step:60"])
+    # 4 episodes of 50 steps, gradient steps from step 60: killed at the 40th gradient step
+    # (step 99, in the 2nd episode; resumed from step 50), then at the 60th step of the
+    # resumed run (step 110, in the 3rd episode; resumed from step 100)
+    _, cut = chain(tmp_path, SAC_ARGS, ["update:40", "step:60"])
     cfg = json.loads((cut / "config.json").read_text())
-    assert cfg["complete"] is True and cfg["frames_done"] == 300
+    assert cfg["complete"] is True and cfg["frames_done"] == 200
 
 
 def test_resume_of_a_complete_run_does_nothing(tmp_path, capsys):
