@@ -36,7 +36,13 @@ import torch
 from minigrid.core.constants import OBJECT_TO_IDX
 
 from kgrl_min.envs import make_env
-from kgrl_min.knowledge import KnowledgeError, KnowledgePolicy, KnowledgeSet, knowledge_for, knowledge_policy
+from kgrl_min.knowledge import (
+    KnowledgeError,
+    KnowledgePolicy,
+    KnowledgeSet,
+    knowledge_for,
+    knowledge_policy,
+)
 from kgrl_min.plotting import book_style, show, width
 from kgrl_min.ppo import train
 
@@ -65,7 +71,8 @@ INTERESTING = [OBJECT_TO_IDX[o] for o in ("key", "door", "goal")]
 
 @knowledge_policy(name="look_around")
 def look_around(obs: np.ndarray) -> np.ndarray:
-    """Turn left when no key, door or goal is in view; no opinion (uniform) otherwise."""
+    """Turn left when no key, door or goal is in view; no opinion (uniform)
+    otherwise."""
     seen = np.isin(obs[..., 0], INTERESTING).any(axis=(1, 2))  # (B,)
     out = np.full((len(obs), 7), 1 / 7, np.float32)
     out[~seen] = 0.0
@@ -87,6 +94,7 @@ assert look_around(blank)[0, LEFT] == 1.0 and np.allclose(look_around(blank)[1],
 # every policy on every call and raises `KnowledgeError` naming the policy and what is wrong, so a
 # bad rule fails loudly at the first step instead of quietly skewing the fused distribution. Here
 # are four typical mistakes.
+
 
 # %%
 @knowledge_policy(name="multi_hot")
@@ -111,7 +119,9 @@ def negative(obs):  # "discourage forward" by a negative probability
 
 @knowledge_policy(name="nan_when_empty")
 def nan_when_empty(obs):  # 0/0 when nothing is suggested
-    flags = (obs[..., 0] == OBJECT_TO_IDX["key"]).any(axis=(1, 2)).astype(np.float32)[:, None] * np.ones(7, np.float32)
+    flags = (obs[..., 0] == OBJECT_TO_IDX["key"]).any(axis=(1, 2)).astype(np.float32)[
+        :, None
+    ] * np.ones(7, np.float32)
     with np.errstate(invalid="ignore"):
         return flags / flags.sum(1, keepdims=True)
 
@@ -124,14 +134,18 @@ for bad in (multi_hot, one_at_a_time, negative, nan_when_empty):
         caught[bad.name] = str(err)
         print(f"{bad.name:15} -> KnowledgeError: {err}\n")
 assert set(caught) == {"multi_hot", "one_at_a_time", "negative", "nan_when_empty"}
-assert all(name in msg for name, msg in caught.items())  # every message names the culprit
+# every message names the culprit
+assert all(name in msg for name, msg in caught.items())
 
 # %% [markdown]
 # A knowledge set also refuses two policies with the same name (keys are stored by name) and
 # mixing discrete with Gaussian policies.
 
 # %%
-for bad_set in ([look_around, look_around], [look_around, knowledge_policy("g", kind="gaussian")(lambda o: o)]):
+for bad_set in (
+    [look_around, look_around],
+    [look_around, knowledge_policy("g", kind="gaussian")(lambda o: o)],
+):
     try:
         KnowledgeSet(bad_set)
         raise AssertionError("should have been refused")
@@ -158,37 +172,58 @@ runs = {}
 for label, kset in (("DoorKey set", base), ("DoorKey set + look_around", plus)):
     for seed in SEEDS:
         t = time.perf_counter()
-        actor, hist, _ = train(ENV, "kian", FRAMES, seed=seed, knowledge=kset, progress=False)
+        actor, hist, _ = train(
+            ENV, "kian", FRAMES, seed=seed, knowledge=kset, progress=False
+        )
         runs[(label, seed)] = (actor, hist)
-        print(f"{label:26} seed {seed}: {hist[-1]['frames']} frames in {time.perf_counter() - t:.0f} s, "
-              f"last running mean return {hist[-1]['return_mean']:.3f}")
+        print(
+            f"{label:26} seed {seed}: {hist[-1]['frames']} frames in "
+            f"{time.perf_counter() - t:.0f} s, "
+            f"last running mean return {hist[-1]['return_mean']:.3f}"
+        )
 
 # %%
 fig, axes = plt.subplots(2, 1, figsize=(width(), 6.4), sharex=True)
 for (label, seed), (_, hist) in runs.items():
     f = [r["frames"] for r in hist]
-    axes[0].plot(f, [r["return_mean"] for r in hist], label=f"{label}, seed {seed}", marker="." if len(f) < 10 else None)
+    axes[0].plot(
+        f,
+        [r["return_mean"] for r in hist],
+        label=f"{label}, seed {seed}",
+        marker="." if len(f) < 10 else None,
+    )
 for seed in SEEDS:
     hist = runs[("DoorKey set + look_around", seed)][1]
     f = [r["frames"] for r in hist]
     for name in ["inner", *plus.names]:
-        axes[1].plot(f, [r[f"w_{name}"] for r in hist], label=name if seed == SEEDS[0] else None,
-                     lw=2.5 if name == "look_around" else 1, marker="." if len(f) < 10 else None)
+        axes[1].plot(
+            f,
+            [r[f"w_{name}"] for r in hist],
+            label=name if seed == SEEDS[0] else None,
+            lw=2.5 if name == "look_around" else 1,
+            marker="." if len(f) < 10 else None,
+        )
 axes[0].set_ylabel("running mean return")
 axes[1].set_ylabel("mean weight in the rollout")
 axes[1].set_title("KIAN with the new rule")
 axes[1].set_xlabel("frames")
 for ax in axes:
     ax.legend()
-show(fig, f"KIAN on {ENV} with and without `look_around`, {FRAMES:,} frames, seed(s) "
-     f"{SEEDS} ({BUDGET} budget): running mean return (top) and the mean weight of "
-     "every policy in each rollout of the run with the new rule (bottom).")
+show(
+    fig,
+    f"KIAN on {ENV} with and without `look_around`, {FRAMES:,} frames, seed(s) "
+    f"{SEEDS} ({BUDGET} budget): running mean return (top) and the mean weight of "
+    "every policy in each rollout of the run with the new rule (bottom).",
+)
 
 hist = runs[("DoorKey set + look_around", SEEDS[0])][1]
 assert "w_look_around" in hist[-1]
 assert abs(sum(hist[-1][f"w_{n}"] for n in ["inner", *plus.names]) - 1) < 1e-4
-print("new rule's mean weight: first update {:.3f}, last update {:.3f}".format(
-    hist[0]["w_look_around"], hist[-1]["w_look_around"]))
+print(
+    "new rule's mean weight: first update {:.3f}, last update {:.3f}".format(
+        hist[0]["w_look_around"], hist[-1]["w_look_around"]
+    )
+)
 
 # %% [markdown]
 # The curves answer the question the weights were built for: *does the agent find the rule
@@ -200,23 +235,32 @@ from IPython.display import Markdown, display
 from kgrl_min.claims import finite_mean
 
 w_first, w_last = hist[0]["w_look_around"], hist[-1]["w_look_around"]
-end = {label: finite_mean(r["return_mean"] for r in runs[(label, SEEDS[0])][1][-3:])
-       for label in ("DoorKey set", "DoorKey set + look_around")}
+end = {
+    label: finite_mean(r["return_mean"] for r in runs[(label, SEEDS[0])][1][-3:])
+    for label in ("DoorKey set", "DoorKey set + look_around")
+}
 fair = 1 / (1 + len(plus))
-display(Markdown(
-    f"Seed {SEEDS[0]}, {FRAMES:,} frames: `look_around`'s mean weight went from "
-    f"{w_first:.2f} in the first update to {w_last:.2f} in the last (an equal share would "
-    f"be {fair:.2f}); the running mean return over the last three updates was "
-    f"{end['DoorKey set']:.2f} without the rule and "
-    f"{end['DoorKey set + look_around']:.2f} with it. "
-    + ("The agent gave the rule less weight as it trained: turning left when nothing is "
-       "in view is something the inner policy learns quickly by itself. "
-       if w_last < w_first else
-       "The agent gave the rule more weight as it trained. ")
-    + "A rule that earns weight is one that says something the agent cannot easily "
-    "learn; exercise 1 tries another."
-))
-#
+display(
+    Markdown(
+        f"Seed {SEEDS[0]}, {FRAMES:,} frames: `look_around`'s mean weight went from "
+        f"{w_first:.2f} in the first update to {w_last:.2f} in the last (an equal "
+        "share would "
+        f"be {fair:.2f}); the running mean return over the last three updates was "
+        f"{end['DoorKey set']:.2f} without the rule and "
+        f"{end['DoorKey set + look_around']:.2f} with it. "
+        + (
+            "The agent gave the rule less weight as it trained: turning left when "
+            "nothing is "
+            "in view is something the inner policy learns quickly by itself. "
+            if w_last < w_first
+            else "The agent gave the rule more weight as it trained. "
+        )
+        + "A rule that earns weight is one that says something the agent cannot easily "
+        "learn; exercise 1 tries another."
+    )
+)
+
+# %% [markdown]
 # ## Plugging it into a trained agent
 #
 # The *incremental* property (Def. 3.5): the knowledge set changes while the agent learns. Take the
@@ -228,46 +272,211 @@ display(Markdown(
 trained, hist_before = runs[("DoorKey set", SEEDS[0])]
 grown = copy.deepcopy(trained)
 grown.add_knowledge("look_around")
-same = all(torch.equal(grown.state_dict()[k], v) for k, v in trained.state_dict().items())
-assert same and set(grown.state_dict()) - set(trained.state_dict()) == {"knowledge_keys.look_around"}
+same = all(
+    torch.equal(grown.state_dict()[k], v) for k, v in trained.state_dict().items()
+)
+assert same and set(grown.state_dict()) - set(trained.state_dict()) == {
+    "knowledge_keys.look_around"
+}
 print("after add_knowledge: every old parameter identical; one new key")
 
-_, hist_after, _ = train(ENV, "kian", FRAMES, seed=SEEDS[0] + 100, knowledge=plus, actor=grown, progress=False)
+_, hist_after, _ = train(
+    ENV,
+    "kian",
+    FRAMES,
+    seed=SEEDS[0] + 100,
+    knowledge=plus,
+    actor=grown,
+    progress=False,
+)
 offset = hist_before[-1]["frames"]
 fig, axes = plt.subplots(2, 1, figsize=(width(), 6.4), sharex=True)
 f_all = [r["frames"] for r in hist_before] + [offset + r["frames"] for r in hist_after]
-axes[0].plot(f_all, [r["return_mean"] for r in hist_before + hist_after], color="tab:red")
+axes[0].plot(
+    f_all, [r["return_mean"] for r in hist_before + hist_after], color="tab:red"
+)
 for name in ["inner", *plus.names]:
-    f = ([r["frames"] for r in hist_before] if name != "look_around" else []) + [offset + r["frames"] for r in hist_after]
-    w = ([r[f"w_{name}"] for r in hist_before] if name != "look_around" else []) + [r[f"w_{name}"] for r in hist_after]
-    axes[1].plot(f, w, label=name, lw=2.5 if name == "look_around" else 1, marker="." if len(f) < 10 else None)
+    f = ([r["frames"] for r in hist_before] if name != "look_around" else []) + [
+        offset + r["frames"] for r in hist_after
+    ]
+    w = ([r[f"w_{name}"] for r in hist_before] if name != "look_around" else []) + [
+        r[f"w_{name}"] for r in hist_after
+    ]
+    axes[1].plot(
+        f,
+        w,
+        label=name,
+        lw=2.5 if name == "look_around" else 1,
+        marker="." if len(f) < 10 else None,
+    )
 for ax in axes:
     ax.axvline(offset, color="k", ls="--", lw=1)
 axes[1].set_xlabel("frames (dashed: look_around added)")
 axes[0].set_ylabel("running mean return")
 axes[1].set_ylabel("mean weight in the rollout")
 axes[1].legend()
-show(fig, f"The agent trained without `look_around` ({FRAMES:,} frames), then with the "
-     f"rule added as one new key for {FRAMES:,} more ({BUDGET} budget): running mean "
-     "return (top) and weights (bottom).")
-print("look_around's mean weight after it was added: first update {:.3f}, last update {:.3f}".format(
-    hist_after[0]["w_look_around"], hist_after[-1]["w_look_around"]))
+show(
+    fig,
+    f"The agent trained without `look_around` ({FRAMES:,} frames), then with the "
+    f"rule added as one new key for {FRAMES:,} more ({BUDGET} budget): running mean "
+    "return (top) and weights (bottom).",
+)
+print(
+    "look_around's mean weight after it was added: "
+    "first update {:.3f}, last update {:.3f}".format(
+        hist_after[0]["w_look_around"], hist_after[-1]["w_look_around"]
+    )
+)
 assert all(0 < r["w_look_around"] < 1 for r in hist_after)
 
 # %%
 before = finite_mean(r["return_mean"] for r in hist_before[-3:])
 after = finite_mean(r["return_mean"] for r in hist_after[-3:])
-display(Markdown(
-    f"Across the change, the running mean return went from {before:.2f} (last three "
-    f"updates before) to {after:.2f} (last three after), and the new key found its "
-    f"place: `look_around` started at {hist_after[0]['w_look_around']:.2f} of the weight "
-    f"and ended at {hist_after[-1]['w_look_around']:.2f} after {FRAMES:,} more frames, "
-    f"against {w_last:.2f} when it was present from the start. Nothing had to be "
-    "retrained from scratch to find that out."
-))
+display(
+    Markdown(
+        "Across the change, the running mean return went from "
+        f"{before:.2f} (last three "
+        f"updates before) to {after:.2f} (last three after), and the new key found its "
+        "place: `look_around` started at "
+        f"{hist_after[0]['w_look_around']:.2f} of the weight and ended at "
+        f"{hist_after[-1]['w_look_around']:.2f} after {FRAMES:,} more frames, "
+        f"against {w_last:.2f} when it was present from the start. Nothing had to be "
+        "retrained from scratch to find that out."
+    )
+)
 
 # %% [markdown]
+# ## From the shell: your program on the command line
 #
+# Everything above ran inside this notebook. The command-line tools take your programs
+# too: put the program in a module of its own and name it by its import path,
+# `package.module:NAME`, beside the built-in names. `NAME` may be one program, a list of
+# them, or a factory (called with no arguments) returning either. Here the module is
+# written to a scratch folder, and that folder is put on `PYTHONPATH` for the commands.
+
+# %%
+import json
+import os
+import shlex
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import kgrl_min
+
+ROOT = Path(kgrl_min.__file__).resolve().parents[1]
+WORK = ROOT / "build" / "ch08_cli"
+WORK.mkdir(parents=True, exist_ok=True)
+(WORK / "my_rules.py").write_text('''"""My knowledge programs for kgrl_min."""
+import numpy as np
+from minigrid.core.constants import OBJECT_TO_IDX
+
+from kgrl_min.knowledge import knowledge_policy
+
+LEFT = 0
+INTERESTING = [OBJECT_TO_IDX[o] for o in ("key", "door", "goal")]
+
+
+@knowledge_policy(name="look_around")
+def look_around(obs):
+    """Turn left when no key, door or goal is in view; else no opinion (uniform)."""
+    seen = np.isin(obs[..., 0], INTERESTING).any(axis=(1, 2))
+    out = np.full((len(obs), 7), 1 / 7, np.float32)
+    out[~seen] = 0.0
+    out[~seen, LEFT] = 1.0
+    return out
+''')
+SHELL_ENV = {
+    **os.environ,
+    "PYTHONPATH": os.pathsep.join(
+        [str(WORK), str(ROOT), os.environ.get("PYTHONPATH", "")]
+    ),
+}
+
+
+def shell(module, *args):
+    """Run ``python -m module args`` as from a shell; print the command, wrapped."""
+    cmd = [sys.executable, "-m", module, *map(str, args)]
+    words, lines = ["$ python -m", module], []
+    for a in args:  # "--flag value" stays on one line
+        if str(a).startswith("--") or not words:
+            words.append(shlex.quote(str(a)))
+        else:
+            words[-1] += " " + shlex.quote(str(a))
+    for w in words:
+        if lines and len(lines[-1]) + 1 + len(w) <= 86:
+            lines[-1] += " " + w
+        else:
+            lines.append(w if not lines else "    " + w)
+    print(" \\\n".join(lines))
+    r = subprocess.run(cmd, capture_output=True, text=True, env=SHELL_ENV, cwd=WORK)
+    for line in r.stderr.strip().splitlines():
+        if "error" in line:
+            print(textwrap.fill(line, 88, subsequent_indent="    "))
+    return r
+
+
+KNOWLEDGE = ",".join([*base.names, "my_rules:look_around"])
+RUN = WORK / "kian_look_around"  # the commands run in WORK: they say kian_look_around
+CLI_FRAMES = {"smoke": 2048, "tutorial": 8192, "paper": 30_720}[BUDGET]
+r = shell(
+    "kgrl_min.train",
+    "--env",
+    ENV,
+    "--method",
+    "kian",
+    "--frames",
+    CLI_FRAMES,
+    "--seed",
+    0,
+    "--out",
+    RUN.name,
+    "--knowledge",
+    KNOWLEDGE,
+    "--no-progress",
+    "--overwrite",
+)
+assert r.returncode == 0, r.stderr
+trained = json.loads(r.stdout.strip().splitlines()[-1])
+config = json.loads((RUN / "config.json").read_text())
+print("frames:", trained["frames"])
+for name, source in config["knowledge_sources"].items():
+    print(f"  {name:16} from {source or 'kgrl_min (built in)'}")
+assert config["knowledge_sources"]["look_around"] == "my_rules:look_around"
+assert config["complete"] and not (RUN / "resume.safetensors").exists()
+
+# %% [markdown]
+# The run folder records each policy's name and import path, but a checkpoint never
+# makes `kgrl_min` import code: someone else's run folder could name any module. So
+# evaluate asks for the knowledge again (and tells you the exact flag), then checks that
+# it names the same policies as the checkpoint. `--resume` of such a run follows the
+# same rule.
+
+# %%
+TEST_ENV = "MiniGrid-DoorKey-6x6-v0"
+r = shell("kgrl_min.evaluate", RUN.name, "--env", TEST_ENV, "--episodes", 20)
+assert r.returncode == 2 and "--knowledge" in r.stderr
+assert "my_rules:look_around" in r.stderr  # the message names the exact flag to pass
+r = shell(
+    "kgrl_min.evaluate",
+    RUN.name,
+    "--env",
+    TEST_ENV,
+    "--episodes",
+    20,
+    "--knowledge",
+    KNOWLEDGE,
+)
+assert r.returncode == 0, r.stderr
+result = json.loads(r.stdout.strip().splitlines()[-1])
+print(
+    f"zero-shot on {result['env']}: success {result['success_rate']:.2f} "
+    f"({result['episodes']} episodes, budget {BUDGET!r})"
+)
+assert result["knowledge"] == sorted(KNOWLEDGE.replace("my_rules:", "").split(","))
+
+# %% [markdown]
 # ## Summary
 #
 # * A knowledge policy is any function from a batch of views to a batch of distributions; the
@@ -276,6 +485,9 @@ display(Markdown(
 #   do not sum to one, NaNs, duplicate names and mixed kinds are all refused.
 # * A new rule joins KIAN as one new key, from the start or under an agent that has already
 #   trained; its weight in the logs shows whether the agent finds it useful.
+# * From the shell, `--knowledge package.module:NAME` adds your programs to
+#   `kgrl_min.train` and `kgrl_min.evaluate`; a run folder records the import paths but
+#   never triggers an import, so evaluating (or resuming) such a run names them again.
 #
 # ## Exercises
 #

@@ -4,6 +4,7 @@ MiniGrid renders a 7x7 egocentric view; :class:`minigrid.wrappers.ImgObsWrapper`
 that image, a ``(7, 7, 3)`` uint8 array of (object, colour, state) codes. Gymnasium's vector
 envs batch ``n_envs`` copies so that actors and knowledge programs always see ``(B, 7, 7, 3)``.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -76,14 +77,18 @@ def check_env_id(env_id: str) -> None:
 
     close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.6)
     hint = f"; did you mean {', '.join(close)}?" if close else ""
-    raise UnknownEnvError(f"unknown env id {env_id!r}{hint} (paper ids: kgrl_min.envs.MINIGRID_IDS)")
+    raise UnknownEnvError(
+        f"unknown env id {env_id!r}{hint} (paper ids: kgrl_min.envs.MINIGRID_IDS)"
+    )
 
 
 def make_env(env_id: str, seed: int | None = None, **kwargs) -> gym.Env:
     """One MiniGrid env returning the 7x7x3 view; reset once with ``seed`` when given."""
     check_env_id(env_id)
     if not is_minigrid(env_id):
-        raise UnknownEnvError(f"{env_id!r} is not a MiniGrid id; Fetch envs are built by kgrl_min.fetch_envs")
+        raise UnknownEnvError(
+            f"{env_id!r} is not a MiniGrid id; Fetch envs are built by kgrl_min.fetch_envs"
+        )
     env = ImgObsWrapper(gym.make(env_id, **kwargs))
     if seed is not None:
         env.reset(seed=seed)
@@ -96,7 +101,56 @@ def make_env_fn(env_id: str):
     return lambda: ImgObsWrapper(gym.make(env_id))
 
 
-def make_vec_env(env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = False) -> gym.vector.VectorEnv:
+class EpisodeRecorder(gym.Wrapper):
+    """Remembers how the current episode began and every action taken in it since.
+
+    A MiniGrid env has no state file, but it is deterministic given its random generator: its
+    state now is that of "reset from this generator state (or this seed), then these actions".
+    :meth:`snapshot` returns that as JSON and :meth:`restore` rebuilds it in a fresh env (in a
+    new process: ``--resume``). Costs one list append per step; the list is cleared at each
+    reset, so it never holds more than one episode.
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.start: dict | None = None
+        self.actions: list[int] = []
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self.start = {"seed": int(seed)}
+        else:  # the generator's state *before* reset draws the new layout from it
+            self.start = {"rng": self.unwrapped.np_random.bit_generator.state}
+        self.actions = []
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        self.actions.append(int(action))
+        return self.env.step(action)
+
+    def snapshot(self) -> dict:
+        return {"start": self.start, "actions": list(self.actions)}
+
+    def restore(self, snap: dict):
+        """Replay ``snap`` (from :meth:`snapshot`); returns the observation it ends on."""
+        start = snap["start"]
+        if "seed" in start:
+            obs, _ = self.reset(seed=start["seed"])
+        else:
+            self.unwrapped.np_random.bit_generator.state = start["rng"]
+            obs, _ = self.reset()
+        for a in snap["actions"]:
+            obs, _, term, trunc, _ = self.step(a)
+            if term or trunc:
+                raise ValueError(
+                    "a replayed episode ended early: the env is not deterministic"
+                )
+        return obs
+
+
+def make_vec_env(
+    env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = False
+) -> gym.vector.VectorEnv:
     """``n_envs`` copies of ``env_id`` in a Gymnasium vector env (autoreset: next step).
 
     Copy ``i`` is seeded with ``seed + i`` at the first ``reset(seed=seed)`` (Gymnasium's

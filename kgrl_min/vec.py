@@ -14,6 +14,7 @@ Observations, rewards and done flags come back through shared memory; the pipe c
 (A plain loop over the envs instead of ``SyncVectorEnv`` was measured too: 4,114 vs 4,126
 frames/s on DoorKey-5x5, no gain, so Gymnasium's vector env stays.)
 """
+
 from __future__ import annotations
 
 import multiprocessing as mp
@@ -23,9 +24,14 @@ import numpy as np
 
 
 def make_sync(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
-    from .envs import make_env_fn
+    from .envs import EpisodeRecorder, make_env_fn
 
-    return gym.vector.SyncVectorEnv([make_env_fn(env_id) for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    def one():
+        return EpisodeRecorder(make_env_fn(env_id)())
+
+    return gym.vector.SyncVectorEnv(
+        [one for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP
+    )
 
 
 class _Groups:
@@ -43,7 +49,22 @@ class _Groups:
     def step(self, g):
         a, b = self.bounds[g]
         o, r, te, tr, _ = self.envs[g].step(self.actions[a:b])
-        self.obs[a:b], self.rewards[a:b], self.terms[a:b], self.truncs[a:b] = o, r, te, tr
+        self.obs[a:b], self.rewards[a:b], self.terms[a:b], self.truncs[a:b] = (
+            o,
+            r,
+            te,
+            tr,
+        )
+
+    def snapshot(self):
+        """Every env's episode so far (see :class:`kgrl_min.envs.EpisodeRecorder`)."""
+        return [e.snapshot() for env in self.envs for e in env.envs]
+
+    def restore(self, snaps):
+        """Replay ``snaps`` into the envs; the observations land in the shared array."""
+        flat = [e for env in self.envs for e in env.envs]
+        for i, (e, snap) in enumerate(zip(flat, snaps)):
+            self.obs[i] = e.restore(snap)
 
     def close(self):
         for env in self.envs:
@@ -56,18 +77,28 @@ def _shared(ctx, shape, dtype):
 
 
 def _worker(env_id, bounds, raws, shapes, dtypes, conn):
-    arrays = [np.frombuffer(r, dtype=d).reshape(s) for r, s, d in zip(raws, shapes, dtypes)]
+    arrays = [
+        np.frombuffer(r, dtype=d).reshape(s) for r, s, d in zip(raws, shapes, dtypes)
+    ]
     groups = _Groups(env_id, bounds, arrays)
     try:
         while True:
             cmd, arg = conn.recv()
+            reply = None
             if cmd == "step":
                 groups.step(arg)
             elif cmd == "reset":
                 groups.reset(arg)
+            elif cmd == "snapshot":
+                reply = groups.snapshot()
+            elif cmd == "restore":
+                try:
+                    groups.restore(arg)
+                except ValueError as exc:
+                    reply = str(exc)
             elif cmd == "close":
                 break
-            conn.send(None)
+            conn.send(reply)
     except (EOFError, KeyboardInterrupt):
         pass
     finally:
@@ -77,7 +108,14 @@ def _worker(env_id, bounds, raws, shapes, dtypes, conn):
 class GroupedVectorEnv:
     """``n_envs`` copies of ``env_id`` in ``n_groups`` groups; see the module docstring."""
 
-    def __init__(self, env_id: str, n_envs: int, seed: int = 0, n_groups: int = 1, pipeline: bool = False):
+    def __init__(
+        self,
+        env_id: str,
+        n_envs: int,
+        seed: int = 0,
+        n_groups: int = 1,
+        pipeline: bool = False,
+    ):
         n_groups = max(1, min(n_groups, n_envs))
         edges = np.linspace(0, n_envs, n_groups + 1).round().astype(int)
         self.bounds = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
@@ -87,14 +125,32 @@ class GroupedVectorEnv:
         self.single_action_space = probe.single_action_space
         probe.close()
         self.n_envs, self.seed, self.pipeline = n_envs, seed, pipeline
-        shapes = [(n_envs, *self.single_observation_space.shape), (n_envs,), (n_envs,), (n_envs,), (n_envs,)]
-        dtypes = [self.single_observation_space.dtype, np.int64, np.float64, np.bool_, np.bool_]
+        shapes = [
+            (n_envs, *self.single_observation_space.shape),
+            (n_envs,),
+            (n_envs,),
+            (n_envs,),
+            (n_envs,),
+        ]
+        dtypes = [
+            self.single_observation_space.dtype,
+            np.int64,
+            np.float64,
+            np.bool_,
+            np.bool_,
+        ]
         if pipeline:
-            ctx = mp.get_context("fork")  # the worker imports nothing new and uses no torch
+            ctx = mp.get_context(
+                "fork"
+            )  # the worker imports nothing new and uses no torch
             shared = [_shared(ctx, s, d) for s, d in zip(shapes, dtypes)]
             raws, arrays = zip(*shared)
             self._conn, child = ctx.Pipe()
-            self._proc = ctx.Process(target=_worker, args=(env_id, self.bounds, raws, shapes, dtypes, child), daemon=True)
+            self._proc = ctx.Process(
+                target=_worker,
+                args=(env_id, self.bounds, raws, shapes, dtypes, child),
+                daemon=True,
+            )
             self._proc.start()
             child.close()
             self._local = None
@@ -112,7 +168,30 @@ class GroupedVectorEnv:
 
     def _wait(self):
         if self._local is None:
-            self._conn.recv()
+            return self._conn.recv()
+        return None
+
+    def snapshot(self) -> list[dict]:
+        """JSON state of every env's current episode, for a resume checkpoint."""
+        if self._local is not None:
+            return self._local.snapshot()
+        self._conn.send(("snapshot", None))
+        return self._conn.recv()
+
+    def restore(self, snaps: list[dict]) -> np.ndarray:
+        """Bring every env back to a :meth:`snapshot` (replaying its episode); its obs."""
+        if len(snaps) != self.n_envs:
+            raise ValueError(
+                f"the snapshot holds {len(snaps)} envs, this vector env {self.n_envs}"
+            )
+        if self._local is not None:
+            self._local.restore(snaps)
+        else:
+            self._conn.send(("restore", snaps))
+            problem = self._conn.recv()
+            if problem:
+                raise ValueError(problem)
+        return self.obs
 
     def reset(self) -> np.ndarray:
         self._call("reset", self.seed)
