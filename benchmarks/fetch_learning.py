@@ -88,6 +88,10 @@ def run_one(args, method, seed) -> dict:
     cmd = [sys.executable, "-m", "kgrl_min.train", "--env", args.env, "--method", method, "--frames", str(args.frames),
            "--seed", str(seed), "--out", str(out), "--preset", args.preset, "--no-progress",
            "--sac-eval-every", str(args.eval_every), *shlex.split(args.train_args)]
+    if (out / "resume.safetensors").exists():  # an interrupted run: continue it
+        cmd = [sys.executable, "-m", "kgrl_min.train", "--resume", str(out), "--no-progress"]
+    elif out.exists():  # rerunning the benchmark: replace the earlier run
+        cmd.append("--overwrite")
     t = time.perf_counter()
     tr = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     wall = round(time.perf_counter() - t, 1)
