@@ -13,8 +13,10 @@ import io
 import matplotlib as mpl
 
 DPI = 100
-PAGE_WIDTH_PX = 720
-MAX_FIG_WIDTH_IN = PAGE_WIDTH_PX / DPI  # 7.2 in
+# mdBook's content column (--content-max-width), measured in headless Chromium by the book
+# test (tests/test_book.py) at every window width from 800 px up
+PAGE_WIDTH_PX = 750
+MAX_FIG_WIDTH_IN = PAGE_WIDTH_PX / DPI  # 7.5 in
 MIN_FONT_PT = 9
 BASE_FONT_PT = 10
 

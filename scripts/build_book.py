@@ -29,12 +29,13 @@ import base64
 import hashlib
 import json
 import os
+import posixpath
 import re
 import shutil
 import subprocess
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,6 +114,10 @@ def kernel_env(budget: str) -> dict:
     env["KGRL_BUDGET"] = budget
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH", "")]))
     env.pop("MPLBACKEND", None)  # let ipykernel's inline backend capture figures
+    # one thread per kernel: notebooks run side by side (--jobs), and on two cores a second
+    # thread makes these small nets much slower
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        env[var] = "1"
     return env
 
 
@@ -282,25 +287,81 @@ def _clean_stream(text: str) -> str:
     return "\n".join(lines)
 
 
-def notebook_to_markdown(nb, page: Path, store: MathStore) -> tuple[str, int]:
+def caption_mark() -> str:
+    """The marker that ``kgrl_min.plotting.show`` puts in front of a figure's caption.
+
+    Read from this checkout's ``kgrl_min/plotting.py`` (by path: the venv's editable install
+    may point at another checkout).
+    """
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("kgrl_plotting", ROOT / "kgrl_min" / "plotting.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.CAPTION_MARK
+
+
+def cell_lines(nb) -> list[int | None]:
+    """The line of each cell's ``# %%`` marker in the notebook's ``.py`` source (None if unknown)."""
+    src = ROOT / nb.metadata.get("kgrl", {}).get("source", "")
+    if not src.is_file():
+        return [None] * len(nb.cells)
+    marks = [i + 1 for i, line in enumerate(src.read_text(encoding="utf-8").splitlines())
+             if line.startswith("# %%")]
+    if len(marks) == len(nb.cells) - 1:  # text before the first marker became a cell of its own
+        marks = [1] + marks
+    return marks if len(marks) == len(nb.cells) else [None] * len(nb.cells)
+
+
+def _plain(md: str) -> str:
+    """A caption as plain text, for an image's alt attribute (no TeX, no Markdown marks)."""
+    text = re.sub(r"\$+([^$]*)\$+", lambda m: re.sub(r"\\([a-zA-Z]+)", r"\1", m.group(1)), md)
+    text = re.sub(r"[*_`]|\\(?=\S)|[{}]", "", text)
+    return " ".join(text.split())
+
+
+def figure_html(src: str, caption_md: str, caption_source: str) -> str:
+    """One captioned figure. The caption stays Markdown (blank lines around it, so that mdBook
+    parses it inside the HTML block): its math tokens and cross-reference links still work.
+    The image's alt text is the caption's source as plain text."""
+    import html
+
+    alt = html.escape(_plain(caption_source), quote=True)
+    return (f'<figure class="kgrl-figure">\n<img src="{src}" alt="{alt}">\n<figcaption>\n\n'
+            f"{caption_md.strip()}\n\n</figcaption>\n</figure>\n")
+
+
+def notebook_to_markdown(nb, page: Path, store: MathStore, errors: list[str] | None = None,
+                         xrefs: "CrossRefs | None" = None) -> tuple[str, int]:
     """One executed notebook as a Markdown page; figures go to ``<page stem>_files/``.
 
-    Returns the Markdown and the number of figures written.
+    A figure is an image output followed by its caption, a Markdown output that starts with
+    ``kgrl_min.plotting.CAPTION_MARK`` (``kgrl_min.plotting.show(fig, caption)`` writes both);
+    the pair becomes one ``<figure>`` with a ``<figcaption>``. A figure without a caption, or
+    a caption without a figure, is appended to ``errors`` (page and cell named) when a list is
+    given, else raised. Returns the Markdown and the number of figures written.
     """
+    mark = caption_mark()
+    raise_now = errors is None
+    errors = [] if errors is None else errors
     files = page.parent / f"{page.stem}_files"
     if files.exists():
         shutil.rmtree(files)
-    where = str(page.relative_to(BOOK_SRC))
+    where = str(page.relative_to(BOOK_SRC)) if page.is_relative_to(BOOK_SRC) else page.name
+    source = nb.metadata.get("kgrl", {}).get("source", where)
+    link = (lambda md: xrefs.link(md, where)) if xrefs is not None else (lambda md: md)
+    lines = cell_lines(nb)
     chunks, n_fig = [], 0
-    for cell in nb.cells:
+    for index, cell in enumerate(nb.cells):
         tags = set(cell.get("metadata", {}).get("tags", []))
         if "remove-cell" in tags:
             continue
         if cell.cell_type == "markdown":
-            chunks.append(protect_math(cell.source, store, where) + "\n")
+            chunks.append(link(protect_math(cell.source, store, where)) + "\n")
             continue
         if cell.cell_type != "code":
             continue
+        at = f"{source}, cell {index + 1}" + (f" (line {lines[index]})" if lines[index] else "")
         if "remove-input" not in tags and cell.source.strip():
             chunks.append(_fenced(cell.source, "python"))
         stream = []
@@ -310,7 +371,11 @@ def notebook_to_markdown(nb, page: Path, store: MathStore) -> tuple[str, int]:
                 chunks.append(_fenced(_clean_stream("".join(stream)), "text"))
                 stream.clear()
 
-        for out in cell.get("outputs", []):
+        outputs = list(cell.get("outputs", []))
+        k = 0
+        while k < len(outputs):
+            out = outputs[k]
+            k += 1
             if out.output_type == "stream":
                 stream.append(out.text)
                 continue
@@ -319,6 +384,9 @@ def notebook_to_markdown(nb, page: Path, store: MathStore) -> tuple[str, int]:
                 chunks.append(_fenced(_clean_stream("\n".join(out.traceback)), "text"))
                 continue
             data = out.get("data", {})
+            md_out = data.get("text/markdown")
+            if isinstance(md_out, list):
+                md_out = "".join(md_out)
             if "image/png" in data or "image/svg+xml" in data:
                 n_fig += 1
                 files.mkdir(parents=True, exist_ok=True)
@@ -328,15 +396,169 @@ def notebook_to_markdown(nb, page: Path, store: MathStore) -> tuple[str, int]:
                 else:
                     name = f"figure_{n_fig}.svg"
                     (files / name).write_text(data["image/svg+xml"], encoding="utf-8")
-                chunks.append(f"![Figure {n_fig} of this page]({files.name}/{name})\n")
+                nxt = outputs[k].get("data", {}).get("text/markdown") if k < len(outputs) else None
+                if isinstance(nxt, list):
+                    nxt = "".join(nxt)
+                if nxt is not None and nxt.startswith(mark):
+                    k += 1
+                    raw = nxt[len(mark):].strip()
+                    caption = link(protect_math(raw, store, where))
+                    chunks.append(figure_html(f"{files.name}/{name}", caption, raw))
+                else:
+                    errors.append(f"{at}: figure {n_fig} has no caption; draw it with "
+                                  "kgrl_min.plotting.show(fig, caption) (not plt.show())")
+                    chunks.append(f"![Figure {n_fig} of this page]({files.name}/{name})\n")
+            elif md_out is not None and md_out.startswith(mark):
+                errors.append(f"{at}: a figure caption with no figure before it")
             elif "text/html" in data and "<script" not in data["text/html"]:
                 chunks.append("\n<div class=\"nb-output\">\n\n" + data["text/html"].strip() + "\n\n</div>\n")
-            elif "text/markdown" in data:
-                chunks.append(protect_math(data["text/markdown"], store, where) + "\n")
+            elif md_out is not None:
+                chunks.append(link(protect_math(md_out, store, where)) + "\n")
             elif "text/plain" in data:
                 chunks.append(_fenced(_clean_stream(data["text/plain"]), "text"))
         flush()
+    if raise_now and errors:
+        raise SystemExit("\n".join(errors))
     return "\n".join(chunks), n_fig
+
+
+# --------------------------------------------------------------------------------------------
+# Cross-references: "Chapter 4", "eq. (5)", "Prop. 4.2", "Algorithm 1" become links
+# --------------------------------------------------------------------------------------------
+
+NOTATION_PAGE = "notation.md"
+PROOFS_PAGE = "proofs/appendix.md"
+_SEP = r"(?:\s*(?:,|and|or|&|–|-|to)\s*)"
+_EQ_NUM = r"(?:\(\d+\)|\d+)(?!\.?\d)"
+REF_RES = {
+    "chapter": re.compile(rf"\b(Chapters?\s+)(\d+\b(?!\.\d))((?:{_SEP}\d+\b(?!\.\d))*)"),
+    "eq": re.compile(rf"\b((?:[Ee]qs?\.|[Ee]quations?)\s*)({_EQ_NUM})((?:{_SEP}{_EQ_NUM})*)"),
+    "prop": re.compile(r"\b((?:Props?\.|Propositions?)\s*)([4A]\.\d+\b)"
+                       rf"((?:{_SEP}[4A]\.\d+\b)*)"),
+    "algorithm": re.compile(r"\b(Algorithms?\s+)(\d+\b(?!\.\d))()"),
+}
+# spans of a Markdown text run that must stay as they are: code spans, links and images,
+# an HTML link with its text, any other HTML tag, a math token
+_KEEP_RE = re.compile(
+    r"(`+)(?:.+?)\1"
+    r"|!?\[(?:[^\[\]]|\[[^\]]*\])*\]\([^)]*\)|\[(?:[^\[\]]|\[[^\]]*\])*\]\[[^\]]*\]"
+    r"|<a\b[^>]*>.*?</a>|<[^>\n]+>|KGRLMATH[ID]\d{5}Z",
+    re.S,
+)
+
+
+def heading_slug(text: str) -> str:
+    """The id mdBook gives a heading (lower case, punctuation dropped, spaces as dashes)."""
+    text = re.sub(r"<[^>]+>|[`*_]", "", text).strip().lower()
+    return "".join(c if c.isalnum() or c in "-_" else "-" if c == " " else "" for c in text)
+
+
+class CrossRefs:
+    """Turns the book's references in Markdown into page-relative links, at build time.
+
+    Chapter numbers are read from ``SUMMARY.md`` (``[N. Title](path.md)``); equations
+    ``eq. (N)`` go to ``notation.md#eq-N`` and ``Algorithm N`` to ``notation.md#algorithm-N``
+    (anchors the notation page defines); propositions to the proofs appendix. A reference whose
+    target does not exist is left as text and recorded in ``unresolved`` (the book test fails on
+    it), so that a wrong number cannot silently become a dead link.
+    """
+
+    def __init__(self, summary_md: str, notation_md: str | None):
+        self.chapters = {int(n): path for n, path in
+                         re.findall(r"\[(\d+)\.\s[^\]]*\]\(([^)\s]+\.md)\)", summary_md)}
+        self.anchors: set[str] | None = None
+        if notation_md is not None:
+            self.anchors = set(re.findall(r"""\bid\s*=\s*["']([^"']+)["']""", notation_md))
+            self.anchors |= {heading_slug(h) for h in re.findall(r"^#{1,6}\s+(.+?)\s*$", notation_md, re.M)}
+        self.unresolved: list[str] = []
+        self.count = 0
+
+    def target(self, kind: str, number: str, page: str) -> str | None:
+        num = number.strip("()")
+        if kind == "chapter":
+            return self.chapters.get(int(num))
+        if kind == "prop":
+            return PROOFS_PAGE
+        anchor = f"{'eq' if kind == 'eq' else 'algorithm'}-{num}"
+        if self.anchors is None or anchor not in self.anchors:
+            return None
+        return f"{NOTATION_PAGE}#{anchor}"
+
+    def _href(self, target: str, page: str) -> str | None:
+        path, _, anchor = target.partition("#")
+        if path == page:
+            return f"#{anchor}" if anchor else None  # no link from a page to itself
+        rel = posixpath.relpath(path, posixpath.dirname(page) or ".")
+        return rel + (f"#{anchor}" if anchor else "")
+
+    def _sub(self, kind: str, m: re.Match, page: str) -> str:
+        tail = m.group(3)
+        if kind == "chapter" and re.match(r"\s+of\b", m.string[m.end():]):
+            return m.group(0)  # "Chapter 3 of Sutton and Barto": another book
+        parts = [(m.group(1) + m.group(2), m.group(2))]
+        pos = 0
+        for n in re.finditer(r"\(\d+\)|[4A]\.\d+|\d+", tail):
+            parts += [(tail[pos:n.start()], None), (n.group(0), n.group(0))]
+            pos = n.end()
+        parts.append((tail[pos:], None))
+        out = []
+        for text, number in parts:
+            target = self.target(kind, number, page) if number else None
+            href = self._href(target, page) if target else None
+            if number and target is None and not (kind in ("eq", "algorithm") and self.anchors is None):
+                self.unresolved.append(f"{page}: {text.strip()!r} has no target ({kind} {number})")
+            if href is None:
+                out.append(text)
+            else:
+                self.count += 1
+                out.append(f"[{text}]({href})")
+        return "".join(out)
+
+    def _run(self, text: str, page: str) -> str:
+        # one kind at a time, each time around the spans already kept (links made so far too)
+        for kind, rx in REF_RES.items():
+            out, pos = [], 0
+            for m in _KEEP_RE.finditer(text):
+                out.append(rx.sub(lambda r: self._sub(kind, r, page), text[pos:m.start()]))
+                out.append(m.group(0))
+                pos = m.end()
+            out.append(rx.sub(lambda r: self._sub(kind, r, page), text[pos:]))
+            text = "".join(out)
+        return text
+
+    def link(self, md: str, page: str) -> str:
+        """``md`` with its references linked; fenced code, HTML blocks and headings untouched."""
+        out, run, fence, html_block = [], [], None, False
+
+        def flush():
+            if run:
+                out.append(self._run("".join(run), page))
+                run.clear()
+
+        prev_blank = True
+        for line in md.splitlines(keepends=True):
+            stripped = line.strip()
+            m = re.match(r"^\s*(`{3,}|~{3,})", line)
+            if fence is not None:
+                out.append(line)
+                if stripped.startswith(fence) and stripped == stripped[0] * len(stripped):
+                    fence = None
+            elif m:
+                flush()
+                fence = m.group(1)
+                out.append(line)
+            elif html_block or ((prev_blank or not run) and re.match(r"^ {0,3}<[a-zA-Z/!]", line)):
+                flush()
+                html_block = bool(stripped)  # an HTML block ends at a blank line
+                out.append(line)
+            elif re.match(r"^ {0,3}#{1,6}\s", line):
+                flush()
+                out.append(line)
+            else:
+                run.append(line)
+            prev_blank = not stripped
+        flush()
+        return "".join(out)
 
 
 # --------------------------------------------------------------------------------------------
@@ -467,7 +689,11 @@ def missing_summary_pages() -> list[str]:
     return [p for p in re.findall(r"\]\(([^)]+\.md)\)", summary) if not (BOOK_SRC / p).exists()]
 
 
-def write_timings_page(timings: dict, budget: str) -> None:
+WALL_TOKEN = "KGRLWALLTIME"
+
+
+def write_timings_page(timings: dict, budget: str, jobs: int) -> None:
+    """The timings page; its total wall time is a token until the build is done (see finish)."""
     import platform
 
     cpu = platform.processor() or platform.machine()
@@ -486,13 +712,116 @@ def write_timings_page(timings: dict, budget: str) -> None:
     (BOOK_SRC / "timings.md").write_text(
         f"# Run times of this build\n\n"
         f"Budget **{budget}**, measured while building this copy of the book on "
-        f"{os.cpu_count()} CPU core(s) ({cpu}), Python {platform.python_version()}. "
+        f"{cpu_cores()} CPU core(s) ({cpu}), Python {platform.python_version()}, "
+        f"{jobs} notebook(s) executed at once. "
         f"Each notebook also prints its own time in its last cell.\n\n"
+        f"**Total wall time of the build: {WALL_TOKEN}** (converting, executing the notebooks, "
+        f"writing the pages, mdBook and KaTeX).\n\n"
         f"| notebook | seconds | executed by |\n|---|---:|---|\n{rows}\n"
-        f"| **total** | **{total:.1f}** | |\n",
+        f"| **sum of the notebooks** | **{total:.1f}** | |\n",
         encoding="utf-8",
     )
-    (BOOK_DIR / "timings.json").write_text(json.dumps({"budget": budget, "notebooks": timings}, indent=2))
+    (BOOK_DIR / "timings.json").write_text(
+        json.dumps({"budget": budget, "jobs": jobs, "notebooks": timings}, indent=2))
+
+
+def finish(html_dir: Path, wall: float) -> None:
+    """Put the build's total wall time into the timings page (HTML, print page, search index)."""
+    text = f"{wall:.0f} s ({wall / 60:.1f} min)"
+    for f in [*html_dir.glob("*.html"), *html_dir.glob("searchindex*")]:
+        old = f.read_text(encoding="utf-8")
+        if WALL_TOKEN in old:
+            f.write_text(old.replace(WALL_TOKEN, text), encoding="utf-8")
+    meta = json.loads((BOOK_DIR / "timings.json").read_text())
+    meta["wall_seconds"] = round(wall, 1)
+    (BOOK_DIR / "timings.json").write_text(json.dumps(meta, indent=2))
+
+
+def write_zip(html_dir: Path, dst: Path) -> Path:
+    """The HTML book as one zip for offline reading (unpacks into ``kgrl-book/``)."""
+    import zipfile
+
+    tmp = dst.with_suffix(".zip.tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for f in sorted(html_dir.rglob("*")):
+            if f.is_file():
+                zf.write(f, "kgrl-book/" + f.relative_to(html_dir).as_posix())
+    tmp.replace(dst)
+    return dst
+
+
+def cpu_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def default_jobs() -> int:
+    """Two notebooks at once where there are two cores or more (each kernel uses one thread)."""
+    return 2 if cpu_cores() >= 2 else 1
+
+
+def expected_seconds(srcs: list[Path], budget: str) -> dict[Path, float]:
+    """How long each notebook is expected to run, to start the longest first.
+
+    From the last build's timings at this budget, else from the notebook's last executed copy
+    (at any budget: smoke times rank the chapters much as tutorial times do), else from the
+    source's size (a clean clone).
+    """
+    import nbformat
+
+    seen: dict[str, float] = {}
+    try:
+        meta = json.loads((BOOK_DIR / "timings.json").read_text())
+        if meta.get("budget") == budget:
+            seen = {k: v["seconds"] for k, v in meta["notebooks"].items() if v.get("seconds")}
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    out = {}
+    for src in srcs:
+        rel = str(src.relative_to(ROOT))
+        guess = seen.get(rel)
+        if guess is None and converted_path(src).exists():
+            try:
+                guess = run_seconds(nbformat.read(converted_path(src), as_version=4))
+            except Exception:  # noqa: BLE001 - a broken copy gives no estimate
+                guess = None
+        out[src] = guess if guess else src.stat().st_size / 1e4
+    return out
+
+
+def execute_all(todo: list[tuple[Path, Path]], budget: str, timeout: int, jobs: int,
+                expected: dict[Path, float]) -> tuple[dict, list[str]]:
+    """Execute notebooks, ``jobs`` at a time, longest expected first; return timings, failures."""
+    import nbformat
+
+    todo = sorted(todo, key=lambda t: -expected.get(t[0], 0.0))
+    print(f"executing {len(todo)} notebook(s) at budget {budget!r} with {jobs} job(s), "
+          f"longest first: {', '.join(s.stem for s, _ in todo)}", flush=True)
+    timings, failures = {}, []
+
+    def report(src, result):
+        _, seconds, err = result
+        rel = str(src.relative_to(ROOT))
+        if err:
+            failures.append(f"{rel}: {err.splitlines()[0]}")
+            print(f"  FAILED {rel}\n{err}", flush=True)
+        else:
+            nb = nbformat.read(converted_path(src), as_version=4)
+            timings[rel] = {"seconds": run_seconds(nb) or seconds, "reused": False}
+            print(f"  {rel}: {timings[rel]['seconds']:.1f} s", flush=True)
+
+    if jobs > 1 and len(todo) > 1:
+        with ProcessPoolExecutor(min(jobs, len(todo))) as pool:
+            futures = {pool.submit(_execute_job, (str(ipynb), budget, timeout)): src
+                       for src, ipynb in todo}  # submitted in order, so started longest first
+            for fut in as_completed(futures):
+                report(futures[fut], fut.result())
+    else:
+        for src, ipynb in todo:
+            report(src, _execute_job((str(ipynb), budget, timeout)))
+    return timings, failures
 
 
 def build(budget: str, reuse: bool, only: list[str] | None, jobs: int, timeout: int, skip_exec: bool,
@@ -509,6 +838,7 @@ def build(budget: str, reuse: bool, only: list[str] | None, jobs: int, timeout: 
         raise SystemExit("no notebooks in chapters/ or proofs/")
 
     # 1. convert, 2. execute what is not already a current, clean run
+    expected = expected_seconds(srcs, budget)  # before convert() replaces older executed copies
     todo, timings = [], {}
     for src in srcs:
         ipynb = convert(src, budget)
@@ -521,46 +851,44 @@ def build(budget: str, reuse: bool, only: list[str] | None, jobs: int, timeout: 
             todo.append((src, ipynb))
         else:
             raise SystemExit(f"{src.relative_to(ROOT)} has no current executed copy; drop --only or run it")
-    failures = []
     if todo:
-        print(f"executing {len(todo)} notebook(s) at budget {budget!r} with {jobs} job(s)", flush=True)
-        jobs_args = [(str(ipynb), budget, timeout) for _, ipynb in todo]
-        by_ipynb = {str(ipynb): src for src, ipynb in todo}
-        if jobs > 1:
-            with ProcessPoolExecutor(jobs) as pool:
-                results = list(pool.map(_execute_job, jobs_args))
-        else:
-            results = [_execute_job(a) for a in jobs_args]
-        for ipynb, seconds, err in results:
-            rel = str(by_ipynb[ipynb].relative_to(ROOT))
-            if err:
-                failures.append(f"{rel}: {err.splitlines()[0] if err else err}")
-                print(f"  FAILED {rel}\n{err}", flush=True)
-            else:
-                nb = nbformat.read(ipynb, as_version=4)
-                timings[rel] = {"seconds": run_seconds(nb) or seconds, "reused": False}
-                print(f"  {rel}: {timings[rel]['seconds']:.1f} s", flush=True)
-    if failures:
-        raise SystemExit("notebooks failed:\n  " + "\n  ".join(failures))
+        ran, failures = execute_all(todo, budget, timeout, jobs, expected)
+        if failures:
+            raise SystemExit("notebooks failed:\n  " + "\n  ".join(failures))
+        timings.update(ran)
+    timings = {str(s.relative_to(ROOT)): timings[str(s.relative_to(ROOT))] for s in srcs}  # book order
 
-    # 3. Markdown pages with figures, math behind tokens
+    # 3. Markdown pages with captioned figures and linked references, math behind tokens
     if BOOK_SRC.exists():
         shutil.rmtree(BOOK_SRC)
     BOOK_SRC.mkdir(parents=True)
-    store, pages = MathStore(), {}
+    notation = STATIC_SRC / NOTATION_PAGE
+    xrefs = CrossRefs((STATIC_SRC / "SUMMARY.md").read_text(encoding="utf-8"),
+                      notation.read_text(encoding="utf-8") if notation.exists() else None)
+    store, pages, errors = MathStore(), {}, []
     for src in srcs:
         nb = nbformat.read(converted_path(src), as_version=4)
         page = BOOK_SRC / src.parent.name / f"{src.stem}.md"
         page.parent.mkdir(parents=True, exist_ok=True)
-        md, _ = notebook_to_markdown(nb, page, store)
+        md, _ = notebook_to_markdown(nb, page, store, errors, xrefs)
         page.write_text(md, encoding="utf-8")
         pages[src] = page
+    if errors:
+        raise SystemExit(f"{len(errors)} figure(s) without a caption:\n  " + "\n  ".join(errors))
     assemble_src(pages, [s for s in srcs if s.parent.name == "proofs"])
-    for p in BOOK_SRC.rglob("*.md"):  # static pages may carry math too
+    for p in BOOK_SRC.rglob("*.md"):  # static pages may carry math and references too
         if p not in pages.values() and p.name != "SUMMARY.md":
-            p.write_text(protect_math(p.read_text(encoding="utf-8"), store, str(p.relative_to(BOOK_SRC))),
+            rel = p.relative_to(BOOK_SRC).as_posix()
+            p.write_text(xrefs.link(protect_math(p.read_text(encoding="utf-8"), store, rel), rel),
                          encoding="utf-8")
-    write_timings_page(timings, budget)
+    write_timings_page(timings, budget, jobs)
+    if notation.exists() is False:
+        xrefs.unresolved.insert(0, f"book/src/{NOTATION_PAGE} is missing: equations and "
+                                   "Algorithm 1 are not linked")
+    (BOOK_DIR / "xrefs.json").write_text(json.dumps(
+        {"linked": xrefs.count, "unresolved": xrefs.unresolved}, indent=1))
+    print(f"cross-references: {xrefs.count} linked, {len(xrefs.unresolved)} without a target"
+          + "".join(f"\n  warning: {u}" for u in xrefs.unresolved[:20]), flush=True)
     summary = (BOOK_SRC / "SUMMARY.md").read_text(encoding="utf-8")
     unlisted = [str(p.relative_to(BOOK_SRC)) for p in pages.values()
                 if p.parent.name == "chapters" and f"({p.relative_to(BOOK_SRC)})" not in summary]
@@ -573,12 +901,16 @@ def build(budget: str, reuse: bool, only: list[str] | None, jobs: int, timeout: 
         stub.write_text("# Not written yet\n\nThis chapter has no notebook in this checkout yet "
                         f"(expected `{rel[:-3]}.py`).\n", encoding="utf-8")
 
-    # 4. mdBook, then 5. KaTeX into the HTML
+    # 4. mdBook, then 5. KaTeX into the HTML, 6. the wall time, 7. the offline zip
     subprocess.run([mdbook, "build", str(ROOT)], check=True)
     n = install_math(BOOK_HTML, store.items)
     print(f"math: {len(store.items)} expression(s) typeset by KaTeX {KATEX_VERSION} at build time "
           f"({n} placements, counting print.html)")
-    print(f"book: {BOOK_HTML / 'index.html'}  ({time.perf_counter() - t_start:.0f} s)")
+    wall = time.perf_counter() - t_start
+    finish(BOOK_HTML, wall)
+    zipped = write_zip(BOOK_HTML, BOOK_DIR / "book.zip")
+    print(f"offline copy: {zipped} ({zipped.stat().st_size / 1e6:.1f} MB)")
+    print(f"book: {BOOK_HTML / 'index.html'}  (total wall time {wall:.0f} s with {jobs} job(s))")
     return BOOK_HTML
 
 
@@ -591,11 +923,14 @@ def main(argv=None) -> None:
                     "must have a current executed copy")
     ap.add_argument("--skip-exec", action="store_true",
                     help="use whatever executed copies exist (for working on the rendering)")
-    ap.add_argument("--jobs", type=int, default=1, help="notebooks executed at once (default 1)")
+    ap.add_argument("--jobs", type=int, default=default_jobs(),
+                    help="notebooks executed at once (default: 2 on 2+ cores, else 1)")
     ap.add_argument("--timeout", type=int, default=1800, help="seconds per cell (default 1800)")
     ap.add_argument("--dirs", nargs="+", default=list(NOTEBOOK_DIRS), choices=NOTEBOOK_DIRS,
                     help="notebook folders to include (default: chapters proofs)")
     args = ap.parse_args(argv)
+    if args.jobs < 1:
+        ap.error(f"--jobs must be at least 1, got {args.jobs}")
     budget = args.budget or budget_from_env()
     build(budget, args.reuse, args.only, args.jobs, args.timeout, args.skip_exec, tuple(args.dirs))
 
