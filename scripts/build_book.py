@@ -762,12 +762,13 @@ def default_jobs() -> int:
     return 2 if cpu_cores() >= 2 else 1
 
 
-def expected_seconds(srcs: list[Path], budget: str) -> dict[Path, float]:
-    """How long each notebook is expected to run, to start the longest first.
+def execution_order(srcs: list[Path], budget: str) -> list[Path]:
+    """The notebooks, longest expected run first (so that two jobs finish close together).
 
-    From the last build's timings at this budget, else from the notebook's last executed copy
-    (at any budget: smoke times rank the chapters much as tutorial times do), else from the
-    source's size (a clean clone).
+    Expected times come from the last build's timings at this budget; failing that, chapters
+    go before proofs (a budget scales the chapters' training, not the proofs' algebra), each
+    ranked by the run time of its last executed copy at any budget (smoke times rank the
+    chapters much as tutorial times do), else by the size of its source (a clean clone).
     """
     import nbformat
 
@@ -776,27 +777,31 @@ def expected_seconds(srcs: list[Path], budget: str) -> dict[Path, float]:
         meta = json.loads((BOOK_DIR / "timings.json").read_text())
         if meta.get("budget") == budget:
             seen = {k: v["seconds"] for k, v in meta["notebooks"].items() if v.get("seconds")}
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
-    out = {}
-    for src in srcs:
+
+    def key(src: Path):
         rel = str(src.relative_to(ROOT))
-        guess = seen.get(rel)
-        if guess is None and converted_path(src).exists():
-            try:
-                guess = run_seconds(nbformat.read(converted_path(src), as_version=4))
-            except Exception:  # noqa: BLE001 - a broken copy gives no estimate
-                guess = None
-        out[src] = guess if guess else src.stat().st_size / 1e4
-    return out
+        if rel in seen:
+            return (0, 0, -seen[rel])
+        tier = 1 if src.parent.name == "chapters" else 2
+        try:
+            last = run_seconds(nbformat.read(converted_path(src), as_version=4))
+        except Exception:  # noqa: BLE001 - no copy, or a broken one: no estimate
+            last = None
+        return (tier, 0, -last) if last else (tier, 1, -src.stat().st_size)
+
+    keys = {src: key(src) for src in srcs}
+    return sorted(srcs, key=keys.__getitem__)
 
 
 def execute_all(todo: list[tuple[Path, Path]], budget: str, timeout: int, jobs: int,
-                expected: dict[Path, float]) -> tuple[dict, list[str]]:
-    """Execute notebooks, ``jobs`` at a time, longest expected first; return timings, failures."""
+                order: list[Path]) -> tuple[dict, list[str]]:
+    """Execute notebooks, ``jobs`` at a time, in ``order``; return timings and failures."""
     import nbformat
 
-    todo = sorted(todo, key=lambda t: -expected.get(t[0], 0.0))
+    rank = {src: i for i, src in enumerate(order)}
+    todo = sorted(todo, key=lambda t: rank.get(t[0], len(rank)))
     print(f"executing {len(todo)} notebook(s) at budget {budget!r} with {jobs} job(s), "
           f"longest first: {', '.join(s.stem for s, _ in todo)}", flush=True)
     timings, failures = {}, []
@@ -838,7 +843,7 @@ def build(budget: str, reuse: bool, only: list[str] | None, jobs: int, timeout: 
         raise SystemExit("no notebooks in chapters/ or proofs/")
 
     # 1. convert, 2. execute what is not already a current, clean run
-    expected = expected_seconds(srcs, budget)  # before convert() replaces older executed copies
+    order = execution_order(srcs, budget)  # before convert() replaces older executed copies
     todo, timings = [], {}
     for src in srcs:
         ipynb = convert(src, budget)
@@ -852,7 +857,7 @@ def build(budget: str, reuse: bool, only: list[str] | None, jobs: int, timeout: 
         else:
             raise SystemExit(f"{src.relative_to(ROOT)} has no current executed copy; drop --only or run it")
     if todo:
-        ran, failures = execute_all(todo, budget, timeout, jobs, expected)
+        ran, failures = execute_all(todo, budget, timeout, jobs, order)
         if failures:
             raise SystemExit("notebooks failed:\n  " + "\n  ".join(failures))
         timings.update(ran)

@@ -188,5 +188,30 @@ def test_longest_notebook_first_and_one_thread_per_kernel(tmp_path, monkeypatch)
     monkeypatch.setattr(nbformat, "read", lambda *a, **k: None)
     a, b, c = (ROOT / "chapters" / n for n in ("a.py", "b.py", "c.py"))
     todo = [(a, tmp_path / "a"), (b, tmp_path / "b"), (c, tmp_path / "c")]
-    BB.execute_all(todo, "smoke", 60, 1, {a: 5.0, b: 50.0, c: 0.5})
+    BB.execute_all(todo, "smoke", 60, 1, [b, a, c])
     assert started == [str(tmp_path / "b"), str(tmp_path / "a"), str(tmp_path / "c")]
+
+
+def test_execution_order(tmp_path, monkeypatch):
+    """Last build's times at this budget first; else chapters (by last run time) before proofs."""
+    import json
+
+    root = tmp_path
+    for d, name, size in (("chapters", "01_a.py", 10), ("chapters", "02_b.py", 5000),
+                          ("chapters", "03_c.py", 100), ("proofs", "p.py", 90000)):
+        (root / d).mkdir(exist_ok=True)
+        (root / d / name).write_text("x" * size)
+    monkeypatch.setattr(BB, "ROOT", root)
+    monkeypatch.setattr(BB, "BOOK_DIR", root / "book")
+    monkeypatch.setattr(BB, "NB_DIR", root / "nb")
+    srcs = sorted([*(root / "chapters").glob("*.py"), *(root / "proofs").glob("*.py")])
+    names = lambda order: [p.name for p in order]  # noqa: E731
+    # a clean clone: chapters by size, then proofs
+    assert names(BB.execution_order(srcs, "tutorial")) == ["02_b.py", "03_c.py", "01_a.py", "p.py"]
+    (root / "book").mkdir()
+    times = {"chapters/01_a.py": 300.0, "chapters/02_b.py": 20.0, "chapters/03_c.py": 90.0,
+             "proofs/p.py": 40.0}
+    (root / "book" / "timings.json").write_text(json.dumps(
+        {"budget": "tutorial", "notebooks": {k: {"seconds": v} for k, v in times.items()}}))
+    assert names(BB.execution_order(srcs, "tutorial")) == ["01_a.py", "03_c.py", "p.py", "02_b.py"]
+    assert names(BB.execution_order(srcs, "paper"))[-1] == "p.py"  # other budget: proofs last
