@@ -779,6 +779,8 @@ def execution_order(srcs: list[Path], budget: str) -> list[Path]:
             seen = {k: v["seconds"] for k, v in meta["notebooks"].items() if v.get("seconds")}
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
+    if any(str(src.relative_to(ROOT)) not in seen for src in srcs):
+        seen = {}  # a partial record (e.g. a --dirs proofs build) would rank what it lacks last
 
     def key(src: Path):
         rel = str(src.relative_to(ROOT))

@@ -215,3 +215,7 @@ def test_execution_order(tmp_path, monkeypatch):
         {"budget": "tutorial", "notebooks": {k: {"seconds": v} for k, v in times.items()}}))
     assert names(BB.execution_order(srcs, "tutorial")) == ["01_a.py", "03_c.py", "p.py", "02_b.py"]
     assert names(BB.execution_order(srcs, "paper"))[-1] == "p.py"  # other budget: proofs last
+    del times["chapters/02_b.py"]  # a partial record is not used: back to chapters first
+    (root / "book" / "timings.json").write_text(json.dumps(
+        {"budget": "tutorial", "notebooks": {k: {"seconds": v} for k, v in times.items()}}))
+    assert names(BB.execution_order(srcs, "tutorial"))[-1] == "p.py"
