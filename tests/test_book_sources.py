@@ -1,10 +1,13 @@
-"""Static checks of the chapter and proof sources for how their figures render in the book.
+"""Static checks of the chapter and proof sources for how their figures render in the
+book.
 
-No notebook is run: these read ``chapters/*.py`` and ``proofs/*.py``. Figures are made for the
-book's page (``kgrl_min.plotting``): ``book_style()`` sets the sizes, ``show(fig, caption)``
-shows a figure with its caption, and no text is drawn below ``MIN_FONT_PT`` points (a figure is
-shown at its natural size, so a point in matplotlib is a point on the page).
+No notebook is run: these read ``chapters/*.py`` and ``proofs/*.py``. Figures are made
+for the book's page (``kgrl_min.plotting``): ``book_style()`` sets the sizes,
+``show(fig, caption)`` shows a figure with its caption, and no text is drawn below
+``MIN_FONT_PT`` points (a figure is shown at its natural size, so a point in matplotlib
+is a point on the page).
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -28,16 +31,31 @@ BOOK = _module("kgrl_build_book_sources", ROOT / "scripts" / "build_book.py")
 SOURCES = BOOK.notebook_sources()
 
 # matplotlib's named sizes, as a fraction of the base font (font_manager.font_scalings)
-NAMED = {"xx-small": 0.579, "x-small": 0.694, "small": 0.833, "smaller": 0.833, "medium": 1.0,
-         "large": 1.2, "larger": 1.2, "x-large": 1.44, "xx-large": 1.728}
+NAMED = {
+    "xx-small": 0.579,
+    "x-small": 0.694,
+    "small": 0.833,
+    "smaller": 0.833,
+    "medium": 1.0,
+    "large": 1.2,
+    "larger": 1.2,
+    "x-large": 1.44,
+    "xx-large": 1.728,
+}
 VALUE = r"""(?P<v>[0-9]*\.?[0-9]+|["'][a-z-]+["'])"""
-FONT_KW = re.compile(rf"(?<![\w.])(?P<k>fontsize|labelsize|titlesize|title_fontsize)\s*=\s*{VALUE}")
+FONT_KW = re.compile(
+    rf"(?<![\w.])(?P<k>fontsize|labelsize|titlesize|title_fontsize)\s*=\s*{VALUE}"
+)
 # size= means a font only in a call that draws text (elsewhere: rng.normal(size=...))
-TEXT_CALL = re.compile(r"\.(text|annotate|set_title|suptitle|set_xlabel|set_ylabel|legend|"
-                       r"set_xticklabels|set_yticklabels|tick_params|label)\(|FontProperties\(|prop=")
+TEXT_CALL = re.compile(
+    r"\.(text|annotate|set_title|suptitle|set_xlabel|set_ylabel|legend|"
+    r"set_xticklabels|set_yticklabels|tick_params|label)\(|FontProperties\(|prop="
+)
 SIZE_KW = re.compile(rf"(?<![\w.])(?P<k>size)\s*=\s*{VALUE}")
 # rcParams["font.size"] = 7, {"legend.fontsize": 7}, prop={"size": 7}
-RC_KEY = re.compile(rf"""["'](?P<k>(?:[\w]+\.)*(?:font|label|title)?size)["']\s*\]?\s*[:=]\s*{VALUE}""")
+RC_KEY = re.compile(
+    rf"""["'](?P<k>(?:[\w]+\.)*(?:font|label|title)?size)["']\s*\]?\s*[:=]\s*{VALUE}"""
+)
 
 
 def _points(value: str) -> float | None:
@@ -61,52 +79,74 @@ def small_fonts(text: str) -> list[str]:
         for m in hits:
             pts = _points(m.group("v"))
             if pts is not None and pts < PLOTTING.MIN_FONT_PT:
-                out.append(f"line {n}: {m.group(0)} ({pts:g} pt < {PLOTTING.MIN_FONT_PT} pt)")
+                out.append(
+                    f"line {n}: {m.group(0)} ({pts:g} pt < {PLOTTING.MIN_FONT_PT} pt)"
+                )
     return out
 
 
 def draws(text: str) -> bool:
-    """Makes figures (pyplot); importing matplotlib only to print its version does not count."""
+    """Makes figures (pyplot); importing matplotlib only to print its version does not
+    count."""
     return bool(re.search(r"\bplt\.|\bpyplot\b", text))
 
 
 def _code(text: str) -> str:
     """The source without its Markdown cells (Jupytext keeps those as comments)."""
-    return "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
+    return "\n".join(
+        line for line in text.splitlines() if not line.lstrip().startswith("#")
+    )
 
 
 def test_font_size_finder_catches_what_it_should():
-    bad = ('ax.legend(fontsize=7)\nax.tick_params(labelsize="small")\n'
-           'plt.rcParams["font.size"] = 8\nax.text(0, 0, "a", size=6)\nax.legend(prop={"size": 5})\n')
+    bad = (
+        'ax.legend(fontsize=7)\nax.tick_params(labelsize="small")\n'
+        'plt.rcParams["font.size"] = 8\nax.text(0, 0, "a", size=6)\n'
+        'ax.legend(prop={"size": 5})\n'
+    )
     assert len(small_fonts(bad)) == 5
-    fine = ('ax.legend(fontsize=9)\nax.set_title("t", fontsize="medium")\nrng.normal(size=3)\n'
-            'fig, ax = plt.subplots(figsize=(7, 3))\ncfg = {"batch_size": 2}\n# ax.legend(fontsize=7)\n')
+    fine = (
+        'ax.legend(fontsize=9)\nax.set_title("t", fontsize="medium")\n'
+        'rng.normal(size=3)\nfig, ax = plt.subplots(figsize=(7, 3))\n'
+        'cfg = {"batch_size": 2}\n# ax.legend(fontsize=7)\n'
+    )
     assert small_fonts(fine) == []
 
 
 @pytest.mark.parametrize("src", SOURCES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_no_font_below_the_minimum(src):
     bad = small_fonts(src.read_text(encoding="utf-8"))
-    assert not bad, f"{src.relative_to(ROOT)}: fonts below kgrl_min.plotting.MIN_FONT_PT:\n  " \
+    assert not bad, (
+        f"{src.relative_to(ROOT)}: fonts below kgrl_min.plotting.MIN_FONT_PT:\n  "
         + "\n  ".join(bad)
+    )
 
 
 @pytest.mark.parametrize("src", SOURCES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_figures_use_the_book_style_and_show(src):
-    """A notebook that draws calls book_style() and shows its figures with show(fig, caption)."""
+    """A notebook that draws calls book_style() and shows its figures with show(fig,
+    caption)."""
     code = _code(src.read_text(encoding="utf-8"))
     if not draws(code):
         return
     problems = []
     if not re.search(r"\bbook_style\(\)", code):
         problems.append("never calls kgrl_min.plotting.book_style()")
-    shows = [n for n, line in enumerate(src.read_text(encoding="utf-8").splitlines(), 1)
-             if re.search(r"\b(plt|fig)\.show\(", line) and not line.lstrip().startswith("#")]
+    shows = [
+        n
+        for n, line in enumerate(src.read_text(encoding="utf-8").splitlines(), 1)
+        if re.search(r"\b(plt|fig)\.show\(", line) and not line.lstrip().startswith("#")
+    ]
     if shows:
-        problems.append(f"plt.show()/fig.show() on line(s) {shows}: use kgrl_min.plotting.show(fig, caption)")
-    wide = [f"line {n}: figsize width {w} in > {PLOTTING.MAX_FIG_WIDTH_IN} in"
-            for n, line in enumerate(src.read_text(encoding="utf-8").splitlines(), 1)
-            for w in re.findall(r"figsize\s*=\s*\(\s*([0-9.]+)\s*,", line)
-            if float(w) > PLOTTING.MAX_FIG_WIDTH_IN + 1e-9]
+        problems.append(
+            f"plt.show()/fig.show() on line(s) {shows}: "
+            "use kgrl_min.plotting.show(fig, caption)"
+        )
+    wide = [
+        f"line {n}: figsize width {w} in > {PLOTTING.MAX_FIG_WIDTH_IN} in"
+        for n, line in enumerate(src.read_text(encoding="utf-8").splitlines(), 1)
+        for w in re.findall(r"figsize\s*=\s*\(\s*([0-9.]+)\s*,", line)
+        if float(w) > PLOTTING.MAX_FIG_WIDTH_IN + 1e-9
+    ]
     problems += wide
     assert not problems, f"{src.relative_to(ROOT)}:\n  " + "\n  ".join(problems)
