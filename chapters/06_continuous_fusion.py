@@ -806,7 +806,9 @@ assert grad_norm["modified"] == 0.0 and grad_norm["naive"] > 0
 #   stand-in. What holds exactly is that (8)'s entropy estimate ignores the knowledge means, so
 #   the entropy bonus gives the inner policy no reason to move away from them.
 # * The actor assembled here from these pieces equals `kgrl_min`'s `KIANActor`, output for
-#   output; Chapter 7 trains it.
+#   output; Chapter 7 trains it. The paper's continuous experiments (Fetch in Fig. 3 and
+#   Tables 1-2) are compared with our stored runs on the [Results](09_results.md) page, and
+#   each proposition's verdict is in the [proof notebooks](../proofs/appendix.md).
 #
 # ## Exercises
 #
