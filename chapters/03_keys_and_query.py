@@ -43,7 +43,7 @@ import torch
 from kgrl_min.actors import make_actor
 from kgrl_min.actors.kian import INNER, cosine_weights
 from kgrl_min.envs import make_env
-from kgrl_min.knowledge import knowledge_for
+from kgrl_min.knowledge import KnowledgeSet, knowledge_for
 from kgrl_min.ppo import knowledge_tensor
 
 torch.set_num_threads(1)
@@ -148,26 +148,28 @@ print("KIAN's weights == eqs. (1)-(2) recomputed by hand, for", len(obs), "state
 # ## Property 1: the knowledge set has no order
 #
 # A key belongs to a policy, not to a position: `kgrl_min` stores the keys in a
-# `ParameterDict` addressed by name. List the same policies in another order, load the same
-# parameters, and feed the knowledge in that order: the weights come out permuted the same way
-# and the fused policy is unchanged. A2T's attention network instead ends in a linear layer with
-# one output per *position*; permute the policies under the same network and it mixes them
-# differently.
+# `ParameterDict` addressed by name. Give the same policies in another order, to the knowledge
+# set and to the actor, and load the same parameters: nothing changes, because both sort by
+# name (a `KnowledgeSet` always hands its programs over in name order, and the actor aligns its
+# keys with the set's names, or refuses a set with other names). A2T's attention network instead
+# ends in a linear layer with one output per *position*; feed it the policies in another order
+# and it mixes them differently.
 
 # %%
 perm = [2, 0, 1]
 names_perm = [kset.names[i] for i in perm]
+kset_perm = KnowledgeSet([list(kset)[i] for i in perm])  # the programs, listed in another order
 kian_perm = make_actor("kian", 7, names_perm)
 kian_perm.load_state_dict(kian.state_dict())  # same keys, found by name
+assert kset_perm.names == kset.names == kian_perm.knowledge_names
+know_perm = knowledge_tensor(kset_perm, obs.numpy(), 7)
+torch.testing.assert_close(know_perm, know)
 p1, _, e1 = kian(obs, know)
-p2, _, e2 = kian_perm(obs, know[:, perm])
+p2, _, e2 = kian_perm(obs, know_perm)
 torch.testing.assert_close(p1, p2)
-torch.testing.assert_close(e1["w_hat"][:, 1:][:, perm], e2["w_hat"][:, 1:])
-print(
-    f"KIAN, order {kset.names}\n"
-    f"  vs order  {names_perm}:\n"
-    "  same policy, weights permuted with the policies"
-)
+torch.testing.assert_close(e1["w_hat"], e2["w_hat"])
+print(f"KIAN, policies given in the order {names_perm}:")
+print(f"  set and actor both use {kset.names}; same weights, same policy")
 
 torch.manual_seed(2)
 a2t = make_actor("a2t", 7, kset.names)
