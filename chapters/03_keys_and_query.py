@@ -158,7 +158,8 @@ print("KIAN's weights == eqs. (1)-(2) recomputed by hand, for", len(obs), "state
 # %%
 perm = [2, 0, 1]
 names_perm = [kset.names[i] for i in perm]
-kset_perm = KnowledgeSet([list(kset)[i] for i in perm])  # the programs, listed in another order
+# the same programs, listed in another order
+kset_perm = KnowledgeSet([list(kset)[i] for i in perm])
 kian_perm = make_actor("kian", 7, names_perm)
 kian_perm.load_state_dict(kian.state_dict())  # same keys, found by name
 assert kset_perm.names == kset.names == kian_perm.knowledge_names
@@ -169,7 +170,8 @@ p2, _, e2 = kian_perm(obs, know_perm)
 torch.testing.assert_close(p1, p2)
 torch.testing.assert_close(e1["w_hat"], e2["w_hat"])
 print(f"KIAN, policies given in the order {names_perm}:")
-print(f"  set and actor both use {kset.names}; same weights, same policy")
+print(f"  set and actor both use {kset.names};")
+print("  same weights, same policy")
 
 torch.manual_seed(2)
 a2t = make_actor("a2t", 7, kset.names)
