@@ -27,7 +27,7 @@
 # *High-Dimensional Continuous Control Using Generalized Advantage Estimation* (2016).
 #
 # Libraries: Gymnasium's `SyncVectorEnv` steps 16 copies of the task in lock-step (through
-# `kgrl_min.envs.make_vec_env`); PyTorch computes losses and gradients; tqdm shows progress;
+# `kgrl_min.envs.make_vec_env`); PyTorch computes losses and gradients;
 # Matplotlib draws the curve.
 
 # %%
@@ -43,7 +43,6 @@ BUDGET = current_budget()
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from kgrl_min import ppo as kppo
 from kgrl_min.actors import make_actor
@@ -339,7 +338,7 @@ RUN = {
     "paper": dict(frames=75_000, seeds=list(range(10))),
 }[BUDGET]
 histories = {}
-for seed in tqdm(RUN["seeds"], desc="seeds"):
+for seed in RUN["seeds"]:
     t = time.perf_counter()
     _, histories[seed], _ = kppo.train(
         ENV, "ppo", RUN["frames"], seed=seed, progress=False

@@ -169,7 +169,7 @@ p1, _, e1 = kian(obs, know)
 p2, _, e2 = kian_perm(obs, know_perm)
 torch.testing.assert_close(p1, p2)
 torch.testing.assert_close(e1["w_hat"], e2["w_hat"])
-print(f"KIAN, policies given in the order {names_perm}:")
+print(f"KIAN, policies given in the order\n  {names_perm}:")
 print(f"  set and actor both use {kset.names};")
 print("  same weights, same policy")
 
@@ -226,7 +226,8 @@ def shapes(m):
 
 for n, m in ((3, a2t), (4, a2t_grown)):
     print(f"A2T attention layers with {n} policies:")
-    print("    " + ", ".join(f"{k} {v}" for k, v in shapes(m).items()))
+    for k, v in shapes(m).items():
+        print(f"    {k:20} {v}")
 assert shapes(a2t) != shapes(a2t_grown)
 
 # %% [markdown]
@@ -250,7 +251,9 @@ moved = {
     k: (v.detach() - before[k]).abs().max().item()
     for k, v in frozen.knowledge_keys.items()
 }
-print("largest key change:", ", ".join(f"{k} {m:.1e}" for k, m in moved.items()))
+print("largest change of each key:")
+for k, m in moved.items():
+    print(f"    {k:16} {m:.1e}")
 assert moved["go_to_the_goal"] == 0.0 and all(
     m > 0 for k, m in moved.items() if k != "go_to_the_goal"
 )

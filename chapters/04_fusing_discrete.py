@@ -262,7 +262,7 @@ print(f"fresh KIAN: query norm {kian.query(hidden).norm(dim=1).mean():.3f}")
 print("mean beta per rule:", ", ".join(f"{k} {v:.3f}" for k, v in mean_beta.items()))
 h_soft = entropy(torch.softmax(beta0[..., None] * know, -1))[opinion].mean()
 print(
-    f"entropy of rules with an opinion: as given {entropy(know)[opinion].mean():.3f}, "
+    f"entropy of rules with an opinion: as given {entropy(know)[opinion].mean():.3f},\n"
     f"after softmax(beta pi_g) {h_soft:.3f}; inner {entropy(inner).mean():.3f}"
 )
 

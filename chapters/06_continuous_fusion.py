@@ -571,7 +571,8 @@ show(
     fig,
     f"Variance (top) and entropy (bottom) of KIAN's approximate probability (8) "
     f"and of the exact mixture (9) for two policies, $\\hat w_1$={w1}, "
-    f"$\\sigma_1$={s1}, $\\sigma_2$={s2} (numerical integration, no training).",
+    f"$\\sigma_1$={s1}, $\\sigma_2$={s2} (numerical integration, no training; "
+    "the same at every budget).",
 )
 
 # %% [markdown]

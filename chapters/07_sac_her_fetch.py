@@ -129,7 +129,7 @@ ours = -(
 np.testing.assert_array_equal(ours, batch["reward"])
 rel = batch["relabelled"]
 print(
-    f"relabelled {rel.mean():.2f} of the batch (k/(1+k) = 0.80); reward 0 in "
+    f"relabelled {rel.mean():.2f} of the batch (k/(1+k) = 0.80);\nreward 0 in "
     f"{(batch['reward'][~rel] == 0).mean():.3f} of the original transitions and "
     f"{(batch['reward'][rel] == 0).mean():.3f} of the relabelled ones"
 )
@@ -208,7 +208,7 @@ PLAN = {
 METHODS = ["sac", "kian"]
 print(f"{PLAN['env']}, {PLAN['frames']:,} steps, seeds {PLAN['seeds']}, "
       f"preset {PLAN['preset']!r}")
-print("overrides:", PLAN["overrides"])
+print("overrides:", ", ".join(f"{k}={v}" for k, v in PLAN["overrides"].items()))
 
 import multiprocessing as mp
 import os
@@ -240,7 +240,7 @@ for (method, seed), hist in histories.items():
     print(
         f"{method:5} seed {seed}: {last['frames']} steps in "
         f"{walls[(method, seed)]:.0f} s "
-        f"({last['fps']:.0f} steps/s), final greedy success "
+        f"({last['fps']:.0f} steps/s),\n    final greedy success "
         f"{last['eval_success_rate']:.2f}, first >= 0.9 at {first_frames_at(hist)}"
     )
 
@@ -378,7 +378,8 @@ assert W_train.shape[1] == len(names) and np.allclose(W_train.sum(1), 1, atol=1e
 print(
     f"episode: success {bool(success[0])}, final distance "
     f"{np.linalg.norm(o['achieved_goal'][0] - o['desired_goal'][0]):.3f} m;\n"
-    f"chose the knowledge in {(chosen > 0).sum()} of {len(chosen)} steps; mean weights "
+    f"chose the knowledge in {(chosen > 0).sum()} of {len(chosen)} steps;\n"
+    "mean weights "
     + ", ".join(f"{n} {x:.2f}" for n, x in zip(names, W_ep.mean(0)))
 )
 

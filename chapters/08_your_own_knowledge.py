@@ -23,6 +23,7 @@
 
 # %%
 import copy
+import textwrap
 import time
 
 from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
@@ -132,7 +133,8 @@ for bad in (multi_hot, one_at_a_time, negative, nan_when_empty):
         KnowledgeSet([bad])(blank, 7)
     except KnowledgeError as err:
         caught[bad.name] = str(err)
-        print(f"{bad.name:15} -> KnowledgeError: {err}\n")
+        print(textwrap.fill(f"{bad.name} -> KnowledgeError: {err}", width=88,
+                            subsequent_indent="    ") + "\n")
 assert set(caught) == {"multi_hot", "one_at_a_time", "negative", "nan_when_empty"}
 # every message names the culprit
 assert all(name in msg for name, msg in caught.items())
@@ -150,7 +152,8 @@ for bad_set in (
         KnowledgeSet(bad_set)
         raise AssertionError("should have been refused")
     except KnowledgeError as err:
-        print("KnowledgeError:", err)
+        message = f"KnowledgeError: {err}"
+        print(textwrap.fill(message, width=88, subsequent_indent="    "))
 
 # %% [markdown]
 # ## Plugging it into KIAN from the start
@@ -164,7 +167,8 @@ for bad_set in (
 ENV = "MiniGrid-DoorKey-5x5-v0"
 base = knowledge_for(ENV)
 plus = base.add(look_around)
-print(base, "->", plus)
+print(base, "->")
+print(plus)
 FRAMES = {"smoke": 2048, "tutorial": 30_720, "paper": 75_000}[BUDGET]
 SEEDS = {"smoke": [0], "tutorial": [0], "paper": [0, 1, 2]}[BUDGET]
 

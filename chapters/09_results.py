@@ -69,6 +69,22 @@ for c in claims:
 print(f"{len(claims)} claims: " + ", ".join(f"{counts[v]} {v}" for v in VERDICTS))
 
 
+def shell_lines(cmd: str, width: int = 88) -> list[str]:
+    """A shell command as lines of at most ``width`` columns (``&&`` starts a new line,
+    long commands continue with a backslash)."""
+    out = []
+    for part in cmd.split(" && "):
+        line = ""
+        for word in part.split():
+            if line and len(line) + 1 + len(word) > width - 2:
+                out.append(line + " \\")
+                line = "    " + word
+            else:
+                line = f"{line} {word}" if line else word
+        out.append(line)
+    return out
+
+
 def cell(text) -> str:
     """A Markdown table cell: no pipes or line breaks from the data."""
     return "-" if text is None else str(text).replace("|", "/").replace("\n", " ")
@@ -91,7 +107,9 @@ for exp, rows in by_experiment.items():
         for c in rows
     ]
     cmds = sorted({c["command"] for c in rows})
-    lines += ["", "Reproduce ours:", "", "```bash", *cmds, "```", ""]
+    lines += ["", "Reproduce ours:", "", "```bash"]
+    lines += [ln for cmd in cmds for ln in shell_lines(cmd)]
+    lines += ["```", ""]
     sources = sorted({c["source"] for c in rows if c["source"]})
     if sources:
         lines += ["Stored runs: " + "; ".join(sources), ""]

@@ -445,11 +445,17 @@ def notebook_to_markdown(
                 stream.clear()
 
         outputs = list(cell.get("outputs", []))
+        stream_name = [None]
         k = 0
         while k < len(outputs):
             out = outputs[k]
             k += 1
             if out.output_type == "stream":
+                # stderr (progress bars) and stdout are separate streams: a bar left open
+                # without its newline must not run into the next printed line
+                if stream and stream_name[0] != out.name and not stream[-1].endswith("\n"):
+                    stream.append("\n")
+                stream_name[0] = out.name
                 stream.append(out.text)
                 continue
             flush()
