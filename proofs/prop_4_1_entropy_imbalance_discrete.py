@@ -966,6 +966,6 @@ record("library fuse_discrete", "numeric", "counterexample A: H = ln 60",
 # %%
 for claim in EVIDENCE:
     label, kind = verdict(claim)
-    print(f"verdict: {claim} | {label} | {kind}")
+    print(f"verdict: {claim}\n    {label} ({kind})")
 assert verdict("Prop. 4.1")[1] == "counterexample exact"
 assert all(verdict(c)[1] == "proved" for c in ("Prop. A.1", "(T1)", "(T2)", "(T3)"))

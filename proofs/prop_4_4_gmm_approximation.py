@@ -626,7 +626,7 @@ record("library eq. 8 / eq. 9", "numeric", "2-D corner instance, act_dim = 2",
 # %%
 for claim in EVIDENCE:
     label, kind = verdict(claim)
-    print(f"verdict: {claim} | {label} | {kind}")
+    print(f"verdict: {claim}\n    {label} ({kind})")
 assert verdict("Prop. 4.4 (lower bound)")[1] == "counterexample exact"
 assert all(verdict(c)[1] == "proved"
            for c in ("(C1)", "(C2)", "(C1) in d_a dimensions"))

@@ -12,133 +12,167 @@
 # ---
 
 # %% [markdown]
-# # Proposition 4.5: the maximised variance does not depend on the distance between means
+# # Proposition 4.5: the maximised variance does not depend on the distance of the means
 #
-# **The idea.** Proposition 4.3 showed that an entropy (variance) bonus on the exact Gaussian
-# mixture pushes the inner policy's mean away from the knowledge policy's mean. KIAN's fix is the
-# probability of eq. 8. Proposition 4.5 argues that with it the separation pressure is gone.
+# **The idea.** Proposition 4.3 showed that an entropy (variance) bonus on the exact
+# Gaussian mixture pushes the inner policy's mean away from the knowledge policy's mean.
+# KIAN's fix is the probability of eq. 8. Proposition 4.5 argues that with it the
+# separation pressure is gone.
 #
-# **Proposition 4.5 (as written).** Let $\pi=\hat w_1\mathcal N(\mu_1,\sigma_1^2)+\hat w_2\mathcal N(\mu_2,\sigma_2^2)$.
-# *If $\pi(a\mid s)$ is approximated as in eq. 8, and the three inequalities of Prop. 4.4 hold,
-# then maximising the variance of $\pi$ will not affect the distance between $\mu_1$ and $\mu_2$.*
+# **Proposition 4.5 (as written).** Let
+# $\pi=\hat w_1\mathcal N(\mu_1,\sigma_1^2)+\hat w_2\mathcal N(\mu_2,\sigma_2^2)$. *If
+# $\pi(a\mid s)$ is approximated as in eq. 8, and the three inequalities of Prop. 4.4
+# hold, then maximising the variance of $\pi$ will not affect the distance between
+# $\mu_1$ and $\mu_2$.*
 #
 # **The proof** replaces $\pi$ by the recentred uniform mixture of Prop. 4.4,
-# $\hat\pi = \hat w_1\,\mathcal U(\mu_1\pm\gamma_1) + \hat w_2\,\mathcal U(\mu_1\pm\gamma_2)$
-# with $\gamma_j = \sigma_j\sqrt{p/2}$. It computes
-# $\mathbb V_{\hat\pi} = \hat w_1\gamma_1^2/3+\hat w_2\gamma_2^2/3 = \tfrac p6(\hat w_1\sigma_1^2+\hat w_2\sigma_2^2)$,
-# which contains no $\mu$ at all.
+# $$\hat\pi = \hat w_1\,\mathcal U(\mu_1\pm\gamma_1)
+# + \hat w_2\,\mathcal U(\mu_1\pm\gamma_2)$$
+# with $\gamma_j = \sigma_j\sqrt{p/2}$, and computes
+# $\mathbb V_{\hat\pi} = \tfrac p6(\hat w_1\sigma_1^2+\hat w_2\sigma_2^2)$, which
+# contains no $\mu$.
 #
-# We check the algebra, then ask which distribution this is the variance *of*, and what the
-# entropy term KIAN actually optimises does.
+# **Result.** Read literally ("the variance of $\pi$", the fused policy) the proposition
+# is **false**: that variance is $\dots + \hat w_1\hat w_2(\mu_1-\mu_2)^2$ (exact
+# counterexample). It **holds for the recentred surrogate**, where $\mu_2$ is removed by
+# construction: §1 shows the exact step where it drops out (the own-centred mixture of
+# the KL lemma still has the $\Delta^2$ term). The substantive, correct statement is a
+# different one, proved in §3: KIAN's entropy estimate $-\log\pi^{\rm KIAN}$ does not
+# depend on the knowledge means; with the library's tanh-squashed inner policy it
+# depends on the inner mean, but not on the distance (§5).
 #
-# Result: **holds as stated**. The computation is right, and the independence is true *by
-# construction*: both uniforms are centred at $\mu_1$, so $\mu_2$ has been removed. The variance
-# of the distribution KIAN actually samples from still grows with $(\mu_1-\mu_2)^2$. The
-# substantive, correct statement is a different one, which we prove and check: **KIAN's entropy
-# estimate $-\mathbb E\log\pi^{\rm KIAN}$ is exactly independent of $\mu_1$ and $\mu_2$**, with or
-# without the three inequalities.
+# Verdicts are computed from the checks (`record`): *proved* when each derivation step
+# is asserted, *counterexample exact* when a counterexample is certified exactly.
 
 # %%
+import matplotlib.pyplot as plt
 import numpy as np
 import sympy as sp
-import matplotlib.pyplot as plt
 
+from kgrl_min.plotting import book_style, show
+
+book_style()
 rng = np.random.default_rng(20230406)
 x = sp.symbols("x", real=True)
 mu1, mu2, D, eps_ = sp.symbols("mu1 mu2 Delta epsilon", real=True)
 s1, s2, g1, g2, c = sp.symbols("sigma1 sigma2 gamma1 gamma2 c", positive=True)
 w = sp.symbols("w", positive=True)              # hat w_1; hat w_2 = 1 - w
+R = sp.Rational
+EVIDENCE = {}
+
+
+def record(claim, kind, what, ok):
+    """Record one check of `claim`; stop here if it failed.
+
+    kind: "step" (a derivation step, asserted), "sharp" (the constant is attained or
+    approached), "exact" (an exact certificate of a counterexample), "numeric".
+    """
+    EVIDENCE.setdefault(claim, []).append((kind, what))
+    assert ok, f"{claim}: {what}"
+
+
+def verdict(claim):
+    """The verdict of a claim, from the kinds of evidence recorded for it."""
+    kinds = {k for k, _ in EVIDENCE.get(claim, [])}
+    if "exact" in kinds:
+        return "false as stated", "counterexample exact"
+    if "step" in kinds:
+        return "holds", "proved"
+    if "numeric" in kinds:
+        return "holds on every instance checked", "checked numerically"
+    return "unchecked", "unchecked"
+
 
 # %% [markdown]
-# ## 1. The proof's algebra
+# ## 1. The proof's algebra, and where $\mu_2$ drops out
 #
-# A uniform on $[\mu-c,\mu+c]$ has mean $\mu$ and variance $(2c)^2/12 = c^2/3$. The mixture's
-# moments follow by linearity. Then substitute $\gamma_j^2 = p\sigma_j^2/2$.
+# A uniform on $[m-c, m+c]$ has mean $m$ and second moment $m^2 + c^2/3$. Mix two
+# uniforms centred at **their own** means $\mu_1, \mu_2$ (the $\hat\pi$ of the KL lemma)
+# and the variance is, like that of any two-component mixture,
+# $$\mathbb V_{\rm own} = \tfrac13(\hat w_1\gamma_1^2 + \hat w_2\gamma_2^2)
+# + \hat w_1\hat w_2(\mu_1-\mu_2)^2 .$$ The proof's surrogate centres the second uniform
+# at $\mu_1$ instead. That substitution, $\mu_2 \to \mu_1$, is the one step where
+# $\mu_2$ leaves:
+# $\mathbb V_{\rm own} - \mathbb V_{\rm rec} = \hat w_1\hat w_2\Delta^2$. With
+# $\gamma_j^2 = p\sigma_j^2/2$,
+# $\mathbb V_{\rm rec} = \tfrac p6(\hat w_1\sigma_1^2+\hat w_2\sigma_2^2)$.
 
 # %%
 def uniform_moment(k, centre, half):
     return sp.integrate(x ** k / (2 * half), (x, centre - half, centre + half))
 
 
-assert sp.simplify(uniform_moment(0, mu1, c) - 1) == 0
-assert sp.simplify(uniform_moment(1, mu1, c) - mu1) == 0
-assert sp.simplify(uniform_moment(2, mu1, c) - mu1 ** 2 - c ** 2 / 3) == 0      # variance c^2 / 3 = (2c)^2 / 12
-E1 = w * uniform_moment(1, mu1, g1) + (1 - w) * uniform_moment(1, mu1, g2)
-E2 = w * uniform_moment(2, mu1, g1) + (1 - w) * uniform_moment(2, mu1, g2)
-assert sp.simplify(E1 - mu1) == 0
-assert sp.simplify(E2 - (mu1 ** 2 + w * g1 ** 2 / 3 + (1 - w) * g2 ** 2 / 3)) == 0
-V_hat = sp.simplify(E2 - E1 ** 2)
-assert sp.simplify(V_hat - (w * g1 ** 2 / 3 + (1 - w) * g2 ** 2 / 3)) == 0
-V_hat_sigma = V_hat.subs({g1: s1 * sp.sqrt(sp.pi / 2), g2: s2 * sp.sqrt(sp.pi / 2)})
-assert sp.simplify(V_hat_sigma - sp.pi / 6 * (w * s1 ** 2 + (1 - w) * s2 ** 2)) == 0
-assert sp.diff(V_hat_sigma, mu1) == 0 and sp.diff(V_hat_sigma, mu2) == 0
-print("Var(pi_hat) =", sp.factor(V_hat_sigma))
+record("uniform moments", "step", "mass 1, mean m, second moment m^2 + c^2/3",
+       sp.simplify(uniform_moment(0, mu1, c) - 1) == 0
+       and sp.simplify(uniform_moment(1, mu1, c) - mu1) == 0
+       and sp.simplify(uniform_moment(2, mu1, c) - mu1 ** 2 - c ** 2 / 3) == 0)
+
+
+def mixture_variance(centre2):
+    e1 = w * uniform_moment(1, mu1, g1) + (1 - w) * uniform_moment(1, centre2, g2)
+    e2 = w * uniform_moment(2, mu1, g1) + (1 - w) * uniform_moment(2, centre2, g2)
+    return sp.simplify(e2 - e1 ** 2)
+
+
+V_own, V_rec = mixture_variance(mu2), mixture_variance(mu1)
+record("where mu2 drops out", "step", "own-centred: (w g1^2 + w2 g2^2)/3 + w w2 D^2",
+       sp.simplify(V_own - ((w * g1 ** 2 + (1 - w) * g2 ** 2) / 3
+                            + w * (1 - w) * (mu1 - mu2) ** 2)) == 0)
+record("where mu2 drops out", "step", "recentring = substituting mu2 -> mu1",
+       sp.simplify(V_rec - V_own.subs(mu2, mu1)) == 0)
+record("where mu2 drops out", "step", "V_own - V_rec = w w2 Delta^2",
+       sp.simplify(V_own - V_rec - w * (1 - w) * (mu1 - mu2) ** 2) == 0)
+gam_sub = {g1: s1 * sp.sqrt(sp.pi / 2), g2: s2 * sp.sqrt(sp.pi / 2)}
+V_hat_sigma = sp.simplify(V_rec.subs(gam_sub))
+record("Prop. 4.5 (recentred surrogate)", "step", "V_rec = (pi/6)(w s1^2 + w2 s2^2)",
+       sp.simplify(V_hat_sigma - sp.pi / 6 * (w * s1 ** 2 + (1 - w) * s2 ** 2)) == 0)
+record("Prop. 4.5 (recentred surrogate)", "step", "it uses the recentring step",
+       verdict("where mu2 drops out")[1] == "proved")
+print("Var(recentred) =", sp.factor(V_hat_sigma))
+print("Var(own-centred) - Var(recentred) =", sp.factor(V_own - V_rec))
 
 # %% [markdown]
-# The same holds for $m$ components (all centred at $\mu_1$):
-# $\mathbb V = \tfrac p6\sum_j\hat w_j\sigma_j^2$. A numerical check on random mixtures, by
-# quadrature of the piecewise-constant density, and the fact the proof never uses: the three
-# inequalities play no role in this computation.
-
-# %%
-for trial in range(200):
-    m = int(rng.integers(2, 6))
-    wv, sds, centre = rng.dirichlet(np.ones(m)), np.exp(rng.uniform(-2, 2, m)), rng.normal() * 10
-    hs = sds * np.sqrt(np.pi / 2)
-    br = np.unique(np.concatenate([centre - hs, centre + hs]))
-    xs_mid = (br[:-1] + br[1:]) / 2
-    dens = (wv[:, None] * (np.abs(xs_mid[None] - centre) < hs[:, None]) / (2 * hs[:, None])).sum(0)
-    # exact integrals of x and x^2 over each piece of constant density
-    m1 = (dens * (br[1:] ** 2 - br[:-1] ** 2) / 2).sum()
-    m2 = (dens * (br[1:] ** 3 - br[:-1] ** 3) / 3).sum()
-    assert abs(m1 - centre) < 1e-9 * (1 + abs(centre))
-    assert abs((m2 - m1 ** 2) - np.pi / 6 * (wv @ sds ** 2)) < 1e-8 * (1 + m2)
-
-# %% [markdown]
-# ## 2. Whose variance is it?
-#
-# $\hat\pi$ is the recentred uniform mixture of Prop. 4.4. That notebook showed that it agrees
-# with the full-height sum only *at the sampled actions*; as a density it is not the mixture (KL up
-# to 0.94 nats) and not what KIAN samples. Two distributions that matter:
-#
-# * **the exact fused policy** (eq. 3): $\mathbb V = \hat w_1\sigma_1^2+\hat w_2\sigma_2^2+\hat w_1\hat w_2\Delta^2$
-#   (Prop. 4.2);
-# * **KIAN's actual action distribution**: with probability $\hat w_1$, $a\sim\mathcal N(\mu_1,\sigma_1^2)$;
-#   with probability $\hat w_2$, $a=\mu_2$ exactly. So $\mathbb V = \hat w_1\sigma_1^2+\hat w_1\hat w_2\Delta^2$.
-#
-# Both grow with $\Delta^2$. If "the variance of $\pi$" means the variance of the actions, the
-# separation pressure is still there. SymPy derives the second formula, and Monte Carlo confirms it.
+# **The literal reading is false.** The fused policy of eq. 3 has
+# $\mathbb V = \hat w_1\sigma_1^2+\hat w_2\sigma_2^2+\hat w_1\hat w_2\Delta^2$ (Prop.
+# 4.2), and KIAN's actual action distribution (with probability $\hat w_2$ the action is
+# exactly $\mu_2$) has $\mathbb V = \hat w_1\sigma_1^2+\hat w_1\hat w_2\Delta^2$. Exact
+# counterexample: $\hat w = (\tfrac12,\tfrac12)$, $\sigma_1=\sigma_2=1$ and
+# $\sigma_1 = 1/2$, $\sigma_2 = 1/10$ (so that the three inequalities hold for small
+# $\Delta$): moving $\mu_2$ from $\mu_1$ to $\mu_1 + \tfrac1{10}$ changes all three
+# variances by exactly $\tfrac1{400}$; ascent on them moves the means apart.
 
 # %%
 E1_kian = w * mu1 + (1 - w) * mu2
 E2_kian = w * (mu1 ** 2 + s1 ** 2) + (1 - w) * mu2 ** 2
 V_kian_sampling = sp.simplify(E2_kian - E1_kian ** 2)
-assert sp.simplify(V_kian_sampling - (w * s1 ** 2 + w * (1 - w) * (mu1 - mu2) ** 2)) == 0
-assert sp.simplify(sp.diff(V_kian_sampling, mu1) - 2 * w * (1 - w) * (mu1 - mu2)) == 0
-
-mc = np.random.default_rng(11)
-for trial in range(20):
-    wv, sd1, m1v, m2v = rng.uniform(0.1, 0.9), np.exp(rng.normal()), rng.normal(), rng.normal() * 3
-    n = 400_000
-    pick_inner = mc.uniform(size=n) < wv
-    acts = np.where(pick_inner, m1v + sd1 * mc.normal(size=n), m2v)
-    formula = wv * sd1 ** 2 + wv * (1 - wv) * (m1v - m2v) ** 2
-    assert abs(acts.var() - formula) < 0.02 * formula + 1e-3
-print("KIAN's sampled actions: Var = w1 s1^2 + w1 w2 (mu1 - mu2)^2 (symbolic and Monte Carlo)")
+record("KIAN's sampled actions", "step", "Var = w s1^2 + w w2 Delta^2",
+       sp.simplify(V_kian_sampling - (w * s1 ** 2 + w * (1 - w) * (mu1 - mu2) ** 2))
+       == 0)
+V_fused = w * s1 ** 2 + (1 - w) * s2 ** 2 + w * (1 - w) * (mu1 - mu2) ** 2
+inst = {w: R(1, 2), s1: R(1, 2), s2: R(1, 10), mu1: 0}
+changes = [sp.nsimplify(V.subs(gam_sub).subs(inst).subs(mu2, R(1, 10))
+                        - V.subs(gam_sub).subs(inst).subs(mu2, 0))
+           for V in (V_fused, V_kian_sampling, V_own)]
+gam_i = [R(1, 2) * sp.sqrt(sp.pi / 2), R(1, 10) * sp.sqrt(sp.pi / 2)]
+ineq = bool(R(1, 10) < min(gam_i))          # (I1) at Delta = 1/10; a_in = mu1 works
+record("Prop. 4.5 (literal: variance of the fused policy)", "exact",
+       "moving mu2 by 1/10 changes each variance by exactly 1/400",
+       ineq and all(ch == R(1, 400) for ch in changes))
 
 # %% [markdown]
-# ## 3. What KIAN's entropy term actually does
+# ## 2. What KIAN's entropy term actually does
 #
-# In maximum-entropy RL (SAC), the entropy enters as $-\mathbb E[\log\pi(a_t\mid s)]$ over the
-# sampled actions, with KIAN's $\pi^{\rm KIAN}$ of eq. 8:
-# $$\pi^{\rm KIAN} = \hat w_1\mathcal N(a_{in};\mu_1,\sigma_1^2) + \hat w_2\mathcal N(\mu_2;\mu_2,\sigma_2^2),\qquad a_{in} = \mu_1+\sigma_1\varepsilon .$$
-# The second term is the constant $\hat w_2/\sqrt{2p\sigma_2^2}$. With the reparameterisation the
-# first is $\hat w_1\varphi(\varepsilon)/\sigma_1$. **Neither involves $\mu_1$ or $\mu_2$.** The
-# entropy estimate, and hence its gradient with respect to the means, is exactly independent of
-# the distance between them. This holds for every $\varepsilon$, not only in expectation, and
-# without the three inequalities. This is the correct form of the proposition's message. By
-# contrast, the exact mixture density (eq. 9, KIAN's "naive" ablation) at the sampled action does
-# depend on $\Delta$.
+# The entropy enters SAC as $-\mathbb E[\log\pi(a_t\mid s)]$ over the sampled actions,
+# with eq. 8:
+# $$\pi^{\rm KIAN} = \hat w_1\mathcal N(a_{in};\mu_1,\sigma_1^2)
+# + \hat w_2\mathcal N(\mu_2;\mu_2,\sigma_2^2),\qquad a_{in} = \mu_1+\sigma_1\varepsilon
+# .$$ The second term is the constant $\hat w_2/\sqrt{2p\sigma_2^2}$. With the
+# reparameterisation the first is $\hat w_1\varphi(\varepsilon)/\sigma_1$. **Neither
+# involves $\mu_1$ or $\mu_2$**, for every $\varepsilon$, without the three
+# inequalities. By contrast, the exact mixture density (eq. 9, KIAN's "naive" ablation)
+# at the sampled action depends on $\mu_2$: at $\varepsilon = 0$, $\mu_1 = 0$,
+# $\mu_2 = 1$, $\sigma = 1$, $\hat w = (\tfrac12, \tfrac12)$ its derivative in $\mu_2$
+# is exactly $-e^{-1/2}/(1 + e^{-1/2})$.
 
 # %%
 def normal_sym(v, m, sd):
@@ -146,21 +180,56 @@ def normal_sym(v, m, sd):
 
 
 a_in = mu1 + s1 * eps_
-log_kian = sp.log(w * normal_sym(a_in, mu1, s1) + (1 - w) * normal_sym(mu2, mu2, s2))
-log_kian = sp.simplify(log_kian)
-assert sp.diff(log_kian, mu1) == 0 and sp.diff(log_kian, mu2) == 0
-print("log pi_KIAN(a_in) =", log_kian)
-log_naive_inner = sp.log(w * normal_sym(a_in, mu1, s1) + (1 - w) * normal_sym(a_in, mu2, s2))
-assert sp.simplify(sp.diff(log_naive_inner, mu2)) != 0
+log_kian = sp.simplify(sp.log(w * normal_sym(a_in, mu1, s1)
+                              + (1 - w) * normal_sym(mu2, mu2, s2)))
+record("eq. 8 estimate free of the means (unsquashed)", "step",
+       "d/dmu1 = d/dmu2 = 0 for every epsilon",
+       sp.diff(log_kian, mu1) == 0 and sp.diff(log_kian, mu2) == 0)
+log_naive = sp.log(w * normal_sym(a_in, mu1, s1) + (1 - w) * normal_sym(a_in, mu2, s2))
+slope_naive = sp.diff(log_naive, mu2).subs({eps_: 0, mu1: 0, mu2: 1, s1: 1, s2: 1,
+                                            w: R(1, 2)})
+record("eq. 9 estimate free of the means", "exact",
+       "d/dmu2 = -e^(-1/2) / (1 + e^(-1/2)) at one point",
+       sp.simplify(slope_naive + sp.exp(-R(1, 2)) / (1 + sp.exp(-R(1, 2)))) == 0)
 
 # %% [markdown]
-# Numerically, with common random numbers (the same $\varepsilon$ for every $\Delta$), the eq. 8
-# estimate is *identical* across $\Delta$. The eq. 9 estimate is not: on every instance tested it
-# is non-decreasing in $|\Delta|$, so the naive fusion keeps the separating force of Prop. 4.3.
-# That is an observation on these instances, not a theorem: its expectation is not an entropy,
-# because KIAN's action distribution has an atom at $\mu_2$.
+# ## 3. A remark beyond the paper: the weights
+#
+# With eq. 8 the entropy estimate is
+# $f(\hat w_1) = -\mathbb E_\varepsilon\log\big(\hat w_1 A + (1-\hat w_1)B\big)$ with
+# $A = \varphi(\varepsilon)/\sigma_1$, $B = 1/\sqrt{2p\sigma_2^2}$. *Proof of the claim
+# that it is maximised at a vertex:* (1)
+# $f'' = \mathbb E[(A-B)^2/(\hat w_1A + (1-\hat w_1)B)^2] \ge 0$, so $f$ is convex and
+# its maximum over $[0,1]$ is at an end; (2) $f(1) = \tfrac12\ln(2pe\sigma_1^2)$ and
+# $f(0) = \tfrac12\ln(2p\sigma_2^2)$ (SymPy integrates); (3)
+# $f(1) - f(0) = \tfrac12\ln(e\sigma_1^2/\sigma_2^2)$. So all weight goes to the inner
+# policy iff $e\sigma_1^2 > \sigma_2^2$. **Sharp:** at $\sigma_2^2 = e\sigma_1^2$ the
+# two ends tie exactly. The surrogate variance
+# $\tfrac p6(\hat w_1\sigma_1^2+\hat w_2\sigma_2^2)$ is linear in $\hat w$, also
+# maximised at a vertex. So eq. 8 fixes the separation, not the imbalance.
 
 # %%
+e = sp.symbols("e", real=True)
+A = sp.exp(-e ** 2 / 2) / sp.sqrt(2 * sp.pi) / s1
+B = 1 / sp.sqrt(2 * sp.pi * s2 ** 2)
+integrand = -sp.log(w * A + (1 - w) * B)
+claim_cv = "eq. 8 estimate convex in the weights, vertex maximiser"
+record(claim_cv, "step", "d2/dw2 = (A - B)^2 / (w A + (1 - w) B)^2",
+       sp.simplify(sp.diff(integrand, w, 2) - (A - B) ** 2 / (w * A + (1 - w) * B) ** 2)
+       == 0)
+phi = sp.exp(-e ** 2 / 2) / sp.sqrt(2 * sp.pi)
+f1 = sp.integrate(phi * sp.expand_log(-sp.log(A), force=True), (e, -sp.oo, sp.oo))
+f0 = -sp.log(B)
+record(claim_cv, "step", "f(1) = ln(2 pi e s1^2)/2",
+       sp.simplify(f1 - sp.log(2 * sp.pi * sp.E * s1 ** 2) / 2) == 0)
+record(claim_cv, "step", "f(1) - f(0) = ln(e s1^2 / s2^2) / 2",
+       sp.simplify(sp.expand_log(f1 - f0 - sp.log(sp.E * s1 ** 2 / s2 ** 2) / 2,
+                                 force=True)) == 0)
+record(claim_cv, "sharp", "tie at s2^2 = e s1^2",
+       sp.simplify((f1 - f0).subs(s2, sp.sqrt(sp.E) * s1)) == 0)
+record(claim_cv, "step", "surrogate variance linear in w",
+       sp.simplify(sp.diff(V_hat_sigma, w, 2)) == 0)
+
 GH_X, GH_W = np.polynomial.hermite_e.hermegauss(80)
 GH_W = GH_W / GH_W.sum()
 
@@ -169,153 +238,185 @@ def npdf(v, m, sd):
     return np.exp(-0.5 * ((v - m) / sd) ** 2) / (np.sqrt(2 * np.pi) * sd)
 
 
-def entropy_estimates(wv, sd1, sd2, m1v, m2v, eps_samples):
-    """-E log pi(a) over KIAN's sampling, with eq. 8 and with the exact mixture (eq. 9)."""
-    a_inner = m1v + sd1 * eps_samples
-    kian = -np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(m2v, m2v, sd2)).mean()
-    naive_inner = -np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(a_inner, m2v, sd2)).mean()
-    naive_at_mu2 = -np.log(wv * npdf(m2v, m1v, sd1) + (1 - wv) * npdf(m2v, m2v, sd2))
-    # eq. 8 gives the same value whichever policy was picked; the exact density does not
-    return kian, wv * naive_inner + (1 - wv) * naive_at_mu2
-
-
-crn = np.random.default_rng(3).normal(size=5_000)
-non_monotone = 0
-for trial in range(60):
-    wv, sd1, sd2 = rng.uniform(0.02, 0.98), *np.exp(rng.uniform(-1.5, 1.5, 2))
-    deltas = np.linspace(0, 10 * max(sd1, sd2), 60)
-    est = np.array([entropy_estimates(wv, sd1, sd2, d0, 0.0, crn) for d0 in deltas])
-    assert np.all(np.abs(est[:, 0] - est[0, 0]) < 1e-12)          # eq. 8: exactly flat in Delta
-    assert est[-1, 1] > est[0, 1] + 1e-6                            # eq. 9: larger when far apart
-    non_monotone += np.any(np.diff(est[:, 1]) < -1e-9)
-    gh = (-GH_W * np.log(wv * npdf(GH_X, 0, 1) / sd1 + (1 - wv) * npdf(0, 0, sd2))).sum()
-    assert abs(gh - est[0, 0]) < 0.05                              # Monte Carlo vs quadrature
-print(f"eq. 8 estimate flat in Delta on 60 problems; eq. 9 estimate decreasing somewhere on {non_monotone}")
-assert non_monotone == 0
-
-# %% [markdown]
-# ## 4. A remark beyond the paper: the weights
-#
-# Prop. 4.5 is about the means. What about the weights, where Prop. 4.2 found the imbalance? With
-# eq. 8 the entropy estimate is
-# $f(\hat w_1) = -\mathbb E_\varepsilon\log\big(\hat w_1\varphi(\varepsilon)/\sigma_1 + (1-\hat w_1)/\sqrt{2p\sigma_2^2}\big)$.
-# That is $-\log$ of a function affine in $\hat w_1$, averaged, so it is **convex** in the weights.
-# Its maximum over the simplex is therefore at a vertex: all weight on the inner policy if
-# $\tfrac12\ln(2pe\sigma_1^2) > \tfrac12\ln(2p\sigma_2^2)$, i.e. $e\sigma_1^2>\sigma_2^2$, and all
-# weight on the knowledge policy otherwise. The surrogate variance $\tfrac p6(\hat w_1\sigma_1^2+\hat w_2\sigma_2^2)$
-# is linear in $\hat w$, also maximised at a vertex. So for continuous KIAN the entropy term,
-# taken alone, still prefers an all-or-nothing attention. In training the $Q$-term competes with
-# it, so this says nothing about KIAN's results, only about what eq. 8 fixes (separation) and what
-# it does not (imbalance over the weights).
-
-# %%
-eps_sym = sp.symbols("e", real=True)
-A = sp.exp(-eps_sym ** 2 / 2) / sp.sqrt(2 * sp.pi) / s1
-B = 1 / sp.sqrt(2 * sp.pi * s2 ** 2)
-integrand = -sp.log(w * A + (1 - w) * B)
-assert sp.simplify(sp.diff(integrand, w, 2) - (A - B) ** 2 / (w * A + (1 - w) * B) ** 2) == 0   # >= 0: convex
-assert sp.simplify(sp.diff(V_hat_sigma, w) - sp.pi / 6 * (s1 ** 2 - s2 ** 2)) == 0            # linear
-
-ws = np.linspace(0, 1, 201)
-for trial in range(100):
+ws = np.linspace(0, 1, 101)
+for trial in range(40):
     sd1, sd2 = np.exp(rng.uniform(-1.5, 1.5, 2))
-    f = np.array([(-GH_W * np.log(wv * npdf(GH_X, 0, 1) / sd1 + (1 - wv) * npdf(0, 0, sd2))).sum() for wv in ws])
-    assert np.all(np.diff(f, 2) >= -1e-9)                                   # convex in w
+    f = np.array([(-GH_W * np.log(wv * npdf(GH_X, 0, 1) / sd1
+                                  + (1 - wv) * npdf(0, 0, sd2))).sum() for wv in ws])
     best = ws[np.argmax(f)]
-    assert best in (0.0, 1.0) and (best == 1.0) == (np.e * sd1 ** 2 > sd2 ** 2)
-    assert abs(f[-1] - 0.5 * np.log(2 * np.pi * np.e * sd1 ** 2)) < 1e-6 and abs(f[0] - 0.5 * np.log(2 * np.pi * sd2 ** 2)) < 1e-12
-print("eq. 8 entropy estimate: convex in the weights, maximised at a vertex (100 problems)")
+    record(claim_cv, "numeric", "quadrature: convex, maximiser as predicted",
+           np.all(np.diff(f, 2) >= -1e-9)
+           and best in (0.0, 1.0) and (best == 1.0) == (np.e * sd1 ** 2 > sd2 ** 2))
 
 # %% [markdown]
-# ## 5. The library
+# ## 4. The library (unsquashed check)
 #
-# `kgrl_min.actors.continuous.KIANActor` implements eq. 8 (`fusion="modified"`) and the exact
-# mixture at the action taken (`fusion="naive"`). We check that (i) the library's `kian_log_prob`
-# and `mixture_log_prob` agree with the formulas above, and (ii) the actor's log-probability has
-# **zero gradient with respect to the knowledge means** under eq. 8, for any sampled policy, and a
-# nonzero one under the naive fusion.
+# `kgrl_min.actors.continuous.KIANActor` implements eq. 8 (`fusion="modified"`) and the
+# exact mixture at the action taken (`fusion="naive"`). Its `kian_log_prob` and
+# `mixture_log_prob` agree with the formulas above, and the actor's log-probability has
+# **zero gradient with respect to the knowledge means** under eq. 8 and a nonzero one
+# under the naive fusion.
 
 # %%
-import os
-import sys
-from pathlib import Path
-
-for root in [Path.cwd(), *Path.cwd().parents, *(Path(p) for p in os.environ.get("KGRL_ROOT", "").split(os.pathsep) if p)]:
-    if (root / "kgrl_min" / "actors" / "continuous.py").exists():
-        sys.path.insert(0, str(root))
-        break
 import torch  # noqa: E402
-from kgrl_min.actors.continuous import KIANActor, kian_log_prob, gaussian_log_prob, gaussian_log_prob_at_mean, mixture_log_prob  # noqa: E402
 
-torch.set_num_threads(1)   # small tensors: one thread is faster on a shared 2-core machine
-torch.manual_seed(0)
-for trial in range(30):
-    wv, sd1, sd2, m1v, m2v = rng.uniform(0.05, 0.95), *np.exp(rng.uniform(-1, 1, 2)), *rng.normal(0, 1, 2)
-    e = rng.normal()
-    a_inner = m1v + sd1 * e
-    log_w = torch.log(torch.tensor([[wv, 1 - wv]], dtype=torch.float64))
-    lp_in = gaussian_log_prob(torch.tensor([[a_inner]], dtype=torch.float64), torch.tensor([[m1v]], dtype=torch.float64),
-                              torch.tensor([[np.log(sd1)]], dtype=torch.float64))
-    lp_ext = gaussian_log_prob_at_mean(torch.tensor([sd2], dtype=torch.float64), 1)
-    lib9 = kian_log_prob(log_w, lp_in, lp_ext).item()
-    assert abs(lib9 - np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(m2v, m2v, sd2))) < 1e-12
-    comp = torch.tensor([[np.log(npdf(a_inner, m1v, sd1)), np.log(npdf(a_inner, m2v, sd2))]], dtype=torch.float64)
-    assert abs(mixture_log_prob(log_w, comp).item() - np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(a_inner, m2v, sd2))) < 1e-12
+from kgrl_min.actors.continuous import (  # noqa: E402
+    KIANActor, gaussian_log_prob, gaussian_log_prob_at_mean, kian_log_prob,
+    mixture_log_prob, tanh_log_det)
+
+torch.set_num_threads(1)   # small tensors: one thread is faster on a shared machine
+
+
+def T(v):
+    return torch.tensor(np.asarray(v, dtype=float), dtype=torch.float64)
+
+
+for trial in range(20):
+    wv, sd1, sd2 = rng.uniform(0.05, 0.95), *np.exp(rng.uniform(-1, 1, 2))
+    m1v, m2v, ev = *rng.normal(0, 1, 2), rng.normal()
+    a_inner = m1v + sd1 * ev
+    log_w = torch.log(T([[wv, 1 - wv]]))
+    lp_in = gaussian_log_prob(T([[a_inner]]), T([[m1v]]), T([[np.log(sd1)]]))
+    lib8 = kian_log_prob(log_w, lp_in, gaussian_log_prob_at_mean(T([sd2]), 1)).item()
+    by_hand8 = np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(m2v, m2v, sd2))
+    comp = T([[np.log(npdf(a_inner, m1v, sd1)), np.log(npdf(a_inner, m2v, sd2))]])
+    by_hand9 = np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(a_inner, m2v, sd2))
+    record("library eq. 8 / eq. 9", "numeric", "matches the formulas",
+           abs(lib8 - by_hand8) < 1e-12
+           and abs(mixture_log_prob(log_w, comp).item() - by_hand9) < 1e-12)
 
 grads = {}
 for fusion in ("modified", "naive"):
     torch.manual_seed(1)
-    actor = KIANActor(obs_dim=5, act_dim=2, knowledge_names=["g1", "g2"], knowledge_stds=[0.3, 0.5], hidden=(32, 32), fusion=fusion)
+    actor = KIANActor(obs_dim=5, act_dim=2, knowledge_names=["g1", "g2"],
+                      knowledge_stds=[0.3, 0.5], hidden=(32, 32), fusion=fusion)
     obs = torch.randn(256, 5)
     know = (torch.rand(256, 2, 2) * 1.6 - 0.8).requires_grad_(True)
     _, logp, extras = actor(obs, know)
     logp.sum().backward()
     # know.grad is None when log pi does not depend on the knowledge means at all
     grads[fusion] = 0.0 if know.grad is None else know.grad.abs().max().item()
-    assert torch.isfinite(logp).all()
     if fusion == "modified":
-        assert len(set(extras["choice"].tolist())) == 3      # all three policies were picked somewhere
+        picked = len(set(extras["choice"].tolist()))
 print("max |d log pi / d knowledge means|:", {k: f"{v:.3g}" for k, v in grads.items()})
-assert grads["modified"] == 0.0 and grads["naive"] > 1e-3
+record("library: eq. 8 free of the knowledge means", "numeric",
+       "zero gradient (modified), nonzero (naive), all three policies picked",
+       grads["modified"] == 0.0 and grads["naive"] > 1e-3 and picked == 3)
+
+# %% [markdown]
+# ## 5. The library's tanh-squashed inner policy
+#
+# The library's inner policy is squashed: $a_{in} = \tanh(u)$, $u = \mu_1 +
+# \sigma_1\varepsilon$, with density
+# $\log\pi_{in}(a_{in}) = \log\mathcal N(u;\mu_1,\sigma_1^2) - \log(1-\tanh^2u)$. The
+# first term is free of $\mu_1$ (as above), the Jacobian term is not:
+# $\partial_{\mu_1}\log\pi_{in} = 2\tanh(u)$. So, unlike the unsquashed case,
+# $$\partial_{\mu_1}\log\pi^{\rm KIAN} = 2 r\tanh(u),\qquad
+# r = \frac{\hat w_1\pi_{in}(a_{in})}{\pi^{\rm KIAN}} \in (0, 1),$$ which is **not
+# zero** (exact instance: $\varepsilon = 0$, $\mu_1 = \tfrac12$). The entropy bonus
+# $-\log\pi$ pulls $u$ toward 0, the centre of the action box. But the knowledge means
+# still do not appear, so $\partial_{\mu_g}\log\pi^{\rm KIAN} = 0$ and
+# $\partial_{\mu_1}\partial_{\mu_g}\log\pi^{\rm KIAN} = 0$: the force on $\mu_1$ does
+# not depend on where the knowledge policy is. Prop. 4.5's message (no separating force)
+# survives the squashing; the statement "the estimate does not involve $\mu_1$" does
+# not.
+
+# %%
+mg = sp.symbols("mu_g", real=True)
+u = mu1 + s1 * eps_
+log_pin_sq = sp.log(normal_sym(u, mu1, s1)) - sp.log(1 - sp.tanh(u) ** 2)
+log_kian_sq = sp.log(w * sp.exp(log_pin_sq) + (1 - w) * normal_sym(mg, mg, s2))
+claim_sq = "eq. 8 estimate free of the inner mean (tanh-squashed)"
+record("eq. 8, tanh-squashed: no separating force", "step",
+       "d/dmu_g = 0 and d2/(dmu1 dmu_g) = 0",
+       sp.simplify(sp.diff(log_kian_sq, mg)) == 0
+       and sp.simplify(sp.diff(log_kian_sq, mu1, mg)) == 0)
+r_sym = w * sp.exp(log_pin_sq) / sp.exp(log_kian_sq)
+record("eq. 8, tanh-squashed: no separating force", "step",
+       "d/dmu1 log pi_KIAN = 2 r tanh(u)",
+       sp.simplify((sp.diff(log_kian_sq, mu1) - 2 * r_sym * sp.tanh(u))
+                   .subs({eps_: R(1, 3), mu1: R(1, 5), s1: R(1, 2), s2: R(1, 3),
+                          w: R(2, 3), mg: R(1, 7)})) == 0)
+at_pt = {eps_: 0, mu1: R(1, 2), s1: 1, s2: 1, w: R(1, 2), mg: 0}
+slope_sq = sp.diff(log_kian_sq, mu1).subs(at_pt)
+record(claim_sq, "exact", "d/dmu1 log pi_KIAN > 0 at eps = 0, mu1 = 1/2",
+       bool(slope_sq > 0))
+
+# the library: d log pi / d mu for the squashed inner actor, per sample, vs 2 r tanh(u)
+mu_t = T(rng.normal(0, 0.8, (64, 1))).requires_grad_(True)
+ls_t = T(rng.normal(-0.5, 0.3, (64, 1)))
+u_t = mu_t + torch.exp(ls_t) * T(rng.normal(size=(64, 1)))
+lp_t = gaussian_log_prob(u_t, mu_t, ls_t) - tanh_log_det(u_t)
+log_w_t = torch.log(T([[0.6, 0.4]])).expand(64, -1)
+lk_t = kian_log_prob(log_w_t, lp_t, gaussian_log_prob_at_mean(T([0.4]), 1))
+(g_mu,) = torch.autograd.grad(lk_t.sum(), mu_t)
+r_t = (log_w_t[:, 0] + lp_t - lk_t).exp()
+formula = 2 * r_t * torch.tanh(u_t[:, 0])
+record(claim_sq, "numeric", "library gradient = 2 r tanh(u), and nonzero",
+       torch.allclose(g_mu[:, 0], formula.detach(), atol=1e-12)
+       and g_mu.abs().max().item() > 1e-2)
+torch.manual_seed(2)
+actor = KIANActor(obs_dim=5, act_dim=2, knowledge_names=["g1"], knowledge_stds=[0.3],
+                  hidden=(32, 32), fusion="modified")
+obs = torch.randn(128, 5)
+_, logp, _ = actor(obs, torch.rand(128, 1, 2) * 1.6 - 0.8)
+mean_bias = actor.inner_actor.head.bias
+(g_bias,) = torch.autograd.grad(logp.sum(), mean_bias)
+print(f"KIANActor (eq. 8): |d log pi / d inner mean bias| = "
+      f"{g_bias[:2].abs().max().item():.3g}")
+record(claim_sq, "numeric", "KIANActor: the inner mean's gradient is nonzero",
+       g_bias[:2].abs().max().item() > 1e-3)
 
 # %% [markdown]
 # ## 6. Picture
 
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+fig, axes = plt.subplots(1, 2, figsize=(7.2, 3.2))
 deltas = np.linspace(-5, 5, 201)
 wv, sd1, sd2 = 0.6, 1.0, 0.4
-axes[0].plot(deltas, np.full_like(deltas, np.pi / 6 * (wv * sd1 ** 2 + (1 - wv) * sd2 ** 2)), label="surrogate pi_hat (Prop. 4.5)")
-axes[0].plot(deltas, wv * sd1 ** 2 + (1 - wv) * sd2 ** 2 + wv * (1 - wv) * deltas ** 2, label="exact mixture (eq. 3)")
-axes[0].plot(deltas, wv * sd1 ** 2 + wv * (1 - wv) * deltas ** 2, "--", label="KIAN's sampled actions")
-axes[0].set(xlabel="Delta = mu_1 - mu_2", ylabel="variance", title="w_1 = 0.6, sigma = (1, 0.4)")
-axes[0].legend(fontsize=8)
-est = np.array([entropy_estimates(wv, sd1, sd2, d0, 0.0, crn) for d0 in deltas])
-axes[1].plot(deltas, est[:, 0], label="-E log pi, eq. 8 (KIAN)")
-axes[1].plot(deltas, est[:, 1], label="-E log pi, eq. 9 (naive)")
-axes[1].set(xlabel="Delta", ylabel="entropy estimate (nats)", title="what the entropy bonus sees")
-axes[1].legend(fontsize=8)
-plt.tight_layout()
-plt.show()
+rec = np.pi / 6 * (wv * sd1 ** 2 + (1 - wv) * sd2 ** 2)
+axes[0].plot(deltas, np.full_like(deltas, rec), label="recentred (Prop. 4.5)")
+axes[0].plot(deltas, rec + wv * (1 - wv) * deltas ** 2, ":", label="own-centred")
+axes[0].plot(deltas, wv * sd1 ** 2 + (1 - wv) * sd2 ** 2 + wv * (1 - wv) * deltas ** 2,
+             label="fused policy (eq. 3)")
+axes[0].plot(deltas, wv * sd1 ** 2 + wv * (1 - wv) * deltas ** 2, "--",
+             label="KIAN's samples")
+axes[0].set(xlabel="Delta = mu_1 - mu_2", ylabel="variance", title="w_1 = 0.6")
+axes[0].legend()
+crn = np.random.default_rng(3).normal(size=4000)
+est8 = [-np.log(wv * npdf(crn, 0, sd1) + (1 - wv) * npdf(0, 0, sd2)).mean()
+        for _ in deltas]
+est9 = [(wv * -np.log(wv * npdf(d0 + sd1 * crn, d0, sd1)
+                      + (1 - wv) * npdf(d0 + sd1 * crn, 0, sd2)).mean()
+         + (1 - wv) * -np.log(wv * npdf(0, d0, sd1) + (1 - wv) * npdf(0, 0, sd2)))
+        for d0 in deltas]
+axes[1].plot(deltas, est8, label="eq. 8 (KIAN)")
+axes[1].plot(deltas, est9, label="eq. 9 (naive)")
+axes[1].set(xlabel="Delta", ylabel="-E log pi (nats)", title="what the bonus sees")
+axes[1].legend()
+show(fig, "Variances and entropy estimates against the distance of the means.\n"
+          "Closed forms and 4000 common random numbers, no training run.")
 
 # %% [markdown]
 # ## Verdict
 #
-# **Proposition 4.5: holds as stated.** $\mathbb V_{\hat\pi} = \tfrac p6(\hat w_1\sigma_1^2+\hat w_2\sigma_2^2)$
-# is verified line by line and for $m$ components. It contains no mean, by construction (both
-# uniforms are centred at $\mu_1$), and the three inequalities are not needed.
+# Computed from the checks above.
 #
-# Caveats:
-# * the variance of what KIAN *samples* is $\hat w_1\sigma_1^2+\hat w_1\hat w_2\Delta^2$, and that
-#   of the exact mixture is $\dots+\hat w_1\hat w_2\Delta^2$: both still grow with the distance.
-# * The correct statement behind the proposition, proved and checked above (also on the library's
-#   `KIANActor`, zero gradient with respect to the knowledge means), is this: **KIAN's entropy
-#   estimate $-\log\pi^{\rm KIAN}$ does not depend on $\mu_1$ or $\mu_2$ at all**, for every
-#   sample, so the entropy bonus exerts no separating force.
-# * Beyond the paper: that estimate is convex in the weights, so taken alone it pushes the
-#   attention to a vertex (inner policy iff $e\sigma_1^2>\sigma_2^2$).
+# * **Prop. 4.5, read literally** (the variance of the fused policy, or of KIAN's
+#   samples): **false**, exact counterexample.
+# * **Prop. 4.5 for the recentred surrogate:** holds (proved), by construction: $\mu_2$
+#   leaves at the recentring step $\mu_2\to\mu_1$; the own-centred mixture keeps
+#   $\hat w_1\hat w_2\Delta^2$.
+# * **KIAN's entropy estimate** (eq. 8) does not depend on the knowledge means (proved;
+#   zero gradient in the library). With the library's tanh squashing it does depend on
+#   the inner mean (exact), but not on the distance (proved).
+# * Beyond the paper: the estimate is convex in the weights, maximised at a vertex
+#   (inner policy iff $e\sigma_1^2>\sigma_2^2$, sharp).
 
 # %%
-verdicts = {"Prop. 4.5": "holds as stated (for the surrogate pi_hat; by construction)"}
-assert grads["modified"] == 0.0
-print(verdicts)
+for claim in EVIDENCE:
+    label, kind = verdict(claim)
+    print(f"verdict: {claim}\n    {label} ({kind})")
+assert verdict("Prop. 4.5 (literal: variance of the fused policy)")[1] == \
+    "counterexample exact"
+assert verdict("Prop. 4.5 (recentred surrogate)")[1] == "proved"
