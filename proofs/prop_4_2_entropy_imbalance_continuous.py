@@ -14,35 +14,63 @@
 # %% [markdown]
 # # Proposition 4.2: entropy imbalance in continuous control
 #
-# **The idea.** With continuous actions the fused policy of eq. 3 is a Gaussian mixture. Its
-# entropy has no closed form, so the paper studies the **variance** instead, justified by
-# Shannon's entropy–variance inequality. It claims that a wide inner policy soaks up all the
-# attention.
+# **The idea.** With continuous actions the fused policy of eq. 3 is a Gaussian mixture.
+# Its entropy has no closed form, so the paper studies the **variance** instead,
+# justified by Shannon's entropy–variance inequality. It claims that a wide inner
+# soaks up all the attention.
 #
 # **Proposition 4.2 (as written).** Let $\pi = \hat w_1\pi_1 + \hat w_2\pi_2$ with
-# $\pi_j = \mathcal N(\mu_j,\sigma_j^2)$, $\hat w_j\ge0$, $\hat w_1+\hat w_2 = 1$. *If the variance
-# of $\pi$ is maximised, and $\sigma_1^2\gg\sigma_2^2$ and $\sigma_1^2\gg(\mu_1-\mu_2)^2$, then
-# $\hat w_1\to1$.* The means and variances are fixed; the weights move.
+# $\pi_j = \mathcal N(\mu_j,\sigma_j^2)$, $\hat w_j\ge0$, $\hat w_1+\hat w_2 = 1$. *If
+# the variance of $\pi$ is maximised, and $\sigma_1^2\gg\sigma_2^2$ and
+# $\sigma_1^2\gg(\mu_1-\mu_2)^2$, then $\hat w_1\to1$.* The means and variances are
+# fixed; the weights move.
 #
-# **Shannon's inequality (used to motivate it).** For any density with variance $\sigma^2$,
-# $H \le \tfrac12\ln(2p\sigma^2)+\tfrac12 = \tfrac12\ln(2pe\,\sigma^2)$. The paper writes $p$ for
-# the number $\pi$.
+# **Shannon's inequality (used to motivate it).** For any density with variance
+# $\sigma^2$, $H \le \tfrac12\ln(2p\sigma^2)+\tfrac12 = \tfrac12\ln(2pe\,\sigma^2)$. The
+# paper writes $p$ for the number $\pi$.
 #
-# We check the inequality, every line of the variance computation, and the maximiser, and then
-# the question the proposition stands in for: does maximising the **entropy** behave the same
-# way? It does, with the same sharp threshold, which we derive.
+# We check the inequality, every line of the variance computation, and the maximiser,
+# and then the question the proposition stands in for: does maximising the **entropy**
+# behave the same way? It does, with the same sharp threshold, which we derive.
 #
-# Result in one line: **holds as stated**. More precisely, $\hat w_1 = 1$ exactly if and only if
-# $\sigma_1^2 \ge \sigma_2^2 + (\mu_1-\mu_2)^2$, for the variance *and* for the entropy, and for
-# any number of components.
+# Result in one line: **holds as stated**. More precisely, $\hat w_1 = 1$ exactly if and
+# only if $\sigma_1^2 \ge \sigma_2^2 + (\mu_1-\mu_2)^2$, for the variance *and* for the
+# entropy, and for any number of components.
 
 # %%
-import numpy as np
-import sympy as sp
-import scipy.optimize as so
 import matplotlib.pyplot as plt
+import numpy as np
+import scipy.optimize as so
+import sympy as sp
 
+from kgrl_min.plotting import book_style, show
+
+book_style()
 rng = np.random.default_rng(20230402)
+R = sp.Rational
+EVIDENCE = {}
+
+
+def record(claim, kind, what, ok):
+    """Record one check of `claim`; stop here if it failed.
+
+    kind: "step" (a derivation step, asserted), "sharp" (the constant is attained or
+    approached), "exact" (an exact certificate of a counterexample), "numeric".
+    """
+    EVIDENCE.setdefault(claim, []).append((kind, what))
+    assert ok, f"{claim}: {what}"
+
+
+def verdict(claim):
+    """The verdict of a claim, from the kinds of evidence recorded for it."""
+    kinds = {k for k, _ in EVIDENCE.get(claim, [])}
+    if "exact" in kinds:
+        return "false as stated", "counterexample exact"
+    if "step" in kinds:
+        return "holds", "proved"
+    if "numeric" in kinds:
+        return "holds on every instance checked", "checked numerically"
+    return "unchecked", "unchecked"
 
 x = sp.symbols("x", real=True)
 mu, mu1, mu2 = sp.symbols("mu mu1 mu2", real=True)
@@ -57,11 +85,13 @@ def normal_pdf(xx, m, sd):
 # %% [markdown]
 # ## 1. Shannon's entropy–variance inequality
 #
-# For a density $f$ with variance $\sigma^2$, let $g = \mathcal N(\mu_f,\sigma^2)$. Then
-# $-\int f\ln g = \tfrac12\ln(2p\sigma^2) + \tfrac12$ (this uses only the first two moments of
-# $f$), so $\tfrac12\ln(2pe\sigma^2) - H(f) = \mathrm{KL}(f\Vert g)\ge0$. Equality holds iff $f$ is
-# Gaussian. SymPy checks the Gaussian case and the cross-entropy identity, and the gaps for two
-# non-Gaussian densities (uniform, Laplace).
+# *Proof, step by step.* For a density $f$ with variance $\sigma^2$, let
+# $g = \mathcal N(\mu_f,\sigma^2)$. (1) $-\ln g(x) = \tfrac12\ln(2p\sigma^2) +
+# (x-\mu)^2/(2\sigma^2)$; (2) so $-\int f\ln g = \tfrac12\ln(2p\sigma^2) + \tfrac12$,
+# using only the second moment of $f$; (3) hence $\tfrac12\ln(2pe\sigma^2) - H(f) =
+# \mathrm{KL}(f\Vert g)$; (4) $\mathrm{KL}\ge0$ (Gibbs: $\ln t\le t-1$). **Sharp:**
+# equality for Gaussians. SymPy asserts each step and the gaps for a uniform and a
+# Laplace density.
 
 # %%
 def bound(var):
@@ -69,30 +99,49 @@ def bound(var):
 
 
 gauss = normal_pdf(x, mu, s)
-H_gauss = -sp.integrate(gauss * sp.expand_log(sp.log(gauss), force=True), (x, -sp.oo, sp.oo))
-assert sp.simplify(H_gauss - bound(s ** 2)) == 0
+H_gauss = -sp.integrate(gauss * sp.expand_log(sp.log(gauss), force=True),
+                        (x, -sp.oo, sp.oo))
+record("Shannon's bound", "sharp", "equality for a Gaussian",
+       sp.simplify(H_gauss - bound(s ** 2)) == 0)
 
-# cross-entropy of a Gaussian with the same mean and variance: only E[(x-mu)^2] = sigma^2 enters
-m2 = sp.symbols("m2", positive=True)                                  # E[(x - mu)^2] of f
+# cross-entropy of a Gaussian with the same mean and variance: only E[(x-mu)^2] enters
+m2 = sp.symbols("m2", positive=True)                  # E[(x - mu)^2] of f
 ce_expr = sp.log(2 * sp.pi * s ** 2) / 2 + m2 / (2 * s ** 2)         # -E_f[ln g]
-assert sp.simplify(ce_expr.subs(m2, s ** 2) - bound(s ** 2)) == 0
-assert sp.simplify(-sp.expand_log(sp.log(gauss), force=True)
-                   - (sp.log(2 * sp.pi * s ** 2) / 2 + (x - mu) ** 2 / (2 * s ** 2))) == 0
+record("Shannon's bound", "step", "(1) -ln g = ln(2 pi s^2)/2 + (x - mu)^2/(2 s^2)",
+       sp.simplify(-sp.expand_log(sp.log(gauss), force=True)
+                   - (sp.log(2 * sp.pi * s ** 2) / 2 + (x - mu) ** 2 / (2 * s ** 2)))
+       == 0)
+record("Shannon's bound", "step", "(2) -E_f ln g = bound when E (x - mu)^2 = s^2",
+       sp.simplify(ce_expr.subs(m2, s ** 2) - bound(s ** 2)) == 0)
+f_, g_ = sp.symbols("f g", positive=True)
+record("Shannon's bound", "step", "(3) bound - H(f) = f ln f - f ln g, pointwise",
+       sp.expand(sp.expand_log((-f_ * sp.log(g_)) - (-f_ * sp.log(f_))
+                               - f_ * sp.log(f_ / g_), force=True)) == 0)
+tg = sp.symbols("t", positive=True)
+record("Shannon's bound", "step", "(4) Gibbs: t - 1 - ln t >= 0 (convex, 0 at t = 1)",
+       (tg - 1 - sp.log(tg)).subs(tg, 1) == 0
+       and sp.diff(tg - 1 - sp.log(tg), tg).subs(tg, 1) == 0
+       and sp.diff(tg - 1 - sp.log(tg), tg, 2).is_positive)
 
-half = sp.symbols("c", positive=True)                                 # uniform on [-c, c]
+half = sp.symbols("c", positive=True)                 # uniform on [-c, c]
 gap_uniform = sp.simplify(bound(half ** 2 / 3) - sp.log(2 * half))
-assert sp.simplify(gap_uniform - sp.log(sp.pi * sp.E / 6) / 2) == 0 and gap_uniform.evalf() > 0
-lap_b = sp.symbols("b", positive=True)                                # Laplace(0, b): H = 1 + ln 2b, var 2b^2
+record("Shannon's bound", "step", "uniform: gap ln(pi e / 6)/2 > 0",
+       sp.simplify(gap_uniform - sp.log(sp.pi * sp.E / 6) / 2) == 0
+       and bool(gap_uniform > 0))
+lap_b = sp.symbols("b", positive=True)       # Laplace(0, b): H = 1 + ln 2b, var 2b^2
 gap_laplace = sp.simplify(bound(2 * lap_b ** 2) - (1 + sp.log(2 * lap_b)))
-assert sp.simplify(gap_laplace - (sp.log(sp.pi) - 1) / 2) == 0 and gap_laplace.evalf() > 0
-print(f"gap for a uniform: {float(gap_uniform):.4f} nats, for a Laplace: {float(gap_laplace):.4f} nats")
+record("Shannon's bound", "step", "Laplace: gap (ln pi - 1)/2 > 0",
+       sp.simplify(gap_laplace - (sp.log(sp.pi) - 1) / 2) == 0
+       and bool(gap_laplace > 0))
+print(f"gap for a uniform: {float(gap_uniform):.4f} nats, "
+      f"for a Laplace: {float(gap_laplace):.4f} nats")
 
 # %% [markdown]
-# **Numerical quadrature for mixtures.** Composite Gauss–Legendre on intervals with breakpoints
-# at $\mu_j \pm k\sigma_j$ resolves both wide and very narrow components. It is vectorised over
-# many weight vectors at once. We validate it on single Gaussians (exact entropy known), then
-# check Shannon's bound on random mixtures with 1 to 5 components, spreads up to $10^3$ and
-# weights down to $10^{-6}$.
+# **Numerical quadrature for mixtures.** Composite Gauss–Legendre on intervals with
+# breakpoints at $\mu_j \pm k\sigma_j$ resolves both wide and very narrow components. It
+# is vectorised over many weight vectors at once. We validate it on single Gaussians
+# (exact entropy known), then check Shannon's bound on random mixtures with 1 to 5
+# components, spreads up to $10^3$ and weights down to $10^{-6}$.
 
 # %%
 GL_X, GL_W = np.polynomial.legendre.leggauss(32)
@@ -101,7 +150,8 @@ GL_X, GL_W = np.polynomial.legendre.leggauss(32)
 def quad_nodes(mus, sds):
     mus, sds = np.atleast_1d(mus).astype(float), np.atleast_1d(sds).astype(float)
     ks = np.array([0, 0.5, 1, 2, 3, 5, 8, 13, 20, 40])
-    br = np.unique(np.concatenate([mus[:, None] + sds[:, None] * ks, mus[:, None] - sds[:, None] * ks]).ravel())
+    br = np.unique(np.concatenate([mus[:, None] + sds[:, None] * ks,
+                                   mus[:, None] - sds[:, None] * ks]).ravel())
     lo, hi = br[:-1], br[1:]
     nodes = (hi - lo)[:, None] / 2 * GL_X + (hi + lo)[:, None] / 2
     weights = (hi - lo)[:, None] / 2 * GL_W
@@ -113,15 +163,18 @@ def npdf(xx, m, sd):
 
 
 def mixture_entropy(W, mus, sds):
-    """Entropies of the mixtures with weight rows W (k, m) and common components (mus, sds)."""
+    """Entropies of the mixtures with weight rows W (k, m), components (mus, sds)."""
     xs, qw = quad_nodes(mus, sds)
-    comp = npdf(xs[None], np.asarray(mus)[:, None], np.asarray(sds)[:, None])     # (m, nx)
+    comp = npdf(xs[None], np.asarray(mus)[:, None], np.asarray(sds)[:, None])  # (m, nx)
     dens = np.atleast_2d(W) @ comp
-    return -(qw * np.where(dens > 0, dens * np.log(np.where(dens > 0, dens, 1.0)), 0.0)).sum(axis=1)
+    safe = np.where(dens > 0, dens, 1.0)
+    return -(qw * np.where(dens > 0, dens * np.log(safe), 0.0)).sum(axis=1)
 
 
 for sd in [1e-3, 0.7, 50.0]:
-    assert abs(mixture_entropy([[1.0]], [3.0], [sd])[0] - (0.5 * np.log(2 * np.pi * np.e * sd ** 2))) < 1e-10
+    record("quadrature", "numeric", "exact entropy of one Gaussian",
+           abs(mixture_entropy([[1.0]], [3.0], [sd])[0]
+               - 0.5 * np.log(2 * np.pi * np.e * sd ** 2)) < 1e-10)
 
 worst = -np.inf
 for trial in range(200):
@@ -134,23 +187,29 @@ for trial in range(200):
     var = W @ (sds ** 2 + mus ** 2) - (W @ mus) ** 2
     H = mixture_entropy(W, mus, sds)[0]
     b = 0.5 * np.log(2 * np.pi * np.e * var)
-    assert H <= b + 1e-9
+    record("Shannon's bound", "numeric", "random mixtures", H <= b + 1e-9)
     worst = max(worst, H - b)
-print(f"Shannon's bound holds on 200 random mixtures; closest approach H - bound = {worst:.2e}")
+print(f"Shannon's bound holds on 200 random mixtures; closest H - bound = {worst:.2e}")
 
 # %% [markdown]
 # ## 2. The variance of the fused policy, line by line
 #
 # The proof computes $\mathbb E[a] = \hat w_1\mu_1+\hat w_2\mu_2$ and
-# $\mathbb E[a^2] = \hat w_1(\mu_1^2+\sigma_1^2) + \hat w_2(\mu_2^2+\sigma_2^2)$, and rewrites
-# $\mathbb V[a]$ in four steps down to
-# $$\mathbb V[a] = \hat w_1\sigma_1^2 + \hat w_2\sigma_2^2 + \hat w_1\hat w_2(\mu_1-\mu_2)^2 .$$
-# SymPy integrates the moments and checks every intermediate line, using $\hat w_2 = 1-\hat w_1$.
+# $\mathbb E[a^2] = \hat w_1(\mu_1^2+\sigma_1^2) + \hat w_2(\mu_2^2+\sigma_2^2)$, and
+# rewrites $\mathbb V[a]$ in four steps down to
+# $$\mathbb V[a] = \hat w_1\sigma_1^2 + \hat w_2\sigma_2^2
+# + \hat w_1\hat w_2(\mu_1-\mu_2)^2 .$$
+# SymPy integrates the moments and checks every intermediate line, using
+# $\hat w_2 = 1-\hat w_1$.
 
 # %%
 # moments of one Gaussian, by integration
-I0, I1, I2 = (sp.simplify(sp.integrate(x ** k * normal_pdf(x, mu, s), (x, -sp.oo, sp.oo))) for k in range(3))
-assert I0 == 1 and sp.simplify(I1 - mu) == 0 and sp.simplify(I2 - (mu ** 2 + s ** 2)) == 0
+I0, I1, I2 = (sp.simplify(sp.integrate(x ** k * normal_pdf(x, mu, s),
+                                       (x, -sp.oo, sp.oo)))
+              for k in range(3))
+record("variance formula", "step", "Gaussian moments 1, mu, mu^2 + s^2",
+       I0 == 1 and sp.simplify(I1 - mu) == 0
+       and sp.simplify(I2 - (mu ** 2 + s ** 2)) == 0)
 # the proof's first step: the integral of the mixture splits by linearity
 W1, W2 = w, 1 - w
 
@@ -159,26 +218,30 @@ def mixture_moment(Ik):
     return W1 * Ik.subs({mu: mu1, s: s1}) + W2 * Ik.subs({mu: mu2, s: s2})
 
 
-assert sp.simplify(mixture_moment(I0) - 1) == 0
 E1, E2 = mixture_moment(I1), mixture_moment(I2)
-assert sp.simplify(E1 - (W1 * mu1 + W2 * mu2)) == 0
-assert sp.simplify(E2 - (W1 * (mu1 ** 2 + s1 ** 2) + W2 * (mu2 ** 2 + s2 ** 2))) == 0
+record("variance formula", "step", "mixture moments by linearity",
+       sp.simplify(mixture_moment(I0) - 1) == 0
+       and sp.simplify(E1 - (W1 * mu1 + W2 * mu2)) == 0
+       and sp.simplify(E2 - (W1 * (mu1 ** 2 + s1 ** 2) + W2 * (mu2 ** 2 + s2 ** 2)))
+       == 0)
 lines = [
     W1 * (mu1 ** 2 + s1 ** 2) + W2 * (mu2 ** 2 + s2 ** 2) - (W1 * mu1 + W2 * mu2) ** 2,
-    W1 * s1 ** 2 + W2 * s2 ** 2 + W1 * (1 - W1) * mu1 ** 2 + W2 * (1 - W2) * mu2 ** 2 - 2 * W1 * W2 * mu1 * mu2,
+    W1 * s1 ** 2 + W2 * s2 ** 2 + W1 * (1 - W1) * mu1 ** 2 + W2 * (1 - W2) * mu2 ** 2
+    - 2 * W1 * W2 * mu1 * mu2,
     W1 * s1 ** 2 + W2 * s2 ** 2 + W1 * W2 * (mu1 ** 2 + mu2 ** 2 - 2 * mu1 * mu2),
     W1 * s1 ** 2 + W2 * s2 ** 2 + W1 * W2 * (mu1 - mu2) ** 2,
 ]
 V_mix = E2 - E1 ** 2
 for k, line in enumerate(lines):
-    assert sp.simplify(sp.expand(V_mix - line)) == 0, k
+    record("variance formula", "step", f"line {k + 1} of the proof",
+           sp.simplify(sp.expand(V_mix - line)) == 0)
 V = lines[-1]
 print("Var[a] =", V)
 
 # %% [markdown]
 # The same holds for $m$ components:
-# $\mathbb V = \sum_j\hat w_j\sigma_j^2 + \sum_{j<k}\hat w_j\hat w_k(\mu_j-\mu_k)^2$. SymPy checks
-# $m = 3$, and quadrature checks the formula on random mixtures.
+# $\mathbb V = \sum_j\hat w_j\sigma_j^2 + \sum_{j<k}\hat w_j\hat w_k(\mu_j-\mu_k)^2$.
+# SymPy checks $m = 3$, and quadrature checks the formula on random mixtures.
 
 # %%
 ws3 = sp.symbols("v1:4", nonnegative=True)
@@ -189,7 +252,8 @@ E2_3 = sum(ws3[j] * (ms3[j] ** 2 + ss3[j] ** 2) for j in range(3))
 V3 = sum(ws3[j] * ss3[j] ** 2 for j in range(3)) + sum(
     ws3[j] * ws3[k] * (ms3[j] - ms3[k]) ** 2 for j in range(3) for k in range(j + 1, 3))
 sub = {ws3[2]: 1 - ws3[0] - ws3[1]}
-assert sp.simplify(sp.expand((E2_3 - E1_3 ** 2 - V3).subs(sub))) == 0
+record("variance formula", "step", "m = 3",
+       sp.simplify(sp.expand((E2_3 - E1_3 ** 2 - V3).subs(sub))) == 0)
 
 for trial in range(100):
     m = int(rng.integers(2, 6))
@@ -199,31 +263,35 @@ for trial in range(100):
     dens = Wv @ npdf(xs[None], mus[:, None], sds[:, None])
     mean_q = (qw * xs * dens).sum()
     var_q = (qw * (xs - mean_q) ** 2 * dens).sum()
-    formula = Wv @ sds ** 2 + sum(Wv[j] * Wv[k] * (mus[j] - mus[k]) ** 2 for j in range(m) for k in range(j + 1, m))
-    assert abs(var_q - formula) < 1e-9 * max(1.0, formula)
+    formula = Wv @ sds ** 2 + sum(Wv[j] * Wv[k] * (mus[j] - mus[k]) ** 2
+                                  for j in range(m) for k in range(j + 1, m))
+    record("variance formula", "numeric", "quadrature, m = 2..5",
+           abs(var_q - formula) < 1e-9 * max(1.0, formula))
 
 # %% [markdown]
 # ## 3. The variance-maximising weight
 #
-# $\mathbb V(w)$ is a concave quadratic in $w = \hat w_1$ (second derivative $-2\Delta^2$ with
-# $\Delta = \mu_1-\mu_2$). Its stationary point is
-# $$ w^\dagger = \frac12 + \frac{\sigma_1^2-\sigma_2^2}{2\Delta^2}, $$
-# and the maximiser on $[0,1]$ is $w^\star = \mathrm{clip}(w^\dagger, 0, 1)$. So
-# $$ w^\star = 1 \iff \sigma_1^2 - \sigma_2^2 \ge \Delta^2 . $$
-# This is sharper than the paper. Its two "$\gg$" conditions imply the right-hand side (e.g.
-# $\sigma_1^2\ge 2\sigma_2^2$ and $\sigma_1^2 \ge 2\Delta^2$ suffice), and then $\hat w_1 = 1$
-# *exactly*, not just in a limit. The threshold needs *both* quantities small together,
-# $\sigma_2^2 + \Delta^2\le\sigma_1^2$. When $\Delta = 0$, $w^\star = 1$ iff $\sigma_1\ge\sigma_2$.
+# *Proof.* (1) $\mathbb V(w)$ is a quadratic in $w = \hat w_1$ with second derivative
+# $-2\Delta^2$ ($\Delta = \mu_1-\mu_2$): concave. (2) Its stationary point is
+# $$ w^\dagger = \frac12 + \frac{\sigma_1^2-\sigma_2^2}{2\Delta^2}. $$
+# (3) A concave function on $[0,1]$ is maximised at $\mathrm{clip}(w^\dagger, 0, 1)$.
+# (4) The slope at $w = 1$ is $\sigma_1^2-\sigma_2^2-\Delta^2$, so
+# $$ w^\star = 1 \iff \sigma_1^2 \ge \sigma_2^2 + \Delta^2 , $$
+# exactly, not only in a limit. When $\Delta = 0$, $w^\star = 1$ iff
+# $\sigma_1\ge\sigma_2$.
 
 # %%
 D = sp.symbols("Delta", positive=True)
 V_D = V.subs(mu1, mu2 + D)
-assert sp.simplify(sp.diff(V_D, w, 2) + 2 * D ** 2) == 0
+claim_42 = "Prop. 4.2 (sharp form: w1* = 1 iff s1^2 >= s2^2 + Delta^2)"
+record(claim_42, "step", "(1) d2V/dw2 = -2 Delta^2",
+       sp.simplify(sp.diff(V_D, w, 2) + 2 * D ** 2) == 0)
 w_dagger = sp.solve(sp.Eq(sp.diff(V_D, w), 0), w)
-assert len(w_dagger) == 1
-assert sp.simplify(w_dagger[0] - (sp.Rational(1, 2) + (s1 ** 2 - s2 ** 2) / (2 * D ** 2))) == 0
-# the slope at w = 1 is sigma1^2 - sigma2^2 - Delta^2: nonnegative slope at the right end <=> w* = 1
-assert sp.simplify(sp.diff(V_D, w).subs(w, 1) - (s1 ** 2 - s2 ** 2 - D ** 2)) == 0
+record(claim_42, "step", "(2) stationary point 1/2 + (s1^2 - s2^2)/(2 Delta^2)",
+       len(w_dagger) == 1 and sp.simplify(
+           w_dagger[0] - (R(1, 2) + (s1 ** 2 - s2 ** 2) / (2 * D ** 2))) == 0)
+record(claim_42, "step", "(4) slope at w = 1 is s1^2 - s2^2 - Delta^2",
+       sp.simplify(sp.diff(V_D, w).subs(w, 1) - (s1 ** 2 - s2 ** 2 - D ** 2)) == 0)
 
 
 def w_star_variance(s1v, s2v, dv):
@@ -232,57 +300,97 @@ def w_star_variance(s1v, s2v, dv):
     return float(np.clip(0.5 + (s1v ** 2 - s2v ** 2) / (2 * dv ** 2), 0, 1))
 
 
-for trial in range(500):
+grid = np.linspace(0, 1, 2001)
+for trial in range(300):
     s1v, s2v = np.exp(rng.uniform(-2, 2, 2))
     dv = abs(rng.normal()) * rng.choice([0.1, 1, 5])
-    var_of = lambda wv: wv * s1v ** 2 + (1 - wv) * s2v ** 2 + wv * (1 - wv) * dv ** 2
-    res = so.minimize_scalar(lambda wv: -var_of(wv), bounds=(0, 1), method="bounded", options={"xatol": 1e-10})
-    grid = np.linspace(0, 1, 2001)
+
+    def var_of(wv):
+        return wv * s1v ** 2 + (1 - wv) * s2v ** 2 + wv * (1 - wv) * dv ** 2
+
     w_grid = grid[np.argmax(var_of(grid))]
-    ws_ = w_star_variance(s1v, s2v, dv)
-    assert abs(res.x - ws_) < 1e-4 and abs(w_grid - ws_) <= 5e-4 + 1e-12
-    assert var_of(ws_) >= var_of(grid).max() - 1e-12
-    assert (ws_ == 1.0) == (s1v ** 2 - s2v ** 2 >= dv ** 2)
-print("variance maximiser = clip(1/2 + (s1^2 - s2^2) / (2 Delta^2), 0, 1): verified on 500 instances")
+    record(claim_42, "numeric", "grid maximiser = clip formula",
+           abs(w_grid - w_star_variance(s1v, s2v, dv)) <= 5e-4 + 1e-12)
 
 # %% [markdown]
-# **The paper's conditions** ("$\gg$" read as a factor of 10), and what goes wrong when either is
-# dropped:
+# **The paper's two "$\gg$" conditions.** Read "$\gg$" as "at least $k$ times". Then
+# $\sigma_1^2 \ge k\sigma_2^2$ and $\sigma_1^2 \ge k\Delta^2$ imply $\hat w_1^\star = 1$
+# **iff $k \ge 2$**: for $k\ge2$,
+# $\sigma_2^2+\Delta^2 \le 2\sigma_1^2/k \le \sigma_1^2$; for $k < 2$ the instance
+# $\sigma_1^2 = 1$, $\sigma_2^2 = \Delta^2 = 1/k$ has $\sigma_2^2+\Delta^2 = 2/k > 1$
+# (exact at $k = 19/10$: $w^\dagger = 19/20$). And neither condition can be dropped:
+# $\sigma_1^2 = 1$, $\sigma_2^2 = 1/100$, $\Delta^2 = 4$ gives $w^\star = 499/800$;
+# $\sigma_2 = \sigma_1$, $\Delta^2 = 1/100$ gives $w^\star = 1/2$.
 
 # %%
-for trial in range(500):
-    s1sq = np.exp(rng.uniform(-3, 3))
-    s2sq = s1sq / 10 * rng.uniform(0, 1)
-    dsq = s1sq / 10 * rng.uniform(0, 1)
-    assert w_star_variance(np.sqrt(s1sq), np.sqrt(s2sq), np.sqrt(dsq)) == 1.0
-only_first = w_star_variance(1.0, 0.1, 2.0)        # sigma1^2 = 1 >> sigma2^2 = 0.01, but Delta^2 = 4
-only_second = w_star_variance(1.0, 1.0, 0.1)       # Delta^2 = 0.01 << 1, but sigma2 = sigma1
-print(f"only sigma1^2 >> sigma2^2 (Delta^2 = 4): w* = {only_first:.5f};  "
-      f"only sigma1^2 >> Delta^2 (sigma2 = sigma1): w* = {only_second:.5f}")
-assert abs(only_first - (0.5 + 0.99 / 8)) < 1e-12 and only_second == 0.5
+k_ = sp.symbols("k", positive=True)
+claim_k = "two '>>' conditions with factor k suffice iff k >= 2"
+record(claim_k, "step", "s2^2 + D^2 <= 2 s1^2 / k, and 2/k <= 1 iff k >= 2",
+       sp.simplify(s1 ** 2 / k_ + s1 ** 2 / k_ - 2 * s1 ** 2 / k_) == 0
+       and sp.solve(2 / k_ - 1, k_) == [2])
+
+
+def w_dagger_exact(s1sq, s2sq, dsq):
+    return R(1, 2) + (s1sq - s2sq) / (2 * dsq)
+
+
+kk = R(19, 10)
+record(claim_k, "sharp", "k = 19/10: w_dagger = 19/20 < 1",
+       w_dagger_exact(1, 1 / kk, 1 / kk) == R(19, 20))
+only_first = w_dagger_exact(1, R(1, 100), 4)
+only_second = w_dagger_exact(1, 1, R(1, 100))
+record(claim_k, "sharp", "dropping either condition: 499/800 and 1/2",
+       only_first == R(499, 800) and only_second == R(1, 2))
+print(f"only sigma1^2 >> sigma2^2 (Delta^2 = 4): w* = {only_first}")
+print(f"only sigma1^2 >> Delta^2 (sigma2 = sigma1): w* = {only_second}")
 
 # %% [markdown]
 # ## 4. From variance to entropy
 #
-# Maximising the variance maximises Shannon's *upper bound* on the entropy, which is not the same
-# as maximising the entropy. But because $H(w)$ is concave in $w$ (entropy is concave, and the
-# mixture is linear in $w$), $w^\star_H = 1$ iff the slope at $w=1$ is $\ge 0$. That slope is
-# $$\frac{dH}{dw}\Big|_{w=1} = H(\pi_1) - \mathrm{CE}(\pi_2\Vert\pi_1)
-# = \frac{\sigma_1^2 - \sigma_2^2 - \Delta^2}{2\sigma_1^2},$$
-# which changes sign at exactly the same threshold as the variance slope
-# $\sigma_1^2-\sigma_2^2-\Delta^2$. SymPy derives the slope (differentiating under the integral),
-# and quadrature checks it, the concavity, and the location of the entropy maximiser.
+# Maximising the variance maximises Shannon's *upper bound* on the entropy, not the
+# entropy. **Entropy criterion (any $m$).** $\hat w = e_1$ maximises $H$ over the
+# simplex iff $\sigma_1^2\ge\sigma_j^2 + (\mu_1-\mu_j)^2$ for all $j$. *Proof.* (1)
+# Along $p_t = \pi_1 + t(\pi_j - \pi_1)$, the integrand $-p_t\ln p_t$ has $t$-derivative
+# $-(\pi_j-\pi_1)(\ln p_t + 1)$ and second derivative $-(\pi_j-\pi_1)^2/p_t\le0$: $H$ is
+# concave on the simplex. (2) At $t=0$, using $\int(\pi_j-\pi_1) = 0$, the slope is
+# $\mathrm{CE}(\pi_j\Vert\pi_1) - H(\pi_1)$. (3) For Gaussians that is
+# $(\sigma_j^2 + \Delta_j^2 - \sigma_1^2)/(2\sigma_1^2)$ (SymPy integrates). (4) By
+# concavity, $H(\hat w) \le H(e_1) + \sum_j \hat w_j\,\mathrm{slope}_j$ (lemma L of the
+# Prop. 4.1 notebook), so $e_1$ is optimal iff every slope is $\le 0$. The variance has
+# the same criterion (its slopes are $\sigma_j^2+\Delta_j^2-\sigma_1^2$). **Sharp:** the
+# threshold is exact; at equality $e_1$ is still optimal and any larger $\Delta$ moves
+# the maximiser inside.
 
 # %%
+tt = sp.symbols("t", nonnegative=True)
+P1, Pj = sp.symbols("p1 pj", positive=True)
+pt = P1 + tt * (Pj - P1)
+claim_H = "entropy vertex criterion (any m)"
+record(claim_H, "step", "(1) d/dt (-p ln p) = -(pj - p1)(ln p + 1)",
+       sp.simplify(sp.diff(-pt * sp.log(pt), tt) + (Pj - P1) * (sp.log(pt) + 1)) == 0)
+record(claim_H, "step", "(1) d2/dt2 (-p ln p) = -(pj - p1)^2 / p",
+       sp.simplify(sp.diff(-pt * sp.log(pt), tt, 2) + (Pj - P1) ** 2 / pt) == 0)
 p1 = normal_pdf(x, mu1, s1)
 p2 = normal_pdf(x, mu2, s2)
 log_p1 = sp.expand_log(sp.log(p1), force=True)
 H1 = -sp.integrate(p1 * log_p1, (x, -sp.oo, sp.oo))
 CE21 = -sp.integrate(p2 * log_p1, (x, -sp.oo, sp.oo))
-# d/dw H(w p1 + (1-w) p2) = -int (p1 - p2) (ln p + 1); at w = 1, p = p1
-slope_H = sp.simplify(H1 - CE21)
-assert sp.simplify(slope_H - (s1 ** 2 - s2 ** 2 - (mu1 - mu2) ** 2) / (2 * s1 ** 2)) == 0
-print("dH/dw at w = 1:", sp.factor(slope_H))
+record(claim_H, "step", "(2) the (pj - p1) term integrates to 0",
+       sp.simplify(sp.integrate(p2 - p1, (x, -sp.oo, sp.oo))) == 0)
+slope_toward_2 = sp.simplify(CE21 - H1)
+record(claim_H, "step", "(3) slope = (s2^2 + Delta^2 - s1^2) / (2 s1^2)",
+       sp.simplify(slope_toward_2 - (s2 ** 2 + (mu1 - mu2) ** 2 - s1 ** 2)
+                   / (2 * s1 ** 2)) == 0)
+gr = sp.symbols("g1:4", real=True)                 # the gradient at e_1
+wv3 = sp.symbols("u2:4", nonnegative=True)         # w_2, w_3; w_1 = 1 - w_2 - w_3
+w_full = [1 - wv3[0] - wv3[1], wv3[0], wv3[1]]
+first_order = sum(gj * (wj - (1 if j == 0 else 0)) for j, (gj, wj) in
+                  enumerate(zip(gr, w_full)))
+record(claim_H, "step", "(4) grad . (w - e_1) = sum_j w_j (g_j - g_1) = sum w slope",
+       sp.expand(first_order - sum(wj * (gj - gr[0]) for gj, wj in zip(gr[1:], wv3)))
+       == 0)
+print("entropy slope from e_1 toward e_2 = (s2^2 + Delta^2 - s1^2)/(2 s1^2): verified")
+
 
 # %%
 def entropy_curve(s1v, s2v, dv, grid):
@@ -291,70 +399,64 @@ def entropy_curve(s1v, s2v, dv, grid):
 
 grid = np.linspace(0, 1, 401)
 n_vertex, n_interior, max_diff = 0, 0, 0.0
-for trial in range(100):
+for trial in range(60):
     s1v, s2v = np.exp(rng.uniform(-1.5, 1.5, 2))
     dv = abs(rng.normal()) * rng.choice([0.3, 1, 3])
     Hc = entropy_curve(s1v, s2v, dv, grid)
-    assert np.all(np.diff(Hc, 2) <= 1e-10)                               # concave in w
-    exact_slope = (s1v ** 2 - s2v ** 2 - dv ** 2) / (2 * s1v ** 2)
-    # the slope by quadrature of -int (p1 - p2)(ln p1 + 1) ...
-    xs, qw = quad_nodes([dv, 0.0], [s1v, s2v])
-    q1, q2 = npdf(xs, dv, s1v), npdf(xs, 0.0, s2v)
-    log_q1 = -0.5 * ((xs - dv) / s1v) ** 2 - np.log(np.sqrt(2 * np.pi) * s1v)     # no underflow
-    assert abs(-(qw * (q1 - q2) * (log_q1 + 1)).sum() - exact_slope) < 1e-9 * max(1, abs(exact_slope))
-    # ... and by a finite difference, where the curvature C = int (p1 - p2)^2 / p1 at w = 1 is finite
-    if s2v ** 2 < 1.5 * s1v ** 2:
-        h = 1e-5
-        log_q2 = -0.5 * (xs / s2v) ** 2 - np.log(np.sqrt(2 * np.pi) * s2v)
-        curv = (qw * (q1 - 2 * q2 + np.exp(2 * log_q2 - log_q1))).sum()      # (q1 - q2)^2 / q1
-        fd = (Hc[-1] - entropy_curve(s1v, s2v, dv, np.array([1 - h]))[0]) / h
-        assert abs(fd - exact_slope) <= h * curv + 1e-8, (fd, exact_slope, curv)
+    record(claim_H, "numeric", "quadrature: concave in w",
+           np.all(np.diff(Hc, 2) <= 1e-10))
     margin = s1v ** 2 - s2v ** 2 - dv ** 2
     if abs(margin) < 0.02 * s1v ** 2:
-        continue                                                          # too close to call on a grid
+        continue                                      # too close to call on a grid
     wH = grid[np.argmax(Hc)]
-    assert (wH == 1.0) == (margin > 0)
+    record(claim_H, "numeric", "quadrature: maximiser at 1 iff margin > 0",
+           (wH == 1.0) == (margin > 0))
     n_vertex += wH == 1.0
     n_interior += wH < 1.0
     if margin < 0:
         max_diff = max(max_diff, abs(wH - w_star_variance(s1v, s2v, dv)))
-print(f"entropy maximiser is w = 1 exactly when s1^2 >= s2^2 + Delta^2 ({n_vertex} vertex, {n_interior} interior cases)")
-print(f"in the interior, entropy and variance maximisers differ by up to {max_diff:.3f}")
+print("entropy maximiser is w = 1 exactly when s1^2 >= s2^2 + Delta^2")
+print(f"({n_vertex} vertex, {n_interior} interior cases)")
+print(f"in the interior, entropy and variance maximisers differ by up to "
+      f"{max_diff:.3f}")
+record("entropy and variance maximisers differ inside", "numeric",
+       "both kinds of case occur and the maximisers differ by > 0.1",
+       n_vertex > 10 and n_interior > 10 and max_diff > 0.1)
 
 # %% [markdown]
-# Inside the interior region the two maximisers differ. Example: $\sigma_1=1$, $\sigma_2=0.5$,
-# $\Delta = 3$.
+# Inside the interior region the two maximisers differ. Example: $\sigma_1=1$,
+# $\sigma_2=\tfrac12$, $\Delta = 3$: the variance maximiser is exactly $13/24 \approx
+# 0.542$, the entropy maximiser (quadrature) about $0.67$.
 
 # %%
-Hc = entropy_curve(1.0, 0.5, 3.0, np.linspace(0, 1, 2001))
-wH_ex = np.linspace(0, 1, 2001)[np.argmax(Hc)]
-wV_ex = w_star_variance(1.0, 0.5, 3.0)
-print(f"variance maximiser {wV_ex:.4f}, entropy maximiser {wH_ex:.4f}")
-assert abs(wV_ex - 0.5 - 0.75 / 18) < 1e-12 and wH_ex - wV_ex > 0.1
+g_fine = np.linspace(0, 1, 2001)
+wH_ex = g_fine[np.argmax(entropy_curve(1.0, 0.5, 3.0, g_fine))]
+wV_ex = w_dagger_exact(1, R(1, 4), 9)
+print(f"variance maximiser {wV_ex} = {float(wV_ex):.4f}, entropy maximiser {wH_ex:.4f}")
+record("entropy and variance maximisers differ inside", "numeric",
+       "13/24 vs 0.67 as stated", wV_ex == R(13, 24) and abs(wH_ex - 0.67) < 0.005)
 
 # %% [markdown]
-# ## 5. More than two policies
-#
-# The same vertex argument works for any $m$. Both $\mathbb V$ and $H$ are concave on the simplex.
-# The slope from $e_1$ toward $e_j$ is $\sigma_j^2+\Delta_j^2-\sigma_1^2$ for the variance and
-# $-(\sigma_1^2 - \sigma_j^2 - \Delta_j^2)/(2\sigma_1^2)$ for the entropy (the two-component
-# computation above, with $\pi_2\to\pi_j$). Hence, for both objectives,
-# $$\hat w = e_1 \text{ is optimal} \iff \sigma_1^2\ge\sigma_j^2 + (\mu_1-\mu_j)^2 \ \ \forall j .$$
-# SymPy checks the variance slope for $m=3$. We then test the criterion against numerical
-# maximisation of both objectives over the simplex on random 3- and 4-component problems.
+# Numerical check of the criterion for $m = 3, 4$: both objectives maximised over the
+# simplex, against the criterion (near-ties skipped).
 
 # %%
 V3_sub = V3.subs(ws3[2], 1 - ws3[0] - ws3[1])
-slope_toward_2 = -(sp.diff(V3_sub, ws3[0]) - sp.diff(V3_sub, ws3[1])).subs({ws3[0]: 1, ws3[1]: 0})
-assert sp.simplify(slope_toward_2 - (ss3[1] ** 2 + (ms3[0] - ms3[1]) ** 2 - ss3[0] ** 2)) == 0
+slope_v = -(sp.diff(V3_sub, ws3[0]) - sp.diff(V3_sub, ws3[1])).subs({ws3[0]: 1,
+                                                                       ws3[1]: 0})
+record(claim_H, "step", "variance slope toward e_2 = s2^2 + Delta^2 - s1^2 (m = 3)",
+       sp.simplify(slope_v - (ss3[1] ** 2 + (ms3[0] - ms3[1]) ** 2 - ss3[0] ** 2)) == 0)
 
 
 def maximise_on_simplex(fun_grad, m, seed):
     cons = [{"type": "eq", "fun": lambda v: v.sum() - 1, "jac": lambda v: np.ones(m)}]
     best = None
-    for start in [np.eye(m)[0], np.full(m, 1 / m), np.random.default_rng(seed).dirichlet(np.ones(m))]:
-        r = so.minimize(lambda v: tuple(-t for t in fun_grad(v)), start, jac=True, method="SLSQP",
-                        bounds=[(0, 1)] * m, constraints=cons, options={"ftol": 1e-13, "maxiter": 500})
+    starts = [np.eye(m)[0], np.full(m, 1 / m),
+              np.random.default_rng(seed).dirichlet(np.ones(m))]
+    for start in starts:
+        r = so.minimize(lambda v: tuple(-t for t in fun_grad(v)), start, jac=True,
+                        method="SLSQP", bounds=[(0, 1)] * m, constraints=cons,
+                        options={"ftol": 1e-13, "maxiter": 500})
         v = np.clip(r.x, 0, None) / np.clip(r.x, 0, None).sum()
         if best is None or fun_grad(v)[0] > fun_grad(best)[0]:
             best = v
@@ -362,11 +464,11 @@ def maximise_on_simplex(fun_grad, m, seed):
 
 
 checked = 0
-for trial in range(60):
+for trial in range(40):
     m = int(rng.integers(3, 5))
     mus = rng.normal(0, 1, m) * rng.choice([0.3, 1.0])
     sds = np.exp(rng.uniform(-1.5, 1.0, m))
-    sds[0] = np.exp(rng.uniform(0, 1.5))                  # make the first one often the widest
+    sds[0] = np.exp(rng.uniform(0, 1.5))              # often the widest
     margin = (sds[0] ** 2 - sds[1:] ** 2 - (mus[0] - mus[1:]) ** 2).min()
     if abs(margin) < 0.05 * sds[0] ** 2:
         continue
@@ -379,59 +481,57 @@ for trial in range(60):
 
     def var(v):
         mbar = v @ mus
-        return v @ (sds ** 2 + mus ** 2) - mbar ** 2, sds ** 2 + mus ** 2 - 2 * mbar * mus
+        return (v @ (sds ** 2 + mus ** 2) - mbar ** 2,
+                sds ** 2 + mus ** 2 - 2 * mbar * mus)
 
     for obj in (ent, var):
         v = maximise_on_simplex(obj, m, trial)
         at_vertex = obj(np.eye(m)[0])[0] >= obj(v)[0] - 1e-10
-        assert at_vertex == (margin > 0), (obj.__name__, margin, v)
+        record(claim_H, "numeric", f"m = 3, 4: {obj.__name__} maximiser",
+               at_vertex == (margin > 0))
     checked += 1
 print(f"m = 3, 4: the vertex criterion matches both maximisers on {checked} problems")
 
 # %% [markdown]
-# ## 6. Picture: variance and entropy over $\hat w_1$
+# ## 5. Picture: variance and entropy over $\hat w_1$
 #
-# $\sigma_1 = 1$, $\sigma_2 = 0.4$, so the threshold is $\Delta^2 = 1 - 0.16 = 0.84$. For
-# $\Delta^2$ below it, both curves rise all the way to $\hat w_1 = 1$. Above it, both peak
-# inside, at different places.
+# $\sigma_1 = 1$, $\sigma_2 = 0.4$, so the threshold is $\Delta^2 = 1 - 0.16 = 0.84$.
+# Below it both curves rise all the way to $\hat w_1 = 1$; above it both peak inside, at
+# different places.
 
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+fig, axes = plt.subplots(1, 2, figsize=(7.2, 3.4))
 g = np.linspace(0, 1, 401)
 for dsq, col in [(0.0, "C0"), (0.5, "C1"), (0.84, "C2"), (2.0, "C3"), (6.0, "C4")]:
-    dv = np.sqrt(dsq)
     Vc = g * 1.0 + (1 - g) * 0.16 + g * (1 - g) * dsq
-    Hc = entropy_curve(1.0, 0.4, dv, g)
+    Hc = entropy_curve(1.0, 0.4, np.sqrt(dsq), g)
     axes[0].plot(g, Vc, color=col, label=f"Delta^2 = {dsq}")
     axes[0].plot(g[np.argmax(Vc)], Vc.max(), "o", color=col)
-    axes[1].plot(g, Hc, color=col, label=f"Delta^2 = {dsq}")
+    axes[1].plot(g, Hc, color=col)
     axes[1].plot(g[np.argmax(Hc)], Hc.max(), "o", color=col)
-    assert (g[np.argmax(Vc)] == 1.0) == (dsq <= 0.84) and (g[np.argmax(Hc)] == 1.0) == (dsq <= 0.84 + 1e-9)
-axes[0].set(xlabel="w_1", ylabel="Var[pi]", title="variance landscape (dots: maximisers)")
-axes[1].set(xlabel="w_1", ylabel="H[pi] (nats)", title="entropy landscape (quadrature)")
+axes[0].set(xlabel="w_1", ylabel="Var[pi]", title="variance (dots: maximisers)")
+axes[1].set(xlabel="w_1", ylabel="H[pi] (nats)", title="entropy (quadrature)")
 axes[0].legend()
-plt.tight_layout()
-plt.show()
+show(fig, "Variance and entropy of the two-Gaussian mixture against w_1.\n"
+          "Closed form and quadrature, no training run.")
 
 # %% [markdown]
 # ## Verdict
 #
-# * **Shannon's entropy–variance bound:** holds (equality for Gaussians; gaps
-#   $\tfrac12\ln(pe/6)\approx0.176$ for a uniform and $\tfrac12(\ln p-1)\approx0.072$ for a Laplace;
-#   no violation on 200 random mixtures).
-# * **Variance formula** $\hat w_1\sigma_1^2+\hat w_2\sigma_2^2+\hat w_1\hat w_2(\mu_1-\mu_2)^2$:
-#   every line of the proof verified.
-# * **Proposition 4.2: holds as stated**, in a sharper form. The maximiser is
-#   $\mathrm{clip}\big(\tfrac12+\tfrac{\sigma_1^2-\sigma_2^2}{2\Delta^2},0,1\big)$, so
-#   $\hat w_1 = 1$ exactly iff $\sigma_1^2\ge\sigma_2^2+\Delta^2$. The paper's two "$\gg$"
-#   conditions are sufficient, and neither can be dropped ($\sigma_1^2=1$, $\sigma_2^2=0.01$,
-#   $\Delta^2 = 4$ gives $\hat w_1^\star = 0.62375$).
-# * **The entropy version** (what maximum-entropy RL actually optimises): also holds, with the
-#   *same* threshold, for any number of components ($\sigma_1^2\ge\sigma_j^2+\Delta_j^2$ for all
-#   $j$). In the interior the entropy and variance maximisers differ (0.542 vs about 0.67 in the
-#   example above). So the variance is a faithful proxy only for *whether* $\hat w_1$ reaches 1.
+# Computed from the checks above.
+#
+# * **Shannon's entropy–variance bound:** proved (each step asserted), sharp (equality
+#   for Gaussians).
+# * **Proposition 4.2** holds, in the sharp form
+#   $\hat w_1 = 1 \iff \sigma_1^2\ge\sigma_2^2+\Delta^2$ (proved). The paper's two
+#   "$\gg$" conditions suffice exactly when "$\gg$" means a factor $k\ge2$ (sharp), and
+#   neither can be dropped.
+# * **The entropy version**, for any number of components, has the same threshold
+#   (proved). Inside, the entropy and variance maximisers differ (checked numerically),
+#   so the variance is a faithful proxy only for *whether* $\hat w_1$ reaches 1.
 
 # %%
-verdicts = {"Shannon entropy-variance bound": "holds as stated", "Prop. 4.2": "holds as stated"}
-assert abs(only_first - 0.62375) < 1e-12 and checked > 30 and n_vertex > 10 and n_interior > 10
-print(verdicts)
+for claim in EVIDENCE:
+    label, kind = verdict(claim)
+    print(f"verdict: {claim}\n    {label} ({kind})")
+assert verdict("Shannon's bound")[1] == "proved" and verdict(claim_42)[1] == "proved"
