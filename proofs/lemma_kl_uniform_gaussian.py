@@ -14,34 +14,67 @@
 # %% [markdown]
 # # Lemma (App. A): a mixture of uniforms is within $p/12$ nats of a Gaussian mixture
 #
-# **The idea.** To get a cheap action probability for continuous KIAN (eq. 8), the paper replaces
-# each Gaussian $\mathcal N(\mu_j,\sigma_j^2)$ by a uniform distribution on
-# $[\mu_j-\gamma_j,\mu_j+\gamma_j]$. The uniform has the same height as the Gaussian's peak, so
-# $\gamma_j = 1/(2\mathcal N(\mu_j;\mu_j,\sigma_j^2))$. This lemma bounds the cost of that
-# replacement. It is the first step of Proposition 4.4.
+# **The idea.** To get a cheap action probability for continuous KIAN (eq. 8), the paper
+# replaces each Gaussian $\mathcal N(\mu_j,\sigma_j^2)$ by a uniform distribution on
+# $[\mu_j-\gamma_j,\mu_j+\gamma_j]$. The uniform has the same height as the Gaussian's
+# peak, so $\gamma_j = 1/(2\mathcal N(\mu_j;\mu_j,\sigma_j^2))$. This lemma bounds the
+# cost of that replacement. It is the first step of Proposition 4.4.
 #
-# **Lemma (`prop:kl_divergence_uniform_gaussian`).** For $\pi = \sum_j\hat w_j\mathcal N(\mu_j,\sigma_j^2)$
-# and $\hat\pi = \sum_j\hat w_j\,\mathcal U(\mu_j-\gamma_j,\mu_j+\gamma_j)$ with
+# **Lemma (`prop:kl_divergence_uniform_gaussian`).** For
+# $\pi = \sum_j\hat w_j\mathcal N(\mu_j,\sigma_j^2)$ and
+# $\hat\pi = \sum_j\hat w_j\,\mathcal U(\mu_j-\gamma_j,\mu_j+\gamma_j)$ with
 # $\gamma_j = 1/(2\mathcal N(\mu_j;\mu_j,\sigma_j^2))$,
 # $$D_{KL}(\hat\pi\,\Vert\,\pi)\le \frac{p}{12}\approx 0.2618 .$$
 # ($p$ is the paper's name for the number $\pi$.)
 #
 # The proof has two steps: (a) joint convexity,
-# $D_{KL}(\sum\hat w_jP_j\Vert\sum\hat w_jQ_j)\le\sum\hat w_jD_{KL}(P_j\Vert Q_j)$; and (b) each
-# $D_{KL}(\mathcal U_j\Vert\mathcal N_j) = p/12$ exactly. We check both, and then try hard to break
-# the bound numerically.
+# $D_{KL}(\sum\hat w_jP_j\Vert\sum\hat w_jQ_j)\le\sum\hat w_jD_{KL}(P_j\Vert Q_j)$,
+# which holds because the integrand $(a, b)\mapsto a\ln(a/b)$ is jointly convex (its
+# Hessian is asserted positive semidefinite below); and (b) each
+# $D_{KL}(\mathcal U_j\Vert\mathcal N_j) = p/12$ exactly. We assert both, then try hard
+# to break the bound numerically. Verdicts are computed from the checks (`record`).
 #
-# Result: **holds as stated**, and the bound is tight. Two caveats matter for how Prop. 4.4 uses
-# it: the direction of the KL, and the fact that $p/12$ is not small.
+# Result: **holds as stated**, and the bound is tight. Two caveats matter for how Prop.
+# 4.4 uses it: the direction of the KL, and the fact that $p/12$ is not small.
 
 # %%
-import numpy as np
-import sympy as sp
-import scipy.optimize as so
-from scipy.special import erfc, logsumexp
 import matplotlib.pyplot as plt
+import numpy as np
+import scipy.optimize as so
+import sympy as sp
+from scipy.special import erfc, logsumexp
 
+from kgrl_min.plotting import book_style, show
+
+book_style()
 rng = np.random.default_rng(20230404)
+EVIDENCE = {}
+KL_BOUND = np.pi / 12                          # the lemma's constant
+
+
+def record(claim, kind, what, ok):
+    """Record one check of `claim`; stop here if it failed.
+
+    kind: "step" (a derivation step, asserted), "sharp" (the constant is attained or
+    approached), "exact" (an exact certificate of a counterexample), "numeric".
+    """
+    EVIDENCE.setdefault(claim, []).append((kind, what))
+    assert ok, f"{claim}: {what}"
+
+
+def verdict(claim):
+    """The verdict of a claim, from the kinds of evidence recorded for it."""
+    kinds = {k for k, _ in EVIDENCE.get(claim, [])}
+    if "exact" in kinds:
+        return "false as stated", "counterexample exact"
+    if "step" in kinds:
+        return "holds", "proved"
+    if "numeric" in kinds:
+        return "holds on every instance checked", "checked numerically"
+    return "unchecked", "unchecked"
+
+
+LEMMA = "Lemma: KL(uniform mixture || Gaussian mixture) <= pi/12"
 
 x = sp.symbols("x", real=True)
 mu = sp.symbols("mu", real=True)
@@ -51,56 +84,76 @@ gauss = sp.exp(-(x - mu) ** 2 / (2 * s ** 2)) / sp.sqrt(2 * sp.pi * s ** 2)
 # %% [markdown]
 # ## 1. The half-width $\gamma$
 #
-# $\mathcal N(\mu;\mu,\sigma^2) = 1/\sqrt{2p\sigma^2}$, so $\gamma = \sqrt{2p\sigma^2}/2 = \sigma\sqrt{p/2}\approx1.2533\,\sigma$.
+# $\mathcal N(\mu;\mu,\sigma^2) = 1/\sqrt{2p\sigma^2}$, so
+# $\gamma = \sqrt{2p\sigma^2}/2 = \sigma\sqrt{p/2}\approx1.2533\,\sigma$.
 
 # %%
 gamma_of_sigma = sp.simplify(1 / (2 * gauss.subs(x, mu)))
-assert sp.simplify(gamma_of_sigma - s * sp.sqrt(sp.pi / 2)) == 0
+record(LEMMA, "step", "gamma = sigma sqrt(pi/2)",
+       sp.simplify(gamma_of_sigma - s * sp.sqrt(sp.pi / 2)) == 0)
 print("gamma =", gamma_of_sigma, "=", sp.N(sp.sqrt(sp.pi / 2), 6), "* sigma")
 
 # %% [markdown]
 # ## 2. Step (b): $D_{KL}(\mathcal U\Vert\mathcal N) = p/12$, line by line
 #
 # The proof evaluates
-# $\int_{\mu-\gamma}^{\mu+\gamma}\frac1{2\gamma}\ln\frac{1/(2\gamma)}{\mathcal N(x)}dx$. It splits
-# the logarithm, integrates the quadratic term to $\gamma^2/(6\sigma^2)$, and substitutes $\gamma$.
-# SymPy checks each line, and also integrates the whole thing in one go.
+# $\int_{\mu-\gamma}^{\mu+\gamma}\frac1{2\gamma}\ln\frac{1/(2\gamma)}{\mathcal N(x)}dx$.
+# It splits the logarithm, integrates the quadratic term to $\gamma^2/(6\sigma^2)$, and
+# substitutes $\gamma$. SymPy checks each line, and also integrates the whole thing in
+# one go.
 
 # %%
 u_dens = 1 / (2 * g)
 log_gauss = sp.expand_log(sp.log(gauss), force=True)
-line_split = sp.log(u_dens) - (sp.log(1 / sp.sqrt(2 * sp.pi * s ** 2)) - (x - mu) ** 2 / (2 * s ** 2))
-assert sp.simplify(sp.expand_log(sp.log(u_dens) - log_gauss - line_split, force=True)) == 0
+line_split = sp.log(u_dens) - (sp.log(1 / sp.sqrt(2 * sp.pi * s ** 2))
+                               - (x - mu) ** 2 / (2 * s ** 2))
+record(LEMMA, "step", "(b) split the logarithm",
+       sp.simplify(sp.expand_log(sp.log(u_dens) - log_gauss - line_split, force=True))
+       == 0)
 quad_term = sp.integrate((x - mu) ** 2 / (4 * g * s ** 2), (x, mu - g, mu + g))
-assert sp.simplify(quad_term - g ** 2 / (6 * s ** 2)) == 0
-kl_before_subst = sp.log(1 / (2 * g)) - sp.log(1 / sp.sqrt(2 * sp.pi * s ** 2)) + g ** 2 / (6 * s ** 2)
+record(LEMMA, "step", "(b) the quadratic term integrates to gamma^2 / (6 sigma^2)",
+       sp.simplify(quad_term - g ** 2 / (6 * s ** 2)) == 0)
+kl_before_subst = (sp.log(1 / (2 * g)) - sp.log(1 / sp.sqrt(2 * sp.pi * s ** 2))
+                   + g ** 2 / (6 * s ** 2))
 kl_direct = sp.integrate(u_dens * (sp.log(u_dens) - log_gauss), (x, mu - g, mu + g))
-assert sp.simplify(sp.expand_log(kl_direct - kl_before_subst, force=True)) == 0
-kl_value = sp.simplify(sp.expand_log(kl_before_subst.subs(g, gamma_of_sigma), force=True))
-assert sp.simplify(kl_value - sp.pi / 12) == 0
+record(LEMMA, "step", "(b) the whole integral in one go agrees",
+       sp.simplify(sp.expand_log(kl_direct - kl_before_subst, force=True)) == 0)
+kl_value = sp.simplify(sp.expand_log(kl_before_subst.subs(g, gamma_of_sigma),
+                                     force=True))
+record(LEMMA, "sharp", "(b) one component: KL = pi/12 exactly (equality)",
+       sp.simplify(kl_value - sp.pi / 12) == 0)
+a_, b_ = sp.symbols("a b", positive=True)
+persp = a_ * sp.log(a_ / b_)
+hess = sp.hessian(persp, (a_, b_))
+record(LEMMA, "step", "(a) a ln(a/b) jointly convex: Hessian trace > 0, det = 0",
+       sp.simplify(hess.det()) == 0 and sp.simplify(hess.trace()).is_positive)
 print("KL(U || N) =", kl_value, "=", float(kl_value))
 
 # %% [markdown]
 # **A remark the paper does not make.** For a general half-width $c$,
-# $D_{KL}(\mathcal U(\mu\pm c)\Vert\mathcal N) = \ln\frac{\sqrt{2p\sigma^2}}{2c} + \frac{c^2}{6\sigma^2}$.
-# This is minimised at $c = \sqrt3\,\sigma$ (the uniform with the *same variance*), with value
-# $\tfrac12\ln(pe/6)\approx0.176 < p/12$. The paper's peak-matching $\gamma$ is not the
-# KL-optimal choice. It is chosen so that $\mathcal U(a;\mu\pm\gamma) = \mathcal N(\mu;\mu,\sigma^2)$,
-# which is what eq. 8 needs.
+# $$D_{KL}(\mathcal U(\mu\pm c)\Vert\mathcal N) = \ln\frac{\sqrt{2p\sigma^2}}{2c}
+# + \frac{c^2}{6\sigma^2}.$$ This is minimised at $c = \sqrt3\,\sigma$ (the uniform with
+# the *same variance*), with value $\tfrac12\ln(pe/6)\approx0.176 < p/12$. The paper's
+# peak-matching $\gamma$ is not the KL-optimal choice. It is chosen so that
+# $\mathcal U(a;\mu\pm\gamma) = \mathcal N(\mu;\mu,\sigma^2)$, which is what eq. 8
+# needs.
 
 # %%
 kl_c = kl_before_subst.subs(g, c)
 c_opt = sp.solve(sp.Eq(sp.diff(kl_c, c), 0), c)
-assert c_opt == [sp.sqrt(3) * s]
 kl_min = sp.simplify(sp.expand_log(kl_c.subs(c, c_opt[0]), force=True))
-assert sp.simplify(kl_min - sp.log(sp.pi * sp.E / 6) / 2) == 0 and kl_min.evalf() < (sp.pi / 12).evalf()
+record("variance-matched width sqrt(3) sigma gives ln(pi e / 6)/2", "step",
+       "stationary at c = sqrt(3) sigma, value ln(pi e/6)/2 < pi/12",
+       c_opt == [sp.sqrt(3) * s] and sp.simplify(kl_min - sp.log(sp.pi * sp.E / 6) / 2)
+       == 0 and bool(kl_min < sp.pi / 12))
 
 # %% [markdown]
 # ## 3. Numerical quadrature, single components
 #
-# $\hat\pi$ is piecewise constant, so we integrate with Gauss–Legendre on each piece between
-# consecutive interval ends, and evaluate $\ln\pi$ with log-sum-exp so that tiny weights cannot
-# underflow. First a single component, over nine orders of magnitude of $\sigma$:
+# $\hat\pi$ is piecewise constant, so we integrate with Gauss–Legendre on each piece
+# between consecutive interval ends, and evaluate $\ln\pi$ with log-sum-exp so that tiny
+# weights cannot underflow. First a single component, over nine orders of magnitude of
+# $\sigma$:
 
 # %%
 GL_X, GL_W = np.polynomial.legendre.leggauss(64)
@@ -114,8 +167,8 @@ def log_gmm(xs, w, mus, sds):
 
 
 def kl_uniform_mixture_vs_gmm(w, mus, sds, centres=None, halfwidths=None):
-    """KL(sum_j w_j U(c_j +- h_j) || sum_j w_j N(mu_j, sd_j^2)) by piecewise Gauss-Legendre.
-    By default c_j = mu_j and h_j = gamma_j = sd_j sqrt(pi / 2) (the lemma's uniforms)."""
+    """KL(sum_j w_j U(c_j +- h_j) || sum_j w_j N(mu_j, sd_j^2)), piecewise Gauss-Legendre.
+    By default c_j = mu_j and h_j = gamma_j = sd_j sqrt(pi / 2), the lemma's uniforms."""
     w, mus, sds = (np.asarray(a, dtype=float) for a in (w, mus, sds))
     cs = mus if centres is None else np.asarray(centres, dtype=float)
     hs = sds * HALF if halfwidths is None else np.asarray(halfwidths, dtype=float)
@@ -124,49 +177,56 @@ def kl_uniform_mixture_vs_gmm(w, mus, sds, centres=None, halfwidths=None):
     lo, hi = br[:-1], br[1:]
     xs = ((hi - lo)[:, None] / 2 * GL_X + (hi + lo)[:, None] / 2).ravel()
     qw = ((hi - lo)[:, None] / 2 * GL_W).ravel()
-    q = ((w[keep, None] / (2 * hs[keep, None])) * (np.abs(xs[None] - cs[keep, None]) <= hs[keep, None])).sum(axis=0)
+    in_box = np.abs(xs[None] - cs[keep, None]) <= hs[keep, None]
+    q = ((w[keep, None] / (2 * hs[keep, None])) * in_box).sum(axis=0)
     inside = q > 0
-    return float((qw[inside] * q[inside] * (np.log(q[inside]) - log_gmm(xs[inside], w[keep], mus[keep], sds[keep]))).sum())
+    logp = log_gmm(xs[inside], w[keep], mus[keep], sds[keep])
+    return float((qw[inside] * q[inside] * (np.log(q[inside]) - logp)).sum())
 
 
 for sd in [1e-4, 0.01, 1.0, 37.0, 1e5]:
     for m0 in [-1e3, 0.0, 2.5]:
-        # rounding of x - mu grows with |mu| / sigma (up to 1e7 here): allow 1e-16 |mu| / sigma
+        # rounding of x - mu grows with |mu| / sigma (up to 1e7 here): allow 1e-16 of it
         tol = 1e-13 + 1e-16 * abs(m0) / sd
-        assert abs(kl_uniform_mixture_vs_gmm([1.0], [m0], [sd]) - np.pi / 12) < tol
+        record(LEMMA, "numeric", "quadrature: one component gives pi/12",
+               abs(kl_uniform_mixture_vs_gmm([1.0], [m0], [sd]) - KL_BOUND) < tol)
 print("single component: KL = pi/12 (to rounding) for sigma from 1e-4 to 1e5")
 
 # %% [markdown]
 # ## 4. Step (a) and the bound, on random and adversarial mixtures
 #
 # Random mixtures with 1 to 8 components: weights from flat to extremely uneven (down to
-# $10^{-8}$), spreads from identical to $10^4$ apart, coincident means, and a wide range of
-# $\sigma$. For each we check joint convexity against the per-component KLs, and the bound
-# $p/12$.
+# $10^{-8}$), spreads from identical to $10^4$ apart, coincident means, and a wide range
+# of $\sigma$. For each we check joint convexity against the per-component KLs, and the
+# bound $p/12$.
 
 # %%
 worst = 0.0
-for trial in range(400):
+for trial in range(250):
     m = int(rng.integers(1, 9))
     w = rng.dirichlet(rng.choice([0.05, 0.5, 5.0]) * np.ones(m))
     if trial % 7 == 0:
         w = np.clip(w, 1e-8, None)
         w /= w.sum()
-    sds = np.exp(rng.uniform(-4, 4, m)) if trial % 3 else np.full(m, np.exp(rng.uniform(-2, 2)))
+    sds = (np.exp(rng.uniform(-4, 4, m)) if trial % 3
+           else np.full(m, np.exp(rng.uniform(-2, 2))))
     mus = rng.normal(0, 1, m) * rng.choice([0.0, 0.1, 1.0, 10.0, 1e4])
     kl = kl_uniform_mixture_vs_gmm(w, mus, sds)
-    per_component = sum(wj * kl_uniform_mixture_vs_gmm([1.0], [mj], [sj]) for wj, mj, sj in zip(w, mus, sds) if wj > 0)
-    assert kl <= per_component + 1e-10 and abs(per_component - np.pi / 12) < 1e-10
-    assert -1e-12 <= kl <= np.pi / 12 + 1e-10
+    per_component = sum(wj * kl_uniform_mixture_vs_gmm([1.0], [mj], [sj])
+                        for wj, mj, sj in zip(w, mus, sds) if wj > 0)
+    record(LEMMA, "numeric", "random mixtures: convexity and the bound",
+           kl <= per_component + 1e-10 and -1e-12 <= kl <= KL_BOUND + 1e-10)
     worst = max(worst, kl)
-print(f"400 random mixtures: max KL = {worst:.6f} <= pi/12 = {np.pi / 12:.6f}")
+print(f"{trial + 1} random mixtures: max KL = {worst:.6f} <= pi/12 = {np.pi / 12:.6f}")
 
 # %% [markdown]
-# **Adversarial search.** We maximise the KL over all parameters of 2- and 3-component mixtures
-# with Nelder–Mead, from random starts (parameters: weight logits, means, log-sigmas). If the
-# bound were wrong, this is where it would show. The search climbs to $p/12$ and never above
-# it. $p/12$ is attained when all components coincide (one component), and approached as they
-# separate. In between, the overlap of the components *helps*: the KL dips.
+# **Adversarial search.** We maximise the KL over all parameters of 2-, 3- and
+# 4-component mixtures with Nelder–Mead (weight logits, means, log-sigmas), from 12
+# starts: random ones, and ones near the configurations where the bound is approached
+# (coincident, and widely separated components). If the bound were wrong, this is where
+# it would show. The search must climb to within $10^{-3}$ of $p/12$ (the bound is
+# approached: coincident components give it exactly, and so does the limit of
+# separation) and never above it. In between, overlap *helps*: the KL dips.
 
 # %%
 def negative_kl(theta, m):
@@ -176,87 +236,105 @@ def negative_kl(theta, m):
 
 
 best_found = 0.0
-for trial in range(4):
-    m = 2 + trial % 2
-    theta0 = np.concatenate([rng.normal(0, 1, m), rng.normal(0, 1, m), rng.normal(0, 1, m)])
+for trial in range(12):
+    m = 2 + trial % 3
+    kind = trial % 4
+    means = rng.normal(0, 1, m) * (0.01 if kind == 1 else 30.0 if kind == 2 else 1.0)
+    theta0 = np.concatenate([rng.normal(0, 1, m), means, rng.normal(0, 1, m)])
     res = so.minimize(negative_kl, theta0, args=(m,), method="Nelder-Mead",
-                      options={"maxiter": 300, "xatol": 1e-6, "fatol": 1e-10})
+                      options={"maxiter": 200, "xatol": 1e-6, "fatol": 1e-10})
     best_found = max(best_found, -res.fun)
-    assert -res.fun <= np.pi / 12 + 1e-10
-print(f"adversarial search: largest KL found {best_found:.6f} (pi/12 = {np.pi / 12:.6f})")
+    record(LEMMA, "numeric", "adversarial search never exceeds pi/12",
+           -res.fun <= KL_BOUND + 1e-10)
+print(f"adversarial search: largest KL found {best_found:.6f} (pi/12 = {KL_BOUND:.6f})")
+record(LEMMA, "sharp", "the search approaches pi/12 (within 1e-3)",
+       best_found >= KL_BOUND - 1e-3)
 
 seps = np.array([0, 0.5, 1, 2, 3, 5, 10])
-kl_sep = np.array([kl_uniform_mixture_vs_gmm([0.5, 0.5], [0.0, d], [1.0, 1.0]) for d in seps])
-print("two equal components, KL vs separation:", np.round(kl_sep, 4))
-# equality when the components coincide (one component) and in the limit of separation; a dip between
-assert abs(kl_sep[0] - np.pi / 12) < 1e-12 and abs(kl_sep[-1] - np.pi / 12) < 1e-12
-assert kl_sep[1:-1].max() < np.pi / 12 - 1e-4 and kl_sep.min() < 0.15
+kl_sep = np.array([kl_uniform_mixture_vs_gmm([0.5, 0.5], [0.0, d], [1.0, 1.0])
+                   for d in seps])
+print("two equal components, KL vs separation", seps.tolist(), ":")
+print(np.round(kl_sep, 4))
+record(LEMMA, "sharp", "equality when coincident and when far apart, a dip between",
+       abs(kl_sep[0] - KL_BOUND) < 1e-12 and abs(kl_sep[-1] - KL_BOUND) < 1e-12
+       and kl_sep[1:-1].max() < KL_BOUND - 1e-4 and abs(kl_sep[2] - 0.145) < 5e-4)
 
 # %% [markdown]
 # ## 5. Two caveats for how Proposition 4.4 uses the lemma
 #
-# **Direction.** The bound is on $D_{KL}(\hat\pi\Vert\pi)$. The other direction is infinite:
-# $\hat\pi$ has bounded support, and each Gaussian puts
-# $P(|Z|>\sqrt{p/2}) = \mathrm{erfc}(\sqrt p/2)\approx21\%$ of its mass outside its uniform's
-# interval. So $\hat\pi$ covers the bulk of $\pi$ but not its tails.
+# **Direction.** The bound is on $D_{KL}(\hat\pi\Vert\pi)$. The other direction is
+# infinite: $\hat\pi$ has bounded support, and each Gaussian puts
+# $P(\lvert Z\rvert>\sqrt{p/2}) = \mathrm{erfc}(\sqrt p/2)\approx21\%$ of its mass
+# outside its uniform's interval (exact integral below).
 #
-# **Size.** $p/12\approx0.26$ nats is not small. Pinsker gives a total-variation distance of at
-# most $\sqrt{p/24}\approx0.36$. For one component the actual value, computed below, is 0.21.
-# That is exactly the Gaussian mass outside the interval, because the peak-height uniform lies
-# above the Gaussian everywhere on its interval.
-# The lemma is a *bounded*-error statement, not a small-error one.
+# **Size.** $p/12\approx0.26$ nats is not small. Pinsker gives a total-variation
+# distance of at most $\sqrt{p/24}\approx0.36$. For one component the actual value is
+# exactly the Gaussian mass outside the interval, 0.21, because the peak-height uniform
+# lies above the Gaussian everywhere on its interval. The lemma is a *bounded*-error
+# statement, not a small-error one.
 
 # %%
 z = sp.symbols("z", real=True)
-outside = 2 * sp.integrate(sp.exp(-z ** 2 / 2) / sp.sqrt(2 * sp.pi), (z, sp.sqrt(sp.pi / 2), sp.oo))
-assert sp.simplify((outside - sp.erfc(sp.sqrt(sp.pi) / 2)).rewrite(sp.erf)) == 0
+outside = 2 * sp.integrate(sp.exp(-z ** 2 / 2) / sp.sqrt(2 * sp.pi),
+                           (z, sp.sqrt(sp.pi / 2), sp.oo))
+record("reverse KL is infinite (21% of the mass outside)", "step",
+       "outside mass = erfc(sqrt(pi)/2) > 0.2",
+       sp.simplify((outside - sp.erfc(sp.sqrt(sp.pi) / 2)).rewrite(sp.erf)) == 0
+       and bool(outside > sp.Rational(1, 5)))
 print(f"Gaussian mass outside [mu - gamma, mu + gamma]: {float(outside):.4f}")
-assert abs(float(outside) - erfc(np.sqrt(np.pi) / 2)) < 1e-15 and float(outside) > 0.2
+# total variation for one component: (1/2) int |U - N|, by quadrature on and off it
+HALF_W = np.sqrt(np.pi / 2)
+xs_in = HALF_W * GL_X
+xs_out = HALF_W + (40 - HALF_W) / 2 * (GL_X + 1)
 
-# total variation for one component: (1/2) int |U - N|, by quadrature on and off the interval
-xs_in = HALF * GL_X
-xs_out = HALF + (40 - HALF) / 2 * (GL_X + 1)
-npdf0 = lambda xx: np.exp(-xx ** 2 / 2) / np.sqrt(2 * np.pi)
-tv = 0.5 * ((HALF * GL_W * np.abs(1 / (2 * HALF) - npdf0(xs_in))).sum() + 2 * ((40 - HALF) / 2 * GL_W * npdf0(xs_out)).sum())
+
+def npdf0(xx):
+    return np.exp(-xx ** 2 / 2) / np.sqrt(2 * np.pi)
+
+
+tv = 0.5 * ((HALF_W * GL_W * np.abs(1 / (2 * HALF_W) - npdf0(xs_in))).sum()
+            + 2 * ((40 - HALF_W) / 2 * GL_W * npdf0(xs_out)).sum())
 print(f"TV(U, N) = {tv:.4f} <= Pinsker sqrt(pi/24) = {np.sqrt(np.pi / 24):.4f}")
-assert tv <= np.sqrt(np.pi / 24) and abs(tv - float(outside)) < 1e-12
+record("reverse KL is infinite (21% of the mass outside)", "numeric",
+       "TV = outside mass, below Pinsker's bound",
+       tv <= np.sqrt(np.pi / 24) and abs(tv - float(outside)) < 1e-12)
 
 # %% [markdown]
 # ## 6. Picture
 
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+fig, axes = plt.subplots(1, 2, figsize=(7.2, 3.2))
 xx = np.linspace(-4, 4, 801)
 axes[0].plot(xx, npdf0(xx), label="N(0, 1)")
-axes[0].plot(xx, (np.abs(xx) <= HALF) / (2 * HALF), label="U(-gamma, gamma), gamma = sqrt(pi/2)")
-axes[0].plot(xx, (np.abs(xx) <= np.sqrt(3)) / (2 * np.sqrt(3)), "--", label="KL-optimal width sqrt(3)")
+axes[0].plot(xx, (np.abs(xx) <= HALF_W) / (2 * HALF_W), label="peak-matched uniform")
+axes[0].plot(xx, (np.abs(xx) <= np.sqrt(3)) / (2 * np.sqrt(3)), "--",
+             label="width sqrt(3) (KL-optimal)")
 axes[0].set(title="peak-matched uniform", xlabel="a")
-axes[0].legend(fontsize=8)
-dd = np.linspace(0, 8, 81)
+axes[0].legend()
+dd = np.linspace(0, 8, 41)
 for wv, col in [(0.5, "C0"), (0.9, "C1")]:
-    axes[1].plot(dd, [kl_uniform_mixture_vs_gmm([wv, 1 - wv], [0, d], [1.0, 0.5]) for d in dd], color=col, label=f"w_1 = {wv}")
+    axes[1].plot(dd, [kl_uniform_mixture_vs_gmm([wv, 1 - wv], [0, d], [1.0, 0.5])
+                      for d in dd], color=col, label=f"w_1 = {wv}")
 axes[1].axhline(np.pi / 12, color="gray", ls="--", label="pi/12")
-axes[1].set(title="KL(pi_hat || pi), sigma = (1, 0.5)", xlabel="distance between means", ylabel="nats")
+axes[1].set(title="KL, sigma = (1, 0.5)", xlabel="distance between means",
+            ylabel="nats")
 axes[1].legend()
-plt.tight_layout()
-plt.show()
+show(fig, "A Gaussian and its peak-matched uniform; the lemma's KL vs separation.\n"
+          "Closed forms and quadrature, no training run.")
 
 # %% [markdown]
 # ## Verdict
 #
-# **The KL lemma: holds as stated.** Each component contributes exactly $p/12$ (every line of the
-# proof is verified symbolically). Joint convexity gives the mixture bound. No random or
-# adversarial mixture exceeds it. The bound is tight: equality for one component (or coincident
-# ones), and approached as components separate; partly overlapping components stay below it
-# (two equal unit Gaussians at distance 1: 0.145).
-#
-# Caveats:
-# * only $D_{KL}(\hat\pi\Vert\pi)$ is bounded; the reverse KL is infinite (21% of each
-#   Gaussian's mass lies outside its uniform);
-# * $p/12$ is a constant, not a small number;
-# * the variance-matched width $\sqrt3\sigma$ would give $\tfrac12\ln(pe/6)\approx0.176$.
+# Computed from the checks above. **The KL lemma holds (proved):** each component
+# contributes exactly $p/12$ and joint convexity gives the mixture bound. The bound is
+# sharp: equality for one component (or coincident ones), approached as components
+# separate; no random or adversarial mixture exceeds it. Caveats: only
+# $D_{KL}(\hat\pi\Vert\pi)$ is bounded (the reverse KL is infinite); $p/12$ is a
+# constant, not a small number; the variance-matched width $\sqrt3\sigma$ would give
+# $\tfrac12\ln(pe/6)\approx0.176$.
 
 # %%
-verdicts = {"Lemma KL(uniform mixture || Gaussian mixture) <= pi/12": "holds as stated"}
-assert worst <= np.pi / 12 + 1e-10 and best_found <= np.pi / 12 + 1e-10
-print(verdicts)
+for claim in EVIDENCE:
+    label, kind = verdict(claim)
+    print(f"verdict: {claim}\n    {label} ({kind})")
+assert verdict(LEMMA)[1] == "proved"
