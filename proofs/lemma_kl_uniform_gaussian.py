@@ -167,8 +167,8 @@ def log_gmm(xs, w, mus, sds):
 
 
 def kl_uniform_mixture_vs_gmm(w, mus, sds, centres=None, halfwidths=None):
-    """KL(sum_j w_j U(c_j +- h_j) || sum_j w_j N(mu_j, sd_j^2)), piecewise Gauss-Legendre.
-    By default c_j = mu_j and h_j = gamma_j = sd_j sqrt(pi / 2), the lemma's uniforms."""
+    """KL(sum_j w_j U(c_j +- h_j) || sum_j w_j N(mu_j, sd_j^2)), by Gauss-Legendre.
+    By default c_j = mu_j and h_j = sd_j sqrt(pi / 2), the lemma's uniforms."""
     w, mus, sds = (np.asarray(a, dtype=float) for a in (w, mus, sds))
     cs = mus if centres is None else np.asarray(centres, dtype=float)
     hs = sds * HALF if halfwidths is None else np.asarray(halfwidths, dtype=float)
