@@ -676,8 +676,9 @@ for trial in range(100):
 # inequality. $\square$
 
 # %%
-def t3_rhs(eta):
-    return np.sqrt(2 * np.log1p(eta)) + 2 * eta
+def t3_rhs(eta, sqrt=np.sqrt, log1p=np.log1p):
+    """The right-hand side of (T3); sqrt and log1p can be interval versions."""
+    return sqrt(2 * log1p(eta)) + 2 * eta
 
 
 x_, y_ = sp.symbols("x y", positive=True)
@@ -742,7 +743,7 @@ print(f"(T3) holds on 80 random problems; largest lhs / rhs = {largest:.3f}")
 def tie_ratio_iv(d, k):
     x = Q(d, k)
     rho, eta = 2 * (1 - 1 / x), x - 1
-    return to_iv(rho) / (iv.sqrt(2 * iv.log(to_iv(x))) + 2 * to_iv(eta))
+    return to_iv(rho) / t3_rhs(to_iv(eta), sqrt=iv.sqrt, log1p=lambda z: iv.log(1 + z))
 
 
 best_dk = max(((d, k) for d in range(2, 41) for k in range(1, d)),

@@ -323,20 +323,24 @@ for trial in range(300):
 # $\sigma_2 = \sigma_1$, $\Delta^2 = 1/100$ gives $w^\star = 1/2$.
 
 # %%
+K_SHARP = 2                                   # the claimed sharp factor
 k_ = sp.symbols("k", positive=True)
 claim_k = "two '>>' conditions with factor k suffice iff k >= 2"
-record(claim_k, "step", "s2^2 + D^2 <= 2 s1^2 / k, and 2/k <= 1 iff k >= 2",
+record(claim_k, "step", "s2^2 + D^2 <= 2 s1^2 / k, and 2/k <= 1 iff k >= K_SHARP",
        sp.simplify(s1 ** 2 / k_ + s1 ** 2 / k_ - 2 * s1 ** 2 / k_) == 0
-       and sp.solve(2 / k_ - 1, k_) == [2])
+       and sp.solve(2 / k_ - 1, k_) == [K_SHARP])
 
 
 def w_dagger_exact(s1sq, s2sq, dsq):
     return R(1, 2) + (s1sq - s2sq) / (2 * dsq)
 
 
-kk = R(19, 10)
-record(claim_k, "sharp", "k = 19/10: w_dagger = 19/20 < 1",
-       w_dagger_exact(1, 1 / kk, 1 / kk) == R(19, 20))
+kk = K_SHARP - R(1, 10)
+record(claim_k, "sharp", "k = K_SHARP - 1/10: s2^2 = D^2 = 1/k gives w_dagger < 1",
+       w_dagger_exact(1, 1 / kk, 1 / kk) < 1)
+record(claim_k, "step", "k = K_SHARP, the worst case s2^2 = D^2 = 1/k: w_dagger >= 1",
+       w_dagger_exact(1, R(1, K_SHARP), R(1, K_SHARP)) >= 1)
+print(f"k = {kk}: w_dagger = {w_dagger_exact(1, 1 / kk, 1 / kk)} < 1")
 only_first = w_dagger_exact(1, R(1, 100), 4)
 only_second = w_dagger_exact(1, 1, R(1, 100))
 record(claim_k, "sharp", "dropping either condition: 499/800 and 1/2",

@@ -210,7 +210,7 @@ mix_X = (wq * sp.exp(-(xq - Dp) ** 2 / (2 * sg ** 2))
 sq_val = sg ** 2 / Dp ** 2
 mix_Y = (wq * sp.exp(-(xq - 1) ** 2 / (2 * sq))
          + (1 - wq) * sp.exp(-xq ** 2 / (2 * sq))) / sp.sqrt(2 * sp.pi * sq)
-claim_H = "entropy non-decreasing in |Delta| (equal variances)"
+claim_H = "entropy non-decreasing in the distance (equal variances)"
 record(claim_H, "step", "(1) p_X(x) = p_Y(x / Delta) / Delta",
        sp.simplify(mix_X - mix_Y.subs(sq, sq_val).subs(xq, xq / Dp) / Dp) == 0)
 hp = sp.Function("h")
@@ -258,7 +258,7 @@ for trial in range(40):
     Hs = mixture_entropy_vs_delta(wv, sd1, sd2, deltas)
     upper = (-wv * np.log(wv) - (1 - wv) * np.log(1 - wv) + wv * h_gauss(sd1)
              + (1 - wv) * h_gauss(sd2))
-    record("entropy non-decreasing in |Delta| (unequal variances)", "numeric",
+    record("entropy non-decreasing in the distance (unequal variances)", "numeric",
            "quadrature on a grid of Delta",
            np.all(np.diff(Hs) >= -1e-10) and np.all(Hs <= upper + 1e-9)
            and upper - Hs[-1] < 1e-6)
