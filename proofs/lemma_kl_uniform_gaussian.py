@@ -74,7 +74,7 @@ def verdict(claim):
     return "unchecked", "unchecked"
 
 
-LEMMA = "Lemma: KL(uniform mixture || Gaussian mixture) <= pi/12"
+LEMMA = "Lemma: KL(uniform mixture, Gaussian mixture) <= pi/12"
 
 x = sp.symbols("x", real=True)
 mu = sp.symbols("mu", real=True)

@@ -726,6 +726,8 @@ for trial in range(80):
            (1 - wv[0]) * rho <= rhs + 1e-9)
     largest = max(largest, (1 - wv[0]) * rho / rhs)
 print(f"(T3) holds on 80 random problems; largest lhs / rhs = {largest:.3f}")
+record("(T3)", "numeric", "random problems stay far below the bound (as printed)",
+       largest < 0.1)
 
 # %% [markdown]
 # **How sharp is (T3)?** Write $c^\star$ for the smallest constant with

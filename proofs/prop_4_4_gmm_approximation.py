@@ -133,13 +133,17 @@ class Problem:
     def full_height(self):                     # sum_e w_e / (2 gamma_e)
         return self.w[0] / (2 * self.g_in) + (self.w[1:] / (2 * self.g_g)).sum()
 
-    def inequalities(self, strengthened=False):
+    def hypotheses(self, strengthened=False):
+        """(I1), (I2), (I3) as three booleans ((I1) optionally strengthened)."""
         mins = np.minimum(self.g_in, self.g_g)
         lim1 = min(self.g_in, self.g_g.min()) if strengthened else mins
         i1 = np.abs(self.mu_in - self.mu_g) < lim1
         i2 = abs(self.a_in - self.mu_in) < mins
         i3 = np.abs(self.a_in - self.mu_g) < self.g_g
-        return bool(np.all(i1) and np.all(i2) and np.all(i3))
+        return bool(np.all(i1)), bool(np.all(i2)), bool(np.all(i3))
+
+    def inequalities(self, strengthened=False):
+        return all(self.hypotheses(strengthened))
 
 
 # %% [markdown]
@@ -226,7 +230,7 @@ for n, ps in problems.items():
     fail_rate[n] = np.mean([not step_b_holds(p) for p in ps])
     print(f"n = {n}: step (b) fails at some a_t = mu_gk in {fail_rate[n]:.0%}")
 record("proof step (b)", "numeric", "never fails for n = 1, often for n >= 2",
-       fail_rate[1] == 0 and min(fail_rate[2], fail_rate[3], fail_rate[4]) > 0.3)
+       fail_rate[1] == 0 and min(fail_rate[2], fail_rate[3], fail_rate[4]) > 0.5)
 
 # %% [markdown]
 # ## 4. Counterexample to the lower bound ($n = 2$), exact
@@ -288,7 +292,7 @@ for n, ps in problems.items():
                           for p in ps])
     print(f"n = {n}: KIAN > recentred at some sampled action in {lb_fail[n]:.0%}")
 record("Prop. 4.4 (lower bound)", "numeric", "fails often for n >= 2, never for n = 1",
-       lb_fail[1] == 0 and lb_fail[2] > 0.3 and lb_fail[4] > 0.5)
+       lb_fail[1] == 0 and lb_fail[2] > 0.35 and lb_fail[4] > 0.6)
 
 # %% [markdown]
 # ## 5. What is true: corrected statements, proved
@@ -344,6 +348,19 @@ record("(C1)", "sharp", "the families satisfy (I1)-(I3) and match the closed for
        near_low.inequalities() and near_high.inequalities()
        and abs(r_low - float(ratio_low.subs(ep, eps_num))) < 1e-12
        and abs(r_high - float(ratio_high.subs(ep, eps_num))) < 1e-12)
+# (I2) cannot be dropped: a_in at 1.9 gamma_in, a wide knowledge policy keeps (I3)
+t_far, e_far = R(19, 10), R(1, 100)
+# at a_t = mu_g = 0; the knowledge peak is 1/3 of the inner one (sigma_g = 3)
+ratio_far = (((1 - e_far) * sp.exp(-sp.pi * t_far ** 2 / 4) + e_far / 3)
+             / ((1 - e_far) + e_far / 3))
+far = Problem(0.0, 1.0, [0.0], [3.0], [0.99, 0.01], 1.9 * HALF)
+r_far = far.kian() / far.exact(0.0)
+record("(C1) without (I2)", "exact", "closed-form ratio < e^(-pi/4)",
+       bool(ratio_far < C1_LOW))
+record("(C1) without (I2)", "numeric", "the instance has (I1), (I3) but not (I2)",
+       far.hypotheses() == (True, False, True)
+       and abs(r_far - float(ratio_far)) < 1e-12)
+print(f"without (I2): a_in = 1.9 gamma_in, ratio {r_far:.4f} < {float(C1_LOW):.4f}")
 lo_c1, hi_c1 = np.inf, 0.0
 for p in problems[1]:
     for at in p.actions():

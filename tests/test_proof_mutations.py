@@ -272,4 +272,4 @@ def test_readme_evidence_matches_the_notebooks(results):
     readme = _readme_evidence()
     assert readme, "no claim rows found in proofs/README.md"
     wrong = {c: (e, computed.get(c)) for c, e in readme.items() if computed.get(c) != e}
-    assert not wrong, f"README evidence vs computed (claim: (README, notebook)): {wrong}"
+    assert not wrong, f"README vs computed (claim: (README, notebook)): {wrong}"
