@@ -101,9 +101,10 @@ def cross_entropies(P, p):
 # **Exact arithmetic.** Policies and weights below are rationals (`Fraction`). Two
 # tools:
 #
-# * `exp_ce(row, p, L)` $= e^{L\cdot \mathrm{CE}(\text{row}\Vert p)} = \prod_i
-#   p_i^{-L\,\text{row}_i}$, a rational number when $L\cdot\text{row}$ is integral. Two
-#   cross-entropies are *equal* iff these rationals are equal: an exact test.
+# * `exp_ce(row, p, L)`
+#   $= e^{L\cdot \mathrm{CE}(\text{row}\Vert p)} = \prod_i p_i^{-L\,\text{row}_i}$, a
+#   rational number when $L\cdot\text{row}$ is integral. Two cross-entropies are *equal*
+#   iff these rationals are equal: an exact test.
 # * `ce_iv`, `h_iv`: cross-entropy and entropy as `mpmath.iv` intervals, which contain
 #   the true value with certainty. A strict inequality is proved when the intervals
 #   separate.
@@ -825,11 +826,12 @@ show(fig, "Maximising weight: solver (left), closed form of counterexample A "
 # * middle $\beta$: an interior maximiser (both vertex criteria fail);
 # * large $\beta$: **all** weight on the inner policy again.
 #
-# The reason at small $\beta$: $\mathrm{CE}(\pi_{in}\Vert q_\beta) - H(q_\beta) =
-# -\beta(\pi_{in,1} - 1/d) + O(\beta^2)$ (SymPy series), negative whenever the inner
-# policy favours the program's action. So $\beta$ can shift the attention, but the
-# maximiser is still all-or-nothing outside a band of $\beta$: the imbalance is moved,
-# not removed.
+# The reason at small $\beta$:
+# $$\mathrm{CE}(\pi_{in}\Vert q_\beta) - H(q_\beta)
+# = -\beta(\pi_{in,1} - 1/d) + O(\beta^2)$$
+# (SymPy series), negative whenever the inner policy favours the program's action. So
+# $\beta$ can shift the attention, but the maximiser is still all-or-nothing outside a
+# band of $\beta$: the imbalance is moved, not removed.
 
 # %%
 beta = sp.symbols("beta", positive=True)

@@ -86,12 +86,12 @@ def normal_pdf(xx, m, sd):
 # ## 1. Shannon's entropy–variance inequality
 #
 # *Proof, step by step.* For a density $f$ with variance $\sigma^2$, let
-# $g = \mathcal N(\mu_f,\sigma^2)$. (1) $-\ln g(x) = \tfrac12\ln(2p\sigma^2) +
-# (x-\mu)^2/(2\sigma^2)$; (2) so $-\int f\ln g = \tfrac12\ln(2p\sigma^2) + \tfrac12$,
-# using only the second moment of $f$; (3) hence $\tfrac12\ln(2pe\sigma^2) - H(f) =
-# \mathrm{KL}(f\Vert g)$; (4) $\mathrm{KL}\ge0$ (Gibbs: $\ln t\le t-1$). **Sharp:**
-# equality for Gaussians. SymPy asserts each step and the gaps for a uniform and a
-# Laplace density.
+# $g = \mathcal N(\mu_f,\sigma^2)$. (1)
+# $-\ln g(x) = \tfrac12\ln(2p\sigma^2) + (x-\mu)^2/(2\sigma^2)$; (2) so
+# $-\int f\ln g = \tfrac12\ln(2p\sigma^2) + \tfrac12$, using only the second moment of
+# $f$; (3) hence $\tfrac12\ln(2pe\sigma^2) - H(f) = \mathrm{KL}(f\Vert g)$; (4)
+# $\mathrm{KL}\ge0$ (Gibbs: $\ln t\le t-1$). **Sharp:** equality for Gaussians. SymPy
+# asserts each step and the gaps for a uniform and a Laplace density.
 
 # %%
 def bound(var):
@@ -429,8 +429,8 @@ record("entropy and variance maximisers differ inside", "numeric",
 
 # %% [markdown]
 # Inside the interior region the two maximisers differ. Example: $\sigma_1=1$,
-# $\sigma_2=\tfrac12$, $\Delta = 3$: the variance maximiser is exactly $13/24 \approx
-# 0.542$, the entropy maximiser (quadrature) about $0.67$.
+# $\sigma_2=\tfrac12$, $\Delta = 3$: the variance maximiser is exactly
+# $13/24 \approx 0.542$, the entropy maximiser (quadrature) about $0.67$.
 
 # %%
 g_fine = np.linspace(0, 1, 2001)

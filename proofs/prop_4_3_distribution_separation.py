@@ -270,10 +270,11 @@ print("entropy non-decreasing in |Delta|, tends to h(w) + sum_j w_j H_j (40 prob
 # For $m$ components $\partial_{\mu_j}\mathbb V = 2\hat w_j(\mu_j-\bar\mu)$, with
 # $\bar\mu = \sum_k\hat w_k\mu_k$: each mean runs away from the weighted centre and the
 # total spread grows, but a *given* pair can move closer. **Exact counterexample** to
-# "every pair separates": $\mu = (0, 1, 10)$, $\hat w = (\tfrac1{10}, \tfrac8{10},
-# \tfrac1{10})$. The flow is linear, $\dot\mu = A\mu$ with
-# $A = 2\,\mathrm{diag}(\hat w)(I - \mathbf 1\hat w^\top)$, a rational matrix with
-# eigenvalues $0, \tfrac15, \tfrac{12}{25}$, and SymPy solves it exactly:
+# "every pair separates": $\mu = (0, 1, 10)$,
+# $\hat w = (\tfrac1{10}, \tfrac8{10}, \tfrac1{10})$. The flow is linear,
+# $\dot\mu = A\mu$ with $A = 2\,\mathrm{diag}(\hat w)(I - \mathbf 1\hat w^\top)$, a
+# rational matrix with eigenvalues $0, \tfrac15, \tfrac{12}{25}$, and SymPy solves it
+# exactly:
 # $$\mu_2(t) - \mu_1(t) = 5e^{t/5} - 4e^{12t/25} .$$
 # Its slope at $t=0$ is $-\tfrac{23}{25}$, it vanishes at
 # $t^\star = \tfrac{25}{7}\ln\tfrac54 \approx 0.80$ (the means pass through each other),

@@ -437,10 +437,10 @@ record("(C2)", "numeric", "the proof's route through pi_hat still fails",
 # conditions. The Gaussian ratio factorises, so (G1) becomes: inside the box,
 # $\mathcal N(a)/\text{peak} = \prod_i e^{-p t_i^2/4} > e^{-d_a p/4}$. Hence:
 #
-# * **(C1) in $d_a$ dimensions:** $e^{-d_a p/4} < \pi^{\rm KIAN}/\pi^{\rm exact} <
-#   e^{d_a p/4}$, by the same proof (Lemma R with $c = e^{-d_a p/4}$), and sharp: the
-#   corner family ($a_{in}$ at $(1-\varepsilon)$ times the box corner) has the limit
-#   $e^{-d_a p/4}$.
+# * **(C1) in $d_a$ dimensions:**
+#   $e^{-d_a p/4} < \pi^{\rm KIAN}/\pi^{\rm exact} < e^{d_a p/4}$, by the same proof
+#   (Lemma R with $c = e^{-d_a p/4}$), and sharp: the corner family ($a_{in}$ at
+#   $(1-\varepsilon)$ times the box corner) has the limit $e^{-d_a p/4}$.
 # * **The 1-D constants do not carry over**: an exact 2-D counterexample below satisfies
 #   every per-coordinate hypothesis and has ratio $< e^{-p/4}$. For $d_a = 4$ the range
 #   is $(e^{-p}, e^{p}) \approx (0.043, 23)$.

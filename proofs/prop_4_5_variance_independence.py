@@ -306,8 +306,8 @@ record("library: eq. 8 free of the knowledge means", "numeric",
 # %% [markdown]
 # ## 5. The library's tanh-squashed inner policy
 #
-# The library's inner policy is squashed: $a_{in} = \tanh(u)$, $u = \mu_1 +
-# \sigma_1\varepsilon$, with density
+# The library's inner policy is squashed: $a_{in} = \tanh(u)$,
+# $u = \mu_1 + \sigma_1\varepsilon$, with density
 # $\log\pi_{in}(a_{in}) = \log\mathcal N(u;\mu_1,\sigma_1^2) - \log(1-\tanh^2u)$. The
 # first term is free of $\mu_1$ (as above), the Jacobian term is not:
 # $\partial_{\mu_1}\log\pi_{in} = 2\tanh(u)$. So, unlike the unsquashed case,
