@@ -169,7 +169,7 @@ assert bc_ret.shape == bc_succ.shape == (bc_episodes,) and set(np.unique(bc_succ
 # `tutorial` preset (three hidden layers of 256, batch 256, learning rate $10^{-3}$, $\gamma=0.95$,
 # buffer $10^6$, one gradient step per env step after 1,000 random steps, automatic $\alpha$)
 # rather than the paper's App. B settings (3 x 512, batch 2048, learning rate $5\cdot10^{-4}$),
-# which run at about 2.6 env steps/s on a CPU core. Every 1,000 steps training pauses for a
+# which make every step several times slower on a CPU. Every 1,000 steps training pauses for a
 # greedy evaluation on 10 episodes. The `tutorial` budget trains each method for 8,000 steps;
 # the `smoke` budget runs 300 steps with smaller networks (3 x 64, batch 64), only to check the
 # plumbing; the `paper` budget is the paper's FetchPush setting (1M steps, 10 seeds), days on a
@@ -519,7 +519,7 @@ display(Markdown(claims.markdown()))
 #
 # 1. Add `kian_naive` (the exact mixture (9)) to `METHODS` and compare its weights with KIAN's.
 #    Does the inner policy's mean drift away from the program's suggestion, as Prop. 4.3 predicts?
-# 2. Run FetchPush for 80K steps (`PLAN["env"] = "FetchPush-v4"`, about two hours on a CPU) with
+# 2. Run FetchPush for 80K steps (`PLAN["env"] = "FetchPush-v4"`, hours on a CPU) with
 #    `sac`, `kian` and `a2t`. Which of the two programs does KIAN trust, and when? Why can a
 #    softmax over unbounded dot products not come back from a weight of $10^{-9}$, and would
 #    bounded (cosine) logits, as in the discrete KIAN, change that?
