@@ -207,8 +207,9 @@ PLAN = {
 }[BUDGET]
 METHODS = ["sac", "kian"]
 print(f"{PLAN['env']}, {PLAN['frames']:,} steps, seeds {PLAN['seeds']}, "
-      f"preset {PLAN['preset']!r}")
-print("overrides:", ", ".join(f"{k}={v}" for k, v in PLAN["overrides"].items()))
+      f"preset {PLAN['preset']!r}, with")
+for k, v in PLAN["overrides"].items():
+    print(f"    {k} = {v}")
 
 import multiprocessing as mp
 import os
