@@ -62,6 +62,33 @@ ENV_ID = "FetchReach-v4"
 kset = knowledge_for(ENV_ID)
 
 # %% [markdown]
+# ## Key equations
+#
+# > **KIAN with SAC, continuous actions.** Weights from raw dot products ($c=1$ in (1)) and a
+# > softmax (2), $\hat w_{t,e}=\operatorname{softmax}_e\big(\Phi(\mathbf s_t)\cdot\mathbf k_e\big)$;
+# > one policy chosen by a straight-through Gumbel-softmax, $e\sim\texttt{gumbel\_softmax}(\hat{\mathbf w}_t)$;
+# > the action $\mathbf a_t=\tanh(\mathbf u)$, $\mathbf u\sim\mathcal N(\boldsymbol\mu_{t,in},\boldsymbol\sigma^2_{t,in})$
+# > if $e=in$, else the program's mean $\boldsymbol\mu_{t,e}$; and SAC's $\log\pi$ taken from (8),
+# >
+# > $$\pi(\mathbf a_t\mid\mathbf s_t)=\hat w_{in}\,\pi_{in}(\mathbf a_{t,in}\mid\mathbf s_t)+\sum_{j=1}^n\hat w_{g_j}\,\pi_{g_j}(\boldsymbol\mu_{t,g_j}\mid\mathbf s_t).$$
+#
+# **Pseudocode** (the paper's Algorithm 1 with SAC + HER as its learner; `kgrl_min.sac.train`):
+#
+# ```text
+# init inner actor, query, one key per policy, twin critics and targets, log alpha
+# for each env step:
+#     programs -> means mu_g(s);  query, keys -> w_hat (1, 2), c = 1
+#     e ~ gumbel_softmax(w_hat);  a = tanh-Gaussian sample if e = in, else mu_e
+#     step the env; store the transition (HER relabels goals when sampling)
+#     after the random warm-up, one gradient step on a batch of 256:
+#         log pi(a|s) from (8);  y = r + gamma (min Q'(s', a') - alpha log pi(a'|s'))
+#         critics: (Q_i(s, a) - y)^2 / 2;  actor, query, keys: alpha log pi - min Q
+#         alpha: -log alpha (log pi + H_target), H_target = -d_a;  Polyak targets
+# ```
+#
+# The same algorithm with PPO for discrete actions is in Chapter 5; both are on the
+# [notation page](../notation.md#algorithm-1).
+#
 # ## SAC with hindsight experience replay
 #
 # **The task.** FetchReach: move the gripper of a simulated Fetch arm to a random 3-D goal
