@@ -1,0 +1,109 @@
+"""Episode bookkeeping of PPO: EpisodeLog's running mean and PPO.record, on scripted steps."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from kgrl_min.actors import make_actor
+from kgrl_min.knowledge import KnowledgeSet
+from kgrl_min.ppo import PPO, EpisodeLog, PPOConfig
+
+
+def test_running_mean_is_nan_until_window_episodes_ended():
+    log = EpisodeLog(window=3)
+    log.add(1.0, 10)
+    log.add(0.5, 20)
+    s = log.summary()
+    assert all(math.isnan(s[k]) for k in ("return_mean", "return_std", "episode_len"))
+    log.add(0.0, 30)
+    assert log.summary()["return_mean"] == pytest.approx(0.5)  # exactly window episodes
+
+
+def test_running_mean_uses_the_last_window_when_few_ended():
+    log = EpisodeLog(window=3)
+    for r, n in [(1.0, 1), (2.0, 2), (3.0, 3), (4.0, 4)]:
+        log.add(r, n)
+    log.summary()
+    log.add(10.0, 10)  # one episode since the last summary: the mean is over the last 3
+    s = log.summary()
+    assert s["return_mean"] == pytest.approx(np.mean([3.0, 4.0, 10.0]))
+    assert s["return_std"] == pytest.approx(np.std([3.0, 4.0, 10.0]))
+    assert s["episode_len"] == pytest.approx(np.mean([3, 4, 10]))
+
+
+def test_running_mean_uses_every_episode_of_the_update_when_many_ended():
+    log = EpisodeLog(window=2)
+    log.add(100.0, 100)
+    log.summary()
+    for r in [1.0, 2.0, 3.0, 4.0, 5.0]:  # five episodes in this update, window 2
+        log.add(r, int(r))
+    s = log.summary()
+    assert s["return_mean"] == pytest.approx(3.0)
+    assert s["episode_len"] == pytest.approx(3.0)
+    # the count restarts: the next summary with no new episode falls back to the window
+    assert log.summary()["return_mean"] == pytest.approx(4.5)
+
+
+class ScriptedEnvs:
+    """The vector-env interface PPO.collect uses, replaying chosen rewards and episode ends."""
+
+    def __init__(self, n, rewards, terms, truncs):
+        self.slices = [slice(0, n)]
+        self.obs = np.zeros((n, 7, 7, 3), np.uint8)
+        self.script = list(zip(rewards, terms, truncs))
+        self.actions = []
+
+    def step_async(self, g, actions):
+        self.actions.append(np.array(actions))
+
+    def step_wait(self, g):
+        r, te, tr = self.script.pop(0)
+        return self.obs, np.array(r, np.float32), np.array(te, bool), np.array(tr, bool)
+
+    def close(self):
+        pass
+
+
+# 3 envs x 6 steps (two rollouts of 3): env 0 ends twice (term, then trunc), env 1 ends
+# once with reward at the end, env 2 never ends within the script
+REWARDS = [[0.5, 0.0, 0.1], [0.25, 0.0, 0.1], [0.0, 0.0, 0.1],
+           [1.0, 0.0, 0.1], [0.0, 0.75, 0.1], [0.5, 0.0, 0.1]]
+TERMS = [[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0]]
+TRUNCS = [[0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 0, 0]]
+
+
+def expected_episodes():
+    """Returns and lengths of the scripted episodes, in the order they end (by step, then env)."""
+    ret, length, out = [0.0] * 3, [0] * 3, []
+    for r, te, tr in zip(REWARDS, TERMS, TRUNCS):
+        for i in range(3):
+            ret[i] += r[i]
+            length[i] += 1
+            if te[i] or tr[i]:
+                out.append((ret[i], length[i]))
+                ret[i], length[i] = 0.0, 0
+    return out, ret, length
+
+
+def test_record_books_episodes_and_resets_at_done():
+    torch.manual_seed(0)
+    cfg = PPOConfig(n_envs=3, n_steps=3)
+    algo = PPO("MiniGrid-Empty-5x5-v0", make_actor("ppo", 7), KnowledgeSet(), cfg)
+    algo.close()
+    algo.envs = ScriptedEnvs(3, REWARDS, TERMS, TRUNCS)
+    algo.obs = algo.envs.obs.copy()
+    for half in range(2):
+        algo.collect()
+        rows = slice(3 * half, 3 * half + 3)
+        torch.testing.assert_close(algo.buf.rewards, torch.tensor(REWARDS[rows]))
+        done = np.array(TERMS[rows]) | np.array(TRUNCS[rows])  # terminated or truncated
+        torch.testing.assert_close(algo.buf.dones, torch.tensor(done, dtype=torch.float32))
+    episodes, open_ret, open_len = expected_episodes()
+    assert algo.episodes.returns == pytest.approx([r for r, _ in episodes])
+    assert algo.episodes.lengths == [n for _, n in episodes]
+    np.testing.assert_allclose(algo.ep_return, open_ret, rtol=1e-6)  # episodes still running
+    np.testing.assert_array_equal(algo.ep_len, open_len)
+    assert algo.frames == 18
