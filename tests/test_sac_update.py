@@ -1,0 +1,184 @@
+"""SAC.update against its formulas on a hand-made batch: critic target and loss, actor loss,
+BC term, temperature step, Polyak target update.
+
+The actor is a small deterministic stand-in (a = tanh(obs W [+ knowledge]), log pi = obs . c -
+|a|^2), so the test knows a' and log pi(a'|s') without sampling; the replay buffer is replaced
+by one that returns the chosen batch. The optimisers are swapped for plain SGD, so each
+parameter's step is -lr times the gradient of the formula the test writes out itself.
+"""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from kgrl_min.actors.continuous import ContinuousActor
+from kgrl_min.knowledge import FunctionPolicy, KnowledgeSet
+from kgrl_min.sac import SAC, SACConfig
+
+ENV = "FetchReach-v4"
+OBS, ACT, B = 13, 4, 5
+
+
+class StubActor(ContinuousActor):
+    def __init__(self, names=(), uses_knowledge=False, seed=0):
+        super().__init__(OBS, ACT, names, [0.3] * len(names), hidden=(4,))
+        self.uses_knowledge = uses_knowledge
+        g = torch.Generator().manual_seed(seed)
+        self.W = torch.nn.Parameter(0.3 * torch.randn(OBS, ACT, generator=g))
+        self.c = torch.nn.Parameter(0.3 * torch.randn(OBS, generator=g))
+
+    def forward(self, obs, knowledge=None, greedy=False):
+        pre = obs @ self.W
+        if self.uses_knowledge:
+            pre = pre + knowledge.sum(1)
+        a = torch.tanh(pre)
+        return a, obs @ self.c - (a * a).sum(-1), {"mean_action": torch.tanh(pre + 0.1)}
+
+
+class FixedBatch:
+    """Stands in for the HER buffer: always the same chosen transitions."""
+
+    def __init__(self, seed=0):
+        rng = np.random.default_rng(seed)
+        self.batch = {
+            "obs": rng.normal(size=(B, OBS)).astype(np.float32),
+            "next_obs": rng.normal(size=(B, OBS)).astype(np.float32),
+            "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32),
+            "reward": np.array([-1.0, 0.0, -1.0, -1.0, 0.0], np.float32),
+        }
+
+    def sample(self, batch):
+        assert batch == B
+        return self.batch
+
+
+def program(obs):
+    return 0.5 * np.tanh(obs[:, :ACT])  # depends on the state: s and s' get different means
+
+
+def make_agent(cfg, actor, kset=None, optimiser="sgd", init_log_alpha=None):
+    torch.manual_seed(0)
+    agent = SAC(ENV, actor, kset or KnowledgeSet(), cfg)
+    agent.close()
+    agent.buffer = FixedBatch()
+    with torch.no_grad():  # a target that differs from the online critic
+        for p in agent.critic_target.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+        if init_log_alpha is not None:
+            agent.log_alpha.fill_(init_log_alpha)
+    if optimiser == "sgd":
+        agent.critic_opt = torch.optim.SGD(agent.critic.parameters(), lr=cfg.lr)
+        agent.actor_opt = torch.optim.SGD([actor.W, actor.c], lr=cfg.lr)
+        agent.alpha_opt = torch.optim.SGD([agent.log_alpha], lr=cfg.lr)
+    return agent
+
+
+def cfg_for(**kw):
+    return SACConfig(hidden=(6,), batch_size=B, lr=0.05, gamma=0.9, tau=0.2, init_alpha=0.5, **kw)
+
+
+def reference_step(agent, cfg, know_fn=None):
+    """One update from the formulas, on copies; returns the new parameters and the losses."""
+    b = agent.buffer.batch
+    obs, next_obs = torch.from_numpy(b["obs"]), torch.from_numpy(b["next_obs"])
+    action, reward = torch.from_numpy(b["action"]), torch.from_numpy(b["reward"])
+    know = next_know = None
+    if know_fn is not None:
+        know = torch.from_numpy(know_fn(b["obs"]))[:, None]
+        next_know = torch.from_numpy(know_fn(b["next_obs"]))[:, None]
+    actor, critic = copy.deepcopy(agent.actor), copy.deepcopy(agent.critic)
+    target = copy.deepcopy(agent.critic_target)
+    log_alpha = agent.log_alpha.detach().clone()
+    alpha = log_alpha.exp()
+
+    with torch.no_grad():
+        a2, logp2, _ = actor(next_obs, next_know)
+        q1_next, q2_next = target(next_obs, a2)
+        y = reward + cfg.gamma * (torch.minimum(q1_next, q2_next) - alpha * logp2)
+    q1, q2 = critic(obs, action)
+    critic_loss = 0.5 * ((q1 - y) ** 2).mean() + 0.5 * ((q2 - y) ** 2).mean()
+    grads = torch.autograd.grad(critic_loss, list(critic.parameters()))
+    with torch.no_grad():
+        for p, g in zip(critic.parameters(), grads):
+            p.sub_(cfg.lr * g)
+
+    a, logp, extras = actor(obs, know)
+    q1_pi, q2_pi = critic(obs, a)
+    actor_loss = (alpha * logp - torch.minimum(q1_pi, q2_pi)).mean()
+    if cfg.bc_coef > 0:
+        bc = ((extras["mean_action"] - know.mean(1)) ** 2).sum(-1).mean()
+        actor_loss = actor_loss + cfg.bc_coef * bc
+    grads = torch.autograd.grad(actor_loss, [actor.W, actor.c])
+    with torch.no_grad():
+        actor.W.sub_(cfg.lr * grads[0])
+        actor.c.sub_(cfg.lr * grads[1])
+
+    # d/d log_alpha of -log_alpha (log pi + target entropy), target entropy = -d_a
+    new_log_alpha = log_alpha + cfg.lr * (logp.detach().mean() - ACT)
+    new_target = [t + cfg.tau * (c - t) for t, c in zip(target.parameters(), critic.parameters())]
+    return {"actor": actor, "critic": critic, "target": new_target, "log_alpha": new_log_alpha,
+            "critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
+            "entropy": -logp.mean().item()}
+
+
+def check_against_reference(agent, ref):
+    stats = agent.pop_stats()
+    assert stats["critic_loss"] == pytest.approx(ref["critic_loss"], rel=1e-5)
+    assert stats["actor_loss"] == pytest.approx(ref["actor_loss"], rel=1e-5)
+    assert stats["entropy"] == pytest.approx(ref["entropy"], rel=1e-5)
+    for mine, theirs in zip(agent.critic.parameters(), ref["critic"].parameters()):
+        torch.testing.assert_close(mine, theirs, atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(agent.actor.W, ref["actor"].W, atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(agent.actor.c, ref["actor"].c, atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(agent.log_alpha.detach(), ref["log_alpha"], atol=1e-6, rtol=1e-5)
+    assert stats["alpha"] == pytest.approx(float(ref["log_alpha"].exp()), rel=1e-5)
+    for mine, theirs in zip(agent.critic_target.parameters(), ref["target"]):
+        torch.testing.assert_close(mine, theirs, atol=1e-6, rtol=1e-5)
+
+
+def test_one_update_follows_the_sac_formulas():
+    cfg = cfg_for()
+    agent = make_agent(cfg, StubActor())
+    assert agent.target_entropy == -ACT
+    ref = reference_step(agent, cfg)
+    agent.update()
+    assert agent.updates == 1
+    check_against_reference(agent, ref)
+
+
+def test_twin_minimum_matters_on_this_batch():
+    # the check above would not see min vs max unless the two critics disagree here
+    agent = make_agent(cfg_for(), StubActor())
+    b = agent.buffer.batch
+    q = agent.critic_target(torch.from_numpy(b["next_obs"]), torch.zeros(B, ACT))
+    assert (q[0] - q[1]).abs().min() > 1e-3
+
+
+def test_update_with_knowledge_and_bc_term_follows_the_formulas():
+    # knowledge means of s for the actor loss, of s' for the critic target, BC toward their mean
+    kset = KnowledgeSet([FunctionPolicy("g", program, kind="gaussian", std=0.3)])
+    cfg = cfg_for(bc_coef=0.7)
+    agent = make_agent(cfg, StubActor(["g"], uses_knowledge=True), kset)
+    ref = reference_step(agent, cfg, program)
+    agent.update()
+    check_against_reference(agent, ref)
+
+
+@pytest.mark.parametrize("logp_scale,alpha_rises", [(5.0, True), (0.0, False)])
+def test_temperature_moves_toward_the_target_entropy(logp_scale, alpha_rises):
+    # entropy -log pi below the target -d_a -> alpha grows; above it -> alpha shrinks (with
+    # log pi near 0 the entropy is above -d_a but below +d_a: a flipped target shows)
+    actor = StubActor()
+    agent = make_agent(cfg_for(), actor, optimiser="adam", init_log_alpha=0.0)
+    b = agent.buffer.batch
+    with torch.no_grad():
+        obs = torch.from_numpy(b["obs"])
+        # log pi = obs . c - |a|^2 = logp_scale * ACT + O(1) on every sample
+        actor.c.copy_(torch.linalg.lstsq(obs, torch.full((B,), logp_scale * ACT)).solution)
+        logp = actor(obs)[1]
+    assert (logp > ACT).all() if alpha_rises else (logp.abs() < ACT).all()
+    agent.update()
+    assert (agent.log_alpha.item() > 0) == alpha_rises
