@@ -45,6 +45,29 @@ def test_kian_with_a_zero_query_fuses_uniform_weights_and_flat_programs():
     torch.testing.assert_close(probs, expected)
 
 
+@pytest.mark.parametrize("fusion", ["modified", "naive"])
+def test_kian_forward_by_hand(fusion):
+    # eq. 6 weights, eq. 7 betas ||Phi|| ||k_j|| of the *knowledge* keys, eq. 5 / eq. 3 fusion
+    torch.manual_seed(1)
+    actor = KIANActorCritic(7, NAMES, fusion=fusion)
+    obs = torch.randint(0, 6, (4, 7, 7, 3), dtype=torch.uint8)
+    know = torch.softmax(2 * torch.randn(4, 2, 7), -1)
+    probs, value, ex = actor(obs, know)
+    z = actor.encoder(obs)
+    hidden = actor.inner_hidden(z)
+    q, keys = actor.query(hidden), actor.keys_matrix()
+    w_hat = torch.softmax(q @ keys.T / (q.norm(dim=1, keepdim=True) * keys.norm(dim=1)), -1)
+    inner = torch.softmax(actor.inner_logits(hidden), -1)
+    expected = w_hat[:, :1] * inner
+    for j, name in enumerate(NAMES):
+        beta = q.norm(dim=1, keepdim=True) * actor.knowledge_keys[name].norm()
+        pi_g = torch.softmax(beta * know[:, j], -1) if fusion == "modified" else know[:, j]
+        expected = expected + w_hat[:, 1 + j:2 + j] * pi_g
+    torch.testing.assert_close(probs, expected)
+    torch.testing.assert_close(value, actor.critic(z)[:, 0])
+    torch.testing.assert_close(ex["inner_probs"], inner)
+
+
 @pytest.mark.parametrize("temperature", [0.5, 2.0, 4.0])
 def test_temperature_divides_the_cosines(temperature):
     torch.manual_seed(0)
@@ -96,6 +119,13 @@ def test_zero_probabilities_are_fine_negative_ones_are_not():
     tiny_negative = knowledge_policy("neg")(lambda obs: np.eye(7)[[3]] * (1 + 1e-7) - 1e-7 * np.eye(7)[[0]])
     with pytest.raises(KnowledgeError, match="'neg' returned negative"):
         validate_output(tiny_negative, tiny_negative(None), 1, 7)
+
+
+def test_a_set_may_not_mix_kinds():
+    d = knowledge_policy("d")(lambda obs: np.eye(4)[[0]])
+    g = knowledge_policy("g", kind="gaussian")(lambda obs: np.zeros((1, 4)))
+    with pytest.raises(KnowledgeError, match=r"mixes policy kinds \['discrete', 'gaussian'\]"):
+        KnowledgeSet([d, g])
 
 
 def test_unknown_policy_kind_is_named():
@@ -197,3 +227,25 @@ def test_sac_actor_sample_is_reparameterised_tanh_gaussian():
     torch.testing.assert_close(ex["mean_action"], torch.tanh(mu))
     a.sum().backward()  # the sample carries gradients to the network
     assert all(p.grad is not None for p in actor.inner_actor.parameters())
+
+
+def test_inner_log_std_is_clamped():
+    from kgrl_min.actors.continuous import LOG_STD_MAX, LOG_STD_MIN, TanhGaussianActor
+
+    actor = TanhGaussianActor(3, 2, hidden=(4,))
+    with torch.no_grad():
+        actor.head.weight.zero_()
+        actor.head.bias.copy_(torch.tensor([0.0, 0.0, 50.0, -50.0]))
+    mu, log_std = actor(torch.zeros(1, 3))
+    assert log_std.tolist() == [[LOG_STD_MAX, LOG_STD_MIN]]
+
+
+def test_continuous_bc_follows_one_program_or_their_mean():
+    actor = make_continuous_actor("bc", 9, 2, ["a", "b"], [0.3, 0.3])
+    know = torch.tensor([[[0.2, 0.4], [-0.6, 0.0]]]).repeat(200, 1, 1)
+    a, logp, _ = actor(torch.zeros(200, 9), know, greedy=True)
+    torch.testing.assert_close(a, torch.tensor([[-0.2, 0.2]]).repeat(200, 1))
+    torch.manual_seed(0)
+    a, _, _ = actor(torch.zeros(200, 9), know)
+    first = (a == know[:, 0]).all(1)
+    assert ((a == know[:, 1]).all(1) | first).all() and 0.3 < first.float().mean() < 0.7

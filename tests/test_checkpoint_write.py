@@ -129,6 +129,14 @@ def test_weights_that_do_not_fit_are_a_checkpoint_error(minigrid_ckpt):
         load_actor(minigrid_ckpt)
 
 
+def test_a_missing_tensor_is_a_checkpoint_error(minigrid_ckpt):
+    tensors, meta = read_tensors(minigrid_ckpt)
+    del tensors[sorted(tensors)[0]]
+    write_tensors(minigrid_ckpt, tensors, meta)
+    with pytest.raises(CheckpointError, match="does not fit a kian actor"):
+        load_actor(minigrid_ckpt)
+
+
 def test_knowledge_check_compares_as_sets_and_names_both_sides():
     meta = {"knowledge": ["a", "b"]}
     check_knowledge(meta, ["b", "a"])  # order does not matter

@@ -107,3 +107,38 @@ def test_record_books_episodes_and_resets_at_done():
     np.testing.assert_allclose(algo.ep_return, open_ret, rtol=1e-6)  # episodes still running
     np.testing.assert_array_equal(algo.ep_len, open_len)
     assert algo.frames == 18
+
+
+def test_collect_stores_what_the_actor_did_and_returns_gae():
+    # log pi_old(a|s), V_old(s) and the knowledge of each step land in the rollout buffer
+    from kgrl_min.knowledge import knowledge_policy
+    from kgrl_min.ppo import gae
+
+    @knowledge_policy("leans_left")
+    def leans_left(obs):
+        out = np.full((len(obs), 7), 0.1, np.float32)
+        out[:, 0] = 0.4
+        return out
+
+    torch.manual_seed(0)
+    cfg = PPOConfig(n_envs=3, n_steps=3, bc_coef=0.1, gamma=0.9, gae_lambda=0.8)
+    actor = make_actor("ppo", 7)
+    algo = PPO("MiniGrid-Empty-5x5-v0", actor, KnowledgeSet([leans_left]), cfg)
+    algo.close()
+    algo.envs = ScriptedEnvs(3, REWARDS, TERMS, TRUNCS)
+    algo.envs.obs[1, 2, 3] = (2, 5, 0)  # envs see different views
+    algo.obs = algo.envs.obs.copy()
+    adv, ret = algo.collect()
+    b = algo.buf
+    with torch.no_grad():
+        probs, value, _ = actor(torch.from_numpy(algo.envs.obs), None)
+    for t in range(3):
+        assert torch.equal(b.obs[t], torch.from_numpy(algo.envs.obs))
+        torch.testing.assert_close(b.logprobs[t], probs[torch.arange(3), b.actions[t]].log())
+        torch.testing.assert_close(b.values[t], value)
+        torch.testing.assert_close(b.knowledge[t, :, 0], torch.from_numpy(leans_left(b.obs[t])))
+    sent = np.stack(algo.envs.actions)
+    np.testing.assert_array_equal(sent, b.actions.numpy())  # the sampled actions were stepped
+    exp_adv, exp_ret = gae(b.rewards, b.values, b.dones, value, 0.9, 0.8)
+    torch.testing.assert_close(adv, exp_adv)
+    torch.testing.assert_close(ret, exp_ret)

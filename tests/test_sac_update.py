@@ -87,8 +87,8 @@ def reference_step(agent, cfg, know_fn=None):
     action, reward = torch.from_numpy(b["action"]), torch.from_numpy(b["reward"])
     know = next_know = None
     if know_fn is not None:
-        know = torch.from_numpy(know_fn(b["obs"]))[:, None]
-        next_know = torch.from_numpy(know_fn(b["next_obs"]))[:, None]
+        know = torch.from_numpy(know_fn(b["obs"]))
+        next_know = torch.from_numpy(know_fn(b["next_obs"]))
     actor, critic = copy.deepcopy(agent.actor), copy.deepcopy(agent.critic)
     target = copy.deepcopy(agent.critic_target)
     log_alpha = agent.log_alpha.detach().clone()
@@ -157,12 +157,21 @@ def test_twin_minimum_matters_on_this_batch():
     assert (q[0] - q[1]).abs().min() > 1e-3
 
 
+def program2(obs):
+    return -0.3 * np.ones((len(obs), ACT), np.float32)
+
+
+def both_programs(obs):
+    return np.stack([program(obs), program2(obs)], 1)  # (B, K, d_a) in name order
+
+
 def test_update_with_knowledge_and_bc_term_follows_the_formulas():
     # knowledge means of s for the actor loss, of s' for the critic target, BC toward their mean
-    kset = KnowledgeSet([FunctionPolicy("g", program, kind="gaussian", std=0.3)])
+    kset = KnowledgeSet([FunctionPolicy("g", program, kind="gaussian", std=0.3),
+                         FunctionPolicy("h", program2, kind="gaussian", std=0.3)])
     cfg = cfg_for(bc_coef=0.7)
-    agent = make_agent(cfg, StubActor(["g"], uses_knowledge=True), kset)
-    ref = reference_step(agent, cfg, program)
+    agent = make_agent(cfg, StubActor(["g", "h"], uses_knowledge=True), kset)
+    ref = reference_step(agent, cfg, both_programs)
     agent.update()
     check_against_reference(agent, ref)
 
@@ -182,3 +191,20 @@ def test_temperature_moves_toward_the_target_entropy(logp_scale, alpha_rises):
     assert (logp > ACT).all() if alpha_rises else (logp.abs() < ACT).all()
     agent.update()
     assert (agent.log_alpha.item() > 0) == alpha_rises
+
+
+def test_twin_q_is_two_separate_relu_mlps():
+    from kgrl_min.sac import TwinQ
+
+    torch.manual_seed(0)
+    q = TwinQ(OBS, ACT, (6, 5))
+    obs, act = torch.randn(3, OBS), torch.randn(3, ACT)
+    out = q(obs, act)
+    for i in range(2):
+        h = torch.cat([obs, act], -1)
+        for layer, (w, b) in enumerate(zip(q.weights, q.biases)):
+            h = h @ w[i] + b[i, 0]
+            if layer < len(q.weights) - 1:
+                h = torch.relu(h)
+        torch.testing.assert_close(out[i], h[:, 0])
+    assert not torch.allclose(out[0], out[1])  # independent initialisations
