@@ -91,8 +91,10 @@ def row_summing_to(total, n=7):
 
 @pytest.mark.parametrize("off,ok", [(0.5, True), (0.9, True), (1.1, False), (3.0, False)])
 def test_simplex_tolerance_boundary(off, ok):
-    # rows may miss 1 by at most SIMPLEX_ATOL * d_a (float32 programs over many actions)
-    total = 1.0 + off * SIMPLEX_ATOL * 7
+    # rows may miss 1 by at most 1e-5 per action (float32 programs over many actions); the
+    # documented number, not the module's constant, so that a loosened constant shows
+    assert SIMPLEX_ATOL == 1e-5
+    total = 1.0 + off * 1e-5 * 7
     policy = knowledge_policy("p")(lambda obs: row_summing_to(total))
     for check in (lambda: validate_output(policy, policy(None), 1, 7),
                   lambda: KnowledgeSet([policy])(np.zeros((1, 7, 7, 3), np.uint8), 7)):
@@ -165,6 +167,17 @@ def test_fetch_move_gain_and_saturation():
     np.testing.assert_allclose(out, [0.5, -0.8, 0.0, 1.0], atol=1e-5)  # 10 x delta per axis
     far = prog(push_obs([1.0, 0.7, 0.4], [1.5, 0.7, 0.2]))[0]
     np.testing.assert_allclose(far, [1.0, 0.0, -1.0, 1.0], atol=1e-6)  # clipped to [-1, 1]
+
+
+def test_kogun_reads_the_knowledge():
+    torch.manual_seed(0)
+    actor = make_actor("kogun", 7, NAMES)
+    obs = torch.randint(0, 6, (3, 7, 7, 3), dtype=torch.uint8)
+    know = torch.softmax(2 * torch.randn(3, 2, 7), -1)
+    probs, value, _ = actor(obs, know)
+    z = actor.encoder(obs)
+    torch.testing.assert_close(probs, torch.softmax(actor.actor(torch.cat([z, know.flatten(1)], 1)), -1))
+    assert not torch.allclose(probs, actor(obs, know.flip(1))[0])  # other advice, other policy
 
 
 # --- continuous actors ----------------------------------------------------------------------
@@ -249,3 +262,12 @@ def test_continuous_bc_follows_one_program_or_their_mean():
     a, _, _ = actor(torch.zeros(200, 9), know)
     first = (a == know[:, 0]).all(1)
     assert ((a == know[:, 1]).all(1) | first).all() and 0.3 < first.float().mean() < 0.7
+
+
+@pytest.mark.parametrize("method", ["kian", "a2t", "kogun", "bc"])
+def test_continuous_actors_check_the_knowledge_shape(method):
+    actor = make_continuous_actor(method, 9, 2, ["a", "b"], [0.3, 0.3], hidden=(8,))
+    with pytest.raises(ValueError, match=r"expects knowledge means of shape \(4, 2, 2\)"):
+        actor(torch.zeros(4, 9), torch.zeros(4, 1, 2))
+    with pytest.raises(ValueError, match="got None"):
+        actor(torch.zeros(4, 9), None)

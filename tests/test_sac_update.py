@@ -143,6 +143,7 @@ def test_one_update_follows_the_sac_formulas():
     cfg = cfg_for()
     agent = make_agent(cfg, StubActor())
     assert agent.target_entropy == -ACT
+    assert agent.log_alpha.exp().item() == pytest.approx(cfg.init_alpha)  # alpha, not log alpha
     ref = reference_step(agent, cfg)
     agent.update()
     assert agent.updates == 1
@@ -208,3 +209,56 @@ def test_twin_q_is_two_separate_relu_mlps():
                 h = torch.relu(h)
         torch.testing.assert_close(out[i], h[:, 0])
     assert not torch.allclose(out[0], out[1])  # independent initialisations
+
+
+def test_step_warm_up_updates_and_episode_bookkeeping():
+    # random actions (the agent's own rng) before learning_starts, then one update per step
+    # once an episode is in the buffer; returns reset with each episode
+    cfg = SACConfig(hidden=(6,), batch_size=8, learning_starts=60, eval_every=0)
+    torch.manual_seed(0)
+    agent = SAC(ENV, StubActor(), KnowledgeSet(), cfg, seed=3)
+    rng = np.random.default_rng(3 + 1)
+    ended = [agent.step() for _ in range(100)]
+    agent.close()
+    assert [i for i, e in enumerate(ended) if e] == [49, 99]  # 50-step episodes
+    assert agent.steps == 100 and agent.updates == 100 - 60 + 1  # steps 60..100 update
+    warm = rng.uniform(-1.0, 1.0, (60, ACT)).astype(np.float32)
+    np.testing.assert_array_equal(agent.buffer.act[0], warm[:50])  # episode 1: all random
+    np.testing.assert_array_equal(agent.buffer.act[1, :10], warm[50:60])
+    assert agent.buffer.n_transitions == 100
+    r = agent.episode_returns
+    assert len(r) == 2 and all(-50 <= x <= 0 for x in r) and len(agent.episode_success) == 2
+
+
+def test_her_sample_on_a_hand_built_buffer():
+    # achieved goal = the step index, desired goal never reached: a relabelled transition is a
+    # success exactly when its goal is the achieved goal right after the step (future_t = t + 1)
+    from kgrl_min.sac import HerReplayBuffer
+
+    T = 5
+
+    def reward(ag, goal, info):
+        return -(np.abs(ag - goal)[:, 0] > 0.25).astype(np.float32)
+
+    buf = HerReplayBuffer(3 * T, T, 2, 1, 1, reward, n_sampled_goal=4, seed=0)
+    for e in range(2):
+        slots = buf.start_episodes(1)
+        for t in range(T):
+            obs = {"observation": np.array([[e, t]], np.float32), "achieved_goal": np.array([[t]], np.float32),
+                   "desired_goal": np.array([[10.0 + e]], np.float32)}
+            buf.store(slots, t, obs, np.array([[t / 10]], np.float32))
+        buf.finish(slots, {"observation": np.array([[e, T]], np.float32), "achieved_goal": np.array([[T]], np.float32)})
+    b = buf.sample(4000)
+    t, ep, rel = b["t"], b["episode"], b["relabelled"]
+    np.testing.assert_array_equal(b["next_achieved_goal"][:, 0], t + 1)
+    np.testing.assert_array_equal(b["obs"][:, :2], np.stack([ep, t], 1))
+    np.testing.assert_array_equal(b["next_obs"][:, :2], np.stack([ep, t + 1], 1))
+    np.testing.assert_allclose(b["action"][:, 0], t / 10, rtol=1e-6)
+    np.testing.assert_array_equal(b["goal"][~rel, 0], 10.0 + ep[~rel])
+    np.testing.assert_array_equal(b["goal"][rel, 0], b["future_t"][rel])
+    assert (b["future_t"][rel] > t[rel]).all() and (b["future_t"][rel] <= T).all()
+    expected = np.where(rel & (b["future_t"] == t + 1), 0.0, -1.0)
+    np.testing.assert_array_equal(b["reward"], expected)
+    assert (expected == 0).sum() > 200  # successes do occur
+    np.testing.assert_array_equal(b["obs"][:, 2], b["goal"][:, 0])
+    np.testing.assert_array_equal(b["next_obs"][:, 2], b["goal"][:, 0])

@@ -1,0 +1,390 @@
+"""Mutation test of kgrl_min: plant one planned bug at a time and see whether the tests notice.
+
+    .venv/bin/python scripts/mutation_test.py                 # every mutant, 2 workers
+    .venv/bin/python scripts/mutation_test.py --sample        # the CI sample only
+    .venv/bin/python scripts/mutation_test.py --only ppo-clip-hardcoded,sac-twin-max
+    .venv/bin/python scripts/mutation_test.py --markdown build/mutation.md --json build/m.json
+
+The mutants are a planned list (``tests/mutants/*.toml``): small, realistic bugs, each an exact
+text edit of one library file (``find`` -> ``replace``, or several ``[[mutant.edit]]`` pairs).
+The working tree is never touched: for each mutant the library, the tests and what the test
+configuration imports are copied into a fresh temporary folder, the edit is applied there,
+the module's tests run there (``PYTHONPATH`` = the copy, first failure stops), and the folder
+is deleted. A failing (or timed-out) test run kills the mutant; a passing one lets it survive.
+
+Speed: importing torch and the env libraries is most of a small test run, so by default each
+worker is a fork server (``--zygote``, internal) that imports them once (never ``kgrl_min``) and
+forks a fresh child per mutant; the child puts the copy first on ``sys.path`` and runs pytest
+in-process. ``--no-fork`` starts a plain ``python -m pytest`` per mutant instead.
+
+A mutant whose ``find`` text no longer occurs exactly once is *stale* (the library changed
+under it): it is reported and fails the run, so the list is kept in step with the code.
+``equivalent = "why"`` marks a mutant that cannot change behaviour; it is still run, and the
+score is killed / (mutants - equivalent ones).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MUTANT_DIR = ROOT / "tests" / "mutants"
+#: what a test run needs: the library, the tests, and the root conftest (it loads build_book)
+COPY = ["kgrl_min", "tests", "scripts/build_book.py", "conftest.py", "pytest.ini"]
+IGNORE = shutil.ignore_patterns("__pycache__", ".hypothesis", "*.pyc", "mutants")
+#: the tests each library file answers to: (the specific, fast ones; the rest), run in order
+TESTS = {
+    "kgrl_min/ppo.py": (["test_ppo_update.py", "test_episode_log.py"], ["test_ppo.py"]),
+    "kgrl_min/sac.py": (["test_sac_update.py"], ["test_fetch.py"]),
+    "kgrl_min/checkpoint.py": (["test_checkpoint_write.py"], ["test_checkpoint_cli.py"]),
+    "kgrl_min/actors/": (["test_actor_math.py"], ["test_actors.py", "test_fetch.py"]),
+    "kgrl_min/knowledge/": (["test_actor_math.py", "test_knowledge.py"], ["test_fetch.py"]),
+}
+
+
+@dataclass
+class Mutant:
+    id: str
+    file: str
+    edits: list  # [(find, replace), ...]
+    why: str
+    issue: bool = False  # one of the bugs listed in issue 15
+    sample: bool = False  # run by the CI sample
+    equivalent: str = ""  # why it cannot change behaviour (empty: it can)
+    tests: list = field(default_factory=list)
+
+
+@dataclass
+class Result:
+    id: str
+    status: str  # killed, survived, timeout, stale
+    seconds: float
+    killed_by: str = ""
+    detail: str = ""
+
+
+def load_mutants(folder: Path = MUTANT_DIR) -> list[Mutant]:
+    out, seen = [], set()
+    for path in sorted(folder.glob("*.toml")):
+        for m in tomllib.loads(path.read_text())["mutant"]:
+            edits = [(e["find"], e["replace"]) for e in m.pop("edit", [])]
+            if "find" in m:
+                edits.insert(0, (m.pop("find"), m.pop("replace")))
+            if not edits:
+                raise SystemExit(f"{path.name}: mutant {m.get('id')!r} has no edit")
+            mutant = Mutant(edits=edits, **m)
+            if mutant.id in seen:
+                raise SystemExit(f"{path.name}: mutant id {mutant.id!r} is used twice")
+            seen.add(mutant.id)
+            out.append(mutant)
+    return out
+
+
+def tests_for(m: Mutant, quick: bool = False) -> list[str]:
+    if m.tests:
+        return m.tests
+    for prefix, (fast, rest) in TESTS.items():
+        if m.file == prefix or (prefix.endswith("/") and m.file.startswith(prefix)):
+            return fast if quick else fast + rest
+    raise SystemExit(f"mutant {m.id!r}: no tests known for {m.file}; give it tests = [...]")
+
+
+def copy_tree(dest: Path) -> None:
+    for rel in COPY:
+        src, dst = ROOT / rel, dest / rel
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_dir():
+            shutil.copytree(src, dst, ignore=IGNORE)
+        else:
+            shutil.copy2(src, dst)
+
+
+def apply(m: Mutant, tree: Path) -> str | None:
+    """Edit the copy; an error message if some ``find`` text is not there exactly once."""
+    path = tree / m.file
+    text = path.read_text()
+    for find, replace in m.edits:
+        n = text.count(find)
+        if n != 1:
+            return f"{m.file}: {find!r} occurs {n} times (want exactly 1)"
+        text = text.replace(find, replace)
+    path.write_text(text)
+    return None
+
+
+def test_env(tree: Path) -> dict:
+    return {"PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+            "PYTHONDONTWRITEBYTECODE": "1", "PYTEST_DISABLE_PLUGIN_AUTOLOAD": "1"}
+
+
+def pytest_args(tests: list[str]) -> list[str]:
+    return ["-x", "-q", "-p", "no:cacheprovider", "-rf", "--no-header", *[f"tests/{t}" for t in tests]]
+
+
+class Finished:
+    def __init__(self, returncode: int, stdout: str):
+        self.returncode, self.stdout = returncode, stdout
+
+
+class PlainRunner:
+    """One ``python -m pytest`` process per run."""
+
+    def run(self, tree: Path, tests: list[str], timeout: float) -> Finished:
+        proc = subprocess.run([sys.executable, "-m", "pytest", *pytest_args(tests)], cwd=tree,
+                              env={**os.environ, **test_env(tree)}, capture_output=True, text=True,
+                              timeout=timeout)
+        return Finished(proc.returncode, proc.stdout + proc.stderr)
+
+    def close(self):
+        pass
+
+
+class ForkRunner:
+    """Talks to one fork server (``--zygote``): a JSON request line in, a JSON reply line out."""
+
+    def __init__(self):
+        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--zygote"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     env={**os.environ, "OMP_NUM_THREADS": "1"})
+
+    def run(self, tree: Path, tests: list[str], timeout: float) -> Finished:
+        self.proc.stdin.write(json.dumps({"tree": str(tree), "tests": tests, "timeout": timeout}) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError("the fork server died")
+        reply = json.loads(line)
+        out = (tree / ".pytest-output").read_text(errors="replace")
+        if reply["timeout"]:
+            raise subprocess.TimeoutExpired("pytest", timeout)
+        return Finished(reply["rc"], out)
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait(timeout=30)
+
+
+def zygote() -> None:
+    """Fork server: import the heavy libraries once, then fork one child per request."""
+    import numpy  # noqa: F401
+    import torch
+    import gymnasium  # noqa: F401
+    import minigrid  # noqa: F401
+    import pytest  # noqa: F401
+    import safetensors.torch  # noqa: F401
+    import hypothesis  # noqa: F401
+    try:
+        import gymnasium_robotics  # noqa: F401
+    except ImportError:
+        pass
+    torch.set_num_threads(1)
+    assert not any(name.startswith("kgrl_min") for name in sys.modules), "kgrl_min imported early"
+    for line in sys.stdin:
+        req = json.loads(line)
+        tree = Path(req["tree"])
+        out = os.open(tree / ".pytest-output", os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+        pid = os.fork()
+        if pid == 0:  # the child: the mutated copy first on the path, pytest in-process
+            try:
+                os.setpgid(0, 0)
+                os.dup2(out, 1)
+                os.dup2(out, 2)
+                os.chdir(tree)
+                os.environ.update(test_env(tree))
+                sys.path.insert(0, str(tree))
+                rc = int(pytest.main(pytest_args(req["tests"])))
+            except BaseException:  # noqa: BLE001 - any crash is a failed run
+                import traceback
+
+                traceback.print_exc()
+                rc = 99
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(rc)
+        os.close(out)
+        deadline, timed_out = time.monotonic() + req["timeout"], False
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            if time.monotonic() > deadline:
+                timed_out = True
+                try:
+                    os.killpg(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                os.waitpid(pid, 0)
+                status = 0
+                break
+            time.sleep(0.02)
+        rc = os.waitstatus_to_exitcode(status) if not timed_out else -9
+        print(json.dumps({"rc": rc, "timeout": timed_out}), flush=True)
+
+
+def first_failure(output: str) -> str:
+    m = re.search(r"^(?:FAILED|ERROR) (\S+)", output, re.M)
+    return m.group(1) if m else ""
+
+
+def run_mutant(m: Mutant, runners: queue.Queue, timeout: float) -> Result:
+    start = time.perf_counter()
+    tree = Path(tempfile.mkdtemp(prefix=f"kgrl-mutant-{m.id}-"))
+    runner = runners.get()
+    try:
+        copy_tree(tree)
+        problem = apply(m, tree)
+        if problem:
+            return Result(m.id, "stale", 0.0, detail=problem)
+        try:
+            proc = runner.run(tree, tests_for(m), timeout)
+        except subprocess.TimeoutExpired:
+            return Result(m.id, "timeout", time.perf_counter() - start, detail=f"over {timeout:.0f} s")
+        took = time.perf_counter() - start
+        if proc.returncode == 0:
+            return Result(m.id, "survived", took)
+        if proc.returncode != 1:  # 2-5: interrupted, internal error, usage, no tests; 99: crash
+            tail = proc.stdout.strip().splitlines()[-3:]
+            return Result(m.id, "killed", took, "(collection or import)", " / ".join(tail))
+        return Result(m.id, "killed", took, first_failure(proc.stdout))
+    finally:
+        runners.put(runner)
+        shutil.rmtree(tree, ignore_errors=True)
+
+
+def baseline(mutants: list[Mutant], runner, timeout: float) -> None:
+    """The unmutated copy must pass the tests the mutants will use, or nothing means anything."""
+    tests = sorted({t for m in mutants for t in tests_for(m)})
+    tree = Path(tempfile.mkdtemp(prefix="kgrl-mutant-baseline-"))
+    try:
+        copy_tree(tree)
+        proc = runner.run(tree, tests, timeout)
+    finally:
+        shutil.rmtree(tree, ignore_errors=True)
+    if proc.returncode != 0:
+        sys.exit("baseline: the unmutated copy fails its tests:\n" + proc.stdout[-3000:])
+
+
+def summarise(mutants: list[Mutant], results: list[Result]) -> dict:
+    by_id = {m.id: m for m in mutants}
+    counted = [r for r in results if r.status != "stale" and not by_id[r.id].equivalent]
+    killed = [r for r in counted if r.status in ("killed", "timeout")]
+    return {
+        "mutants": len(results),
+        "equivalent": sum(1 for r in results if by_id[r.id].equivalent),
+        "stale": sum(1 for r in results if r.status == "stale"),
+        "killed": len(killed),
+        "counted": len(counted),
+        "score": len(killed) / len(counted) if counted else float("nan"),
+        "survivors": [r.id for r in counted if r.status == "survived"],
+        "issue_survivors": [r.id for r in counted if r.status == "survived" and by_id[r.id].issue],
+        "equivalent_killed": [r.id for r in results if by_id[r.id].equivalent and r.status == "killed"],
+    }
+
+
+def markdown(mutants: list[Mutant], results: list[Result], summary: dict, command: str) -> str:
+    by_id = {m.id: m for m in mutants}
+    lines = [
+        f"Score: **{summary['killed']} / {summary['counted']} killed "
+        f"({100 * summary['score']:.0f} %)**; {summary['equivalent']} equivalent mutants not counted, "
+        f"{summary['stale']} stale. Command: `{command}`.",
+        "",
+        "| mutant | module | bug | result | caught by |",
+        "|---|---|---|---|---|",
+    ]
+    for r in results:
+        m = by_id[r.id]
+        status = "equivalent" if m.equivalent and r.status == "survived" else r.status
+        note = m.equivalent if m.equivalent else r.killed_by.replace("tests/", "")
+        why = m.why + (" *(issue 15)*" if m.issue else "")
+        lines.append(f"| `{m.id}` | {m.file.removeprefix('kgrl_min/')} | {why} | {status} | {note} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_all(mutants, runners, jobs, timeout) -> list[Result]:
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(run_mutant, m, runners, timeout) for m in mutants]
+        results = []
+        for m, fut in zip(mutants, futures):
+            r = fut.result()
+            results.append(r)
+            flag = " (equivalent)" if m.equivalent else ""
+            print(f"{r.status:9s} {r.seconds:6.1f}s {m.id}{flag} {r.killed_by or r.detail}", flush=True)
+    return results
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--jobs", type=int, default=2, help="mutants run side by side (default 2)")
+    p.add_argument("--sample", action="store_true", help="only the mutants marked sample = true")
+    p.add_argument("--only", default="", help="comma-separated mutant ids")
+    p.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant's test run")
+    p.add_argument("--no-baseline", action="store_true", help="skip the unmutated run")
+    p.add_argument("--markdown", type=Path, help="write the result table here")
+    p.add_argument("--json", type=Path, help="write the results here")
+    p.add_argument("--quick", action="store_true",
+                   help="run only each module's specific, fast test files")
+    p.add_argument("--no-fork", action="store_true", help="a fresh python per mutant, no fork server")
+    p.add_argument("--zygote", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.zygote:
+        zygote()
+        return 0
+    mutants = load_mutants()
+    if args.sample:
+        mutants = [m for m in mutants if m.sample]
+    if args.only:
+        wanted = args.only.split(",")
+        unknown = sorted(set(wanted) - {m.id for m in mutants})
+        if unknown:
+            p.error(f"unknown mutant id(s) {unknown}")
+        mutants = [m for m in mutants if m.id in wanted]
+    if args.quick:
+        for m in mutants:
+            m.tests = tests_for(m, quick=True)
+    start = time.perf_counter()
+    jobs = max(1, args.jobs)
+    runners = queue.Queue()
+    made = [PlainRunner() if args.no_fork else ForkRunner() for _ in range(jobs)]
+    for r in made:
+        runners.put(r)
+    try:
+        if not args.no_baseline:
+            baseline(mutants, made[0], args.timeout)
+        results = run_all(mutants, runners, jobs, args.timeout)
+    finally:
+        for r in made:
+            r.close()
+    summary = summarise(mutants, results)
+    summary["wall_seconds"] = round(time.perf_counter() - start, 1)
+    command = "python scripts/mutation_test.py" + (" --sample" if args.sample else "") + (
+        " --quick" if args.quick else "") + (f" --only {args.only}" if args.only else "")
+    print(f"\nkilled {summary['killed']} / {summary['counted']} non-equivalent mutants "
+          f"({100 * summary['score']:.1f} %); {summary['equivalent']} equivalent, {summary['stale']} stale; "
+          f"{summary['wall_seconds']} s")
+    for key in ("survivors", "equivalent_killed"):
+        if summary[key]:
+            print(f"{key}: {', '.join(summary[key])}")
+    if args.markdown:
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text(markdown(mutants, results, summary, command))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"summary": summary, "results": [asdict(r) for r in results]}, indent=1))
+    return 1 if summary["stale"] or summary["issue_survivors"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
