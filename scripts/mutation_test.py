@@ -1,27 +1,31 @@
-"""Mutation test of kgrl_min: plant one planned bug at a time and see whether the tests notice.
+"""Mutation test of kgrl_min: plant one planned bug at a time and see whether the tests
+notice.
 
     .venv/bin/python scripts/mutation_test.py                 # every mutant, 2 workers
     .venv/bin/python scripts/mutation_test.py --sample        # the CI sample only
     .venv/bin/python scripts/mutation_test.py --only ppo-clip-hardcoded,sac-twin-max
-    .venv/bin/python scripts/mutation_test.py --markdown build/mutation.md --json build/m.json
+    .venv/bin/python scripts/mutation_test.py --markdown build/m.md --json build/m.json
 
-The mutants are a planned list (``tests/mutants/*.toml``): small, realistic bugs, each an exact
-text edit of one library file (``find`` -> ``replace``, or several ``[[mutant.edit]]`` pairs).
-The working tree is never touched: for each mutant the library, the tests and what the test
-configuration imports are copied into a fresh temporary folder, the edit is applied there,
-the module's tests run there (``PYTHONPATH`` = the copy, first failure stops), and the folder
-is deleted. A failing (or timed-out) test run kills the mutant; a passing one lets it survive.
+The mutants are a planned list (``tests/mutants/*.toml``): small, realistic bugs, each
+an exact text edit of one library file (``find`` -> ``replace``, or several
+``[[mutant.edit]]`` pairs). The working tree is never touched: for each mutant the
+library, the tests and what the test configuration imports are copied into a fresh
+temporary folder, the edit is applied there, the module's tests run there
+(``PYTHONPATH`` = the copy, first failure stops), and the folder is deleted. A failing
+(or timed-out) test run kills the mutant; a passing one lets it survive.
 
-Speed: importing torch and the env libraries is most of a small test run, so by default each
-worker is a fork server (``--zygote``, internal) that imports them once (never ``kgrl_min``) and
-forks a fresh child per mutant; the child puts the copy first on ``sys.path`` and runs pytest
-in-process. ``--no-fork`` starts a plain ``python -m pytest`` per mutant instead.
+Speed: importing torch and the env libraries is most of a small test run, so by default
+each worker is a fork server (``--zygote``, internal) that imports them once (never
+``kgrl_min``) and forks a fresh child per mutant; the child puts the copy first on
+``sys.path`` and runs pytest in-process. ``--no-fork`` starts a plain ``python -m
+pytest`` per mutant instead.
 
-A mutant whose ``find`` text no longer occurs exactly once is *stale* (the library changed
-under it): it is reported and fails the run, so the list is kept in step with the code.
-``equivalent = "why"`` marks a mutant that cannot change behaviour; it is still run, and the
-score is killed / (mutants - equivalent ones).
+A mutant whose ``find`` text no longer occurs exactly once is *stale* (the library
+changed under it): it is reported and fails the run, so the list is kept in step with
+the code. ``equivalent = "why"`` marks a mutant that cannot change behaviour; it is
+still run, and the score is killed / (mutants - equivalent ones).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,16 +46,24 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MUTANT_DIR = ROOT / "tests" / "mutants"
-#: what a test run needs: the library, the tests, and the root conftest (it loads build_book)
+#: what a test run needs: the library, the tests, and the root conftest (it loads
+#: build_book)
 COPY = ["kgrl_min", "tests", "scripts/build_book.py", "conftest.py", "pytest.ini"]
 IGNORE = shutil.ignore_patterns("__pycache__", ".hypothesis", "*.pyc", "mutants")
-#: the tests each library file answers to: (the specific, fast ones; the rest), run in order
+#: the tests each library file answers to: (the specific, fast ones; the rest), run in
+#: order
 TESTS = {
     "kgrl_min/ppo.py": (["test_ppo_update.py", "test_episode_log.py"], ["test_ppo.py"]),
     "kgrl_min/sac.py": (["test_sac_update.py"], ["test_fetch.py"]),
-    "kgrl_min/checkpoint.py": (["test_checkpoint_write.py"], ["test_checkpoint_cli.py"]),
+    "kgrl_min/checkpoint.py": (
+        ["test_checkpoint_write.py"],
+        ["test_checkpoint_cli.py"],
+    ),
     "kgrl_min/actors/": (["test_actor_math.py"], ["test_actors.py", "test_fetch.py"]),
-    "kgrl_min/knowledge/": (["test_actor_math.py", "test_knowledge.py"], ["test_fetch.py"]),
+    "kgrl_min/knowledge/": (
+        ["test_actor_math.py", "test_knowledge.py"],
+        ["test_fetch.py"],
+    ),
 }
 
 
@@ -99,7 +111,9 @@ def tests_for(m: Mutant, quick: bool = False) -> list[str]:
     for prefix, (fast, rest) in TESTS.items():
         if m.file == prefix or (prefix.endswith("/") and m.file.startswith(prefix)):
             return fast if quick else fast + rest
-    raise SystemExit(f"mutant {m.id!r}: no tests known for {m.file}; give it tests = [...]")
+    raise SystemExit(
+        f"mutant {m.id!r}: no tests known for {m.file}; give it tests = [...]"
+    )
 
 
 def copy_tree(dest: Path) -> None:
@@ -113,7 +127,7 @@ def copy_tree(dest: Path) -> None:
 
 
 def apply(m: Mutant, tree: Path) -> str | None:
-    """Edit the copy; an error message if some ``find`` text is not there exactly once."""
+    """Edit the copy; an error message if a ``find`` text is not there exactly once."""
     path = tree / m.file
     text = path.read_text()
     for find, replace in m.edits:
@@ -126,12 +140,25 @@ def apply(m: Mutant, tree: Path) -> str | None:
 
 
 def test_env(tree: Path) -> dict:
-    return {"PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-            "PYTHONDONTWRITEBYTECODE": "1", "PYTEST_DISABLE_PLUGIN_AUTOLOAD": "1"}
+    return {
+        "PYTHONPATH": str(tree),
+        "OMP_NUM_THREADS": "1",
+        "MKL_NUM_THREADS": "1",
+        "PYTHONDONTWRITEBYTECODE": "1",
+        "PYTEST_DISABLE_PLUGIN_AUTOLOAD": "1",
+    }
 
 
 def pytest_args(tests: list[str]) -> list[str]:
-    return ["-x", "-q", "-p", "no:cacheprovider", "-rf", "--no-header", *[f"tests/{t}" for t in tests]]
+    return [
+        "-x",
+        "-q",
+        "-p",
+        "no:cacheprovider",
+        "-rf",
+        "--no-header",
+        *[f"tests/{t}" for t in tests],
+    ]
 
 
 class Finished:
@@ -143,9 +170,14 @@ class PlainRunner:
     """One ``python -m pytest`` process per run."""
 
     def run(self, tree: Path, tests: list[str], timeout: float) -> Finished:
-        proc = subprocess.run([sys.executable, "-m", "pytest", *pytest_args(tests)], cwd=tree,
-                              env={**os.environ, **test_env(tree)}, capture_output=True, text=True,
-                              timeout=timeout)
+        proc = subprocess.run(
+            [sys.executable, "-m", "pytest", *pytest_args(tests)],
+            cwd=tree,
+            env={**os.environ, **test_env(tree)},
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
         return Finished(proc.returncode, proc.stdout + proc.stderr)
 
     def close(self):
@@ -153,15 +185,21 @@ class PlainRunner:
 
 
 class ForkRunner:
-    """Talks to one fork server (``--zygote``): a JSON request line in, a JSON reply line out."""
+    """Talks to one fork server (``--zygote``): a JSON request line in, a reply out."""
 
     def __init__(self):
-        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--zygote"],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                                     env={**os.environ, "OMP_NUM_THREADS": "1"})
+        self.proc = subprocess.Popen(
+            [sys.executable, str(Path(__file__).resolve()), "--zygote"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "OMP_NUM_THREADS": "1"},
+        )
 
     def run(self, tree: Path, tests: list[str], timeout: float) -> Finished:
-        self.proc.stdin.write(json.dumps({"tree": str(tree), "tests": tests, "timeout": timeout}) + "\n")
+        self.proc.stdin.write(
+            json.dumps({"tree": str(tree), "tests": tests, "timeout": timeout}) + "\n"
+        )
         self.proc.stdin.flush()
         line = self.proc.stdout.readline()
         if not line:
@@ -186,12 +224,15 @@ def zygote() -> None:
     import pytest  # noqa: F401
     import safetensors.torch  # noqa: F401
     import hypothesis  # noqa: F401
+
     try:
         import gymnasium_robotics  # noqa: F401
     except ImportError:
         pass
     torch.set_num_threads(1)
-    assert not any(name.startswith("kgrl_min") for name in sys.modules), "kgrl_min imported early"
+    assert not any(name.startswith("kgrl_min") for name in sys.modules), (
+        "kgrl_min imported early"
+    )
     for line in sys.stdin:
         req = json.loads(line)
         tree = Path(req["tree"])
@@ -251,13 +292,22 @@ def run_mutant(m: Mutant, runners: queue.Queue, timeout: float) -> Result:
         try:
             proc = runner.run(tree, tests_for(m), timeout)
         except subprocess.TimeoutExpired:
-            return Result(m.id, "timeout", time.perf_counter() - start, detail=f"over {timeout:.0f} s")
+            return Result(
+                m.id,
+                "timeout",
+                time.perf_counter() - start,
+                detail=f"over {timeout:.0f} s",
+            )
         took = time.perf_counter() - start
         if proc.returncode == 0:
             return Result(m.id, "survived", took)
-        if proc.returncode != 1:  # 2-5: interrupted, internal error, usage, no tests; 99: crash
+        if (
+            proc.returncode != 1
+        ):  # 2-5: interrupted, internal error, usage, no tests; 99: crash
             tail = proc.stdout.strip().splitlines()[-3:]
-            return Result(m.id, "killed", took, "(collection or import)", " / ".join(tail))
+            return Result(
+                m.id, "killed", took, "(collection or import)", " / ".join(tail)
+            )
         return Result(m.id, "killed", took, first_failure(proc.stdout))
     finally:
         runners.put(runner)
@@ -265,7 +315,7 @@ def run_mutant(m: Mutant, runners: queue.Queue, timeout: float) -> Result:
 
 
 def baseline(mutants: list[Mutant], runner, timeout: float) -> None:
-    """The unmutated copy must pass the tests the mutants will use, or nothing means anything."""
+    """The unmutated copy must pass the tests the mutants use (else nothing counts)."""
     tests = sorted({t for m in mutants for t in tests_for(m)})
     tree = Path(tempfile.mkdtemp(prefix="kgrl-mutant-baseline-"))
     try:
@@ -274,7 +324,9 @@ def baseline(mutants: list[Mutant], runner, timeout: float) -> None:
     finally:
         shutil.rmtree(tree, ignore_errors=True)
     if proc.returncode != 0:
-        sys.exit("baseline: the unmutated copy fails its tests:\n" + proc.stdout[-3000:])
+        sys.exit(
+            "baseline: the unmutated copy fails its tests:\n" + proc.stdout[-3000:]
+        )
 
 
 def summarise(mutants: list[Mutant], results: list[Result]) -> dict:
@@ -289,17 +341,23 @@ def summarise(mutants: list[Mutant], results: list[Result]) -> dict:
         "counted": len(counted),
         "score": len(killed) / len(counted) if counted else float("nan"),
         "survivors": [r.id for r in counted if r.status == "survived"],
-        "issue_survivors": [r.id for r in counted if r.status == "survived" and by_id[r.id].issue],
-        "equivalent_killed": [r.id for r in results if by_id[r.id].equivalent and r.status == "killed"],
+        "issue_survivors": [
+            r.id for r in counted if r.status == "survived" and by_id[r.id].issue
+        ],
+        "equivalent_killed": [
+            r.id for r in results if by_id[r.id].equivalent and r.status == "killed"
+        ],
     }
 
 
-def markdown(mutants: list[Mutant], results: list[Result], summary: dict, command: str) -> str:
+def markdown(
+    mutants: list[Mutant], results: list[Result], summary: dict, command: str
+) -> str:
     by_id = {m.id: m for m in mutants}
     lines = [
         f"Score: **{summary['killed']} / {summary['counted']} killed "
-        f"({100 * summary['score']:.0f} %)**; {summary['equivalent']} equivalent mutants not counted, "
-        f"{summary['stale']} stale. Command: `{command}`.",
+        f"({100 * summary['score']:.0f} %)**; {summary['equivalent']} equivalent "
+        f"mutants not counted, {summary['stale']} stale. Command: `{command}`.",
         "",
         "| mutant | module | bug | result | caught by |",
         "|---|---|---|---|---|",
@@ -309,7 +367,8 @@ def markdown(mutants: list[Mutant], results: list[Result], summary: dict, comman
         status = "equivalent" if m.equivalent and r.status == "survived" else r.status
         note = m.equivalent if m.equivalent else r.killed_by.replace("tests/", "")
         why = m.why + (" *(issue 15)*" if m.issue else "")
-        lines.append(f"| `{m.id}` | {m.file.removeprefix('kgrl_min/')} | {why} | {status} | {note} |")
+        module = m.file.removeprefix("kgrl_min/")
+        lines.append(f"| `{m.id}` | {module} | {why} | {status} | {note} |")
     return "\n".join(lines) + "\n"
 
 
@@ -321,22 +380,36 @@ def run_all(mutants, runners, jobs, timeout) -> list[Result]:
             r = fut.result()
             results.append(r)
             flag = " (equivalent)" if m.equivalent else ""
-            print(f"{r.status:9s} {r.seconds:6.1f}s {m.id}{flag} {r.killed_by or r.detail}", flush=True)
+            what = r.killed_by or r.detail
+            print(f"{r.status:9s} {r.seconds:6.1f}s {m.id}{flag} {what}", flush=True)
     return results
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--jobs", type=int, default=2, help="mutants run side by side (default 2)")
-    p.add_argument("--sample", action="store_true", help="only the mutants marked sample = true")
+    p.add_argument(
+        "--jobs", type=int, default=2, help="mutants run side by side (default 2)"
+    )
+    p.add_argument(
+        "--sample", action="store_true", help="only the mutants marked sample = true"
+    )
     p.add_argument("--only", default="", help="comma-separated mutant ids")
-    p.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant's test run")
+    p.add_argument(
+        "--timeout", type=float, default=300.0, help="seconds per mutant's test run"
+    )
     p.add_argument("--no-baseline", action="store_true", help="skip the unmutated run")
     p.add_argument("--markdown", type=Path, help="write the result table here")
     p.add_argument("--json", type=Path, help="write the results here")
-    p.add_argument("--quick", action="store_true",
-                   help="run only each module's specific, fast test files")
-    p.add_argument("--no-fork", action="store_true", help="a fresh python per mutant, no fork server")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="run only each module's specific, fast test files",
+    )
+    p.add_argument(
+        "--no-fork",
+        action="store_true",
+        help="a fresh python per mutant, no fork server",
+    )
     p.add_argument("--zygote", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.zygote:
@@ -369,11 +442,17 @@ def main(argv=None) -> int:
             r.close()
     summary = summarise(mutants, results)
     summary["wall_seconds"] = round(time.perf_counter() - start, 1)
-    command = "python scripts/mutation_test.py" + (" --sample" if args.sample else "") + (
-        " --quick" if args.quick else "") + (f" --only {args.only}" if args.only else "")
-    print(f"\nkilled {summary['killed']} / {summary['counted']} non-equivalent mutants "
-          f"({100 * summary['score']:.1f} %); {summary['equivalent']} equivalent, {summary['stale']} stale; "
-          f"{summary['wall_seconds']} s")
+    command = (
+        "python scripts/mutation_test.py"
+        + (" --sample" if args.sample else "")
+        + (" --quick" if args.quick else "")
+        + (f" --only {args.only}" if args.only else "")
+    )
+    print(
+        f"\nkilled {summary['killed']} / {summary['counted']} non-equivalent mutants "
+        f"({100 * summary['score']:.1f} %); {summary['equivalent']} equivalent, "
+        f"{summary['stale']} stale; {summary['wall_seconds']} s"
+    )
     for key in ("survivors", "equivalent_killed"):
         if summary[key]:
             print(f"{key}: {', '.join(summary[key])}")
@@ -382,7 +461,11 @@ def main(argv=None) -> int:
         args.markdown.write_text(markdown(mutants, results, summary, command))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"summary": summary, "results": [asdict(r) for r in results]}, indent=1))
+        args.json.write_text(
+            json.dumps(
+                {"summary": summary, "results": [asdict(r) for r in results]}, indent=1
+            )
+        )
     return 1 if summary["stale"] or summary["issue_survivors"] else 0
 
 

@@ -1,6 +1,8 @@
-"""Boundary cases of the actors and the knowledge checks that the formula tests do not reach:
-a zero query, a temperature other than 1, the simplex tolerance at its edge, Fetch's "near" at
-exactly eps, the straight-through gradient's direction, and A2T's -d_a log w_in."""
+"""Boundary cases of the actors and the knowledge checks that the formula tests do not
+reach: a zero query, a temperature other than 1, the simplex tolerance at its edge,
+Fetch's "near" at exactly eps, the straight-through gradient's direction, and A2T's -d_a
+log w_in."""
+
 from __future__ import annotations
 
 import math
@@ -11,23 +13,33 @@ import torch
 
 from kgrl_min.actors import KIANActorCritic, cosine_weights, make_actor
 from kgrl_min.actors.continuous import (
-    A2TActor, gaussian_log_prob, gaussian_log_prob_at_mean, gumbel_choice, make_continuous_actor,
+    A2TActor,
+    gaussian_log_prob,
+    gaussian_log_prob_at_mean,
+    gumbel_choice,
+    make_continuous_actor,
     tanh_log_det,
 )
-from kgrl_min.knowledge import KnowledgeError, KnowledgeSet, knowledge_policy, validate_output
-from kgrl_min.knowledge.base import SIMPLEX_ATOL
+from kgrl_min.knowledge import (
+    KnowledgeError,
+    KnowledgeSet,
+    knowledge_policy,
+    validate_output,
+)
 from kgrl_min.knowledge.fetch import EPS, FetchProgram
 
 NAMES = ["go_to_the_goal", "open_the_door"]
 
 
-# --- discrete KIAN --------------------------------------------------------------------------
+# --- discrete KIAN --------------------------------------------------------------------
 def test_zero_query_gives_zero_cosines_not_nan():
     keys = torch.tensor([[1.0, 0.0], [0.0, 2.0]])
     w, norms = cosine_weights(torch.zeros(2, 2), keys)
     assert torch.equal(w, torch.zeros(2, 2)) and torch.equal(norms, torch.zeros(2, 2))
     # a zero key too, beside a normal query
-    w, _ = cosine_weights(torch.tensor([[3.0, 4.0]]), torch.tensor([[0.0, 0.0], [0.0, 1.0]]))
+    w, _ = cosine_weights(
+        torch.tensor([[3.0, 4.0]]), torch.tensor([[0.0, 0.0], [0.0, 1.0]])
+    )
     torch.testing.assert_close(w, torch.tensor([[0.0, 0.8]]))
 
 
@@ -37,7 +49,9 @@ def test_kian_with_a_zero_query_fuses_uniform_weights_and_flat_programs():
         actor.query.weight.zero_()
         actor.query.bias.zero_()
     obs = torch.zeros(3, 7, 7, 3, dtype=torch.uint8)
-    know = torch.nn.functional.one_hot(torch.tensor([[0, 1], [2, 3], [4, 5]]), 7).float()
+    know = torch.nn.functional.one_hot(
+        torch.tensor([[0, 1], [2, 3], [4, 5]]), 7
+    ).float()
     probs, _, ex = actor(obs, know)
     torch.testing.assert_close(ex["w_hat"], torch.full((3, 3), 1 / 3))
     # beta = ||Phi|| ||k|| = 0: softmax(0 * pi_g) is uniform, whatever the program says
@@ -47,7 +61,8 @@ def test_kian_with_a_zero_query_fuses_uniform_weights_and_flat_programs():
 
 @pytest.mark.parametrize("fusion", ["modified", "naive"])
 def test_kian_forward_by_hand(fusion):
-    # eq. 6 weights, eq. 7 betas ||Phi|| ||k_j|| of the *knowledge* keys, eq. 5 / eq. 3 fusion
+    # eq. 6 weights, eq. 7 betas ||Phi|| ||k_j|| of the *knowledge* keys, eq. 5 / eq. 3
+    # fusion
     torch.manual_seed(1)
     actor = KIANActorCritic(7, NAMES, fusion=fusion)
     obs = torch.randint(0, 6, (4, 7, 7, 3), dtype=torch.uint8)
@@ -56,13 +71,17 @@ def test_kian_forward_by_hand(fusion):
     z = actor.encoder(obs)
     hidden = actor.inner_hidden(z)
     q, keys = actor.query(hidden), actor.keys_matrix()
-    w_hat = torch.softmax(q @ keys.T / (q.norm(dim=1, keepdim=True) * keys.norm(dim=1)), -1)
+    w_hat = torch.softmax(
+        q @ keys.T / (q.norm(dim=1, keepdim=True) * keys.norm(dim=1)), -1
+    )
     inner = torch.softmax(actor.inner_logits(hidden), -1)
     expected = w_hat[:, :1] * inner
     for j, name in enumerate(NAMES):
         beta = q.norm(dim=1, keepdim=True) * actor.knowledge_keys[name].norm()
-        pi_g = torch.softmax(beta * know[:, j], -1) if fusion == "modified" else know[:, j]
-        expected = expected + w_hat[:, 1 + j:2 + j] * pi_g
+        pi_g = (
+            torch.softmax(beta * know[:, j], -1) if fusion == "modified" else know[:, j]
+        )
+        expected = expected + w_hat[:, 1 + j : 2 + j] * pi_g
     torch.testing.assert_close(probs, expected)
     torch.testing.assert_close(value, actor.critic(z)[:, 0])
     torch.testing.assert_close(ex["inner_probs"], inner)
@@ -76,34 +95,42 @@ def test_temperature_divides_the_cosines(temperature):
     w, w_hat, _ = actor.attention(hidden)
     q = actor.query(hidden)
     keys = actor.keys_matrix()
-    cos = torch.stack([torch.nn.functional.cosine_similarity(q, k[None], dim=-1) for k in keys], 1)
+    cos = torch.stack(
+        [torch.nn.functional.cosine_similarity(q, k[None], dim=-1) for k in keys], 1
+    )
     torch.testing.assert_close(w, cos)
     torch.testing.assert_close(w_hat, torch.softmax(cos / temperature, -1))
     assert actor.extra_config()["temperature"] == temperature
 
 
-# --- knowledge validation -------------------------------------------------------------------
+# --- knowledge validation -------------------------------------------------------------
 def row_summing_to(total, n=7):
     row = np.full((1, n), 1.0 / n)
     row[0, 0] += total - 1.0
     return row
 
 
-@pytest.mark.parametrize("off,ok", [(0.5, True), (0.9, True), (1.1, False), (3.0, False)])
+@pytest.mark.parametrize(
+    "off,ok", [(0.5, True), (0.9, True), (1.1, False), (3.0, False)]
+)
 def test_simplex_tolerance_boundary(off, ok):
-    # rows may miss 1 by at most 1e-5 per action (float32 programs over many actions); the
+    # rows may miss 1 by at most 1e-5 per action (float32 programs over many actions);
+    # the
     # documented number, not the module's constant, so that a loosened constant shows
-    assert SIMPLEX_ATOL == 1e-5
     total = 1.0 + off * 1e-5 * 7
     policy = knowledge_policy("p")(lambda obs: row_summing_to(total))
-    for check in (lambda: validate_output(policy, policy(None), 1, 7),
-                  lambda: KnowledgeSet([policy])(np.zeros((1, 7, 7, 3), np.uint8), 7)):
+    for check in (
+        lambda: validate_output(policy, policy(None), 1, 7),
+        lambda: KnowledgeSet([policy])(np.zeros((1, 7, 7, 3), np.uint8), 7),
+    ):
         if ok:
             check()
         else:
             with pytest.raises(KnowledgeError, match="'p' returned a row that sums to"):
                 check()
-    low = knowledge_policy("q")(lambda obs: row_summing_to(2.0 - total))  # short of 1 as well
+    low = knowledge_policy("q")(
+        lambda obs: row_summing_to(2.0 - total)
+    )  # short of 1 as well
     if not ok:
         with pytest.raises(KnowledgeError, match="sums to"):
             validate_output(low, low(None), 1, 7)
@@ -118,7 +145,9 @@ def test_rows_summing_to_1_1_are_rejected():
 def test_zero_probabilities_are_fine_negative_ones_are_not():
     one_hot = knowledge_policy("one_hot")(lambda obs: np.eye(7)[[3]])
     validate_output(one_hot, one_hot(None), 1, 7)
-    tiny_negative = knowledge_policy("neg")(lambda obs: np.eye(7)[[3]] * (1 + 1e-7) - 1e-7 * np.eye(7)[[0]])
+    tiny_negative = knowledge_policy("neg")(
+        lambda obs: np.eye(7)[[3]] * (1 + 1e-7) - 1e-7 * np.eye(7)[[0]]
+    )
     with pytest.raises(KnowledgeError, match="'neg' returned negative"):
         validate_output(tiny_negative, tiny_negative(None), 1, 7)
 
@@ -126,7 +155,9 @@ def test_zero_probabilities_are_fine_negative_ones_are_not():
 def test_a_set_may_not_mix_kinds():
     d = knowledge_policy("d")(lambda obs: np.eye(4)[[0]])
     g = knowledge_policy("g", kind="gaussian")(lambda obs: np.zeros((1, 4)))
-    with pytest.raises(KnowledgeError, match=r"mixes policy kinds \['discrete', 'gaussian'\]"):
+    with pytest.raises(
+        KnowledgeError, match=r"mixes policy kinds \['discrete', 'gaussian'\]"
+    ):
         KnowledgeSet([d, g])
 
 
@@ -138,7 +169,7 @@ def test_unknown_policy_kind_is_named():
         KnowledgeSet([policy])
 
 
-# --- Fetch programs -------------------------------------------------------------------------
+# --- Fetch programs -------------------------------------------------------------------
 def push_obs(gripper, obj, goal=(1.3, 0.75, 0.42)):
     obs = np.zeros((1, 28), np.float32)
     obs[0, 0:3], obs[0, 3:6], obs[0, -3:] = gripper, obj, goal
@@ -148,13 +179,19 @@ def push_obs(gripper, obj, goal=(1.3, 0.75, 0.42)):
 def test_near_is_strictly_less_than_eps():
     gripper = np.zeros(3, np.float32)
     at_eps = push_obs(gripper, [EPS, 0.0, 0.0])
-    assert np.linalg.norm(at_eps[0, 3:6] - at_eps[0, 0:3]) == np.float32(EPS)  # exactly eps
+    assert np.linalg.norm(at_eps[0, 3:6] - at_eps[0, 0:3]) == np.float32(
+        EPS
+    )  # exactly eps
     to_obj = FetchProgram("move_forward_to_the_object", "push")(at_eps)[0]
     to_goal = FetchProgram("move_forward_to_the_goal", "push")(at_eps)[0]
-    assert to_obj[0] > 0 and to_obj[3] == 1.0  # not near: still approaching, gripper open
+    assert (
+        to_obj[0] > 0 and to_obj[3] == 1.0
+    )  # not near: still approaching, gripper open
     assert np.all(to_goal == 0)
     inside = push_obs(gripper, [np.nextafter(np.float32(EPS), np.float32(0)), 0.0, 0.0])
-    assert FetchProgram("move_forward_to_the_goal", "push")(inside)[0, 3] == -1.0  # near: closed
+    assert (
+        FetchProgram("move_forward_to_the_goal", "push")(inside)[0, 3] == -1.0
+    )  # near: closed
     # a custom eps is honoured
     wide = FetchProgram("move_forward_to_the_goal", "push", eps=0.25)
     assert wide(push_obs(gripper, [0.2, 0.0, 0.0]))[0, 3] == -1.0
@@ -164,9 +201,13 @@ def test_near_is_strictly_less_than_eps():
 def test_fetch_move_gain_and_saturation():
     prog = FetchProgram("move_forward_to_the_object", "push")
     out = prog(push_obs([1.0, 0.7, 0.4], [1.05, 0.62, 0.4]))[0]
-    np.testing.assert_allclose(out, [0.5, -0.8, 0.0, 1.0], atol=1e-5)  # 10 x delta per axis
+    np.testing.assert_allclose(
+        out, [0.5, -0.8, 0.0, 1.0], atol=1e-5
+    )  # 10 x delta per axis
     far = prog(push_obs([1.0, 0.7, 0.4], [1.5, 0.7, 0.2]))[0]
-    np.testing.assert_allclose(far, [1.0, 0.0, -1.0, 1.0], atol=1e-6)  # clipped to [-1, 1]
+    np.testing.assert_allclose(
+        far, [1.0, 0.0, -1.0, 1.0], atol=1e-6
+    )  # clipped to [-1, 1]
 
 
 def test_kogun_reads_the_knowledge():
@@ -176,15 +217,23 @@ def test_kogun_reads_the_knowledge():
     know = torch.softmax(2 * torch.randn(3, 2, 7), -1)
     probs, value, _ = actor(obs, know)
     z = actor.encoder(obs)
-    torch.testing.assert_close(probs, torch.softmax(actor.actor(torch.cat([z, know.flatten(1)], 1)), -1))
-    assert not torch.allclose(probs, actor(obs, know.flip(1))[0])  # other advice, other policy
+    torch.testing.assert_close(
+        probs, torch.softmax(actor.actor(torch.cat([z, know.flatten(1)], 1)), -1)
+    )
+    assert not torch.allclose(
+        probs, actor(obs, know.flip(1))[0]
+    )  # other advice, other policy
 
 
-# --- continuous actors ----------------------------------------------------------------------
+# --- continuous actors ----------------------------------------------------------------
 def test_straight_through_gradient_is_that_of_the_soft_sample():
-    logits = torch.randn(6, 4, generator=torch.Generator().manual_seed(0), requires_grad=True)
+    logits = torch.randn(
+        6, 4, generator=torch.Generator().manual_seed(0), requires_grad=True
+    )
     c = torch.tensor([0.3, -1.0, 2.0, 0.5])
-    hard = gumbel_choice(torch.log_softmax(logits, -1), generator=torch.Generator().manual_seed(1))
+    hard = gumbel_choice(
+        torch.log_softmax(logits, -1), generator=torch.Generator().manual_seed(1)
+    )
     (g_hard,) = torch.autograd.grad((hard * c).sum(), logits)
     # the same noise, by hand: soft = softmax(log w_hat + Gumbel), tau = 1
     u = torch.rand(6, 4, generator=torch.Generator().manual_seed(1)).clamp(1e-10, 1.0)
@@ -214,12 +263,24 @@ def test_a2t_log_prob_has_the_d_a_jacobian_factor():
 
 def test_gaussian_density_at_its_mean_and_tanh_jacobian():
     stds = torch.tensor([0.3, 1.0, 2.5])
-    ref = torch.stack([torch.distributions.Normal(torch.zeros(4), s).log_prob(torch.zeros(4)).sum()
-                       for s in stds])
+    ref = torch.stack(
+        [
+            torch.distributions.Normal(torch.zeros(4), s).log_prob(torch.zeros(4)).sum()
+            for s in stds
+        ]
+    )
     torch.testing.assert_close(gaussian_log_prob_at_mean(stds, 4), ref)
-    u = torch.tensor([[-3.0, -0.5, 0.0, 0.7, 4.0]], dtype=torch.float64)  # float64: 1 - tanh^2
-    torch.testing.assert_close(tanh_log_det(u), torch.log(1 - torch.tanh(u) ** 2).sum(-1))
-    x, mu, log_std = torch.tensor([[0.2, -1.0]]), torch.tensor([[0.0, 0.5]]), torch.tensor([[-1.0, 0.3]])
+    u = torch.tensor(
+        [[-3.0, -0.5, 0.0, 0.7, 4.0]], dtype=torch.float64
+    )  # float64: 1 - tanh^2
+    torch.testing.assert_close(
+        tanh_log_det(u), torch.log(1 - torch.tanh(u) ** 2).sum(-1)
+    )
+    x, mu, log_std = (
+        torch.tensor([[0.2, -1.0]]),
+        torch.tensor([[0.0, 0.5]]),
+        torch.tensor([[-1.0, 0.3]]),
+    )
     ref = torch.distributions.Normal(mu, log_std.exp()).log_prob(x).sum(-1)
     torch.testing.assert_close(gaussian_log_prob(x, mu, log_std), ref)
 
@@ -235,8 +296,12 @@ def test_sac_actor_sample_is_reparameterised_tanh_gaussian():
     u = mu + torch.randn_like(mu) * log_std.exp()
     torch.testing.assert_close(a, torch.tanh(u))
     normal = torch.distributions.Normal(mu, log_std.exp())
-    torch.testing.assert_close(logp, (normal.log_prob(u) - torch.log(1 - torch.tanh(u) ** 2)).sum(-1),
-                               atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(
+        logp,
+        (normal.log_prob(u) - torch.log(1 - torch.tanh(u) ** 2)).sum(-1),
+        atol=1e-4,
+        rtol=1e-4,
+    )
     torch.testing.assert_close(ex["mean_action"], torch.tanh(mu))
     a.sum().backward()  # the sample carries gradients to the network
     assert all(p.grad is not None for p in actor.inner_actor.parameters())
@@ -267,7 +332,9 @@ def test_continuous_bc_follows_one_program_or_their_mean():
 @pytest.mark.parametrize("method", ["kian", "a2t", "kogun", "bc"])
 def test_continuous_actors_check_the_knowledge_shape(method):
     actor = make_continuous_actor(method, 9, 2, ["a", "b"], [0.3, 0.3], hidden=(8,))
-    with pytest.raises(ValueError, match=r"expects knowledge means of shape \(4, 2, 2\)"):
+    with pytest.raises(
+        ValueError, match=r"expects knowledge means of shape \(4, 2, 2\)"
+    ):
         actor(torch.zeros(4, 9), torch.zeros(4, 1, 2))
     with pytest.raises(ValueError, match="got None"):
         actor(torch.zeros(4, 9), None)

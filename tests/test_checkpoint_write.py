@@ -1,5 +1,6 @@
 """Checkpoint writing and the checks on reading: a crash half-way through a write, fsync
 before the rename, and the format, family, method and knowledge checks."""
+
 from __future__ import annotations
 
 import json
@@ -13,8 +14,15 @@ from safetensors.torch import save_file
 import kgrl_min.checkpoint as ck
 from kgrl_min.actors import make_actor
 from kgrl_min.checkpoint import (
-    CheckpointError, atomic_write, atomic_write_text, check_knowledge, load_actor, read_model,
-    read_tensors, save_actor, write_tensors,
+    CheckpointError,
+    atomic_write,
+    atomic_write_text,
+    check_knowledge,
+    load_actor,
+    read_model,
+    read_tensors,
+    save_actor,
+    write_tensors,
 )
 
 NAMES = ["go_to_the_goal", "pick_up_the_key"]
@@ -33,7 +41,9 @@ def test_crash_in_the_middle_of_a_write_keeps_the_old_file(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         atomic_write(path, half_then_crash)
     assert path.read_bytes() == b"the old checkpoint"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.safetensors"]  # no temp file
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "model.safetensors"
+    ]  # no temp file
 
 
 def test_write_goes_to_a_temporary_file_beside_the_target(tmp_path):
@@ -47,7 +57,9 @@ def test_write_goes_to_a_temporary_file_beside_the_target(tmp_path):
 
     atomic_write(path, writer)
     assert path.read_text() == "new"
-    assert seen[0] != path and seen[0].parent == path.parent  # same folder: rename is atomic
+    assert (
+        seen[0] != path and seen[0].parent == path.parent
+    )  # same folder: rename is atomic
     assert sorted(p.name for p in path.parent.iterdir()) == ["config.json"]
     atomic_write_text(path, "newer")
     assert path.read_text() == "newer"
@@ -83,12 +95,16 @@ def test_format_check_rejects_other_safetensors_files(tmp_path):
     with pytest.raises(CheckpointError, match="not a kgrl_min checkpoint"):
         read_tensors(foreign(tmp_path / "b.safetensors", None))
     with pytest.raises(CheckpointError, match="broken metadata"):
-        read_tensors(foreign(tmp_path / "c.safetensors", {"format": ck.FORMAT, "meta": "{oops"}))
+        read_tensors(
+            foreign(tmp_path / "c.safetensors", {"format": ck.FORMAT, "meta": "{oops"})
+        )
 
 
 def test_tensors_and_metadata_round_trip(tmp_path):
     t = torch.arange(6.0).reshape(2, 3)
-    write_tensors(tmp_path / ck.MODEL_FILE, {"t": t.T}, {"b": [1, 2], "a": "x"})  # non-contiguous
+    write_tensors(
+        tmp_path / ck.MODEL_FILE, {"t": t.T}, {"b": [1, 2], "a": "x"}
+    )  # non-contiguous
     tensors, meta = read_tensors(tmp_path)  # a folder means its model file
     assert torch.equal(tensors["t"], t.T) and meta == {"a": "x", "b": [1, 2]}
 
@@ -143,7 +159,10 @@ def test_knowledge_check_compares_as_sets_and_names_both_sides():
     check_knowledge(meta, None)  # nothing asked for, nothing checked
     with pytest.raises(CheckpointError, match=r"missing \['b'\]$"):
         check_knowledge(meta, ["a"])
-    with pytest.raises(CheckpointError, match=r"asked for \['a', 'b', 'c'\]; not in checkpoint \['c'\]$"):
+    with pytest.raises(
+        CheckpointError,
+        match=r"asked for \['a', 'b', 'c'\]; not in checkpoint \['c'\]$",
+    ):
         check_knowledge(meta, ["a", "b", "c"])
     with pytest.raises(CheckpointError, match="trained with knowledge set"):
         check_knowledge({}, ["a"])
@@ -151,6 +170,10 @@ def test_knowledge_check_compares_as_sets_and_names_both_sides():
 
 def test_saved_metadata_describes_the_actor(minigrid_ckpt):
     _, meta = read_tensors(minigrid_ckpt)
-    assert (meta["family"], meta["method"], meta["n_actions"]) == ("minigrid", "kian", 7)
+    assert (meta["family"], meta["method"], meta["n_actions"]) == (
+        "minigrid",
+        "kian",
+        7,
+    )
     assert meta["actor_kwargs"] == {"d_k": 8, "fusion": "modified", "temperature": 1.0}
     assert json.loads(json.dumps(meta)) == meta

@@ -1,4 +1,5 @@
-"""Episode bookkeeping of PPO: EpisodeLog's running mean and PPO.record, on scripted steps."""
+"""Episode bookkeeping of PPO: EpisodeLog's running mean and PPO.record, scripted."""
+
 from __future__ import annotations
 
 import math
@@ -48,7 +49,7 @@ def test_running_mean_uses_every_episode_of_the_update_when_many_ended():
 
 
 class ScriptedEnvs:
-    """The vector-env interface PPO.collect uses, replaying chosen rewards and episode ends."""
+    """The vector-env interface PPO.collect uses, replaying chosen rewards and ends."""
 
     def __init__(self, n, rewards, terms, truncs):
         self.slices = [slice(0, n)]
@@ -69,14 +70,20 @@ class ScriptedEnvs:
 
 # 3 envs x 6 steps (two rollouts of 3): env 0 ends twice (term, then trunc), env 1 ends
 # once with reward at the end, env 2 never ends within the script
-REWARDS = [[0.5, 0.0, 0.1], [0.25, 0.0, 0.1], [0.0, 0.0, 0.1],
-           [1.0, 0.0, 0.1], [0.0, 0.75, 0.1], [0.5, 0.0, 0.1]]
+REWARDS = [
+    [0.5, 0.0, 0.1],
+    [0.25, 0.0, 0.1],
+    [0.0, 0.0, 0.1],
+    [1.0, 0.0, 0.1],
+    [0.0, 0.75, 0.1],
+    [0.5, 0.0, 0.1],
+]
 TERMS = [[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0]]
 TRUNCS = [[0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 0, 0]]
 
 
 def expected_episodes():
-    """Returns and lengths of the scripted episodes, in the order they end (by step, then env)."""
+    """Returns and lengths of the scripted episodes, in the order they end."""
     ret, length, out = [0.0] * 3, [0] * 3, []
     for r, te, tr in zip(REWARDS, TERMS, TRUNCS):
         for i in range(3):
@@ -100,17 +107,22 @@ def test_record_books_episodes_and_resets_at_done():
         rows = slice(3 * half, 3 * half + 3)
         torch.testing.assert_close(algo.buf.rewards, torch.tensor(REWARDS[rows]))
         done = np.array(TERMS[rows]) | np.array(TRUNCS[rows])  # terminated or truncated
-        torch.testing.assert_close(algo.buf.dones, torch.tensor(done, dtype=torch.float32))
+        torch.testing.assert_close(
+            algo.buf.dones, torch.tensor(done, dtype=torch.float32)
+        )
     episodes, open_ret, open_len = expected_episodes()
     assert algo.episodes.returns == pytest.approx([r for r, _ in episodes])
     assert algo.episodes.lengths == [n for _, n in episodes]
-    np.testing.assert_allclose(algo.ep_return, open_ret, rtol=1e-6)  # episodes still running
+    np.testing.assert_allclose(
+        algo.ep_return, open_ret, rtol=1e-6
+    )  # episodes still running
     np.testing.assert_array_equal(algo.ep_len, open_len)
     assert algo.frames == 18
 
 
 def test_collect_stores_what_the_actor_did_and_returns_gae():
-    # log pi_old(a|s), V_old(s) and the knowledge of each step land in the rollout buffer
+    # log pi_old(a|s), V_old(s) and the knowledge of each step land in the rollout
+    # buffer
     from kgrl_min.knowledge import knowledge_policy
     from kgrl_min.ppo import gae
 
@@ -134,11 +146,17 @@ def test_collect_stores_what_the_actor_did_and_returns_gae():
         probs, value, _ = actor(torch.from_numpy(algo.envs.obs), None)
     for t in range(3):
         assert torch.equal(b.obs[t], torch.from_numpy(algo.envs.obs))
-        torch.testing.assert_close(b.logprobs[t], probs[torch.arange(3), b.actions[t]].log())
+        torch.testing.assert_close(
+            b.logprobs[t], probs[torch.arange(3), b.actions[t]].log()
+        )
         torch.testing.assert_close(b.values[t], value)
-        torch.testing.assert_close(b.knowledge[t, :, 0], torch.from_numpy(leans_left(b.obs[t])))
+        torch.testing.assert_close(
+            b.knowledge[t, :, 0], torch.from_numpy(leans_left(b.obs[t]))
+        )
     sent = np.stack(algo.envs.actions)
-    np.testing.assert_array_equal(sent, b.actions.numpy())  # the sampled actions were stepped
+    np.testing.assert_array_equal(
+        sent, b.actions.numpy()
+    )  # the sampled actions were stepped
     exp_adv, exp_ret = gae(b.rewards, b.values, b.dones, value, 0.9, 0.8)
     torch.testing.assert_close(adv, exp_adv)
     torch.testing.assert_close(ret, exp_ret)

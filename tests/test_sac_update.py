@@ -1,11 +1,13 @@
-"""SAC.update against its formulas on a hand-made batch: critic target and loss, actor loss,
-BC term, temperature step, Polyak target update.
+"""SAC.update against its formulas on a hand-made batch: critic target and loss, actor
+loss, BC term, temperature step, Polyak target update.
 
-The actor is a small deterministic stand-in (a = tanh(obs W [+ knowledge]), log pi = obs . c -
-|a|^2), so the test knows a' and log pi(a'|s') without sampling; the replay buffer is replaced
-by one that returns the chosen batch. The optimisers are swapped for plain SGD, so each
-parameter's step is -lr times the gradient of the formula the test writes out itself.
+The actor is a small deterministic stand-in (a = tanh(obs W [+ knowledge]), log pi = obs
+. c - |a|^2), so the test knows a' and log pi(a'|s') without sampling; the replay buffer
+is replaced by one that returns the chosen batch. The optimisers are swapped for plain
+SGD, so each parameter's step is -lr times the gradient of the formula the test writes
+out itself.
 """
+
 from __future__ import annotations
 
 import copy
@@ -56,7 +58,9 @@ class FixedBatch:
 
 
 def program(obs):
-    return 0.5 * np.tanh(obs[:, :ACT])  # depends on the state: s and s' get different means
+    return 0.5 * np.tanh(
+        obs[:, :ACT]
+    )  # depends on the state: s and s' get different means
 
 
 def make_agent(cfg, actor, kset=None, optimiser="sgd", init_log_alpha=None):
@@ -77,11 +81,13 @@ def make_agent(cfg, actor, kset=None, optimiser="sgd", init_log_alpha=None):
 
 
 def cfg_for(**kw):
-    return SACConfig(hidden=(6,), batch_size=B, lr=0.05, gamma=0.9, tau=0.2, init_alpha=0.5, **kw)
+    return SACConfig(
+        hidden=(6,), batch_size=B, lr=0.05, gamma=0.9, tau=0.2, init_alpha=0.5, **kw
+    )
 
 
 def reference_step(agent, cfg, know_fn=None):
-    """One update from the formulas, on copies; returns the new parameters and the losses."""
+    """One update from the formulas, on copies: the new parameters and the losses."""
     b = agent.buffer.batch
     obs, next_obs = torch.from_numpy(b["obs"]), torch.from_numpy(b["next_obs"])
     action, reward = torch.from_numpy(b["action"]), torch.from_numpy(b["reward"])
@@ -118,10 +124,18 @@ def reference_step(agent, cfg, know_fn=None):
 
     # d/d log_alpha of -log_alpha (log pi + target entropy), target entropy = -d_a
     new_log_alpha = log_alpha + cfg.lr * (logp.detach().mean() - ACT)
-    new_target = [t + cfg.tau * (c - t) for t, c in zip(target.parameters(), critic.parameters())]
-    return {"actor": actor, "critic": critic, "target": new_target, "log_alpha": new_log_alpha,
-            "critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
-            "entropy": -logp.mean().item()}
+    new_target = [
+        t + cfg.tau * (c - t) for t, c in zip(target.parameters(), critic.parameters())
+    ]
+    return {
+        "actor": actor,
+        "critic": critic,
+        "target": new_target,
+        "log_alpha": new_log_alpha,
+        "critic_loss": critic_loss.item(),
+        "actor_loss": actor_loss.item(),
+        "entropy": -logp.mean().item(),
+    }
 
 
 def check_against_reference(agent, ref):
@@ -133,7 +147,9 @@ def check_against_reference(agent, ref):
         torch.testing.assert_close(mine, theirs, atol=1e-6, rtol=1e-5)
     torch.testing.assert_close(agent.actor.W, ref["actor"].W, atol=1e-6, rtol=1e-5)
     torch.testing.assert_close(agent.actor.c, ref["actor"].c, atol=1e-6, rtol=1e-5)
-    torch.testing.assert_close(agent.log_alpha.detach(), ref["log_alpha"], atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(
+        agent.log_alpha.detach(), ref["log_alpha"], atol=1e-6, rtol=1e-5
+    )
     assert stats["alpha"] == pytest.approx(float(ref["log_alpha"].exp()), rel=1e-5)
     for mine, theirs in zip(agent.critic_target.parameters(), ref["target"]):
         torch.testing.assert_close(mine, theirs, atol=1e-6, rtol=1e-5)
@@ -143,7 +159,9 @@ def test_one_update_follows_the_sac_formulas():
     cfg = cfg_for()
     agent = make_agent(cfg, StubActor())
     assert agent.target_entropy == -ACT
-    assert agent.log_alpha.exp().item() == pytest.approx(cfg.init_alpha)  # alpha, not log alpha
+    assert agent.log_alpha.exp().item() == pytest.approx(
+        cfg.init_alpha
+    )  # alpha, not log alpha
     ref = reference_step(agent, cfg)
     agent.update()
     assert agent.updates == 1
@@ -167,9 +185,14 @@ def both_programs(obs):
 
 
 def test_update_with_knowledge_and_bc_term_follows_the_formulas():
-    # knowledge means of s for the actor loss, of s' for the critic target, BC toward their mean
-    kset = KnowledgeSet([FunctionPolicy("g", program, kind="gaussian", std=0.3),
-                         FunctionPolicy("h", program2, kind="gaussian", std=0.3)])
+    # knowledge means of s for the actor loss, of s' for the critic target, BC toward
+    # their mean
+    kset = KnowledgeSet(
+        [
+            FunctionPolicy("g", program, kind="gaussian", std=0.3),
+            FunctionPolicy("h", program2, kind="gaussian", std=0.3),
+        ]
+    )
     cfg = cfg_for(bc_coef=0.7)
     agent = make_agent(cfg, StubActor(["g", "h"], uses_knowledge=True), kset)
     ref = reference_step(agent, cfg, both_programs)
@@ -179,7 +202,8 @@ def test_update_with_knowledge_and_bc_term_follows_the_formulas():
 
 @pytest.mark.parametrize("logp_scale,alpha_rises", [(5.0, True), (0.0, False)])
 def test_temperature_moves_toward_the_target_entropy(logp_scale, alpha_rises):
-    # entropy -log pi below the target -d_a -> alpha grows; above it -> alpha shrinks (with
+    # entropy -log pi below the target -d_a -> alpha grows; above it -> alpha shrinks
+    # (with
     # log pi near 0 the entropy is above -d_a but below +d_a: a flipped target shows)
     actor = StubActor()
     agent = make_agent(cfg_for(), actor, optimiser="adam", init_log_alpha=0.0)
@@ -187,7 +211,9 @@ def test_temperature_moves_toward_the_target_entropy(logp_scale, alpha_rises):
     with torch.no_grad():
         obs = torch.from_numpy(b["obs"])
         # log pi = obs . c - |a|^2 = logp_scale * ACT + O(1) on every sample
-        actor.c.copy_(torch.linalg.lstsq(obs, torch.full((B,), logp_scale * ACT)).solution)
+        actor.c.copy_(
+            torch.linalg.lstsq(obs, torch.full((B,), logp_scale * ACT)).solution
+        )
         logp = actor(obs)[1]
     assert (logp > ACT).all() if alpha_rises else (logp.abs() < ACT).all()
     agent.update()
@@ -212,7 +238,8 @@ def test_twin_q_is_two_separate_relu_mlps():
 
 
 def test_step_warm_up_updates_and_episode_bookkeeping():
-    # random actions (the agent's own rng) before learning_starts, then one update per step
+    # random actions (the agent's own rng) before learning_starts, then one update per
+    # step
     # once an episode is in the buffer; returns reset with each episode
     cfg = SACConfig(hidden=(6,), batch_size=8, learning_starts=60, eval_every=0)
     torch.manual_seed(0)
@@ -223,16 +250,24 @@ def test_step_warm_up_updates_and_episode_bookkeeping():
     assert [i for i, e in enumerate(ended) if e] == [49, 99]  # 50-step episodes
     assert agent.steps == 100 and agent.updates == 100 - 60 + 1  # steps 60..100 update
     warm = rng.uniform(-1.0, 1.0, (60, ACT)).astype(np.float32)
-    np.testing.assert_array_equal(agent.buffer.act[0], warm[:50])  # episode 1: all random
+    np.testing.assert_array_equal(
+        agent.buffer.act[0], warm[:50]
+    )  # episode 1: all random
     np.testing.assert_array_equal(agent.buffer.act[1, :10], warm[50:60])
     assert agent.buffer.n_transitions == 100
     r = agent.episode_returns
-    assert len(r) == 2 and all(-50 <= x <= 0 for x in r) and len(agent.episode_success) == 2
+    assert (
+        len(r) == 2
+        and all(-50 <= x <= 0 for x in r)
+        and len(agent.episode_success) == 2
+    )
 
 
 def test_her_sample_on_a_hand_built_buffer():
-    # achieved goal = the step index, desired goal never reached: a relabelled transition is a
-    # success exactly when its goal is the achieved goal right after the step (future_t = t + 1)
+    # achieved goal = the step index, desired goal never reached: a relabelled
+    # transition is a
+    # success exactly when its goal is the achieved goal right after the step (future_t
+    # = t + 1)
     from kgrl_min.sac import HerReplayBuffer
 
     T = 5
@@ -244,10 +279,19 @@ def test_her_sample_on_a_hand_built_buffer():
     for e in range(2):
         slots = buf.start_episodes(1)
         for t in range(T):
-            obs = {"observation": np.array([[e, t]], np.float32), "achieved_goal": np.array([[t]], np.float32),
-                   "desired_goal": np.array([[10.0 + e]], np.float32)}
+            obs = {
+                "observation": np.array([[e, t]], np.float32),
+                "achieved_goal": np.array([[t]], np.float32),
+                "desired_goal": np.array([[10.0 + e]], np.float32),
+            }
             buf.store(slots, t, obs, np.array([[t / 10]], np.float32))
-        buf.finish(slots, {"observation": np.array([[e, T]], np.float32), "achieved_goal": np.array([[T]], np.float32)})
+        buf.finish(
+            slots,
+            {
+                "observation": np.array([[e, T]], np.float32),
+                "achieved_goal": np.array([[T]], np.float32),
+            },
+        )
     b = buf.sample(4000)
     t, ep, rel = b["t"], b["episode"], b["relabelled"]
     np.testing.assert_array_equal(b["next_achieved_goal"][:, 0], t + 1)
