@@ -353,22 +353,38 @@ def summarise(mutants: list[Mutant], results: list[Result]) -> dict:
 def markdown(
     mutants: list[Mutant], results: list[Result], summary: dict, command: str
 ) -> str:
+    """Score; the issue's bugs and what caught each; what was not killed; every row."""
     by_id = {m.id: m for m in mutants}
-    lines = [
-        f"Score: **{summary['killed']} / {summary['counted']} killed "
-        f"({100 * summary['score']:.0f} %)**; {summary['equivalent']} equivalent "
-        f"mutants not counted, {summary['stale']} stale. Command: `{command}`.",
-        "",
-        "| mutant | module | bug | result | caught by |",
-        "|---|---|---|---|---|",
-    ]
-    for r in results:
+
+    def row(r: Result) -> str:
         m = by_id[r.id]
         status = "equivalent" if m.equivalent and r.status == "survived" else r.status
         note = m.equivalent if m.equivalent else r.killed_by.replace("tests/", "")
-        why = m.why + (" *(issue 15)*" if m.issue else "")
         module = m.file.removeprefix("kgrl_min/")
-        lines.append(f"| `{m.id}` | {module} | {why} | {status} | {note} |")
+        return f"| `{m.id}` | {module} | {m.why} | {status} | {note} |"
+
+    head = ["| mutant | module | bug | result | caught by |", "|---|---|---|---|---|"]
+    lines = [
+        f"Score: **{summary['killed']} / {summary['counted']} killed "
+        f"({100 * summary['score']:.1f} %)**; {summary['equivalent']} equivalent "
+        f"mutants not counted, {summary['stale']} stale; "
+        f"{summary.get('wall_seconds', '?')} s. Command: `{command}`.",
+        "",
+        "The bugs issue 15 lists:",
+        "",
+        *head,
+        *[row(r) for r in results if by_id[r.id].issue],
+        "",
+        "Not killed:",
+        "",
+        *head,
+        *[row(r) for r in results if r.status == "survived"],
+        "",
+        "Every mutant:",
+        "",
+        *head,
+        *[row(r) for r in results],
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -411,11 +427,29 @@ def main(argv=None) -> int:
         help="a fresh python per mutant, no fork server",
     )
     p.add_argument("--zygote", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument(
+        "--from-json", type=Path, help="only render --markdown from a saved run"
+    )
     args = p.parse_args(argv)
     if args.zygote:
         zygote()
         return 0
     mutants = load_mutants()
+    if args.from_json:  # re-render a finished run (same mutant list) without running it
+        saved = json.loads(args.from_json.read_text())
+        results = [Result(**r) for r in saved["results"]]
+        known = {m.id: m for m in mutants}
+        mutants = [known[r.id] for r in results]
+        out = args.markdown or Path("/dev/stdout")
+        out.write_text(
+            markdown(
+                mutants,
+                results,
+                saved["summary"],
+                saved.get("command", "python scripts/mutation_test.py"),
+            )
+        )
+        return 0
     if args.sample:
         mutants = [m for m in mutants if m.sample]
     if args.only:
@@ -463,7 +497,12 @@ def main(argv=None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(
             json.dumps(
-                {"summary": summary, "results": [asdict(r) for r in results]}, indent=1
+                {
+                    "command": command,
+                    "summary": summary,
+                    "results": [asdict(r) for r in results],
+                },
+                indent=1,
             )
         )
     return 1 if summary["stale"] or summary["issue_survivors"] else 0
