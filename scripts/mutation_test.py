@@ -126,17 +126,35 @@ def copy_tree(dest: Path) -> None:
             shutil.copy2(src, dst)
 
 
-def apply(m: Mutant, tree: Path) -> str | None:
-    """Edit the copy; an error message if a ``find`` text is not there exactly once."""
-    path = tree / m.file
-    text = path.read_text()
+def mutated_text(m: Mutant, text: str) -> tuple[str, str | None]:
+    """``text`` with the mutant's edits; an error if a ``find`` is not there once."""
     for find, replace in m.edits:
         n = text.count(find)
         if n != 1:
-            return f"{m.file}: {find!r} occurs {n} times (want exactly 1)"
+            return text, f"{m.file}: {find!r} occurs {n} times (want exactly 1)"
         text = text.replace(find, replace)
-    path.write_text(text)
-    return None
+    return text, None
+
+
+def apply(m: Mutant, tree: Path) -> str | None:
+    """Edit the copy (never the working tree); an error message if it is stale."""
+    if tree.resolve().is_relative_to(ROOT):
+        raise RuntimeError(f"refusing to mutate {tree}: it is inside the repository")
+    path = tree / m.file
+    text, problem = mutated_text(m, path.read_text())
+    if problem is None:
+        path.write_text(text)
+    return problem
+
+
+def stale(mutants: list[Mutant]) -> dict[str, str]:
+    """Mutants whose edits no longer apply to the library as it is (nothing is run)."""
+    out = {}
+    for m in mutants:
+        _, problem = mutated_text(m, (ROOT / m.file).read_text())
+        if problem:
+            out[m.id] = problem
+    return out
 
 
 def test_env(tree: Path) -> dict:
@@ -430,11 +448,18 @@ def main(argv=None) -> int:
     p.add_argument(
         "--from-json", type=Path, help="only render --markdown from a saved run"
     )
+    p.add_argument("--check", action="store_true", help="only check the edits apply")
     args = p.parse_args(argv)
     if args.zygote:
         zygote()
         return 0
     mutants = load_mutants()
+    if args.check:
+        problems = stale(mutants)
+        for mid, problem in problems.items():
+            print(f"stale {mid}: {problem}")
+        print(f"{len(mutants) - len(problems)} of {len(mutants)} mutants apply")
+        return 1 if problems else 0
     if args.from_json:  # re-render a finished run (same mutant list) without running it
         saved = json.loads(args.from_json.read_text())
         results = [Result(**r) for r in saved["results"]]

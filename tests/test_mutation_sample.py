@@ -21,6 +21,21 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def test_every_planned_mutant_still_applies():
+    # cheap: a library edit that moves a mutant's text shows here, before a full run
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import mutation_test
+    finally:
+        sys.path.pop(0)
+    mutants = mutation_test.load_mutants()
+    assert not mutation_test.stale(mutants), (
+        "update tests/mutants/*.toml to the library"
+    )
+    for m in mutants:  # every mutant knows which tests answer for it
+        assert mutation_test.tests_for(m), m.id
+
+
 @pytest.mark.skipif(
     os.environ.get("KGRL_SKIP_MUTATION_SAMPLE") == "1",
     reason="KGRL_SKIP_MUTATION_SAMPLE=1",
