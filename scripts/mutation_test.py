@@ -77,6 +77,7 @@ class Mutant:
     sample: bool = False  # run by the CI sample
     equivalent: str = ""  # why it cannot change behaviour (empty: it can)
     tests: list = field(default_factory=list)
+    full_text: str = ""  # generated mutants (--auto) carry the whole mutated file
 
 
 @dataclass
@@ -141,6 +142,9 @@ def apply(m: Mutant, tree: Path) -> str | None:
     if tree.resolve().is_relative_to(ROOT):
         raise RuntimeError(f"refusing to mutate {tree}: it is inside the repository")
     path = tree / m.file
+    if m.full_text:
+        path.write_text(m.full_text)
+        return None
     text, problem = mutated_text(m, path.read_text())
     if problem is None:
         path.write_text(text)
@@ -419,6 +423,126 @@ def run_all(mutants, runners, jobs, timeout) -> list[Result]:
     return results
 
 
+#: library files the generated (--auto) mutants are drawn from
+AUTO_FILES = [
+    "kgrl_min/ppo.py",
+    "kgrl_min/sac.py",
+    "kgrl_min/checkpoint.py",
+    "kgrl_min/actors/kian.py",
+    "kgrl_min/actors/continuous.py",
+    "kgrl_min/knowledge/base.py",
+    "kgrl_min/knowledge/fetch.py",
+]
+#: the training loops and CLI glue: run by the CLI tests, not checked value by value
+AUTO_SKIP_FUNCTIONS = {
+    "train",
+    "train_cli",
+    "evaluate_cli",
+    "add_sac_arguments",
+    "_int_tuple",
+    "frames_to_threshold",
+    "first_frames_at",
+}
+_SWAP_CMP = {
+    "Lt": "LtE",
+    "LtE": "Lt",
+    "Gt": "GtE",
+    "GtE": "Gt",
+    "Eq": "NotEq",
+    "NotEq": "Eq",
+    "In": "NotIn",
+    "NotIn": "In",
+    "Is": "IsNot",
+    "IsNot": "Is",
+}
+_SWAP_BIN = {"Add": "Sub", "Sub": "Add", "Mult": "Div", "Div": "Mult"}
+_SWAP_NAME = {
+    "min": "max",
+    "max": "min",
+    "minimum": "maximum",
+    "maximum": "minimum",
+    "clamp_min": "clamp_max",
+    "clamp_max": "clamp_min",
+    "amin": "amax",
+    "amax": "amin",
+    "argmin": "argmax",
+    "argmax": "argmin",
+}
+
+
+def auto_mutants(n: int, seed: int) -> list[Mutant]:
+    """``n`` operator flips drawn at random from :data:`AUTO_FILES`, an unplanned check
+    of the planned list: comparisons, + - * /, unary minus, min/max-like calls. Code
+    that only builds error messages (``raise``, f-strings) is left alone."""
+    import ast
+    import copy
+    import random
+
+    cands = []
+    for rel in AUTO_FILES:
+        src = (ROOT / rel).read_text()
+        tree = ast.parse(src)
+        skip = set()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Raise, ast.JoinedStr, ast.Assert)) or (
+                isinstance(node, ast.FunctionDef) and node.name in AUTO_SKIP_FUNCTIONS
+            ):
+                skip.update(id(x) for x in ast.walk(node))
+        for node in ast.walk(tree):
+            if id(node) in skip:
+                continue
+            kind = None
+            if isinstance(node, ast.Compare) and len(node.ops) == 1:
+                kind = _SWAP_CMP.get(type(node.ops[0]).__name__)
+            elif isinstance(node, ast.BinOp):
+                kind = _SWAP_BIN.get(type(node.op).__name__)
+            elif isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+                # -x for a variable; a literal -1 is almost always an axis
+                if not isinstance(node.operand, ast.Constant):
+                    kind = "drop-minus"
+            elif isinstance(node, ast.Call):
+                f = node.func
+                name = (
+                    f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", None)
+                )
+                kind = _SWAP_NAME.get(name)
+            if kind:
+                cands.append((rel, src, tree, node, kind))
+    random.Random(seed).shuffle(cands)
+    out = []
+    for rel, src, tree, node, kind in cands[:n]:
+        new = copy.deepcopy(node)
+        if isinstance(node, ast.Compare):
+            new.ops = [getattr(ast, kind)()]
+        elif isinstance(node, ast.BinOp):
+            new.op = getattr(ast, kind)()
+        elif isinstance(node, ast.UnaryOp):
+            new = node.operand
+        else:
+            f = new.func
+            if isinstance(f, ast.Attribute):
+                f.attr = kind
+            else:
+                f.id = kind
+        old = ast.get_source_segment(src, node)
+        lines = src.splitlines(keepends=True)
+        start = sum(map(len, lines[: node.lineno - 1])) + node.col_offset
+        end = sum(map(len, lines[: node.end_lineno - 1])) + node.end_col_offset
+        text = src[:start] + "(" + ast.unparse(new) + ")" + src[end:]
+        short = " ".join(old.split())[:60]
+        flipped = " ".join(ast.unparse(new).split())[:60]
+        out.append(
+            Mutant(
+                id=f"auto-{Path(rel).stem}-{node.lineno}-{node.col_offset}",
+                file=rel,
+                edits=[],
+                full_text=text,
+                why=f"line {node.lineno}: `{short}` -> `{flipped}`",
+            )
+        )
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument(
@@ -449,6 +573,14 @@ def main(argv=None) -> int:
         "--from-json", type=Path, help="only render --markdown from a saved run"
     )
     p.add_argument("--check", action="store_true", help="only check the edits apply")
+    p.add_argument(
+        "--auto",
+        type=int,
+        default=0,
+        metavar="N",
+        help="instead of the planned list: N generated operator flips",
+    )
+    p.add_argument("--seed", type=int, default=0, help="which flips --auto draws")
     args = p.parse_args(argv)
     if args.zygote:
         zygote()
@@ -475,6 +607,8 @@ def main(argv=None) -> int:
             )
         )
         return 0
+    if args.auto:
+        mutants = auto_mutants(args.auto, args.seed)
     if args.sample:
         mutants = [m for m in mutants if m.sample]
     if args.only:
@@ -505,6 +639,7 @@ def main(argv=None) -> int:
         "python scripts/mutation_test.py"
         + (" --sample" if args.sample else "")
         + (" --quick" if args.quick else "")
+        + (f" --auto {args.auto} --seed {args.seed}" if args.auto else "")
         + (f" --only {args.only}" if args.only else "")
     )
     print(

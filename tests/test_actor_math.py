@@ -87,6 +87,18 @@ def test_kian_forward_by_hand(fusion):
     torch.testing.assert_close(ex["inner_probs"], inner)
 
 
+def test_reuse_keys_by_default_copies_every_shared_name():
+    torch.manual_seed(0)
+    src = make_actor("kian", 7, ["a", "b"])
+    dst = make_actor("kian", 7, ["b", "c"])
+    c_before = dst.knowledge_keys["c"].detach().clone()
+    dst.reuse_keys(src)
+    torch.testing.assert_close(dst.knowledge_keys["b"], src.knowledge_keys["b"])
+    assert not dst.knowledge_keys["b"].requires_grad
+    torch.testing.assert_close(dst.knowledge_keys["c"], c_before)
+    assert dst.knowledge_keys["c"].requires_grad
+
+
 @pytest.mark.parametrize("temperature", [0.5, 2.0, 4.0])
 def test_temperature_divides_the_cosines(temperature):
     torch.manual_seed(0)
@@ -152,6 +164,21 @@ def test_zero_probabilities_are_fine_negative_ones_are_not():
         validate_output(tiny_negative, tiny_negative(None), 1, 7)
 
 
+@pytest.mark.parametrize(
+    "bad,message",
+    [
+        (np.full(7, 0.2), "sums to 1.4"),
+        (np.array([-0.1, 1.1, 0, 0, 0, 0, 0]), "negative"),
+        (np.full(7, np.nan), "NaN or inf"),
+    ],
+)
+def test_error_names_the_first_bad_row(bad, message):
+    rows = np.stack([np.eye(7)[0], bad, bad, np.eye(7)[1]])
+    policy = knowledge_policy("p")(lambda obs: rows)
+    with pytest.raises(KnowledgeError, match=f"{message}.*row 1|row 1.*{message}"):
+        KnowledgeSet([policy])(np.zeros((4, 7, 7, 3), np.uint8), 7)
+
+
 def test_a_set_may_not_mix_kinds():
     d = knowledge_policy("d")(lambda obs: np.eye(4)[[0]])
     g = knowledge_policy("g", kind="gaussian")(lambda obs: np.zeros((1, 4)))
@@ -196,6 +223,15 @@ def test_near_is_strictly_less_than_eps():
     wide = FetchProgram("move_forward_to_the_goal", "push", eps=0.25)
     assert wide(push_obs(gripper, [0.2, 0.0, 0.0]))[0, 3] == -1.0
     assert np.all(wide(push_obs(gripper, [0.25, 0.0, 0.0]))[0] == 0)
+
+
+def test_slide_goal_program_at_the_goal_stays_finite():
+    # full speed divides by the largest component: none when the object sits on the goal
+    prog = FetchProgram("move_forward_to_the_goal", "slide")
+    on_goal = prog(push_obs([1.0, 0.7, 0.4], [1.01, 0.7, 0.4], goal=(1.01, 0.7, 0.4)))[
+        0
+    ]
+    np.testing.assert_array_equal(on_goal, [0.0, 0.0, 0.0, -1.0])
 
 
 def test_fetch_move_gain_and_saturation():
@@ -338,3 +374,21 @@ def test_continuous_actors_check_the_knowledge_shape(method):
         actor(torch.zeros(4, 9), torch.zeros(4, 1, 2))
     with pytest.raises(ValueError, match="got None"):
         actor(torch.zeros(4, 9), None)
+
+
+def test_naive_log_prob_is_finite_at_a_saturated_program_action():
+    # programs saturate at +-1 (Fetch's clipped moves); eq. 9 evaluates the inner tanh
+    # density there, which needs atanh of a value just inside (-1, 1)
+    from kgrl_min.actors.continuous import KIANActor
+
+    torch.manual_seed(0)
+    actor = KIANActor(9, 2, ["g"], [0.3], hidden=(8,), fusion="naive")
+    with torch.no_grad():  # the program's weight dominates: greedy picks it
+        actor.knowledge_keys["inner"].zero_()
+        actor.knowledge_keys["g"].fill_(1.0)
+        actor.query[-1].weight.zero_()
+        actor.query[-1].bias.fill_(10.0)
+    know = torch.tensor([[[1.0, -1.0]]]).repeat(3, 1, 1)
+    a, logp, ex = actor(torch.randn(3, 9), know, greedy=True)
+    assert torch.equal(ex["choice"], torch.ones(3, dtype=torch.long))
+    assert torch.equal(a, know[:, 0]) and torch.isfinite(logp).all()

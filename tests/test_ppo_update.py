@@ -318,3 +318,13 @@ def test_an_actor_that_does_not_learn_is_left_alone():
         algo.optimizer is None
         and algo.update(torch.zeros(T, N), torch.zeros(T, N)) == {}
     )
+
+
+def test_sample_inverts_the_cdf_of_unnormalised_rows():
+    from kgrl_min.ppo import sample
+
+    torch.manual_seed(0)
+    weights = torch.tensor([[0.0, 2.0, 0.0, 5.0, 3.0, 0.0, 0.0]])  # sums to 10
+    draws = sample(weights.repeat(20_000, 1))
+    freq = torch.bincount(draws, minlength=7).float() / len(draws)
+    torch.testing.assert_close(freq, weights[0] / 10, atol=0.015, rtol=0)

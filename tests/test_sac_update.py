@@ -306,3 +306,13 @@ def test_her_sample_on_a_hand_built_buffer():
     assert (expected == 0).sum() > 200  # successes do occur
     np.testing.assert_array_equal(b["obs"][:, 2], b["goal"][:, 0])
     np.testing.assert_array_equal(b["next_obs"][:, 2], b["goal"][:, 0])
+
+
+def test_run_takes_exactly_the_steps_asked_for():
+    cfg = SACConfig(hidden=(6,), batch_size=8, learning_starts=1000, eval_every=0)
+    agent = SAC(ENV, StubActor(), KnowledgeSet(), cfg)
+    agent.run(7)
+    assert agent.steps == 7
+    agent.run(3)
+    assert agent.steps == 10 and agent.updates == 0
+    agent.close()
