@@ -234,6 +234,17 @@ def test_slide_goal_program_at_the_goal_stays_finite():
     np.testing.assert_array_equal(on_goal, [0.0, 0.0, 0.0, -1.0])
 
 
+def test_fetch_programs_need_the_nine_columns_they_read():
+    prog = FetchProgram("move_forward_to_the_goal", "push")
+    obs = np.zeros(
+        (2, 9), np.float32
+    )  # gripper, object, goal: the least a program reads
+    obs[:, 6:] = [0.1, 0.0, 0.0]
+    assert prog(obs).shape == (2, 4)
+    with pytest.raises(KnowledgeError, match=r"expects goal-conditioned Fetch"):
+        prog(obs[:, :8])
+
+
 def test_fetch_move_gain_and_saturation():
     prog = FetchProgram("move_forward_to_the_object", "push")
     out = prog(push_obs([1.0, 0.7, 0.4], [1.05, 0.62, 0.4]))[0]

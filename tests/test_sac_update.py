@@ -316,3 +316,27 @@ def test_run_takes_exactly_the_steps_asked_for():
     agent.run(3)
     assert agent.steps == 10 and agent.updates == 0
     agent.close()
+
+
+def test_no_update_before_the_first_episode_is_in_the_buffer():
+    # learning_starts below the 50-step horizon: updates wait for a finished episode
+    cfg = SACConfig(hidden=(6,), batch_size=8, learning_starts=10, eval_every=0)
+    agent = SAC(ENV, StubActor(), KnowledgeSet(), cfg)
+    agent.run(49)
+    assert agent.updates == 0 and agent.buffer.n_transitions == 0
+    agent.run(1)
+    assert agent.updates == 1 and agent.buffer.n_transitions == 50
+    agent.close()
+
+
+def test_twin_q_init_is_that_of_nn_linear():
+    from kgrl_min.sac import TwinQ
+
+    torch.manual_seed(0)
+    q = TwinQ(OBS, ACT, (64, 32))
+    for w, b in zip(q.weights, q.biases):
+        bound = 1 / np.sqrt(w.shape[1])  # U(-1/sqrt(fan_in), 1/sqrt(fan_in))
+        for p in (w, b):
+            assert p.abs().max() <= bound
+            if p.numel() >= 32:  # enough draws to see both ends of the interval
+                assert p.min() < -bound / 2 and p.max() > bound / 2
