@@ -179,6 +179,16 @@ def test_error_names_the_first_bad_row(bad, message):
         KnowledgeSet([policy])(np.zeros((4, 7, 7, 3), np.uint8), 7)
 
 
+def test_set_membership_and_lookup_by_name():
+    d = knowledge_policy("d")(lambda obs: np.eye(4)[[0]])
+    kset = KnowledgeSet([d])
+    assert "d" in kset and "e" not in kset and kset["d"] is d
+    with pytest.raises(
+        KnowledgeError, match=r"no knowledge policy named 'e' in \['d'\]"
+    ):
+        kset["e"]
+
+
 def test_a_set_may_not_mix_kinds():
     d = knowledge_policy("d")(lambda obs: np.eye(4)[[0]])
     g = knowledge_policy("g", kind="gaussian")(lambda obs: np.zeros((1, 4)))

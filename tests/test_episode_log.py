@@ -160,3 +160,32 @@ def test_collect_stores_what_the_actor_did_and_returns_gae():
     exp_adv, exp_ret = gae(b.rewards, b.values, b.dones, value, 0.9, 0.8)
     torch.testing.assert_close(adv, exp_adv)
     torch.testing.assert_close(ret, exp_ret)
+
+
+def test_collect_reports_the_mean_attention_weights():
+    # weights_sum is the mean of w_hat over the rollout's frames (the CSV's w_ columns)
+    from kgrl_min.knowledge import knowledge_for
+
+    torch.manual_seed(0)
+    kset = knowledge_for("MiniGrid-Empty-5x5-v0")
+    actor = make_actor("kian", 7, kset.names)
+    algo = PPO("MiniGrid-Empty-5x5-v0", actor, kset, PPOConfig(n_envs=3, n_steps=3))
+    algo.close()
+    algo.envs = ScriptedEnvs(3, REWARDS, TERMS, TRUNCS)
+    algo.obs = algo.envs.obs.copy()
+    algo.collect()
+    obs = algo.envs.obs
+    know = torch.from_numpy(kset(obs, 7)).transpose(0, 1)
+    with torch.no_grad():
+        w_hat = actor(torch.from_numpy(obs), know)[2]["w_hat"]
+    torch.testing.assert_close(algo.weights_sum, w_hat.mean(0))  # same view every step
+    plain = PPO(
+        "MiniGrid-Empty-5x5-v0",
+        make_actor("ppo", 7),
+        KnowledgeSet(),
+        PPOConfig(n_envs=3, n_steps=3),
+    )
+    plain.close()
+    plain.envs = ScriptedEnvs(3, REWARDS, TERMS, TRUNCS)
+    plain.collect()
+    assert plain.weights_sum is None  # no attention, no weights

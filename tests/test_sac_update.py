@@ -249,11 +249,12 @@ def test_step_warm_up_updates_and_episode_bookkeeping():
     agent.close()
     assert [i for i, e in enumerate(ended) if e] == [49, 99]  # 50-step episodes
     assert agent.steps == 100 and agent.updates == 100 - 60 + 1  # steps 60..100 update
-    warm = rng.uniform(-1.0, 1.0, (60, ACT)).astype(np.float32)
+    warm = rng.uniform(-1.0, 1.0, (61, ACT)).astype(np.float32)
     np.testing.assert_array_equal(
         agent.buffer.act[0], warm[:50]
     )  # episode 1: all random
     np.testing.assert_array_equal(agent.buffer.act[1, :10], warm[50:60])
+    assert not np.allclose(agent.buffer.act[1, 10], warm[60])  # step 60: the actor acts
     assert agent.buffer.n_transitions == 100
     r = agent.episode_returns
     assert (
@@ -340,3 +341,19 @@ def test_twin_q_init_is_that_of_nn_linear():
             assert p.abs().max() <= bound
             if p.numel() >= 32:  # enough draws to see both ends of the interval
                 assert p.min() < -bound / 2 and p.max() > bound / 2
+
+
+def test_presets_and_the_paper_slide_learning_rate():
+    from kgrl_min.sac import BC_COEF, preset_config
+
+    assert preset_config("paper", "FetchSlide-v4", "sac").lr == 4e-4  # App. B
+    assert preset_config("paper", "FetchPush-v4", "sac").lr == 5e-4
+    tut = preset_config("tutorial", "FetchSlide-v4", "sac_bc", batch_size=64)
+    assert (tut.lr, tut.hidden, tut.batch_size, tut.bc_coef) == (
+        1e-3,
+        (256,) * 3,
+        64,
+        BC_COEF,
+    )
+    with pytest.raises(ValueError, match="unknown preset 'fast'"):
+        preset_config("fast", "FetchPush-v4", "sac")
