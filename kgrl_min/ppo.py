@@ -112,14 +112,10 @@ def gae(rewards, values, dones, last_value, gamma: float, lam: float):
 
 def sample(probs: torch.Tensor) -> torch.Tensor:
     """One action per row of ``probs`` by inverting the CDF (torch's global RNG, so seeded)."""
-    u = 1.0 - torch.rand(
-        probs.shape[0], 1
-    )  # in (0, 1]: a zero-probability first action is never drawn
-    return (
-        (probs.cumsum(-1) < u * probs.sum(-1, keepdim=True))
-        .sum(-1)
-        .clamp_max(probs.shape[-1] - 1)
-    )
+    # u in (0, 1]: a zero-probability first action is never drawn
+    u = 1.0 - torch.rand(probs.shape[0], 1)
+    below = probs.cumsum(-1) < u * probs.sum(-1, keepdim=True)
+    return below.sum(-1).clamp_max(probs.shape[-1] - 1)
 
 
 def log_prob_entropy(probs: torch.Tensor, actions: torch.Tensor):
@@ -363,37 +359,23 @@ class PPO:
                 logp, entropy = log_prob_entropy(probs, acts[idx])
                 ratio = (logp - old_logp[idx]).exp()
                 a = adv[idx]
-                policy_loss = -torch.min(
-                    ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a
-                ).mean()
+                clipped = ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a
+                policy_loss = -torch.min(ratio * a, clipped).mean()
                 v_clipped = old_v[idx] + (value - old_v[idx]).clamp(-cfg.clip, cfg.clip)
                 value_loss = torch.max(
                     (value - ret[idx]) ** 2, (v_clipped - ret[idx]) ** 2
                 ).mean()
-                loss = (
-                    policy_loss
-                    - cfg.ent_coef * entropy.mean()
-                    + cfg.vf_coef * value_loss
-                )
+                entropy_bonus = cfg.ent_coef * entropy.mean()
+                loss = policy_loss - entropy_bonus + cfg.vf_coef * value_loss
                 if cfg.bc_coef > 0:
                     t = target[idx]
-                    bc = (
-                        (
-                            t
-                            * (
-                                t.clamp_min(LOG_EPS).log()
-                                - probs.clamp_min(LOG_EPS).log()
-                            )
-                        )
-                        .sum(-1)
-                        .mean()
-                    )
+                    log_t = t.clamp_min(LOG_EPS).log()
+                    bc = (t * (log_t - probs.clamp_min(LOG_EPS).log())).sum(-1).mean()
                     loss = loss + cfg.bc_coef * bc
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                torch.nn.utils.clip_grad_norm_(
-                    self.actor.parameters(), cfg.max_grad_norm
-                )
+                params = self.actor.parameters()
+                torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
                 self.optimizer.step()
                 stats.append(
                     (policy_loss.item(), value_loss.item(), entropy.mean().item())

@@ -276,9 +276,8 @@ class HerReplayBuffer:
         ep = slots[rng.integers(len(slots), size=batch)]
         t = rng.integers(self.T, size=batch)
         relabel = rng.random(batch) < self.future_p
-        future_t = rng.integers(
-            t + 1, self.T + 1
-        )  # achieved goals of the steps after t
+        # achieved goals of the steps after t
+        future_t = rng.integers(t + 1, self.T + 1)
         goal = np.where(relabel[:, None], self.ag[ep, future_t], self.goal[ep, t])
         next_ag = self.ag[ep, t + 1]
         reward = np.asarray(self.compute_reward(next_ag, goal, {}), np.float32)
@@ -417,7 +416,7 @@ class SAC:
             both = knowledge_means(
                 self.kset, np.concatenate([b["obs"], b["next_obs"]]), self.act_dim
             )
-            know, next_know = both[: cfg.batch_size], both[cfg.batch_size :]
+            know, next_know = both[: cfg.batch_size], both[cfg.batch_size:]
         else:
             know = next_know = None
         uses = self.actor.uses_knowledge
@@ -425,9 +424,8 @@ class SAC:
 
         with torch.no_grad():
             next_a, next_logp, _ = self.actor(next_obs, next_know if uses else None)
-            next_q = (
-                self.critic_target(next_obs, next_a).min(0).values - alpha * next_logp
-            )
+            next_q = self.critic_target(next_obs, next_a).min(0).values
+            next_q = next_q - alpha * next_logp
             target = reward + cfg.gamma * next_q  # no terminal states in Fetch
         q = self.critic(obs, action)
         critic_loss = 0.5 * ((q - target) ** 2).mean(1).sum()
