@@ -27,6 +27,7 @@
 # %%
 import os
 import time
+import warnings
 from pathlib import Path
 
 from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
@@ -220,7 +221,9 @@ def curves(env_id, method):
 
 def band(ax, f, r, color, label):
     """Mean over seeds with a 95% t-interval, NaN-safe (NaN: no finished episodes)."""
-    with np.errstate(all="ignore"):
+    # an update where fewer than two seeds have a mean has no spread: no band there
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
         m = np.isfinite(r).sum(0)
         mean = np.where(m > 0, np.nansum(r, 0) / np.maximum(m, 1), np.nan)
         ax.plot(f, mean, color=color, label=label, marker="o" if len(f) < 5 else None)

@@ -39,19 +39,19 @@ class Claims:
     def __init__(self):
         self.items: list[Claim] = []
 
-    def check(self, name: str, holds, *, have, need, unit: str, detail: str = "") -> bool:
+    def check(self, name: str, holds, *, have, need, unit: str, detail: str = "") -> None:
         """Assert ``holds`` when ``have >= need`` (evidence counted in ``unit``).
 
         ``holds`` may be a bool or a zero-argument callable (evaluated only with enough
-        evidence, so it may use values that are NaN at small sizes). Returns whether the claim
-        was tested.
+        evidence, so it may use values that are NaN at small sizes). Nothing is returned (a
+        notebook would print it); ``tested(name)`` says whether the claim was tested.
         """
         have_f = float(have) if have is not None else math.nan
         if not math.isfinite(have_f) or have_f < need:
             self.items.append(Claim(name, "not tested at this size", have_f, need, unit, detail))
             _say(f"claim not tested at this size: {name} (needs {need:g} {unit}, "
                  f"has {0 if not math.isfinite(have_f) else have_f:g})")
-            return False
+            return None
         ok = holds() if callable(holds) else holds
         if ok is None or (isinstance(ok, float) and math.isnan(ok)):
             raise ClaimFailed(f"{name}: the check returned {ok!r} with enough evidence")
@@ -59,7 +59,7 @@ class Claims:
             raise ClaimFailed(f"claim failed: {name} ({detail})" if detail else f"claim failed: {name}")
         self.items.append(Claim(name, "holds", have_f, need, unit, detail))
         _say(f"claim holds: {name}" + (f" ({detail})" if detail else ""))
-        return True
+        return None
 
     def tested(self, name: str) -> bool:
         return any(c.name == name and c.status == "holds" for c in self.items)

@@ -8,7 +8,7 @@ from kgrl_min.claims import ClaimFailed, Claims, finite_mean, first_with_episode
 
 def test_enough_evidence_asserts_and_records():
     c = Claims()
-    assert c.check("a beats b", True, have=10, need=10, unit="episodes") is True
+    assert c.check("a beats b", True, have=10, need=10, unit="episodes") is None
     assert c.items[-1].status == "holds" and c.tested("a beats b")
     with pytest.raises(ClaimFailed, match="claim failed: b beats a .0.1 vs 0.2."):
         c.check("b beats a", False, have=11, need=10, unit="episodes", detail="0.1 vs 0.2")
@@ -17,10 +17,10 @@ def test_enough_evidence_asserts_and_records():
 def test_too_little_evidence_is_recorded_not_passed(capsys):
     c = Claims()
     calls = []
-    tested = c.check("late claim", lambda: calls.append(1) or False, have=9, need=10,
-                     unit="episodes")
+    c.check("late claim", lambda: calls.append(1) or False, have=9, need=10,
+            unit="episodes")
     # not tested: the check is not even evaluated, so NaN-laden values cannot fail it
-    assert tested is False and calls == [] and not c.tested("late claim")
+    assert calls == [] and not c.tested("late claim")
     assert c.items[-1].status == "not tested at this size"
     out = capsys.readouterr().out
     assert "not tested at this size: late claim (needs 10 episodes, has 9)" in out
@@ -29,8 +29,9 @@ def test_too_little_evidence_is_recorded_not_passed(capsys):
 
 def test_nan_evidence_counts_as_none_and_nan_verdict_fails():
     c = Claims()
-    assert c.check("x", True, have=math.nan, need=1, unit="frames") is False
-    assert c.check("y", True, have=None, need=1, unit="frames") is False
+    c.check("x", True, have=math.nan, need=1, unit="frames")
+    c.check("y", True, have=None, need=1, unit="frames")
+    assert not c.tested("x") and not c.tested("y")
     with pytest.raises(ClaimFailed, match="returned nan"):
         c.check("z", lambda: math.nan, have=5, need=1, unit="frames")
 
