@@ -425,8 +425,8 @@ for method in ("kian_naive", "kian"):
     runs[method] = hist
     print(
         f"{method:10}: {hist[-1]['frames']} frames in {time.perf_counter() - t:.0f} s, "
-        f"last running mean return {hist[-1]['return_mean']:.3f}, "
-        f"last inner weight {hist[-1]['w_inner']:.3f}"
+        f"last running mean return {hist[-1]['return_mean']:.3f},\n"
+        f"            last inner weight {hist[-1]['w_inner']:.3f}"
     )
 
 # %%
