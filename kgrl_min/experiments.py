@@ -1,7 +1,7 @@
 """The paper's experiments as data: tasks, methods, seeds, frames, evaluations, and
 the numbers the paper reports.
 
-Every experiment of Sec. 5, App. C and App. F is an :class:`Experiment`; ``cells()``
+Every experiment of Sec. 5 and Apps. B, C, F is an :class:`Experiment`; ``cells()``
 expands it into one :class:`Cell` per (task, method, seed): one training run plus the
 evaluations that reuse its agent. ``kgrl_min.sweep`` runs cells; ``kgrl_min.report``
 compares them with the paper's numbers kept here (``TABLE1``, ``TABLE2``) and the
@@ -13,7 +13,7 @@ training run (Sec. 5.1: one task, the initial knowledge set fixed) has
 same policies": ``sweep run table1`` trains (or reuses) ``fig3/DoorKey-5x5/kian/seed_0``
 and adds its zero-shot evaluations there.
 
-Choices where App. C is ambiguous (each is also said where it is used):
+Choices where Apps. B-C are ambiguous (each is also said where it is used):
 * Table 2 "DoorKey-5x5 -> Empty-Random": the test grid is Empty-Random-5x5.
 * Table 1 Fetch "5x" / "10x" goal range: ``target_range`` (0.15 m) times 5 and 10,
   object range unchanged. Our Fetch envs have no goal-range option yet, so those
@@ -134,7 +134,7 @@ def mg(name: str) -> str:
     return f"MiniGrid-{name}-v0"
 
 
-#: App. C: the eight MiniGrid tasks and their training frames; lr 1e-3 and batch 256 are
+#: App. B: the eight MiniGrid tasks and their training frames; lr 1e-3 and batch 256 are
 #: the
 #: train CLI's defaults (rl-starter-files)
 MINIGRID_FRAMES = {
@@ -147,7 +147,7 @@ MINIGRID_FRAMES = {
     "MultiRoom-N4-S5": 500_000,
     "KeyCorridorS3R2": 1_000_000,
 }
-#: App. C: Fetch env steps; the paper's SAC settings are ``--preset paper`` (lr per task
+#: App. B: Fetch env steps; the paper's SAC settings are ``--preset paper`` (lr per task
 #: there)
 FETCH_FRAMES = {"Push": 1_000_000, "Slide": 1_200_000, "PickAndPlace": 1_000_000}
 FETCH_IDS = {"Push": "FetchPush-v4", "Slide": "FetchSlide-v4",

@@ -403,3 +403,263 @@ def _appf_claim(root: Path) -> dict:
                               seeds=_seed_text(r["seed"] for r in used)),
                  source=curve_source(used))
     return c
+
+
+# --- rliable aggregates ---------------------------------------------------------------
+BOOTSTRAP_REPS = 2000
+
+
+def score_matrix(runs_by_method: dict, score) -> dict:
+    """method -> (runs, tasks) array for rliable; ``score(run, task)`` per cell.
+
+    ``runs_by_method[m][task]`` lists runs; only the tasks every method has, and the
+    seeds a method has in all of them, are kept (rliable needs full matrices)."""
+    out = {}
+    if not runs_by_method:
+        return out
+    tasks = sorted(set.intersection(*(set(d) for d in runs_by_method.values())))
+    for m, by_task in runs_by_method.items():
+        if not tasks:
+            break
+        common = set.intersection(*({r["seed"] for r in by_task[t]} for t in tasks))
+        if len(common) < 2:
+            continue
+        cols = []
+        for t in tasks:
+            vals = {r["seed"]: score(r, t) for r in by_task[t]}
+            cols.append([vals[s] for s in sorted(common)])
+        out[m] = np.array(cols, dtype=float).T
+    return out
+
+
+def rliable_summary(scores: dict, kian: str = "kian", seed: int = 0) -> dict:
+    """IQM and mean with stratified-bootstrap 95% CIs per method, and the probability of
+    improvement of ``kian`` over every other method (rliable)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    np.random.seed(seed)  # rliable's bootstrap draws from numpy's global generator
+    agg = {"IQM": metrics.aggregate_iqm, "mean": metrics.aggregate_mean}
+    out = {"methods": {}, "poi": {}}
+    point, ci = rly.get_interval_estimates(
+        scores, lambda x: np.array([f(x) for f in agg.values()]), reps=BOOTSTRAP_REPS)
+    for m in scores:
+        out["methods"][m] = {k: (float(point[m][i]), float(ci[m][0, i]),
+                                 float(ci[m][1, i])) for i, k in enumerate(agg)}
+    if kian in scores:
+        pairs = {f"{kian},{m}": (scores[kian], scores[m]) for m in scores if m != kian}
+        if pairs:
+            p, c = rly.get_interval_estimates(pairs, metrics.probability_of_improvement,
+                                              reps=BOOTSTRAP_REPS)
+            for k in pairs:
+                lo, hi = np.ravel(c[k])
+                out["poi"][k.split(",")[1]] = (float(p[k]), float(lo), float(hi))
+    return out
+
+
+def performance_profile(scores: dict, path: Path, title: str) -> Path:
+    """rliable's score distribution: fraction of runs above each return threshold."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import library as rly
+
+    from .plotting import book_style
+
+    book_style()
+    taus = np.linspace(0, 1, 51)
+    prof, cis = rly.create_performance_profile(scores, taus, reps=BOOTSTRAP_REPS)
+    fig, ax = plt.subplots(figsize=(5.2, 3.2))
+    for m in scores:
+        ax.plot(taus, prof[m], label=m)
+        ax.fill_between(taus, cis[m][0], cis[m][1], alpha=0.2)
+    ax.set_xlabel("zero-shot return tau")
+    ax.set_ylabel("fraction of runs > tau")
+    ax.set_title(title)
+    ax.legend()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# --- learning curves ------------------------------------------------------------------
+def mean_curve(runs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """frames, mean and 95% t-interval over runs (on the shortest run's frames)."""
+    from scipy import stats
+
+    n = min(len(r["metrics"]["frames"]) for r in runs)
+    x = runs[0]["metrics"]["frames"][:n]
+    ys = np.stack([curve(r)[1][:n] for r in runs])
+    m = ys.mean(0)
+    if len(runs) < 2:
+        return x, m, m, m
+    half = stats.t.ppf(0.975, len(runs) - 1) * ys.std(0, ddof=1) / np.sqrt(len(runs))
+    return x, m, m - half, m + half
+
+
+def curves_figure(by_method: dict, path: Path, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .plotting import book_style
+
+    book_style()
+    fig, ax = plt.subplots(figsize=(5.2, 3.2))
+    for m, runs in sorted(by_method.items()):
+        x, y, lo, hi = mean_curve(runs)
+        ax.plot(x, y, label=f"{m} ({len(runs)})")
+        ax.fill_between(x, lo, hi, alpha=0.2)
+    ax.set_xlabel("frames")
+    ax.set_ylabel("running mean return")
+    ax.set_title(title)
+    ax.legend()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# --- REPORT.md ------------------------------------------------------------------------
+def _fmt_never(v: float) -> str:
+    return "never" if math.isinf(v) else f"{v:,.0f}"
+
+
+def _ci_txt(t) -> str:
+    return f"{t[0]:.2f} [{t[1]:.2f}, {t[2]:.2f}]"
+
+
+def _table_section(root: Path, name: str, table: dict, figdir: Path) -> list[str]:
+    title = "Table 1 (zero-shot S2C)" if name == "table1" else "Table 2 (zero-shot C2S)"
+    lines = [f"## {title}", "",
+             "Each cell: paper mean ± std (App. E) / ours: mean [95% t-interval] "
+             "(seeds). Mean return over 100 sampled episodes per run.", ""]
+    fams = {}
+    for train, test in table:
+        fams.setdefault(_family(train), []).append((train, test))
+    for fam, keys in fams.items():
+        methods = E.TABLE_FETCH_METHODS if fam == "fetch" else E.TABLE_MINIGRID_METHODS
+        head = " | ".join(PAPER_NAME[m] for m in methods)
+        lines += [f"| train -> test | {head} |", "|---" * (len(methods) + 1) + "|"]
+        by_method: dict = {}
+        for train, test in keys:
+            runs = [r for r in load_runs(root, name, task=train) if test in r["evals"]]
+            cells = []
+            for m in methods:
+                pm, ps = table[(train, test)][PAPER_NAME[m]]
+                vals = [eval_score(r, test) for r in runs if r["method"] == m]
+                ours = _fmt_ci(vals) if vals else "not run"
+                cells.append(f"{pm:.2f}±{ps:.2f} / {ours}")
+                for r in runs:
+                    if r["method"] == m:
+                        by_method.setdefault(m, {}).setdefault(f"{train}->{test}",
+                                                               []).append(r)
+            lines.append(f"| {train} -> {test} | " + " | ".join(cells) + " |")
+        lines.append("")
+        scores = score_matrix(by_method, lambda r, t: eval_score(r, t.split("->")[1]))
+        if len(scores) >= 2:
+            summ = rliable_summary(scores)
+            ntask = next(iter(scores.values())).shape[1]
+            lines += [f"rliable over the {ntask} {fam} cells with runs (stratified "
+                      f"bootstrap, {BOOTSTRAP_REPS} reps, 95% CIs):", "",
+                      "| method | runs x cells | IQM | mean | P(KIAN > method) |",
+                      "|---|---|---|---|---|"]
+            for m, s in summ["methods"].items():
+                poi = _ci_txt(summ["poi"][m]) if m in summ["poi"] else ""
+                shape = "x".join(map(str, scores[m].shape))
+                lines.append(f"| {m} | {shape} | {_ci_txt(s['IQM'])} | "
+                             f"{_ci_txt(s['mean'])} | {poi} |")
+            fig = performance_profile(scores, figdir / f"{name}_{fam}_profile.png",
+                                      f"{title}: performance profile")
+            lines += ["", f"![performance profile]({fig.relative_to(root).as_posix()})",
+                      ""]
+    return lines
+
+
+def _curves_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
+    exp = E.get(exp_name)
+    lines = []
+    for t in exp.tasks:
+        by_m = _group(load_runs(root, exp_name, task=t.label))
+        if not by_m:
+            continue
+        runs = [r for rs in by_m.values() for r in rs]
+        fig = curves_figure(by_m, figdir / f"{exp_name}_{t.label}.png",
+                            f"{t.label} ({exp_name})")
+        lines += [f"### {t.label}", "",
+                  f"![curves]({fig.relative_to(root).as_posix()})", "",
+                  f"Source: {curve_source(runs)}. Bands: 95% t-interval over "
+                  "seeds.", "",
+                  "| method | seeds | final return | AUC | "
+                  + " | ".join(f"frames to {th} (median; seeds reaching)"
+                               for th in THRESHOLDS) + " |",
+                  "|---" * (4 + len(THRESHOLDS)) + "|"]
+        for m, rs in sorted(by_m.items()):
+            cols = []
+            for th in THRESHOLDS:
+                f = [frames_to(r, th) for r in rs]
+                cols.append(f"{_fmt_never(float(np.median(f)))}; "
+                            f"{sum(not math.isinf(v) for v in f)}/{len(f)}")
+            lines.append(f"| {m} | {_seed_text(r['seed'] for r in rs)} | "
+                         f"{_fmt_ci([final_return(r) for r in rs])} | "
+                         f"{np.mean([auc(r) for r in rs]):.3f} | " + " | ".join(cols)
+                         + " |")
+        scores = score_matrix({m: {t.label: rs} for m, rs in by_m.items()},
+                              lambda r, _: auc(r))
+        if "kian" in scores and len(scores) >= 2:
+            summ = rliable_summary(scores)
+            lines += ["", "AUC (mean running return over training), rliable IQM and "
+                      "P(KIAN > method) with stratified-bootstrap 95% CIs: "
+                      + "; ".join(f"{m} IQM {_ci_txt(s['IQM'])}"
+                                  + (f", P {_ci_txt(summ['poi'][m])}"
+                                     if m in summ["poi"] else "")
+                                  for m, s in summ["methods"].items())]
+        lines.append("")
+    return lines
+
+
+def write_report(results_dir) -> Path:
+    """Write ``results_dir/REPORT.md`` and ``results_dir/figures/*.png``."""
+    from .sweep import STATES, status
+
+    root = Path(results_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    figdir = root / "figures"
+    figdir.mkdir(exist_ok=True)
+    cl = claims(root)
+    lines = ["# Reproduction report", "",
+             "Written by `python -m kgrl_min.sweep report results` from the runs "
+             "stored here; every number below is computed from them. Paper numbers: "
+             "`kgrl_min/experiments.py`. Verdict rules: `kgrl_min/report.py`.", "",
+             "## Coverage (`python -m kgrl_min.sweep status results`)", "",
+             "| experiment | " + " | ".join(STATES) + " |",
+             "|---" * (len(STATES) + 1) + "|"]
+    for name, row in status(root).items():
+        if name == "smoke":
+            continue
+        lines.append(f"| {name} | " + " | ".join(str(row["counts"][s]) for s in STATES)
+                     + " |")
+    n = {v: sum(c["verdict"] == v for c in cl)
+         for v in ("reproduced", "not reproduced", "not yet run")}
+    lines += ["", "## Claims", "",
+              f"{n['reproduced']} reproduced, {n['not reproduced']} not reproduced, "
+              f"{n['not yet run']} not yet run.", "",
+              "| id | claim | paper | ours | verdict |", "|---|---|---|---|---|"]
+    for c in cl:
+        ours = (c["ours"] or "").replace("|", "/")
+        lines.append(f"| {c['id']} | {c['claim']} | {c['paper']} | {ours} | "
+                     f"**{c['verdict']}** |")
+    lines.append("")
+    lines += _table_section(root, "table1", E.TABLE1, figdir)
+    lines += _table_section(root, "table2", E.TABLE2, figdir)
+    lines += ["## Learning curves (Fig. 3 / Fig. 5 / App. F)", ""]
+    for exp in ("fig3", "fig5", "appF"):
+        lines += _curves_section(root, exp, figdir)
+    lines += ["## Reproduce", "", "Each claim's command is in `claims()` "
+              "(`kgrl_min.report`); the whole of it: `python -m kgrl_min.sweep run "
+              "EXPERIMENT --out results` for each experiment, then "
+              "`python -m kgrl_min.sweep report results`.", ""]
+    path = root / "REPORT.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -550,4 +550,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run the importable copy of this module, so that Ray pickles its functions by
+    # reference (as kgrl_min.sweep._ray_task), not by value from __main__
+    from kgrl_min import sweep as _importable
+
+    sys.exit(_importable.main())

@@ -1,0 +1,204 @@
+"""The sweep runner: local and Ray backends agree, status, failures, reruns, reports."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import socket
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from kgrl_min import experiments as E
+from kgrl_min import report as R
+from kgrl_min import sweep
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def cli(*args, check=True):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    r = subprocess.run([sys.executable, "-m", "kgrl_min.sweep", *args], cwd=ROOT,
+                       env=env, capture_output=True, text=True, timeout=300)
+    if check and r.returncode != 0:
+        raise AssertionError(f"sweep {args} exited {r.returncode}:\n"
+                             f"{r.stdout}\n{r.stderr}")
+    return r
+
+
+def last_json(stdout: str):
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
+def learning_columns(path: Path):
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return [{k: v for k, v in r.items() if k not in R.TIMING_COLUMNS} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def local_smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local")
+    r = cli("run", "smoke", "--out", str(out), "--jobs", "2")
+    assert last_json(r.stdout)["done"] == 2
+    return out
+
+
+def smoke_runs(out: Path):
+    return sorted((out / "smoke").glob("*/*/seed_*"))
+
+
+def test_smoke_layout_and_provenance(local_smoke):
+    runs = smoke_runs(local_smoke)
+    assert [r.relative_to(local_smoke).as_posix() for r in runs] == [
+        "smoke/Empty-Random-5x5/kian/seed_0", "smoke/Empty-Random-5x5/ppo/seed_0"]
+    for run in runs:
+        for f in ("config.json", "metrics.csv", "model.safetensors", "provenance.json",
+                  "eval_Empty-Random-6x6.json", "status.json"):
+            assert (run / f).is_file(), f
+        assert not (run / sweep.TRAIN_DIR).exists()
+        prov = json.loads((run / "provenance.json").read_text())
+        assert len(prov["commit"]) == 40
+        assert prov["versions"]["torch"] and prov["machine"]["host"]
+        assert [s["kind"] for s in prov["steps"]] == ["train", "eval_Empty-Random-6x6"]
+        assert prov["steps"][0]["command"].startswith("python -m kgrl_min.train")
+        assert prov["train"]["frames"] == 512 and prov["train"]["frames_per_s"] > 0
+        ev = json.loads((run / "eval_Empty-Random-6x6.json").read_text())
+        assert ev["episodes"] == 4 and ev["seed"] == E.EVAL_SEED_OFFSET
+
+
+def test_rerun_skips_finished_runs(local_smoke):
+    before = {p: p.stat().st_mtime_ns for p in local_smoke.rglob("*") if p.is_file()}
+    r = cli("run", "smoke", "--out", str(local_smoke))
+    assert "0 runs to do" in r.stdout
+    assert before == {p: p.stat().st_mtime_ns for p in local_smoke.rglob("*")
+                      if p.is_file()}
+
+
+def test_ray_backend_gives_identical_metrics(local_smoke, tmp_path):
+    pytest.importorskip("ray")
+    r = cli("run", "smoke", "--out", str(tmp_path), "--backend", "ray")
+    assert last_json(r.stdout)["done"] == 2
+    for a, b in zip(smoke_runs(local_smoke), smoke_runs(tmp_path), strict=True):
+        assert a.relative_to(local_smoke) == b.relative_to(tmp_path)
+        assert learning_columns(a / "metrics.csv") == \
+            learning_columns(b / "metrics.csv")
+        ea = json.loads((a / "eval_Empty-Random-6x6.json").read_text())
+        eb = json.loads((b / "eval_Empty-Random-6x6.json").read_text())
+        assert ea == eb
+        weights = "model.safetensors"
+        assert (a / weights).read_bytes() == (b / weights).read_bytes()
+
+
+def test_failed_run_is_recorded_and_others_go_on(tmp_path, monkeypatch):
+    smoke = E.get("smoke")
+    bad = replace(smoke.tasks[0], label="bad-lr",
+                  train_args=smoke.tasks[0].train_args + ("--lr", "-1"))
+    # a stale, uncheckpointed _train folder: the good run must restart from scratch
+    exp = replace(smoke, name="t_fail", tasks=(smoke.tasks[0], bad), methods=("ppo",))
+    monkeypatch.setitem(E.EXPERIMENTS, "t_fail", exp)
+    stale = tmp_path / "t_fail/Empty-Random-5x5/ppo/seed_0" / sweep.TRAIN_DIR
+    stale.mkdir(parents=True)
+    (stale / "metrics.csv").write_text("update,frames\n1,256\n")
+    counts = sweep.run_cells(E.cells(exp), tmp_path, jobs=2, log=lambda *_: None)
+    assert counts["done"] == 1 and counts["failed"] == 1
+    st = json.loads((tmp_path / "t_fail/bad-lr/ppo/seed_0/status.json").read_text())
+    assert st["state"] == "failed" and "train exited 1" in st["error"]
+    assert "learning rate" in st["error"].lower()
+    good = tmp_path / "t_fail/Empty-Random-5x5/ppo/seed_0"
+    assert R.training_done(good) and not (good / sweep.TRAIN_DIR).exists()
+    table = sweep.status(tmp_path)["t_fail"]
+    assert table["counts"]["done"] == 1 and table["counts"]["failed"] == 1
+    assert table["failed"][0].startswith("t_fail/bad-lr/ppo/seed_0")
+
+
+def test_status_counts_running_interrupted_and_missing(local_smoke, tmp_path):
+    out = tmp_path
+    run = out / "smoke/Empty-Random-5x5/ppo/seed_0"
+    run.mkdir(parents=True)
+    me = {"state": "running", "pid": os.getpid(), "host": socket.gethostname()}
+    (run / "status.json").write_text(json.dumps(me))
+    counts = sweep.status(out)["smoke"]["counts"]
+    assert counts["running"] == 1 and counts["missing"] == 1  # kian not started
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (run / "status.json").write_text(json.dumps({**me, "pid": dead.pid}))
+    assert sweep.status(out)["smoke"]["counts"]["interrupted"] == 1
+    r = cli("status", str(local_smoke))
+    assert last_json(r.stdout)["smoke"]["done"] == 2
+    assert last_json(r.stdout)["fig4"]["blocked"] == len(E.cells(E.get("fig4")))
+
+
+def test_cli_rejects_bad_arguments_with_one_line():
+    r = cli("run", "nope", "--out", "x", check=False)
+    assert r.returncode == 2 and "unknown experiment 'nope'" in r.stderr
+    r = cli("run", "smoke", "--out", "x", "--methods", "kain", check=False)
+    assert r.returncode == 2 and "method 'kain' is not in smoke" in r.stderr
+    r = cli("run", "smoke", "--out", "x", "--seeds", "3-1", check=False)
+    assert r.returncode == 2 and "bad seed range '3-1'" in r.stderr
+
+
+def test_parse_seeds_and_cells():
+    assert E.parse_seeds("0-2,5,7-8") == (0, 1, 2, 5, 7, 8)
+    cells = E.cells(E.get("table1"), seeds=(0, 1), tasks=["DoorKey-5x5"])
+    assert {c.method for c in cells} == set(E.TABLE_MINIGRID_METHODS)
+    assert all(c.rel_dir.startswith("fig3/DoorKey-5x5/") for c in cells)
+    assert [e.name for e in cells[0].evals] == ["DoorKey-8x8", "DoorKey-16x16"]
+    # Table 2 reuses the same training runs, with its own evaluation
+    t2 = E.cells(E.get("table2"), seeds=(0,), tasks=["DoorKey-5x5"], methods=["kian"])
+    t1 = E.cells(E.get("table1"), seeds=(0,), tasks=["DoorKey-5x5"], methods=["kian"])
+    assert t1[0].key == t2[0].key
+    assert t2[0].evals[0].env == "MiniGrid-Empty-Random-5x5-v0"
+    assert E.get("fig3").task("DoorKey-8x8").frames == 3_000_000
+
+
+def fake_run(root: Path, task, method, seed, evals, curve=(0.2, 0.6, 0.9)):
+    run = root / "fig3" / task / method / f"seed_{seed}"
+    run.mkdir(parents=True)
+    config = {"frames": 75000, "interrupted": False}
+    (run / "config.json").write_text(json.dumps(config))
+    lines = ["update,frames,fps,return_mean,episodes"]
+    lines += [f"{i + 1},{(i + 1) * 2048},1000,{v},{16 * (i + 1)}"
+              for i, v in enumerate(curve)]
+    (run / "metrics.csv").write_text("\n".join(lines) + "\n")
+    for name, value in evals.items():
+        (run / f"eval_{name}.json").write_text(json.dumps({"return_mean": value}))
+    (run / "provenance.json").write_text(json.dumps(
+        {"experiment": "fig3", "commit": "abcdef0" + "0" * 33,
+         "finished": "2026-12-15T12:00:00+00:00"}))
+
+
+def test_claims_verdicts_on_partial_results(tmp_path):
+    assert {c["verdict"] for c in R.claims(tmp_path / "missing")} == {"not yet run"}
+    for seed, (k8, p8) in enumerate([(0.75, 0.30), (0.77, 0.25), (0.76, 0.33)]):
+        fake_run(tmp_path, "DoorKey-5x5", "kian", seed, {"DoorKey-8x8": k8},
+                 curve=(0.5, 0.9, 0.95))
+        fake_run(tmp_path, "DoorKey-5x5", "ppo", seed, {"DoorKey-8x8": p8},
+                 curve=(0.0, 0.3, 0.9))
+        fake_run(tmp_path, "Empty-Random-5x5", "kian", seed, {"Empty-16x16": 0.4})
+    by_id = {c["id"]: c for c in R.claims(tmp_path)}
+    c = by_id["table1/DoorKey-5x5->DoorKey-8x8"]
+    assert c["verdict"] == "reproduced", c
+    assert c["ours"].startswith("KIAN 0.76 [") and "RL 0.29 (3)" in c["ours"]
+    assert "--seeds 0-2" in c["command"] and "seeds 0-2 (3)" in c["source"]
+    assert "commit abcdef0" in c["source"] and "2026-12-15" in c["source"]
+    assert by_id["table1/Empty-Random-5x5->Empty-16x16"]["verdict"] == "not reproduced"
+    assert by_id["table1/Empty-Random-5x5->Empty-8x8"]["verdict"] == "not yet run"
+    f3 = by_id["fig3/DoorKey-5x5"]
+    assert f3["verdict"] == "reproduced" and "P(kian > ppo) 1.00" in f3["ours"]
+    assert by_id["table1/Push->Push-5x"]["ours"].startswith("blocked:")
+    runs = R.load_runs(tmp_path, "table1", task="DoorKey-5x5", method="ppo")
+    assert [r["seed"] for r in runs] == [0, 1, 2]
+    assert runs[0]["metrics"]["return_mean"].tolist() == [0.0, 0.3, 0.9]
+    assert runs[0]["evals"]["DoorKey-8x8"]["return_mean"] == 0.30
+    path = R.write_report(tmp_path)
+    text = path.read_text()
+    assert "| DoorKey-5x5 -> DoorKey-8x8 |" in text and "reproduced" in text
+
+
+def test_report_cli_on_smoke_results(local_smoke):
+    r = cli("report", str(local_smoke))
+    assert Path(last_json(r.stdout)["report"]).is_file()
