@@ -620,7 +620,7 @@ def _curves_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
 
 
 def write_report(results_dir) -> Path:
-    """Write ``results_dir/REPORT.md`` and ``results_dir/figures/*.png``."""
+    """Write ``results_dir/REPORT.md``, ``figures/*.png`` and ``README.md``."""
     from .sweep import STATES, status
 
     root = Path(results_dir)
@@ -661,5 +661,60 @@ def write_report(results_dir) -> Path:
               "EXPERIMENT --out results` for each experiment, then "
               "`python -m kgrl_min.sweep report results`.", ""]
     path = root / "REPORT.md"
+    path.write_text("\n".join(lines))
+    write_readme(root)
+    return path
+
+
+def write_readme(results_dir) -> Path:
+    """``results_dir/README.md``: what is stored, how it was made, what is missing."""
+    from .sweep import status
+
+    root = Path(results_dir)
+    rows, commands, machines = [], set(), set()
+    for home in sorted(p for p in root.iterdir() if p.is_dir() and p.name != "figures"):
+        for d in sorted(home.glob("*/*")):
+            if not d.is_dir():
+                continue
+            done = [int(s.name.split("_", 1)[1]) for s in d.glob("seed_*")
+                    if training_done(s)]
+            evals = sorted({p.stem[5:] for p in d.glob("seed_*/eval_*.json")})
+            for s in d.glob("seed_*/provenance.json"):
+                prov = _read_json(s) or {}
+                if prov.get("sweep_command"):
+                    commands.add(prov["sweep_command"])
+                m = prov.get("machine") or {}
+                if m:
+                    machines.add(f"{m.get('host')} ({m.get('cpus')} cpus, "
+                                 f"{m.get('platform')})")
+            rows.append(f"| {d.relative_to(root).as_posix()} | "
+                        f"{_seed_text(done) or '-'} | {', '.join(evals) or '-'} |")
+    lines = [
+        "# Stored sweep results", "",
+        "Written by `python -m kgrl_min.sweep report results` (with `REPORT.md`). Runs "
+        "are made by `python -m kgrl_min.sweep run EXPERIMENT --out results`; the "
+        "layout, provenance and resume rules are in the README's sweep section and in "
+        "`kgrl_min/sweep.py`. Model weights are not committed except the M1 agents "
+        "that Fig. 4 starts from (`.gitignore`).", "",
+        "Each run folder `<home>/<task>/<method>/seed_<s>/` holds `config.json`, "
+        "`metrics.csv` (one row per PPO update), `eval_<test>.json` (zero-shot "
+        "evaluations), `provenance.json` (commit, commands, versions, machine, wall "
+        "times, frames/s) and `status.json`.", "",
+        "## What is here (finished trainings; seeds and evaluations)", "",
+        "| run folder | seeds trained | evaluations |", "|---|---|---|", *rows, "",
+        "## Made by", "", *(f"* `{c}`" for c in sorted(commands)), "",
+        "On: " + ("; ".join(sorted(machines)) or "-"), "",
+        "## Missing (cells of each experiment at its default seeds)", "",
+        "| experiment | done | missing | interrupted | failed | blocked |",
+        "|---|---|---|---|---|---|"]
+    for name, row in status(root).items():
+        if name == "smoke":
+            continue
+        c = row["counts"]
+        lines.append(f"| {name} | {c['done']} | {c['missing']} | {c['interrupted']} | "
+                     f"{c['failed']} | {c['blocked']} |")
+    lines += ["", "Blocked cells need options our CLI does not have yet (see "
+              "`kgrl_min/experiments.py`: `FIG4_BLOCK`, `GOAL_RANGE_BLOCK`).", ""]
+    path = root / "README.md"
     path.write_text("\n".join(lines))
     return path

@@ -12,6 +12,13 @@ PY=${PYTHON:-python3}
 # kgrl_min itself, editable: chapters and notebooks import it from anywhere
 .venv/bin/python -m pip install -q --no-deps --no-build-isolation -e .
 
+# Optional: Ray, the sweep's --backend ray (python -m kgrl_min.sweep). The library and the
+# local backend do not need it; CI (CI=true) installs it so tests/test_sweep.py checks
+# that both backends give the same results. Elsewhere: KGRL_WITH_RAY=1 bash scripts/install.sh
+if [ "${CI:-}" = true ] || [ "${KGRL_WITH_RAY:-0}" = 1 ]; then
+  .venv/bin/python -m pip install -q -r requirements-ray.txt
+fi
+
 # KaTeX (npm registry) renders the book's math at build time, offline.
 KATEX_VERSION=$(sed -n 's/^KATEX_VERSION = "\(.*\)"/\1/p' scripts/build_book.py)
 if [ ! -f node_modules/katex/package.json ]; then
