@@ -89,6 +89,8 @@ class Cell:
     train_args: tuple[str, ...] = ()
     evals: tuple[Eval, ...] = ()
     blocked: str | None = None
+    #: the trainer's --method when ``method`` names a variant (see Experiment.variants)
+    cli_method: str | None = None
 
     @property
     def rel_dir(self) -> str:
@@ -100,7 +102,7 @@ class Cell:
         return (self.home, self.task, self.method, self.seed)
 
     def train_argv(self, out: str) -> list[str]:
-        return ["--env", self.env, "--method", self.method,
+        return ["--env", self.env, "--method", self.cli_method or self.method,
                 "--frames", str(self.frames), "--seed", str(self.seed),
                 "--out", out, "--no-progress", *self.train_args]
 
@@ -122,6 +124,10 @@ class Experiment:
     seeds: tuple[int, ...] = PAPER_SEEDS
     home: str | None = None  # None: the experiment's own name
     notes: tuple[str, ...] = field(default=())
+    #: method label -> (the trainer's --method, extra train flags): e.g. a fidelity
+    #: option, ``"kian_t0.5": ("kian", ("--temperature", "0.5"))``. Variant runs live
+    #: in the experiment's own folder, beside the plain methods' (shared) runs.
+    variants: dict = field(default_factory=dict)
 
     def task(self, label: str) -> Task:
         for t in self.tasks:
@@ -400,10 +406,13 @@ def cells(exp: Experiment, seeds=None, methods=None, tasks=None) -> list[Cell]:
         for m in t.methods or exp.methods:
             if methods and m not in methods:
                 continue
+            home = t.home or exp.home or exp.name
+            cli, extra = exp.variants.get(m, (None, ()))
+            if cli is not None:
+                home = exp.name
             for s in seeds if seeds is not None else exp.seeds:
-                home = t.home or exp.home or exp.name
                 out.append(Cell(exp.name, home, t.label, t.env, m, s, t.frames,
-                                t.train_args, t.evals, t.blocked))
+                                t.train_args + tuple(extra), t.evals, t.blocked, cli))
     return out
 
 

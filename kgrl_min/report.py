@@ -100,7 +100,8 @@ def _pairs(experiment: str, task, method):
         seen = []
         for t in exp.tasks:
             for m in t.methods or exp.methods:
-                item = (t.home or exp.home or exp.name, t.label, m)
+                home = exp.name if m in exp.variants else t.home or exp.home or exp.name
+                item = (home, t.label, m)
                 if item not in seen:
                     seen.append(item)
         return [p for p in seen if (task is None or p[1] == task)

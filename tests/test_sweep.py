@@ -153,6 +153,18 @@ def test_parse_seeds_and_cells():
     assert t1[0].key == t2[0].key
     assert t2[0].evals[0].env == "MiniGrid-Empty-Random-5x5-v0"
     assert E.get("fig3").task("DoorKey-8x8").frames == 3_000_000
+    # a variant (issue 12's fidelity options): own folder, the trainer's method + flags
+    t1 = E.get("table1")
+    exp = replace(t1, name="fid", methods=("ppo", "kian_t0.5"),
+                  tasks=tuple(replace(t, methods=None) for t in t1.tasks),
+                  variants={"kian_t0.5": ("kian", ("--temperature", "0.5"))})
+    v, p = (E.cells(exp, seeds=(3,), tasks=["DoorKey-5x5"], methods=[m])[0]
+            for m in ("kian_t0.5", "ppo"))
+    assert v.rel_dir == "fid/DoorKey-5x5/kian_t0.5/seed_3"
+    assert p.rel_dir == "fig3/DoorKey-5x5/ppo/seed_3"
+    argv = v.train_argv("X")
+    assert argv[argv.index("--method") + 1] == "kian" and argv[-2:] == ["--temperature",
+                                                                       "0.5"]
 
 
 def fake_run(root: Path, task, method, seed, evals, curve=(0.2, 0.6, 0.9)):
