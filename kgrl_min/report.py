@@ -458,7 +458,8 @@ def rliable_summary(scores: dict, kian: str = "kian", seed: int = 0) -> dict:
     return out
 
 
-def performance_profile(scores: dict, path: Path, title: str) -> Path:
+def performance_profile(scores: dict, path: Path, title: str,
+                        xlabel: str = "zero-shot return tau") -> Path:
     """rliable's score distribution: fraction of runs above each return threshold."""
     import matplotlib
 
@@ -475,7 +476,7 @@ def performance_profile(scores: dict, path: Path, title: str) -> Path:
     for m in scores:
         ax.plot(taus, prof[m], label=m)
         ax.fill_between(taus, cis[m][0], cis[m][1], alpha=0.2)
-    ax.set_xlabel("zero-shot return tau")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("fraction of runs > tau")
     ax.set_title(title)
     ax.legend()
@@ -620,6 +621,32 @@ def _curves_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
     return lines
 
 
+def _aggregate_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
+    """rliable over the tasks of an experiment: AUC per run, tasks every method has."""
+    by_method: dict = {}
+    for r in load_runs(root, exp_name):
+        by_method.setdefault(r["method"], {}).setdefault(r["task"], []).append(r)
+    scores = score_matrix(by_method, lambda r, _: auc(r))
+    if len(scores) < 2:
+        return []
+    tasks = sorted(set.intersection(*(set(d) for d in by_method.values())))
+    summ = rliable_summary(scores)
+    fig = performance_profile(scores, figdir / f"{exp_name}_auc_profile.png",
+                              f"{exp_name}: AUC profile", "AUC tau")
+    lines = [f"### {exp_name}: all tasks together (rliable)", "",
+             f"Score: area under the learning curve (mean running return over the "
+             f"budget) on {', '.join(tasks)}; stratified bootstrap over runs within "
+             f"tasks, {BOOTSTRAP_REPS} reps, 95% CIs.", "",
+             "| method | runs x tasks | IQM | mean | P(KIAN > method) |",
+             "|---|---|---|---|---|"]
+    for m, st in summ["methods"].items():
+        poi = _ci_txt(summ["poi"][m]) if m in summ["poi"] else ""
+        shape = "x".join(map(str, scores[m].shape))
+        lines.append(f"| {m} | {shape} | {_ci_txt(st['IQM'])} | {_ci_txt(st['mean'])} "
+                     f"| {poi} |")
+    return lines + ["", f"![AUC profile]({fig.relative_to(root).as_posix()})", ""]
+
+
 def write_report(results_dir) -> Path:
     """Write ``results_dir/REPORT.md``, ``figures/*.png`` and ``README.md``."""
     from .sweep import STATES, status
@@ -657,6 +684,8 @@ def write_report(results_dir) -> Path:
     lines += ["## Learning curves (Fig. 3 / Fig. 5 / App. F)", ""]
     for exp in ("fig3", "fig5", "appF"):
         lines += _curves_section(root, exp, figdir)
+        if exp != "appF":
+            lines += _aggregate_section(root, exp, figdir)
     lines += ["## Reproduce", "", "Each claim's command is in `claims()` "
               "(`kgrl_min.report`); the whole of it: `python -m kgrl_min.sweep run "
               "EXPERIMENT --out results` for each experiment, then "
