@@ -40,6 +40,9 @@ THRESHOLDS = (0.5, 0.8, 0.9)
 FINAL_UPDATES = 5
 BASELINES = {"minigrid": ("ppo", "ppo_bc", "kogun", "a2t"),
              "fetch": ("sac", "sac_bc", "kogun", "a2t")}
+#: one colour per method in every figure
+COLORS = {"kian": "C0", "ppo": "C1", "sac": "C1", "ppo_bc": "C2", "sac_bc": "C2",
+          "kogun": "C3", "a2t": "C4", "bc": "C7", "kian_naive": "C5"}
 PAPER_NAME = {"ppo": "RL", "sac": "RL", "ppo_bc": "RL+BC", "sac_bc": "RL+BC",
               "kogun": "KoGuN", "a2t": "A2T", "kian": "KIAN"}
 
@@ -474,8 +477,8 @@ def performance_profile(scores: dict, path: Path, title: str,
     prof, cis = rly.create_performance_profile(scores, taus, reps=BOOTSTRAP_REPS)
     fig, ax = plt.subplots(figsize=(5.2, 3.2))
     for m in scores:
-        ax.plot(taus, prof[m], label=m)
-        ax.fill_between(taus, cis[m][0], cis[m][1], alpha=0.2)
+        ax.plot(taus, prof[m], label=m, color=COLORS.get(m))
+        ax.fill_between(taus, cis[m][0], cis[m][1], alpha=0.2, color=COLORS.get(m))
     ax.set_xlabel(xlabel)
     ax.set_ylabel("fraction of runs > tau")
     ax.set_title(title)
@@ -512,8 +515,8 @@ def curves_figure(by_method: dict, path: Path, title: str) -> Path:
     fig, ax = plt.subplots(figsize=(5.2, 3.2))
     for m, runs in sorted(by_method.items()):
         x, y, lo, hi = mean_curve(runs)
-        ax.plot(x, y, label=f"{m} ({len(runs)})")
-        ax.fill_between(x, lo, hi, alpha=0.2)
+        ax.plot(x, y, label=f"{m} ({len(runs)})", color=COLORS.get(m))
+        ax.fill_between(x, lo, hi, alpha=0.2, color=COLORS.get(m))
     ax.set_xlabel("frames")
     ax.set_ylabel("running mean return")
     ax.set_title(title)
