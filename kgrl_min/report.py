@@ -656,6 +656,7 @@ def write_report(results_dir) -> Path:
 
     root = Path(results_dir)
     root.mkdir(parents=True, exist_ok=True)
+    _check_own(root)
     figdir = root / "figures"
     figdir.mkdir(exist_ok=True)
     cl = claims(root)
@@ -694,7 +695,7 @@ def write_report(results_dir) -> Path:
               "EXPERIMENT --out results` for each experiment, then "
               "`python -m kgrl_min.sweep report results`.", ""]
     path = root / "REPORT.md"
-    path.write_text("\n".join(lines))
+    _write_own(path, "\n".join(lines))
     write_readme(root)
     return path
 
@@ -749,5 +750,24 @@ def write_readme(results_dir) -> Path:
     lines += ["", "Blocked cells need options our CLI does not have yet (see "
               "`kgrl_min/experiments.py`: `FIG4_BLOCK`, `GOAL_RANGE_BLOCK`).", ""]
     path = root / "README.md"
-    path.write_text("\n".join(lines))
+    _write_own(path, "\n".join(lines))
     return path
+
+
+OWN_HEADS = {"REPORT.md": "# Reproduction report",
+             "README.md": "# Stored sweep results"}
+
+
+def _check_own(root: Path) -> None:
+    """Refuse to replace a REPORT.md or README.md this module did not write (a report
+    aimed at the repository root must not overwrite the project's README)."""
+    for name, head in OWN_HEADS.items():
+        path = root / name
+        if path.exists() and path.read_text().split("\n", 1)[0] != head:
+            raise SystemExit(f"error: {path} exists and was not written by "
+                             "kgrl_min.report; report into a results folder")
+
+
+def _write_own(path: Path, text: str) -> None:
+    _check_own(path.parent)
+    path.write_text(text)

@@ -214,3 +214,11 @@ def test_claims_verdicts_on_partial_results(tmp_path):
 def test_report_cli_on_smoke_results(local_smoke):
     r = cli("report", str(local_smoke))
     assert Path(last_json(r.stdout)["report"]).is_file()
+
+
+def test_report_refuses_to_overwrite_a_foreign_readme(tmp_path):
+    (tmp_path / "README.md").write_text("# My project\n")
+    with pytest.raises(SystemExit, match="README.md exists and was not written"):
+        R.write_report(tmp_path)
+    assert (tmp_path / "README.md").read_text() == "# My project\n"
+    assert not (tmp_path / "REPORT.md").exists()
