@@ -351,7 +351,7 @@ def run_cells(cells: list[E.Cell], out: Path, backend: str = "local",
             signal.signal(s, lambda *_: STOPPER.stop())
     try:
         if backend == "ray":
-            results = _run_ray(todo, out, info, address, log)
+            results = _run_ray(todo, out, info, address, jobs, log)
         else:
             results = _run_local(todo, out, info, jobs or os.cpu_count() or 1, log)
     finally:
@@ -387,7 +387,7 @@ def _run_local(todo, out, info, jobs, log):
     return results
 
 
-def _run_ray(todo, out, info, address, log):
+def _run_ray(todo, out, info, address, jobs, log):
     try:
         import ray
     except ImportError:
@@ -400,7 +400,7 @@ def _run_ray(todo, out, info, address, log):
             ".git", ".venv", "node_modules", "build", "results", "runs"]}
         ray.init(address=address, **init)
     else:
-        ray.init(num_cpus=os.cpu_count(), **init)
+        ray.init(num_cpus=jobs or os.cpu_count(), **init)  # --jobs: the local CPUs
     task = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
     pending, results = {}, []
     try:
@@ -509,7 +509,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--tasks", nargs="+", default=None)
     r.add_argument("--backend", choices=("local", "ray"), default="local")
     r.add_argument("--jobs", type=int, default=None,
-                   help="local backend: runs at once (default: the core count)")
+                   help="runs at once (default: the core count); with ray, the CPUs "
+                        "of a new local instance")
     r.add_argument("--address", default=None,
                    help="ray backend: a running cluster's address (default: a new "
                         "local instance)")
