@@ -10,7 +10,9 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
+from safetensors import safe_open
 
 from kgrl_min import experiments as E
 from kgrl_min import report as R
@@ -89,8 +91,11 @@ def test_ray_backend_gives_identical_metrics(local_smoke, tmp_path):
         ea = json.loads((a / "eval_Empty-Random-6x6.json").read_text())
         eb = json.loads((b / "eval_Empty-Random-6x6.json").read_text())
         assert ea == eb
-        weights = "model.safetensors"
-        assert (a / weights).read_bytes() == (b / weights).read_bytes()
+        # same weights (the file's header order is not deterministic: compare contents)
+        wa, wb = (safe_open(str(d / "model.safetensors"), "np") for d in (a, b))
+        assert wa.metadata() == wb.metadata() and set(wa.keys()) == set(wb.keys())
+        for k in wa.keys():
+            assert np.array_equal(wa.get_tensor(k), wb.get_tensor(k)), k
 
 
 def test_failed_run_is_recorded_and_others_go_on(tmp_path, monkeypatch):
