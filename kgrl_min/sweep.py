@@ -46,7 +46,7 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from . import experiments as E
@@ -446,21 +446,16 @@ def status(out: Path) -> dict:
     """Per experiment: state -> count over its cells (its seeds and seeds on disk)."""
     table = {}
     for name, exp in E.EXPERIMENTS.items():
-        cells = []
-        for c in E.cells(exp):
-            cells.append(c)
-        extra = set()
+        cells = E.cells(exp)
+        # seeds beyond the experiment's default that a sweep ran (--seeds 10-19) count
+        extra = {}
         for c in cells:
             d = out / c.home / c.task / c.method
             for s in d.glob("seed_*") if d.is_dir() else ():
                 seed = int(s.name.split("_", 1)[1])
                 if seed not in exp.seeds:
-                    extra.add((c.task, c.method, seed))
-        base = {(c.task, c.method): c for c in cells}
-        for task, method, seed in sorted(extra):
-            c = base[(task, method)]
-            cells.append(E.Cell(**{**asdict(c), "seed": seed,
-                                   "evals": c.evals}))
+                    extra[(c.task, c.method, seed)] = replace(c, seed=seed)
+        cells += [extra[k] for k in sorted(extra)]
         counts = {s: 0 for s in STATES}
         failed = []
         for c in cells:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -132,6 +133,11 @@ def test_status_counts_running_interrupted_and_missing(local_smoke, tmp_path):
     dead.wait()
     (run / "status.json").write_text(json.dumps({**me, "pid": dead.pid}))
     assert sweep.status(out)["smoke"]["counts"]["interrupted"] == 1
+    # a seed beyond the experiment's default (smoke: seed 0) that a sweep ran counts too
+    shutil.copytree(local_smoke / "smoke/Empty-Random-5x5/kian/seed_0",
+                    out / "smoke/Empty-Random-5x5/kian/seed_7")
+    counts = sweep.status(out)["smoke"]["counts"]
+    assert counts["done"] == 1 and counts["missing"] == 1 and sum(counts.values()) == 3
     r = cli("status", str(local_smoke))
     assert last_json(r.stdout)["smoke"]["done"] == 2
     assert last_json(r.stdout)["fig4"]["blocked"] == len(E.cells(E.get("fig4")))
