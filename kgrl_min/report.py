@@ -9,7 +9,8 @@
   bands, rliable's IQM with stratified-bootstrap intervals, performance profiles,
   probability of improvement, frames to thresholds.
 
-Verdict rules (few seeds, so intervals, not single numbers, decide):
+Verdict rules (few seeds, so intervals, not single numbers, decide; a verdict needs at
+least ``MIN_SEEDS`` = 3 seeds per method compared, else the claim stays "not yet run"):
 * a table cell: reproduced when the paper's KIAN value lies within our KIAN mean's 95%
   t-interval over seeds, widened to at least +-0.05 (a near-zero spread would otherwise
   reject any difference of 0.01);
@@ -38,6 +39,8 @@ TIMING_COLUMNS = ("fps",)
 MIN_EPISODES = 16
 THRESHOLDS = (0.5, 0.8, 0.9)
 FINAL_UPDATES = 5
+#: a verdict needs this many seeds per method (with 2, a 95% t-interval is +-12.7 SE)
+MIN_SEEDS = 3
 BASELINES = {"minigrid": ("ppo", "ppo_bc", "kogun", "a2t"),
              "fetch": ("sac", "sac_bc", "kogun", "a2t")}
 #: one colour per method in every figure
@@ -261,7 +264,7 @@ def _table_claims(root: Path, name: str, table: dict) -> list[dict]:
              "source": None}
         if ev.blocked:
             c["ours"] = f"blocked: {ev.blocked}"
-        elif len(kian) >= 2:
+        elif len(kian) >= MIN_SEEDS:
             m, lo, hi = mean_ci(kian)
             tol = max(hi - m, 0.05)
             ok = abs(m - paper["KIAN"][0]) <= tol
@@ -313,12 +316,12 @@ def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper) -> di
          "verdict": "not yet run", "command": _cmd(exp, [task]), "source": None}
     runs = load_runs(root, exp, task=task)
     by_m = _group(runs)
-    if len(by_m.get(kian_method, [])) < 2:
+    if len(by_m.get(kian_method, [])) < MIN_SEEDS:
         return c
     k_auc = [auc(r) for r in by_m[kian_method]]
     pis, parts = {}, [f"AUC {kian_method} {np.mean(k_auc):.2f}"]
     for m in others:
-        if len(by_m.get(m, [])) >= 2:
+        if len(by_m.get(m, [])) >= MIN_SEEDS:
             pis[m] = prob_improvement(k_auc, [auc(r) for r in by_m[m]])
             parts.append(f"P({kian_method} > {m}) {pis[m]:.2f}")
     if not pis:
@@ -394,7 +397,7 @@ def _appf_claim(root: Path) -> dict:
     finals, used = {}, []
     for label in ("Unlock", "Unlock-2+2", "Unlock-2+4"):
         runs = load_runs(root, "appF", task=label, method="kian")
-        if len(runs) >= 2:
+        if len(runs) >= MIN_SEEDS:
             finals[label] = [final_return(r) for r in runs]
             used += runs
     if len(finals) == 3:
