@@ -278,7 +278,8 @@ def _table_claims(root: Path, name: str, table: dict) -> list[dict]:
                      verdict="reproduced" if ok else "not reproduced",
                      command=_cmd(name, [train], seeds=seeds),
                      source=curve_source(runs))
-            if all(by_m.get(meth) for meth in (*BASELINES[fam], "kian")):
+            if all(len(by_m.get(meth, [])) >= MIN_SEEDS
+                   for meth in (*BASELINES[fam], "kian")):
                 means = {meth: np.mean([eval_score(r, test) for r in by_m[meth]])
                          for meth in (*BASELINES[fam], "kian")}
                 ranked.append((fam, max(means, key=means.get) == "kian", runs))
@@ -330,8 +331,15 @@ def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper) -> di
     parts.append(f"{kian_method} frames to 0.9 (median) "
                  f"{'never' if math.isinf(med) else f'{med:,.0f}'}")
     used = [r for r in runs if r["method"] in (kian_method, *pis)]
-    c.update(ours="; ".join(parts),
-             verdict="reproduced" if min(pis.values()) > 0.5 else "not reproduced",
+    missing = [m for m in others if m not in pis]
+    if min(pis.values()) <= 0.5:
+        verdict = "not reproduced"  # one baseline at least as good decides it
+    elif missing:  # ahead of those run so far: not a verdict on "every baseline"
+        verdict = "not yet run"
+        parts.append(f"fewer than {MIN_SEEDS} seeds: {', '.join(missing)}")
+    else:
+        verdict = "reproduced"
+    c.update(ours="; ".join(parts), verdict=verdict,
              command=_cmd(exp, [task], seeds=_seed_text(r["seed"] for r in used)),
              source=curve_source(used))
     return c

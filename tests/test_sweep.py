@@ -202,6 +202,7 @@ def test_claims_verdicts_on_partial_results(tmp_path):
         fake_run(tmp_path, "DoorKey-5x5", "ppo", seed, {"DoorKey-8x8": p8},
                  curve=(0.0, 0.3, 0.9))
         fake_run(tmp_path, "Empty-Random-5x5", "kian", seed, {"Empty-16x16": 0.4})
+        fake_run(tmp_path, "Empty-Random-5x5", "ppo", seed, {}, curve=(0.9, 0.95, 0.95))
     by_id = {c["id"]: c for c in R.claims(tmp_path)}
     c = by_id["table1/DoorKey-5x5->DoorKey-8x8"]
     assert c["verdict"] == "reproduced", c
@@ -210,8 +211,11 @@ def test_claims_verdicts_on_partial_results(tmp_path):
     assert "commit abcdef0" in c["source"] and "2026-12-15" in c["source"]
     assert by_id["table1/Empty-Random-5x5->Empty-16x16"]["verdict"] == "not reproduced"
     assert by_id["table1/Empty-Random-5x5->Empty-8x8"]["verdict"] == "not yet run"
-    f3 = by_id["fig3/DoorKey-5x5"]
-    assert f3["verdict"] == "reproduced" and "P(kian > ppo) 1.00" in f3["ours"]
+    f3 = by_id["fig3/DoorKey-5x5"]  # ahead of PPO, but the other baselines are not run
+    assert f3["verdict"] == "not yet run" and "P(kian > ppo) 1.00" in f3["ours"]
+    assert "fewer than 3 seeds: ppo_bc, kogun, a2t" in f3["ours"]
+    # one baseline ahead is enough to reject "faster than every baseline"
+    assert by_id["fig3/Empty-Random-5x5"]["verdict"] == "not reproduced"
     assert by_id["table1/Push->Push-5x"]["ours"].startswith("blocked:")
     runs = R.load_runs(tmp_path, "table1", task="DoorKey-5x5", method="ppo")
     assert [r["seed"] for r in runs] == [0, 1, 2]
