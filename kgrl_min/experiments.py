@@ -18,6 +18,8 @@ Choices where Apps. B-C are ambiguous (each is also said where it is used):
 * Table 1 Fetch "5x" / "10x" goal range: ``target_range`` (0.15 m) times 5 and 10,
   object range unchanged. Our Fetch envs have no goal-range option yet, so those
   evaluations are ``blocked`` (listed, not run).
+* Table 2 Fetch "-> Reach": Reach's observation has another size than the training
+  task's, and the source does not say how the agents read it: ``blocked``.
 * Fig. 4 Setup 6 "??": DoorKey-8x8's ``open_the_door`` key initialises KeyCorridor's
   ``open_the_locked_door`` (the door the key opens, as in DoorKey).
 * Fig. 4 Fetch pairs are not named in the source; App. C gives M2 learning rates for
@@ -159,6 +161,9 @@ FETCH_FRAMES = {"Push": 1_000_000, "Slide": 1_200_000, "PickAndPlace": 1_000_000
 FETCH_IDS = {"Push": "FetchPush-v4", "Slide": "FetchSlide-v4",
              "PickAndPlace": "FetchPickAndPlace-v4", "Reach": "FetchReach-v4"}
 
+REACH_BLOCK = ("FetchReach's observation (10 + goal) is not Push's (25 + goal): "
+               "kgrl_min.evaluate refuses the transfer, and the paper does not say how "
+               "its agents read Reach")
 GOAL_RANGE_BLOCK = ("needs a goal-range option (target_range x5 / x10) in "
                     "kgrl_min.fetch_envs and kgrl_min.evaluate")
 
@@ -233,6 +238,8 @@ def _table_tasks(table: dict) -> tuple[Task, ...]:
         if train in FETCH_FRAMES:
             if test.endswith("x"):  # a goal-range variant of the training task
                 ev = Eval(test, FETCH_IDS[train], blocked=GOAL_RANGE_BLOCK)
+            elif test == "Reach":
+                ev = Eval(test, FETCH_IDS[test], blocked=REACH_BLOCK)
             else:
                 ev = Eval(test, FETCH_IDS[test])
         else:

@@ -759,7 +759,8 @@ def write_readme(results_dir) -> Path:
         lines.append(f"| {name} | {c['done']} | {c['missing']} | {c['interrupted']} | "
                      f"{c['failed']} | {c['blocked']} |")
     lines += ["", "Blocked cells need options our CLI does not have yet (see "
-              "`kgrl_min/experiments.py`: `FIG4_BLOCK`, `GOAL_RANGE_BLOCK`).", ""]
+              "`kgrl_min/experiments.py`: `FIG4_BLOCK`, `GOAL_RANGE_BLOCK`, "
+              "`REACH_BLOCK`).", ""]
     path = root / "README.md"
     _write_own(path, "\n".join(lines))
     return path
