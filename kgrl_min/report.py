@@ -598,12 +598,12 @@ def _curves_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
     lines = []
     for t in exp.tasks:
         by_m = _group(load_runs(root, exp_name, task=t.label))
-        if not by_m:
+        if not by_m or (len(by_m) < 2 and exp_name != "fig3"):  # lone: fig3 has it
             continue
         runs = [r for rs in by_m.values() for r in rs]
         fig = curves_figure(by_m, figdir / f"{exp_name}_{t.label}.png",
                             f"{t.label} ({exp_name})")
-        lines += [f"### {t.label}", "",
+        lines += [f"### {exp_name}: {t.label}", "",
                   f"![curves]({fig.relative_to(root).as_posix()})", "",
                   f"Source: {curve_source(runs)}. Bands: 95% t-interval over "
                   "seeds.", "",
@@ -670,6 +670,8 @@ def write_report(results_dir) -> Path:
     _check_own(root)
     figdir = root / "figures"
     figdir.mkdir(exist_ok=True)
+    for old in figdir.glob("*.png"):  # ours only: a figure of runs now gone goes too
+        old.unlink()
     cl = claims(root)
     lines = ["# Reproduction report", "",
              "Written by `python -m kgrl_min.sweep report results` from the runs "
