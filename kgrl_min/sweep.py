@@ -190,6 +190,8 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
     ``cell``: :class:`kgrl_min.experiments.Cell` as a dict (``asdict``); ``info``: what
     the driver recorded once (git commit, package versions, the sweep's command)."""
     c = E.Cell(**{**cell, "evals": tuple(E.Eval(**e) for e in cell["evals"])})
+    if STOPPER.stopping.is_set():  # stopped before this run began: leave no trace
+        return {"state": "interrupted", "error": "stopped before it started"}
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     python = python or sys.executable
