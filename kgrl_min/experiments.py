@@ -1,7 +1,7 @@
 """The paper's experiments as data: tasks, methods, seeds, frames, evaluations, and
 the numbers the paper reports.
 
-Every experiment of Sec. 5, App. C and App. F is an :class:`Experiment`; ``cells()``
+Every experiment of Sec. 5 and Apps. B, C, F is an :class:`Experiment`; ``cells()``
 expands it into one :class:`Cell` per (task, method, seed): one training run plus the
 evaluations that reuse its agent. ``kgrl_min.sweep`` runs cells; ``kgrl_min.report``
 compares them with the paper's numbers kept here (``TABLE1``, ``TABLE2``) and the
@@ -13,11 +13,13 @@ training run (Sec. 5.1: one task, the initial knowledge set fixed) has
 same policies": ``sweep run table1`` trains (or reuses) ``fig3/DoorKey-5x5/kian/seed_0``
 and adds its zero-shot evaluations there.
 
-Choices where App. C is ambiguous (each is also said where it is used):
+Choices where Apps. B-C are ambiguous (each is also said where it is used):
 * Table 2 "DoorKey-5x5 -> Empty-Random": the test grid is Empty-Random-5x5.
 * Table 1 Fetch "5x" / "10x" goal range: ``target_range`` (0.15 m) times 5 and 10,
   object range unchanged. Our Fetch envs have no goal-range option yet, so those
   evaluations are ``blocked`` (listed, not run).
+* Table 2 Fetch "-> Reach": Reach's observation has another size than the training
+  task's, and the source does not say how the agents read it: ``blocked``.
 * Fig. 4 Setup 6 "??": DoorKey-8x8's ``open_the_door`` key initialises KeyCorridor's
   ``open_the_locked_door`` (the door the key opens, as in DoorKey).
 * Fig. 4 Fetch pairs are not named in the source; App. C gives M2 learning rates for
@@ -89,6 +91,8 @@ class Cell:
     train_args: tuple[str, ...] = ()
     evals: tuple[Eval, ...] = ()
     blocked: str | None = None
+    #: the trainer's --method when ``method`` names a variant (see Experiment.variants)
+    cli_method: str | None = None
 
     @property
     def rel_dir(self) -> str:
@@ -100,7 +104,7 @@ class Cell:
         return (self.home, self.task, self.method, self.seed)
 
     def train_argv(self, out: str) -> list[str]:
-        return ["--env", self.env, "--method", self.method,
+        return ["--env", self.env, "--method", self.cli_method or self.method,
                 "--frames", str(self.frames), "--seed", str(self.seed),
                 "--out", out, "--no-progress", *self.train_args]
 
@@ -122,6 +126,10 @@ class Experiment:
     seeds: tuple[int, ...] = PAPER_SEEDS
     home: str | None = None  # None: the experiment's own name
     notes: tuple[str, ...] = field(default=())
+    #: method label -> (the trainer's --method, extra train flags): e.g. a fidelity
+    #: option, ``"kian_t0.5": ("kian", ("--temperature", "0.5"))``. Variant runs live
+    #: in the experiment's own folder, beside the plain methods' (shared) runs.
+    variants: dict = field(default_factory=dict)
 
     def task(self, label: str) -> Task:
         for t in self.tasks:
@@ -134,7 +142,7 @@ def mg(name: str) -> str:
     return f"MiniGrid-{name}-v0"
 
 
-#: App. C: the eight MiniGrid tasks and their training frames; lr 1e-3 and batch 256 are
+#: App. B: the eight MiniGrid tasks and their training frames; lr 1e-3 and batch 256 are
 #: the
 #: train CLI's defaults (rl-starter-files)
 MINIGRID_FRAMES = {
@@ -147,12 +155,15 @@ MINIGRID_FRAMES = {
     "MultiRoom-N4-S5": 500_000,
     "KeyCorridorS3R2": 1_000_000,
 }
-#: App. C: Fetch env steps; the paper's SAC settings are ``--preset paper`` (lr per task
+#: App. B: Fetch env steps; the paper's SAC settings are ``--preset paper`` (lr per task
 #: there)
 FETCH_FRAMES = {"Push": 1_000_000, "Slide": 1_200_000, "PickAndPlace": 1_000_000}
 FETCH_IDS = {"Push": "FetchPush-v4", "Slide": "FetchSlide-v4",
              "PickAndPlace": "FetchPickAndPlace-v4", "Reach": "FetchReach-v4"}
 
+REACH_BLOCK = ("FetchReach's observation (10 + goal) is not Push's (25 + goal): "
+               "kgrl_min.evaluate refuses the transfer, and the paper does not say how "
+               "its agents read Reach")
 GOAL_RANGE_BLOCK = ("needs a goal-range option (target_range x5 / x10) in "
                     "kgrl_min.fetch_envs and kgrl_min.evaluate")
 
@@ -227,6 +238,8 @@ def _table_tasks(table: dict) -> tuple[Task, ...]:
         if train in FETCH_FRAMES:
             if test.endswith("x"):  # a goal-range variant of the training task
                 ev = Eval(test, FETCH_IDS[train], blocked=GOAL_RANGE_BLOCK)
+            elif test == "Reach":
+                ev = Eval(test, FETCH_IDS[test], blocked=REACH_BLOCK)
             else:
                 ev = Eval(test, FETCH_IDS[test])
         else:
@@ -400,10 +413,13 @@ def cells(exp: Experiment, seeds=None, methods=None, tasks=None) -> list[Cell]:
         for m in t.methods or exp.methods:
             if methods and m not in methods:
                 continue
+            home = t.home or exp.home or exp.name
+            cli, extra = exp.variants.get(m, (None, ()))
+            if cli is not None:
+                home = exp.name
             for s in seeds if seeds is not None else exp.seeds:
-                home = t.home or exp.home or exp.name
                 out.append(Cell(exp.name, home, t.label, t.env, m, s, t.frames,
-                                t.train_args, t.evals, t.blocked))
+                                t.train_args + tuple(extra), t.evals, t.blocked, cli))
     return out
 
 

@@ -9,7 +9,8 @@
   bands, rliable's IQM with stratified-bootstrap intervals, performance profiles,
   probability of improvement, frames to thresholds.
 
-Verdict rules (few seeds, so intervals, not single numbers, decide):
+Verdict rules (few seeds, so intervals, not single numbers, decide; a verdict needs at
+least ``MIN_SEEDS`` = 3 seeds per method compared, else the claim stays "not yet run"):
 * a table cell: reproduced when the paper's KIAN value lies within our KIAN mean's 95%
   t-interval over seeds, widened to at least +-0.05 (a near-zero spread would otherwise
   reject any difference of 0.01);
@@ -38,8 +39,13 @@ TIMING_COLUMNS = ("fps",)
 MIN_EPISODES = 16
 THRESHOLDS = (0.5, 0.8, 0.9)
 FINAL_UPDATES = 5
+#: a verdict needs this many seeds per method (with 2, a 95% t-interval is +-12.7 SE)
+MIN_SEEDS = 3
 BASELINES = {"minigrid": ("ppo", "ppo_bc", "kogun", "a2t"),
              "fetch": ("sac", "sac_bc", "kogun", "a2t")}
+#: one colour per method in every figure
+COLORS = {"kian": "C0", "ppo": "C1", "sac": "C1", "ppo_bc": "C2", "sac_bc": "C2",
+          "kogun": "C3", "a2t": "C4", "bc": "C7", "kian_naive": "C5"}
 PAPER_NAME = {"ppo": "RL", "sac": "RL", "ppo_bc": "RL+BC", "sac_bc": "RL+BC",
               "kogun": "KoGuN", "a2t": "A2T", "kian": "KIAN"}
 
@@ -100,7 +106,8 @@ def _pairs(experiment: str, task, method):
         seen = []
         for t in exp.tasks:
             for m in t.methods or exp.methods:
-                item = (t.home or exp.home or exp.name, t.label, m)
+                home = exp.name if m in exp.variants else t.home or exp.home or exp.name
+                item = (home, t.label, m)
                 if item not in seen:
                     seen.append(item)
         return [p for p in seen if (task is None or p[1] == task)
@@ -257,7 +264,7 @@ def _table_claims(root: Path, name: str, table: dict) -> list[dict]:
              "source": None}
         if ev.blocked:
             c["ours"] = f"blocked: {ev.blocked}"
-        elif len(kian) >= 2:
+        elif len(kian) >= MIN_SEEDS:
             m, lo, hi = mean_ci(kian)
             tol = max(hi - m, 0.05)
             ok = abs(m - paper["KIAN"][0]) <= tol
@@ -271,7 +278,8 @@ def _table_claims(root: Path, name: str, table: dict) -> list[dict]:
                      verdict="reproduced" if ok else "not reproduced",
                      command=_cmd(name, [train], seeds=seeds),
                      source=curve_source(runs))
-            if all(by_m.get(meth) for meth in (*BASELINES[fam], "kian")):
+            if all(len(by_m.get(meth, [])) >= MIN_SEEDS
+                   for meth in (*BASELINES[fam], "kian")):
                 means = {meth: np.mean([eval_score(r, test) for r in by_m[meth]])
                          for meth in (*BASELINES[fam], "kian")}
                 ranked.append((fam, max(means, key=means.get) == "kian", runs))
@@ -309,12 +317,12 @@ def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper) -> di
          "verdict": "not yet run", "command": _cmd(exp, [task]), "source": None}
     runs = load_runs(root, exp, task=task)
     by_m = _group(runs)
-    if len(by_m.get(kian_method, [])) < 2:
+    if len(by_m.get(kian_method, [])) < MIN_SEEDS:
         return c
     k_auc = [auc(r) for r in by_m[kian_method]]
     pis, parts = {}, [f"AUC {kian_method} {np.mean(k_auc):.2f}"]
     for m in others:
-        if len(by_m.get(m, [])) >= 2:
+        if len(by_m.get(m, [])) >= MIN_SEEDS:
             pis[m] = prob_improvement(k_auc, [auc(r) for r in by_m[m]])
             parts.append(f"P({kian_method} > {m}) {pis[m]:.2f}")
     if not pis:
@@ -323,8 +331,15 @@ def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper) -> di
     parts.append(f"{kian_method} frames to 0.9 (median) "
                  f"{'never' if math.isinf(med) else f'{med:,.0f}'}")
     used = [r for r in runs if r["method"] in (kian_method, *pis)]
-    c.update(ours="; ".join(parts),
-             verdict="reproduced" if min(pis.values()) > 0.5 else "not reproduced",
+    missing = [m for m in others if m not in pis]
+    if min(pis.values()) <= 0.5:
+        verdict = "not reproduced"  # one baseline at least as good decides it
+    elif missing:  # ahead of those run so far: not a verdict on "every baseline"
+        verdict = "not yet run"
+        parts.append(f"fewer than {MIN_SEEDS} seeds: {', '.join(missing)}")
+    else:
+        verdict = "reproduced"
+    c.update(ours="; ".join(parts), verdict=verdict,
              command=_cmd(exp, [task], seeds=_seed_text(r["seed"] for r in used)),
              source=curve_source(used))
     return c
@@ -390,7 +405,7 @@ def _appf_claim(root: Path) -> dict:
     finals, used = {}, []
     for label in ("Unlock", "Unlock-2+2", "Unlock-2+4"):
         runs = load_runs(root, "appF", task=label, method="kian")
-        if len(runs) >= 2:
+        if len(runs) >= MIN_SEEDS:
             finals[label] = [final_return(r) for r in runs]
             used += runs
     if len(finals) == 3:
@@ -403,3 +418,370 @@ def _appf_claim(root: Path) -> dict:
                               seeds=_seed_text(r["seed"] for r in used)),
                  source=curve_source(used))
     return c
+
+
+# --- rliable aggregates ---------------------------------------------------------------
+BOOTSTRAP_REPS = 2000
+
+
+def score_matrix(runs_by_method: dict, score) -> dict:
+    """method -> (runs, tasks) array for rliable; ``score(run, task)`` per cell.
+
+    ``runs_by_method[m][task]`` lists runs; only the tasks every method has, and the
+    seeds a method has in all of them, are kept (rliable needs full matrices)."""
+    out = {}
+    if not runs_by_method:
+        return out
+    tasks = sorted(set.intersection(*(set(d) for d in runs_by_method.values())))
+    for m, by_task in runs_by_method.items():
+        if not tasks:
+            break
+        common = set.intersection(*({r["seed"] for r in by_task[t]} for t in tasks))
+        if len(common) < 2:
+            continue
+        cols = []
+        for t in tasks:
+            vals = {r["seed"]: score(r, t) for r in by_task[t]}
+            cols.append([vals[s] for s in sorted(common)])
+        out[m] = np.array(cols, dtype=float).T
+    return out
+
+
+def rliable_summary(scores: dict, kian: str = "kian", seed: int = 0) -> dict:
+    """IQM and mean with stratified-bootstrap 95% CIs per method, and the probability of
+    improvement of ``kian`` over every other method (rliable)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    np.random.seed(seed)  # rliable's bootstrap draws from numpy's global generator
+    agg = {"IQM": metrics.aggregate_iqm, "mean": metrics.aggregate_mean}
+    out = {"methods": {}, "poi": {}}
+    point, ci = rly.get_interval_estimates(
+        scores, lambda x: np.array([f(x) for f in agg.values()]), reps=BOOTSTRAP_REPS)
+    for m in scores:
+        out["methods"][m] = {k: (float(point[m][i]), float(ci[m][0, i]),
+                                 float(ci[m][1, i])) for i, k in enumerate(agg)}
+    if kian in scores:
+        pairs = {f"{kian},{m}": (scores[kian], scores[m]) for m in scores if m != kian}
+        if pairs:
+            p, c = rly.get_interval_estimates(pairs, metrics.probability_of_improvement,
+                                              reps=BOOTSTRAP_REPS)
+            for k in pairs:
+                lo, hi = np.ravel(c[k])
+                out["poi"][k.split(",")[1]] = (float(p[k]), float(lo), float(hi))
+    return out
+
+
+def performance_profile(scores: dict, path: Path, title: str,
+                        xlabel: str = "zero-shot return tau") -> Path:
+    """rliable's score distribution: fraction of runs above each return threshold."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import library as rly
+
+    from .plotting import book_style
+
+    book_style()
+    taus = np.linspace(0, 1, 51)
+    prof, cis = rly.create_performance_profile(scores, taus, reps=BOOTSTRAP_REPS)
+    fig, ax = plt.subplots(figsize=(5.2, 3.2))
+    for m in scores:
+        ax.plot(taus, prof[m], label=m, color=COLORS.get(m))
+        ax.fill_between(taus, cis[m][0], cis[m][1], alpha=0.2, color=COLORS.get(m))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("fraction of runs > tau")
+    ax.set_title(title)
+    ax.legend()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# --- learning curves ------------------------------------------------------------------
+def mean_curve(runs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """frames, mean and 95% t-interval over runs (on the shortest run's frames)."""
+    from scipy import stats
+
+    n = min(len(r["metrics"]["frames"]) for r in runs)
+    x = runs[0]["metrics"]["frames"][:n]
+    ys = np.stack([curve(r)[1][:n] for r in runs])
+    m = ys.mean(0)
+    if len(runs) < 2:
+        return x, m, m, m
+    half = stats.t.ppf(0.975, len(runs) - 1) * ys.std(0, ddof=1) / np.sqrt(len(runs))
+    return x, m, m - half, m + half
+
+
+def curves_figure(by_method: dict, path: Path, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .plotting import book_style
+
+    book_style()
+    fig, ax = plt.subplots(figsize=(5.2, 3.2))
+    for m, runs in sorted(by_method.items()):
+        x, y, lo, hi = mean_curve(runs)
+        ax.plot(x, y, label=f"{m} ({len(runs)})", color=COLORS.get(m))
+        ax.fill_between(x, lo, hi, alpha=0.2, color=COLORS.get(m))
+    ax.set_xlabel("frames")
+    ax.set_ylabel("running mean return")
+    ax.set_title(title)
+    ax.legend()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# --- REPORT.md ------------------------------------------------------------------------
+def _fmt_never(v: float) -> str:
+    return "never" if math.isinf(v) else f"{v:,.0f}"
+
+
+def _ci_txt(t) -> str:
+    return f"{t[0]:.2f} [{t[1]:.2f}, {t[2]:.2f}]"
+
+
+def _table_section(root: Path, name: str, table: dict, figdir: Path) -> list[str]:
+    title = "Table 1 (zero-shot S2C)" if name == "table1" else "Table 2 (zero-shot C2S)"
+    lines = [f"## {title}", "",
+             "Each cell: paper mean ± std (App. E) / ours: mean [95% t-interval] "
+             "(seeds). Mean return over 100 sampled episodes per run.", ""]
+    fams = {}
+    for train, test in table:
+        fams.setdefault(_family(train), []).append((train, test))
+    for fam, keys in fams.items():
+        methods = E.TABLE_FETCH_METHODS if fam == "fetch" else E.TABLE_MINIGRID_METHODS
+        head = " | ".join(PAPER_NAME[m] for m in methods)
+        lines += [f"| train -> test | {head} |", "|---" * (len(methods) + 1) + "|"]
+        by_method: dict = {}
+        for train, test in keys:
+            runs = [r for r in load_runs(root, name, task=train) if test in r["evals"]]
+            cells = []
+            for m in methods:
+                pm, ps = table[(train, test)][PAPER_NAME[m]]
+                vals = [eval_score(r, test) for r in runs if r["method"] == m]
+                ours = _fmt_ci(vals) if vals else "not run"
+                cells.append(f"{pm:.2f}±{ps:.2f} / {ours}")
+                for r in runs:
+                    if r["method"] == m:
+                        by_method.setdefault(m, {}).setdefault(f"{train}->{test}",
+                                                               []).append(r)
+            lines.append(f"| {train} -> {test} | " + " | ".join(cells) + " |")
+        lines.append("")
+        scores = score_matrix(by_method, lambda r, t: eval_score(r, t.split("->")[1]))
+        if len(scores) >= 2:
+            summ = rliable_summary(scores)
+            ntask = next(iter(scores.values())).shape[1]
+            lines += [f"rliable over the {ntask} {fam} cells with runs (stratified "
+                      f"bootstrap, {BOOTSTRAP_REPS} reps, 95% CIs):", "",
+                      "| method | runs x cells | IQM | mean | P(KIAN > method) |",
+                      "|---|---|---|---|---|"]
+            for m, s in summ["methods"].items():
+                poi = _ci_txt(summ["poi"][m]) if m in summ["poi"] else ""
+                shape = "x".join(map(str, scores[m].shape))
+                lines.append(f"| {m} | {shape} | {_ci_txt(s['IQM'])} | "
+                             f"{_ci_txt(s['mean'])} | {poi} |")
+            fig = performance_profile(scores, figdir / f"{name}_{fam}_profile.png",
+                                      f"{title}: performance profile")
+            lines += ["", f"![performance profile]({fig.relative_to(root).as_posix()})",
+                      ""]
+    return lines
+
+
+def _curves_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
+    exp = E.get(exp_name)
+    lines = []
+    for t in exp.tasks:
+        by_m = _group(load_runs(root, exp_name, task=t.label))
+        if not by_m or (len(by_m) < 2 and exp_name != "fig3"):  # lone: fig3 has it
+            continue
+        runs = [r for rs in by_m.values() for r in rs]
+        fig = curves_figure(by_m, figdir / f"{exp_name}_{t.label}.png",
+                            f"{t.label} ({exp_name})")
+        lines += [f"### {exp_name}: {t.label}", "",
+                  f"![curves]({fig.relative_to(root).as_posix()})", "",
+                  f"Source: {curve_source(runs)}. Bands: 95% t-interval over "
+                  "seeds.", "",
+                  "| method | seeds | final return | AUC | "
+                  + " | ".join(f"frames to {th} (median; seeds reaching)"
+                               for th in THRESHOLDS) + " |",
+                  "|---" * (4 + len(THRESHOLDS)) + "|"]
+        for m, rs in sorted(by_m.items()):
+            cols = []
+            for th in THRESHOLDS:
+                f = [frames_to(r, th) for r in rs]
+                cols.append(f"{_fmt_never(float(np.median(f)))}; "
+                            f"{sum(not math.isinf(v) for v in f)}/{len(f)}")
+            lines.append(f"| {m} | {_seed_text(r['seed'] for r in rs)} | "
+                         f"{_fmt_ci([final_return(r) for r in rs])} | "
+                         f"{np.mean([auc(r) for r in rs]):.3f} | " + " | ".join(cols)
+                         + " |")
+        scores = score_matrix({m: {t.label: rs} for m, rs in by_m.items()},
+                              lambda r, _: auc(r))
+        if "kian" in scores and len(scores) >= 2:
+            summ = rliable_summary(scores)
+            lines += ["", "AUC (mean running return over training), rliable IQM and "
+                      "P(KIAN > method) with stratified-bootstrap 95% CIs: "
+                      + "; ".join(f"{m} IQM {_ci_txt(s['IQM'])}"
+                                  + (f", P {_ci_txt(summ['poi'][m])}"
+                                     if m in summ["poi"] else "")
+                                  for m, s in summ["methods"].items())]
+        lines.append("")
+    return lines
+
+
+def _aggregate_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
+    """rliable over the tasks of an experiment: AUC per run, tasks every method has."""
+    by_method: dict = {}
+    for r in load_runs(root, exp_name):
+        by_method.setdefault(r["method"], {}).setdefault(r["task"], []).append(r)
+    scores = score_matrix(by_method, lambda r, _: auc(r))
+    if len(scores) < 2:
+        return []
+    tasks = sorted(set.intersection(*(set(d) for d in by_method.values())))
+    summ = rliable_summary(scores)
+    fig = performance_profile(scores, figdir / f"{exp_name}_auc_profile.png",
+                              f"{exp_name}: AUC profile", "AUC tau")
+    lines = [f"### {exp_name}: all tasks together (rliable)", "",
+             f"Score: area under the learning curve (mean running return over the "
+             f"budget) on {', '.join(tasks)}; stratified bootstrap over runs within "
+             f"tasks, {BOOTSTRAP_REPS} reps, 95% CIs.", "",
+             "| method | runs x tasks | IQM | mean | P(KIAN > method) |",
+             "|---|---|---|---|---|"]
+    for m, st in summ["methods"].items():
+        poi = _ci_txt(summ["poi"][m]) if m in summ["poi"] else ""
+        shape = "x".join(map(str, scores[m].shape))
+        lines.append(f"| {m} | {shape} | {_ci_txt(st['IQM'])} | {_ci_txt(st['mean'])} "
+                     f"| {poi} |")
+    return lines + ["", f"![AUC profile]({fig.relative_to(root).as_posix()})", ""]
+
+
+def write_report(results_dir) -> Path:
+    """Write ``results_dir/REPORT.md``, ``figures/*.png`` and ``README.md``."""
+    from .sweep import STATES, status
+
+    root = Path(results_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    _check_own(root)
+    figdir = root / "figures"
+    figdir.mkdir(exist_ok=True)
+    for old in figdir.glob("*.png"):  # ours only: a figure of runs now gone goes too
+        old.unlink()
+    cl = claims(root)
+    lines = ["# Reproduction report", "",
+             "Written by `python -m kgrl_min.sweep report results` from the runs "
+             "stored here; every number below is computed from them. Paper numbers: "
+             "`kgrl_min/experiments.py`. Verdict rules: `kgrl_min/report.py`.", "",
+             "## Coverage (`python -m kgrl_min.sweep status results`)", "",
+             "| experiment | " + " | ".join(STATES) + " |",
+             "|---" * (len(STATES) + 1) + "|"]
+    for name, row in status(root).items():
+        if name == "smoke":
+            continue
+        lines.append(f"| {name} | " + " | ".join(str(row["counts"][s]) for s in STATES)
+                     + " |")
+    n = {v: sum(c["verdict"] == v for c in cl)
+         for v in ("reproduced", "not reproduced", "not yet run")}
+    lines += ["", "## Claims", "",
+              f"{n['reproduced']} reproduced, {n['not reproduced']} not reproduced, "
+              f"{n['not yet run']} not yet run.", "",
+              "| id | claim | paper | ours | verdict |", "|---|---|---|---|---|"]
+    for c in cl:
+        ours = (c["ours"] or "").replace("|", "/")
+        lines.append(f"| {c['id']} | {c['claim']} | {c['paper']} | {ours} | "
+                     f"**{c['verdict']}** |")
+    lines.append("")
+    lines += _table_section(root, "table1", E.TABLE1, figdir)
+    lines += _table_section(root, "table2", E.TABLE2, figdir)
+    lines += ["## Learning curves (Fig. 3 / Fig. 5 / App. F)", ""]
+    for exp in ("fig3", "fig5", "appF"):
+        lines += _curves_section(root, exp, figdir)
+        if exp != "appF":
+            lines += _aggregate_section(root, exp, figdir)
+    lines += ["## Reproduce", "", "Each claim's command is in `claims()` "
+              "(`kgrl_min.report`); the whole of it: `python -m kgrl_min.sweep run "
+              "EXPERIMENT --out results` for each experiment, then "
+              "`python -m kgrl_min.sweep report results`.", ""]
+    path = root / "REPORT.md"
+    _write_own(path, "\n".join(lines))
+    write_readme(root)
+    return path
+
+
+def write_readme(results_dir) -> Path:
+    """``results_dir/README.md``: what is stored, how it was made, what is missing."""
+    from .sweep import status
+
+    root = Path(results_dir)
+    rows, commands, machines = [], set(), set()
+    for home in sorted(p for p in root.iterdir() if p.is_dir() and p.name != "figures"):
+        for d in sorted(home.glob("*/*")):
+            if not d.is_dir():
+                continue
+            done = [int(s.name.split("_", 1)[1]) for s in d.glob("seed_*")
+                    if training_done(s)]
+            evals = sorted({p.stem[5:] for p in d.glob("seed_*/eval_*.json")})
+            for s in d.glob("seed_*/provenance.json"):
+                prov = _read_json(s) or {}
+                if prov.get("sweep_command"):
+                    commands.add(prov["sweep_command"])
+                m = prov.get("machine") or {}
+                if m:
+                    machines.add(f"{m.get('host')} ({m.get('cpus')} cpus, "
+                                 f"{m.get('platform')})")
+            rows.append(f"| {d.relative_to(root).as_posix()} | "
+                        f"{_seed_text(done) or '-'} | {', '.join(evals) or '-'} |")
+    lines = [
+        "# Stored sweep results", "",
+        "Written by `python -m kgrl_min.sweep report results` (with `REPORT.md`). Runs "
+        "are made by `python -m kgrl_min.sweep run EXPERIMENT --out results`; the "
+        "layout, provenance and resume rules are in the README's sweep section and in "
+        "`kgrl_min/sweep.py`. Model weights are not committed except the M1 agents "
+        "that Fig. 4 starts from (`.gitignore`).", "",
+        "Each run folder `<home>/<task>/<method>/seed_<s>/` holds `config.json`, "
+        "`metrics.csv` (one row per PPO update), `eval_<test>.json` (zero-shot "
+        "evaluations), `provenance.json` (commit, commands, versions, machine, wall "
+        "times, frames/s) and `status.json`.", "",
+        "## What is here (finished trainings; seeds and evaluations)", "",
+        "| run folder | seeds trained | evaluations |", "|---|---|---|", *rows, "",
+        "## Made by", "", *(f"* `{c}`" for c in sorted(commands)), "",
+        "On: " + ("; ".join(sorted(machines)) or "-"), "",
+        "## Missing (cells of each experiment at its default seeds)", "",
+        "| experiment | done | missing | interrupted | failed | blocked |",
+        "|---|---|---|---|---|---|"]
+    for name, row in status(root).items():
+        if name == "smoke":
+            continue
+        c = row["counts"]
+        lines.append(f"| {name} | {c['done']} | {c['missing']} | {c['interrupted']} | "
+                     f"{c['failed']} | {c['blocked']} |")
+    lines += ["", "Blocked cells need options our CLI does not have yet (see "
+              "`kgrl_min/experiments.py`: `FIG4_BLOCK`, `GOAL_RANGE_BLOCK`, "
+              "`REACH_BLOCK`).", ""]
+    path = root / "README.md"
+    _write_own(path, "\n".join(lines))
+    return path
+
+
+OWN_HEADS = {"REPORT.md": "# Reproduction report",
+             "README.md": "# Stored sweep results"}
+
+
+def _check_own(root: Path) -> None:
+    """Refuse to replace a REPORT.md or README.md this module did not write (a report
+    aimed at the repository root must not overwrite the project's README)."""
+    for name, head in OWN_HEADS.items():
+        path = root / name
+        if path.exists() and path.read_text().split("\n", 1)[0] != head:
+            raise SystemExit(f"error: {path} exists and was not written by "
+                             "kgrl_min.report; report into a results folder")
+
+
+def _write_own(path: Path, text: str) -> None:
+    _check_own(path.parent)
+    path.write_text(text)

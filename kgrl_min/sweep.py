@@ -46,7 +46,7 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from . import experiments as E
@@ -190,6 +190,8 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
     ``cell``: :class:`kgrl_min.experiments.Cell` as a dict (``asdict``); ``info``: what
     the driver recorded once (git commit, package versions, the sweep's command)."""
     c = E.Cell(**{**cell, "evals": tuple(E.Eval(**e) for e in cell["evals"])})
+    if STOPPER.stopping.is_set():  # stopped before this run began: leave no trace
+        return {"state": "interrupted", "error": "stopped before it started"}
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     python = python or sys.executable
@@ -351,7 +353,7 @@ def run_cells(cells: list[E.Cell], out: Path, backend: str = "local",
             signal.signal(s, lambda *_: STOPPER.stop())
     try:
         if backend == "ray":
-            results = _run_ray(todo, out, info, address, log)
+            results = _run_ray(todo, out, info, address, jobs, log)
         else:
             results = _run_local(todo, out, info, jobs or os.cpu_count() or 1, log)
     finally:
@@ -387,7 +389,7 @@ def _run_local(todo, out, info, jobs, log):
     return results
 
 
-def _run_ray(todo, out, info, address, log):
+def _run_ray(todo, out, info, address, jobs, log):
     try:
         import ray
     except ImportError:
@@ -400,7 +402,7 @@ def _run_ray(todo, out, info, address, log):
             ".git", ".venv", "node_modules", "build", "results", "runs"]}
         ray.init(address=address, **init)
     else:
-        ray.init(num_cpus=os.cpu_count(), **init)
+        ray.init(num_cpus=jobs or os.cpu_count(), **init)  # --jobs: the local CPUs
     task = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
     pending, results = {}, []
     try:
@@ -446,21 +448,16 @@ def status(out: Path) -> dict:
     """Per experiment: state -> count over its cells (its seeds and seeds on disk)."""
     table = {}
     for name, exp in E.EXPERIMENTS.items():
-        cells = []
-        for c in E.cells(exp):
-            cells.append(c)
-        extra = set()
+        cells = E.cells(exp)
+        # seeds beyond the experiment's default that a sweep ran (--seeds 10-19) count
+        extra = {}
         for c in cells:
             d = out / c.home / c.task / c.method
             for s in d.glob("seed_*") if d.is_dir() else ():
                 seed = int(s.name.split("_", 1)[1])
                 if seed not in exp.seeds:
-                    extra.add((c.task, c.method, seed))
-        base = {(c.task, c.method): c for c in cells}
-        for task, method, seed in sorted(extra):
-            c = base[(task, method)]
-            cells.append(E.Cell(**{**asdict(c), "seed": seed,
-                                   "evals": c.evals}))
+                    extra[(c.task, c.method, seed)] = replace(c, seed=seed)
+        cells += [extra[k] for k in sorted(extra)]
         counts = {s: 0 for s in STATES}
         failed = []
         for c in cells:
@@ -509,7 +506,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--tasks", nargs="+", default=None)
     r.add_argument("--backend", choices=("local", "ray"), default="local")
     r.add_argument("--jobs", type=int, default=None,
-                   help="local backend: runs at once (default: the core count)")
+                   help="runs at once (default: the core count); with ray, the CPUs "
+                        "of a new local instance")
     r.add_argument("--address", default=None,
                    help="ray backend: a running cluster's address (default: a new "
                         "local instance)")
@@ -550,4 +548,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run the importable copy of this module, so that Ray pickles its functions by
+    # reference (as kgrl_min.sweep._ray_task), not by value from __main__
+    from kgrl_min import sweep as _importable
+
+    sys.exit(_importable.main())
