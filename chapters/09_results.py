@@ -21,13 +21,16 @@
 # folder, each with its provenance (commit, command, package versions, machine, date), and a
 # claim whose runs are not there yet says **not yet run**.
 #
-# The verdicts mean:
+# The verdicts mean (the rules are `kgrl_min.report`'s; with few seeds, intervals decide, and a
+# verdict needs at least 3 seeds of every method it compares):
 #
-# * **reproduced**: our measurement agrees with the paper's claim on the same protocol (for a
-#   ranking: the same order, with the rliable interval of the difference excluding zero where
-#   the paper claims a difference);
+# * **reproduced**: for a table cell, the paper's KIAN value lies within our KIAN mean's 95%
+#   interval over seeds (at least $\pm 0.05$ wide); for a Fig. 3 / Fig. 5 task, the
+#   probability that a KIAN run has the larger area under its learning curve (rliable's
+#   probability of improvement) exceeds 0.5 against every other method with runs;
 # * **not reproduced**: the runs are there and the claim does not hold in them;
-# * **not yet run**: `results/` does not hold the runs the claim needs.
+# * **not yet run**: `results/` does not hold the runs the claim needs (or our command-line
+#   tools cannot run that cell yet; the claim's row says which).
 
 # %%
 import time
@@ -118,50 +121,40 @@ display(Markdown("\n".join(lines)))
 # %% [markdown]
 # ## Learning curves from the stored runs
 #
-# For every experiment with stored runs, the mean return over seeds against frames, with a
-# 95% band over seeds, one panel per task. (Chapter 5 draws the same curves beside its own
-# live runs.)
-
+# Every stored training run, once (Tables 1-2 and Fig. 5 evaluate the agents that the `fig3`
+# sweep trained): the mean return over seeds against frames, with a 95% band over seeds, one
+# panel per task. (Chapter 5 draws the same curves beside its own live runs.)
 
 # %%
-def draw_experiment(exp: str) -> int:
-    runs = report.load_runs(RESULTS, exp)
-    runs = [
-        r for r in runs if "frames" in r["metrics"] and "return_mean" in r["metrics"]
-    ]
-    if not runs:
-        return 0
-    tasks = sorted({r["task"] for r in runs})
-    shown = 0
-    for task in tasks:
-        fig, ax = plt.subplots(figsize=(width(), 3.4))
-        for method in sorted({r["method"] for r in runs if r["task"] == task}):
-            group = [r for r in runs if r["task"] == task and r["method"] == method]
-            n = min(len(r["metrics"]["frames"]) for r in group)
-            f = group[0]["metrics"]["frames"][:n]
-            y = np.array(
-                [np.nan_to_num(r["metrics"]["return_mean"][:n]) for r in group]
-            )
-            ax.plot(f, y.mean(0), label=f"{method} ({len(group)} seeds)")
-            if len(group) > 1:
-                half = 1.96 * y.std(0, ddof=1) / np.sqrt(len(group))
-                ax.fill_between(f, y.mean(0) - half, y.mean(0) + half, alpha=0.15)
-        ax.set_xlabel("frames")
-        ax.set_ylabel("running mean return")
-        ax.set_title(f"{exp}: {task}")
-        ax.legend(loc="lower right")
-        source = report.curve_source([r for r in runs if r["task"] == task])
-        show(
-            fig,
-            f"Stored runs of `{exp}` on {task}, mean over seeds with a 95% band. "
-            f"Source: results/ ({source}).",
-        )
-        shown += 1
-    return shown
-
-
-n_figures = sum(draw_experiment(exp) for exp in by_experiment)
-print(f"{n_figures} figure(s) from stored runs")
+runs, seen = [], set()
+for exp in by_experiment:
+    for r in report.load_runs(RESULTS, exp):
+        if r["dir"] not in seen and {"frames", "return_mean"} <= set(r["metrics"]):
+            seen.add(r["dir"])
+            runs.append(r)
+n_figures = 0
+for task in sorted({r["task"] for r in runs}):
+    of_task = [r for r in runs if r["task"] == task]
+    fig, ax = plt.subplots(figsize=(width(), 3.4))
+    for method in sorted({r["method"] for r in of_task}):
+        group = [r for r in of_task if r["method"] == method]
+        n = min(len(r["metrics"]["frames"]) for r in group)
+        f = np.asarray(group[0]["metrics"]["frames"][:n])
+        y = np.array([np.nan_to_num(np.asarray(r["metrics"]["return_mean"][:n], float))
+                      for r in group])
+        ax.plot(f, y.mean(0), label=f"{method} ({len(group)} seeds)")
+        if len(group) > 1:
+            half = 1.96 * y.std(0, ddof=1) / np.sqrt(len(group))
+            ax.fill_between(f, y.mean(0) - half, y.mean(0) + half, alpha=0.15)
+    ax.set_xlabel("frames")
+    ax.set_ylabel("running mean return")
+    ax.set_title(f"stored runs: {task}")
+    ax.legend(loc="lower right", ncol=2)
+    show(fig, f"Stored training runs on {task}, mean over seeds with a 95% band "
+              f"(updates before 16 finished episodes count as 0). Source: results/ "
+              f"({report.curve_source(of_task)}).")
+    n_figures += 1
+print(f"{n_figures} figure(s) from {len(runs)} stored runs")
 
 # %%
 stored = [e for e, rows in by_experiment.items() if any(c["source"] for c in rows)]

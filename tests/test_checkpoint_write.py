@@ -141,7 +141,7 @@ def test_weights_that_do_not_fit_are_a_checkpoint_error(minigrid_ckpt):
     tensors, meta = read_tensors(minigrid_ckpt)
     meta["n_actions"] = 3  # the saved heads have 7 outputs
     write_tensors(minigrid_ckpt, tensors, meta)
-    with pytest.raises(CheckpointError, match="does not fit a kian actor"):
+    with pytest.raises(CheckpointError, match="do not fit the kian actor"):
         load_actor(minigrid_ckpt)
 
 
@@ -149,7 +149,7 @@ def test_a_missing_tensor_is_a_checkpoint_error(minigrid_ckpt):
     tensors, meta = read_tensors(minigrid_ckpt)
     del tensors[sorted(tensors)[0]]
     write_tensors(minigrid_ckpt, tensors, meta)
-    with pytest.raises(CheckpointError, match="does not fit a kian actor"):
+    with pytest.raises(CheckpointError, match="do not fit the kian actor"):
         load_actor(minigrid_ckpt)
 
 
