@@ -237,10 +237,14 @@ def band(ax, f, r, color, label):
             )
 
 
+def task_name(env_id):  # results/ names tasks as the paper does: "DoorKey-5x5"
+    return env_id.removeprefix("MiniGrid-").removesuffix("-v0")
+
+
 stored = {
     env_id: [
         r
-        for r in report.load_runs(RESULTS, "fig3", task=env_id)
+        for r in report.load_runs(RESULTS, "fig3", task=task_name(env_id))
         if "return_mean" in r["metrics"]
     ]
     for env_id in PLAN["tasks"]
