@@ -44,34 +44,14 @@ import scipy.optimize as so
 import sympy as sp
 from scipy.special import erfc, logsumexp
 
+from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
 rng = np.random.default_rng(20230404)
-EVIDENCE = {}
+EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+record, verdict = EVIDENCE.record, EVIDENCE.verdict
 KL_BOUND = np.pi / 12                          # the lemma's constant
-
-
-def record(claim, kind, what, ok):
-    """Record one check of `claim`; stop here if it failed.
-
-    kind: "step" (a derivation step, asserted), "sharp" (the constant is attained or
-    approached), "exact" (an exact certificate of a counterexample), "numeric".
-    """
-    EVIDENCE.setdefault(claim, []).append((kind, what))
-    assert ok, f"{claim}: {what}"
-
-
-def verdict(claim):
-    """The verdict of a claim, from the kinds of evidence recorded for it."""
-    kinds = {k for k, _ in EVIDENCE.get(claim, [])}
-    if "exact" in kinds:
-        return "false as stated", "counterexample exact"
-    if "step" in kinds:
-        return "holds", "proved"
-    if "numeric" in kinds:
-        return "holds on every instance checked", "checked numerically"
-    return "unchecked", "unchecked"
 
 
 LEMMA = "Lemma: KL(uniform mixture, Gaussian mixture) <= pi/12"

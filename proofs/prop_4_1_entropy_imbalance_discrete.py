@@ -51,35 +51,15 @@ import scipy.optimize as so
 import sympy as sp
 from sympy.polys.matrices import DomainMatrix
 
+from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
 rng = np.random.default_rng(20230401)  # seeded: every run is the same
 iv = mpmath.iv
 iv.prec = 120                          # interval arithmetic: rigorous enclosures
-EVIDENCE = {}
-
-
-def record(claim, kind, what, ok):
-    """Record one check of `claim`; stop here if it failed.
-
-    kind: "step" (a derivation step, asserted), "sharp" (the constant is attained or
-    approached), "exact" (an exact certificate of a counterexample), "numeric".
-    """
-    EVIDENCE.setdefault(claim, []).append((kind, what))
-    assert ok, f"{claim}: {what}"
-
-
-def verdict(claim):
-    """The verdict of a claim, from the kinds of evidence recorded for it."""
-    kinds = {k for k, _ in EVIDENCE.get(claim, [])}
-    if "exact" in kinds:
-        return "false as stated", "counterexample exact"
-    if "step" in kinds:
-        return "holds", "proved"
-    if "numeric" in kinds:
-        return "holds on every instance checked", "checked numerically"
-    return "unchecked", "unchecked"
+EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+record, verdict = EVIDENCE.record, EVIDENCE.verdict
 
 
 def entropy(p):

@@ -41,6 +41,7 @@ import numpy as np
 import scipy.linalg as sla
 import sympy as sp
 
+from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
@@ -50,29 +51,8 @@ w, s1, s2 = sp.symbols("w sigma1 sigma2", positive=True)
 mu1, mu2, D, D0, t = sp.symbols("mu1 mu2 Delta Delta0 t", real=True)
 # the variance of the mixture (Prop. 4.2, derived there line by line)
 V = w * s1 ** 2 + (1 - w) * s2 ** 2 + w * (1 - w) * (mu1 - mu2) ** 2
-EVIDENCE = {}
-
-
-def record(claim, kind, what, ok):
-    """Record one check of `claim`; stop here if it failed.
-
-    kind: "step" (a derivation step, asserted), "sharp" (the constant is attained or
-    approached), "exact" (an exact certificate of a counterexample), "numeric".
-    """
-    EVIDENCE.setdefault(claim, []).append((kind, what))
-    assert ok, f"{claim}: {what}"
-
-
-def verdict(claim):
-    """The verdict of a claim, from the kinds of evidence recorded for it."""
-    kinds = {k for k, _ in EVIDENCE.get(claim, [])}
-    if "exact" in kinds:
-        return "false as stated", "counterexample exact"
-    if "step" in kinds:
-        return "holds", "proved"
-    if "numeric" in kinds:
-        return "holds on every instance checked", "checked numerically"
-    return "unchecked", "unchecked"
+EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+record, verdict = EVIDENCE.record, EVIDENCE.verdict
 
 
 # %% [markdown]

@@ -59,38 +59,18 @@ import numpy as np
 import sympy as sp
 from scipy.special import erf, logsumexp
 
+from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
 rng = np.random.default_rng(20230405)
 HALF = np.sqrt(np.pi / 2)            # gamma = HALF * sigma
-EVIDENCE = {}
+EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+record, verdict = EVIDENCE.record, EVIDENCE.verdict
 
 # The corrected statements' constants, in one place (the checks below use these).
 C1_LOW, C1_HIGH = sp.exp(-sp.pi / 4), sp.exp(sp.pi / 4)     # n = 1
 C2_LOW, C2_HIGH = sp.exp(-sp.pi / 4), sp.exp(sp.pi)         # any n, strengthened (I1)
-
-
-def record(claim, kind, what, ok):
-    """Record one check of `claim`; stop here if it failed.
-
-    kind: "step" (a derivation step, asserted), "sharp" (the constant is attained or
-    approached), "exact" (an exact certificate of a counterexample), "numeric".
-    """
-    EVIDENCE.setdefault(claim, []).append((kind, what))
-    assert ok, f"{claim}: {what}"
-
-
-def verdict(claim):
-    """The verdict of a claim, from the kinds of evidence recorded for it."""
-    kinds = {k for k, _ in EVIDENCE.get(claim, [])}
-    if "exact" in kinds:
-        return "false as stated", "counterexample exact"
-    if "step" in kinds:
-        return "holds", "proved"
-    if "numeric" in kinds:
-        return "holds on every instance checked", "checked numerically"
-    return "unchecked", "unchecked"
 
 
 def npdf(xx, m, sd):

@@ -49,6 +49,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import sympy as sp
 
+from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
@@ -58,29 +59,8 @@ mu1, mu2, D, eps_ = sp.symbols("mu1 mu2 Delta epsilon", real=True)
 s1, s2, g1, g2, c = sp.symbols("sigma1 sigma2 gamma1 gamma2 c", positive=True)
 w = sp.symbols("w", positive=True)              # hat w_1; hat w_2 = 1 - w
 R = sp.Rational
-EVIDENCE = {}
-
-
-def record(claim, kind, what, ok):
-    """Record one check of `claim`; stop here if it failed.
-
-    kind: "step" (a derivation step, asserted), "sharp" (the constant is attained or
-    approached), "exact" (an exact certificate of a counterexample), "numeric".
-    """
-    EVIDENCE.setdefault(claim, []).append((kind, what))
-    assert ok, f"{claim}: {what}"
-
-
-def verdict(claim):
-    """The verdict of a claim, from the kinds of evidence recorded for it."""
-    kinds = {k for k, _ in EVIDENCE.get(claim, [])}
-    if "exact" in kinds:
-        return "false as stated", "counterexample exact"
-    if "step" in kinds:
-        return "holds", "proved"
-    if "numeric" in kinds:
-        return "holds on every instance checked", "checked numerically"
-    return "unchecked", "unchecked"
+EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+record, verdict = EVIDENCE.record, EVIDENCE.verdict
 
 
 # %% [markdown]

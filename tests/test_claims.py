@@ -54,3 +54,19 @@ def test_finite_mean_and_first_with_episodes():
             {"episodes": 40, "return_mean": 0.5}]
     assert first_with_episodes(hist, 16) is hist[2]
     assert first_with_episodes(hist, 41) is None
+
+
+def test_evidence_verdicts_follow_the_kinds_recorded():
+    from kgrl_min.evidence import Evidence
+
+    ev = Evidence()
+    ev.record("a", "numeric", "random instances", True)
+    assert ev.verdict("a") == ("holds on every instance checked", "checked numerically")
+    ev.record("a", "step", "an asserted identity", True)
+    assert ev.verdict("a") == ("holds", "proved")
+    ev.record("a", "exact", "a rational counterexample", True)
+    assert ev.verdict("a") == ("false as stated", "counterexample exact")
+    assert ev.verdict("never checked") == ("unchecked", "unchecked")
+    with pytest.raises(AssertionError, match="b: a failing step"):
+        ev.record("b", "step", "a failing step", False)
+    assert list(ev) == ["a", "b"] and ev["b"] == [("step", "a failing step")]
