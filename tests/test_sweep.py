@@ -112,7 +112,9 @@ def test_failed_run_is_recorded_and_others_go_on(tmp_path, monkeypatch):
     counts = sweep.run_cells(E.cells(exp), tmp_path, jobs=2, log=lambda *_: None)
     assert counts["done"] == 1 and counts["failed"] == 1
     st = json.loads((tmp_path / "t_fail/bad-lr/ppo/seed_0/status.json").read_text())
-    assert st["state"] == "failed" and "train exited 1" in st["error"]
+    # the trainer refuses the bad flag with its one-line message, which the sweep records
+    assert st["state"] == "failed" and "train exited 2" in st["error"]
+    assert "--lr must be a positive number" in st["error"]
     assert "learning rate" in st["error"].lower()
     good = tmp_path / "t_fail/Empty-Random-5x5/ppo/seed_0"
     assert R.training_done(good) and not (good / sweep.TRAIN_DIR).exists()
