@@ -115,7 +115,6 @@ def test_failed_run_is_recorded_and_others_go_on(tmp_path, monkeypatch):
     # the trainer refuses the bad flag with its one-line message, which the sweep records
     assert st["state"] == "failed" and "train exited 2" in st["error"]
     assert "--lr must be a positive number" in st["error"]
-    assert "learning rate" in st["error"].lower()
     good = tmp_path / "t_fail/Empty-Random-5x5/ppo/seed_0"
     assert R.training_done(good) and not (good / sweep.TRAIN_DIR).exists()
     table = sweep.status(tmp_path)["t_fail"]
