@@ -58,8 +58,10 @@ print("results folder:", RESULTS, "(present)" if RESULTS.is_dir() else "(missing
 
 # %% [markdown]
 # ## The claims
+#
+# (The cell that builds these tables is hidden in the book; it is in `chapters/09_results.py`.)
 
-# %%
+# %% tags=["remove-input"]
 claims = report.claims(RESULTS)
 VERDICTS = ("reproduced", "not reproduced", "not yet run")
 counts = Counter(c["verdict"] for c in claims)
