@@ -1,4 +1,4 @@
-"""Hand-built MiniGrid views for tests."""
+"""Shared test material: hand-built MiniGrid views and the smallest CLI training run."""
 import numpy as np
 from minigrid.core.constants import COLOR_TO_IDX, OBJECT_TO_IDX, STATE_TO_IDX
 
@@ -20,3 +20,10 @@ def view_with(*objects):
     for o in objects:
         place(v, *o)
     return v
+
+
+# The smallest KIAN training the CLI accepts: 2 envs x 16 steps, one update (add --env, --out).
+TINY_KIAN_RUN = [
+    "--method", "kian", "--frames", "32", "--n-envs", "2", "--n-steps", "16",
+    "--batch-size", "16", "--epochs", "1", "--no-progress",
+]

@@ -15,23 +15,10 @@ from hypothesis import strategies as st
 from kgrl_min import evaluate, train
 from kgrl_min.actors import make_actor
 from kgrl_min.checkpoint import atomic_write_text, save_actor, write_tensors
+from helpers import TINY_KIAN_RUN
 
 ENV = "MiniGrid-DoorKey-5x5-v0"
-TINY = [
-    "--method",
-    "kian",
-    "--frames",
-    "32",
-    "--n-envs",
-    "2",
-    "--n-steps",
-    "16",
-    "--batch-size",
-    "16",
-    "--epochs",
-    "1",
-    "--no-progress",
-]
+TINY = TINY_KIAN_RUN
 
 
 def call(module, argv, capsys):

@@ -10,25 +10,10 @@ import pytest
 from kgrl_min import evaluate, train
 from kgrl_min.knowledge import KnowledgeError, knowledge_policy, resolve_knowledge
 from kgrl_min.knowledge.minigrid import PROGRAMS
+from helpers import TINY_KIAN_RUN
 
 ENV = "MiniGrid-DoorKey-5x5-v0"
-TINY = [
-    "--env",
-    ENV,
-    "--method",
-    "kian",
-    "--frames",
-    "32",
-    "--n-envs",
-    "2",
-    "--n-steps",
-    "16",
-    "--batch-size",
-    "16",
-    "--epochs",
-    "1",
-    "--no-progress",
-]
+TINY = ["--env", ENV, *TINY_KIAN_RUN]
 
 USER_MODULE = """
 import builtins
