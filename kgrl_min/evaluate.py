@@ -19,6 +19,9 @@ import torch
 from .envs import UnknownEnvError, check_env_id, is_fetch, is_minigrid, make_vec_env
 
 
+PROTOCOLS = ("quota", "first-finished")
+
+
 class UsageError(ValueError):
     """A bad command line or a run that cannot be evaluated as asked: one line, exit 2."""
 
@@ -32,17 +35,26 @@ def evaluate_actor(
     seed: int = 0,
     greedy: bool = False,
     n_envs: int = 16,
+    protocol: str = "quota",
 ):
     """Per-episode returns and successes of ``actor`` on ``env_id``.
 
-    Each of the ``n_envs`` copies plays a fixed quota of episodes, so short episodes are not
-    over-counted (the first N episodes to finish in a vector env are biased toward short ones).
+    ``protocol="quota"``: each of the ``n_envs`` copies plays a fixed quota of episodes, so
+    short episodes are not over-counted. ``"first-finished"``: the reference code's
+    protocol, the first ``episodes`` episodes to finish in any copy (biased toward short
+    episodes, which are the successful ones; kept to measure that bias).
     """
     from .ppo import knowledge_tensor
 
-    n_envs = max(1, min(n_envs, episodes))
-    quota = np.full(n_envs, episodes // n_envs)
-    quota[: episodes % n_envs] += 1
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"unknown protocol {protocol!r}; choose from {PROTOCOLS}")
+    if protocol == "first-finished":
+        n_envs = max(1, n_envs)
+        quota = np.full(n_envs, episodes)  # any copy may supply all of them
+    else:
+        n_envs = max(1, min(n_envs, episodes))
+        quota = np.full(n_envs, episodes // n_envs)
+        quota[: episodes % n_envs] += 1
     envs = make_vec_env(env_id, n_envs, seed)
     n_actions = int(envs.single_action_space.n)
     if n_actions != actor.n_actions:
@@ -54,7 +66,7 @@ def evaluate_actor(
     ret, done_count = np.zeros(n_envs), np.zeros(n_envs, dtype=int)
     returns, successes = [], []
     g = torch.Generator().manual_seed(seed)
-    while (done_count < quota).any():
+    while (done_count < quota).any() and len(returns) < episodes:
         know = (
             knowledge_tensor(kset, obs, n_actions)
             if kset is not None and len(kset)
@@ -71,7 +83,7 @@ def evaluate_actor(
         obs, reward, term, trunc, _ = envs.step(action.numpy())
         ret += reward
         for i in np.flatnonzero(term | trunc):
-            if done_count[i] < quota[i]:
+            if done_count[i] < quota[i] and len(returns) < episodes:
                 returns.append(float(ret[i]))
                 successes.append(bool(term[i] and reward[i] > 0))
                 done_count[i] += 1
@@ -97,6 +109,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=False,
         help="argmax actions instead of sampling",
     )
+    p.add_argument(
+        "--protocol",
+        choices=PROTOCOLS,
+        default="quota",
+        help="quota: a fixed share of the episodes per parallel env (default); "
+        "first-finished: the first N episodes to end (the reference code's)",
+    )
     p.add_argument("--threads", type=_positive_int, default=1)
     p.add_argument(
         "--knowledge",
@@ -118,6 +137,8 @@ def agent_knowledge(args, meta: dict, n_actions=None):
     config = meta.get("config") or {}
     sources = config.get("knowledge_sources") or {}
     kw = {} if n_actions is None else {"n_actions": n_actions}
+    if config.get("knowledge_conditions", "paper") != "paper":  # fidelity study runs
+        kw["conditions"] = config["knowledge_conditions"]
     if args.knowledge is not None:
         kset, _ = resolve_knowledge(args.env, args.knowledge, **kw)
         check_knowledge(meta, kset.names, args.run_dir)
@@ -183,7 +204,8 @@ def _main(args) -> int:
     )
     try:
         returns, successes = evaluate_actor(
-            actor, kset, args.env, args.episodes, args.seed, args.greedy
+            actor, kset, args.env, args.episodes, args.seed, args.greedy,
+            protocol=args.protocol,
         )
     except ValueError as exc:  # not transferable (another action set)
         raise UsageError(str(exc)) from None
@@ -203,10 +225,13 @@ def _result(args, meta, returns, successes) -> dict:
         "knowledge": meta["knowledge"],
         "seed": args.seed,
         "greedy": bool(args.greedy),
+        "protocol": getattr(args, "protocol", "quota"),
     }
 
 
 def _evaluate_fetch(args, meta) -> int:
+    if args.protocol != "quota":
+        raise UsageError("--protocol first-finished is for MiniGrid agents (vector envs)")
     from .sac import evaluate_policy, load_fetch_actor
 
     if not is_fetch(args.env):

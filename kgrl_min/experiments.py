@@ -63,6 +63,10 @@ class Eval:
     greedy: bool = False
     #: why our CLI cannot run it yet (None: runnable)
     blocked: str | None = None
+    #: kgrl_min.evaluate --protocol ("quota": a fixed share per parallel env)
+    protocol: str = "quota"
+    #: only the runs of these methods get it (None: every method's)
+    methods: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -111,10 +115,13 @@ class Cell:
     def eval_argv(self, ev: Eval, run_dir: str) -> list[str]:
         argv = [run_dir, "--env", ev.env, "--episodes", str(ev.episodes),
                 "--seed", str(EVAL_SEED_OFFSET + self.seed)]
+        if ev.protocol != "quota":
+            argv += ["--protocol", ev.protocol]
         return argv + (["--greedy"] if ev.greedy else [])
 
     def runnable_evals(self) -> tuple[Eval, ...]:
-        return tuple(e for e in self.evals if e.blocked is None)
+        return tuple(e for e in self.evals if e.blocked is None
+                     and (e.methods is None or self.method in e.methods))
 
 
 @dataclass(frozen=True)
@@ -331,6 +338,56 @@ def _appf_tasks() -> tuple[Task, ...]:
     return tuple(tasks)
 
 
+# --- the fidelity study (why our KIAN trails the paper's) ------------------------------
+#: hypothesis label -> (the trainer's method, its flags); each changes one thing from the
+#: default KIAN (the paper's text as we read it), except ``kian_reference``, which is all
+#: that the reference code does differently at once (``--preset reference``)
+FIDELITY_VARIANTS = {
+    "kian_key_head": ("kian", ("--inner-key", "head")),
+    "kian_multihot": ("kian", ("--knowledge-encoding", "multihot")),
+    "kian_ref_programs": ("kian", ("--knowledge-conditions", "reference")),
+    "kian_query_gain4": ("kian", ("--query-gain", "4")),
+    "kian_temp0.25": ("kian", ("--temperature", "0.25")),
+    "kian_inner_entropy": ("kian", ("--entropy-of", "inner")),
+    "kian_norm_adv": ("kian", ("--norm-adv",)),
+    "kian_reference": ("kian", ("--preset", "reference")),
+}
+#: what each variant tests: the hypotheses of the fidelity issue
+FIDELITY_HYPOTHESES = {
+    "kian_key_head": "1. inner key: a state-dependent head (reference), not a vector",
+    "kian_multihot": "2. knowledge encoding: multi-hot 0/1 rows into eq. 5",
+    "kian_ref_programs": "5. programs: the reference's conditions (all targets, any "
+                         "door, beside-cells)",
+    "kian_query_gain4": "3. initial beta: query init x4 (beta about 4x larger)",
+    "kian_temp0.25": "4. cosine cap: temperature 0.25 lifts the inner weight's cap",
+    "kian_inner_entropy": "6. PPO: entropy bonus on pi_in, not the fused pi",
+    "kian_norm_adv": "6. PPO: per-minibatch advantage normalisation",
+    "kian_reference": "all reference-code choices at once (--preset reference)",
+    "kian_naive": "Fig. 5: eq. 3 instead of eq. 5 (the ablation)",
+}
+FIDELITY_BASE = ("ppo", "kian", "kian_naive")
+#: the evaluation protocol (hypothesis 5b): greedy actions and the reference's
+#: first-finished episodes, on the zero-shot cells with the largest gaps, PPO and KIAN
+_PROTOCOL_EVALS = ("ppo", "kian")
+
+
+def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
+    evals = list(_mg_evals(*tests))
+    for t in protocol_tests:
+        evals.append(Eval(f"{t}-greedy", mg(t), greedy=True, methods=_PROTOCOL_EVALS))
+        evals.append(Eval(f"{t}-first", mg(t), protocol="first-finished",
+                          methods=_PROTOCOL_EVALS))
+    return tuple(evals)
+
+
+def _fidelity_tasks() -> tuple[Task, ...]:
+    empty = _intra_task("Empty-Random-5x5", _fidelity_evals(
+        ("Empty-Random-6x6", "Empty-8x8", "Empty-16x16"), ("Empty-16x16",)))
+    doorkey = _intra_task("DoorKey-5x5", _fidelity_evals(
+        ("DoorKey-8x8", "DoorKey-16x16"), ("DoorKey-8x8", "DoorKey-16x16")))
+    return (doorkey, empty, _intra_task("Unlock"))
+
+
 SMOKE_TRAIN_ARGS = ("--n-envs", "4", "--n-steps", "64")
 
 EXPERIMENTS: dict[str, Experiment] = {}
@@ -357,6 +414,11 @@ _add(Experiment("fig4", "Compositional and incremental learning (Fig. 4, App. C)
                 notes=tuple(f"{s.name}: {s.note}" for s in FIG4_SETUPS if s.note)))
 _add(Experiment("appF", "Irrelevant policies (App. F): Unlock, 2, 2+2, 2+4 programs",
                 _appf_tasks(), ("ppo", "kian")))
+_add(Experiment(
+    "fidelity", "Why our KIAN trails the paper's: one option per hypothesis, 10 seeds",
+    _fidelity_tasks(), (*FIDELITY_BASE, *FIDELITY_VARIANTS), variants=FIDELITY_VARIANTS,
+    notes=("Plain ppo, kian and kian_naive are the fig3 runs (shared); each variant "
+           "lives in fidelity/<task>/<variant>/.",)))
 _add(Experiment(
     "smoke", "A tiny grid for tests: seconds per run",
     (Task("Empty-Random-5x5", mg("Empty-Random-5x5"), 512, SMOKE_TRAIN_ARGS,

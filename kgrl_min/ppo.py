@@ -54,11 +54,24 @@ class PPOConfig:
     #: 2-core machine, where no core is free for the worker.
     pipeline: bool = False
     env_groups: int = 1
+    #: fidelity options: whose entropy the bonus rewards ("fused": pi of eq. 5, as the
+    #: paper and the reference; "inner": pi_in alone, KIAN only), and per-minibatch
+    #: advantage normalisation (off in rl-starter-files and the reference; on in CleanRL)
+    entropy_of: str = "fused"
+    norm_adv: bool = False
 
     def validate(self, flag=lambda name: name) -> None:
         """Raise ValueError naming the first setting out of range (``flag`` spells its name,
         e.g. as the CLI option ``--n-envs``)."""
         validate_fields(self, _PPO_RULES, flag)
+        if self.entropy_of not in ENTROPY_OF:
+            raise ValueError(
+                f"{flag('entropy_of')} must be one of {', '.join(ENTROPY_OF)}, "
+                f"got {self.entropy_of!r}"
+            )
+
+
+ENTROPY_OF = ("fused", "inner")
 
 
 #: setting -> (test, what it must be)
@@ -353,12 +366,16 @@ class PPO:
             for start in range(0, n, cfg.batch_size):
                 idx = perm[start : start + cfg.batch_size]
                 k = know[idx] if know is not None else None
-                probs, value, _ = self.actor(
+                probs, value, extras = self.actor(
                     obs[idx], k if self.actor.uses_knowledge else None
                 )
                 logp, entropy = log_prob_entropy(probs, acts[idx])
+                if cfg.entropy_of == "inner":
+                    _, entropy = log_prob_entropy(extras["inner_probs"], acts[idx])
                 ratio = (logp - old_logp[idx]).exp()
                 a = adv[idx]
+                if cfg.norm_adv:
+                    a = (a - a.mean()) / (a.std() + 1e-8)
                 clipped = ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a
                 policy_loss = -torch.min(ratio * a, clipped).mean()
                 v_clipped = old_v[idx] + (value - old_v[idx]).clamp(-cfg.clip, cfg.clip)

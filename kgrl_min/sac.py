@@ -866,10 +866,11 @@ def add_sac_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--preset",
-        choices=sorted(PRESETS),
+        choices=[*sorted(PRESETS), "reference"],
         default=None,
         help="tutorial: 3x256 nets, batch 256, lr 1e-3 (CPU, the default); "
-        "paper: App. B, 3x512, batch 2048, lr 5e-4 (Slide 4e-4)",
+        "paper: App. B, 3x512, batch 2048, lr 5e-4 (Slide 4e-4); reference: "
+        "MiniGrid only, the reference code's KIAN (see the fidelity options)",
     )
     for f in fields(SACConfig):
         flag, dest = f"--sac-{f.name.replace('_', '-')}", f"sac_{f.name}"

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import signal
 import sys
 from dataclasses import asdict, fields
@@ -127,9 +128,19 @@ RUN_FLAGS = (
     "seed",
     "out",
     "temperature",
+    "inner_key",
+    "knowledge_encoding",
+    "query_gain",
+    "knowledge_conditions",
     "preset",
     "overwrite",
 )
+#: MiniGrid KIAN options of the fidelity study (actors/kian.py), the paper's reading first
+KIAN_OPTIONS = {"inner_key": "vector", "knowledge_encoding": "probs", "query_gain": 1.0}
+#: ``--preset reference`` on MiniGrid: what the reference code does where it and the paper's
+#: text differ (../shared/REFERENCE_NOTES.md); knowledge conditions apply to every method
+REFERENCE_PRESET = {"inner_key": "head", "knowledge_encoding": "multihot",
+                    "knowledge_conditions": "reference"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -182,6 +193,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="KIAN: divide the cosine weight logits by this before the softmax "
         "(paper: 1)",
     )
+    f = p.add_argument_group(
+        "fidelity options (MiniGrid; defaults: the paper's text; --preset reference: "
+        "the reference code's inner key, multi-hot encoding and program conditions)"
+    )
+    f.add_argument("--inner-key", choices=("vector", "head"), default=None,
+                   help="KIAN's inner key: a learned vector (paper) or a "
+                   "state-dependent head (reference code)")
+    f.add_argument("--knowledge-encoding", choices=("probs", "multihot"), default=None,
+                   help="KIAN eq. 5 input: the programs' distributions (default) or "
+                   "1[pi_g > 0] (the reference's multi-hot vectors)")
+    f.add_argument("--query-gain", type=float, default=None,
+                   help="KIAN: initial query weights times this (beta grows with it; "
+                   "default 1)")
+    f.add_argument("--knowledge-conditions", choices=("paper", "reference"),
+                   default=None,
+                   help="the programs' if-conditions: App. B.2 as we read it, or the "
+                   "reference code's (every visible target, any door, beside-cells)")
     c = p.add_argument_group("resume checkpoints (DIR/resume.safetensors)")
     c.add_argument(
         "--checkpoint-every",
@@ -335,6 +363,8 @@ def resume_arguments(args, parser):
     )
     args.out, args.temperature = args.resume, cfg.get("temperature")
     args.preset = cfg.get("preset")
+    for name in (*KIAN_OPTIONS, "knowledge_conditions"):
+        setattr(args, name, cfg.get(name))
     sources = cfg.get("knowledge_sources") or {}
     user = sorted({s for s in sources.values() if s})
     if args.knowledge is None:
@@ -480,7 +510,7 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
     return 130 if interrupted else 0
 
 
-def _knowledge(args, uses: bool, n_actions=None):
+def _knowledge(args, uses: bool, n_actions=None, conditions: str = "paper"):
     """The knowledge set the command line names (imports user code it names, only then)."""
     from .actors.kian import INNER
     from .knowledge import KnowledgeSet, resolve_knowledge
@@ -493,7 +523,8 @@ def _knowledge(args, uses: bool, n_actions=None):
     if n_actions is None:
         kset, sources = resolve_knowledge(args.env, args.knowledge)
     else:
-        kset, sources = resolve_knowledge(args.env, args.knowledge, n_actions)
+        kset, sources = resolve_knowledge(args.env, args.knowledge, n_actions,
+                                          conditions)
     if INNER in kset.names:
         raise UsageError(
             f"a knowledge policy may not be called {INNER!r}: KIAN's inner "
@@ -519,14 +550,33 @@ def _train_minigrid(args, parser, resumed) -> int:
             f"--method {args.method!r} is not a MiniGrid method; choose from "
             f"{', '.join(DISCRETE_METHODS)}"
         )
-    sac_given = _given(args, "sac_") + (["preset"] if args.preset is not None else [])
+    fetch_preset = args.preset is not None and args.preset != "reference"
+    sac_given = _given(args, "sac_") + (["preset"] if fetch_preset else [])
     if sac_given:
         raise UsageError(
             f"Fetch options ({', '.join(_flag(k) for k in sac_given)}) do not "
             "apply to MiniGrid tasks"
+            + (" (MiniGrid's one preset is --preset reference)" if fetch_preset else "")
         )
-    if args.temperature is not None and not args.method.startswith("kian"):
-        raise UsageError("--temperature applies to kian and kian_naive only")
+    kian = args.method.startswith("kian")
+    if args.preset == "reference" and resumed is None:
+        # explicit flags win over the preset; the actor's options only where they apply
+        for name, value in REFERENCE_PRESET.items():
+            applies = name == "knowledge_conditions" or (
+                kian and (name != "knowledge_encoding" or args.method == "kian"))
+            if applies and getattr(args, name) is None:
+                setattr(args, name, value)
+    for name in ("temperature", *KIAN_OPTIONS):
+        if getattr(args, name) is not None and not kian:
+            raise UsageError(f"{_flag(name)} applies to kian and kian_naive only")
+    if args.knowledge_encoding == "multihot" and args.method != "kian":
+        raise UsageError("--knowledge-encoding multihot needs --method kian: eq. 3 "
+                         "(kian_naive) mixes the rows as they are, and 0/1 rows are not "
+                         "distributions")
+    for name in ("temperature", "query_gain"):
+        v = getattr(args, name)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise UsageError(f"{_flag(name)} must be a positive number, got {v}")
     from .checkpoint import save_actor
     from .ppo import PPOConfig, n_actions_of, train
 
@@ -545,13 +595,23 @@ def _train_minigrid(args, parser, resumed) -> int:
         cfg.validate(flag=_flag)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    if cfg.entropy_of == "inner" and not kian:
+        raise UsageError("--entropy-of inner needs an inner policy beside the "
+                         "knowledge: kian or kian_naive")
     folder = RunFolder(args.out, bool(args.overwrite), resumed is not None)
     uses = args.method != "ppo" or cfg.bc_coef > 0
-    kset, sources = _knowledge(args, uses, n_actions_of(args.env))
+    conditions = args.knowledge_conditions or "paper"
+    kset, sources = _knowledge(args, uses, n_actions_of(args.env), conditions)
     _check_resumed_knowledge(resumed, kset, uses)
-    actor_kwargs = {} if args.temperature is None else {"temperature": args.temperature}
+    actor_kwargs = {
+        k: getattr(args, k)
+        for k in ("temperature", *KIAN_OPTIONS)
+        if getattr(args, k) is not None
+    }
     config = _common_config(args, kset, sources)
-    config.update(knowledge=kset.names if uses else [], ppo=asdict(cfg))
+    config.update(knowledge=kset.names if uses else [], ppo=asdict(cfg),
+                  knowledge_conditions=conditions, preset=args.preset,
+                  **{k: getattr(args, k) for k in KIAN_OPTIONS})
 
     def train_fn(checkpoint, resume, metrics_path):
         actor, history, _ = train(
@@ -602,6 +662,13 @@ def _train_fetch(args, parser, resumed) -> int:
         raise UsageError(
             "--temperature is for MiniGrid KIAN; continuous KIAN uses raw dot "
             "products (c = 1, Algorithm 1)"
+        )
+    mg_only = [k for k in (*KIAN_OPTIONS, "knowledge_conditions")
+               if getattr(args, k) is not None]
+    if mg_only or args.preset == "reference":
+        raise UsageError(
+            f"{', '.join(_flag(k) for k in mg_only) or '--preset reference'} "
+            "applies to MiniGrid tasks only (Fetch presets: paper, tutorial)"
         )
     ppo_given = _given(args, "ppo_")
     if ppo_given:

@@ -22,6 +22,18 @@ ablation of Fig. 5.
 Cosine weights lie in [-1, 1], so with K external policies the inner weight can never exceed
 e^2 / (e^2 + K) (0.71 for K = 3): the agent never fully ignores its knowledge. ``temperature``
 (default 1, the paper) divides the cosines before the softmax for those who want to lift that cap.
+
+Options of the fidelity study (the paper's reading is each default; ``--preset reference`` in
+``kgrl_min.train`` picks what the reference code does, ../shared/REFERENCE_NOTES.md):
+
+* ``inner_key="head"``: the inner policy's key is a state-dependent output layer on the
+  shared hidden layer, as in the reference code, instead of one learned vector (Sec. 4.1).
+* ``knowledge_encoding="multihot"``: eq. 5 is fed 1[pi_g > 0], the program's allowed actions
+  as a 0/1 vector (the reference's programs return such vectors). Two allowed actions then
+  stay as sharp under softmax(beta pi_g) as one, where the normalised row halves them; a
+  no-opinion (uniform) row becomes all ones, which softmax keeps uniform.
+* ``query_gain``: the query layer's initial weights times this. beta = ||Phi|| ||k|| (eq. 7)
+  scales with it, so a fresh agent's knowledge enters sharper (gain > 1) or flatter.
 """
 
 from __future__ import annotations
@@ -34,6 +46,8 @@ from .base import ActorCritic
 
 INNER = "inner"
 D_K = 8  # App. B.3
+INNER_KEYS = ("vector", "head")
+ENCODINGS = ("probs", "multihot")
 
 
 def cosine_weights(query: torch.Tensor, keys: torch.Tensor, eps: float = 1e-8):
@@ -68,20 +82,50 @@ class KIANActorCritic(ActorCritic):
         d_k: int = D_K,
         fusion: str = "modified",
         temperature: float = 1.0,
+        inner_key: str = "vector",
+        knowledge_encoding: str = "probs",
+        query_gain: float = 1.0,
     ):
         super().__init__(n_actions, knowledge_names)
         if fusion not in ("modified", "naive"):
             raise ValueError(
                 f"fusion must be 'modified' (eq. 5) or 'naive' (eq. 3), not {fusion!r}"
             )
+        if inner_key not in INNER_KEYS:
+            raise ValueError(f"inner_key must be one of {INNER_KEYS}, not {inner_key!r}")
+        if knowledge_encoding not in ENCODINGS:
+            raise ValueError(
+                f"knowledge_encoding must be one of {ENCODINGS}, not "
+                f"{knowledge_encoding!r}"
+            )
+        if knowledge_encoding == "multihot" and fusion != "modified":
+            # eq. 3 mixes the rows as they are: 0/1 vectors are not distributions
+            raise ValueError(
+                "knowledge_encoding='multihot' needs fusion='modified' (eq. 5)"
+            )
+        if not (temperature > 0 and query_gain > 0):
+            raise ValueError(
+                f"temperature and query_gain must be positive, got {temperature}, "
+                f"{query_gain}"
+            )
         if INNER in self.knowledge_names:
             raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
         self.d_k, self.fusion, self.temperature = d_k, fusion, temperature
+        self.inner_key, self.knowledge_encoding = inner_key, knowledge_encoding
+        self.query_gain = query_gain
         self.inner_hidden = nn.Sequential(
             linear(self.encoder.out_dim, HIDDEN), nn.Tanh()
         )
         self.inner_logits = linear(HIDDEN, n_actions)
         self.query = linear(HIDDEN, d_k)
+        if query_gain != 1.0:
+            with torch.no_grad():
+                self.query.weight.mul_(query_gain)
+        # the reference's inner key: a third head on the shared layer. Drawn only in that
+        # mode, so the default actor's initial weights are those it always had; the
+        # vector key "inner" stays in knowledge_keys (unused then) so that key reuse and
+        # checkpoints keep one layout.
+        self.inner_key_head = linear(HIDDEN, d_k) if inner_key == "head" else None
         # N(0, 1) like nn.Embedding (App. B.3), but addressed by name, not by position.
         self.knowledge_keys = nn.ParameterDict({INNER: nn.Parameter(torch.randn(d_k))})
         for name in self.knowledge_names:
@@ -146,7 +190,13 @@ class KIANActorCritic(ActorCritic):
 
     def attention(self, hidden: torch.Tensor):
         """Weight logits w (B, 1+K, eq. 6), weights w_hat (eq. 2) and betas (B, K, eq. 7)."""
-        w, norms = cosine_weights(self.query(hidden), self.keys_matrix())
+        query = self.query(hidden)
+        w, norms = cosine_weights(query, self.keys_matrix())
+        if self.inner_key_head is not None:  # a per-state inner key replaces column 0
+            k_in = self.inner_key_head(hidden)  # (B, d_k)
+            n_in = query.norm(dim=-1) * k_in.norm(dim=-1)
+            w_in = (query * k_in).sum(-1) / n_in.clamp_min(1e-8)
+            w = torch.cat([w_in[:, None], w[:, 1:]], dim=1)
         w_hat = torch.softmax(w / self.temperature, dim=-1)
         return w, w_hat, norms[:, 1:]
 
@@ -156,6 +206,8 @@ class KIANActorCritic(ActorCritic):
         hidden = self.inner_hidden(z)
         inner_probs = torch.softmax(self.inner_logits(hidden), dim=-1)
         w, w_hat, beta = self.attention(hidden)
+        if self.knowledge_encoding == "multihot":
+            knowledge = (knowledge > 0).to(knowledge.dtype)
         probs = fuse_discrete(
             inner_probs, knowledge, w_hat, beta if self.fusion == "modified" else None
         )
@@ -166,4 +218,10 @@ class KIANActorCritic(ActorCritic):
         )
 
     def extra_config(self) -> dict:
-        return {"d_k": self.d_k, "fusion": self.fusion, "temperature": self.temperature}
+        cfg = {"d_k": self.d_k, "fusion": self.fusion, "temperature": self.temperature}
+        # the study's options only when set: older checkpoints and configs stay as they were
+        for name, default in (("inner_key", "vector"), ("knowledge_encoding", "probs"),
+                              ("query_gain", 1.0)):
+            if getattr(self, name) != default:
+                cfg[name] = getattr(self, name)
+        return cfg

@@ -12,6 +12,14 @@ A program maps a state to the probability simplex (Sec. 3), so where it suggests
 it spreads the mass uniformly over them, and where it has **no opinion** (its object is not in
 view) it returns the **uniform** distribution: after KIAN's ``softmax(beta * pi_g)`` (eq. 5) that
 is still uniform, i.e. it pulls toward no action.
+
+``conditions="reference"`` (:data:`REFERENCE_PROGRAMS`, the fidelity study) gives the same
+programs with the reference code's conditions (../shared/REFERENCE_NOTES.md), which differ in
+three ways: "move to X" sets the directions toward *every* visible X at once (no nearest
+choice), and only the interaction when some X is directly in front; "open the door" also
+targets open doors; "do not hit X" always allows left, right and forward and clears the
+move that would meet an X beside or in front (so with no X near it still says "move, do not
+pick up, drop, toggle or finish"). Rows are normalised as above either way.
 """
 from __future__ import annotations
 
@@ -66,6 +74,35 @@ def move_to(mask: np.ndarray, interact: int | None) -> np.ndarray:
     return scores
 
 
+def move_to_all(mask: np.ndarray, interact: int | None) -> np.ndarray:
+    """The reference's "move to": directions toward every visible target at once, or only
+    ``interact`` when a target is directly in front."""
+    right = (mask & (_xs > AGENT_X)).any(axis=(1, 2))
+    left = (mask & (_xs < AGENT_X)).any(axis=(1, 2))
+    ahead = (mask & (_ys < AGENT_Y)).any(axis=(1, 2))
+    scores = np.zeros((len(mask), N_MINIGRID_ACTIONS), np.float32)
+    in_front = mask[:, FRONT[0], FRONT[1]] if interact is not None else False
+    scores[:, Actions.right] = right & ~in_front
+    scores[:, Actions.left] = left & ~in_front
+    scores[:, Actions.forward] = ahead & ~in_front
+    if interact is not None:
+        scores[:, interact] = in_front
+    return scores
+
+
+def avoid_beside(mask: np.ndarray) -> np.ndarray:
+    """The reference's "do not hit": left, right, forward allowed, minus the one whose
+    neighbour cell (beside or in front) holds a target."""
+    scores = np.zeros((len(mask), N_MINIGRID_ACTIONS), np.float32)
+    scores[:, Actions.left] = ~mask[:, AGENT_X - 1, AGENT_Y]
+    scores[:, Actions.right] = ~mask[:, AGENT_X + 1, AGENT_Y]
+    scores[:, Actions.forward] = ~mask[:, FRONT[0], FRONT[1]]
+    return scores
+
+
+RULES = {"move_to": move_to, "move_to_all": move_to_all}
+
+
 def avoid_front(mask: np.ndarray) -> np.ndarray:
     """Multi-hot ``(B, 7)``: every action but ``forward`` when a target is in front, else none.
 
@@ -98,7 +135,10 @@ class MiniGridProgram(KnowledgePolicy):
         if obs.ndim != 4 or obs.shape[1:] != (7, 7, 3):
             raise ValueError(f"knowledge policy {self.name!r} expects (B, 7, 7, 3) views, got {obs.shape}")
         mask = self.target(obs)
-        scores = move_to(mask, self.interact) if self.rule == "move_to" else avoid_front(mask)
+        if self.rule in RULES:
+            scores = RULES[self.rule](mask, self.interact)
+        else:
+            scores = avoid_front(mask) if self.rule == "avoid" else avoid_beside(mask)
         return to_simplex(scores, self.n_actions)
 
 
@@ -141,3 +181,16 @@ PROGRAMS = {
         do_not_hit_lava,
     )
 }
+
+
+#: The same programs with the reference code's conditions (module docstring); same names.
+REFERENCE_PROGRAMS = {
+    name: MiniGridProgram(
+        name,
+        _is("door") if name == "open_the_door" else p.target,
+        "move_to_all" if p.rule == "move_to" else "avoid_beside",
+        p.interact,
+    )
+    for name, p in PROGRAMS.items()
+}
+CONDITIONS = {"paper": PROGRAMS, "reference": REFERENCE_PROGRAMS}

@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 
 from .base import KnowledgeError, KnowledgePolicy, KnowledgeSet
-from .minigrid import N_MINIGRID_ACTIONS, PROGRAMS
+from .minigrid import CONDITIONS, N_MINIGRID_ACTIONS, PROGRAMS
 
 TASK_KNOWLEDGE = {
     "MiniGrid-Empty": ("go_to_the_goal",),
@@ -49,20 +49,29 @@ def for_actions(policy: KnowledgePolicy, n_actions: int) -> KnowledgePolicy:
     return adapt(n_actions) if callable(adapt) else policy
 
 
-def minigrid_knowledge(names, n_actions: int = N_MINIGRID_ACTIONS) -> KnowledgeSet:
+def minigrid_knowledge(
+    names, n_actions: int = N_MINIGRID_ACTIONS, conditions: str = "paper"
+) -> KnowledgeSet:
     """A :class:`KnowledgeSet` of the named MiniGrid programs for an env with ``n_actions``
-    actions."""
-    unknown = [n for n in names if n not in PROGRAMS]
+    actions; ``conditions="reference"``: the reference code's if-conditions (.minigrid)."""
+    if conditions not in CONDITIONS:
+        raise KnowledgeError(
+            f"unknown knowledge conditions {conditions!r}; choose from "
+            f"{', '.join(CONDITIONS)}"
+        )
+    programs = CONDITIONS[conditions]
+    unknown = [n for n in names if n not in programs]
     if unknown:
         raise KnowledgeError(
             f"unknown knowledge program(s) {unknown}; known: {sorted(PROGRAMS)}"
             "; your own: --knowledge package.module:NAME"
         )
-    return KnowledgeSet(for_actions(PROGRAMS[n], n_actions) for n in names)
+    return KnowledgeSet(for_actions(programs[n], n_actions) for n in names)
 
 
 def knowledge_for(
-    env_id: str, names=None, n_actions: int = N_MINIGRID_ACTIONS
+    env_id: str, names=None, n_actions: int = N_MINIGRID_ACTIONS,
+    conditions: str = "paper",
 ) -> KnowledgeSet:
     """The knowledge set of a task: ``names`` if given, else the paper's default for ``env_id``.
 
@@ -74,7 +83,7 @@ def knowledge_for(
         return fetch_knowledge(task_of(env_id), names)
     if names is None:
         names = default_knowledge_names(env_id)
-    return minigrid_knowledge(names, n_actions)
+    return minigrid_knowledge(names, n_actions, conditions)
 
 
 # --- your own knowledge on the command line -----------------------------------------------
@@ -145,7 +154,10 @@ def policies_from(obj, spec: str) -> list[KnowledgePolicy]:
     )
 
 
-def resolve_knowledge(env_id: str, items=None, n_actions: int = N_MINIGRID_ACTIONS):
+def resolve_knowledge(
+    env_id: str, items=None, n_actions: int = N_MINIGRID_ACTIONS,
+    conditions: str = "paper",
+):
     """The knowledge set a command line names, and where each policy came from.
 
     ``items``: None (the paper's set for the task) or strings, each a built-in program name
@@ -154,10 +166,11 @@ def resolve_knowledge(env_id: str, items=None, n_actions: int = N_MINIGRID_ACTIO
     policy name to its import path (None for built-in programs).
     """
     if items is None:
-        return knowledge_for(env_id, None, n_actions), {}
+        return knowledge_for(env_id, None, n_actions, conditions), {}
     fetch = env_id.startswith("Fetch")
     builtin = [i for i in items if not is_import_path(i)]
-    base = knowledge_for(env_id, builtin, n_actions) if builtin else KnowledgeSet()
+    base = (knowledge_for(env_id, builtin, n_actions, conditions) if builtin
+            else KnowledgeSet())
     sources = {n: None for n in base.names}
     policies = list(base)
     for spec in (i for i in items if is_import_path(i)):

@@ -1,0 +1,297 @@
+"""The fidelity study's options (issue: why our KIAN trails the paper's), each against
+what it claims to change: KIAN's inner key, knowledge encoding and query init, the
+reference code's program conditions, PPO's entropy target and advantage normalisation,
+the evaluation protocol, the ``--preset reference`` bundle and the ``fidelity`` grid.
+Each default must stay the paper's reading, so each test also checks the default."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from minigrid.core.actions import Actions
+
+from helpers import TINY_KIAN_RUN, view_with
+from kgrl_min import experiments as E
+from kgrl_min.actors import make_actor
+from kgrl_min.actors.kian import cosine_weights, fuse_discrete
+from kgrl_min.knowledge.sets import knowledge_for, minigrid_knowledge
+from kgrl_min.ppo import PPO, PPOConfig, log_prob_entropy
+from kgrl_min.train import main as train_main
+
+DOORKEY = "MiniGrid-DoorKey-5x5-v0"
+NAMES = ["go_to_the_goal", "open_the_door", "pick_up_the_key"]
+
+
+def views(n=6, seed=0):
+    g = np.random.default_rng(seed)
+    return torch.from_numpy(g.integers(0, 11, size=(n, 7, 7, 3), dtype=np.uint8))
+
+
+def knowledge(n=6, seed=0):
+    """(n, 3, 7) rows with 1, 2 or 7 (no opinion) allowed actions."""
+    g = np.random.default_rng(seed)
+    k = np.zeros((n, 3, 7), np.float32)
+    for i in range(n):
+        for j in range(3):
+            m = [1, 2, 7][(i + j) % 3]
+            k[i, j, g.choice(7, m, replace=False)] = 1.0 / m
+    return torch.from_numpy(k)
+
+
+# --- KIAN options -------------------------------------------------------------------
+def test_inner_key_head_gives_a_per_state_inner_weight_logit():
+    torch.manual_seed(0)
+    actor = make_actor("kian", 7, NAMES, inner_key="head")
+    obs, k = views(), knowledge()
+    _, _, ex = actor(obs, k)
+    hidden = actor.inner_hidden(actor.encoder(obs))
+    q, k_in = actor.query(hidden), actor.inner_key_head(hidden)
+    want = torch.nn.functional.cosine_similarity(q, k_in, dim=-1)
+    assert torch.allclose(ex["w"][:, 0], want, atol=1e-6)
+    assert ex["w"][:, 0].std() > 1e-3  # state-dependent, unlike a vector key's
+    # the knowledge policies' logits stay eq. 6 with their own vector keys
+    w, _ = cosine_weights(q, actor.keys_matrix())
+    assert torch.allclose(ex["w"][:, 1:], w[:, 1:], atol=1e-6)
+    ex["w_hat"][:, 0].sum().backward()
+    assert actor.inner_key_head.weight.grad.abs().sum() > 0
+    g = actor.knowledge_keys["inner"].grad  # the vector key is unused: no gradient
+    assert g is None or not g.any()
+
+
+def test_default_inner_key_is_one_vector_and_draws_the_same_init():
+    torch.manual_seed(0)
+    a = make_actor("kian", 7, NAMES)
+    torch.manual_seed(0)
+    b = make_actor("kian", 7, NAMES, inner_key="vector", knowledge_encoding="probs")
+    assert a.inner_key_head is None
+    for (n, p), (m, q) in zip(a.state_dict().items(), b.state_dict().items()):
+        assert n == m and torch.equal(p, q)
+    assert a.extra_config() == {"d_k": 8, "fusion": "modified", "temperature": 1.0}
+
+
+def test_multihot_feeds_eq5_the_support_of_each_program():
+    torch.manual_seed(0)
+    actor = make_actor("kian", 7, NAMES, knowledge_encoding="multihot")
+    obs, k = views(), knowledge()
+    probs, _, ex = actor(obs, k)
+    hidden = actor.inner_hidden(actor.encoder(obs))
+    _, _, beta = actor.attention(hidden)
+    support = (k > 0).float()
+    want = fuse_discrete(ex["inner_probs"], support, ex["w_hat"], beta)
+    assert torch.allclose(probs, want, atol=1e-6)
+    # two allowed actions: as sharp as one under multi-hot, flatter under probs
+    sharp = torch.softmax(beta[:, :, None] * support, -1)
+    flat = torch.softmax(beta[:, :, None] * k, -1)
+    two = (support.sum(-1) == 2)
+    assert (sharp.max(-1).values[two] > flat.max(-1).values[two]).all()
+    # no opinion (all allowed) stays uniform
+    seven = support.sum(-1) == 7
+    assert torch.allclose(sharp[seven], torch.full_like(sharp[seven], 1 / 7))
+    assert torch.allclose(probs.sum(-1), torch.ones(len(obs)), atol=1e-6)
+
+
+def test_multihot_refuses_the_naive_fusion():
+    with pytest.raises(ValueError, match="multihot.*modified"):
+        make_actor("kian_naive", 7, NAMES, knowledge_encoding="multihot")
+
+
+def test_query_gain_scales_beta_and_leaves_the_cosines():
+    torch.manual_seed(0)
+    a = make_actor("kian", 7, NAMES)
+    torch.manual_seed(0)
+    b = make_actor("kian", 7, NAMES, query_gain=4.0)
+    obs = views()
+    ha = a.inner_hidden(a.encoder(obs))
+    hb = b.inner_hidden(b.encoder(obs))
+    wa, _, beta_a = a.attention(ha)
+    wb, _, beta_b = b.attention(hb)
+    assert torch.allclose(beta_b, 4 * beta_a, rtol=1e-5)
+    assert torch.allclose(wa, wb, atol=1e-6)
+
+
+# --- the reference's program conditions -----------------------------------------------
+def test_reference_move_to_heads_for_every_target_not_the_nearest():
+    # keys left-ahead (near) and right-ahead (far): ours picks the nearest only
+    v = view_with((2, 5, "key"), (6, 1, "key"))[None]
+    ours = minigrid_knowledge(["pick_up_the_key"])(v, 7)[0, 0]
+    ref = minigrid_knowledge(["pick_up_the_key"], conditions="reference")(v, 7)[0, 0]
+    assert ours[Actions.left] > 0 and ours[Actions.right] == 0
+    assert ref[Actions.left] > 0 and ref[Actions.right] > 0 and ref[Actions.forward] > 0
+    assert ref.sum() == pytest.approx(1.0)
+
+
+def test_reference_open_the_door_also_targets_an_open_door():
+    v = view_with((3, 5, "door", "open"))[None]
+    ours = minigrid_knowledge(["open_the_door"])(v, 7)[0, 0]
+    ref = minigrid_knowledge(["open_the_door"], conditions="reference")(v, 7)[0, 0]
+    assert np.allclose(ours, 1 / 7)  # no opinion: the door needs no opening
+    assert ref[Actions.toggle] == pytest.approx(1.0)  # toggles it shut
+
+
+def test_reference_do_not_hit_is_an_opinion_even_with_nothing_near():
+    empty = view_with()[None]
+    wall_right = view_with((4, 6, "wall"))[None]
+    ours = minigrid_knowledge(["do_not_hit_walls"])
+    ref = minigrid_knowledge(["do_not_hit_walls"], conditions="reference")
+    assert np.allclose(ours(empty, 7)[0, 0], 1 / 7)
+    r = ref(empty, 7)[0, 0]
+    assert np.allclose(r[[Actions.left, Actions.right, Actions.forward]], 1 / 3)
+    r = ref(wall_right, 7)[0, 0]
+    assert r[Actions.right] == 0 and r[Actions.left] == pytest.approx(0.5)
+    assert np.allclose(ours(wall_right, 7)[0, 0], 1 / 7)  # turning never collides
+
+
+def test_unknown_conditions_are_refused_by_name():
+    with pytest.raises(ValueError, match="conditions 'bogus'"):
+        knowledge_for(DOORKEY, None, 7, "bogus")
+
+
+# --- PPO options --------------------------------------------------------------------
+class InnerTable(torch.nn.Module):
+    """A KIAN-shaped table actor: fused and inner distributions differ per state."""
+
+    uses_knowledge, learns, n_actions, knowledge_names = False, True, 7, []
+
+    def __init__(self):
+        super().__init__()
+        g = torch.Generator().manual_seed(0)
+        self.logits = torch.nn.Parameter(torch.randn(8, 7, generator=g))
+        self.inner = torch.nn.Parameter(3 * torch.randn(8, 7, generator=g))
+        self.v = torch.nn.Parameter(torch.zeros(8))
+
+    def check_knowledge_set(self, names):
+        pass
+
+    def value(self, obs):
+        return self.v[obs[:, 0, 0, 0].long()]
+
+    def forward(self, obs, knowledge=None):
+        s = obs[:, 0, 0, 0].long()
+        return (torch.softmax(self.logits[s], -1), self.v[s],
+                {"inner_probs": torch.softmax(self.inner[s], -1)})
+
+
+def one_update(**cfg_kw):
+    from kgrl_min.knowledge import KnowledgeSet
+
+    cfg = PPOConfig(n_envs=2, n_steps=4, epochs=1, batch_size=8, **cfg_kw)
+    algo = PPO("MiniGrid-Empty-5x5-v0", InnerTable(), KnowledgeSet(), cfg)
+    algo.close()
+    b = algo.buf
+    b.obs.zero_()
+    b.obs[..., 0, 0, 0] = torch.arange(8, dtype=torch.uint8).reshape(4, 2)
+    acts = torch.tensor([0, 1, 2, 3, 4, 5, 6, 0])
+    b.actions.copy_(acts.reshape(4, 2))
+    with torch.no_grad():
+        logp, _ = log_prob_entropy(torch.softmax(algo.actor.logits, -1), acts)
+    b.logprobs.copy_(logp.reshape(4, 2))  # ratio 1 at the first minibatch
+    adv = torch.tensor([1.0, 0.5, -0.2, 2.0, 0.3, -1.0, 0.8, 0.1])
+    torch.manual_seed(0)
+    return algo, algo.update(adv.reshape(4, 2), torch.zeros(4, 2)), adv
+
+
+def test_entropy_of_inner_rewards_the_inner_policy():
+    before = InnerTable()  # the same init: the entropies before the one step
+    h_inner = -(torch.softmax(before.inner, -1)
+                * torch.log_softmax(before.inner, -1)).sum(-1)
+    h_fused = -(torch.softmax(before.logits, -1)
+                * torch.log_softmax(before.logits, -1)).sum(-1)
+    algo, stats, _ = one_update(entropy_of="inner")
+    assert stats["entropy"] == pytest.approx(h_inner.mean().item(), abs=1e-5)
+    assert algo.actor.inner.grad.abs().sum() > 0  # the bonus reaches pi_in
+    algo, stats, _ = one_update()  # default: the fused policy's entropy
+    assert algo.actor.inner.grad is None
+    assert abs(stats["entropy"] - h_inner.mean().item()) > 0.1
+    assert stats["entropy"] == pytest.approx(h_fused.mean().item(), abs=1e-5)
+
+
+def test_norm_adv_normalises_each_minibatch():
+    _, stats, adv = one_update(norm_adv=True)
+    assert stats["policy_loss"] == pytest.approx(0.0, abs=1e-6)  # ratio 1: -mean(z)
+    _, stats, adv = one_update()
+    assert stats["policy_loss"] == pytest.approx(-adv.mean().item(), abs=1e-6)
+
+
+def test_bad_entropy_target_is_named():
+    with pytest.raises(ValueError, match="entropy_of must be one of fused, inner"):
+        PPOConfig(entropy_of="both").validate()
+
+
+# --- the CLI: preset, config, resume, evaluation ----------------------------------------
+def test_preset_reference_is_stored_and_reloaded(tmp_path, capsys):
+    from kgrl_min.checkpoint import load_actor
+    from kgrl_min.evaluate import agent_knowledge
+
+    out = tmp_path / "run"
+    assert train_main(["--env", DOORKEY, "--out", str(out), *TINY_KIAN_RUN,
+                       "--preset", "reference"]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert (cfg["inner_key"], cfg["knowledge_encoding"], cfg["knowledge_conditions"]) \
+        == ("head", "multihot", "reference")
+    actor, meta = load_actor(out)
+    assert actor.inner_key_head is not None and actor.knowledge_encoding == "multihot"
+
+    class Args:
+        env, knowledge, run_dir = "MiniGrid-DoorKey-8x8-v0", None, out
+
+    kset = agent_knowledge(Args, meta, 7)
+    assert kset["open_the_door"].rule == "move_to_all"  # the run's own conditions
+
+
+def test_explicit_flag_beats_the_preset(tmp_path):
+    out = tmp_path / "run"
+    assert train_main(["--env", DOORKEY, "--out", str(out), *TINY_KIAN_RUN,
+                       "--preset", "reference", "--inner-key", "vector"]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["inner_key"] == "vector" and cfg["knowledge_encoding"] == "multihot"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--method", "ppo", "--inner-key", "head"], "--inner-key applies to kian"),
+    (["--method", "kian_naive", "--knowledge-encoding", "multihot"], "needs --method"),
+    (["--method", "a2t", "--entropy-of", "inner"], "--entropy-of inner needs"),
+    (["--method", "kian", "--query-gain", "0"], "--query-gain must be a positive"),
+])
+def test_misapplied_options_get_one_line_errors(tmp_path, capsys, argv, message):
+    base = [a for a in TINY_KIAN_RUN if a not in ("--method", "kian")]
+    rc = train_main(["--env", DOORKEY, "--out", str(tmp_path / "r"), *base, *argv])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and message in err and len(err.splitlines()) == 1
+
+
+def test_first_finished_protocol_takes_the_first_episodes(tmp_path):
+    from kgrl_min.evaluate import evaluate_actor
+
+    torch.manual_seed(0)
+    actor = make_actor("ppo", 7)
+    kw = dict(env_id="MiniGrid-Empty-5x5-v0", episodes=5, seed=3, kset=None)
+    r_q, _ = evaluate_actor(actor, **kw)
+    r_f, _ = evaluate_actor(actor, protocol="first-finished", **kw)
+    assert len(r_q) == len(r_f) == 5
+    # 16 envs race and the 5 shortest episodes win: higher returns than 5 envs' first
+    assert r_f.mean() > r_q.mean()
+    with pytest.raises(ValueError, match="unknown protocol"):
+        evaluate_actor(actor, protocol="last", **kw)
+
+
+# --- the fidelity grid ----------------------------------------------------------------
+def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
+    exp = E.get("fidelity")
+    cells = E.cells(exp, seeds=(0,))
+    by = {(c.task, c.method): c for c in cells}
+    assert by[("DoorKey-5x5", "kian")].home == "fig3"  # the fig3 run itself
+    v = by[("DoorKey-5x5", "kian_multihot")]
+    assert v.home == "fidelity" and v.cli_method == "kian"
+    assert v.train_argv("o")[-2:] == ["--knowledge-encoding", "multihot"]
+    protocol = {e.name for e in by[("DoorKey-5x5", "kian")].runnable_evals()}
+    assert {"DoorKey-8x8-greedy", "DoorKey-16x16-first"} <= protocol
+    assert all(e.protocol == "quota" and not e.greedy for e in v.runnable_evals())
+    first = next(e for e in by[("DoorKey-5x5", "ppo")].runnable_evals()
+                 if e.name == "DoorKey-8x8-first")
+    assert by[("DoorKey-5x5", "ppo")].eval_argv(first, "r")[-2:] == \
+        ["--protocol", "first-finished"]
+    assert set(exp.variants) <= set(E.FIDELITY_HYPOTHESES)
+    assert {c.seed for c in E.cells(exp)} == set(range(10))
