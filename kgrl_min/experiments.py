@@ -367,8 +367,9 @@ FIDELITY_HYPOTHESES = {
 }
 FIDELITY_BASE = ("ppo", "kian", "kian_naive")
 #: the evaluation protocol (hypothesis 5b): greedy actions and the reference's
-#: first-finished episodes, on the zero-shot cells with the largest gaps, PPO and KIAN
-_PROTOCOL_EVALS = ("ppo", "kian")
+#: first-finished episodes, for the default KIAN on two zero-shot cells with large gaps
+#: (not DoorKey-16x16: 100 episodes of up to 2,560 steps each cost minutes per run)
+_PROTOCOL_EVALS = ("kian",)
 
 
 def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
@@ -384,7 +385,7 @@ def _fidelity_tasks() -> tuple[Task, ...]:
     empty = _intra_task("Empty-Random-5x5", _fidelity_evals(
         ("Empty-Random-6x6", "Empty-8x8", "Empty-16x16"), ("Empty-16x16",)))
     doorkey = _intra_task("DoorKey-5x5", _fidelity_evals(
-        ("DoorKey-8x8", "DoorKey-16x16"), ("DoorKey-8x8", "DoorKey-16x16")))
+        ("DoorKey-8x8", "DoorKey-16x16"), ("DoorKey-8x8",)))
     return (doorkey, empty, _intra_task("Unlock"))
 
 

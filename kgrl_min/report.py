@@ -698,6 +698,9 @@ def write_report(results_dir) -> Path:
     lines.append("")
     lines += _table_section(root, "table1", E.TABLE1, figdir)
     lines += _table_section(root, "table2", E.TABLE2, figdir)
+    from .fidelity import section as fidelity_section
+
+    lines += fidelity_section(root, figdir)
     lines += ["## Learning curves (Fig. 3 / Fig. 5 / App. F)", ""]
     for exp in ("fig3", "fig5", "appF"):
         lines += _curves_section(root, exp, figdir)

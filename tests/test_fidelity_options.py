@@ -287,11 +287,12 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     assert v.home == "fidelity" and v.cli_method == "kian"
     assert v.train_argv("o")[-2:] == ["--knowledge-encoding", "multihot"]
     protocol = {e.name for e in by[("DoorKey-5x5", "kian")].runnable_evals()}
-    assert {"DoorKey-8x8-greedy", "DoorKey-16x16-first"} <= protocol
+    assert {"DoorKey-8x8-greedy", "DoorKey-8x8-first"} <= protocol
     assert all(e.protocol == "quota" and not e.greedy for e in v.runnable_evals())
-    first = next(e for e in by[("DoorKey-5x5", "ppo")].runnable_evals()
+    first = next(e for e in by[("DoorKey-5x5", "kian")].runnable_evals()
                  if e.name == "DoorKey-8x8-first")
-    assert by[("DoorKey-5x5", "ppo")].eval_argv(first, "r")[-2:] == \
+    assert by[("DoorKey-5x5", "kian")].eval_argv(first, "r")[-2:] == \
         ["--protocol", "first-finished"]
+    assert len(by[("DoorKey-5x5", "ppo")].runnable_evals()) == 2  # no protocol extras
     assert set(exp.variants) <= set(E.FIDELITY_HYPOTHESES)
     assert {c.seed for c in E.cells(exp)} == set(range(10))

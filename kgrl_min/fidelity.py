@@ -1,0 +1,289 @@
+"""The fidelity study: which choice makes our KIAN behave like the paper's?
+
+Each hypothesis of the study is one KIAN option (``kgrl_min.experiments.FIDELITY_VARIANTS``)
+trained in the ``fidelity`` experiment beside the default KIAN (the paper's text as we read
+it), plain PPO and ``kian_naive``. This module reads those runs from ``results/`` and turns
+them into one row per hypothesis: its effect, with intervals, and a verdict.
+
+Scores, per run (higher is better for all):
+* sample efficiency: the area under the learning curve (mean running return over the
+  budget, ``kgrl_min.report.auc``) on DoorKey-5x5, Empty-Random-5x5 and Unlock;
+* zero-shot transfer: the mean return of 100 sampled episodes on the bigger grids of
+  Table 1 (Empty-Random-5x5 -> 6x6, 8x8, 16x16; DoorKey-5x5 -> 8x8, 16x16).
+
+Effect of a variant: rliable's probability of improvement P(variant > kian), over the
+scores of one group (tasks stratified), with a stratified-bootstrap 95% interval. Verdict
+per group: "better" when the interval lies above 1/2, "worse" when below, "no clear
+effect" otherwise; per hypothesis "helps" (better somewhere, worse nowhere), "hurts"
+(the reverse), "mixed" or "no clear effect". A group needs ``MIN_SEEDS`` runs of both
+the variant and the default on every one of its scores, else it is "too few runs".
+Distance to the paper: the mean over the zero-shot cells of |paper KIAN - our mean|.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import experiments as E
+from . import report as R
+
+MIN_SEEDS = 5
+EXPERIMENT = "fidelity"
+DEFAULT = "kian"
+#: group -> [(score id, training task, evaluation name or None for the AUC)]
+GROUPS = {
+    "efficiency": [("DoorKey-5x5 AUC", "DoorKey-5x5", None),
+                   ("Empty-Random-5x5 AUC", "Empty-Random-5x5", None),
+                   ("Unlock AUC", "Unlock", None)],
+    "zero-shot": [(f"-> {t}", train, t) for train, t in E.TABLE1
+                  if train in ("Empty-Random-5x5", "DoorKey-5x5")],
+}
+PAPER_KIAN = {f"-> {t}": E.TABLE1[(train, t)]["KIAN"][0]
+              for train, t in E.TABLE1 if train in ("Empty-Random-5x5", "DoorKey-5x5")}
+#: evaluation-protocol variants of the zero-shot cells (same agents, other protocol)
+PROTOCOLS = {"sampled": "", "greedy": "-greedy", "first-finished": "-first"}
+PROTOCOL_CELLS = ("Empty-16x16", "DoorKey-8x8")
+
+
+def methods() -> list[str]:
+    exp = E.get(EXPERIMENT)
+    return list(exp.methods)
+
+
+def load(results_dir) -> dict:
+    """method -> task -> finished runs (fig3's shared runs for the plain methods)."""
+    out: dict = {}
+    for r in R.load_runs(results_dir, EXPERIMENT):
+        out.setdefault(r["method"], {}).setdefault(r["task"], []).append(r)
+    return out
+
+
+def run_scores(by_task: dict, group: str, ids=None) -> dict[int, list[float]]:
+    """seed -> the group's scores (those named in ``ids``, default all), for the seeds
+    that have every one of them."""
+    per_seed: dict = {}
+    need = [g[0] for g in GROUPS[group] if ids is None or g[0] in ids]
+    for sid, task, ev in GROUPS[group]:
+        if sid not in need:
+            continue
+        for r in by_task.get(task, []):
+            v = R.auc(r) if ev is None else R.eval_score(r, ev)
+            if v is not None and math.isfinite(v):
+                per_seed.setdefault(r["seed"], {})[sid] = v
+    return {s: [d[k] for k in need] for s, d in sorted(per_seed.items())
+            if all(k in d for k in need)}
+
+
+def shared_scores(a: dict, b: dict, group: str) -> list[str]:
+    """The group's scores that both methods have for at least MIN_SEEDS runs: a task
+    not yet run for one of them (e.g. Unlock) leaves the comparison, not the study."""
+    return [sid for sid, _, _ in GROUPS[group]
+            if len(run_scores(a, group, [sid])) >= MIN_SEEDS
+            and len(run_scores(b, group, [sid])) >= MIN_SEEDS]
+
+
+def score_means(by_task: dict) -> dict[str, tuple]:
+    """score id -> (mean, 95% t-interval low, high, runs) over every run that has it."""
+    out = {}
+    for group in GROUPS.values():
+        for sid, task, ev in group:
+            vals = [R.auc(r) if ev is None else R.eval_score(r, ev)
+                    for r in by_task.get(task, [])]
+            vals = [v for v in vals if v is not None and math.isfinite(v)]
+            if vals:
+                out[sid] = (*R.mean_ci(vals), len(vals))
+    return out
+
+
+def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) + P(X = Y) / 2 per task, averaged over tasks: ``x`` (..., n_x, tasks),
+    ``y`` (..., n_y, tasks) -> (...)."""
+    gt = (x[..., :, None, :] > y[..., None, :, :]).mean(axis=(-3, -2))
+    eq = (x[..., :, None, :] == y[..., None, :, :]).mean(axis=(-3, -2))
+    return (gt + 0.5 * eq).mean(-1)
+
+
+def poi(x: np.ndarray, y: np.ndarray, seed: int = 0,
+        reps: int | None = None) -> tuple[float, float, float]:
+    """rliable's probability of improvement P(X > Y) of runs ``x`` (n_x, tasks) over
+    ``y`` (n_y, tasks), with rliable's interval: the percentile 95% interval of a
+    stratified bootstrap (runs resampled within each task, X and Y independently).
+
+    Written out and vectorised because rliable's own loop takes ~25 s per pair here
+    (tests/test_fidelity_report.py checks the point estimate against rliable's)."""
+    reps = reps or R.BOOTSTRAP_REPS
+    g = np.random.default_rng(seed)
+    tasks = np.arange(x.shape[1])
+    ix = g.integers(0, len(x), size=(reps, len(x), x.shape[1]))
+    iy = g.integers(0, len(y), size=(reps, len(y), y.shape[1]))
+    boot = _poi(x[ix, tasks], y[iy, tasks])
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return float(_poi(x, y)), float(lo), float(hi)
+
+
+def group_verdict(effect) -> str:
+    if effect is None:
+        return "too few runs"
+    _, lo, hi = effect
+    return "better" if lo > 0.5 else "worse" if hi < 0.5 else "no clear effect"
+
+
+def hypothesis_verdict(verdicts: list[str]) -> str:
+    if all(v == "too few runs" for v in verdicts):
+        return "not yet run"
+    better, worse = "better" in verdicts, "worse" in verdicts
+    if better and worse:
+        return "mixed"
+    return "helps" if better else "hurts" if worse else "no clear effect"
+
+
+def paper_gap(means: dict) -> float | None:
+    """Mean |paper KIAN - ours| over the zero-shot cells (None unless all are run)."""
+    if not all(k in means for k in PAPER_KIAN):
+        return None
+    return float(np.mean([abs(PAPER_KIAN[k] - means[k][0]) for k in PAPER_KIAN]))
+
+
+def study(results_dir) -> list[dict]:
+    """One row per method of the fidelity grid: scores, effects against the default
+    KIAN, verdicts. The default KIAN's and PPO's rows have no effect (they are the
+    references)."""
+    runs = load(results_dir)
+    default = runs.get(DEFAULT, {})
+    rows = []
+    for m in methods():
+        by_task = runs.get(m, {})
+        means = score_means(by_task)
+        row = {"method": m, "hypothesis": E.FIDELITY_HYPOTHESES.get(m, ""),
+               "means": means, "gap": paper_gap(means), "effects": {},
+               "verdicts": {}, "scores": {},
+               "seeds": sorted({r["seed"] for t in by_task.values() for r in t})}
+        for g in GROUPS:
+            ids = shared_scores(by_task, default, g) if m != DEFAULT else []
+            mine, ref = run_scores(by_task, g, ids), run_scores(default, g, ids)
+            eff = None
+            if ids and len(mine) >= MIN_SEEDS and len(ref) >= MIN_SEEDS:
+                eff = poi(np.array(list(mine.values())), np.array(list(ref.values())))
+            row["effects"][g], row["scores"][g] = eff, ids if eff else []
+            row["verdicts"][g] = group_verdict(eff)
+        row["verdict"] = ("reference" if m in (DEFAULT, "ppo")
+                          else hypothesis_verdict(list(row["verdicts"].values())))
+        rows.append(row)
+    return rows
+
+
+def _cell(t) -> str:
+    if t is None:
+        return ""
+    m, lo, hi, n = t
+    return f"{m:.2f}" if math.isnan(lo) else f"{m:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def _tasks(ids) -> str:
+    short = [i.split("-")[0].replace(" AUC", "") for i in ids]
+    return f" ({', '.join(short)})" if ids else ""
+
+
+def _eff(t) -> str:
+    return "" if t is None else f"{t[0]:.2f} [{t[1]:.2f}, {t[2]:.2f}]"
+
+
+def markdown(results_dir) -> str:
+    """The hypothesis -> effect -> verdict table, then every score per method."""
+    rows = study(results_dir)
+    if not any(r["seeds"] for r in rows):
+        return ("No fidelity runs are stored yet: `python -m kgrl_min.sweep run "
+                "fidelity --out results`.")
+    head = ("| hypothesis | method | seeds | P(> KIAN): efficiency (tasks) | "
+            "P(> KIAN): zero-shot | gap to paper | verdict |")
+    lines = [head, "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        gap = "" if r["gap"] is None else f"{r['gap']:.2f}"
+        lines.append(
+            f"| {r['hypothesis'] or '(reference: ' + r['method'] + ')'} | "
+            f"`{r['method']}` | {R._seed_text(r['seeds']) or '-'} | "
+            f"{_eff(r['effects']['efficiency'])}{_tasks(r['scores']['efficiency'])} | "
+            f"{_eff(r['effects']['zero-shot'])} | "
+            f"{gap} | **{r['verdict']}** |")
+    ids = [g[0] for grp in GROUPS.values() for g in grp]
+    lines += ["", "| method | " + " | ".join(ids) + " |",
+              "|---" * (len(ids) + 1) + "|",
+              "| paper KIAN | " + " | ".join(f"{PAPER_KIAN[i]:.2f}" if i in PAPER_KIAN
+                                             else "" for i in ids) + " |"]
+    for r in rows:
+        lines.append(f"| `{r['method']}` | "
+                     + " | ".join(_cell(r["means"].get(i)) for i in ids) + " |")
+    return "\n".join(lines)
+
+
+def protocol_table(results_dir) -> str:
+    """The same agents under three evaluation protocols (hypothesis 5b)."""
+    runs = load(results_dir)
+    lines = ["| method | cell | " + " | ".join(PROTOCOLS) + " |",
+             "|---" * (len(PROTOCOLS) + 2) + "|"]
+    found = False
+    for m in E._PROTOCOL_EVALS:
+        for cell in PROTOCOL_CELLS:
+            train = "Empty-Random-5x5" if cell.startswith("Empty") else "DoorKey-5x5"
+            vals = []
+            for suffix in PROTOCOLS.values():
+                v = [R.eval_score(r, cell + suffix)
+                     for r in runs.get(m, {}).get(train, [])]
+                v = [x for x in v if x is not None]
+                found |= bool(v) and bool(suffix)
+                vals.append(_cell((*R.mean_ci(v), len(v))) + f" ({len(v)})" if v
+                            else "")
+            lines.append(f"| `{m}` | {train} -> {cell} | " + " | ".join(vals) + " |")
+    return "\n".join(lines) if found else "No protocol evaluations stored yet."
+
+
+def figure(results_dir, path: Path | None = None, ax=None):
+    """P(variant > default KIAN) per hypothesis and group, with 95% intervals."""
+    import matplotlib.pyplot as plt
+
+    from .plotting import book_style
+
+    book_style()
+    rows = [r for r in study(results_dir)
+            if r["verdict"] not in ("reference", "not yet run")]
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(6.4, 0.45 * max(len(rows), 2) + 1.2))
+    for j, (g, color) in enumerate(zip(GROUPS, ("C0", "C3"))):
+        for i, r in enumerate(rows):
+            e = r["effects"][g]
+            if e is None:
+                continue
+            y = i + (j - 0.5) * 0.3
+            ax.errorbar(e[0], y, xerr=[[e[0] - e[1]], [e[2] - e[0]]], fmt="o",
+                        color=color, capsize=3, label=g if i == 0 else None)
+    ax.axvline(0.5, color="0.4", lw=1, ls="--")
+    ax.set_yticks(range(len(rows)), [r["method"] for r in rows])
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("P(variant > default KIAN), 95% bootstrap interval")
+    ax.invert_yaxis()
+    ax.legend(loc="lower right")
+    if own:
+        fig.tight_layout()
+        if path is not None:
+            fig.savefig(path)
+            plt.close(fig)
+            return path
+        return fig
+    return ax
+
+
+def section(root: Path, figdir: Path) -> list[str]:
+    """The fidelity study for REPORT.md."""
+    lines = ["## Fidelity study (why our KIAN trails the paper's)", "",
+             "Each row changes one thing from the default KIAN (`kgrl_min.fidelity`: "
+             "scores, effect, verdict rules).", "", markdown(root), "",
+             "### Evaluation protocol: the same agents, three protocols", "",
+             protocol_table(root), ""]
+    rows = study(root)
+    if any(r["effects"][g] for r in rows for g in GROUPS):
+        fig = figure(root, figdir / "fidelity_effects.png")
+        lines += [f"![fidelity effects]({fig.relative_to(root).as_posix()})", ""]
+    return lines

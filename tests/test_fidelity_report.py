@@ -1,0 +1,99 @@
+"""kgrl_min.fidelity on hand-made run folders: effects point the right way, a variant
+with too few runs gets no verdict, a task one method lacks leaves the comparison."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from kgrl_min import fidelity as F
+
+
+def fake_run(root, home, task, method, seed, level, evals=()):
+    """A finished run whose running mean return is ``level`` throughout."""
+    d = root / home / task / method / f"seed_{seed}"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"frames": 4096, "interrupted": False}))
+    rows = ["update,frames,return_mean,episodes"]
+    rows += [f"{u},{2048 * u},{level},{32 * u}" for u in (1, 2)]
+    (d / "metrics.csv").write_text("\n".join(rows) + "\n")
+    for name in evals:
+        (d / f"eval_{name}.json").write_text(json.dumps({"return_mean": level}))
+
+
+def grid(root, levels: dict, seeds=range(6), tasks=("DoorKey-5x5", "Empty-Random-5x5")):
+    """``levels``: method -> base level; seed s adds 0.01 s (a spread, no ties)."""
+    evals = {"DoorKey-5x5": ("DoorKey-8x8", "DoorKey-16x16"),
+             "Empty-Random-5x5": ("Empty-Random-6x6", "Empty-8x8", "Empty-16x16")}
+    for m, level in levels.items():
+        home = "fig3" if m in ("ppo", "kian", "kian_naive") else "fidelity"
+        for t in tasks:
+            for s in seeds:
+                fake_run(root, home, t, m, s, level + 0.01 * s, evals[t])
+
+
+def row(rows, method):
+    return next(r for r in rows if r["method"] == method)
+
+
+def test_a_variant_better_everywhere_helps_and_a_worse_one_hurts(tmp_path):
+    grid(tmp_path, {"ppo": 0.2, "kian": 0.5, "kian_multihot": 0.8,
+                    "kian_key_head": 0.3})
+    rows = F.study(tmp_path)
+    better, worse = row(rows, "kian_multihot"), row(rows, "kian_key_head")
+    assert better["verdict"] == "helps" and worse["verdict"] == "hurts"
+    assert better["effects"]["zero-shot"][1] > 0.5
+    assert worse["effects"]["efficiency"][2] < 0.5
+    # Unlock was not run: efficiency compares on the two tasks both have
+    assert better["scores"]["efficiency"] == ["DoorKey-5x5 AUC", "Empty-Random-5x5 AUC"]
+    assert row(rows, "kian")["verdict"] == "reference"
+    assert row(rows, "kian_temp0.25")["verdict"] == "not yet run"
+
+
+def test_same_distribution_is_no_clear_effect(tmp_path):
+    grid(tmp_path, {"kian": 0.5, "kian_norm_adv": 0.5})
+    r = row(F.study(tmp_path), "kian_norm_adv")
+    assert r["verdict"] == "no clear effect"
+    lo, hi = r["effects"]["zero-shot"][1:]
+    assert lo < 0.5 < hi
+
+
+def test_too_few_seeds_gives_no_verdict(tmp_path):
+    grid(tmp_path, {"kian": 0.5})
+    grid(tmp_path, {"kian_multihot": 0.9}, seeds=range(F.MIN_SEEDS - 1))
+    r = row(F.study(tmp_path), "kian_multihot")
+    assert r["verdicts"] == {"efficiency": "too few runs", "zero-shot": "too few runs"}
+    assert r["verdict"] == "not yet run"
+
+
+def test_gap_to_paper_is_the_mean_distance_on_the_zero_shot_cells(tmp_path):
+    grid(tmp_path, {"kian": 0.5}, seeds=[0])
+    means = F.study(tmp_path)[1]["means"]
+    want = np.mean([abs(v - 0.5) for v in F.PAPER_KIAN.values()])
+    assert F.paper_gap(means) == pytest.approx(want)
+    assert "0.50" in F.markdown(tmp_path)
+
+
+@pytest.mark.parametrize("verdicts, want", [
+    (["better", "no clear effect"], "helps"), (["worse", "worse"], "hurts"),
+    (["better", "worse"], "mixed"), (["no clear effect", "too few runs"],
+                                      "no clear effect"),
+    (["too few runs", "too few runs"], "not yet run")])
+def test_hypothesis_verdict_combines_the_groups(verdicts, want):
+    assert F.hypothesis_verdict(verdicts) == want
+
+
+def test_poi_is_rliables_probability_of_improvement():
+    from rliable import metrics
+
+    g = np.random.default_rng(1)
+    x, y = g.random((7, 3)), g.random((5, 3)) + 0.2
+    x[0, 0] = y[0, 0]  # a tie counts one half
+    p, lo, hi = F.poi(x, y, reps=4000)
+    assert p == pytest.approx(metrics.probability_of_improvement(x, y))
+    assert lo < p < hi
+    # a bootstrap that resampled nothing would give a zero-width interval
+    assert hi - lo > 0.1
+    assert F.poi(x + 10, y)[1] == 1.0  # X always ahead: P = 1 in every resample
