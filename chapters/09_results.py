@@ -121,6 +121,22 @@ for exp, rows in by_experiment.items():
 display(Markdown("\n".join(lines)))
 
 # %% [markdown]
+# ## The fidelity study: hypothesis, effect, verdict
+#
+# Why does our KIAN trail the paper's on the bigger grids? Each row is one difference
+# between the paper's text and its reference code (or a choice the text leaves open), trained
+# as an option beside the default KIAN; the effect is the probability that a run with the
+# option beats a default-KIAN run, with a 95% stratified-bootstrap interval (rules:
+# `kgrl_min.fidelity`). Chapter 10 explains each option and what the runs say.
+
+# %% tags=["remove-input"]
+from kgrl_min import fidelity
+
+fidelity_rows = fidelity.study(RESULTS)
+assert {r["method"] for r in fidelity_rows} >= {"kian", "ppo"}
+display(Markdown(fidelity.markdown(RESULTS)))
+
+# %% [markdown]
 # ## Learning curves from the stored runs
 #
 # Every stored training run, once (Tables 1-2 and Fig. 5 evaluate the agents that the `fig3`

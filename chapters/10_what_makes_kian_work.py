@@ -1,0 +1,320 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 10. What makes KIAN work: a fidelity study
+#
+# **Overview.** Chapter 9 puts our measurements beside the paper's. Our KIAN leads plain PPO in
+# zero-shot transfer, as the paper says, but it falls well short of the paper's KIAN on the
+# bigger grids of Table 1, while our PPO matches the paper's "RL" row. So the gap sits in KIAN.
+# Three suspects: the paper's claims, the paper's reference code (which may do something the
+# text does not say), or our reading of the text. The reference code and the text differ in
+# several places (the project's `REFERENCE_NOTES.md` lists them). This chapter turns each
+# difference into one option of `kgrl_min`, looks at what it changes on small examples you can
+# run in a second, and then reads the `fidelity` sweep from `results/`: each option trained
+# beside the default KIAN on the paper's tasks, many seeds each, with intervals and a verdict.
+#
+# Libraries: `kgrl_min.actors` (the options), `kgrl_min.knowledge` (the programs under both
+# readings), `kgrl_min.fidelity` (scores, rliable's probability of improvement with a
+# stratified bootstrap, verdicts), Matplotlib.
+
+# %%
+import time
+
+from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+
+T0 = time.perf_counter()
+BUDGET = current_budget()
+
+import math
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from IPython.display import Markdown, display
+from minigrid.core.actions import Actions
+from minigrid.core.constants import OBJECT_TO_IDX
+
+import kgrl_min
+from kgrl_min import fidelity, report
+from kgrl_min.actors import make_actor
+from kgrl_min.actors.kian import fuse_discrete
+from kgrl_min.envs import make_vec_env
+from kgrl_min.knowledge import knowledge_for
+from kgrl_min.knowledge.sets import minigrid_knowledge
+from kgrl_min.plotting import book_style, show, width
+
+book_style()
+torch.set_num_threads(1)
+RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
+print("budget:", BUDGET, "(this page trains nothing: it reads results/)")
+
+# %% [markdown]
+# ## The suspects
+#
+# Each row is a place where the paper's text (our default) and the reference code differ, or
+# a choice the text leaves open; the last column is the option that switches it.
+#
+# | # | the paper's text (default) | the reference code / the alternative | option |
+# |---|---|---|---|
+# | 1 | inner key: one learned vector | a state-dependent head on the shared layer | `--inner-key head` |
+# | 2 | $\pi_g$ a distribution (rows sum to 1) | multi-hot 0/1 rows into eq. (5) | `--knowledge-encoding multihot` |
+# | 3 | initial query scale (rl-starter-files init) | a larger $\beta$ at the start | `--query-gain 4` |
+# | 4 | cosine weights, softmax (eq. (6), (2)) | cosines divided by a temperature | `--temperature 0.25` |
+# | 5 | "move to the nearest X" | every visible X, any door, beside-cells | `--knowledge-conditions reference` |
+# | 6 | entropy bonus on the fused $\pi$ | on $\pi_{in}$; normalised advantages | `--entropy-of inner`, `--norm-adv` |
+# | all | | everything the reference does differently | `--preset reference` |
+#
+# Rows 1, 2 and 5 are what the reference code does (`--preset reference` bundles them);
+# rows 3, 4 and 6 are choices that the text leaves open, tried because they change how much
+# the knowledge counts early on. Plus the evaluation protocol: the reference evaluates the
+# first 100 episodes to *finish* in 16 parallel envs, which favours short (successful)
+# episodes; `kgrl_min.evaluate --protocol first-finished` and `--greedy` measure how much
+# that moves the numbers.
+
+# %% [markdown]
+# ## Suspect 2 up close: what eq. (5) does with two allowed actions
+#
+# A "move to X" program that allows `left` and `forward` returns, in our reading, the row
+# $(\tfrac12, 0, \tfrac12, 0, \dots)$; the reference returns $(1, 0, 1, 0, \dots)$. Eq. (5) feeds
+# either to $\operatorname{softmax}(\beta\,\pi_g)$. The normalised row needs twice the
+# $\beta$ to become as sharp: at the same $\beta$ its allowed actions get less mass.
+
+# %%
+A = 7
+row = torch.zeros(A)
+row[[Actions.left, Actions.forward]] = 0.5  # our reading: a distribution
+betas = torch.linspace(0.0, 8.0, 81)
+
+
+def allowed_mass(pi_g: torch.Tensor, beta: torch.Tensor) -> torch.Tensor:
+    """Mass that softmax(beta * pi_g) puts on the actions pi_g allows."""
+    p = torch.softmax(beta[:, None] * pi_g[None], -1)
+    return p[:, pi_g > 0].sum(-1)
+
+
+probs_mass = allowed_mass(row, betas)
+multihot_mass = allowed_mass((row > 0).float(), betas)
+# the same numbers through kgrl_min's fusion with all weight on the program
+w_hat = torch.tensor([[0.0, 1.0]]).expand(len(betas), 2)
+ours = fuse_discrete(torch.full((len(betas), A), 1 / A), row.expand(len(betas), 1, A),
+                     w_hat, betas[:, None])
+assert torch.allclose(ours[:, row > 0].sum(-1), probs_mass, atol=1e-6)
+# multi-hot at beta equals the normalised row at 2 * beta
+assert torch.allclose(allowed_mass((row > 0).float(), betas[:41]),
+                      probs_mass[::2], atol=1e-6)
+fig, ax = plt.subplots(figsize=(width(0.8), 3.0))
+ax.plot(betas, probs_mass, label="normalised row (ours)")
+ax.plot(betas, multihot_mass, label="multi-hot row (reference)")
+ax.axhline(2 / A, color="0.5", lw=1, ls=":", label="uniform (2/7)")
+ax.set_xlabel(r"$\beta$")
+ax.set_ylabel("mass on the 2 allowed actions")
+ax.legend()
+show(fig, "softmax(beta * pi_g) of eq. (5) for a program that allows two of seven "
+          "actions: the multi-hot row reaches any given sharpness at half the beta. "
+          f"Computed in this cell, no training (the same at every budget; this build: "
+          f"{BUDGET}).")
+
+# %% [markdown]
+# ## Suspect 3: how large is $\beta$ at the start?
+#
+# $\beta = \lVert\Phi(\mathbf s)\rVert\,\lVert\mathbf k_g\rVert$ (eq. (7)). With the
+# rl-starter-files init (unit-norm weight rows, zero bias) and $\mathcal N(0, 1)$ keys in
+# $d_k = 8$, a fresh agent's $\beta$ is small, so by the cell above its programs enter almost
+# flat until the query grows. Measured on real DoorKey-5x5 views:
+
+# %%
+envs = make_vec_env("MiniGrid-DoorKey-5x5-v0", 64, seed=0)
+obs, _ = envs.reset(seed=0)
+envs.close()
+obs_t = torch.from_numpy(obs)
+names = knowledge_for("MiniGrid-DoorKey-5x5-v0").names
+median_beta = {}
+for gain in (1.0, 4.0):
+    torch.manual_seed(0)
+    actor = make_actor("kian", A, names, query_gain=gain)
+    with torch.no_grad():
+        hidden = actor.inner_hidden(actor.encoder(obs_t))
+        _, _, beta = actor.attention(hidden)
+    median_beta[gain] = float(beta.median())
+    mass = float(allowed_mass(row, beta.median()[None]))
+    print(f"query gain {gain:g}: median beta {median_beta[gain]:.2f}, "
+          f"mass on 2 allowed actions {mass:.2f} (uniform: {2 / A:.2f})")
+assert math.isclose(median_beta[4.0], 4 * median_beta[1.0], rel_tol=1e-4)
+
+# %% [markdown]
+# ## Suspect 4: the cap on the inner weight
+#
+# Cosines lie in $[-1, 1]$, so with $K$ programs the inner weight of eq. (2) is at most
+# $e^{2}/(e^{2}+K)$: the agent can never fully ignore its knowledge. A temperature $c$
+# ($\hat{\mathbf w}=\operatorname{softmax}(\mathbf w / c)$) moves the cap to
+# $e^{2/c}/(e^{2/c}+K)$. Below, a query aligned with the inner key and opposite to every
+# program key reaches the cap exactly:
+
+# %%
+K = 3
+for c in (1.0, 0.5, 0.25):
+    torch.manual_seed(0)
+    actor = make_actor("kian", A, names, temperature=c)
+    with torch.no_grad():
+        k_in = actor.knowledge_keys["inner"]
+        for n in names:
+            actor.knowledge_keys[n].copy_(-k_in)  # cosine -1 with the query below
+        actor.query.weight.zero_()
+        actor.query.bias.copy_(k_in)  # Phi(s) = k_in for every state: cosine 1
+        _, w_hat, _ = actor.attention(torch.zeros(1, 64))
+    cap = math.exp(2 / c) / (math.exp(2 / c) + K)
+    assert math.isclose(float(w_hat[0, 0]), cap, rel_tol=1e-5)
+    print(f"temperature {c:g}: largest inner weight {cap:.3f}")
+
+# %% [markdown]
+# ## Suspect 5: what the programs say
+#
+# A view with a key ahead-left (near) and another ahead-right (far), and one with an open door
+# in front. Our reading of App. B.2 heads for the nearest key; the reference code sets every
+# direction toward any key at once, and its "open the door" toggles an open door shut.
+
+# %%
+empty = np.zeros((7, 7, 3), np.uint8)
+empty[..., 0] = OBJECT_TO_IDX["empty"]
+two_keys = empty.copy()
+two_keys[2, 5, 0] = two_keys[6, 1, 0] = OBJECT_TO_IDX["key"]
+open_door = empty.copy()
+open_door[3, 5] = (OBJECT_TO_IDX["door"], 0, 0)  # state 0: open
+ACTION_NAMES = [a.name for a in Actions]
+outputs = {}
+for conditions in ("paper", "reference"):
+    ks = minigrid_knowledge(["open_the_door", "pick_up_the_key"], A, conditions)
+    out = ks(np.stack([two_keys, open_door]), A)  # (K, views, A)
+    outputs[conditions] = out
+    key_row, door_row = out[1, 0], out[0, 1]
+    said = [f"{ACTION_NAMES[a]} {key_row[a]:.2f}" for a in np.flatnonzero(key_row)]
+    print(f"{conditions:9s} key: " + ", ".join(said)
+          + " | open door in front: "
+          + ("no opinion" if np.allclose(door_row, 1 / A)
+             else ACTION_NAMES[int(door_row.argmax())]))
+right = Actions.right
+assert outputs["paper"][1, 0, right] == 0 < outputs["reference"][1, 0, right]
+assert outputs["reference"][0, 1, Actions.toggle] == 1.0
+
+# %% [markdown]
+# ## The measurements
+#
+# The `fidelity` experiment (`kgrl_min/experiments.py`) trains every option on DoorKey-5x5
+# and Empty-Random-5x5 (75K frames each, the paper's budget) and evaluates each agent
+# zero-shot on the bigger grids of Table 1 (100 sampled episodes); plain PPO, the default
+# KIAN and `kian_naive` are the `fig3` runs themselves. Scores per run: the area under the
+# learning curve (sample efficiency) and the zero-shot returns. The effect of an option is
+# the probability that one of its runs beats one of the default KIAN's, averaged over the
+# scores of a group (rliable's probability of improvement), with a 95% stratified-bootstrap
+# interval; "better" / "worse" when the interval excludes 1/2. "Gap to paper" is the mean
+# distance to the paper's KIAN over the five zero-shot cells. Rules: `kgrl_min.fidelity`.
+
+# %% tags=["remove-input"]
+rows = fidelity.study(RESULTS)
+table = fidelity.markdown(RESULTS)
+display(Markdown(table))
+for r in rows:
+    for g, e in r["effects"].items():
+        if e is not None:
+            assert 0.0 <= e[1] <= e[0] <= e[2] <= 1.0, (r["method"], g, e)
+    assert r["verdict"] in ("reference", "not yet run", "helps", "hurts", "mixed",
+                            "no clear effect"), r["verdict"]
+n_compared = sum(r["verdict"] not in ("reference", "not yet run") for r in rows)
+print(f"{n_compared} of {len(rows) - 2} options compared with the default KIAN")
+
+# %%
+if n_compared:
+    fig, ax = plt.subplots(figsize=(width(), 0.42 * n_compared + 1.4))
+    fidelity.figure(RESULTS, ax=ax)
+    used = [r for r in rows if r["verdict"] not in ("reference", "not yet run")]
+    src = report.curve_source(
+        [run for m in fidelity.load(RESULTS).values() for t in m.values() for run in t])
+    show(fig, "Effect of each option: P(a run with the option beats a default-KIAN "
+              "run), 95% stratified-bootstrap interval, per score group; right of the "
+              f"dashed line is better. Source: results/ ({src}).")
+else:
+    display(Markdown("No option has enough stored runs yet (at least "
+                     f"{fidelity.MIN_SEEDS} seeds on both sides): run "
+                     "`python -m kgrl_min.sweep run fidelity --out results`."))
+
+# %% [markdown]
+# ### The evaluation protocol
+#
+# The same default-KIAN agents evaluated three ways: sampled actions with a fixed share of
+# the episodes per parallel env (ours), greedy actions, and the reference's first 100
+# episodes to finish. Mean return, 95% interval over seeds (runs):
+
+# %% tags=["remove-input"]
+display(Markdown(fidelity.protocol_table(RESULTS)))
+
+# %% [markdown]
+# ## What the runs say
+#
+# (Generated from the table above.)
+
+# %% tags=["remove-input"]
+default = next(r for r in rows if r["method"] == "kian")
+lines = []
+for verdict, say in (("helps", "move our KIAN toward the paper's behaviour"),
+                     ("hurts", "make it worse"), ("mixed", "help on one score group "
+                                                  "and hurt on the other"),
+                     ("no clear effect", "change nothing we can tell from the spread")):
+    hits = [f"`{r['method']}`" for r in rows if r["verdict"] == verdict]
+    if hits:
+        lines.append(f"* These options {say}: {', '.join(hits)}.")
+gaps = [(r["gap"], r["method"]) for r in rows if r["gap"] is not None
+        and r["method"] != "ppo"]
+if gaps and default["gap"] is not None:
+    best_gap, best = min(gaps)
+    lines.append(
+        f"* Closest to the paper's zero-shot numbers: `{best}` (mean gap "
+        f"{best_gap:.2f}, default KIAN {default['gap']:.2f}).")
+    ref = next(r for r in rows if r["method"] == "kian_reference")
+    if ref["gap"] is not None:
+        lines.append(
+            "* The reference code's choices together (`--preset reference`): gap "
+            f"{ref['gap']:.2f}; verdict **{ref['verdict']}**.")
+    if best_gap > 0.1:
+        lines.append(
+            "* No option brings the five zero-shot cells within 0.1 of the paper on "
+            "average: with what is stored, none of these differences explains the gap.")
+missing = [r["method"] for r in rows if r["verdict"] == "not yet run"]
+if missing:
+    lines.append(f"* Not yet run (or fewer than {fidelity.MIN_SEEDS} seeds): "
+                 + ", ".join(f"`{m}`" for m in missing) + ".")
+display(Markdown("\n".join(lines) or "No fidelity runs are stored yet."))
+
+# %% [markdown]
+# ## Summary
+#
+# * Where a paper's text and its code differ, each difference is an option, the text's
+#   reading the default, and a sweep with enough seeds decides; the verdict is computed from
+#   stored runs, never typed.
+# * Multi-hot rows make eq. (5) twice as sharp at the same $\beta$; a fresh agent's $\beta$ is
+#   small; the cosine cap keeps some weight on the knowledge whatever the agent learns.
+# * Options the runs do not support stay options: the defaults remain the paper's text.
+#
+# ## Exercises
+#
+# 1. Add a hypothesis of your own: an option in `kgrl_min`, a line in
+#    `FIDELITY_VARIANTS`, then `python -m kgrl_min.sweep run fidelity --out results
+#    --methods YOUR_LABEL --seeds 0-4` and rebuild this page.
+# 2. The multi-hot encoding equals the normalised one at twice the $\beta$ (the plot above).
+#    Which query gain makes `kian` behave like `kian_multihot` at the start of training?
+#    Check it with the median $\beta$ cell.
+# 3. Run `kgrl_min.evaluate` with `--greedy` on a stored agent (train one first: weights are
+#    not committed). Why does a greedy KIAN fail on Empty-16x16 where a sampling one does not?
+
+# %%
+print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r}.")
