@@ -259,6 +259,22 @@ else:
 display(Markdown(fidelity.protocol_table(RESULTS)))
 
 # %% [markdown]
+# ### Suspect 7: continuous KIAN on FetchPush
+#
+# On Fetch, KIAN's weights $\hat w = \operatorname{softmax}(\Phi(\mathbf s)\cdot\mathbf k)$
+# (raw dot products, $c = 1$) moved onto the inner policy within about a hundred SAC updates
+# in our runs. Two candidates: SAC's entropy weight $\alpha$ starts at 1, and eq. (8)'s
+# log-probability is lower when the inner policy carries the weight (a spread-out
+# tanh-Gaussian has a lower density than a program's fixed-std Gaussian at its mean), so
+# the entropy term alone pays the agent to leave its knowledge; and raw dot products can
+# saturate the softmax. The `fidelity_fetch` experiment trains short diagnostic runs (3,000
+# steps, the tutorial preset: far from the paper's 1M steps, so it says nothing about final
+# success) with $\alpha_0 = 0.1$, with $c = 4$, and with both:
+
+# %% tags=["remove-input"]
+display(Markdown(fidelity.continuous_table(RESULTS)))
+
+# %% [markdown]
 # ## What the runs say
 #
 # (Generated from the table above.)

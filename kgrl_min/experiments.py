@@ -389,6 +389,23 @@ def _fidelity_tasks() -> tuple[Task, ...]:
     return (doorkey, empty, _intra_task("Unlock"))
 
 
+#: hypothesis 7 (continuous): continuous KIAN's weights collapse onto the inner policy
+#: within ~100 updates on FetchPush. A short diagnostic run (the tutorial preset, 3,000
+#: steps: 2,000 updates after SAC's 1,000 random steps) shows whether an option keeps the
+#: knowledge weights alive; it is far from the paper's 1M steps and says nothing about
+#: final success.
+FIDELITY_FETCH_VARIANTS = {
+    "kian_alpha0.1": ("kian", ("--sac-init-alpha", "0.1")),
+    "kian_c4": ("kian", ("--temperature", "4")),
+    "kian_alpha0.1_c4": ("kian", ("--sac-init-alpha", "0.1", "--temperature", "4")),
+}
+FIDELITY_FETCH_HYPOTHESES = {
+    "kian": "default: alpha starts at 1, raw dot products (c = 1)",
+    "kian_alpha0.1": "7a. SAC's entropy weight alpha starts at 0.1, not 1",
+    "kian_c4": "7b. weight logits divided by c = 4 (less softmax saturation)",
+    "kian_alpha0.1_c4": "7a + 7b together",
+}
+
 SMOKE_TRAIN_ARGS = ("--n-envs", "4", "--n-steps", "64")
 
 EXPERIMENTS: dict[str, Experiment] = {}
@@ -420,6 +437,11 @@ _add(Experiment(
     _fidelity_tasks(), (*FIDELITY_BASE, *FIDELITY_VARIANTS), variants=FIDELITY_VARIANTS,
     notes=("Plain ppo, kian and kian_naive are the fig3 runs (shared); each variant "
            "lives in fidelity/<task>/<variant>/.",)))
+_add(Experiment(
+    "fidelity_fetch", "Continuous KIAN's weight collapse on FetchPush (hypothesis 7)",
+    (Task("FetchPush", FETCH_IDS["Push"], 3_000, ("--preset", "tutorial")),),
+    ("kian", *FIDELITY_FETCH_VARIANTS), seeds=(0, 1, 2),
+    variants=FIDELITY_FETCH_VARIANTS))
 _add(Experiment(
     "smoke", "A tiny grid for tests: seconds per run",
     (Task("Empty-Random-5x5", mg("Empty-Random-5x5"), 512, SMOKE_TRAIN_ARGS,

@@ -239,6 +239,57 @@ def protocol_table(results_dir) -> str:
     return "\n".join(lines) if found else "No protocol evaluations stored yet."
 
 
+# --- hypothesis 7: continuous KIAN on FetchPush ---------------------------------------
+FETCH_EXPERIMENT = "fidelity_fetch"
+#: the last this fraction of a run's rows: "where the weights ended up"
+LAST = 0.25
+
+
+def knowledge_weight(run) -> tuple[float, float] | None:
+    """(mean weight on the knowledge, 1 - w_inner, over the first and the last quarter
+    of the rows that log weights: SAC's random warm-up rows log none), or None."""
+    m = run["metrics"]
+    w = 1.0 - np.asarray(m.get("w_inner", []), float)
+    w = w[np.isfinite(w)]
+    if not len(w):
+        return None
+    n = max(1, int(len(w) * LAST))
+    return float(w[:n].mean()), float(w[-n:].mean())
+
+
+def continuous_table(results_dir) -> str:
+    """Per method of ``fidelity_fetch``: the knowledge's weight early and late, the
+    training success rate at the end, and the verdict "alive" (late weight on the
+    knowledge >= 0.1 in every seed) or "collapses"."""
+    exp = E.get(FETCH_EXPERIMENT)
+    lines = ["| hypothesis | method | seeds | knowledge weight, first quarter | "
+             "last quarter | success, last rows | verdict |",
+             "|---|---|---|---|---|---|---|"]
+    found = False
+    for m in exp.methods:
+        runs = R.load_runs(results_dir, FETCH_EXPERIMENT, method=m)
+        ws = [w for w in (knowledge_weight(r) for r in runs) if w is not None]
+        succ = [float(np.nanmean(r["metrics"]["success_rate"][-3:])) for r in runs
+                if "success_rate" in r["metrics"]]
+        if not ws:
+            lines.append(f"| {E.FIDELITY_FETCH_HYPOTHESES[m]} | `{m}` | - | | | | "
+                         "**not yet run** |")
+            continue
+        found = True
+        early, late = np.array(ws).T
+        verdict = "alive" if late.min() >= 0.1 else "collapses"
+        lines.append(
+            f"| {E.FIDELITY_FETCH_HYPOTHESES[m]} | `{m}` | "
+            f"{R._seed_text(r['seed'] for r in runs)} | {early.mean():.2f} "
+            f"({early.min():.2f}-{early.max():.2f}) | {late.mean():.2f} "
+            f"({late.min():.2f}-{late.max():.2f}) | "
+            f"{np.mean(succ):.2f} | **{verdict}** |")
+    if not found:
+        return ("No `fidelity_fetch` runs are stored yet: `python -m kgrl_min.sweep run "
+                "fidelity_fetch --out results`.")
+    return "\n".join(lines)
+
+
 def figure(results_dir, path: Path | None = None, ax=None):
     """P(variant > default KIAN) per hypothesis and group, with 95% intervals."""
     import matplotlib.pyplot as plt
@@ -281,7 +332,12 @@ def section(root: Path, figdir: Path) -> list[str]:
              "Each row changes one thing from the default KIAN (`kgrl_min.fidelity`: "
              "scores, effect, verdict rules).", "", markdown(root), "",
              "### Evaluation protocol: the same agents, three protocols", "",
-             protocol_table(root), ""]
+             protocol_table(root), "",
+             "### Continuous KIAN: do the knowledge weights stay alive? (FetchPush)", "",
+             "Weight on the knowledge = 1 - w_inner, averaged over the first and the "
+             "last quarter of the logged rows (range over seeds in brackets); "
+             "'collapses': some seed ends below 0.1.", "",
+             continuous_table(root), ""]
     rows = study(root)
     if any(r["effects"][g] for r in rows for g in GROUPS):
         fig = figure(root, figdir / "fidelity_effects.png")

@@ -668,6 +668,7 @@ def train(
     stop_on_interrupt: bool = False,
     checkpoint=None,
     resume=None,
+    actor_kwargs=None,
 ):
     """Train ``method`` on a Fetch task for at least ``frames`` env steps (whole episodes).
 
@@ -693,7 +694,8 @@ def train(
     probe.close()
     stds = kset.stds.tolist() if len(kset) else ()
     actor = make_continuous_actor(
-        method, obs_dim, act_dim, kset.names, stds, hidden=cfg.hidden
+        method, obs_dim, act_dim, kset.names, stds, hidden=cfg.hidden,
+        **(actor_kwargs or {}),
     )
     agent = SAC(env_id, actor, kset, cfg, seed)
     eval_envs = FetchBatch(env_id, max(1, min(10, cfg.eval_episodes)), seed + 10_000)

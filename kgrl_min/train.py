@@ -190,8 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--temperature",
         type=float,
         default=None,
-        help="KIAN: divide the cosine weight logits by this before the softmax "
-        "(paper: 1)",
+        help="KIAN: divide the weight logits by this before the softmax (MiniGrid: "
+        "the cosines; Fetch: the dot products, c of Algorithm 1; paper: 1)",
     )
     f = p.add_argument_group(
         "fidelity options (MiniGrid; defaults: the paper's text; --preset reference: "
@@ -658,10 +658,13 @@ def _train_fetch(args, parser, resumed) -> int:
             f"--method {args.method!r} is not a Fetch method; choose from "
             f"{', '.join(FETCH_METHODS)}"
         )
-    if args.temperature is not None:
+    if args.temperature is not None and not args.method.startswith("kian"):
+        raise UsageError("--temperature applies to kian and kian_naive only")
+    if args.temperature is not None and not (
+        math.isfinite(args.temperature) and args.temperature > 0
+    ):
         raise UsageError(
-            "--temperature is for MiniGrid KIAN; continuous KIAN uses raw dot "
-            "products (c = 1, Algorithm 1)"
+            f"--temperature must be a positive number, got {args.temperature}"
         )
     mg_only = [k for k in (*KIAN_OPTIONS, "knowledge_conditions")
                if getattr(args, k) is not None]
@@ -717,6 +720,8 @@ def _train_fetch(args, parser, resumed) -> int:
             stop_on_interrupt=True,
             checkpoint=checkpoint,
             resume=resume,
+            actor_kwargs=(None if args.temperature is None
+                          else {"temperature": args.temperature}),
         )
         if not history:
             return None, history, 0, True, {}

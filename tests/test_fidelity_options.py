@@ -296,3 +296,26 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     assert len(by[("DoorKey-5x5", "ppo")].runnable_evals()) == 2  # no protocol extras
     assert set(exp.variants) <= set(E.FIDELITY_HYPOTHESES)
     assert {c.seed for c in E.cells(exp)} == set(range(10))
+
+
+def test_continuous_temperature_divides_the_dot_products():
+    from kgrl_min.actors import make_continuous_actor
+
+    torch.manual_seed(0)
+    a = make_continuous_actor("kian", 10, 4, ["p", "q"], [0.3, 0.3], hidden=(8,))
+    torch.manual_seed(0)
+    b = make_continuous_actor("kian", 10, 4, ["p", "q"], [0.3, 0.3], hidden=(8,),
+                              temperature=4.0)
+    obs = torch.randn(5, 10)
+    w_a, _ = a.attention(obs)
+    w_b, log_w_hat = b.attention(obs)
+    assert torch.allclose(w_b, w_a / 4, atol=1e-6)
+    assert torch.allclose(log_w_hat, torch.log_softmax(w_a / 4, -1), atol=1e-6)
+    assert b.extra_config()["temperature"] == 4.0
+    assert "temperature" not in a.extra_config()  # old checkpoints keep their layout
+
+
+def test_fetch_temperature_is_for_kian_only(tmp_path, capsys):
+    rc = train_main(["--env", "FetchReach-v4", "--method", "sac", "--frames", "50",
+                     "--out", str(tmp_path / "r"), "--temperature", "4", "--no-progress"])
+    assert rc == 2 and "--temperature applies to kian" in capsys.readouterr().err

@@ -97,3 +97,24 @@ def test_poi_is_rliables_probability_of_improvement():
     # a bootstrap that resampled nothing would give a zero-width interval
     assert hi - lo > 0.1
     assert F.poi(x + 10, y)[1] == 1.0  # X always ahead: P = 1 in every resample
+
+
+def fetch_run(root, method, seed, w_inner):
+    d = root / "fidelity_fetch" / "FetchPush" / method / f"seed_{seed}"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"frames": 3000, "interrupted": False}))
+    rows = ["frames,success_rate,w_inner", "50,0.0,", "100,0.0,"]  # warm-up: no weights
+    rows += [f"{150 + 50 * i},0.1,{w}" for i, w in enumerate(w_inner)]
+    (d / "metrics.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_continuous_table_reads_the_weights_after_the_warm_up(tmp_path):
+    for s in range(2):
+        fetch_run(tmp_path, "kian", s, [0.5, 0.5, 0.6, 0.99, 0.99, 0.99, 0.99, 0.98])
+        fetch_run(tmp_path, "kian_c4", s, [0.5, 0.5, 0.6, 0.7, 0.7, 0.7, 0.7, 0.7])
+    table = F.continuous_table(tmp_path)
+    kian = next(line for line in table.splitlines() if "`kian`" in line)
+    c4 = next(line for line in table.splitlines() if "`kian_c4`" in line)
+    assert "**collapses**" in kian and "0.50 (0.50-0.50)" in kian
+    assert "**alive**" in c4 and "0.30 (0.30-0.30)" in c4
+    assert "**not yet run**" in table  # the variants without runs

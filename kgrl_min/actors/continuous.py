@@ -297,12 +297,18 @@ class KIANActor(ContinuousActor):
         d_k: int = D_K,
         query_hidden=QUERY_HIDDEN,
         fusion: str = "modified",
+        temperature: float = 1.0,
     ):
         super().__init__(obs_dim, act_dim, knowledge_names, knowledge_stds, hidden)
         if fusion not in ("modified", "naive"):
             raise ValueError(
                 f"fusion must be 'modified' (eq. 8) or 'naive' (eq. 9), not {fusion!r}"
             )
+        if not temperature > 0:
+            raise ValueError(f"temperature must be positive, got {temperature}")
+        # c of Algorithm 1: w = Phi(s) . k / c. The paper and the reference use c = 1; a
+        # larger c keeps the softmax of raw dot products from saturating (fidelity study).
+        self.temperature = float(temperature)
         if INNER in self.knowledge_names:
             raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
         self.d_k, self.fusion, self.query_hidden = d_k, fusion, tuple(query_hidden)
@@ -354,8 +360,11 @@ class KIANActor(ContinuousActor):
         )
 
     def attention(self, obs):
-        """Weight logits ``w = Phi(s) . k_e`` (c = 1, Algorithm 1) and ``log w_hat`` (eq. 2), (B, 1+K)."""
+        """Weight logits ``w = Phi(s) . k_e / c`` (Algorithm 1; c = ``temperature``, 1 by
+        default) and ``log w_hat`` (eq. 2), (B, 1+K)."""
         w = self.query(obs) @ self.keys_matrix().T
+        if self.temperature != 1.0:
+            w = w / self.temperature
         return w, torch.log_softmax(w, dim=-1)
 
     def forward(self, obs, knowledge, greedy: bool = False):
@@ -397,6 +406,7 @@ class KIANActor(ContinuousActor):
             "d_k": self.d_k,
             "query_hidden": list(self.query_hidden),
             "fusion": self.fusion,
+            **({"temperature": self.temperature} if self.temperature != 1.0 else {}),
         }
 
 
