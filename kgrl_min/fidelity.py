@@ -343,3 +343,32 @@ def section(root: Path, figdir: Path) -> list[str]:
         fig = figure(root, figdir / "fidelity_effects.png")
         lines += [f"![fidelity effects]({fig.relative_to(root).as_posix()})", ""]
     return lines
+
+
+# --- the README's copy of the table -------------------------------------------------
+README_BEGIN = "<!-- fidelity table: written by `python -m kgrl_min.sweep report results` -->"
+README_END = "<!-- end of fidelity table -->"
+
+
+def readme_block(results_dir) -> str:
+    """The README's fidelity section body: the table and where it comes from."""
+    rows = study(results_dir)
+    runs = [run for m in load(results_dir).values() for t in m.values() for run in t]
+    src = R.curve_source(runs) if runs else "no stored runs"
+    n = sum(r["verdict"] not in ("reference", "not yet run") for r in rows)
+    return "\n".join([README_BEGIN, "", markdown(results_dir), "",
+                       f"{n} options compared; source: results/ ({src}).", "",
+                       README_END])
+
+
+def update_readme(readme: Path, results_dir) -> bool:
+    """Replace the block between the markers in ``readme``; False if it has none."""
+    text = readme.read_text()
+    if README_BEGIN not in text or README_END not in text:
+        return False
+    head, rest = text.split(README_BEGIN, 1)
+    tail = rest.split(README_END, 1)[1]
+    new = head + readme_block(results_dir) + tail
+    if new != text:
+        readme.write_text(new)
+    return True

@@ -528,6 +528,12 @@ def main(argv=None) -> int:
         from .report import write_report
 
         path = write_report(args.out)
+        # the repository's own results/ also refresh the README's fidelity table
+        readme = REPO / "README.md"
+        if Path(args.out).resolve() == (REPO / "results").resolve() and readme.exists():
+            from .fidelity import update_readme
+
+            update_readme(readme, args.out)
         print(json.dumps({"report": str(path)}))
         return 0
     try:
