@@ -550,6 +550,8 @@ display(Markdown(claims.markdown()))
 #   paper-scale runs where `results/` has them.
 # * The attention weights are a readable trace of the agent's strategy: per state, which rule it
 #   follows and how much it relies on its own policy.
+# * Where our KIAN falls short of the paper's, Chapter 10 tests why: each difference between
+#   the paper's text and its reference code becomes an option, trained beside the default.
 #
 # Which of the paper's rankings our runs reproduce, and which they do not (generated from this
 # build's runs and from the stored `fig3` runs):
