@@ -372,8 +372,20 @@ FIDELITY_BASE = ("ppo", "kian", "kian_naive")
 _PROTOCOL_EVALS = ("kian",)
 
 
+#: zero-shot episodes per evaluation of a variant (and of kian_naive). PPO and the default
+#: KIAN keep the fig3 runs' own 100-episode evaluations; a variant's is cut to 32 because 100 episodes of up to
+#: 2,560 steps (DoorKey-16x16) cost minutes per run on 2 cores. Both are unbiased
+#: estimates of a run's mean return; the variants' are noisier, which widens their
+#: spread over seeds and makes the comparison conservative, not biased.
+FIDELITY_VARIANT_EPISODES = 32
+
+
 def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
-    evals = list(_mg_evals(*tests))
+    full = ("ppo", "kian")  # the fig3 runs' own 100-episode evaluations
+    variants = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS) if m not in full)
+    evals = [Eval(t, mg(t), methods=full) for t in tests]
+    evals += [Eval(t, mg(t), episodes=FIDELITY_VARIANT_EPISODES, methods=variants)
+              for t in tests]
     for t in protocol_tests:
         evals.append(Eval(f"{t}-greedy", mg(t), greedy=True, methods=_PROTOCOL_EVALS))
         evals.append(Eval(f"{t}-first", mg(t), protocol="first-finished",

@@ -289,6 +289,12 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     protocol = {e.name for e in by[("DoorKey-5x5", "kian")].runnable_evals()}
     assert {"DoorKey-8x8-greedy", "DoorKey-8x8-first"} <= protocol
     assert all(e.protocol == "quota" and not e.greedy for e in v.runnable_evals())
+    assert {e.episodes for e in v.runnable_evals()} == {E.FIDELITY_VARIANT_EPISODES}
+    assert {e.name for e in v.runnable_evals()} == {"DoorKey-8x8", "DoorKey-16x16"}
+    base = by[("DoorKey-5x5", "kian")]
+    assert {e.episodes for e in base.runnable_evals()} == {E.EVAL_EPISODES}
+    naive = by[("DoorKey-5x5", "kian_naive")]
+    assert {e.episodes for e in naive.runnable_evals()} == {E.FIDELITY_VARIANT_EPISODES}
     first = next(e for e in by[("DoorKey-5x5", "kian")].runnable_evals()
                  if e.name == "DoorKey-8x8-first")
     assert by[("DoorKey-5x5", "kian")].eval_argv(first, "r")[-2:] == \
