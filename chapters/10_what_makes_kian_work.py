@@ -212,8 +212,11 @@ assert outputs["reference"][0, 1, Actions.toggle] == 1.0
 #
 # The `fidelity` experiment (`kgrl_min/experiments.py`) trains every option on DoorKey-5x5
 # and Empty-Random-5x5 (75K frames each, the paper's budget) and evaluates each agent
-# zero-shot on the bigger grids of Table 1 (100 sampled episodes); plain PPO, the default
-# KIAN and `kian_naive` are the `fig3` runs themselves. Scores per run: the area under the
+# zero-shot on the bigger grids of Table 1 with sampled actions; plain PPO, the default KIAN
+# and `kian_naive` are the `fig3` runs themselves. PPO and the default KIAN keep the `fig3`
+# runs' 100-episode evaluations; every option (and `kian_naive`) is evaluated on 32
+# episodes per cell, because 100 episodes of up to 2,560 steps cost minutes per run here:
+# an unbiased but noisier estimate, which makes the comparison conservative. Scores per run: the area under the
 # learning curve (sample efficiency) and the zero-shot returns. The effect of an option is
 # the probability that one of its runs beats one of the default KIAN's, averaged over the
 # scores of a group (rliable's probability of improvement), with a 95% stratified-bootstrap
