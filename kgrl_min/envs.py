@@ -3,6 +3,8 @@
 MiniGrid renders a 7x7 egocentric view; :class:`minigrid.wrappers.ImgObsWrapper` keeps only
 that image, a ``(7, 7, 3)`` uint8 array of (object, colour, state) codes. Gymnasium's vector
 envs batch ``n_envs`` copies so that actors and knowledge programs always see ``(B, 7, 7, 3)``.
+Every env made here computes that view with :mod:`kgrl_min.minigrid_view` (the same arrays,
+about 4x cheaper than MiniGrid's own ``gen_obs``).
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import warnings
 import gymnasium as gym
 import minigrid  # noqa: F401 - registers the MiniGrid-* ids with gymnasium
 from minigrid.wrappers import ImgObsWrapper
+
+from .minigrid_view import install as install_fast_view
 
 #: The 12 MiniGrid ids of the paper: the 8 training tasks (App. B) and the zero-shot test grids
 #: of Tables 1-2.
@@ -90,6 +94,7 @@ def make_env(env_id: str, seed: int | None = None, **kwargs) -> gym.Env:
             f"{env_id!r} is not a MiniGrid id; Fetch envs are built by kgrl_min.fetch_envs"
         )
     env = ImgObsWrapper(gym.make(env_id, **kwargs))
+    install_fast_view(env)
     if seed is not None:
         env.reset(seed=seed)
         env.action_space.seed(seed)
@@ -98,7 +103,13 @@ def make_env(env_id: str, seed: int | None = None, **kwargs) -> gym.Env:
 
 def make_env_fn(env_id: str):
     """A factory for vector envs: one MiniGrid env with the image view."""
-    return lambda: ImgObsWrapper(gym.make(env_id))
+
+    def make():
+        env = ImgObsWrapper(gym.make(env_id))
+        install_fast_view(env)
+        return env
+
+    return make
 
 
 class EpisodeRecorder(gym.Wrapper):
