@@ -87,6 +87,80 @@ def sb3_fps(frames: int, seed: int) -> float:
     return fps
 
 
+class _Clock:
+    """Seconds spent inside wrapped callables, by term (a wrapped call inside another
+    wrapped call is charged to the inner term only)."""
+
+    def __init__(self):
+        self.s, self._stack = {}, []
+
+    def wrap(self, term, fn):
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            self._stack.append(0.0)
+            try:
+                return fn(*a, **k)
+            finally:
+                dt = time.perf_counter() - t0
+                inner = self._stack.pop()
+                self.s[term] = self.s.get(term, 0.0) + dt - inner
+                if self._stack:
+                    self._stack[-1] += dt
+
+        return timed
+
+
+def breakdown(method: str, frames: int, seed: int) -> dict:
+    """Seconds per 2,048-frame update by term, from timers wrapped around our PPO's parts
+    (one untimed warm-up update first). ``acting`` is the actor's forward pass, sampling
+    and the buffer writes; ``bookkeeping`` is everything not named (episode records, GAE,
+    numpy/torch copies, the training loop)."""
+    from kgrl_min import ppo as P
+
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    n_actions = P.n_actions_of(ENV_ID)
+    kset = P.knowledge_for(ENV_ID, None, n_actions)
+    algo = P.PPO(ENV_ID, P.make_actor(method, n_actions, kset.names), kset, P.PPOConfig(),
+                 seed)
+    algo.update(*algo.collect())  # warm-up
+    clock = _Clock()
+    envs, actor, opt = algo.envs, algo.actor, algo.optimizer
+    envs.step_async = clock.wrap("env stepping", envs.step_async)
+    envs.step_wait = clock.wrap("env stepping", envs.step_wait)
+    algo.knowledge = clock.wrap("knowledge programs", algo.knowledge)
+    algo.act = clock.wrap("acting", algo.act)
+    forward = actor.forward
+
+    def fwd(*a, **k):  # the update's forward passes are those under autograd
+        if torch.is_grad_enabled():
+            return clock.wrap("learn: forward", forward)(*a, **k)
+        return forward(*a, **k)
+
+    actor.forward = fwd
+    backward = torch.Tensor.backward
+    clip = torch.nn.utils.clip_grad_norm_
+    torch.Tensor.backward = clock.wrap("learn: backward", backward)
+    torch.nn.utils.clip_grad_norm_ = clock.wrap("learn: optimiser", clip)
+    opt.step = clock.wrap("learn: optimiser", opt.step)
+    opt.zero_grad = clock.wrap("learn: optimiser", opt.zero_grad)
+    update = clock.wrap("learn: loss and minibatches", algo.update)
+    n = max(1, frames // (N_ENVS * N_STEPS))
+    try:
+        start = time.perf_counter()
+        for _ in range(n):
+            update(*algo.collect())
+            algo.episodes.summary()
+        total = time.perf_counter() - start
+    finally:
+        torch.Tensor.backward, torch.nn.utils.clip_grad_norm_ = backward, clip
+        algo.close()
+    out = {k: v / n for k, v in clock.s.items()}
+    out["bookkeeping"] = total / n - sum(out.values())
+    out["total"] = total / n
+    return {k: round(v, 4) for k, v in out.items()}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--frames", type=int, default=40960)

@@ -231,7 +231,8 @@ class PPO:
             raise ValueError("this method needs a non-empty knowledge set")
         params = [p for p in actor.parameters() if p.requires_grad]
         self.optimizer = (
-            torch.optim.Adam(params, lr=cfg.lr, eps=cfg.adam_eps)
+            # foreach: one kernel per step over all tensors; the same numbers, half the time
+            torch.optim.Adam(params, foreach=True, lr=cfg.lr, eps=cfg.adam_eps)
             if actor.learns
             else None
         )
@@ -375,7 +376,7 @@ class PPO:
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 params = self.actor.parameters()
-                torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+                torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm, foreach=True)
                 self.optimizer.step()
                 stats.append(
                     (policy_loss.item(), value_loss.item(), entropy.mean().item())
