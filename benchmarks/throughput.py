@@ -1,18 +1,26 @@
 """Frames per second on MiniGrid-DoorKey-5x5 with 16 envs, all measured in one run:
 
 * ``env_fps``: the vector env our PPO uses (kgrl_min.vec), random actions: the ceiling;
+* ``env_stock_fps``: the same with MiniGrid's own ``gen_obs`` (before kgrl_min.minigrid_view);
 * ``ppo_fps``: our PPO (kgrl_min.ppo, plain actor) training;
 * ``kian_fps``: our PPO with the KIAN actor and the task's knowledge set;
-* ``sb3_ppo_fps``: Stable-Baselines3 PPO with the same hyper-parameters and the same small CNN.
+* ``sb3_ppo_fps``: Stable-Baselines3 PPO with the same hyper-parameters and the same small CNN,
+  on MiniGrid as it ships; ``sb3_ppo_fast_view_fps``: the same SB3 on our faster view, so
+  that ``ppo_over_sb3_same_view`` compares the two PPO implementations alone;
+* ``sweep_*``: one PPO run alone vs one run per core at once (separate processes, one torch
+  thread each): ``sweep_scaling`` = total frames/s of the sweep / frames/s of the lone run;
+* ``breakdown_*``: seconds per 2,048-frame update by term (see :func:`breakdown`).
 
 Usage: ``python benchmarks/throughput.py [--frames 40960] [--repeats 2]``. Each number is the
 best of ``--repeats`` runs (the least disturbed by whatever else the machine is doing). The
-last stdout line is one JSON object with the four rates and their ratios.
+last stdout line is one JSON object with the rates, their ratios, the targets of issue 14
+and the load average (other jobs on the machine lower every rate, the sweep's most).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 
@@ -23,14 +31,22 @@ ENV_ID = "MiniGrid-DoorKey-5x5-v0"
 N_ENVS, N_STEPS = 16, 128
 
 
-def env_fps(frames: int, seed: int) -> float:
-    """Random actions through the vector env our PPO uses (kgrl_min.vec: Gymnasium's SyncVectorEnv)."""
+def env_fps(frames: int, seed: int, stock: bool = False) -> float:
+    """Random actions through the vector env our PPO uses (kgrl_min.vec: Gymnasium's
+    SyncVectorEnv); ``stock``: the same envs with MiniGrid's own observation code."""
+    from kgrl_min import envs as E
     from kgrl_min.vec import GroupedVectorEnv
 
     rng = np.random.default_rng(seed)
     steps = max(1, frames // N_ENVS)
     actions = rng.integers(0, 7, (steps, N_ENVS))
-    envs = GroupedVectorEnv(ENV_ID, N_ENVS, seed)
+    fast_view = E.install_fast_view
+    if stock:
+        E.install_fast_view = lambda env: False
+    try:
+        envs = GroupedVectorEnv(ENV_ID, N_ENVS, seed)
+    finally:
+        E.install_fast_view = fast_view
     envs.reset()
     start = time.perf_counter()
     for a in actions:
@@ -49,7 +65,31 @@ def ours_fps(method: str, frames: int, seed: int) -> float:
     return hist[-1]["frames"] / (time.perf_counter() - start)
 
 
-def sb3_fps(frames: int, seed: int) -> float:
+def _sweep_run(frames: int, seed: int) -> tuple:
+    torch.set_num_threads(1)
+    from kgrl_min.ppo import train
+
+    start = time.time()
+    _, hist, _ = train(ENV_ID, "ppo", frames, seed, progress=False)
+    return hist[-1]["frames"], start, time.time()
+
+
+def sweep_fps(frames: int, seed: int, workers: int) -> float:
+    """Total frames/s of ``workers`` independent PPO runs at once, one process each (how
+    kgrl_min.sweep runs a grid locally), from the first start to the last end."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # no thread pools fighting for cores
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        pool.submit(int).result()  # one worker up before the clock matters (imports)
+        jobs = [pool.submit(_sweep_run, frames, seed + i) for i in range(workers)]
+        done = [j.result() for j in jobs]
+    return sum(f for f, _, _ in done) / (max(e for *_, e in done) - min(s for _, s, _ in done))
+
+
+def sb3_fps(frames: int, seed: int, fast_view: bool = False) -> float:
     import gymnasium as gym
     from minigrid.wrappers import ImgObsWrapper
     from stable_baselines3 import PPO
@@ -68,7 +108,15 @@ def sb3_fps(frames: int, seed: int) -> float:
             # SB3 has already moved channels first (VecTransposeImage): (B, 3, 7, 7)
             return self.net.conv(obs.float()).flatten(1)
 
-    venv = DummyVecEnv([lambda: ImgObsWrapper(gym.make(ENV_ID)) for _ in range(N_ENVS)])
+    from kgrl_min.minigrid_view import install
+
+    def make():
+        env = ImgObsWrapper(gym.make(ENV_ID))
+        if fast_view:
+            install(env)
+        return env
+
+    venv = DummyVecEnv([make for _ in range(N_ENVS)])
     model = PPO(
         "MlpPolicy", venv, n_steps=N_STEPS, batch_size=256, n_epochs=4, learning_rate=1e-3, gamma=0.99,
         gae_lambda=0.95, clip_range=0.2, clip_range_vf=0.2, ent_coef=0.01, vf_coef=0.5, max_grad_norm=0.5,
@@ -161,18 +209,33 @@ def breakdown(method: str, frames: int, seed: int) -> dict:
     return {k: round(v, 4) for k, v in out.items()}
 
 
+TARGETS = {  # issue 14
+    "ppo_over_env": 0.6,
+    "ppo_over_sb3": 1.4,
+    "kian_over_ppo": 0.9,
+    "sweep_scaling": 1.8,
+}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--frames", type=int, default=40960)
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=os.cpu_count(),
+                   help="runs at once in the sweep measurement (default: one per core)")
+    p.add_argument("--no-sweep", action="store_true", help="skip the sweep measurement")
     args = p.parse_args()
     torch.set_num_threads(1)
+    load_before = os.getloadavg()[0]
+    f, s = args.frames, args.seed
     runs = {
-        "env_fps": lambda: env_fps(args.frames, args.seed),
-        "ppo_fps": lambda: ours_fps("ppo", args.frames, args.seed),
-        "kian_fps": lambda: ours_fps("kian", args.frames, args.seed),
-        "sb3_ppo_fps": lambda: sb3_fps(args.frames, args.seed),
+        "env_fps": lambda: env_fps(f, s),
+        "env_stock_fps": lambda: env_fps(f, s, stock=True),
+        "ppo_fps": lambda: ours_fps("ppo", f, s),
+        "kian_fps": lambda: ours_fps("kian", f, s),
+        "sb3_ppo_fps": lambda: sb3_fps(f, s),
+        "sb3_ppo_fast_view_fps": lambda: sb3_fps(f, s, fast_view=True),
     }
     best = {k: 0.0 for k in runs}
     for rep in range(args.repeats):
@@ -183,14 +246,34 @@ def main() -> None:
         "ppo_over_sb3": best["ppo_fps"] / best["sb3_ppo_fps"],
         "kian_over_ppo": best["kian_fps"] / best["ppo_fps"],
         "ppo_over_env": best["ppo_fps"] / best["env_fps"],
+        "ppo_over_sb3_same_view": best["ppo_fps"] / best["sb3_ppo_fast_view_fps"],
+        "ppo_over_env_stock": best["ppo_fps"] / best["env_stock_fps"],
     }
-    targets = {"ppo_over_sb3": 2.0, "kian_over_ppo": 0.85, "ppo_over_env": 0.6}
-    for k, v in ratios.items():
-        print(f"{k}: {v:.2f} (target >= {targets[k]}: {'met' if v >= targets[k] else 'NOT met'})")
     result = {k: round(v, 1) for k, v in best.items()}
+    if not args.no_sweep:
+        single = sweep_fps(f, s, 1)
+        total = sweep_fps(f, s, args.workers)
+        ratios["sweep_scaling"] = total / single
+        result.update(sweep_single_fps=round(single, 1), sweep_total_fps=round(total, 1),
+                      sweep_workers=args.workers)
+        print(f"sweep: 1 run {single:,.0f}, {args.workers} runs {total:,.0f} frames/s")
+    bd = {m: breakdown(m, f, s) for m in ("ppo", "kian")}
+    for m, terms in bd.items():
+        print(f"{m} per 2,048-frame update: "
+              + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in terms.items()))
+    for k, target in TARGETS.items():
+        if k in ratios:
+            v = ratios[k]
+            print(f"{k}: {v:.2f} (target >= {target}: {'met' if v >= target else 'NOT met'})")
     result.update({k: round(v, 3) for k, v in ratios.items()})
-    result.update({"env": ENV_ID, "n_envs": N_ENVS, "frames": args.frames, "torch_threads": 1,
-                   "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cpus"})
+    result.update({f"breakdown_{m}_s": terms for m, terms in bd.items()})
+    result.update({
+        "targets": TARGETS,
+        "met": {k: ratios[k] >= t for k, t in TARGETS.items() if k in ratios},
+        "load_avg_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+        "env": ENV_ID, "n_envs": N_ENVS, "frames": args.frames, "torch_threads": 1,
+        "machine": f"{platform.machine()}, {os.cpu_count()} cpus",
+    })
     print(json.dumps(result))
 
 
