@@ -11,8 +11,9 @@ on the busy 2-core machine of the benchmarks it did not (benchmarks/throughput.p
 Observations, rewards and done flags come back through shared memory; the pipe carries only
 "step group g" and "done".
 
-(A plain loop over the envs instead of ``SyncVectorEnv`` was measured too: 4,114 vs 4,126
-frames/s on DoorKey-5x5, no gain, so Gymnasium's vector env stays.)
+The envs of a group are stepped by a plain loop with ``SyncVectorEnv``'s semantics: while
+MiniGrid's own observation code dominated, the loop gained nothing (4,114 vs 4,126 frames/s),
+but with kgrl_min.minigrid_view it saves about a quarter of the stepping time.
 """
 
 from __future__ import annotations
@@ -35,35 +36,44 @@ def make_sync(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
 
 
 class _Groups:
-    """The envs themselves and the arrays they write into (run in whichever process)."""
+    """The envs themselves and the arrays they write into (run in whichever process).
+
+    Each group is stepped by a plain loop that does what ``make_sync``'s SyncVectorEnv does
+    (same-step autoreset, copy ``i`` seeded ``seed + i``; tests/test_vec.py compares them)
+    without its per-step info dicts, batching and copies: with MiniGrid's view made cheap
+    (kgrl_min.minigrid_view) those were about a quarter of the stepping time.
+    """
 
     def __init__(self, env_id, bounds, arrays):
+        from .envs import EpisodeRecorder, make_env_fn
+
         self.bounds = bounds
-        self.envs = [make_sync(env_id, b - a) for a, b in bounds]
+        make = make_env_fn(env_id)
+        self.envs = [EpisodeRecorder(make()) for _ in range(bounds[-1][1])]
         self.obs, self.actions, self.rewards, self.terms, self.truncs = arrays
 
     def reset(self, seed):
-        for (a, b), env in zip(self.bounds, self.envs):
-            self.obs[a:b] = env.reset(seed=seed + a)[0]
+        for i, env in enumerate(self.envs):
+            self.obs[i] = env.reset(seed=seed + i)[0]
 
     def step(self, g):
         a, b = self.bounds[g]
-        o, r, te, tr, _ = self.envs[g].step(self.actions[a:b])
-        self.obs[a:b], self.rewards[a:b], self.terms[a:b], self.truncs[a:b] = (
-            o,
-            r,
-            te,
-            tr,
-        )
+        obs, rewards, terms, truncs = self.obs, self.rewards, self.terms, self.truncs
+        for i, action in zip(range(a, b), self.actions[a:b].tolist()):
+            env = self.envs[i]
+            o, rewards[i], te, tr, _ = env.step(action)
+            terms[i], truncs[i] = te, tr
+            if te or tr:  # same-step autoreset: the new episode's first obs
+                o, _ = env.reset()
+            obs[i] = o
 
     def snapshot(self):
         """Every env's episode so far (see :class:`kgrl_min.envs.EpisodeRecorder`)."""
-        return [e.snapshot() for env in self.envs for e in env.envs]
+        return [e.snapshot() for e in self.envs]
 
     def restore(self, snaps):
         """Replay ``snaps`` into the envs; the observations land in the shared array."""
-        flat = [e for env in self.envs for e in env.envs]
-        for i, (e, snap) in enumerate(zip(flat, snaps)):
+        for i, (e, snap) in enumerate(zip(self.envs, snaps)):
             self.obs[i] = e.restore(snap)
 
     def close(self):
