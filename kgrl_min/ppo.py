@@ -267,9 +267,8 @@ class PPO:
         probs, value, extras = self.actor(obs_t, know)
         action = sample(probs)
         b.obs[t, sl], b.actions[t, sl], b.values[t, sl] = obs_t, action, value
-        b.logprobs[t, sl] = (
-            probs.gather(1, action[:, None]).squeeze(1).clamp_min(LOG_EPS).log()
-        )
+        # pi(a|s) now, its log once per rollout in collect(): the same numbers, fewer calls
+        b.logprobs[t, sl] = probs.gather(1, action[:, None]).squeeze(1)
         if know is not None:
             b.knowledge[t, sl] = know
         if "w_hat" in extras:
@@ -314,6 +313,7 @@ class PPO:
             o, r, te, tr = self.envs.step_wait(g)
             self.record(T - 1, g, r, te, tr)
         self.obs = self.envs.obs.copy()
+        self.buf.logprobs.clamp_min_(LOG_EPS).log_()  # act() stored pi(a|s)
         self.buf.rewards.copy_(torch.from_numpy(self._rewards))
         self.buf.dones.copy_(torch.from_numpy(self._dones))
         self.frames += T * self.cfg.n_envs

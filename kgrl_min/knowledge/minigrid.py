@@ -31,6 +31,11 @@ _DIST = (np.abs(_xs - AGENT_X) + np.abs(_ys - AGENT_Y)).astype(np.float64)
 _DIST[AGENT_X, AGENT_Y] = np.inf
 
 
+#: view cells (flat x * 7 + y) nearest first, ties in flat order (as argmin breaks them);
+#: the agent's own cell is left out
+_BY_DIST = np.argsort(_DIST.ravel(), kind="stable")[:-1]
+
+
 def to_simplex(scores: np.ndarray, n_actions: int) -> np.ndarray:
     """Multi-hot suggestions ``(B, 7)`` -> simplex rows ``(B, n_actions)``.
 
@@ -39,17 +44,19 @@ def to_simplex(scores: np.ndarray, n_actions: int) -> np.ndarray:
     """
     s = scores[:, :n_actions].astype(np.float32)
     total = s.sum(axis=1, keepdims=True)
-    uniform = np.full_like(s, 1.0 / n_actions)
-    return np.where(total > 0, s / np.where(total > 0, total, 1.0), uniform)
+    # in place, fewer numpy calls than np.where (they dominate at 16 rows); same numbers
+    out = np.divide(s, total, out=np.full_like(s, 1.0 / n_actions), where=total > 0)
+    return out
 
 
 def nearest(mask: np.ndarray):
-    """For a ``(B, 7, 7)`` target mask: (found ``(B,)``, x ``(B,)``, y ``(B,)``) of the nearest target."""
-    d = np.where(mask, _DIST, np.inf).reshape(len(mask), -1)
-    flat = d.argmin(axis=1)
-    found = np.isfinite(d[np.arange(len(mask)), flat])
-    x, y = np.unravel_index(flat, (7, 7))
-    return found, x, y
+    """For a ``(B, 7, 7)`` target mask: (found ``(B,)``, x ``(B,)``, y ``(B,)``) of the nearest
+    target (x = y = 0 where none is found)."""
+    by_dist = mask.reshape(len(mask), -1)[:, _BY_DIST]  # the first True is the nearest
+    first = by_dist.argmax(axis=1)
+    found = by_dist[np.arange(len(mask)), first]
+    flat = np.where(found, _BY_DIST[first], 0)
+    return found, flat // 7, flat % 7
 
 
 def move_to(mask: np.ndarray, interact: int | None) -> np.ndarray:
