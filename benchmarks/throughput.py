@@ -86,7 +86,8 @@ def sweep_fps(frames: int, seed: int, workers: int) -> float:
         pool.submit(int).result()  # one worker up before the clock matters (imports)
         jobs = [pool.submit(_sweep_run, frames, seed + i) for i in range(workers)]
         done = [j.result() for j in jobs]
-    return sum(f for f, _, _ in done) / (max(e for *_, e in done) - min(s for _, s, _ in done))
+    wall = max(end for *_, end in done) - min(start for _, start, _ in done)
+    return sum(frames for frames, _, _ in done) / wall
 
 
 def sb3_fps(frames: int, seed: int, fast_view: bool = False) -> float:
