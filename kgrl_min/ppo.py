@@ -199,6 +199,38 @@ def knowledge_tensor(
     return torch.from_numpy(kset(obs_np, n_actions)).transpose(0, 1)
 
 
+class KnowledgeMemo:
+    """``kset(obs, n_actions)`` remembered per view, for sets of MiniGrid programs only.
+
+    A MiniGrid program is a pure function of one 7x7 view, row by row, and an agent sees few
+    distinct views (DoorKey-5x5: 242 in 40K random frames; DoorKey-8x8 2,253; 93-99% of
+    rows seen before), so each row is computed (and validated) once. The arrays are those
+    the set returns, bit for bit (tests/test_ppo.py). Other policies may keep state or look
+    at the whole batch: for them this is a plain call.
+    """
+
+    def __init__(self, kset: KnowledgeSet, n_actions: int, max_views: int = 50_000):
+        from .knowledge.minigrid import MiniGridProgram
+
+        self.kset, self.n_actions, self.max_views = kset, n_actions, max_views
+        self.on = len(kset) > 0 and all(isinstance(p, MiniGridProgram) for p in kset)
+        self.rows: dict[bytes, np.ndarray] = {}
+
+    def __call__(self, obs_np: np.ndarray) -> np.ndarray:
+        if not self.on:
+            return self.kset(obs_np, self.n_actions)
+        keys = [row.tobytes() for row in obs_np]
+        rows = [self.rows.get(k) for k in keys]
+        miss = [i for i, r in enumerate(rows) if r is None]
+        if miss:
+            if len(self.rows) + len(miss) > self.max_views:
+                self.rows.clear()  # a big maze: start over rather than grow without end
+            fresh = self.kset(obs_np[miss], self.n_actions)  # (K, misses, A), validated
+            for j, i in enumerate(miss):
+                rows[i] = self.rows[keys[i]] = fresh[:, j].copy()
+        return np.stack(rows, axis=1)  # (K, B, A), as the set returns it
+
+
 class PPO:
     """Owns the vector env, the actor, its optimiser and the rollout buffers."""
 
@@ -229,6 +261,7 @@ class PPO:
         if self.with_knowledge and len(kset) == 0:
             self.envs.close()
             raise ValueError("this method needs a non-empty knowledge set")
+        self.knowledge_memo = KnowledgeMemo(kset, self.n_actions)
         params = [p for p in actor.parameters() if p.requires_grad]
         self.optimizer = (
             # foreach: one kernel per step over all tensors; the same numbers, half the time
@@ -252,11 +285,10 @@ class PPO:
         self.weights_sum = None
 
     def knowledge(self, obs_np):
-        return (
-            knowledge_tensor(self.kset, obs_np, self.n_actions)
-            if self.with_knowledge
-            else None
-        )
+        if not self.with_knowledge:
+            return None
+        # (B, K, A) as knowledge_tensor gives it, the set's rows remembered per view
+        return torch.from_numpy(self.knowledge_memo(obs_np)).transpose(0, 1)
 
     @torch.no_grad()
     def act(self, t: int, g: int, obs_np: np.ndarray):

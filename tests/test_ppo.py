@@ -123,3 +123,36 @@ def test_sample_follows_the_distribution():
     freq = torch.bincount(sample(probs), minlength=7).float() / len(probs)
     torch.testing.assert_close(freq, probs[0], atol=0.01, rtol=0)
     assert freq[[0, 2, 5, 6]].sum() == 0
+
+
+def test_knowledge_memo_gives_the_sets_arrays():
+    from kgrl_min.knowledge import KnowledgeSet, knowledge_policy
+    from kgrl_min.ppo import KnowledgeMemo
+    from kgrl_min.vec import GroupedVectorEnv
+
+    kset = knowledge_for("MiniGrid-KeyCorridorS3R2-v0", None, 7)
+    memo = KnowledgeMemo(kset, 7, max_views=300)  # small: the reset path is taken too
+    envs = GroupedVectorEnv("MiniGrid-KeyCorridorS3R2-v0", 8, 0)
+    obs, rng = envs.reset(), np.random.default_rng(0)
+    try:
+        for _ in range(400):  # obs is the env's buffer, overwritten in place every step
+            got = memo(obs)
+            want = kset(obs, 7)
+            assert got.dtype == want.dtype and np.array_equal(got, want)
+            envs.step_async(0, rng.integers(0, 7, 8))
+            obs = envs.step_wait(0)[0]
+    finally:
+        envs.close()
+    assert 0 < len(memo.rows) <= 300
+
+    calls = []
+
+    @knowledge_policy("counts_calls")
+    def counts_calls(obs):  # not a MiniGrid program: may keep state, never remembered
+        calls.append(len(obs))
+        return np.full((len(obs), 7), 1 / 7, np.float32)
+
+    plain = KnowledgeMemo(KnowledgeSet([counts_calls]), 7)
+    view = np.zeros((4, 7, 7, 3), np.uint8)
+    plain(view), plain(view)
+    assert calls == [4, 4]
