@@ -39,7 +39,7 @@ class _Groups:
     """The envs themselves and the arrays they write into (run in whichever process).
 
     Each group is stepped by a plain loop that does what ``make_sync``'s SyncVectorEnv does
-    (same-step autoreset, copy ``i`` seeded ``seed + i``; tests/test_vec.py compares them)
+    (same-step autoreset, copy ``i`` seeded ``seed + i``; tests/test_ppo.py compares them)
     without its per-step info dicts, batching and copies: with MiniGrid's view made cheap
     (kgrl_min.minigrid_view) those were about a quarter of the stepping time.
     """
