@@ -97,30 +97,10 @@ def score_means(by_task: dict) -> dict[str, tuple]:
     return out
 
 
-def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """P(X > Y) + P(X = Y) / 2 per task, averaged over tasks: ``x`` (..., n_x, tasks),
-    ``y`` (..., n_y, tasks) -> (...)."""
-    gt = (x[..., :, None, :] > y[..., None, :, :]).mean(axis=(-3, -2))
-    eq = (x[..., :, None, :] == y[..., None, :, :]).mean(axis=(-3, -2))
-    return (gt + 0.5 * eq).mean(-1)
-
-
 def poi(x: np.ndarray, y: np.ndarray, seed: int = 0,
         reps: int | None = None) -> tuple[float, float, float]:
-    """rliable's probability of improvement P(X > Y) of runs ``x`` (n_x, tasks) over
-    ``y`` (n_y, tasks), with rliable's interval: the percentile 95% interval of a
-    stratified bootstrap (runs resampled within each task, X and Y independently).
-
-    Written out and vectorised because rliable's own loop takes ~25 s per pair here
-    (tests/test_fidelity_report.py checks the point estimate against rliable's)."""
-    reps = reps or R.BOOTSTRAP_REPS
-    g = np.random.default_rng(seed)
-    tasks = np.arange(x.shape[1])
-    ix = g.integers(0, len(x), size=(reps, len(x), x.shape[1]))
-    iy = g.integers(0, len(y), size=(reps, len(y), y.shape[1]))
-    boot = _poi(x[ix, tasks], y[iy, tasks])
-    lo, hi = np.percentile(boot, [2.5, 97.5])
-    return float(_poi(x, y)), float(lo), float(hi)
+    """rliable's probability of improvement with its interval (``report.poi_interval``)."""
+    return R.poi_interval(x, y, seed, reps)
 
 
 def group_verdict(effect) -> str:

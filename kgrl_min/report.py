@@ -447,6 +447,32 @@ def score_matrix(runs_by_method: dict, score) -> dict:
     return out
 
 
+def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) + P(X = Y) / 2 per task, averaged over tasks: ``x`` (..., n_x, tasks),
+    ``y`` (..., n_y, tasks) -> (...)."""
+    gt = (x[..., :, None, :] > y[..., None, :, :]).mean(axis=(-3, -2))
+    eq = (x[..., :, None, :] == y[..., None, :, :]).mean(axis=(-3, -2))
+    return (gt + 0.5 * eq).mean(-1)
+
+
+def poi_interval(x: np.ndarray, y: np.ndarray, seed: int = 0,
+                 reps: int | None = None) -> tuple[float, float, float]:
+    """rliable's probability of improvement P(X > Y) of runs ``x`` (n_x, tasks) over
+    ``y`` (n_y, tasks), with rliable's interval: the percentile 95% interval of a
+    stratified bootstrap (runs resampled within each task, X and Y independently).
+
+    Written out and vectorised because rliable's own loop takes ~25 s per pair here
+    (tests/test_fidelity_report.py checks the point estimate against rliable's)."""
+    reps = reps or BOOTSTRAP_REPS
+    g = np.random.default_rng(seed)
+    tasks = np.arange(x.shape[1])
+    ix = g.integers(0, len(x), size=(reps, len(x), x.shape[1]))
+    iy = g.integers(0, len(y), size=(reps, len(y), y.shape[1]))
+    boot = _poi(x[ix, tasks], y[iy, tasks])
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return float(_poi(x, y)), float(lo), float(hi)
+
+
 def rliable_summary(scores: dict, kian: str = "kian", seed: int = 0) -> dict:
     """IQM and mean with stratified-bootstrap 95% CIs per method, and the probability of
     improvement of ``kian`` over every other method (rliable)."""
@@ -462,13 +488,9 @@ def rliable_summary(scores: dict, kian: str = "kian", seed: int = 0) -> dict:
         out["methods"][m] = {k: (float(point[m][i]), float(ci[m][0, i]),
                                  float(ci[m][1, i])) for i, k in enumerate(agg)}
     if kian in scores:
-        pairs = {f"{kian},{m}": (scores[kian], scores[m]) for m in scores if m != kian}
-        if pairs:
-            p, c = rly.get_interval_estimates(pairs, metrics.probability_of_improvement,
-                                              reps=BOOTSTRAP_REPS)
-            for k in pairs:
-                lo, hi = np.ravel(c[k])
-                out["poi"][k.split(",")[1]] = (float(p[k]), float(lo), float(hi))
+        for m in scores:
+            if m != kian:  # the same statistic as rliable's, vectorised (poi_interval)
+                out["poi"][m] = poi_interval(scores[kian], scores[m], seed)
     return out
 
 
