@@ -107,10 +107,14 @@ class Cell:
         """What makes two cells the same training run."""
         return (self.home, self.task, self.method, self.seed)
 
-    def train_argv(self, out: str) -> list[str]:
+    def train_argv(self, out: str, results: str = "results") -> list[str]:
+        """The trainer's arguments; ``{results}`` and ``{seed}`` in the task's own
+        arguments become the sweep's results folder and this cell's seed."""
+        extra = [a.replace("{results}", results).replace("{seed}", str(self.seed))
+                 for a in self.train_args]
         return ["--env", self.env, "--method", self.cli_method or self.method,
                 "--frames", str(self.frames), "--seed", str(self.seed),
-                "--out", out, "--no-progress", *self.train_args]
+                "--out", out, "--no-progress", *extra]
 
     def eval_argv(self, ev: Eval, run_dir: str) -> list[str]:
         argv = [run_dir, "--env", ev.env, "--episodes", str(ev.episodes),
@@ -262,9 +266,12 @@ def _table_tasks(table: dict) -> tuple[Task, ...]:
 
 
 # --- Fig. 4: inter-task setups (App. C) ---------------------------------------------
-FIG4_BLOCK = ("needs kgrl_min.train options to start KIAN's external keys from an M1 "
-              "run (frozen, renamed per App. C) and to add M1's inner policy to the "
-              "knowledge set")
+FIG4_BLOCK = ("needs kgrl_min.train options to start a SAC-family agent from an M1 "
+              "run (App. C, Fetch: critic and query reused, M1's inner policy added to "
+              "the knowledge set)")
+#: where a fig4 KIAN run finds its M1 agent: the fig3 KIAN run of M1 with the same seed
+#: (``{results}`` and ``{seed}`` are filled in by Cell.train_argv)
+M1_RUN = "{results}/fig3/{m1}/kian/seed_{seed}"
 
 
 @dataclass(frozen=True)
@@ -304,13 +311,21 @@ FIG4_SETUPS = (
 
 
 def _fig4_tasks() -> tuple[Task, ...]:
-    tasks = []
+    """MiniGrid (App. C): RL, KoGuN and A2T learn M2 from scratch, which is exactly the
+    fig3 run of M2 (shared); KIAN starts its external keys from M1's (mapped by name,
+    fixed) and learns the rest from scratch: its own run per setup, under fig4/."""
+    tasks, scratch = [], []
     for s in FIG4_SETUPS:
         label = f"{s.name}-{s.m1}-to-{s.m2}"
         if s.m2 in MINIGRID_FRAMES:
+            if s.m2 not in scratch:
+                scratch.append(s.m2)
+                tasks.append(Task(s.m2, mg(s.m2), MINIGRID_FRAMES[s.m2], home="fig3",
+                                  methods=("ppo", "kogun", "a2t")))
+            key_map = ",".join(f"{new}={old}" for new, old in s.reuse.items())
             tasks.append(Task(label, mg(s.m2), MINIGRID_FRAMES[s.m2],
-                              methods=("ppo", "kogun", "a2t", "kian"),
-                              blocked=FIG4_BLOCK))
+                              ("--init-keys", M1_RUN.replace("{m1}", s.m1),
+                               "--key-map", key_map), methods=("kian",)))
         else:
             lr = "7.5e-4" if s.m2 == "Push" else "1e-3"
             tasks.append(Task(label, FETCH_IDS[s.m2], 400_000,

@@ -516,6 +516,7 @@ def train(
     progress: bool = True,
     actor: ActorCritic | None = None,
     actor_kwargs: dict | None = None,
+    prepare_actor=None,
     stop_on_interrupt: bool = False,
     checkpoint=None,
     resume=None,
@@ -525,6 +526,7 @@ def train(
     Returns ``(actor, history, kset)``; ``history`` is one dict per update (the CSV rows).
     ``knowledge``: names of programs (default: the paper's set for the task) or a KnowledgeSet.
     ``actor_kwargs``: extra constructor arguments of the actor (e.g. KIAN's ``temperature``).
+    ``prepare_actor(actor)``: called on the new actor before the optimiser is built.
     ``stop_on_interrupt``: a KeyboardInterrupt ends training after the last whole update instead
     of propagating (the history then ends short of ``frames``; the CLI saves the actor).
     ``checkpoint``: a :class:`kgrl_min.checkpoint.ResumeCheckpointer`, offered the state after
@@ -542,6 +544,8 @@ def train(
     else:
         kset = knowledge_for(env_id, knowledge, n_actions)
     actor = actor or make_actor(method, n_actions, kset.names, **(actor_kwargs or {}))
+    if prepare_actor is not None:  # e.g. keys reused from another run (Fig. 4), frozen
+        prepare_actor(actor)  # before PPO builds the optimiser over trainable parameters
     algo = PPO(env_id, actor, kset, cfg, seed)
     per_update = cfg.n_steps * cfg.n_envs
     n_updates = max(1, -(-frames // per_update))

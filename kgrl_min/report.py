@@ -312,10 +312,14 @@ def _group(runs) -> dict[str, list]:
     return by_m
 
 
-def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper) -> dict:
+def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper,
+                  others_task=None) -> dict:
+    """KIAN's runs on ``task`` against ``others`` (on ``others_task``, default the same
+    task: Fig. 4 compares a setup's KIAN with the baselines' from-scratch M2 runs)."""
+    tasks = [task] if others_task is None else [task, others_task]
     c = {"id": cid, "experiment": exp, "claim": claim, "paper": paper, "ours": None,
-         "verdict": "not yet run", "command": _cmd(exp, [task]), "source": None}
-    runs = load_runs(root, exp, task=task)
+         "verdict": "not yet run", "command": _cmd(exp, tasks), "source": None}
+    runs = [r for t in tasks for r in load_runs(root, exp, task=t)]
     by_m = _group(runs)
     if len(by_m.get(kian_method, [])) < MIN_SEEDS:
         return c
@@ -340,7 +344,7 @@ def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper) -> di
     else:
         verdict = "reproduced"
     c.update(ours="; ".join(parts), verdict=verdict,
-             command=_cmd(exp, [task], seeds=_seed_text(r["seed"] for r in used)),
+             command=_cmd(exp, tasks, seeds=_seed_text(r["seed"] for r in used)),
              source=curve_source(used))
     return c
 
@@ -384,13 +388,20 @@ def claims(results_dir) -> list[dict]:
             root, "fig5", t.label, "kian", ("kian_naive",), f"fig5/{t.label}",
             f"On {t.label}, KIAN with the modified fusion learns faster than with the "
             "naive one (kian_naive).", E.FIGURE_CLAIMS["fig5"]))
-    for s, t in zip(E.FIG4_SETUPS, E.get("fig4").tasks):
-        out.append({"id": f"fig4/{s.name}", "experiment": "fig4",
-                    "claim": f"{s.m1} -> {s.m2}: KIAN reusing its M1 keys needs fewer "
-                             "samples on M2 than RL, KoGuN and A2T.",
-                    "paper": E.FIGURE_CLAIMS["fig4"], "ours": f"blocked: {t.blocked}",
-                    "verdict": "not yet run", "command": _cmd("fig4", [t.label]),
-                    "source": None})
+    fig4 = E.get("fig4")
+    for s in E.FIG4_SETUPS:
+        t = fig4.task(f"{s.name}-{s.m1}-to-{s.m2}")
+        claim = (f"{s.m1} -> {s.m2}: KIAN reusing its M1 keys needs fewer samples on "
+                 "M2 than RL, KoGuN and A2T.")
+        if t.blocked:
+            out.append({"id": f"fig4/{s.name}", "experiment": "fig4", "claim": claim,
+                        "paper": E.FIGURE_CLAIMS["fig4"], "ours": f"blocked: {t.blocked}",
+                        "verdict": "not yet run", "command": _cmd("fig4", [t.label]),
+                        "source": None})
+            continue
+        out.append(_versus_claim(root, "fig4", t.label, "kian", ("ppo", "kogun", "a2t"),
+                                 f"fig4/{s.name}", claim, E.FIGURE_CLAIMS["fig4"],
+                                 others_task=s.m2))
     out.append(_appf_claim(root))
     return out
 

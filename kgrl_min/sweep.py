@@ -230,7 +230,9 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
         tdir = run / TRAIN_DIR
         resumable = ((tdir / "model.safetensors").exists()
                      and (tdir / "config.json").exists())
-        argv = [python, "-m", "kgrl_min.train", *c.train_argv(str(tdir))]
+        # the results folder: run_dir is <results>/<home>/<task>/<method>/seed_<s>
+        argv = [python, "-m", "kgrl_min.train",
+                *c.train_argv(str(tdir), str(run.parents[3]))]
         rc = None
         if resumable and "--resume" in train_help(python, code_dir, env):
             i = argv.index("--out")

@@ -58,6 +58,19 @@ def parse_knowledge(text):
     return names
 
 
+def parse_key_map(text):
+    """``"new=old,name"`` -> ``{"new": "old", "name": "name"}`` (a bare name maps to itself)."""
+    out = {}
+    for item in (i.strip() for i in text.split(",")):
+        new, _, old = item.partition("=")
+        new, old = new.strip(), (old or new).strip()
+        if not new or not old or new in out:
+            raise argparse.ArgumentTypeError(
+                f"bad key map entry {item!r} (use NEW=OLD,NAME,...)")
+        out[new] = old
+    return out
+
+
 def _positive_int(text):
     try:
         v = int(text)
@@ -132,6 +145,8 @@ RUN_FLAGS = (
     "knowledge_encoding",
     "query_gain",
     "knowledge_conditions",
+    "init_keys",
+    "key_map",
     "preset",
     "overwrite",
 )
@@ -210,6 +225,15 @@ def build_parser() -> argparse.ArgumentParser:
                    default=None,
                    help="the programs' if-conditions: App. B.2 as we read it, or the "
                    "reference code's (every visible target, any door, beside-cells)")
+    r = p.add_argument_group(
+        "reuse learned keys (App. C, Fig. 4: compositional and incremental learning)"
+    )
+    r.add_argument("--init-keys", type=Path, metavar="RUN",
+                   help="KIAN: start this run's knowledge keys from those a trained "
+                   "KIAN run learned, and keep them fixed")
+    r.add_argument("--key-map", type=parse_key_map, metavar="NEW=OLD,...",
+                   help="with --init-keys: which key of RUN each of this run's keys "
+                   "takes (default: every name both have)")
     c = p.add_argument_group("resume checkpoints (DIR/resume.safetensors)")
     c.add_argument(
         "--checkpoint-every",
@@ -363,8 +387,9 @@ def resume_arguments(args, parser):
     )
     args.out, args.temperature = args.resume, cfg.get("temperature")
     args.preset = cfg.get("preset")
-    for name in (*KIAN_OPTIONS, "knowledge_conditions"):
+    for name in (*KIAN_OPTIONS, "knowledge_conditions", "key_map"):
         setattr(args, name, cfg.get(name))
+    args.init_keys = Path(cfg["init_keys"]) if cfg.get("init_keys") else None
     sources = cfg.get("knowledge_sources") or {}
     user = sorted({s for s in sources.values() if s})
     if args.knowledge is None:
@@ -566,9 +591,11 @@ def _train_minigrid(args, parser, resumed) -> int:
                 kian and (name != "knowledge_encoding" or args.method == "kian"))
             if applies and getattr(args, name) is None:
                 setattr(args, name, value)
-    for name in ("temperature", *KIAN_OPTIONS):
+    for name in ("temperature", *KIAN_OPTIONS, "init_keys"):
         if getattr(args, name) is not None and not kian:
             raise UsageError(f"{_flag(name)} applies to kian and kian_naive only")
+    if args.key_map is not None and args.init_keys is None:
+        raise UsageError("--key-map needs --init-keys RUN")
     if args.knowledge_encoding == "multihot" and args.method != "kian":
         raise UsageError("--knowledge-encoding multihot needs --method kian: eq. 3 "
                          "(kian_naive) mixes the rows as they are, and 0/1 rows are not "
@@ -608,9 +635,12 @@ def _train_minigrid(args, parser, resumed) -> int:
         for k in ("temperature", *KIAN_OPTIONS)
         if getattr(args, k) is not None
     }
+    prepare = _key_reuse(args, kset) if args.init_keys is not None else None
     config = _common_config(args, kset, sources)
     config.update(knowledge=kset.names if uses else [], ppo=asdict(cfg),
                   knowledge_conditions=conditions, preset=args.preset,
+                  init_keys=None if args.init_keys is None else str(args.init_keys),
+                  key_map=args.key_map,
                   **{k: getattr(args, k) for k in KIAN_OPTIONS})
 
     def train_fn(checkpoint, resume, metrics_path):
@@ -624,6 +654,7 @@ def _train_minigrid(args, parser, resumed) -> int:
             metrics_path=metrics_path,
             progress=args.progress,
             actor_kwargs=actor_kwargs,
+            prepare_actor=prepare,
             stop_on_interrupt=True,
             checkpoint=checkpoint,
             resume=resume,
@@ -650,6 +681,40 @@ def _train_minigrid(args, parser, resumed) -> int:
     return _run(args, resumed, folder, "minigrid", config, train_fn)
 
 
+def _key_reuse(args, kset):
+    """App. C (MiniGrid): M2's knowledge keys start from the keys M1 learned, mapped by
+    name, and stay fixed; everything else is learned from scratch. Returns the hook that
+    ``ppo.train`` applies to the new actor (checked here, before training starts)."""
+    from .actors import KIANActorCritic
+    from .checkpoint import load_actor
+
+    source, _ = load_actor(args.init_keys)
+    if not isinstance(source, KIANActorCritic):
+        raise UsageError(f"--init-keys {args.init_keys}: not a MiniGrid KIAN run")
+    mapping = args.key_map or {n: n for n in kset.names if n in source.knowledge_keys}
+    if not mapping:
+        raise UsageError(
+            f"--init-keys {args.init_keys}: no knowledge policy of this run "
+            f"({', '.join(kset.names)}) has a key there "
+            f"({', '.join(source.knowledge_names)}); name them with --key-map")
+    for new, old in mapping.items():
+        if new not in kset.names:
+            raise UsageError(f"--key-map: {new!r} is not in this run's knowledge set "
+                             f"({', '.join(kset.names)})")
+        if old not in source.knowledge_names:
+            raise UsageError(f"--key-map: {args.init_keys} has no key {old!r} "
+                             f"(it has {', '.join(source.knowledge_names)})")
+    args.key_map = mapping
+
+    def prepare(actor):
+        try:
+            actor.reuse_keys(source, mapping, freeze=True)
+        except ValueError as exc:  # e.g. keys of another d_k
+            raise UsageError(f"--init-keys {args.init_keys}: {exc}") from None
+
+    return prepare
+
+
 def _train_fetch(args, parser, resumed) -> int:
     from .sac import FETCH_METHODS, SACConfig, preset_config, save_agent, train
 
@@ -666,7 +731,7 @@ def _train_fetch(args, parser, resumed) -> int:
         raise UsageError(
             f"--temperature must be a positive number, got {args.temperature}"
         )
-    mg_only = [k for k in (*KIAN_OPTIONS, "knowledge_conditions")
+    mg_only = [k for k in (*KIAN_OPTIONS, "knowledge_conditions", "init_keys", "key_map")
                if getattr(args, k) is not None]
     if mg_only or args.preset == "reference":
         raise UsageError(

@@ -325,3 +325,56 @@ def test_fetch_temperature_is_for_kian_only(tmp_path, capsys):
     rc = train_main(["--env", "FetchReach-v4", "--method", "sac", "--frames", "50",
                      "--out", str(tmp_path / "r"), "--temperature", "4", "--no-progress"])
     assert rc == 2 and "--temperature applies to kian" in capsys.readouterr().err
+
+
+# --- Fig. 4 (App. C): knowledge keys reused from another run, kept fixed -----------------
+def test_init_keys_copies_the_mapped_keys_and_keeps_them_fixed(tmp_path):
+    from kgrl_min.checkpoint import load_actor
+
+    m1, m2 = tmp_path / "m1", tmp_path / "m2"
+    assert train_main(["--env", "MiniGrid-Unlock-v0", "--out", str(m1),
+                       *TINY_KIAN_RUN]) == 0
+    assert train_main(["--env", DOORKEY, "--out", str(m2), *TINY_KIAN_RUN,
+                       "--frames", "64", "--init-keys", str(m1), "--key-map",
+                       "pick_up_the_key,open_the_door=open_the_door"]) == 0
+    a1, _ = load_actor(m1)
+    a2, meta = load_actor(m2)
+    for name in ("pick_up_the_key", "open_the_door"):
+        assert torch.equal(a2.knowledge_keys[name], a1.knowledge_keys[name])
+    # the others learn from scratch: two updates moved them off their initial draw
+    torch.manual_seed(0)
+    fresh = make_actor("kian", 7, NAMES)
+    assert not torch.equal(a2.knowledge_keys["go_to_the_goal"],
+                           fresh.knowledge_keys["go_to_the_goal"])
+    assert meta["config"]["key_map"] == {"pick_up_the_key": "pick_up_the_key",
+                                         "open_the_door": "open_the_door"}
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--key-map", "go_to_the_goal=nope"], "has no key 'nope'"),
+    (["--key-map", "nope=open_the_door"], "'nope' is not in this run's knowledge set"),
+])
+def test_init_keys_errors_name_the_culprit(tmp_path, capsys, extra, message):
+    m1 = tmp_path / "m1"
+    assert train_main(["--env", "MiniGrid-Unlock-v0", "--out", str(m1),
+                       *TINY_KIAN_RUN]) == 0
+    capsys.readouterr()
+    rc = train_main(["--env", DOORKEY, "--out", str(tmp_path / "m2"), *TINY_KIAN_RUN,
+                     "--init-keys", str(m1), *extra])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and message in err and len(err.splitlines()) == 1
+
+
+def test_fig4_kian_cells_start_from_the_same_seed_fig3_kian_run():
+    cells = [c for c in E.cells(E.get("fig4"), seeds=(4,)) if c.blocked is None]
+    kian = [c for c in cells if c.method == "kian"]
+    assert len(kian) == 6 and all(c.home == "fig4" for c in kian)
+    s2 = next(c for c in kian if c.task.startswith("S2-"))
+    argv = s2.train_argv("out", "/res")
+    i = argv.index("--init-keys")
+    assert argv[i + 1] == "/res/fig3/Unlock/kian/seed_4"
+    assert argv[i + 3] == "pick_up_the_key=pick_up_the_key,open_the_door=open_the_door"
+    # RL, KoGuN and A2T learn M2 from scratch (App. C): the fig3 runs of M2 themselves
+    scratch = {(c.home, c.task) for c in cells if c.method != "kian"}
+    assert scratch == {("fig3", t) for t in ("LavaCrossingS9N2", "DoorKey-8x8",
+                                             "MultiRoom-N4-S5", "KeyCorridorS3R2")}

@@ -141,7 +141,11 @@ def test_status_counts_running_interrupted_and_missing(local_smoke, tmp_path):
     assert counts["done"] == 1 and counts["missing"] == 1 and sum(counts.values()) == 3
     r = cli("status", str(local_smoke))
     assert last_json(r.stdout)["smoke"]["done"] == 2
-    assert last_json(r.stdout)["fig4"]["blocked"] == len(E.cells(E.get("fig4")))
+    # Fig. 4's Fetch setups are blocked, its MiniGrid ones (key reuse) runnable
+    fig4 = E.cells(E.get("fig4"))
+    assert last_json(r.stdout)["fig4"]["blocked"] == sum(c.blocked is not None
+                                                         for c in fig4)
+    assert 0 < sum(c.blocked is None for c in fig4) < len(fig4)
 
 
 def test_cli_rejects_bad_arguments_with_one_line():
