@@ -166,6 +166,14 @@ def _tasks(ids) -> str:
     return f" ({', '.join(short)})" if ids else ""
 
 
+def _partial(ids) -> str:
+    """The zero-shot cells used, when not all of them are stored yet."""
+    every = [g[0] for g in GROUPS["zero-shot"]]
+    if not ids or ids == every:
+        return ""
+    return " (only " + ", ".join(i.removeprefix("-> ") for i in ids) + ")"
+
+
 def _eff(t) -> str:
     return "" if t is None else f"{t[0]:.2f} [{t[1]:.2f}, {t[2]:.2f}]"
 
@@ -185,7 +193,7 @@ def markdown(results_dir) -> str:
             f"| {r['hypothesis'] or '(reference: ' + r['method'] + ')'} | "
             f"`{r['method']}` | {R._seed_text(r['seeds']) or '-'} | "
             f"{_eff(r['effects']['efficiency'])}{_tasks(r['scores']['efficiency'])} | "
-            f"{_eff(r['effects']['zero-shot'])} | "
+            f"{_eff(r['effects']['zero-shot'])}{_partial(r['scores']['zero-shot'])} | "
             f"{gap} | **{r['verdict']}** |")
     ids = [g[0] for grp in GROUPS.values() for g in grp]
     lines += ["", "| method | " + " | ".join(ids) + " |",
