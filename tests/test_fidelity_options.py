@@ -378,3 +378,19 @@ def test_fig4_kian_cells_start_from_the_same_seed_fig3_kian_run():
     scratch = {(c.home, c.task) for c in cells if c.method != "kian"}
     assert scratch == {("fig3", t) for t in ("LavaCrossingS9N2", "DoorKey-8x8",
                                              "MultiRoom-N4-S5", "KeyCorridorS3R2")}
+
+
+def test_log_prob_is_the_references_categorical_of_log_pi():
+    """Hypothesis 6's log-probability: the reference samples Categorical(logits=log pi);
+    ours takes log pi(a|s) of the same fused rows. Identical, so not a cause."""
+    from torch.distributions import Categorical
+
+    torch.manual_seed(0)
+    actor = make_actor("kian", 7, NAMES)
+    with torch.no_grad():
+        probs, _, _ = actor(views(32), knowledge(32))
+    acts = torch.randint(0, 7, (32,))
+    logp, ent = log_prob_entropy(probs, acts)
+    ref = Categorical(logits=probs.log())
+    assert torch.allclose(logp, ref.log_prob(acts), atol=1e-6)
+    assert torch.allclose(ent, ref.entropy(), atol=1e-6)
