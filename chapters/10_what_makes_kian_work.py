@@ -75,6 +75,13 @@ print("budget:", BUDGET, "(this page trains nothing: it reads results/)")
 # | 6 | entropy bonus on the fused $\pi$ | on $\pi_{in}$; normalised advantages | `--entropy-of inner`, `--norm-adv` |
 # | all | | everything the reference does differently | `--preset reference` |
 #
+# Two more differences need no training. The reference samples from
+# `Categorical(logits=log(pi))`, which is the same distribution as our $\pi$, so its
+# log-probabilities and entropies are ours (`tests/test_fidelity_options.py` checks it). And
+# for the 3-action Dynamic-Obstacles task the reference fuses *logits* with raw dot
+# products instead of eq. (5); that task is not in this study's protocol, so it is listed,
+# not tested.
+#
 # Rows 1, 2 and 5 are what the reference code does (`--preset reference` bundles them);
 # rows 3, 4 and 6 are choices that the text leaves open, tried because they change how much
 # the knowledge counts early on. Plus the evaluation protocol: the reference evaluates the
