@@ -425,12 +425,15 @@ FIDELITY_FETCH_VARIANTS = {
     "kian_alpha0.1": ("kian", ("--sac-init-alpha", "0.1")),
     "kian_c4": ("kian", ("--temperature", "4")),
     "kian_alpha0.1_c4": ("kian", ("--sac-init-alpha", "0.1", "--temperature", "4")),
+    "kian_alpha0.01": ("kian", ("--sac-init-alpha", "0.01")),
 }
 FIDELITY_FETCH_HYPOTHESES = {
     "kian": "default: alpha starts at 1, raw dot products (c = 1)",
     "kian_alpha0.1": "7a. SAC's entropy weight alpha starts at 0.1, not 1",
     "kian_c4": "7b. weight logits divided by c = 4 (less softmax saturation)",
     "kian_alpha0.1_c4": "7a + 7b together",
+    "kian_alpha0.01": "7a': alpha starts at 0.01 (the entropy term nearly off)",
+    "kian_naive": "eq. 9 (the exact mixture density) instead of eq. 8",
 }
 
 SMOKE_TRAIN_ARGS = ("--n-envs", "4", "--n-steps", "64")
@@ -467,7 +470,7 @@ _add(Experiment(
 _add(Experiment(
     "fidelity_fetch", "Continuous KIAN's weight collapse on FetchPush (hypothesis 7)",
     (Task("FetchPush", FETCH_IDS["Push"], 3_000, ("--preset", "tutorial")),),
-    ("kian", *FIDELITY_FETCH_VARIANTS), seeds=(0, 1, 2),
+    ("kian", "kian_naive", *FIDELITY_FETCH_VARIANTS), seeds=(0, 1, 2),
     variants=FIDELITY_FETCH_VARIANTS))
 _add(Experiment(
     "smoke", "A tiny grid for tests: seconds per run",
