@@ -279,10 +279,25 @@ display(Markdown(fidelity.protocol_table(RESULTS)))
 # the entropy term alone pays the agent to leave its knowledge; and raw dot products can
 # saturate the softmax. The `fidelity_fetch` experiment trains short diagnostic runs (3,000
 # steps, the tutorial preset: far from the paper's 1M steps, so it says nothing about final
-# success) with $\alpha_0 = 0.1$, with $c = 4$, and with both:
+# success) with $\alpha_0 = 0.1$ and $0.01$, with $c = 4$, with $\alpha_0 = 0.1$ and
+# $c = 4$ together, and with eq. (9), the exact mixture density, instead of eq. (8):
 
 # %% tags=["remove-input"]
 display(Markdown(fidelity.continuous_table(RESULTS)))
+fetch_rows = [line for line in fidelity.continuous_table(RESULTS).splitlines()
+              if line.startswith("| ") and "`" in line]
+alive = [line.split("`")[1] for line in fetch_rows if "**alive**" in line]
+collapsed = [line.split("`")[1] for line in fetch_rows if "**collapses**" in line]
+if collapsed and not alive:
+    display(Markdown(
+        "Every variant run collapses (" + ", ".join(f"`{m}`" for m in collapsed)
+        + "): a smaller entropy weight, a softer softmax and the exact density all "
+        "leave the weights on the inner policy, so SAC's entropy term is not what "
+        "drives the collapse; the critic's gradient through the straight-through "
+        "choice remains the suspect (an exercise below)."))
+elif alive:
+    display(Markdown("Weights stay on the knowledge with: "
+                     + ", ".join(f"`{m}`" for m in alive) + "."))
 
 # %% [markdown]
 # ## What the runs say
@@ -339,7 +354,11 @@ display(Markdown("\n".join(lines) or "No fidelity runs are stored yet."))
 # 2. The multi-hot encoding equals the normalised one at twice the $\beta$ (the plot above).
 #    Which query gain makes `kian` behave like `kian_multihot` at the start of training?
 #    Check it with the median $\beta$ cell.
-# 3. Run `kgrl_min.evaluate` with `--greedy` on a stored agent (train one first: weights are
+# 3. Continuous KIAN's choice is a straight-through hard Gumbel-softmax: the critic's
+#    gradient reaches the weights only through the soft relaxation. Add an option that
+#    detaches it (the weights then learn only from the log-probability of eq. (8)) and add
+#    it to `FIDELITY_FETCH_VARIANTS`. Do the weights stay alive?
+# 4. Run `kgrl_min.evaluate` with `--greedy` on a stored agent (train one first: weights are
 #    not committed). Why does a greedy KIAN fail on Empty-16x16 where a sampling one does not?
 
 # %%
