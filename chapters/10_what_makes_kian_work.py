@@ -288,13 +288,18 @@ fetch_rows = [line for line in fidelity.continuous_table(RESULTS).splitlines()
               if line.startswith("| ") and "`" in line]
 alive = [line.split("`")[1] for line in fetch_rows if "**alive**" in line]
 collapsed = [line.split("`")[1] for line in fetch_rows if "**collapses**" in line]
-if collapsed and not alive:
-    display(Markdown(
-        "Every variant run collapses (" + ", ".join(f"`{m}`" for m in collapsed)
-        + "): a smaller entropy weight, a softer softmax and the exact density all "
-        "leave the weights on the inner policy, so SAC's entropy term is not what "
-        "drives the collapse; the critic's gradient through the straight-through "
-        "choice remains the suspect (an exercise below)."))
+PHRASE = {"kian_alpha0.1": "alpha_0 = 0.1", "kian_alpha0.01": "alpha_0 = 0.01",
+          "kian_c4": "c = 4", "kian_alpha0.1_c4": "alpha_0 = 0.1 with c = 4",
+          "kian_naive": "eq. (9)"}
+tried = [PHRASE[m] for m in collapsed if m in PHRASE]
+if collapsed and not alive and tried:
+    text = ("Every run collapses, with " + ", ".join(tried) + " too: none of these "
+            "keeps the weights on the knowledge.")
+    if "kian_alpha0.01" in collapsed:
+        text += (" With the entropy term nearly off it still happens, so SAC's entropy "
+                 "bonus is not what drives it; the critic's gradient through the "
+                 "straight-through choice remains the suspect (an exercise below).")
+    display(Markdown(text))
 elif alive:
     display(Markdown("Weights stay on the knowledge with: "
                      + ", ".join(f"`{m}`" for m in alive) + "."))
