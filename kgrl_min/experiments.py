@@ -67,6 +67,8 @@ class Eval:
     protocol: str = "quota"
     #: only the runs of these methods get it (None: every method's)
     methods: tuple[str, ...] | None = None
+    #: only the runs of these seeds (None: every seed's), e.g. where weights are on disk
+    seeds: tuple[int, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -125,7 +127,8 @@ class Cell:
 
     def runnable_evals(self) -> tuple[Eval, ...]:
         return tuple(e for e in self.evals if e.blocked is None
-                     and (e.methods is None or self.method in e.methods))
+                     and (e.methods is None or self.method in e.methods)
+                     and (e.seeds is None or self.seed in e.seeds))
 
 
 @dataclass(frozen=True)
@@ -383,8 +386,11 @@ FIDELITY_HYPOTHESES = {
 FIDELITY_BASE = ("ppo", "kian", "kian_naive")
 #: the evaluation protocol (hypothesis 5b): greedy actions and the reference's
 #: first-finished episodes, for the default KIAN on two zero-shot cells with large gaps
-#: (not DoorKey-16x16: 100 episodes of up to 2,560 steps each cost minutes per run)
+#: (not DoorKey-16x16: 100 episodes of up to 2,560 steps each cost minutes per run), on
+#: seeds 5-9: weights are not committed, and those are the fig3 runs whose weights the
+#: machine that made them still had (seeds 0-4 would need retraining)
 _PROTOCOL_EVALS = ("kian",)
+_PROTOCOL_SEEDS = (5, 6, 7, 8, 9)
 
 
 #: zero-shot episodes per evaluation of a variant (and of kian_naive). PPO and the default
@@ -402,9 +408,10 @@ def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
     evals += [Eval(t, mg(t), episodes=FIDELITY_VARIANT_EPISODES, methods=variants)
               for t in tests]
     for t in protocol_tests:
-        evals.append(Eval(f"{t}-greedy", mg(t), greedy=True, methods=_PROTOCOL_EVALS))
+        evals.append(Eval(f"{t}-greedy", mg(t), greedy=True, methods=_PROTOCOL_EVALS,
+                          seeds=_PROTOCOL_SEEDS))
         evals.append(Eval(f"{t}-first", mg(t), protocol="first-finished",
-                          methods=_PROTOCOL_EVALS))
+                          methods=_PROTOCOL_EVALS, seeds=_PROTOCOL_SEEDS))
     return tuple(evals)
 
 

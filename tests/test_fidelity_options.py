@@ -280,8 +280,10 @@ def test_first_finished_protocol_takes_the_first_episodes(tmp_path):
 # --- the fidelity grid ----------------------------------------------------------------
 def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     exp = E.get("fidelity")
-    cells = E.cells(exp, seeds=(0,))
+    cells = E.cells(exp, seeds=(5,))
     by = {(c.task, c.method): c for c in cells}
+    seed0 = next(c for c in E.cells(exp, seeds=(0,)) if c.method == "kian")
+    assert not any(e.greedy for e in seed0.runnable_evals())  # protocol: seeds 5-9
     assert by[("DoorKey-5x5", "kian")].home == "fig3"  # the fig3 run itself
     v = by[("DoorKey-5x5", "kian_multihot")]
     assert v.home == "fidelity" and v.cli_method == "kian"
