@@ -365,6 +365,7 @@ FIDELITY_VARIANTS = {
     "kian_multihot": ("kian", ("--knowledge-encoding", "multihot")),
     "kian_ref_programs": ("kian", ("--knowledge-conditions", "reference")),
     "kian_query_gain4": ("kian", ("--query-gain", "4")),
+    "kian_query_gain8": ("kian", ("--query-gain", "8")),
     "kian_temp0.25": ("kian", ("--temperature", "0.25")),
     "kian_inner_entropy": ("kian", ("--entropy-of", "inner")),
     "kian_norm_adv": ("kian", ("--norm-adv",)),
@@ -377,6 +378,7 @@ FIDELITY_HYPOTHESES = {
     "kian_ref_programs": "5. programs: the reference's conditions (all targets, any "
                          "door, beside-cells)",
     "kian_query_gain4": "3. initial beta: query init x4 (beta about 4x larger)",
+    "kian_query_gain8": "3. initial beta: query init x8 (the dose-response of 3)",
     "kian_temp0.25": "4. cosine cap: temperature 0.25 lifts the inner weight's cap",
     "kian_inner_entropy": "6. PPO: entropy bonus on pi_in, not the fused pi",
     "kian_norm_adv": "6. PPO: per-minibatch advantage normalisation",
