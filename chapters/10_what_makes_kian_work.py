@@ -293,8 +293,8 @@ PHRASE = {"kian_alpha0.1": "alpha_0 = 0.1", "kian_alpha0.01": "alpha_0 = 0.01",
           "kian_naive": "eq. (9)"}
 tried = [PHRASE[m] for m in collapsed if m in PHRASE]
 if collapsed and not alive and tried:
-    text = ("Every run collapses, with " + ", ".join(tried) + " too: none of these "
-            "keeps the weights on the knowledge.")
+    text = ("Every run collapses, the default's and those with " + ", ".join(tried)
+            + ": none of these keeps the weights on the knowledge.")
     if "kian_alpha0.01" in collapsed:
         text += (" With the entropy term nearly off it still happens, so SAC's entropy "
                  "bonus is not what drives it; the critic's gradient through the "
@@ -311,14 +311,24 @@ elif alive:
 
 # %% tags=["remove-input"]
 default = next(r for r in rows if r["method"] == "kian")
+naive = next(r for r in rows if r["method"] == "kian_naive")
+options = [r for r in rows if r["method"] not in ("kian", "ppo", "kian_naive")]
 lines = []
-for verdict, say in (("helps", "move our KIAN toward the paper's behaviour"),
+for verdict, say in (("helps", "make our KIAN better than the default (the direction "
+                               "of the paper's reported advantage)"),
                      ("hurts", "make it worse"), ("mixed", "help on one score group "
                                                   "and hurt on the other"),
                      ("no clear effect", "change nothing we can tell from the spread")):
-    hits = [f"`{r['method']}`" for r in rows if r["verdict"] == verdict]
+    hits = [f"`{r['method']}`" for r in options if r["verdict"] == verdict]
     if hits:
         lines.append(f"* These options {say}: {', '.join(hits)}.")
+if naive["verdict"] in ("helps", "mixed"):
+    lines.append(
+        "* The Fig. 5 ablation runs the other way here: the naive fusion of eq. (3) "
+        "(`kian_naive`) scores higher than eq. (5) on at least one group, where the "
+        "paper reports that eq. (3) hurts.")
+elif naive["verdict"] == "hurts":
+    lines.append("* As in Fig. 5, the naive fusion of eq. (3) scores lower than eq. (5).")
 gaps = [(r["gap"], r["method"]) for r in rows if r["gap"] is not None
         and r["method"] != "ppo"]
 if gaps and default["gap"] is not None:
