@@ -245,7 +245,8 @@ print(f"{n_compared} of {len(rows) - 2} options compared with the default KIAN")
 
 # %%
 if n_compared:
-    fig, ax = plt.subplots(figsize=(width(), 0.42 * n_compared + 1.4))
+    fig, ax = plt.subplots(figsize=(width(), 0.42 * n_compared + 1.6),
+                           layout="constrained")
     fidelity.figure(RESULTS, ax=ax)
     used = [r for r in rows if r["verdict"] not in ("reference", "not yet run")]
     src = report.curve_source(

@@ -289,7 +289,8 @@ def figure(results_dir, path: Path | None = None, ax=None):
             if r["verdict"] not in ("reference", "not yet run")]
     own = ax is None
     if own:
-        fig, ax = plt.subplots(figsize=(6.4, 0.45 * max(len(rows), 2) + 1.2))
+        fig, ax = plt.subplots(figsize=(6.4, 0.45 * max(len(rows), 2) + 1.2),
+                               layout="constrained")
     for j, (g, color) in enumerate(zip(GROUPS, ("C0", "C3"))):
         for i, r in enumerate(rows):
             e = r["effects"][g]
@@ -300,12 +301,12 @@ def figure(results_dir, path: Path | None = None, ax=None):
                         color=color, capsize=3, label=g if i == 0 else None)
     ax.axvline(0.5, color="0.4", lw=1, ls="--")
     ax.set_yticks(range(len(rows)), [r["method"] for r in rows])
-    ax.set_xlim(0, 1)
+    ax.set_xlim(-0.02, 1.02)
     ax.set_xlabel("P(variant > default KIAN), 95% bootstrap interval")
     ax.invert_yaxis()
-    ax.legend(loc="lower right")
+    # above the axes: inside, it would hide a row's interval
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False)
     if own:
-        fig.tight_layout()
         if path is not None:
             fig.savefig(path)
             plt.close(fig)
