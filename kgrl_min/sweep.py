@@ -230,9 +230,12 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
         tdir = run / TRAIN_DIR
         resumable = ((tdir / "model.safetensors").exists()
                      and (tdir / "config.json").exists())
-        # the results folder: run_dir is <results>/<home>/<task>/<method>/seed_<s>
-        argv = [python, "-m", "kgrl_min.train",
-                *c.train_argv(str(tdir), str(run.parents[3]))]
+        # the results folder: run_dir is <results>/<home>/<task>/<method>/seed_<s> (a
+        # Ray worker runs in a temporary folder of its own: then that folder's parent)
+        rel = Path(c.rel_dir).parts
+        root = (run.parents[len(rel) - 1] if run.parts[-len(rel):] == rel
+                else run.parent)
+        argv = [python, "-m", "kgrl_min.train", *c.train_argv(str(tdir), str(root))]
         rc = None
         if resumable and "--resume" in train_help(python, code_dir, env):
             i = argv.index("--out")
