@@ -370,6 +370,8 @@ FIDELITY_VARIANTS = {
     "kian_inner_entropy": ("kian", ("--entropy-of", "inner")),
     "kian_norm_adv": ("kian", ("--norm-adv",)),
     "kian_reference": ("kian", ("--preset", "reference")),
+    # the two options that helped alone, together: do their effects add up?
+    "kian_gain4_norm_adv": ("kian", ("--query-gain", "4", "--norm-adv")),
 }
 #: what each variant tests: the hypotheses of the fidelity issue
 FIDELITY_HYPOTHESES = {
@@ -383,6 +385,7 @@ FIDELITY_HYPOTHESES = {
     "kian_inner_entropy": "6. PPO: entropy bonus on pi_in, not the fused pi",
     "kian_norm_adv": "6. PPO: per-minibatch advantage normalisation",
     "kian_reference": "all reference-code choices at once (--preset reference)",
+    "kian_gain4_norm_adv": "3 + 6: query init x4 and advantage normalisation together",
     "kian_naive": "Fig. 5: eq. 3 instead of eq. 5 (the ablation)",
 }
 FIDELITY_BASE = ("ppo", "kian", "kian_naive")
