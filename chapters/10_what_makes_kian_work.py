@@ -281,7 +281,20 @@ display(Markdown(fidelity.protocol_table(RESULTS)))
 # saturate the softmax. The `fidelity_fetch` experiment trains short diagnostic runs (3,000
 # steps, the tutorial preset: far from the paper's 1M steps, so it says nothing about final
 # success) with $\alpha_0 = 0.1$ and $0.01$, with $c = 4$, with $\alpha_0 = 0.1$ and
-# $c = 4$ together, and with eq. (9), the exact mixture density, instead of eq. (8):
+# $c = 4$ together, and with eq. (9), the exact mixture density, instead of eq. (8).
+#
+# A third candidate is the gradient the choice gets. The Gumbel-softmax is straight-through:
+# the actor loss sees $Q$ only at the chosen action, and the weights learn from
+# $\nabla_{\mathbf a} Q\cdot\mathbf a_e$, a linearisation at that action that favours
+# whichever candidate is larger along $\nabla_{\mathbf a} Q$ (the inner policy's
+# $\tanh$-squashed actions are larger than a program's half-steps), whether or not its $Q$
+# is higher. With one inner policy and $K$ programs the exact expectation is cheap:
+#
+# $$L_\pi = \mathbb E\Big[\alpha\log\pi(\mathbf a\mid\mathbf s)
+#   - \sum_{e}\hat w_e\,\min_i Q_i(\mathbf s, \mathbf a_e)\Big],$$
+#
+# every candidate $\mathbf a_e$ (the inner sample and each program's mean) scored by its own
+# $Q$ (`--sac-choice-gradient expected`, variant `kian_expected_q`):
 
 # %% tags=["remove-input"]
 display(Markdown(fidelity.continuous_table(RESULTS)))
@@ -291,19 +304,30 @@ alive = [line.split("`")[1] for line in fetch_rows if "**alive**" in line]
 collapsed = [line.split("`")[1] for line in fetch_rows if "**collapses**" in line]
 PHRASE = {"kian_alpha0.1": "alpha_0 = 0.1", "kian_alpha0.01": "alpha_0 = 0.01",
           "kian_c4": "c = 4", "kian_alpha0.1_c4": "alpha_0 = 0.1 with c = 4",
-          "kian_naive": "eq. (9)"}
+          "kian_naive": "eq. (9)", "kian_expected_q": "the expected-Q choice gradient"}
 tried = [PHRASE[m] for m in collapsed if m in PHRASE]
 if collapsed and not alive and tried:
     text = ("Every run collapses, the default's and those with " + ", ".join(tried)
             + ": none of these keeps the weights on the knowledge.")
     if "kian_alpha0.01" in collapsed:
         text += (" With the entropy term nearly off it still happens, so SAC's entropy "
-                 "bonus is not what drives it; the critic's gradient through the "
-                 "straight-through choice remains the suspect (an exercise below).")
+                 "bonus is not what drives it.")
+    if "kian_expected_q" in collapsed:
+        text += (" Scoring every candidate by its own Q does not keep them either, so "
+                 "the straight-through estimate is not the cause: the critic itself "
+                 "rates the inner policy's actions higher early on.")
+    elif "kian_alpha0.01" in collapsed:
+        text += (" The critic's gradient through the straight-through choice remains "
+                 "the suspect.")
     display(Markdown(text))
 elif alive:
-    display(Markdown("Weights stay on the knowledge with: "
-                     + ", ".join(f"`{m}`" for m in alive) + "."))
+    text = ("Weights stay on the knowledge with: "
+            + ", ".join(f"`{m}`" for m in alive) + ".")
+    if "kian_expected_q" in alive:
+        text += (" Scoring every candidate by its own Q keeps them where the "
+                 "straight-through estimate loses them: the linearised choice gradient "
+                 "is what drives the collapse.")
+    display(Markdown(text))
 
 # %% [markdown]
 # ## What the runs say

@@ -438,6 +438,7 @@ FIDELITY_FETCH_VARIANTS = {
     "kian_c4": ("kian", ("--temperature", "4")),
     "kian_alpha0.1_c4": ("kian", ("--sac-init-alpha", "0.1", "--temperature", "4")),
     "kian_alpha0.01": ("kian", ("--sac-init-alpha", "0.01")),
+    "kian_expected_q": ("kian", ("--sac-choice-gradient", "expected")),
 }
 FIDELITY_FETCH_HYPOTHESES = {
     "kian": "default: alpha starts at 1, raw dot products (c = 1)",
@@ -445,6 +446,8 @@ FIDELITY_FETCH_HYPOTHESES = {
     "kian_c4": "7b. weight logits divided by c = 4 (less softmax saturation)",
     "kian_alpha0.1_c4": "7a + 7b together",
     "kian_alpha0.01": "7a': alpha starts at 0.01 (the entropy term nearly off)",
+    "kian_expected_q": "7c. the choice's gradient: sum_e w_e Q(s, a_e) over the "
+                       "candidates, not the straight-through estimate",
     "kian_naive": "eq. 9 (the exact mixture density) instead of eq. 8",
 }
 

@@ -53,6 +53,7 @@ from tqdm import tqdm
 from .actors.continuous import (
     CONTINUOUS_METHODS,
     ContinuousActor,
+    KIANActor,
     make_continuous_actor,
 )
 from .fetch_envs import FetchBatch, goal_obs, task_of
@@ -84,6 +85,11 @@ class SACConfig:
     eval_every: int = 2000
     eval_episodes: int = 10
     threads: int = 1
+    #: how the actor loss reaches KIAN's choice of policy (fidelity study, hypothesis 7):
+    #: "straight-through" (the paper's Gumbel-softmax: Q's gradient at the chosen action,
+    #: a linearisation) or "expected" (the exact sum_e w_hat_e Q(s, a_e) over the 1 + K
+    #: candidate actions, which scores each program by its own Q value)
+    choice_gradient: str = "straight-through"
 
     def validate(self, flag=lambda name: name) -> None:
         """Raise ValueError naming the first setting out of range (``flag`` spells its name,
@@ -91,6 +97,11 @@ class SACConfig:
         from .ppo import validate_fields
 
         validate_fields(self, _SAC_RULES, flag)
+        if self.choice_gradient not in CHOICE_GRADIENTS:
+            raise ValueError(
+                f"{flag('choice_gradient')} must be one of "
+                f"{', '.join(CHOICE_GRADIENTS)}, got {self.choice_gradient!r}"
+            )
         if not self.hidden or any(
             isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden
         ):
@@ -98,6 +109,8 @@ class SACConfig:
                 f"{flag('hidden')} must be positive widths, got {self.hidden!r}"
             )
 
+
+CHOICE_GRADIENTS = ("straight-through", "expected")
 
 _SAC_RULES = {
     **{
@@ -329,6 +342,12 @@ class SAC:
             cfg,
             seed,
         )
+        expected = cfg.choice_gradient != "straight-through"
+        if expected and not isinstance(actor, KIANActor):
+            raise ValueError(
+                "--sac-choice-gradient applies to KIAN (a choice among policies), not "
+                f"to {type(actor).__name__}"
+            )
         self.envs = FetchBatch(env_id, cfg.n_envs, seed)
         self.obs_dim, self.act_dim = self.envs.obs_dim, self.envs.act_dim
         if (actor.obs_dim, actor.act_dim) != (self.obs_dim, self.act_dim):
@@ -434,7 +453,17 @@ class SAC:
         self.critic_opt.step()
 
         a, logp, extras = self.actor(obs, know if uses else None)
-        q_pi = self.critic(obs, a, detach_params=True).min(0).values
+        if cfg.choice_gradient == "expected":
+            # E_e[Q(s, a_e)] under w_hat, exactly: every candidate scored by the critic
+            cand = extras["candidates"]  # (B, 1+K, d_a)
+            n = cand.shape[1]
+            q_all = self.critic(
+                obs.repeat_interleave(n, 0), cand.reshape(-1, self.act_dim),
+                detach_params=True,
+            ).min(0).values.view(-1, n)
+            q_pi = (extras["w_hat"] * q_all).sum(1)
+        else:
+            q_pi = self.critic(obs, a, detach_params=True).min(0).values
         actor_loss = (alpha * logp - q_pi).mean()
         if cfg.bc_coef > 0:
             pred = extras.get("mean_action", a)

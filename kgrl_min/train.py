@@ -761,6 +761,10 @@ def _train_fetch(args, parser, resumed) -> int:
         cfg.validate(flag=lambda n: _flag("sac_" + n))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    if cfg.choice_gradient != "straight-through" and not args.method.startswith("kian"):
+        raise UsageError(
+            f"--sac-choice-gradient applies to KIAN, not to --method {args.method}"
+        )
     folder = RunFolder(args.out, bool(args.overwrite), resumed is not None)
     uses = args.method != "sac" or cfg.bc_coef > 0
     kset, sources = _knowledge(args, uses)

@@ -56,6 +56,11 @@ def one_line_error(err: str) -> str:
         (["--env", ENV, "--sac-batch-size", "8"], "--sac-batch-size"),
         (["--env", ENV, "--checkpoint-minutes", "-1"], "--checkpoint-minutes"),
         (["--env", "FetchReach-v4", "--sac-tau", "0"], "--sac-tau"),
+        (["--env", "FetchReach-v4", "--sac-choice-gradient", "exact"],
+         "--sac-choice-gradient"),
+        # a choice gradient without a choice: plain SAC
+        (["--env", "FetchReach-v4", "--sac-choice-gradient", "expected"],
+         "--sac-choice-gradient"),
         (["--env", "FetchReach-v4", "--lr", "0.1"], "--lr"),
     ],
 )

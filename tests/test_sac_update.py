@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import torch
 
-from kgrl_min.actors.continuous import ContinuousActor
+from kgrl_min.actors.continuous import ContinuousActor, KIANActor
 from kgrl_min.knowledge import FunctionPolicy, KnowledgeSet
 from kgrl_min.sac import SAC, SACConfig
 
@@ -63,6 +63,31 @@ def program(obs):
     )  # depends on the state: s and s' get different means
 
 
+class StubKIAN(KIANActor):
+    """A deterministic KIAN stand-in: a_in = tanh(obs W), w_hat = softmax(obs V), the
+    choice is the argmax with a straight-through gradient (as the Gumbel one has)."""
+
+    def __init__(self, names, seed=0):
+        super().__init__(OBS, ACT, names, [0.3] * len(names), hidden=(4,))
+        g = torch.Generator().manual_seed(seed)
+        self.W = torch.nn.Parameter(0.3 * torch.randn(OBS, ACT, generator=g))
+        self.V = torch.nn.Parameter(0.5 * torch.randn(OBS, 1 + len(names), generator=g))
+        self.c = torch.nn.Parameter(0.3 * torch.randn(OBS, generator=g))
+
+    def forward(self, obs, knowledge, greedy=False):
+        w_hat = torch.softmax(obs @ self.V, -1)
+        hard = torch.nn.functional.one_hot(w_hat.argmax(-1), w_hat.shape[1])
+        choice = hard + w_hat - w_hat.detach()
+        cand = torch.cat([torch.tanh(obs @ self.W)[:, None], knowledge], 1)
+        a = (choice[..., None] * cand).sum(1)
+        logp = obs @ self.c + torch.log(w_hat).sum(-1)
+        return a, logp, {"w_hat": w_hat, "candidates": cand}
+
+
+def actor_params(actor):
+    return [actor.W, actor.c] + ([actor.V] if hasattr(actor, "V") else [])
+
+
 def make_agent(cfg, actor, kset=None, optimiser="sgd", init_log_alpha=None):
     torch.manual_seed(0)
     agent = SAC(ENV, actor, kset or KnowledgeSet(), cfg)
@@ -75,7 +100,7 @@ def make_agent(cfg, actor, kset=None, optimiser="sgd", init_log_alpha=None):
             agent.log_alpha.fill_(init_log_alpha)
     if optimiser == "sgd":
         agent.critic_opt = torch.optim.SGD(agent.critic.parameters(), lr=cfg.lr)
-        agent.actor_opt = torch.optim.SGD([actor.W, actor.c], lr=cfg.lr)
+        agent.actor_opt = torch.optim.SGD(actor_params(actor), lr=cfg.lr)
         agent.alpha_opt = torch.optim.SGD([agent.log_alpha], lr=cfg.lr)
     return agent
 
@@ -112,15 +137,22 @@ def reference_step(agent, cfg, know_fn=None):
             p.sub_(cfg.lr * g)
 
     a, logp, extras = actor(obs, know)
-    q1_pi, q2_pi = critic(obs, a)
-    actor_loss = (alpha * logp - torch.minimum(q1_pi, q2_pi)).mean()
+    if cfg.choice_gradient == "expected":  # sum_e w_hat_e min_i Q_i(s, a_e)
+        q_e = [torch.minimum(*critic(obs, extras["candidates"][:, e]))
+               for e in range(extras["candidates"].shape[1])]
+        q_pi = (extras["w_hat"] * torch.stack(q_e, 1)).sum(1)
+    else:
+        q1_pi, q2_pi = critic(obs, a)
+        q_pi = torch.minimum(q1_pi, q2_pi)
+    actor_loss = (alpha * logp - q_pi).mean()
     if cfg.bc_coef > 0:
         bc = ((extras["mean_action"] - know.mean(1)) ** 2).sum(-1).mean()
         actor_loss = actor_loss + cfg.bc_coef * bc
-    grads = torch.autograd.grad(actor_loss, [actor.W, actor.c])
+    params = actor_params(actor)
+    grads = torch.autograd.grad(actor_loss, params)
     with torch.no_grad():
-        actor.W.sub_(cfg.lr * grads[0])
-        actor.c.sub_(cfg.lr * grads[1])
+        for p, g in zip(params, grads):
+            p.sub_(cfg.lr * g)
 
     # d/d log_alpha of -log_alpha (log pi + target entropy), target entropy = -d_a
     new_log_alpha = log_alpha + cfg.lr * (logp.detach().mean() - ACT)
@@ -145,8 +177,8 @@ def check_against_reference(agent, ref):
     assert stats["entropy"] == pytest.approx(ref["entropy"], rel=1e-5)
     for mine, theirs in zip(agent.critic.parameters(), ref["critic"].parameters()):
         torch.testing.assert_close(mine, theirs, atol=1e-6, rtol=1e-5)
-    torch.testing.assert_close(agent.actor.W, ref["actor"].W, atol=1e-6, rtol=1e-5)
-    torch.testing.assert_close(agent.actor.c, ref["actor"].c, atol=1e-6, rtol=1e-5)
+    for mine, theirs in zip(actor_params(agent.actor), actor_params(ref["actor"])):
+        torch.testing.assert_close(mine, theirs, atol=1e-6, rtol=1e-5)
     torch.testing.assert_close(
         agent.log_alpha.detach(), ref["log_alpha"], atol=1e-6, rtol=1e-5
     )
@@ -357,3 +389,41 @@ def test_presets_and_the_paper_slide_learning_rate():
     )
     with pytest.raises(ValueError, match="unknown preset 'fast'"):
         preset_config("fast", "FetchPush-v4", "sac")
+
+
+def two_programs():
+    return KnowledgeSet(
+        [
+            FunctionPolicy("g", program, kind="gaussian", std=0.3),
+            FunctionPolicy("h", program2, kind="gaussian", std=0.3),
+        ]
+    )
+
+
+@pytest.mark.parametrize("choice_gradient", ["straight-through", "expected"])
+def test_kian_update_follows_its_choice_gradient(choice_gradient):
+    # "expected": the actor loss scores every candidate (a_in and each program's mean)
+    # by the twin-minimum Q and weights them by w_hat; straight-through: Q at the
+    # chosen action only, its gradient reaching w_hat through the one-hot's soft part
+    cfg = cfg_for(choice_gradient=choice_gradient)
+    agent = make_agent(cfg, StubKIAN(["g", "h"]), two_programs())
+    ref = reference_step(agent, cfg, both_programs)
+    agent.update()
+    check_against_reference(agent, ref)
+
+
+def test_the_two_choice_gradients_move_the_weights_differently():
+    # the test above could not tell the two apart if they gave the same step here
+    steps = {}
+    for cg in ("straight-through", "expected"):
+        agent = make_agent(cfg_for(choice_gradient=cg), StubKIAN(["g", "h"]), two_programs())
+        agent.update()
+        steps[cg] = agent.actor.V.detach().clone()
+    assert (steps["expected"] - steps["straight-through"]).abs().max() > 1e-4
+
+
+def test_choice_gradient_is_checked():
+    with pytest.raises(ValueError, match="--sac-choice-gradient must be one of"):
+        SACConfig(choice_gradient="exact").validate(lambda n: "--sac-" + n.replace("_", "-"))
+    with pytest.raises(ValueError, match="applies to KIAN.*StubActor"):
+        SAC(ENV, StubActor(), KnowledgeSet(), cfg_for(choice_gradient="expected"))

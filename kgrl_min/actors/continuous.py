@@ -397,7 +397,12 @@ class KIANActor(ContinuousActor):
         return (
             a,
             logp,
-            {"w_hat": log_w_hat.exp(), "w": w, "choice": choice.detach().argmax(-1)},
+            {
+                "w_hat": log_w_hat.exp(),
+                "w": w,
+                "choice": choice.detach().argmax(-1),
+                "candidates": candidates,  # a_in and the programs' means, (B, 1+K, d_a)
+            },
         )
 
     def extra_config(self) -> dict:
