@@ -16,7 +16,9 @@ Per update, for a batch from the replay buffer:
   but without gradients for the critic's weights (they would be thrown away). ``sac_bc`` adds
   ``bc_coef * ||tanh(mu(s)) - mean_j mu_gj(s)||^2`` (the BC loss of Nair et al. 2018 toward the
   knowledge programs' suggestions, without their Q-filter; averaging the squared distance over
-  the programs has the same gradient as the distance to their average).
+  the programs has the same gradient as the distance to their average). KIAN with
+  ``choice_gradient="expected"`` (a fidelity option) replaces ``min_i Q_i(s, a)`` by
+  ``sum_e w_hat_e min_i Q_i(s, a_e)`` over its 1 + K candidate actions.
 * alpha: ``-log_alpha * (log pi(a|s) + target_entropy)``.
 * targets: ``Q' <- (1 - tau) Q' + tau Q``.
 
