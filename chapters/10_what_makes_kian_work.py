@@ -314,8 +314,12 @@ if collapsed and not alive and tried:
                  "bonus is not what drives it.")
     if "kian_expected_q" in collapsed:
         text += (" Scoring every candidate by its own Q does not keep them either, so "
-                 "the straight-through estimate is not the cause: the critic itself "
-                 "rates the inner policy's actions higher early on.")
+                 "the straight-through estimate is not the cause. A suspect that is "
+                 "left (not measured here): the inner policy is trained to maximise "
+                 "the same critic that judges the choice and the programs are not, so "
+                 "before the critic knows the task the inner action looks best to it "
+                 "by construction, and the unbounded dot products saturate the "
+                 "softmax before that changes.")
     elif "kian_alpha0.01" in collapsed:
         text += (" The critic's gradient through the straight-through choice remains "
                  "the suspect.")
