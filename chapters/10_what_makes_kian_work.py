@@ -370,6 +370,17 @@ if gaps and default["gap"] is not None:
         lines.append(
             "* The reference code's choices together (`--preset reference`): gap "
             f"{ref['gap']:.2f}; verdict **{ref['verdict']}**.")
+    # which of the helpful options the reference code itself has (REFERENCE_NOTES: its
+    # PPO is rl-starter-files without advantage normalisation; its query has the same
+    # rl-starter init as ours, so the same initial beta)
+    NOT_IN_REFERENCE = {"kian_query_gain4", "kian_query_gain8", "kian_norm_adv",
+                        "kian_gain4_norm_adv"}
+    helping = [r["method"] for r in options if r["verdict"] == "helps"]
+    if helping and set(helping) <= NOT_IN_REFERENCE:
+        lines.append(
+            "* None of the options that help is what the reference code does (it "
+            "normalises no advantages and initialises the query as we do), so the "
+            "reference code does not account for the paper's numbers either.")
     if best_gap > 0.1:
         lines.append(
             "* No option brings the five zero-shot cells within 0.1 of the paper on "
