@@ -260,6 +260,21 @@ else:
                      "`python -m kgrl_min.sweep run fidelity --out results`."))
 
 # %% [markdown]
+# ### Do the options that help add up?
+#
+# An option that helps alone need not help beside another: two changes can both raise
+# the early weight of the knowledge, and then the second adds nothing. The variant
+# `kian_gain4_norm_adv` has both changes that helped on their own (query gain 4 and
+# advantage normalisation). Compared with each part alone, by the same probability of
+# improvement, it says which set of changes is the smallest that does what it does:
+
+# %% tags=["remove-input"]
+display(Markdown(fidelity.minimal_set_markdown(RESULTS)))
+for r in fidelity.minimal_set(RESULTS):
+    for g, (e, _) in r["effects"].items():
+        assert e is None or 0.0 <= e[1] <= e[0] <= e[2] <= 1.0, (r["part"], g, e)
+
+# %% [markdown]
 # ### The evaluation protocol
 #
 # The same default-KIAN agents evaluated three ways: sampled actions with a fixed share of

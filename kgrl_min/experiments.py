@@ -15,9 +15,12 @@ and adds its zero-shot evaluations there.
 
 Choices where Apps. B-C are ambiguous (each is also said where it is used):
 * Table 2 "DoorKey-5x5 -> Empty-Random": the test grid is Empty-Random-5x5.
-* Table 1 Fetch "5x" / "10x" goal range: ``target_range`` (0.15 m) times 5 and 10,
-  object range unchanged. Our Fetch envs have no goal-range option yet, so those
-  evaluations are ``blocked`` (listed, not run).
+* Table 1 Fetch "5x" / "10x" goal range: the source does not define it, and its one
+  literal reading, the env's ``target_range`` times 5 and 10, cannot be what the paper
+  ran: it puts 84% (5x) and 96% (10x) of Push goals off the table
+  (``scripts/fetch_goal_ranges.py``, ``results/fetch_goal_ranges.json``), where no push
+  reaches them, while the paper reports 0.93 and 0.70 success for KIAN. So those
+  evaluations stay ``blocked`` (listed, not run) until the paper's range is known.
 * Table 2 Fetch "-> Reach": Reach's observation has another size than the training
   task's, and the source does not say how the agents read it: ``blocked``.
 * Fig. 4 Setup 6 "??": DoorKey-8x8's ``open_the_door`` key initialises KeyCorridor's
@@ -178,8 +181,10 @@ FETCH_IDS = {"Push": "FetchPush-v4", "Slide": "FetchSlide-v4",
 REACH_BLOCK = ("FetchReach's observation (10 + goal) is not Push's (25 + goal): "
                "kgrl_min.evaluate refuses the transfer, and the paper does not say how "
                "its agents read Reach")
-GOAL_RANGE_BLOCK = ("needs a goal-range option (target_range x5 / x10) in "
-                    "kgrl_min.fetch_envs and kgrl_min.evaluate")
+GOAL_RANGE_BLOCK = ("the paper does not define its 5x / 10x goal range, and "
+                    "target_range x5 / x10 puts most goals off the table "
+                    "(results/fetch_goal_ranges.json) where the paper reports high "
+                    "success: no reading that matches the paper is known")
 
 
 def _intra_task(label: str, evals: tuple[Eval, ...] = ()) -> Task:

@@ -126,6 +126,17 @@ def paper_gap(means: dict) -> float | None:
     return float(np.mean([abs(PAPER_KIAN[k] - means[k][0]) for k in PAPER_KIAN]))
 
 
+def effect(a: dict, b: dict, group: str):
+    """(P(a run of ``a`` beats one of ``b``) with its interval, the score ids used), on
+    the group's scores both have for MIN_SEEDS runs; (None, []) when they have too few.
+    ``a`` and ``b`` are ``load(...)[method]``."""
+    ids = shared_scores(a, b, group)
+    mine, ref = run_scores(a, group, ids), run_scores(b, group, ids)
+    if ids and len(mine) >= MIN_SEEDS and len(ref) >= MIN_SEEDS:
+        return poi(np.array(list(mine.values())), np.array(list(ref.values()))), ids
+    return None, []
+
+
 def study(results_dir) -> list[dict]:
     """One row per method of the fidelity grid: scores, effects against the default
     KIAN, verdicts. The default KIAN's and PPO's rows have no effect (they are the
@@ -141,17 +152,62 @@ def study(results_dir) -> list[dict]:
                "verdicts": {}, "scores": {},
                "seeds": sorted({r["seed"] for t in by_task.values() for r in t})}
         for g in GROUPS:
-            ids = shared_scores(by_task, default, g) if m != DEFAULT else []
-            mine, ref = run_scores(by_task, g, ids), run_scores(default, g, ids)
-            eff = None
-            if ids and len(mine) >= MIN_SEEDS and len(ref) >= MIN_SEEDS:
-                eff = poi(np.array(list(mine.values())), np.array(list(ref.values())))
-            row["effects"][g], row["scores"][g] = eff, ids if eff else []
+            eff, ids = effect(by_task, default, g) if m != DEFAULT else (None, [])
+            row["effects"][g], row["scores"][g] = eff, ids
             row["verdicts"][g] = group_verdict(eff)
         row["verdict"] = ("reference" if m in (DEFAULT, "ppo")
                           else hypothesis_verdict(list(row["verdicts"].values())))
         rows.append(row)
     return rows
+
+
+#: variants that combine others (label -> its parts): is the combination better than
+#: each part alone? If not, the part it does not beat is the smaller set of changes
+COMBINED = {"kian_gain4_norm_adv": ("kian_query_gain4", "kian_norm_adv")}
+
+
+def minimal_set(results_dir) -> list[dict]:
+    """Per combined variant and part: the combination's effect over the part alone
+    (per group), the group verdicts, and whether the part is needed beside the rest
+    ("needed": the combination beats the part alone on some group)."""
+    runs = load(results_dir)
+    rows = []
+    for combo, parts in COMBINED.items():
+        for part in parts:
+            effects = {g: effect(runs.get(combo, {}), runs.get(part, {}), g)
+                       for g in GROUPS}
+            verdicts = {g: group_verdict(e) for g, (e, _) in effects.items()}
+            rows.append({"combined": combo, "part": part, "effects": effects,
+                         "verdicts": verdicts,
+                         "compared": any(e is not None for e, _ in effects.values()),
+                         "others_add": "better" in verdicts.values()})
+    return rows
+
+
+def minimal_set_markdown(results_dir) -> str:
+    """The combination against each of its parts, then what that says."""
+    rows = minimal_set(results_dir)
+    lines = ["| combination | against the part alone | P(combination > part): "
+             "efficiency (tasks) | zero-shot |", "|---|---|---|---|"]
+    for r in rows:
+        (ee, ei), (ze, zi) = r["effects"]["efficiency"], r["effects"]["zero-shot"]
+        lines.append(f"| `{r['combined']}` | `{r['part']}` | "
+                     f"{_eff(ee) or 'too few runs'}{_tasks(ei)} | "
+                     f"{_eff(ze) or 'too few runs'}{_partial(zi)} |")
+    said = []
+    for combo in COMBINED:
+        mine = [r for r in rows if r["combined"] == combo]
+        if not all(r["compared"] for r in mine):
+            said.append(f"`{combo}`: too few runs to compare with its parts.")
+        elif all(r["others_add"] for r in mine):
+            said.append(f"`{combo}` beats each of its parts alone: every part is "
+                        "needed.")
+        else:
+            enough = [f"`{r['part']}`" for r in mine if not r["others_add"]]
+            said.append(f"`{combo}` is not clearly better than {' or '.join(enough)} "
+                        "alone: adding the other change adds nothing the spread lets "
+                        "us see, so the smaller set is " + " or ".join(enough) + ".")
+    return "\n".join(lines + [""] + said)
 
 
 def _cell(t) -> str:
@@ -326,7 +382,8 @@ def section(root: Path, figdir: Path) -> list[str]:
              "Weight on the knowledge = 1 - w_inner, averaged over the first and the "
              "last quarter of the logged rows (range over seeds in brackets); "
              "'collapses': some seed ends below 0.1.", "",
-             continuous_table(root), ""]
+             continuous_table(root), "",
+             "### Do the options that help add up?", "", minimal_set_markdown(root), ""]
     rows = study(root)
     if any(r["effects"][g] for r in rows for g in GROUPS):
         fig = figure(root, figdir / "fidelity_effects.png")
@@ -347,7 +404,8 @@ def readme_block(results_dir) -> str:
     n = sum(r["verdict"] not in ("reference", "not yet run") for r in rows)
     return "\n".join([README_BEGIN, "", markdown(results_dir), "",
                        f"{n} options compared; source: results/ ({src}).", "",
-                       README_END])
+                       "Do the options that help add up?", "",
+                       minimal_set_markdown(results_dir), "", README_END])
 
 
 def update_readme(readme: Path, results_dir) -> bool:

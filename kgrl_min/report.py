@@ -796,9 +796,10 @@ def write_readme(results_dir) -> Path:
         c = row["counts"]
         lines.append(f"| {name} | {c['done']} | {c['missing']} | {c['interrupted']} | "
                      f"{c['failed']} | {c['blocked']} |")
-    lines += ["", "Blocked cells need options our CLI does not have yet (see "
-              "`kgrl_min/experiments.py`: `FIG4_BLOCK`, `GOAL_RANGE_BLOCK`, "
-              "`REACH_BLOCK`).", ""]
+    lines += ["", "Blocked cells cannot run as the paper describes them yet; each "
+              "block says why (`kgrl_min/experiments.py`: `FIG4_BLOCK`, a missing "
+              "option; `GOAL_RANGE_BLOCK` and `REACH_BLOCK`, what the paper leaves "
+              "undefined).", ""]
     path = root / "README.md"
     _write_own(path, "\n".join(lines))
     return path

@@ -68,6 +68,31 @@ def test_too_few_seeds_gives_no_verdict(tmp_path):
     assert r["verdict"] == "not yet run"
 
 
+def test_a_combination_better_than_each_part_needs_every_part(tmp_path):
+    grid(tmp_path, {"kian": 0.5, "kian_query_gain4": 0.6, "kian_norm_adv": 0.6,
+                    "kian_gain4_norm_adv": 0.8})
+    rows = F.minimal_set(tmp_path)
+    assert [r["part"] for r in rows] == list(F.COMBINED["kian_gain4_norm_adv"])
+    assert all(r["others_add"] and r["effects"]["efficiency"][0][1] > 0.5 for r in rows)
+    assert "every part is needed" in F.minimal_set_markdown(tmp_path)
+
+
+def test_a_combination_no_better_than_a_part_names_the_smaller_set(tmp_path):
+    grid(tmp_path, {"kian": 0.5, "kian_query_gain4": 0.8, "kian_norm_adv": 0.6,
+                    "kian_gain4_norm_adv": 0.8})
+    by_part = {r["part"]: r for r in F.minimal_set(tmp_path)}
+    assert not by_part["kian_query_gain4"]["others_add"]
+    assert by_part["kian_norm_adv"]["others_add"]
+    text = F.minimal_set_markdown(tmp_path)
+    assert "the smaller set is `kian_query_gain4`." in text
+
+
+def test_a_combination_without_runs_is_not_compared(tmp_path):
+    grid(tmp_path, {"kian": 0.5, "kian_query_gain4": 0.8})
+    assert not any(r["compared"] for r in F.minimal_set(tmp_path))
+    assert "too few runs to compare" in F.minimal_set_markdown(tmp_path)
+
+
 def test_gap_to_paper_is_the_mean_distance_on_the_zero_shot_cells(tmp_path):
     grid(tmp_path, {"kian": 0.5}, seeds=[0])
     means = F.study(tmp_path)[1]["means"]
