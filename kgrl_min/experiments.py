@@ -17,7 +17,7 @@ Choices where Apps. B-C are ambiguous (each is also said where it is used):
 * Table 2 "DoorKey-5x5 -> Empty-Random": the test grid is Empty-Random-5x5.
 * Table 1 Fetch "5x" / "10x" goal range: the source does not define it, and its one
   literal reading, the env's ``target_range`` times 5 and 10, cannot be what the paper
-  ran: it puts 84% (5x) and 96% (10x) of Push goals off the table
+  ran: it puts 85% (5x) and 96% (10x) of Push goals off the table
   (``scripts/fetch_goal_ranges.py``, ``results/fetch_goal_ranges.json``), where no push
   reaches them, while the paper reports 0.93 and 0.70 success for KIAN. So those
   evaluations stay ``blocked`` (listed, not run) until the paper's range is known.

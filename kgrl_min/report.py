@@ -749,6 +749,21 @@ def write_report(results_dir) -> Path:
     return path
 
 
+#: measurements stored beside the runs (not sweep runs): file -> what it holds
+LOOSE_FILES = {
+    "fetch_goal_ranges.json": "the share of Fetch goals on the table at 1x, 5x, 10x "
+                              "`target_range` (`scripts/fetch_goal_ranges.py`; why "
+                              "Table 1's Fetch goal-range cells are blocked)",
+}
+
+
+def _loose_files(root: Path) -> list[str]:
+    found = [f"* `{name}`: {what}." for name, what in LOOSE_FILES.items()
+             if (root / name).is_file()]
+    return ["Other measurements (each file names its commit and command):", "",
+            *found, ""] if found else []
+
+
 def write_readme(results_dir) -> Path:
     """``results_dir/README.md``: what is stored, how it was made, what is missing."""
     from .sweep import status
@@ -785,6 +800,7 @@ def write_readme(results_dir) -> Path:
         "times, frames/s) and `status.json`.", "",
         "## What is here (finished trainings; seeds and evaluations)", "",
         "| run folder | seeds trained | evaluations |", "|---|---|---|", *rows, "",
+        *_loose_files(root),
         "## Made by", "", *(f"* `{c}`" for c in sorted(commands)), "",
         "On: " + ("; ".join(sorted(machines)) or "-"), "",
         "## Missing (cells of each experiment at its default seeds)", "",
