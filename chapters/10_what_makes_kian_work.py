@@ -396,6 +396,17 @@ if gaps and default["gap"] is not None:
             "* None of the options that help is what the reference code does (it "
             "normalises no advantages and initialises the query as we do), so the "
             "reference code does not account for the paper's numbers either.")
+    # the minimal set: the combination, unless it is no better than one of its parts
+    combo_rows = fidelity.minimal_set(RESULTS)
+    if combo_rows and all(r["compared"] for r in combo_rows):
+        combo = combo_rows[0]["combined"]
+        smaller = [r["part"] for r in combo_rows if not r["others_add"]]
+        chosen = f"`{smaller[0]}`" if smaller else f"`{combo}` (all of its parts)"
+        lines.append(
+            "* Of the options that help, the smallest set that does what their "
+            f"combination does: {chosen}; it is "
+            + ("also " if (smaller[0] if smaller else combo) == best else "not ")
+            + "the variant closest to the paper's zero-shot numbers.")
     if best_gap > 0.1:
         lines.append(
             "* No option brings the five zero-shot cells within 0.1 of the paper on "
