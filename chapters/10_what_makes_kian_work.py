@@ -275,6 +275,31 @@ for r in fidelity.minimal_set(RESULTS):
         assert e is None or 0.0 <= e[1] <= e[0] <= e[2] <= 1.0, (r["part"], g, e)
 
 # %% [markdown]
+# ### Against the baselines of Fig. 3
+#
+# Fig. 3's headline is a ranking: KIAN learns faster than PPO, PPO+BC, KoGuN and A2T.
+# The same probability of improvement, now between a KIAN variant and each baseline's
+# `fig3` runs (same tasks, same seeds), says whether the changes above turn our ranking
+# into the paper's. The baselines keep the default PPO (no advantage normalisation), so a
+# change that is pure PPO tuning may help them too; that is not measured here.
+
+# %% tags=["remove-input"]
+display(Markdown(fidelity.versus_baselines_markdown(RESULTS)))
+vs = fidelity.versus_baselines(RESULTS)
+for r in vs:
+    assert r["effect"] is None or 0.0 <= r["effect"][1] <= r["effect"][2] <= 1.0, r
+said = []
+for v in dict.fromkeys(r["variant"] for r in vs):
+    mine = [r for r in vs if r["variant"] == v and r["effect"] is not None]
+    ahead = [f"`{r['baseline']}`" for r in mine if r["verdict"] == "better"]
+    behind = [f"`{r['baseline']}`" for r in mine if r["verdict"] == "worse"]
+    if mine:
+        said.append(f"* `{v}`: ahead of {', '.join(ahead) or 'none'}; behind "
+                    f"{', '.join(behind) or 'none'}"
+                    + ("; the paper's ranking." if len(ahead) == len(mine) else "."))
+display(Markdown("\n".join(said) or "No baseline runs stored yet."))
+
+# %% [markdown]
 # ### The evaluation protocol
 #
 # The same default-KIAN agents evaluated three ways: sampled actions with a fixed share of

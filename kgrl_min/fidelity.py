@@ -210,6 +210,47 @@ def minimal_set_markdown(results_dir) -> str:
     return "\n".join(lines + [""] + said)
 
 
+#: Fig. 3's baselines, trained by the fig3 experiment on the same tasks and seeds
+BASELINES = ("ppo", "ppo_bc", "kogun", "a2t")
+
+
+def baseline_runs(results_dir) -> dict:
+    """method -> task -> finished fig3 runs, for the baselines."""
+    out: dict = {}
+    for m in BASELINES:
+        for r in R.load_runs(results_dir, "fig3", method=m):
+            out.setdefault(m, {}).setdefault(r["task"], []).append(r)
+    return out
+
+
+def versus_baselines(results_dir, variants=None) -> list[dict]:
+    """P(a run of the variant beats one of the baseline) on the efficiency scores both
+    have: does an option turn Fig. 3's ranking (KIAN ahead of every baseline) around?
+    ``variants`` default: the default KIAN and the combined variants."""
+    runs, base = load(results_dir), baseline_runs(results_dir)
+    rows = []
+    for v in variants or (DEFAULT, *COMBINED):
+        for b in BASELINES:
+            eff, ids = effect(runs.get(v, {}), base.get(b, {}), "efficiency")
+            rows.append({"variant": v, "baseline": b, "effect": eff, "scores": ids,
+                         "verdict": group_verdict(eff)})
+    return rows
+
+
+def versus_baselines_markdown(results_dir, variants=None) -> str:
+    rows = versus_baselines(results_dir, variants)
+    names = list(dict.fromkeys(r["variant"] for r in rows))
+    lines = ["| P(row > column): efficiency | " + " | ".join(f"`{b}`" for b in BASELINES)
+             + " |", "|---" * (len(BASELINES) + 1) + "|"]
+    for v in names:
+        cells = []
+        for r in (r for r in rows if r["variant"] == v):
+            cells.append(f"{_eff(r['effect'])}{_tasks(r['scores'])}"
+                         if r["effect"] else "too few runs")
+        lines.append(f"| `{v}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _cell(t) -> str:
     if t is None:
         return ""
@@ -383,7 +424,9 @@ def section(root: Path, figdir: Path) -> list[str]:
              "last quarter of the logged rows (range over seeds in brackets); "
              "'collapses': some seed ends below 0.1.", "",
              continuous_table(root), "",
-             "### Do the options that help add up?", "", minimal_set_markdown(root), ""]
+             "### Do the options that help add up?", "", minimal_set_markdown(root), "",
+             "### Against Fig. 3's baselines (fig3 runs, same tasks and seeds)", "",
+             versus_baselines_markdown(root), ""]
     rows = study(root)
     if any(r["effects"][g] for r in rows for g in GROUPS):
         fig = figure(root, figdir / "fidelity_effects.png")
@@ -405,7 +448,11 @@ def readme_block(results_dir) -> str:
     return "\n".join([README_BEGIN, "", markdown(results_dir), "",
                        f"{n} options compared; source: results/ ({src}).", "",
                        "Do the options that help add up?", "",
-                       minimal_set_markdown(results_dir), "", README_END])
+                       minimal_set_markdown(results_dir), "",
+                       "Against Fig. 3's baselines (their fig3 runs, same tasks and "
+                       "seeds; the baselines use the default PPO, without advantage "
+                       "normalisation):", "", versus_baselines_markdown(results_dir), "",
+                       README_END])
 
 
 def update_readme(readme: Path, results_dir) -> bool:

@@ -93,6 +93,20 @@ def test_a_combination_without_runs_is_not_compared(tmp_path):
     assert "too few runs to compare" in F.minimal_set_markdown(tmp_path)
 
 
+def test_versus_baselines_compares_with_the_fig3_runs(tmp_path):
+    grid(tmp_path, {"ppo": 0.2, "kian": 0.5, "kian_gain4_norm_adv": 0.9})
+    for t in ("DoorKey-5x5", "Empty-Random-5x5"):
+        for s in range(6):
+            fake_run(tmp_path, "fig3", t, "a2t", s, 0.7 + 0.01 * s)
+    by = {(r["variant"], r["baseline"]): r for r in F.versus_baselines(tmp_path)}
+    assert by[("kian", "a2t")]["verdict"] == "worse"
+    assert by[("kian_gain4_norm_adv", "a2t")]["verdict"] == "better"
+    assert by[("kian", "ppo")]["verdict"] == "better"
+    assert by[("kian", "kogun")]["effect"] is None  # no kogun runs stored
+    table = F.versus_baselines_markdown(tmp_path)
+    assert table.count("too few runs") == 4  # ppo_bc and kogun, for both variants
+
+
 def test_gap_to_paper_is_the_mean_distance_on_the_zero_shot_cells(tmp_path):
     grid(tmp_path, {"kian": 0.5}, seeds=[0])
     means = F.study(tmp_path)[1]["means"]
