@@ -378,6 +378,10 @@ FIDELITY_VARIANTS = {
     # the two options that helped alone, together: do their effects add up?
     "kian_gain4_norm_adv": ("kian", ("--query-gain", "4", "--norm-adv")),
 }
+#: a baseline given a KIAN variant's PPO change (advantage normalisation is PPO tuning,
+#: not KIAN): is the comparison with Fig. 3's baselines fair? Not a KIAN hypothesis, so
+#: not a row of the study; a column beside the baselines (kgrl_min.fidelity)
+FIDELITY_BASELINE_VARIANTS = {"a2t_norm_adv": ("a2t", ("--norm-adv",))}
 #: what each variant tests: the hypotheses of the fidelity issue
 FIDELITY_HYPOTHESES = {
     "kian_key_head": "1. inner key: a state-dependent head (reference), not a vector",
@@ -392,6 +396,8 @@ FIDELITY_HYPOTHESES = {
     "kian_reference": "all reference-code choices at once (--preset reference)",
     "kian_gain4_norm_adv": "3 + 6: query init x4 and advantage normalisation together",
     "kian_naive": "Fig. 5: eq. 3 instead of eq. 5 (the ablation)",
+    "a2t_norm_adv": "fairness: A2T with the advantage normalisation a KIAN variant "
+                    "gets (a baseline, not a KIAN option)",
 }
 FIDELITY_BASE = ("ppo", "kian", "kian_naive")
 #: the evaluation protocol (hypothesis 5b): greedy actions and the reference's
@@ -413,7 +419,8 @@ FIDELITY_VARIANT_EPISODES = 32
 
 def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
     full = ("ppo", "kian")  # the fig3 runs' own 100-episode evaluations
-    variants = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS) if m not in full)
+    variants = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS,
+                                 *FIDELITY_BASELINE_VARIANTS) if m not in full)
     evals = [Eval(t, mg(t), methods=full) for t in tests]
     evals += [Eval(t, mg(t), episodes=FIDELITY_VARIANT_EPISODES, methods=variants)
               for t in tests]
@@ -484,7 +491,8 @@ _add(Experiment("appF", "Irrelevant policies (App. F): Unlock, 2, 2+2, 2+4 progr
                 _appf_tasks(), ("ppo", "kian")))
 _add(Experiment(
     "fidelity", "Why our KIAN trails the paper's: one option per hypothesis, 10 seeds",
-    _fidelity_tasks(), (*FIDELITY_BASE, *FIDELITY_VARIANTS), variants=FIDELITY_VARIANTS,
+    _fidelity_tasks(), (*FIDELITY_BASE, *FIDELITY_VARIANTS, *FIDELITY_BASELINE_VARIANTS),
+    variants={**FIDELITY_VARIANTS, **FIDELITY_BASELINE_VARIANTS},
     notes=("Plain ppo, kian and kian_naive are the fig3 runs (shared); each variant "
            "lives in fidelity/<task>/<variant>/.",)))
 _add(Experiment(

@@ -48,8 +48,9 @@ PROTOCOL_CELLS = ("Empty-16x16", "DoorKey-8x8")
 
 
 def methods() -> list[str]:
+    """The study's rows: every method of the experiment but the baseline variants."""
     exp = E.get(EXPERIMENT)
-    return list(exp.methods)
+    return [m for m in exp.methods if m not in E.FIDELITY_BASELINE_VARIANTS]
 
 
 def load(results_dir) -> dict:
@@ -210,15 +211,17 @@ def minimal_set_markdown(results_dir) -> str:
     return "\n".join(lines + [""] + said)
 
 
-#: Fig. 3's baselines, trained by the fig3 experiment on the same tasks and seeds
-BASELINES = ("ppo", "ppo_bc", "kogun", "a2t")
+#: Fig. 3's baselines (their fig3 runs, the same tasks and seeds), then the baselines
+#: given a variant's PPO change (their fidelity runs)
+BASELINES = ("ppo", "ppo_bc", "kogun", "a2t", *E.FIDELITY_BASELINE_VARIANTS)
 
 
 def baseline_runs(results_dir) -> dict:
-    """method -> task -> finished fig3 runs, for the baselines."""
+    """method -> task -> finished runs, for the baselines."""
     out: dict = {}
     for m in BASELINES:
-        for r in R.load_runs(results_dir, "fig3", method=m):
+        home = EXPERIMENT if m in E.FIDELITY_BASELINE_VARIANTS else "fig3"
+        for r in R.load_runs(results_dir, home, method=m):
             out.setdefault(m, {}).setdefault(r["task"], []).append(r)
     return out
 

@@ -15,6 +15,7 @@ from minigrid.core.actions import Actions
 
 from helpers import TINY_KIAN_RUN, view_with
 from kgrl_min import experiments as E
+from kgrl_min import fidelity as F
 from kgrl_min.actors import make_actor
 from kgrl_min.actors.kian import cosine_weights, fuse_discrete
 from kgrl_min.knowledge.sets import knowledge_for, minigrid_knowledge
@@ -304,6 +305,9 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     assert len(by[("DoorKey-5x5", "ppo")].runnable_evals()) == 2  # no protocol extras
     assert set(exp.variants) <= set(E.FIDELITY_HYPOTHESES)
     assert {c.seed for c in E.cells(exp)} == set(range(10))
+    fair = by[("DoorKey-5x5", "a2t_norm_adv")]  # a baseline with a variant's PPO change
+    assert fair.cli_method == "a2t" and fair.train_argv("o")[-1] == "--norm-adv"
+    assert "a2t_norm_adv" not in F.methods()  # not a row of the study
 
 
 def test_continuous_temperature_divides_the_dot_products():

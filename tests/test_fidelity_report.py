@@ -104,7 +104,8 @@ def test_versus_baselines_compares_with_the_fig3_runs(tmp_path):
     assert by[("kian", "ppo")]["verdict"] == "better"
     assert by[("kian", "kogun")]["effect"] is None  # no kogun runs stored
     table = F.versus_baselines_markdown(tmp_path)
-    assert table.count("too few runs") == 4  # ppo_bc and kogun, for both variants
+    # ppo_bc, kogun and a2t_norm_adv have no runs here, for both variants
+    assert table.count("too few runs") == 6
 
 
 def test_gap_to_paper_is_the_mean_distance_on_the_zero_shot_cells(tmp_path):
