@@ -280,8 +280,9 @@ for r in fidelity.minimal_set(RESULTS):
 # Fig. 3's headline is a ranking: KIAN learns faster than PPO, PPO+BC, KoGuN and A2T.
 # The same probability of improvement, now between a KIAN variant and each baseline's
 # `fig3` runs (same tasks, same seeds), says whether the changes above turn our ranking
-# into the paper's. The baselines keep the default PPO (no advantage normalisation), so a
-# change that is pure PPO tuning may help them too; that is not measured here.
+# into the paper's. The baselines keep the default PPO (no advantage normalisation), and
+# a change that is pure PPO tuning may help them too: `a2t_norm_adv`, A2T trained with
+# the same normalisation, is the fair column for a variant that has it.
 
 # %% tags=["remove-input"]
 display(Markdown(fidelity.versus_baselines_markdown(RESULTS)))
@@ -296,7 +297,8 @@ for v in dict.fromkeys(r["variant"] for r in vs):
     if mine:
         said.append(f"* `{v}`: ahead of {', '.join(ahead) or 'none'}; behind "
                     f"{', '.join(behind) or 'none'}"
-                    + ("; the paper's ranking." if len(ahead) == len(mine) else "."))
+                    + ("; the paper's ranking." if len(ahead) == len(fidelity.BASELINES)
+                       else "."))
 display(Markdown("\n".join(said) or "No baseline runs stored yet."))
 
 # %% [markdown]

@@ -453,8 +453,9 @@ def readme_block(results_dir) -> str:
                        "Do the options that help add up?", "",
                        minimal_set_markdown(results_dir), "",
                        "Against Fig. 3's baselines (their fig3 runs, same tasks and "
-                       "seeds; the baselines use the default PPO, without advantage "
-                       "normalisation):", "", versus_baselines_markdown(results_dir), "",
+                       "seeds, the default PPO without advantage normalisation; "
+                       "`a2t_norm_adv`: A2T with it, the fair column for a variant that "
+                       "has it):", "", versus_baselines_markdown(results_dir), "",
                        README_END])
 
 
