@@ -437,7 +437,11 @@ def _fidelity_tasks() -> tuple[Task, ...]:
         ("Empty-Random-6x6", "Empty-8x8", "Empty-16x16"), ("Empty-16x16",)))
     doorkey = _intra_task("DoorKey-5x5", _fidelity_evals(
         ("DoorKey-8x8", "DoorKey-16x16"), ("DoorKey-8x8",)))
-    return (doorkey, empty, _intra_task("Unlock"))
+    # the baseline variants train on the two 75K tasks only: a fairness check beside the
+    # baselines' fig3 runs, not a grid of its own (Unlock at 300K costs 4x more per run)
+    unlock = replace(_intra_task("Unlock"), methods=tuple(
+        m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS)))
+    return (doorkey, empty, unlock)
 
 
 #: hypothesis 7 (continuous): continuous KIAN's weights collapse onto the inner policy

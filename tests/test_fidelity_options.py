@@ -308,6 +308,8 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     fair = by[("DoorKey-5x5", "a2t_norm_adv")]  # a baseline with a variant's PPO change
     assert fair.cli_method == "a2t" and fair.train_argv("o")[-1] == "--norm-adv"
     assert "a2t_norm_adv" not in F.methods()  # not a row of the study
+    assert {c.task for c in E.cells(exp) if c.method == "a2t_norm_adv"} == \
+        {"DoorKey-5x5", "Empty-Random-5x5"}
 
 
 def test_continuous_temperature_divides_the_dot_products():
