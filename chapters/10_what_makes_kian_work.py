@@ -417,12 +417,30 @@ if gaps and default["gap"] is not None:
     # rl-starter init as ours, so the same initial beta)
     NOT_IN_REFERENCE = {"kian_query_gain4", "kian_query_gain8", "kian_norm_adv",
                         "kian_gain4_norm_adv"}
+    # rows 1, 2 and 5 of the suspects: what --preset reference bundles
+    IN_REFERENCE = {"kian_key_head", "kian_multihot", "kian_ref_programs"}
     helping = [r["method"] for r in options if r["verdict"] == "helps"]
     if helping and set(helping) <= NOT_IN_REFERENCE:
         lines.append(
             "* None of the options that help is what the reference code does (it "
             "normalises no advantages and initialises the query as we do), so the "
             "reference code does not account for the paper's numbers either.")
+    elif helping:
+        ref_help = [f"`{m}`" for m in helping if m in IN_REFERENCE]
+        other = [f"`{m}`" for m in helping if m in NOT_IN_REFERENCE]
+        lines.append(
+            f"* Of the options that help, {', '.join(ref_help)} "
+            + ("is" if len(ref_help) == 1 else "are")
+            + " what the reference code does; "
+            + (", ".join(other) + " are not (it normalises no advantages and "
+               "initialises the query as we do)" if other else "no other is")
+            + f". The reference's choices together: **{ref['verdict']}**.")
+    if {"kian_multihot", "kian_query_gain4"} <= set(helping):
+        lines.append(
+            "* A reading (not a measurement): multi-hot rows act on eq. (5) like a "
+            "doubled beta (the plot above), and the query gains raise beta itself, so "
+            "these options may help the same way: the knowledge enters less flat at "
+            "the start of training.")
     # the minimal set: the combination, unless it is no better than one of its parts
     combo_rows = fidelity.minimal_set(RESULTS)
     if combo_rows and all(r["compared"] for r in combo_rows):
