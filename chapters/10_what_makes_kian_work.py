@@ -294,11 +294,21 @@ for v in dict.fromkeys(r["variant"] for r in vs):
     mine = [r for r in vs if r["variant"] == v and r["effect"] is not None]
     ahead = [f"`{r['baseline']}`" for r in mine if r["verdict"] == "better"]
     behind = [f"`{r['baseline']}`" for r in mine if r["verdict"] == "worse"]
+    level = [f"`{r['baseline']}`" for r in mine if r["verdict"] == "no clear effect"]
     if mine:
         said.append(f"* `{v}`: ahead of {', '.join(ahead) or 'none'}; behind "
                     f"{', '.join(behind) or 'none'}"
+                    + (f"; no clear difference from {', '.join(level)}" if level else "")
                     + ("; the paper's ranking." if len(ahead) == len(fidelity.BASELINES)
                        else "."))
+v_by = {(r["variant"], r["baseline"]): r["verdict"] for r in vs}
+for v in fidelity.COMBINED:
+    if (v_by.get((v, "a2t")) == "better"
+            and v_by.get((v, "a2t_norm_adv")) in ("no clear effect", "worse")):
+        said.append(f"* So `{v}`'s lead over A2T goes with the advantage "
+                    "normalisation: A2T trained with it too (`a2t_norm_adv`) is not "
+                    "clearly behind. With the same PPO on both sides, the paper's clear "
+                    "lead over A2T is not reproduced.")
 display(Markdown("\n".join(said) or "No baseline runs stored yet."))
 
 # %% [markdown]
