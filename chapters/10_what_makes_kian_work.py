@@ -298,7 +298,8 @@ for v in dict.fromkeys(r["variant"] for r in vs):
     if mine:
         said.append(f"* `{v}`: ahead of {', '.join(ahead) or 'none'}; behind "
                     f"{', '.join(behind) or 'none'}"
-                    + (f"; no clear difference from {', '.join(level)}" if level else "")
+                    + (f"; no clear difference from {', '.join(level)}"
+                       if level else "")
                     + ("; the paper's ranking." if len(ahead) == len(fidelity.BASELINES)
                        else "."))
 v_by = {(r["variant"], r["baseline"]): r["verdict"] for r in vs}
@@ -307,8 +308,8 @@ for v in fidelity.COMBINED:
             and v_by.get((v, "a2t_norm_adv")) in ("no clear effect", "worse")):
         said.append(f"* So `{v}`'s lead over A2T goes with the advantage "
                     "normalisation: A2T trained with it too (`a2t_norm_adv`) is not "
-                    "clearly behind. With the same PPO on both sides, the paper's clear "
-                    "lead over A2T is not reproduced.")
+                    "clearly behind. With the same PPO on both sides, the paper's "
+                    "clear lead over A2T is not reproduced.")
 display(Markdown("\n".join(said) or "No baseline runs stored yet."))
 
 # %% [markdown]
@@ -435,9 +436,9 @@ if gaps and default["gap"] is not None:
             "* None of the options that help is what the reference code does (it "
             "normalises no advantages and initialises the query as we do), so the "
             "reference code does not account for the paper's numbers either.")
-    elif helping:
-        ref_help = [f"`{m}`" for m in helping if m in IN_REFERENCE]
-        other = [f"`{m}`" for m in helping if m in NOT_IN_REFERENCE]
+    ref_help = [f"`{m}`" for m in helping if m in IN_REFERENCE]
+    other = [f"`{m}`" for m in helping if m in NOT_IN_REFERENCE]
+    if ref_help:
         lines.append(
             f"* Of the options that help, {', '.join(ref_help)} "
             + ("is" if len(ref_help) == 1 else "are")

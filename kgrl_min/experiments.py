@@ -439,8 +439,8 @@ def _fidelity_tasks() -> tuple[Task, ...]:
         ("DoorKey-8x8", "DoorKey-16x16"), ("DoorKey-8x8",)))
     # the baseline variants train on the two 75K tasks only: a fairness check beside the
     # baselines' fig3 runs, not a grid of its own (Unlock at 300K costs 4x more per run)
-    unlock = replace(_intra_task("Unlock"), methods=tuple(
-        m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS)))
+    unlock = replace(_intra_task("Unlock"),
+                     methods=(*FIDELITY_BASE, *FIDELITY_VARIANTS))
     return (doorkey, empty, unlock)
 
 
@@ -495,7 +495,8 @@ _add(Experiment("appF", "Irrelevant policies (App. F): Unlock, 2, 2+2, 2+4 progr
                 _appf_tasks(), ("ppo", "kian")))
 _add(Experiment(
     "fidelity", "Why our KIAN trails the paper's: one option per hypothesis, 10 seeds",
-    _fidelity_tasks(), (*FIDELITY_BASE, *FIDELITY_VARIANTS, *FIDELITY_BASELINE_VARIANTS),
+    _fidelity_tasks(),
+    (*FIDELITY_BASE, *FIDELITY_VARIANTS, *FIDELITY_BASELINE_VARIANTS),
     variants={**FIDELITY_VARIANTS, **FIDELITY_BASELINE_VARIANTS},
     notes=("Plain ppo, kian and kian_naive are the fig3 runs (shared); each variant "
            "lives in fidelity/<task>/<variant>/.",)))

@@ -169,8 +169,8 @@ COMBINED = {"kian_gain4_norm_adv": ("kian_query_gain4", "kian_norm_adv")}
 
 def minimal_set(results_dir) -> list[dict]:
     """Per combined variant and part: the combination's effect over the part alone
-    (per group), the group verdicts, and whether the part is needed beside the rest
-    ("needed": the combination beats the part alone on some group)."""
+    (per group), the group verdicts, and "others_add": the combination beats the part
+    alone on some group, so the part is not enough by itself."""
     runs = load(results_dir)
     rows = []
     for combo, parts in COMBINED.items():
@@ -243,13 +243,12 @@ def versus_baselines(results_dir, variants=None) -> list[dict]:
 def versus_baselines_markdown(results_dir, variants=None) -> str:
     rows = versus_baselines(results_dir, variants)
     names = list(dict.fromkeys(r["variant"] for r in rows))
-    lines = ["| P(row > column): efficiency | " + " | ".join(f"`{b}`" for b in BASELINES)
-             + " |", "|---" * (len(BASELINES) + 1) + "|"]
+    head = " | ".join(f"`{b}`" for b in BASELINES)
+    lines = [f"| P(row > column): efficiency | {head} |",
+             "|---" * (len(BASELINES) + 1) + "|"]
     for v in names:
-        cells = []
-        for r in (r for r in rows if r["variant"] == v):
-            cells.append(f"{_eff(r['effect'])}{_tasks(r['scores'])}"
-                         if r["effect"] else "too few runs")
+        cells = [f"{_eff(r['effect'])}{_tasks(r['scores'])}" if r["effect"]
+                 else "too few runs" for r in rows if r["variant"] == v]
         lines.append(f"| `{v}` | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -454,8 +453,8 @@ def readme_block(results_dir) -> str:
                        minimal_set_markdown(results_dir), "",
                        "Against Fig. 3's baselines (their fig3 runs, same tasks and "
                        "seeds, the default PPO without advantage normalisation; "
-                       "`a2t_norm_adv`: A2T with it, the fair column for a variant that "
-                       "has it):", "", versus_baselines_markdown(results_dir), "",
+                       "`a2t_norm_adv`: A2T with it, the fair column for a variant "
+                       "that has it):", "", versus_baselines_markdown(results_dir), "",
                        README_END])
 
 

@@ -37,14 +37,16 @@ def table_box(env) -> tuple[np.ndarray, np.ndarray]:
     return d.geom_xpos[geom][:2].copy(), m.geom_size[geom][:2].copy()
 
 
-def on_table_share(env_id: str, scale: float, goals: int, seed: int = 0) -> float:
+def on_table_share(env_id: str, scale: float, goals: int, seed: int = 0):
+    """(the share of ``goals`` goals on the table at ``scale`` x, the 1x range in m)."""
     env = make_fetch_env(env_id)
     env.reset(seed=seed)
     centre, half = table_box(env)
-    env.unwrapped.target_range *= scale
+    base = float(env.unwrapped.target_range)
+    env.unwrapped.target_range = base * scale
     xy = np.array([env.reset()[0]["desired_goal"][:2] for _ in range(goals)])
     env.close()
-    return float(np.all(np.abs(xy - centre) <= half, axis=1).mean())
+    return float(np.all(np.abs(xy - centre) <= half, axis=1).mean()), base
 
 
 def main(argv=None) -> int:
@@ -54,9 +56,9 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.goals < 1:
         p.error(f"--goals must be positive, got {args.goals}")
-    base = {e: float(make_fetch_env(e).unwrapped.target_range) for e in ENVS}
-    shares = {e: {f"{s}x": on_table_share(e, s, args.goals) for s in SCALES}
-              for e in ENVS}
+    cells = {e: {s: on_table_share(e, s, args.goals) for s in SCALES} for e in ENVS}
+    base = {e: cells[e][1][1] for e in ENVS}
+    shares = {e: {f"{s}x": cells[e][s][0] for s in SCALES} for e in ENVS}
     out = {"goals_per_cell": args.goals, "target_range_1x_m": base,
            "share_of_goals_on_the_table": shares}
     print(json.dumps(out))
