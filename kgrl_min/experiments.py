@@ -356,8 +356,11 @@ def _appf_tasks() -> tuple[Task, ...]:
     tasks = [replace(base, label="Unlock")]  # 2 relevant: the fig3 runs themselves
     for n in (2, 4):
         names = ",".join(APPF_RELEVANT + APPF_IRRELEVANT[:n])
+        # PPO never reads G, so App. F's one PPO curve is fig3's Unlock PPO: a PPO run
+        # per knowledge set gives the same weights and metrics (checked: only the stored
+        # --knowledge argument differs)
         tasks.append(Task(f"Unlock-2+{n}", mg("Unlock"), MINIGRID_FRAMES["Unlock"],
-                          ("--knowledge", names), home="appF"))
+                          ("--knowledge", names), methods=("kian",), home="appF"))
     return tuple(tasks)
 
 
