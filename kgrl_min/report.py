@@ -764,6 +764,105 @@ def _loose_files(root: Path) -> list[str]:
             *found, ""] if found else []
 
 
+# --- what is left to run -------------------------------------------------------------
+def _preset(train_args) -> str | None:
+    args = list(train_args)
+    return args[args.index("--preset") + 1] if "--preset" in args else None
+
+
+def measured_fps(root: Path) -> dict:
+    """(env id, --preset) -> median training frames/s over the stored finished runs.
+
+    The rate of a run is its own (provenance ``train.frames_per_s``), so it already holds
+    whatever else shared the machine while it ran (sweeps here run two at a time)."""
+    rates: dict = {}
+    for prov_path in root.glob("*/*/*/seed_*/provenance.json"):
+        prov = _read_json(prov_path) or {}
+        fps = (prov.get("train") or {}).get("frames_per_s")
+        cell = prov.get("cell") or {}
+        if fps and cell.get("env") and training_done(prov_path.parent):
+            key = (cell["env"], _preset(cell.get("train_args") or ()))
+            rates.setdefault(key, []).append(float(fps))
+    return {k: float(np.median(v)) for k, v in rates.items()}
+
+
+def _frames_trained(run: Path) -> int:
+    """Frames an unfinished run has trained so far (its partial metrics.csv), else 0."""
+    from .sweep import TRAIN_DIR
+
+    m = read_metrics(run / TRAIN_DIR / "metrics.csv") if (
+        run / TRAIN_DIR / "metrics.csv").exists() else {}
+    frames = m.get("frames")
+    return int(frames[-1]) if frames is not None and len(frames) else 0
+
+
+def compute_left(root, first=None) -> dict:
+    """Per experiment (and ``"all"``, each run counted once): trainings still to do at
+    its default seeds (only the ``first`` of them if given), their frames, and the
+    core-hours they need.
+
+    Hours use :func:`measured_fps` for the cell's env and preset; a MiniGrid env with no
+    stored run falls back to the median over all MiniGrid runs without a preset (the nets,
+    not the grid, set the cost there). Cells with no such rate count in ``unmeasured``.
+    A cell whose training is done but an evaluation is missing needs no frames."""
+    from .sweep import cell_state
+
+    root = Path(root)
+    fps = measured_fps(root)
+    minigrid = [v for (env, preset), v in fps.items()
+                if env.startswith("MiniGrid-") and preset is None]
+    fallback = float(np.median(minigrid)) if minigrid else None
+    out, seen = {}, {}
+    for name, exp in E.EXPERIMENTS.items():
+        if name == "smoke":
+            continue
+        row = {"runs": 0, "frames": 0, "hours": 0.0, "unmeasured": 0}
+        for c in E.cells(exp, seeds=tuple(exp.seeds)[:first]):
+            if cell_state(root, c) in ("done", "blocked"):
+                continue
+            run = root / c.rel_dir
+            frames = 0 if training_done(run) else max(0, c.frames - _frames_trained(run))
+            rate = fps.get((c.env, _preset(c.train_args)))
+            if rate is None and c.env.startswith("MiniGrid-") and not _preset(
+                    c.train_args):
+                rate = fallback
+            part = {"runs": int(frames > 0), "frames": frames,
+                    "hours": frames / rate / 3600 if rate and frames else 0.0,
+                    "unmeasured": int(frames > 0 and not rate)}
+            for k, v in part.items():
+                row[k] += v
+            seen[c.rel_dir] = part
+        out[name] = row
+    out["all"] = {k: sum(p[k] for p in seen.values())
+                  for k in ("runs", "frames", "hours", "unmeasured")}
+    return out
+
+
+def compute_left_markdown(root) -> list[str]:
+    first5, full = compute_left(root, first=5), compute_left(root)
+    lines = ["| experiment | trainings left, first 5 seeds | core-hours | trainings "
+             "left, default seeds | frames | core-hours |",
+             "|---|---:|---:|---:|---:|---:|"]
+
+    def hours(r):
+        return f"{r['hours']:,.1f}" + (f" + {r['unmeasured']} runs unmeasured"
+                                       if r["unmeasured"] else "")
+
+    for name, r in full.items():
+        a = first5[name]
+        label = "all (each run once)" if name == "all" else name
+        lines.append(f"| {label} | {a['runs']} | {hours(a)} | {r['runs']} | "
+                     f"{r['frames']:,} | {hours(r)} |")
+    return lines + [
+        "", "Core-hours: each training's frames left over the median frames/s of the "
+        "stored runs on the same env and preset (`kgrl_min.report.measured_fps`; a "
+        "MiniGrid env not yet run takes the median of all MiniGrid runs), one core per "
+        "run as the sweep runs them; divide by the cores (or Ray workers) for wall "
+        "hours. Unmeasured: no stored run has that env and preset (Fetch at `--preset "
+        "paper`), so there is no rate to use. Experiments share runs (fig3's are Table "
+        "1-2's and Fig. 5's too); the last row counts each once.", ""]
+
+
 def write_readme(results_dir) -> Path:
     """``results_dir/README.md``: what is stored, how it was made, what is missing."""
     from .sweep import status
@@ -816,6 +915,8 @@ def write_readme(results_dir) -> Path:
               "block says why (`kgrl_min/experiments.py`: `FIG4_BLOCK`, a missing "
               "option; `GOAL_RANGE_BLOCK` and `REACH_BLOCK`, what the paper leaves "
               "undefined).", ""]
+    lines += ["## Compute still needed (default seeds, this machine's measured rates)",
+              "", *compute_left_markdown(root)]
     path = root / "README.md"
     _write_own(path, "\n".join(lines))
     return path

@@ -1,0 +1,80 @@
+"""kgrl_min.report.compute_left on hand-made run folders: the rate comes from runs on the
+same env and preset, a run shared by experiments is counted once, partial progress and
+finished trainings need fewer frames."""
+
+from __future__ import annotations
+
+import json
+
+from kgrl_min import experiments as E
+from kgrl_min import report as R
+
+RATE = 2048.0  # frames/s of the one stored MiniGrid run
+
+
+def finished(root, rel, env, fps, train_args=()):
+    """A finished training (no evaluations) with the provenance a sweep writes."""
+    d = root / rel
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"interrupted": False}))
+    (d / "metrics.csv").write_text("update,frames,return_mean\n1,2048,0.5\n")
+    prov = {"cell": {"env": env, "train_args": list(train_args)},
+            "train": {"frames_per_s": fps}}
+    (d / "provenance.json").write_text(json.dumps(prov))
+
+
+def minigrid(cell):
+    return cell.env.startswith("MiniGrid-")
+
+
+def first_cells(name, first=1):
+    exp = E.get(name)
+    return [c for c in E.cells(exp, seeds=tuple(exp.seeds)[:first]) if not c.blocked]
+
+
+def test_rates_follow_env_and_preset(tmp_path):
+    finished(tmp_path, "fig3/DoorKey-5x5/ppo/seed_0", "MiniGrid-DoorKey-5x5-v0", RATE)
+    # a Fetch run at the tutorial preset must not price the paper preset's runs
+    finished(tmp_path, "fidelity_fetch/FetchPush/kian/seed_0", "FetchPush-v4", 37.0,
+             ("--preset", "tutorial"))
+    assert R.measured_fps(tmp_path) == {("MiniGrid-DoorKey-5x5-v0", None): RATE,
+                                        ("FetchPush-v4", "tutorial"): 37.0}
+    left = R.compute_left(tmp_path, first=1)
+    cells = first_cells("fig5")
+    mg = [c for c in cells if minigrid(c)]
+    # no fig5 cell is done: every MiniGrid one at the one rate there is (the fallback)
+    assert left["fig5"]["runs"] == len(cells)
+    assert left["fig5"]["frames"] == sum(c.frames for c in cells)
+    assert abs(left["fig5"]["hours"] - sum(c.frames for c in mg) / RATE / 3600) < 1e-9
+    assert left["fig5"]["unmeasured"] == len(cells) - len(mg) > 0
+
+
+def test_shared_runs_count_once_and_progress_counts(tmp_path):
+    empty = R.compute_left(tmp_path, first=1)
+    fig3, fig5 = first_cells("fig3"), first_cells("fig5")
+    # fig5's kian cells are fig3's runs: the total counts each folder once
+    distinct = {c.rel_dir: c for n in E.EXPERIMENTS if n != "smoke"
+                for c in first_cells(n)}
+    assert empty["all"]["runs"] == len(distinct)
+    assert empty["all"]["frames"] == sum(c.frames for c in distinct.values())
+    assert empty["all"]["runs"] < sum(v["runs"] for k, v in empty.items() if k != "all")
+    assert {c.rel_dir for c in fig5} & {c.rel_dir for c in fig3}
+    # a run killed after 100K frames needs the rest; a finished training needs none
+    naive = next(c for c in fig5 if c.method == "kian_naive" and c.task == "Unlock")
+    part = tmp_path / naive.rel_dir / "_train"
+    part.mkdir(parents=True)
+    (part / "metrics.csv").write_text("update,frames,return_mean\n1,100000,0.1\n")
+    cell = next(c for c in first_cells("table1") if c.task == "DoorKey-5x5")
+    finished(tmp_path, cell.rel_dir, cell.env, RATE)  # trained, evaluations missing
+    left = R.compute_left(tmp_path, first=1)
+    assert left["fig5"]["frames"] == empty["fig5"]["frames"] - 100000
+    assert left["fig5"]["runs"] == empty["fig5"]["runs"]
+    assert left["table1"]["runs"] == empty["table1"]["runs"] - 1
+    assert left["table1"]["frames"] == empty["table1"]["frames"] - cell.frames
+
+
+def test_readme_shows_the_table(tmp_path):
+    finished(tmp_path, "fig3/DoorKey-5x5/ppo/seed_0", "MiniGrid-DoorKey-5x5-v0", RATE)
+    text = R.write_readme(tmp_path).read_text()
+    assert "## Compute still needed" in text
+    assert "| all (each run once) |" in text and "runs unmeasured" in text
