@@ -27,8 +27,11 @@ Choices where Apps. B-C are ambiguous (each is also said where it is used):
   ``open_the_locked_door`` (the door the key opens, as in DoorKey).
 * Fig. 4 Fetch pairs are not named in the source; App. C gives M2 learning rates for
   Push and PickAndPlace, so we take PickAndPlace -> Push and Push -> PickAndPlace.
-* App. F's irrelevant policies are real programs written for other tasks (none can
-  fire in Unlock: it has no ball, goal or lava), not random programs.
+* App. F speaks of "random or irrelevant policies" without saying which it used, so
+  both are run: real programs written for other tasks (``Unlock-2+2``, ``Unlock-2+4``;
+  none can fire in Unlock, which has no ball, goal or lava, so they always say "no
+  opinion") and fixed random rules (``Unlock-2+2random``, ``Unlock-2+4random``; one
+  confident action per view, the harder kind).
 * Evaluations sample actions (not argmax), 100 episodes, env seed
   ``EVAL_SEED_OFFSET + seed``, so no evaluation episode shares a seed with training.
 """
@@ -349,18 +352,23 @@ APPF_RELEVANT = ("pick_up_the_key", "open_the_door")
 #: lava)
 APPF_IRRELEVANT = ("pick_up_the_ball", "go_to_the_goal", "do_not_hit_lava",
                    "do_not_hit_balls")
+#: the paper's "random" policies (App. F names both kinds, not which it used): fixed
+#: random rules, one confident action per view (kgrl_min.knowledge.minigrid.RandomRule)
+APPF_RANDOM = tuple(f"random_rule_{i}" for i in range(4))
 
 
 def _appf_tasks() -> tuple[Task, ...]:
     base = _intra_task("Unlock")
     tasks = [replace(base, label="Unlock")]  # 2 relevant: the fig3 runs themselves
-    for n in (2, 4):
-        names = ",".join(APPF_RELEVANT + APPF_IRRELEVANT[:n])
-        # PPO never reads G, so App. F's one PPO curve is fig3's Unlock PPO: a PPO run
-        # per knowledge set gives the same weights and metrics (checked: only the stored
-        # --knowledge argument differs)
-        tasks.append(Task(f"Unlock-2+{n}", mg("Unlock"), MINIGRID_FRAMES["Unlock"],
-                          ("--knowledge", names), methods=("kian",), home="appF"))
+    for kind, extra in (("", APPF_IRRELEVANT), ("random", APPF_RANDOM)):
+        for n in (2, 4):
+            names = ",".join(APPF_RELEVANT + extra[:n])
+            # PPO never reads G, so App. F's one PPO curve is fig3's Unlock PPO: a PPO
+            # run per knowledge set gives the same weights and metrics (checked: only
+            # the stored --knowledge argument differs)
+            tasks.append(Task(f"Unlock-2+{n}{kind}", mg("Unlock"),
+                              MINIGRID_FRAMES["Unlock"], ("--knowledge", names),
+                              methods=("kian",), home="appF"))
     return tuple(tasks)
 
 
@@ -494,7 +502,8 @@ _add(Experiment("table2", "Zero-shot complex-to-simple (Table 2), the fig3 agent
 _add(Experiment("fig4", "Compositional and incremental learning (Fig. 4, App. C)",
                 _fig4_tasks(), ("ppo", "kogun", "a2t", "kian"),
                 notes=tuple(f"{s.name}: {s.note}" for s in FIG4_SETUPS if s.note)))
-_add(Experiment("appF", "Irrelevant policies (App. F): Unlock, 2, 2+2, 2+4 programs",
+_add(Experiment("appF", "Irrelevant policies (App. F): Unlock with 2, 2+2, 2+4 programs "
+                "(other tasks' programs, or random rules)",
                 _appf_tasks(), ("ppo", "kian")))
 _add(Experiment(
     "fidelity", "Why our KIAN trails the paper's: one option per hypothesis, 10 seeds",

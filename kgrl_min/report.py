@@ -19,8 +19,9 @@ least ``MIN_SEEDS`` = 3 seeds per method compared, else the claim stays "not yet
 * a Fig. 3 / Fig. 5 task: reproduced when the probability that a KIAN run has a larger
   area under its learning curve than a run of the other method (rliable's probability of
   improvement, one task) exceeds 0.5 for every other method with runs;
-* App. F: reproduced when KIAN's final return with 2+2 and 2+4 programs is within 0.1 of
-  that with the 2 relevant ones and its spread over seeds (std) is at most 0.1.
+* App. F (once with other tasks' programs, once with random rules): reproduced when
+  KIAN's final return with 2+2 and 2+4 of them is within 0.1 of that with the 2 relevant
+  ones and its spread over seeds (std) is at most 0.1.
 """
 from __future__ import annotations
 
@@ -403,18 +404,22 @@ def claims(results_dir) -> list[dict]:
                                  f"fig4/{s.name}", claim, E.FIGURE_CLAIMS["fig4"],
                                  others_task=s.m2))
     out.append(_appf_claim(root))
+    out.append(_appf_claim(root, "random"))
     return out
 
 
-def _appf_claim(root: Path) -> dict:
-    c = {"id": "appF/Unlock", "experiment": "appF",
-         "claim": "With 2+2 and 2+4 irrelevant programs, KIAN's final return on Unlock "
+def _appf_claim(root: Path, kind: str = "") -> dict:
+    """App. F with the other tasks' programs (``kind=""``) or random rules ("random")."""
+    what = "random rules" if kind else "irrelevant programs"
+    labels = ("Unlock", f"Unlock-2+2{kind}", f"Unlock-2+4{kind}")
+    c = {"id": f"appF/Unlock{'-' + kind if kind else ''}", "experiment": "appF",
+         "claim": f"With 2+2 and 2+4 {what}, KIAN's final return on Unlock "
                   "stays within 0.1 of that with the 2 relevant ones, with a std over "
                   "seeds of at most 0.1.",
          "paper": E.FIGURE_CLAIMS["appF"], "ours": None, "verdict": "not yet run",
-         "command": _cmd("appF", methods=["ppo", "kian"]), "source": None}
+         "command": _cmd("appF", list(labels), methods=["kian"]), "source": None}
     finals, used = {}, []
-    for label in ("Unlock", "Unlock-2+2", "Unlock-2+4"):
+    for label in labels:
         runs = load_runs(root, "appF", task=label, method="kian")
         if len(runs) >= MIN_SEEDS:
             finals[label] = [final_return(r) for r in runs]
@@ -425,7 +430,7 @@ def _appf_claim(root: Path) -> dict:
                  for v in finals.values())
         c.update(ours="; ".join(f"{k}: {_fmt_ci(v)}" for k, v in finals.items()),
                  verdict="reproduced" if ok else "not reproduced",
-                 command=_cmd("appF", methods=["ppo", "kian"],
+                 command=_cmd("appF", list(labels), methods=["kian"],
                               seeds=_seed_text(r["seed"] for r in used)),
                  source=curve_source(used))
     return c

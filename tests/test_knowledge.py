@@ -88,6 +88,27 @@ def test_programs_are_batched_and_row_independent():
         np.testing.assert_array_equal(batch, single)
 
 
+def test_random_rules_are_fixed_confident_and_differ():
+    """App. F's distractors: one-hot in every state, a pure function of the view (the
+    same view gives the same action in any batch and any call), spread over the actions,
+    and a different rule per seed."""
+    rng = np.random.default_rng(1)
+    views = rng.integers(0, 11, (256, 7, 7, 3)).astype(np.uint8)
+    a, b = mg.DISTRACTORS["random_rule_0"], mg.DISTRACTORS["random_rule_1"]
+    out = a(views)
+    assert out.shape == (256, 7) and out.dtype == np.float32
+    np.testing.assert_array_equal(out.max(1), 1.0)
+    np.testing.assert_array_equal(out.sum(1), 1.0)
+    np.testing.assert_array_equal(a(views[::-1]), out[::-1])  # no batch position in it
+    np.testing.assert_array_equal(mg.RandomRule(0)(views), out)  # fixed by its seed
+    counts = np.bincount(out.argmax(1), minlength=7)
+    assert (counts > 256 / 7 / 2).all(), counts  # every action, none much favoured
+    assert (b(views).argmax(1) != out.argmax(1)).mean() > 0.7
+    three = knowledge_for("MiniGrid-Dynamic-Obstacles-16x16-v0", ["random_rule_0"],
+                          n_actions=3)(views[:32], 3)
+    assert three.shape == (1, 32, 3) and (three.sum(-1) == 1).all()
+
+
 def test_fewer_actions_truncates_and_renormalises():
     kset = knowledge_for("MiniGrid-Dynamic-Obstacles-16x16-v0", n_actions=3)
     assert kset.names == ["do_not_hit_balls", "go_to_the_goal"]

@@ -201,3 +201,40 @@ REFERENCE_PROGRAMS = {
     for name, p in PROGRAMS.items()
 }
 CONDITIONS = {"paper": PROGRAMS, "reference": REFERENCE_PROGRAMS}
+
+
+class RandomRule(KnowledgePolicy):
+    """A distractor for App. F: a fixed random rule that is confident everywhere.
+
+    Each view gets one action, drawn once and for all by hashing the view with the rule's
+    seed, and the row is that action's one-hot. It is a pure function of the view (the
+    same view, the same action, in any batch), like the paper's programs, but unlike a
+    program for another task it never says "no opinion": it pulls somewhere in every
+    state, right or wrong, so it is the harder kind of irrelevant policy."""
+
+    kind = "discrete"
+    _PRIME = 1_000_003
+
+    def __init__(self, seed: int, n_actions: int = N_MINIGRID_ACTIONS):
+        self.seed, self.n_actions = seed, n_actions
+        self.name = f"random_rule_{seed}"
+        # weights below 2^31 keep the dot product of 147 bytes exact in int64
+        self._w = np.random.default_rng(seed).integers(1, 2**31, 7 * 7 * 3)
+
+    def with_actions(self, n_actions: int) -> "RandomRule":
+        return RandomRule(self.seed, n_actions)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        if obs.ndim != 4 or obs.shape[1:] != (7, 7, 3):
+            raise ValueError(f"knowledge policy {self.name!r} expects (B, 7, 7, 3) "
+                             f"views, got {obs.shape}")
+        h = obs.reshape(len(obs), -1).astype(np.int64) @ self._w
+        action = (h % self._PRIME) % self.n_actions
+        out = np.zeros((len(obs), self.n_actions), np.float32)
+        out[np.arange(len(obs)), action] = 1.0
+        return out
+
+
+#: App. F's random policies: not the paper's programs, usable under either conditions
+DISTRACTORS = {r.name: r for r in (RandomRule(s) for s in range(4))}

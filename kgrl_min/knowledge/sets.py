@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 
 from .base import KnowledgeError, KnowledgePolicy, KnowledgeSet
-from .minigrid import CONDITIONS, N_MINIGRID_ACTIONS, PROGRAMS
+from .minigrid import CONDITIONS, DISTRACTORS, N_MINIGRID_ACTIONS, PROGRAMS
 
 TASK_KNOWLEDGE = {
     "MiniGrid-Empty": ("go_to_the_goal",),
@@ -59,11 +59,12 @@ def minigrid_knowledge(
             f"unknown knowledge conditions {conditions!r}; choose from "
             f"{', '.join(CONDITIONS)}"
         )
-    programs = CONDITIONS[conditions]
+    programs = {**CONDITIONS[conditions], **DISTRACTORS}
     unknown = [n for n in names if n not in programs]
     if unknown:
         raise KnowledgeError(
-            f"unknown knowledge program(s) {unknown}; known: {sorted(PROGRAMS)}"
+            f"unknown knowledge program(s) {unknown}; known: "
+            f"{sorted(PROGRAMS) + sorted(DISTRACTORS)}"
             "; your own: --knowledge package.module:NAME"
         )
     return KnowledgeSet(for_actions(programs[n], n_actions) for n in names)
