@@ -46,7 +46,10 @@ BASELINES = {"minigrid": ("ppo", "ppo_bc", "kogun", "a2t"),
              "fetch": ("sac", "sac_bc", "kogun", "a2t")}
 #: one colour per method in every figure
 COLORS = {"kian": "C0", "ppo": "C1", "sac": "C1", "ppo_bc": "C2", "sac_bc": "C2",
-          "kogun": "C3", "a2t": "C4", "bc": "C7", "kian_naive": "C5"}
+          "kogun": "C3", "a2t": "C4", "bc": "C7", "kian_naive": "C5",
+          # App. F: KIAN with each knowledge set
+          **{f"kian, G = {g}{k}": c for g, c in (("2", "C0"), ("2+2", "C9"), ("2+4", "C6"))
+             for k in ("", "random")}}
 PAPER_NAME = {"ppo": "RL", "sac": "RL", "ppo_bc": "RL+BC", "sac_bc": "RL+BC",
               "kogun": "KoGuN", "a2t": "A2T", "kian": "KIAN"}
 
@@ -631,17 +634,38 @@ def _table_section(root: Path, name: str, table: dict, figdir: Path) -> list[str
     return lines
 
 
+def _appf_groups(root: Path) -> list[tuple[str, dict]]:
+    """App. F's figures, as the paper draws it: PPO and KIAN with each knowledge set on
+    one plot (once with the other tasks' programs, once with random rules)."""
+    out = []
+    for kind, what in (("", "irrelevant programs"), ("random", "random rules")):
+        by_m = {}
+        for m, label in (("ppo", "Unlock"), ("kian", "Unlock"),
+                         ("kian", f"Unlock-2+2{kind}"), ("kian", f"Unlock-2+4{kind}")):
+            runs = load_runs(root, "appF", task=label, method=m)
+            if runs:
+                by_m["ppo" if m == "ppo" else f"kian, G = {label[7:] or '2'}"] = runs
+        if len(by_m) > 2:  # more than the fig3 Unlock runs themselves
+            out.append((f"Unlock{'-' + kind if kind else ''} ({what})", by_m))
+    return out
+
+
 def _curves_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
     exp = E.get(exp_name)
+    if exp_name == "appF":
+        groups = _appf_groups(root)
+    else:
+        groups = [(t.label, _group(load_runs(root, exp_name, task=t.label)))
+                  for t in exp.tasks]
     lines = []
-    for t in exp.tasks:
-        by_m = _group(load_runs(root, exp_name, task=t.label))
+    for title, by_m in groups:
         if not by_m or (len(by_m) < 2 and exp_name != "fig3"):  # lone: fig3 has it
             continue
         runs = [r for rs in by_m.values() for r in rs]
-        fig = curves_figure(by_m, figdir / f"{exp_name}_{t.label}.png",
-                            f"{t.label} ({exp_name})")
-        lines += [f"### {exp_name}: {t.label}", "",
+        name = title.split(" ")[0]
+        fig = curves_figure(by_m, figdir / f"{exp_name}_{name}.png",
+                            f"{name} ({exp_name})")
+        lines += [f"### {exp_name}: {title}", "",
                   f"![curves]({fig.relative_to(root).as_posix()})", "",
                   f"Source: {curve_source(runs)}. Bands: 95% t-interval over "
                   "seeds.", "",
@@ -659,7 +683,7 @@ def _curves_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
                          f"{_fmt_ci([final_return(r) for r in rs])} | "
                          f"{np.mean([auc(r) for r in rs]):.3f} | " + " | ".join(cols)
                          + " |")
-        scores = score_matrix({m: {t.label: rs} for m, rs in by_m.items()},
+        scores = score_matrix({m: {title: rs} for m, rs in by_m.items()},
                               lambda r, _: auc(r))
         if "kian" in scores and len(scores) >= 2:
             summ = rliable_summary(scores)
