@@ -48,7 +48,8 @@ BASELINES = {"minigrid": ("ppo", "ppo_bc", "kogun", "a2t"),
 COLORS = {"kian": "C0", "ppo": "C1", "sac": "C1", "ppo_bc": "C2", "sac_bc": "C2",
           "kogun": "C3", "a2t": "C4", "bc": "C7", "kian_naive": "C5",
           # App. F: KIAN with each knowledge set
-          **{f"kian, G = {g}{k}": c for g, c in (("2", "C0"), ("2+2", "C9"), ("2+4", "C6"))
+          **{f"kian, G = {g}{k}": c
+             for g, c in (("2", "C0"), ("2+2", "C9"), ("2+4", "C6"))
              for k in ("", "random")}}
 PAPER_NAME = {"ppo": "RL", "sac": "RL", "ppo_bc": "RL+BC", "sac_bc": "RL+BC",
               "kogun": "KoGuN", "a2t": "A2T", "kian": "KIAN"}
@@ -819,9 +820,8 @@ def _frames_trained(run: Path) -> int:
     """Frames an unfinished run has trained so far (its partial metrics.csv), else 0."""
     from .sweep import TRAIN_DIR
 
-    m = read_metrics(run / TRAIN_DIR / "metrics.csv") if (
-        run / TRAIN_DIR / "metrics.csv").exists() else {}
-    frames = m.get("frames")
+    path = run / TRAIN_DIR / "metrics.csv"
+    frames = read_metrics(path).get("frames") if path.exists() else None
     return int(frames[-1]) if frames is not None and len(frames) else 0
 
 

@@ -8,19 +8,8 @@ import json
 import numpy as np
 import pytest
 
+from helpers import fake_run
 from kgrl_min import fidelity as F
-
-
-def fake_run(root, home, task, method, seed, level, evals=()):
-    """A finished run whose running mean return is ``level`` throughout."""
-    d = root / home / task / method / f"seed_{seed}"
-    d.mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"frames": 4096, "interrupted": False}))
-    rows = ["update,frames,return_mean,episodes"]
-    rows += [f"{u},{2048 * u},{level},{32 * u}" for u in (1, 2)]
-    (d / "metrics.csv").write_text("\n".join(rows) + "\n")
-    for name in evals:
-        (d / f"eval_{name}.json").write_text(json.dumps({"return_mean": level}))
 
 
 def grid(root, levels: dict, seeds=range(6), tasks=("DoorKey-5x5", "Empty-Random-5x5")):

@@ -3,18 +3,8 @@ policy, PPO and KIAN with each knowledge set, and a claim per kind."""
 
 from __future__ import annotations
 
-import json
-
+from helpers import fake_run
 from kgrl_min import report as R
-
-
-def fake_run(root, home, task, method, seed, level):
-    d = root / home / task / method / f"seed_{seed}"
-    d.mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"frames": 4096, "interrupted": False}))
-    rows = ["update,frames,return_mean,episodes"]
-    rows += [f"{u},{2048 * u},{level},{32 * u}" for u in (1, 2)]
-    (d / "metrics.csv").write_text("\n".join(rows) + "\n")
 
 
 def test_appf_groups_and_claims(tmp_path):
