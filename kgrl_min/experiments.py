@@ -443,16 +443,27 @@ def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
     return tuple(evals)
 
 
+#: Dynamic-Obstacles-16x16 is where our KIAN fails outright in fig3 (its policy stays
+#: near uniform while A2T learns the task): do the options that helped elsewhere (the
+#: initial beta, advantage normalisation) fix it, and does A2T with the same PPO change
+#: stay ahead? Run on seeds 0-4, the seeds of fig3's baselines there
+FIDELITY_OBSTACLE_VARIANTS = ("kian_query_gain4", "kian_query_gain8", "kian_norm_adv",
+                              "kian_gain4_norm_adv", "a2t_norm_adv")
+
+
 def _fidelity_tasks() -> tuple[Task, ...]:
     empty = _intra_task("Empty-Random-5x5", _fidelity_evals(
         ("Empty-Random-6x6", "Empty-8x8", "Empty-16x16"), ("Empty-16x16",)))
     doorkey = _intra_task("DoorKey-5x5", _fidelity_evals(
         ("DoorKey-8x8", "DoorKey-16x16"), ("DoorKey-8x8",)))
-    # the baseline variants train on the two 75K tasks only: a fairness check beside the
-    # baselines' fig3 runs, not a grid of its own (Unlock at 300K costs 4x more per run)
+    # the baseline variants train on the two 75K tasks (a fairness check beside the
+    # baselines' fig3 runs, not a grid of its own: Unlock at 300K costs 4x more per run)
+    # and on Dynamic-Obstacles, where A2T is the one method that learns
     unlock = replace(_intra_task("Unlock"),
                      methods=(*FIDELITY_BASE, *FIDELITY_VARIANTS))
-    return (doorkey, empty, unlock)
+    obstacles = replace(_intra_task("Dynamic-Obstacles-16x16"),
+                        methods=(*FIDELITY_BASE, *FIDELITY_OBSTACLE_VARIANTS))
+    return (doorkey, empty, unlock, obstacles)
 
 
 #: hypothesis 7 (continuous): continuous KIAN's weights collapse onto the inner policy

@@ -309,7 +309,13 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     assert fair.cli_method == "a2t" and fair.train_argv("o")[-1] == "--norm-adv"
     assert "a2t_norm_adv" not in F.methods()  # not a row of the study
     assert {c.task for c in E.cells(exp) if c.method == "a2t_norm_adv"} == \
-        {"DoorKey-5x5", "Empty-Random-5x5"}
+        {"DoorKey-5x5", "Empty-Random-5x5", "Dynamic-Obstacles-16x16"}
+    # Dynamic-Obstacles: the fig3 runs for the plain methods, a few options beside them
+    obst = {c.method: c for c in cells if c.task == "Dynamic-Obstacles-16x16"}
+    assert obst["kian"].home == "fig3" and obst["kian_query_gain4"].home == "fidelity"
+    assert set(obst) == {*E.FIDELITY_BASE, *E.FIDELITY_OBSTACLE_VARIANTS}
+    assert obst["kian_gain4_norm_adv"].frames == E.MINIGRID_FRAMES[
+        "Dynamic-Obstacles-16x16"]
 
 
 def test_continuous_temperature_divides_the_dot_products():
