@@ -27,8 +27,13 @@
 # * **reproduced**: for a table cell, the paper's KIAN value lies within our KIAN mean's 95%
 #   interval over seeds (at least $\pm 0.05$ wide); for a Fig. 3 / Fig. 5 task, the
 #   probability that a KIAN run has the larger area under its learning curve (rliable's
-#   probability of improvement) exceeds 0.5 against every other method with runs;
-# * **not reproduced**: the runs are there and the claim does not hold in them;
+#   probability of improvement) exceeds 0.5 against every other method with runs, and
+#   KIAN learns the task (its running return reaches 0.5 in at least half its seeds);
+# * **not reproduced**: the runs are there and the claim does not hold in them (for a
+#   Fig. 3 / Fig. 5 task, also when another method learns the task and KIAN does not);
+# * **inconclusive**: a Fig. 3 / Fig. 5 task that no method compared learns within the
+#   paper's budget: "learns faster" cannot be judged where nothing learns, and which
+#   failure has the larger area under its curve is not evidence either way;
 # * **not yet run**: `results/` does not hold the runs the claim needs (or our command-line
 #   tools cannot run that cell yet; the claim's row says which).
 
@@ -63,7 +68,7 @@ print("results folder:", RESULTS, "(present)" if RESULTS.is_dir() else "(missing
 
 # %% tags=["remove-input"]
 claims = report.claims(RESULTS)
-VERDICTS = ("reproduced", "not reproduced", "not yet run")
+VERDICTS = report.VERDICTS
 counts = Counter(c["verdict"] for c in claims)
 assert claims, "the paper's experiments define at least one claim"
 assert set(counts) <= set(VERDICTS), counts

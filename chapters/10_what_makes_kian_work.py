@@ -218,7 +218,8 @@ assert outputs["reference"][0, 1, Actions.toggle] == 1.0
 # ## The measurements
 #
 # The `fidelity` experiment (`kgrl_min/experiments.py`) trains every option on DoorKey-5x5
-# and Empty-Random-5x5 (75K frames each, the paper's budget) and evaluates each agent
+# and Empty-Random-5x5 (75K frames each, the paper's budget) and on Unlock (300K), a few
+# of them also on Dynamic-Obstacles-16x16 (below), and evaluates each agent
 # zero-shot on the bigger grids of Table 1 with sampled actions; plain PPO, the default KIAN
 # and `kian_naive` are the `fig3` runs themselves. PPO and the default KIAN keep the `fig3`
 # runs' 100-episode evaluations; every option (and `kian_naive`) is evaluated on 32
@@ -311,6 +312,35 @@ for v in fidelity.COMBINED:
                     "clearly behind. With the same PPO on both sides, the paper's "
                     "clear lead over A2T is not reproduced.")
 display(Markdown("\n".join(said) or "No baseline runs stored yet."))
+
+# %% [markdown]
+# ### Dynamic-Obstacles: the task our default KIAN fails
+#
+# On Dynamic-Obstacles-16x16 (300K frames, three actions, an episode ends at the first
+# collision with a moving ball) the `fig3` runs put our default KIAN last but BC, while
+# A2T learns the task. The knowledge there is two programs, `go_to_the_goal` and
+# `do_not_hit_balls`, each a one-hot suggestion; eq. (5) turns a one-hot row into
+# $\operatorname{softmax}(\beta\,\pi_g)$, which for a small initial $\beta$ is close to
+# uniform over the three actions, so early on the knowledge may add entropy instead of
+# direction. That points at the same two options (the initial $\beta$, advantage
+# normalisation), trained there on seeds 0-4 beside A2T with the same normalisation.
+# The effect on this task's AUC is the third group above; against the baselines:
+
+# %% tags=["remove-input"]
+display(Markdown(fidelity.versus_baselines_markdown(
+    RESULTS, fidelity.OBSTACLE_VARIANTS, "obstacles")))
+vs_do = fidelity.versus_baselines(RESULTS, fidelity.OBSTACLE_VARIANTS, "obstacles")
+for r in vs_do:
+    assert r["effect"] is None or 0.0 <= r["effect"][1] <= r["effect"][2] <= 1.0, r
+    assert r["scores"] in ([], ["Dynamic-Obstacles-16x16 AUC"]), r["scores"]
+do_said = []
+for v in fidelity.OBSTACLE_VARIANTS:
+    mine = {r["baseline"]: r for r in vs_do if r["variant"] == v and r["effect"]}
+    if "a2t" in mine:
+        p_a2t = mine["a2t"]["effect"]
+        do_said.append(f"* `{v}` against A2T: P = {p_a2t[0]:.2f} "
+                       f"[{p_a2t[1]:.2f}, {p_a2t[2]:.2f}] ({mine['a2t']['verdict']}).")
+display(Markdown("\n".join(do_said) or "No Dynamic-Obstacles runs stored yet."))
 
 # %% [markdown]
 # ### The evaluation protocol

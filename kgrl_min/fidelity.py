@@ -9,7 +9,9 @@ Scores, per run (higher is better for all):
 * sample efficiency: the area under the learning curve (mean running return over the
   budget, ``kgrl_min.report.auc``) on DoorKey-5x5, Empty-Random-5x5 and Unlock;
 * zero-shot transfer: the mean return of 100 sampled episodes on the bigger grids of
-  Table 1 (Empty-Random-5x5 -> 6x6, 8x8, 16x16; DoorKey-5x5 -> 8x8, 16x16).
+  Table 1 (Empty-Random-5x5 -> 6x6, 8x8, 16x16; DoorKey-5x5 -> 8x8, 16x16);
+* obstacles: the AUC on Dynamic-Obstacles-16x16, the task our default KIAN fails (a
+  group of its own, for a few options and seeds 0-4).
 
 Effect of a variant: rliable's probability of improvement P(variant > kian), over the
 scores of one group (tasks stratified), with a stratified-bootstrap 95% interval. Verdict
@@ -39,7 +41,13 @@ GROUPS = {
                    ("Unlock AUC", "Unlock", None)],
     "zero-shot": [(f"-> {t}", train, t) for train, t in E.TABLE1
                   if train in ("Empty-Random-5x5", "DoorKey-5x5")],
+    # apart from "efficiency": the fig3 baselines there have seeds 0-4 only, and one
+    # score with 5 seeds would cut the three-task comparison from 10 seeds to 5
+    "obstacles": [("Dynamic-Obstacles-16x16 AUC", "Dynamic-Obstacles-16x16", None)],
 }
+#: a group's column title in the tables
+GROUP_TITLES = {"efficiency": "efficiency (tasks)", "zero-shot": "zero-shot",
+                "obstacles": "Dynamic-Obstacles"}
 PAPER_KIAN = {f"-> {t}": E.TABLE1[(train, t)]["KIAN"][0]
               for train, t in E.TABLE1 if train in ("Empty-Random-5x5", "DoorKey-5x5")}
 #: evaluation-protocol variants of the zero-shot cells (same agents, other protocol)
@@ -189,12 +197,15 @@ def minimal_set_markdown(results_dir) -> str:
     """The combination against each of its parts, then what that says."""
     rows = minimal_set(results_dir)
     lines = ["| combination | against the part alone | P(combination > part): "
-             "efficiency (tasks) | zero-shot |", "|---|---|---|---|"]
+             "efficiency (tasks) | zero-shot | Dynamic-Obstacles |",
+             "|---|---|---|---|---|"]
     for r in rows:
         (ee, ei), (ze, zi) = r["effects"]["efficiency"], r["effects"]["zero-shot"]
+        oe = r["effects"]["obstacles"][0]
         lines.append(f"| `{r['combined']}` | `{r['part']}` | "
                      f"{_eff(ee) or 'too few runs'}{_tasks(ei)} | "
-                     f"{_eff(ze) or 'too few runs'}{_partial(zi)} |")
+                     f"{_eff(ze) or 'too few runs'}{_partial(zi)} | "
+                     f"{_eff(oe) or 'too few runs'} |")
     said = []
     for combo in COMBINED:
         mine = [r for r in rows if r["combined"] == combo]
@@ -216,6 +227,11 @@ def minimal_set_markdown(results_dir) -> str:
 BASELINES = ("ppo", "ppo_bc", "kogun", "a2t", *E.FIDELITY_BASELINE_VARIANTS)
 
 
+#: the rows of the Dynamic-Obstacles table against the baselines
+OBSTACLE_VARIANTS = (DEFAULT, *(v for v in E.FIDELITY_OBSTACLE_VARIANTS
+                                if v not in E.FIDELITY_BASELINE_VARIANTS))
+
+
 def baseline_runs(results_dir) -> dict:
     """method -> task -> finished runs, for the baselines."""
     out: dict = {}
@@ -226,25 +242,25 @@ def baseline_runs(results_dir) -> dict:
     return out
 
 
-def versus_baselines(results_dir, variants=None) -> list[dict]:
-    """P(a run of the variant beats one of the baseline) on the efficiency scores both
-    have: does an option turn Fig. 3's ranking (KIAN ahead of every baseline) around?
-    ``variants`` default: the default KIAN and the combined variants."""
+def versus_baselines(results_dir, variants=None, group="efficiency") -> list[dict]:
+    """P(a run of the variant beats one of the baseline) on the group's scores (AUCs)
+    both have: does an option turn Fig. 3's ranking (KIAN ahead of every baseline)
+    around? ``variants`` default: the default KIAN and the combined variants."""
     runs, base = load(results_dir), baseline_runs(results_dir)
     rows = []
     for v in variants or (DEFAULT, *COMBINED):
         for b in BASELINES:
-            eff, ids = effect(runs.get(v, {}), base.get(b, {}), "efficiency")
+            eff, ids = effect(runs.get(v, {}), base.get(b, {}), group)
             rows.append({"variant": v, "baseline": b, "effect": eff, "scores": ids,
                          "verdict": group_verdict(eff)})
     return rows
 
 
-def versus_baselines_markdown(results_dir, variants=None) -> str:
-    rows = versus_baselines(results_dir, variants)
+def versus_baselines_markdown(results_dir, variants=None, group="efficiency") -> str:
+    rows = versus_baselines(results_dir, variants, group)
     names = list(dict.fromkeys(r["variant"] for r in rows))
     head = " | ".join(f"`{b}`" for b in BASELINES)
-    lines = [f"| P(row > column): efficiency | {head} |",
+    lines = [f"| P(row > column): {GROUP_TITLES[group]} | {head} |",
              "|---" * (len(BASELINES) + 1) + "|"]
     for v in names:
         cells = [f"{_eff(r['effect'])}{_tasks(r['scores'])}" if r["effect"]
@@ -283,9 +299,10 @@ def markdown(results_dir) -> str:
     if not any(r["seeds"] for r in rows):
         return ("No fidelity runs are stored yet: `python -m kgrl_min.sweep run "
                 "fidelity --out results`.")
-    head = ("| hypothesis | method | seeds | P(> KIAN): efficiency (tasks) | "
-            "P(> KIAN): zero-shot | gap to paper | verdict |")
-    lines = [head, "|---|---|---|---|---|---|---|"]
+    head = ("| hypothesis | method | seeds | "
+            + " | ".join(f"P(> KIAN): {GROUP_TITLES[g]}" for g in GROUPS)
+            + " | gap to paper | verdict |")
+    lines = [head, "|---" * (len(GROUPS) + 5) + "|"]
     for r in rows:
         gap = "" if r["gap"] is None else f"{r['gap']:.2f}"
         lines.append(
@@ -293,7 +310,9 @@ def markdown(results_dir) -> str:
             f"`{r['method']}` | {R._seed_text(r['seeds']) or '-'} | "
             f"{_eff(r['effects']['efficiency'])}{_tasks(r['scores']['efficiency'])} | "
             f"{_eff(r['effects']['zero-shot'])}{_partial(r['scores']['zero-shot'])} | "
-            f"{gap} | **{r['verdict']}** |")
+            + "".join(f"{_eff(r['effects'][g])} | " for g in GROUPS
+                      if g not in ("efficiency", "zero-shot"))
+            + f"{gap} | **{r['verdict']}** |")
     ids = [g[0] for grp in GROUPS.values() for g in grp]
     lines += ["", "| method | " + " | ".join(ids) + " |",
               "|---" * (len(ids) + 1) + "|",
@@ -390,21 +409,24 @@ def figure(results_dir, path: Path | None = None, ax=None):
     if own:
         fig, ax = plt.subplots(figsize=(6.4, 0.45 * max(len(rows), 2) + 1.2),
                                layout="constrained")
-    for j, (g, color) in enumerate(zip(GROUPS, ("C0", "C3"))):
+    for j, (g, color) in enumerate(zip(GROUPS, ("C0", "C3", "C2"))):
+        labelled = False  # one legend entry per group, on its first plotted row
         for i, r in enumerate(rows):
             e = r["effects"][g]
             if e is None:
                 continue
-            y = i + (j - 0.5) * 0.3
+            y = i + (j - (len(GROUPS) - 1) / 2) * 0.25
             ax.errorbar(e[0], y, xerr=[[e[0] - e[1]], [e[2] - e[0]]], fmt="o",
-                        color=color, capsize=3, label=g if i == 0 else None)
+                        color=color, capsize=3, label=None if labelled else g)
+            labelled = True
     ax.axvline(0.5, color="0.4", lw=1, ls="--")
     ax.set_yticks(range(len(rows)), [r["method"] for r in rows])
     ax.set_xlim(-0.02, 1.02)
     ax.set_xlabel("P(variant > default KIAN), 95% bootstrap interval")
     ax.invert_yaxis()
     # above the axes: inside, it would hide a row's interval
-    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False)
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=len(GROUPS),
+              frameon=False)
     if own:
         if path is not None:
             fig.savefig(path)
@@ -428,7 +450,10 @@ def section(root: Path, figdir: Path) -> list[str]:
              continuous_table(root), "",
              "### Do the options that help add up?", "", minimal_set_markdown(root), "",
              "### Against Fig. 3's baselines (fig3 runs, same tasks and seeds)", "",
-             versus_baselines_markdown(root), ""]
+             versus_baselines_markdown(root), "",
+             "### Dynamic-Obstacles-16x16: the task our default KIAN fails", "",
+             "The same comparison on its AUC, for the options run there (seeds 0-4):",
+             "", versus_baselines_markdown(root, OBSTACLE_VARIANTS, "obstacles"), ""]
     rows = study(root)
     if any(r["effects"][g] for r in rows for g in GROUPS):
         fig = figure(root, figdir / "fidelity_effects.png")
@@ -455,6 +480,10 @@ def readme_block(results_dir) -> str:
                        "seeds, the default PPO without advantage normalisation; "
                        "`a2t_norm_adv`: A2T with it, the fair column for a variant "
                        "that has it):", "", versus_baselines_markdown(results_dir), "",
+                       "The same on Dynamic-Obstacles-16x16, the task our default KIAN "
+                       "fails (seeds 0-4):", "",
+                       versus_baselines_markdown(results_dir, OBSTACLE_VARIANTS,
+                                                 "obstacles"), "",
                        README_END])
 
 

@@ -3,7 +3,8 @@
 * :func:`load_runs` reads the runs of one experiment from ``results/`` (layout: see
   :mod:`kgrl_min.experiments`).
 * :func:`claims` gives one verdict per claim of Sec. 5 and App. F: "reproduced",
-  "not reproduced" or "not yet run" (no stored runs, or a cell our CLI cannot run yet).
+  "not reproduced", "inconclusive" (no method learns the task within the budget) or
+  "not yet run" (no stored runs, or a cell our CLI cannot run yet).
 * :func:`write_report` writes ``REPORT.md`` and its figures (``python -m kgrl_min.sweep
   report DIR``): Tables 1-2 with the paper's value beside ours, learning curves with 95%
   bands, rliable's IQM with stratified-bootstrap intervals, performance profiles,
@@ -18,7 +19,11 @@ least ``MIN_SEEDS`` = 3 seeds per method compared, else the claim stays "not yet
   half of the cells where every method has runs;
 * a Fig. 3 / Fig. 5 task: reproduced when the probability that a KIAN run has a larger
   area under its learning curve than a run of the other method (rliable's probability of
-  improvement, one task) exceeds 0.5 for every other method with runs;
+  improvement, one task) exceeds 0.5 for every other method with runs, and KIAN learns
+  the task (``learns``: the running return reaches ``LEARNED`` = 0.5 in at least half of
+  its seeds). "Learns faster" is a claim about learning: where no method compared learns
+  the task within the budget, the verdict is "inconclusive", whatever the AUCs of the
+  failures say; where KIAN does not learn it and another method does, "not reproduced";
 * App. F (once with other tasks' programs, once with random rules): reproduced when
   KIAN's final return with 2+2 and 2+4 of them is within 0.1 of that with the 2 relevant
   ones and its spread over seeds (std) is at most 0.1.
@@ -39,6 +44,10 @@ TIMING_COLUMNS = ("fps",)
 #: a running mean over fewer finished episodes than this is not counted (16 envs)
 MIN_EPISODES = 16
 THRESHOLDS = (0.5, 0.8, 0.9)
+#: a method "learns" a task when its running return reaches this in half its seeds
+LEARNED = 0.5
+#: every verdict a claim can get
+VERDICTS = ("reproduced", "not reproduced", "inconclusive", "not yet run")
 FINAL_UPDATES = 5
 #: a verdict needs this many seeds per method (with 2, a 95% t-interval is +-12.7 SE)
 MIN_SEEDS = 3
@@ -198,6 +207,12 @@ def frames_to(run, threshold: float) -> float:
     return float(x[hit[0]]) if len(hit) else math.inf
 
 
+def learns(runs) -> bool:
+    """True when at least half of ``runs`` reach a running return of ``LEARNED``."""
+    hits = sum(math.isfinite(frames_to(r, LEARNED)) for r in runs)
+    return bool(runs) and 2 * hits >= len(runs)
+
+
 def eval_score(run, name: str) -> float | None:
     ev = run["evals"].get(name)
     return None if ev is None else float(ev["return_mean"])
@@ -341,11 +356,20 @@ def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper,
                  f"{'never' if math.isinf(med) else f'{med:,.0f}'}")
     used = [r for r in runs if r["method"] in (kian_method, *pis)]
     missing = [m for m in others if m not in pis]
-    if min(pis.values()) <= 0.5:
+    learners = [m for m in (kian_method, *pis) if learns(by_m[m])]
+    if kian_method in learners and min(pis.values()) <= 0.5:
         verdict = "not reproduced"  # one baseline at least as good decides it
+    elif learners and kian_method not in learners:
+        verdict = "not reproduced"  # another method learns the task, KIAN does not
+        parts.append(f"{kian_method} does not reach {LEARNED} in half its seeds; "
+                     f"{', '.join(learners)} does")
     elif missing:  # ahead of those run so far: not a verdict on "every baseline"
         verdict = "not yet run"
         parts.append(f"fewer than {MIN_SEEDS} seeds: {', '.join(missing)}")
+    elif not learners:
+        verdict = "inconclusive"
+        parts.append(f"no method reaches {LEARNED} in half its seeds: a tie of "
+                     "failures, not evidence either way")
     else:
         verdict = "reproduced"
     c.update(ours="; ".join(parts), verdict=verdict,
@@ -748,11 +772,9 @@ def write_report(results_dir) -> Path:
             continue
         lines.append(f"| {name} | " + " | ".join(str(row["counts"][s]) for s in STATES)
                      + " |")
-    n = {v: sum(c["verdict"] == v for c in cl)
-         for v in ("reproduced", "not reproduced", "not yet run")}
+    n = {v: sum(c["verdict"] == v for c in cl) for v in VERDICTS}
     lines += ["", "## Claims", "",
-              f"{n['reproduced']} reproduced, {n['not reproduced']} not reproduced, "
-              f"{n['not yet run']} not yet run.", "",
+              ", ".join(f"{n[v]} {v}" for v in VERDICTS) + ".", "",
               "| id | claim | paper | ours | verdict |", "|---|---|---|---|---|"]
     for c in cl:
         ours = (c["ours"] or "").replace("|", "/")

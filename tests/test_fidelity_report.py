@@ -53,7 +53,8 @@ def test_too_few_seeds_gives_no_verdict(tmp_path):
     grid(tmp_path, {"kian": 0.5})
     grid(tmp_path, {"kian_multihot": 0.9}, seeds=range(F.MIN_SEEDS - 1))
     r = row(F.study(tmp_path), "kian_multihot")
-    assert r["verdicts"] == {"efficiency": "too few runs", "zero-shot": "too few runs"}
+    assert r["verdicts"] == {"efficiency": "too few runs", "zero-shot": "too few runs",
+                             "obstacles": "too few runs"}
     assert r["verdict"] == "not yet run"
 
 
@@ -95,6 +96,35 @@ def test_versus_baselines_compares_with_the_fig3_runs(tmp_path):
     table = F.versus_baselines_markdown(tmp_path)
     # ppo_bc, kogun and a2t_norm_adv have no runs here, for both variants
     assert table.count("too few runs") == 6
+
+
+def test_dynamic_obstacles_is_a_group_of_its_own(tmp_path):
+    """Its 5 seeds must not cut the three-task efficiency score to 5 seeds, and an
+    option that fails there shows as "worse" in that group only."""
+    do = "Dynamic-Obstacles-16x16"
+    grid(tmp_path, {"kian": 0.5, "kian_query_gain4": 0.6}, seeds=range(10))
+    for s in range(5):
+        fake_run(tmp_path, "fig3", do, "kian", s, -0.8 + 0.01 * s)
+        fake_run(tmp_path, "fidelity", do, "kian_query_gain4", s, -0.9 + 0.01 * s)
+        fake_run(tmp_path, "fig3", do, "a2t", s, 0.4 + 0.01 * s)
+    r = row(F.study(tmp_path), "kian_query_gain4")
+    assert r["verdicts"]["efficiency"] == "better"
+    assert r["verdicts"]["obstacles"] == "worse"
+    assert r["verdict"] == "mixed"
+    assert r["scores"]["obstacles"] == ["Dynamic-Obstacles-16x16 AUC"]
+    assert do + " AUC" not in r["scores"]["efficiency"]
+    # the efficiency score still uses all 10 seeds, not the 5 that have the DO score
+    runs = F.load(tmp_path)
+    ids = r["scores"]["efficiency"]
+    assert len(F.run_scores(runs["kian"], "efficiency", ids)) == 10
+    by = {(x["variant"], x["baseline"]): x
+          for x in F.versus_baselines(tmp_path, F.OBSTACLE_VARIANTS, "obstacles")}
+    assert by[("kian", "a2t")]["verdict"] == "worse"
+    assert by[("kian", "a2t")]["scores"] == ["Dynamic-Obstacles-16x16 AUC"]
+    assert by[("kian_gain4_norm_adv", "a2t")]["effect"] is None  # not run here
+    assert "P(> KIAN): Dynamic-Obstacles" in F.markdown(tmp_path)
+    table = F.versus_baselines_markdown(tmp_path, F.OBSTACLE_VARIANTS, "obstacles")
+    assert table.startswith("| P(row > column): Dynamic-Obstacles |")
 
 
 def test_gap_to_paper_is_the_mean_distance_on_the_zero_shot_cells(tmp_path):
@@ -155,6 +185,8 @@ def test_readme_fidelity_table_is_the_one_results_give():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
+    if not (root / "README.md").is_file():  # scripts/mutation_test.py's copy: no README
+        pytest.skip("no README.md beside tests/ (not a checkout)")
     text = (root / "README.md").read_text()
     start = text.index(F.README_BEGIN)
     end = text.index(F.README_END) + len(F.README_END)
