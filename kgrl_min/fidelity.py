@@ -263,7 +263,9 @@ def versus_baselines_markdown(results_dir, variants=None, group="efficiency") ->
     lines = [f"| P(row > column): {GROUP_TITLES[group]} | {head} |",
              "|---" * (len(BASELINES) + 1) + "|"]
     for v in names:
-        cells = [f"{_eff(r['effect'])}{_tasks(r['scores'])}" if r["effect"]
+        # the tasks used only where a group has several (one task: the title says it)
+        cells = [_eff(r["effect"]) + (_tasks(r["scores"]) if len(GROUPS[group]) > 1
+                                      else "") if r["effect"]
                  else "too few runs" for r in rows if r["variant"] == v]
         lines.append(f"| `{v}` | " + " | ".join(cells) + " |")
     return "\n".join(lines)
