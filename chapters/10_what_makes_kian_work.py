@@ -318,13 +318,43 @@ display(Markdown("\n".join(said) or "No baseline runs stored yet."))
 #
 # On Dynamic-Obstacles-16x16 (300K frames, three actions, an episode ends at the first
 # collision with a moving ball) the `fig3` runs put our default KIAN last but BC, while
-# A2T learns the task. The knowledge there is two programs, `go_to_the_goal` and
-# `do_not_hit_balls`, each a one-hot suggestion; eq. (5) turns a one-hot row into
-# $\operatorname{softmax}(\beta\,\pi_g)$, which for a small initial $\beta$ is close to
-# uniform over the three actions, so early on the knowledge may add entropy instead of
-# direction. That points at the same two options (the initial $\beta$, advantage
-# normalisation), trained there on seeds 0-4 beside A2T with the same normalisation.
-# The effect on this task's AUC is the third group above; against the baselines:
+# A2T learns the task. Its knowledge is two programs, `go_to_the_goal` and
+# `do_not_hit_balls`. How often do they have an opinion at all (a row that is not
+# uniform)? On the views of random play:
+
+# %%
+do_id = "MiniGrid-Dynamic-Obstacles-16x16-v0"
+do_envs = make_vec_env(do_id, 64, seed=0)
+A_do = int(do_envs.single_action_space.n)
+do_set = knowledge_for(do_id, n_actions=A_do)
+play = np.random.default_rng(0)
+do_obs, _ = do_envs.reset(seed=0)
+do_rows = []
+for _ in range(50):
+    do_rows.append(do_set(do_obs, A_do))  # (K, 64, A)
+    do_obs, *_ = do_envs.step(play.integers(0, A_do, 64))
+do_envs.close()
+do_rows = np.concatenate(do_rows, axis=1)
+opinion = np.abs(do_rows - 1 / A_do).max(-1) > 1e-6  # (K, views)
+for name, share in zip(do_set.names, opinion.mean(1)):
+    print(f"{name}: an opinion in {share:.1%} of {do_rows.shape[1]:,} views")
+K_do = len(do_set.names)
+cap = math.e / (math.e + K_do / math.e)  # suspect 4's cap with c = 1
+print(f"inner weight cap e / (e + {K_do}/e) = {cap:.2f}")
+# the prose below reads this: the programs are silent in most views
+assert opinion.any(0).mean() < 0.5
+
+# %% [markdown]
+# A uniform row stays uniform under eq. (5) whatever $\beta$ is, so where the programs are
+# silent a larger initial $\beta$ changes nothing; and the cosine cap of suspect 4 keeps at
+# least $1 - $ `cap` of the fused policy on those uniform rows wherever the programs are
+# silent, however much the agent learns (A2T's attention logits come from a linear layer,
+# not cosines, and have no such floor). On a task
+# where one wrong step ends the episode with a penalty, that floor of random actions is
+# the prime suspect, and `kian_temp0.25` (which lifts the cap) is the option to test;
+# beside it the two that helped elsewhere (the initial $\beta$, advantage normalisation)
+# and A2T with the same normalisation, on seeds 0-4. The effect on this task's AUC is the
+# third group of the table above; against the baselines:
 
 # %% tags=["remove-input"]
 display(Markdown(fidelity.versus_baselines_markdown(

@@ -444,10 +444,12 @@ def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
 
 
 #: Dynamic-Obstacles-16x16 is where our KIAN fails outright in fig3 (its policy stays
-#: near uniform while A2T learns the task): do the options that helped elsewhere (the
-#: initial beta, advantage normalisation) fix it, and does A2T with the same PPO change
-#: stay ahead? Run on seeds 0-4, the seeds of fig3's baselines there
-FIDELITY_OBSTACLE_VARIANTS = ("kian_query_gain4", "kian_query_gain8", "kian_norm_adv",
+#: near uniform while A2T learns the task). Its two programs have no opinion (a uniform
+#: row) in most views, and the cosine cap keeps at least e/(e + 2/e) = 21% of KIAN's
+#: weight on them: does lifting the cap (temperature 0.25) fix it, do the options that
+#: helped elsewhere (the initial beta, advantage normalisation), and does A2T with the
+#: same PPO change stay ahead? Run on seeds 0-4, the seeds of fig3's baselines there
+FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_adv",
                               "kian_gain4_norm_adv", "a2t_norm_adv")
 
 
