@@ -345,16 +345,17 @@ print(f"inner weight cap e / (e + {K_do}/e) = {cap:.2f}")
 assert opinion.any(0).mean() < 0.5
 
 # %% [markdown]
-# A uniform row stays uniform under eq. (5) whatever $\beta$ is, so where the programs are
-# silent a larger initial $\beta$ changes nothing; and the cosine cap of suspect 4 keeps at
-# least $1 - $ `cap` of the fused policy on those uniform rows wherever the programs are
-# silent, however much the agent learns (A2T's attention logits come from a linear layer,
-# not cosines, and have no such floor). On a task
-# where one wrong step ends the episode with a penalty, that floor of random actions is
-# the prime suspect, and `kian_temp0.25` (which lifts the cap) is the option to test;
-# beside it the two that helped elsewhere (the initial $\beta$, advantage normalisation)
-# and A2T with the same normalisation, on seeds 0-4. The effect on this task's AUC is the
-# third group of the table above; against the baselines:
+# So the programs are silent in most views, and that leaves two suspects. Where they
+# speak, a one-hot suggestion enters eq. (5) as $\operatorname{softmax}(\beta\,\pi_g)$,
+# close to uniform for a fresh agent's small $\beta$ (suspect 3), while A2T mixes the
+# one-hot row itself (eq. 3). Where they are silent, a uniform row stays uniform whatever
+# $\beta$ is, and the cosine cap of suspect 4 keeps at least $1 - $ `cap` of KIAN's fused
+# policy on it, however much the agent learns; A2T's attention logits come from a linear
+# layer, not cosines, and have no such floor. The runs below test both: `kian_temp0.25`
+# (the cap lifted), `kian_query_gain4` (a larger initial $\beta$), advantage
+# normalisation alone and with the gain, and A2T with the same normalisation, on seeds
+# 0-4. The effect on this task's AUC is the third group of the table above; against the
+# baselines:
 
 # %% tags=["remove-input"]
 display(Markdown(fidelity.versus_baselines_markdown(

@@ -445,10 +445,11 @@ def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
 
 #: Dynamic-Obstacles-16x16 is where our KIAN fails outright in fig3 (its policy stays
 #: near uniform while A2T learns the task). Its two programs have no opinion (a uniform
-#: row) in most views, and the cosine cap keeps at least e/(e + 2/e) = 21% of KIAN's
-#: weight on them: does lifting the cap (temperature 0.25) fix it, do the options that
-#: helped elsewhere (the initial beta, advantage normalisation), and does A2T with the
-#: same PPO change stay ahead? Run on seeds 0-4, the seeds of fig3's baselines there
+#: row) in most views: the cosine cap keeps at least e/(e + 2/e) = 21% of KIAN's weight
+#: on those rows (temperature 0.25 lifts the cap), and where they speak eq. 5 softens a
+#: one-hot row for a small beta (query gain 4). Beside them advantage normalisation,
+#: alone and with the gain, and A2T with the same PPO change. Seeds 0-4, the seeds of
+#: fig3's baselines there
 FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_adv",
                               "kian_gain4_norm_adv", "a2t_norm_adv")
 
