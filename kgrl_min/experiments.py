@@ -388,6 +388,8 @@ FIDELITY_VARIANTS = {
     "kian_reference": ("kian", ("--preset", "reference")),
     # the two options that helped alone, together: do their effects add up?
     "kian_gain4_norm_adv": ("kian", ("--query-gain", "4", "--norm-adv")),
+    # Dynamic-Obstacles only: the option that helped there most, with normalisation
+    "kian_temp0.25_norm_adv": ("kian", ("--temperature", "0.25", "--norm-adv")),
 }
 #: a baseline given a KIAN variant's PPO change (advantage normalisation is PPO tuning,
 #: not KIAN): is the comparison with Fig. 3's baselines fair? Not a KIAN hypothesis, so
@@ -406,6 +408,8 @@ FIDELITY_HYPOTHESES = {
     "kian_norm_adv": "6. PPO: per-minibatch advantage normalisation",
     "kian_reference": "all reference-code choices at once (--preset reference)",
     "kian_gain4_norm_adv": "3 + 6: query init x4 and advantage normalisation together",
+    "kian_temp0.25_norm_adv": "4 + 6: temperature 0.25 and advantage normalisation "
+                              "(Dynamic-Obstacles only)",
     "kian_naive": "Fig. 5: eq. 3 instead of eq. 5 (the ablation)",
     "a2t_norm_adv": "fairness: A2T with the advantage normalisation a KIAN variant "
                     "gets (a baseline, not a KIAN option)",
@@ -430,8 +434,7 @@ FIDELITY_VARIANT_EPISODES = 32
 
 def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
     full = ("ppo", "kian")  # the fig3 runs' own 100-episode evaluations
-    variants = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS,
-                                 *FIDELITY_BASELINE_VARIANTS) if m not in full)
+    variants = tuple(m for m in _FIDELITY_ALL if m not in full)
     evals = [Eval(t, mg(t), methods=full) for t in tests]
     evals += [Eval(t, mg(t), episodes=FIDELITY_VARIANT_EPISODES, methods=variants)
               for t in tests]
@@ -451,7 +454,13 @@ def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
 #: alone and with the gain, and A2T with the same PPO change. Seeds 0-4, the seeds of
 #: fig3's baselines there
 FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_adv",
-                              "kian_gain4_norm_adv", "a2t_norm_adv")
+                              "kian_gain4_norm_adv", "kian_temp0.25_norm_adv",
+                              "a2t_norm_adv")
+#: variants trained on Dynamic-Obstacles only (a follow-up of what it measured there)
+FIDELITY_OBSTACLE_ONLY = ("kian_temp0.25_norm_adv",)
+_FIDELITY_ALL = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS,
+                                  *FIDELITY_BASELINE_VARIANTS)
+                      if m not in FIDELITY_OBSTACLE_ONLY)
 
 
 def _fidelity_tasks() -> tuple[Task, ...]:
@@ -462,8 +471,10 @@ def _fidelity_tasks() -> tuple[Task, ...]:
     # the baseline variants train on the two 75K tasks (a fairness check beside the
     # baselines' fig3 runs, not a grid of its own: Unlock at 300K costs 4x more per run)
     # and on Dynamic-Obstacles, where A2T is the one method that learns
+    doorkey, empty = (replace(t, methods=_FIDELITY_ALL) for t in (doorkey, empty))
     unlock = replace(_intra_task("Unlock"),
-                     methods=(*FIDELITY_BASE, *FIDELITY_VARIANTS))
+                     methods=tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS)
+                                   if m not in FIDELITY_OBSTACLE_ONLY))
     obstacles = replace(_intra_task("Dynamic-Obstacles-16x16"),
                         methods=(*FIDELITY_BASE, *FIDELITY_OBSTACLE_VARIANTS))
     return (doorkey, empty, unlock, obstacles)

@@ -314,6 +314,11 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     obst = {c.method: c for c in cells if c.task == "Dynamic-Obstacles-16x16"}
     assert obst["kian"].home == "fig3" and obst["kian_query_gain4"].home == "fidelity"
     assert set(obst) == {*E.FIDELITY_BASE, *E.FIDELITY_OBSTACLE_VARIANTS}
+    # a follow-up of Dynamic-Obstacles trains there only
+    assert {c.task for c in E.cells(exp) if c.method in E.FIDELITY_OBSTACLE_ONLY} == \
+        {"Dynamic-Obstacles-16x16"}
+    assert "kian_temp0.25_norm_adv" not in {e for c in cells for ev in c.evals
+                                            for e in (ev.methods or ())}
     assert obst["kian_gain4_norm_adv"].frames == E.MINIGRID_FRAMES[
         "Dynamic-Obstacles-16x16"]
 
