@@ -365,12 +365,19 @@ for r in vs_do:
     assert r["effect"] is None or 0.0 <= r["effect"][1] <= r["effect"][2] <= 1.0, r
     assert r["scores"] in ([], ["Dynamic-Obstacles-16x16 AUC"]), r["scores"]
 do_said = []
+study_by = {r["method"]: r for r in fidelity.study(RESULTS)}
 for v in fidelity.OBSTACLE_VARIANTS:
     mine = {r["baseline"]: r for r in vs_do if r["variant"] == v and r["effect"]}
-    if "a2t" in mine:
-        p_a2t = mine["a2t"]["effect"]
-        do_said.append(f"* `{v}` against A2T: P = {p_a2t[0]:.2f} "
-                       f"[{p_a2t[1]:.2f}, {p_a2t[2]:.2f}] ({mine['a2t']['verdict']}).")
+    if "a2t" not in mine:
+        continue
+    p_a2t = mine["a2t"]["effect"]
+    line = (f"* `{v}` against A2T: P = {p_a2t[0]:.2f} [{p_a2t[1]:.2f}, {p_a2t[2]:.2f}] "
+            f"({mine['a2t']['verdict']})")
+    e = study_by[v]["effects"]["obstacles"] if v != fidelity.DEFAULT else None
+    if e is not None:
+        line += (f"; against the default KIAN: P = {e[0]:.2f} [{e[1]:.2f}, {e[2]:.2f}] "
+                 f"({study_by[v]['verdicts']['obstacles']})")
+    do_said.append(line + ".")
 display(Markdown("\n".join(do_said) or "No Dynamic-Obstacles runs stored yet."))
 
 # %% [markdown]
