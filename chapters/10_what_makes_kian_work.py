@@ -351,7 +351,9 @@ assert opinion.any(0).mean() < 0.5
 # one-hot row itself (eq. 3). Where they are silent, a uniform row stays uniform whatever
 # $\beta$ is, and the cosine cap of suspect 4 keeps at least $1 - $ `cap` of KIAN's fused
 # policy on it, however much the agent learns; A2T's attention logits come from a linear
-# layer, not cosines, and have no such floor. The runs below test both: `kian_temp0.25`
+# layer, not cosines, and have no such floor; nor has the reference code's KIAN on this
+# task alone, which sums the policies' logits weighted by raw dot products (no cosine, no
+# softmax over the policies). The runs below test both: `kian_temp0.25`
 # (the cap lifted), `kian_query_gain4` (a larger initial $\beta$), advantage
 # normalisation alone and with the gain, and A2T with the same normalisation, on seeds
 # 0-4. The effect on this task's AUC is the third group of the table above; against the
