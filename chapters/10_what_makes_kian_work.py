@@ -73,6 +73,7 @@ print("budget:", BUDGET, "(this page trains nothing: it reads results/)")
 # | 4 | cosine weights, softmax (eq. (6), (2)) | cosines divided by a temperature | `--temperature 0.25` |
 # | 5 | "move to the nearest X" | every visible X, any door, beside-cells | `--knowledge-conditions reference` |
 # | 6 | entropy bonus on the fused $\pi$ | on $\pi_{in}$; normalised advantages | `--entropy-of inner`, `--norm-adv` |
+# | 8 | fused distributions, cosine weights (eqs. (2), (5), (6)) | on its 3-action task: logits weighted by raw dot products | `--fusion-space logits` |
 # | all | | everything the reference does differently | `--preset reference` |
 #
 # Two more differences need no training. The reference samples from
@@ -355,8 +356,11 @@ assert opinion.any(0).mean() < 0.5
 # task alone, which sums the policies' logits weighted by raw dot products (no cosine, no
 # softmax over the policies). The runs below test both: `kian_temp0.25`
 # (the cap lifted), `kian_query_gain4` (a larger initial $\beta$), advantage
-# normalisation alone and with the gain, and A2T with the same normalisation, on seeds
-# 0-4. The effect on this task's AUC is the third group of the table above; against the
+# normalisation alone and with the gain, A2T with the same normalisation, and two
+# follow-ups run here only: the cap lifted with normalisation, and the reference's own
+# 3-action KIAN (suspect 8, `kian_logit_fusion`), in whose logit sum a silent program
+# only shifts every logit by the same amount and so changes nothing. Seeds 0-4. The
+# effect on this task's AUC is the third group of the table above; against the
 # baselines:
 
 # %% tags=["remove-input"]

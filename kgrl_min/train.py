@@ -144,6 +144,7 @@ RUN_FLAGS = (
     "inner_key",
     "knowledge_encoding",
     "query_gain",
+    "fusion_space",
     "knowledge_conditions",
     "init_keys",
     "key_map",
@@ -151,7 +152,8 @@ RUN_FLAGS = (
     "overwrite",
 )
 #: MiniGrid KIAN options of the fidelity study (actors/kian.py), the paper's reading first
-KIAN_OPTIONS = {"inner_key": "vector", "knowledge_encoding": "probs", "query_gain": 1.0}
+KIAN_OPTIONS = {"inner_key": "vector", "knowledge_encoding": "probs", "query_gain": 1.0,
+                "fusion_space": "probs"}
 #: ``--preset reference`` on MiniGrid: what the reference code does where it and the paper's
 #: text differ (../shared/REFERENCE_NOTES.md); knowledge conditions apply to every method
 REFERENCE_PRESET = {"inner_key": "head", "knowledge_encoding": "multihot",
@@ -221,6 +223,10 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--query-gain", type=float, default=None,
                    help="KIAN: initial query weights times this (beta grows with it; "
                    "default 1)")
+    f.add_argument("--fusion-space", choices=("probs", "logits"), default=None,
+                   help="KIAN: fuse distributions with cosine weights (eqs. 2, 5, 6; "
+                   "paper) or logits with raw dot-product weights (the reference "
+                   "code's 3-action path)")
     f.add_argument("--knowledge-conditions", choices=("paper", "reference"),
                    default=None,
                    help="the programs' if-conditions: App. B.2 as we read it, or the "
@@ -600,6 +606,10 @@ def _train_minigrid(args, parser, resumed) -> int:
         raise UsageError("--knowledge-encoding multihot needs --method kian: eq. 3 "
                          "(kian_naive) mixes the rows as they are, and 0/1 rows are not "
                          "distributions")
+    if args.fusion_space == "logits" and (args.method != "kian"
+                                          or args.temperature not in (None, 1.0)):
+        raise UsageError("--fusion-space logits replaces eqs. 2, 5 and 6: it needs "
+                         "--method kian and no --temperature")
     for name in ("temperature", "query_gain"):
         v = getattr(args, name)
         if v is not None and not (math.isfinite(v) and v > 0):

@@ -113,6 +113,46 @@ def test_query_gain_scales_beta_and_leaves_the_cosines():
     assert torch.allclose(wa, wb, atol=1e-6)
 
 
+# --- the reference's logit-space fusion (its 3-action path) -----------------------------
+def test_logit_fusion_weights_logits_by_raw_dot_products():
+    torch.manual_seed(0)
+    a = make_actor("kian", 7, NAMES, fusion_space="logits")
+    obs, k = views(), knowledge()
+    probs, _, info = a(obs, k)
+    h = a.inner_hidden(a.encoder(obs))
+    q = a.query(h)
+    w = q @ a.keys_matrix().T  # raw dot products: no cosine, no softmax
+    want = torch.softmax(w[:, :1] * a.inner_logits(h)
+                         + (w[:, 1:, None] * k).sum(1), -1)
+    assert torch.allclose(probs, want, atol=1e-6)
+    assert torch.allclose(info["w"], w, atol=1e-6)
+    # a silent program (uniform row) only shifts every logit: the policy is that of the
+    # other programs alone (the probability-space fusion keeps its weight on a uniform
+    # distribution instead)
+    silent = k.clone()
+    silent[:, 0] = 1 / 7
+    without = torch.softmax(w[:, :1] * a.inner_logits(h)
+                            + (w[:, 2:, None] * k[:, 1:]).sum(1), -1)
+    assert torch.allclose(a(obs, silent)[0], without, atol=1e-6)
+    # no cap: scaling the query scales every coefficient (cosines would not move)
+    with torch.no_grad():
+        a.query.weight.mul_(10.0)
+        a.query.bias.mul_(10.0)
+    assert torch.allclose(a(obs, k)[2]["w"], 10 * w, rtol=1e-4, atol=1e-5)
+
+
+def test_logit_fusion_is_stored_and_reloaded(tmp_path):
+    from kgrl_min.checkpoint import load_actor
+
+    out = tmp_path / "run"
+    assert train_main(["--env", DOORKEY, "--out", str(out), *TINY_KIAN_RUN,
+                       "--fusion-space", "logits"]) == 0
+    assert json.loads((out / "config.json").read_text())["fusion_space"] == "logits"
+    actor, _ = load_actor(out)
+    assert actor.fusion_space == "logits"
+    assert make_actor("kian", 7, NAMES).fusion_space == "probs"  # the paper's default
+
+
 # --- the reference's program conditions -----------------------------------------------
 def test_reference_move_to_heads_for_every_target_not_the_nearest():
     # keys left-ahead (near) and right-ahead (far): ours picks the nearest only
@@ -255,6 +295,10 @@ def test_explicit_flag_beats_the_preset(tmp_path):
     (["--method", "kian_naive", "--knowledge-encoding", "multihot"], "needs --method"),
     (["--method", "a2t", "--entropy-of", "inner"], "--entropy-of inner needs"),
     (["--method", "kian", "--query-gain", "0"], "--query-gain must be a positive"),
+    (["--method", "kian_naive", "--fusion-space", "logits"], "needs --method kian"),
+    (["--method", "kian", "--fusion-space", "logits", "--temperature", "0.5"],
+     "and no --temperature"),
+    (["--method", "a2t", "--fusion-space", "logits"], "--fusion-space applies to kian"),
 ])
 def test_misapplied_options_get_one_line_errors(tmp_path, capsys, argv, message):
     base = [a for a in TINY_KIAN_RUN if a not in ("--method", "kian")]

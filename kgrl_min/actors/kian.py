@@ -34,6 +34,10 @@ Options of the fidelity study (the paper's reading is each default; ``--preset r
   no-opinion (uniform) row becomes all ones, which softmax keeps uniform.
 * ``query_gain``: the query layer's initial weights times this. beta = ||Phi|| ||k|| (eq. 7)
   scales with it, so a fresh agent's knowledge enters sharper (gain > 1) or flatter.
+* ``fusion_space="logits"``: what the reference code does on its 3-action task
+  (Dynamic-Obstacles) instead of eqs. 2, 5 and 6: the raw dot products Phi . k_e (no cosine,
+  no softmax over the policies) weight the inner policy's *logits* and the programs' rows,
+  and pi = softmax(w_in z_in + sum_j w_gj pi_gj). Unbounded weights: no cap on any policy.
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ INNER = "inner"
 D_K = 8  # App. B.3
 INNER_KEYS = ("vector", "head")
 ENCODINGS = ("probs", "multihot")
+FUSION_SPACES = ("probs", "logits")
 
 
 def cosine_weights(query: torch.Tensor, keys: torch.Tensor, eps: float = 1e-8):
@@ -85,6 +90,7 @@ class KIANActorCritic(ActorCritic):
         inner_key: str = "vector",
         knowledge_encoding: str = "probs",
         query_gain: float = 1.0,
+        fusion_space: str = "probs",
     ):
         super().__init__(n_actions, knowledge_names)
         if fusion not in ("modified", "naive"):
@@ -103,6 +109,16 @@ class KIANActorCritic(ActorCritic):
             raise ValueError(
                 "knowledge_encoding='multihot' needs fusion='modified' (eq. 5)"
             )
+        if fusion_space not in FUSION_SPACES:
+            raise ValueError(
+                f"fusion_space must be one of {FUSION_SPACES}, not {fusion_space!r}"
+            )
+        if fusion_space == "logits" and (fusion != "modified" or temperature != 1.0):
+            # it replaces eqs. 2, 5 and 6 at once: no softmax of weights to divide
+            raise ValueError(
+                "fusion_space='logits' replaces eqs. 2, 5 and 6: it needs "
+                "fusion='modified' and temperature 1"
+            )
         if not (temperature > 0 and query_gain > 0):
             raise ValueError(
                 f"temperature and query_gain must be positive, got {temperature}, "
@@ -112,7 +128,7 @@ class KIANActorCritic(ActorCritic):
             raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
         self.d_k, self.fusion, self.temperature = d_k, fusion, temperature
         self.inner_key, self.knowledge_encoding = inner_key, knowledge_encoding
-        self.query_gain = query_gain
+        self.query_gain, self.fusion_space = query_gain, fusion_space
         self.inner_hidden = nn.Sequential(
             linear(self.encoder.out_dim, HIDDEN), nn.Tanh()
         )
@@ -200,17 +216,36 @@ class KIANActorCritic(ActorCritic):
         w_hat = torch.softmax(w / self.temperature, dim=-1)
         return w, w_hat, norms[:, 1:]
 
+    def dot_weights(self, hidden: torch.Tensor) -> torch.Tensor:
+        """(B, 1+K) raw dot products Phi . k_e, the inner one first (``fusion_space=
+        "logits"``; the inner key head, if any, replaces column 0 as in ``attention``)."""
+        query = self.query(hidden)
+        w = query @ self.keys_matrix().T
+        if self.inner_key_head is not None:
+            w_in = (query * self.inner_key_head(hidden)).sum(-1)
+            w = torch.cat([w_in[:, None], w[:, 1:]], dim=1)
+        return w
+
     def forward(self, obs, knowledge):
         self.check_knowledge(knowledge, len(obs))
         z = self.encoder(obs)
         hidden = self.inner_hidden(z)
-        inner_probs = torch.softmax(self.inner_logits(hidden), dim=-1)
-        w, w_hat, beta = self.attention(hidden)
+        inner_z = self.inner_logits(hidden)
+        inner_probs = torch.softmax(inner_z, dim=-1)
         if self.knowledge_encoding == "multihot":
             knowledge = (knowledge > 0).to(knowledge.dtype)
-        probs = fuse_discrete(
-            inner_probs, knowledge, w_hat, beta if self.fusion == "modified" else None
-        )
+        if self.fusion_space == "logits":
+            w = self.dot_weights(hidden)
+            logits = w[:, :1] * inner_z + (w[:, 1:, None] * knowledge).sum(dim=1)
+            probs = torch.softmax(logits, dim=-1)
+            # logged as shares only (metrics' w_*): the fusion uses the raw w above
+            w_hat = torch.softmax(w, dim=-1)
+        else:
+            w, w_hat, beta = self.attention(hidden)
+            probs = fuse_discrete(
+                inner_probs, knowledge, w_hat,
+                beta if self.fusion == "modified" else None,
+            )
         return (
             probs,
             self.critic(z).squeeze(-1),
@@ -221,7 +256,7 @@ class KIANActorCritic(ActorCritic):
         cfg = {"d_k": self.d_k, "fusion": self.fusion, "temperature": self.temperature}
         # the study's options only when set: older checkpoints and configs stay as they were
         for name, default in (("inner_key", "vector"), ("knowledge_encoding", "probs"),
-                              ("query_gain", 1.0)):
+                              ("query_gain", 1.0), ("fusion_space", "probs")):
             if getattr(self, name) != default:
                 cfg[name] = getattr(self, name)
         return cfg
