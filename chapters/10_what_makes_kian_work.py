@@ -501,9 +501,11 @@ if gaps and default["gap"] is not None:
     # PPO is rl-starter-files without advantage normalisation; its query has the same
     # rl-starter init as ours, so the same initial beta)
     NOT_IN_REFERENCE = {"kian_query_gain4", "kian_query_gain8", "kian_norm_adv",
-                        "kian_gain4_norm_adv"}
-    # rows 1, 2 and 5 of the suspects: what --preset reference bundles
-    IN_REFERENCE = {"kian_key_head", "kian_multihot", "kian_ref_programs"}
+                        "kian_gain4_norm_adv", "kian_temp0.25", "kian_temp0.25_norm_adv"}
+    # rows 1, 2 and 5 of the suspects (what --preset reference bundles), and row 8 (the
+    # reference's fusion on its one 3-action task)
+    IN_REFERENCE = {"kian_key_head", "kian_multihot", "kian_ref_programs",
+                    "kian_logit_fusion"}
     helping = [r["method"] for r in options if r["verdict"] == "helps"]
     if helping and set(helping) <= NOT_IN_REFERENCE:
         lines.append(
@@ -541,6 +543,15 @@ if gaps and default["gap"] is not None:
         lines.append(
             "* No option brings the five zero-shot cells within 0.1 of the paper on "
             "average: with what is stored, none of these differences explains the gap.")
+do_better = [(r["effects"]["obstacles"][0], r["method"]) for r in options
+             if r["verdicts"]["obstacles"] == "better"]
+if do_better:
+    p_best, m_best = max(do_better)
+    lines.append(
+        "* On Dynamic-Obstacles-16x16, the task the default KIAN fails, these options "
+        "raise its area under the curve: "
+        + ", ".join(f"`{m}` (P {pv:.2f})" for pv, m in sorted(do_better, reverse=True))
+        + f"; the largest effect is `{m_best}`'s.")
 missing = [r["method"] for r in rows if r["verdict"] == "not yet run"]
 if missing:
     lines.append(f"* Not yet run (or fewer than {fidelity.MIN_SEEDS} seeds): "
