@@ -158,6 +158,13 @@ KIAN_OPTIONS = {"inner_key": "vector", "knowledge_encoding": "probs", "query_gai
 #: text differ (../shared/REFERENCE_NOTES.md); knowledge conditions apply to every method
 REFERENCE_PRESET = {"inner_key": "head", "knowledge_encoding": "multihot",
                     "knowledge_conditions": "reference"}
+#: and, for kian on a task with at most 3 actions, ``fusion_space="logits"``
+
+
+def _n_actions(env_id: str) -> int:
+    from .ppo import n_actions_of
+
+    return n_actions_of(env_id)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -212,7 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     f = p.add_argument_group(
         "fidelity options (MiniGrid; defaults: the paper's text; --preset reference: "
-        "the reference code's inner key, multi-hot encoding and program conditions)"
+        "the reference code's inner key, multi-hot encoding and program conditions, "
+        "and on a 3-action task its logit fusion)"
     )
     f.add_argument("--inner-key", choices=("vector", "head"), default=None,
                    help="KIAN's inner key: a learned vector (paper) or a "
@@ -597,6 +605,10 @@ def _train_minigrid(args, parser, resumed) -> int:
                 kian and (name != "knowledge_encoding" or args.method == "kian"))
             if applies and getattr(args, name) is None:
                 setattr(args, name, value)
+        # on a 3-action task (Dynamic-Obstacles) the reference's KIAN fuses logits
+        if (args.method == "kian" and args.fusion_space is None
+                and args.temperature is None and _n_actions(args.env) <= 3):
+            args.fusion_space = "logits"
     for name in ("temperature", *KIAN_OPTIONS, "init_keys"):
         if getattr(args, name) is not None and not kian:
             raise UsageError(f"{_flag(name)} applies to kian and kian_naive only")

@@ -282,6 +282,19 @@ def test_preset_reference_is_stored_and_reloaded(tmp_path, capsys):
     assert kset["open_the_door"].rule == "move_to_all"  # the run's own conditions
 
 
+def test_preset_reference_fuses_logits_on_a_three_action_task(tmp_path):
+    do = "MiniGrid-Dynamic-Obstacles-16x16-v0"
+    for env, want in ((do, "logits"), (DOORKEY, None)):
+        out = tmp_path / env
+        assert train_main(["--env", env, "--out", str(out), *TINY_KIAN_RUN,
+                           "--preset", "reference"]) == 0
+        assert json.loads((out / "config.json").read_text())["fusion_space"] == want
+    out = tmp_path / "explicit"  # an explicit flag wins
+    assert train_main(["--env", do, "--out", str(out), *TINY_KIAN_RUN, "--preset",
+                       "reference", "--fusion-space", "probs"]) == 0
+    assert json.loads((out / "config.json").read_text())["fusion_space"] == "probs"
+
+
 def test_explicit_flag_beats_the_preset(tmp_path):
     out = tmp_path / "run"
     assert train_main(["--env", DOORKEY, "--out", str(out), *TINY_KIAN_RUN,
