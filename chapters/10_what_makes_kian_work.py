@@ -356,10 +356,10 @@ assert opinion.any(0).mean() < 0.5
 # task alone, which sums the policies' logits weighted by raw dot products (no cosine, no
 # softmax over the policies). The runs below test both: `kian_temp0.25`
 # (the cap lifted), `kian_query_gain4` (a larger initial $\beta$), advantage
-# normalisation alone and with the gain, A2T with the same normalisation, and two
-# follow-ups run here only: the cap lifted with normalisation, and the reference's own
-# 3-action KIAN (suspect 8, `kian_logit_fusion`), in whose logit sum a silent program
-# only shifts every logit by the same amount and so changes nothing. Seeds 0-4. The
+# normalisation alone and with the gain, A2T with the same normalisation, the cap lifted
+# with normalisation (run here only), and the reference's own 3-action KIAN (suspect 8,
+# `kian_logit_fusion`, trained on every task of the study), in whose logit sum a silent
+# program only shifts every logit by the same amount and so changes nothing. Seeds 0-4. The
 # effect on this task's AUC is the third group of the table above; against the
 # baselines:
 

@@ -390,7 +390,8 @@ FIDELITY_VARIANTS = {
     "kian_gain4_norm_adv": ("kian", ("--query-gain", "4", "--norm-adv")),
     # Dynamic-Obstacles only: the option that helped there most, with normalisation
     "kian_temp0.25_norm_adv": ("kian", ("--temperature", "0.25", "--norm-adv")),
-    # Dynamic-Obstacles only: what the reference code does on its one 3-action task
+    # what the reference code does on its one 3-action task (Dynamic-Obstacles), tried
+    # on every task of the study
     "kian_logit_fusion": ("kian", ("--fusion-space", "logits")),
 }
 #: a baseline given a KIAN variant's PPO change (advantage normalisation is PPO tuning,
@@ -412,8 +413,8 @@ FIDELITY_HYPOTHESES = {
     "kian_gain4_norm_adv": "3 + 6: query init x4 and advantage normalisation together",
     "kian_temp0.25_norm_adv": "4 + 6: temperature 0.25 and advantage normalisation "
                               "(Dynamic-Obstacles only)",
-    "kian_logit_fusion": "the reference's 3-action KIAN: logits weighted by raw dot "
-                         "products (Dynamic-Obstacles only)",
+    "kian_logit_fusion": "8. fusion: logits weighted by raw dot products (the "
+                         "reference's KIAN on its 3-action task)",
     "kian_naive": "Fig. 5: eq. 3 instead of eq. 5 (the ablation)",
     "a2t_norm_adv": "fairness: A2T with the advantage normalisation a KIAN variant "
                     "gets (a baseline, not a KIAN option)",
@@ -460,8 +461,8 @@ def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
 FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_adv",
                               "kian_gain4_norm_adv", "kian_temp0.25_norm_adv",
                               "kian_logit_fusion", "a2t_norm_adv")
-#: variants trained on Dynamic-Obstacles only (follow-ups of what it measured there)
-FIDELITY_OBSTACLE_ONLY = ("kian_temp0.25_norm_adv", "kian_logit_fusion")
+#: variants trained on Dynamic-Obstacles only (a follow-up of what it measured there)
+FIDELITY_OBSTACLE_ONLY = ("kian_temp0.25_norm_adv",)
 _FIDELITY_ALL = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS,
                                   *FIDELITY_BASELINE_VARIANTS)
                       if m not in FIDELITY_OBSTACLE_ONLY)
