@@ -502,11 +502,20 @@ if gaps and default["gap"] is not None:
     # rl-starter init as ours, so the same initial beta)
     NOT_IN_REFERENCE = {"kian_query_gain4", "kian_query_gain8", "kian_norm_adv",
                         "kian_gain4_norm_adv", "kian_temp0.25", "kian_temp0.25_norm_adv"}
-    # rows 1, 2 and 5 of the suspects (what --preset reference bundles), and row 8 (the
-    # reference's fusion on its one 3-action task)
-    IN_REFERENCE = {"kian_key_head", "kian_multihot", "kian_ref_programs",
-                    "kian_logit_fusion"}
+    # rows 1, 2 and 5 of the suspects: what --preset reference bundles on 7-action
+    # tasks (row 8, the logit fusion, is the reference's on its 3-action task only)
+    IN_REFERENCE = {"kian_key_head", "kian_multihot", "kian_ref_programs"}
     helping = [r["method"] for r in options if r["verdict"] == "helps"]
+    logit_row = next((r for r in options if r["method"] == "kian_logit_fusion"), None)
+    if logit_row is not None and logit_row["verdict"] not in ("not yet run",):
+        said_groups = ", ".join(f"{g} {v}" for g, v in logit_row["verdicts"].items()
+                                if v != "too few runs")
+        lines.append(
+            "* The reference's fusion for its 3-action task (`kian_logit_fusion`: "
+            f"logits weighted by raw dot products): **{logit_row['verdict']}** "
+            f"({said_groups}). The reference uses it on Dynamic-Obstacles only; on the "
+            "7-action tasks it is a change neither the paper nor the reference makes.")
+    helping = [m for m in helping if m != "kian_logit_fusion"]
     if helping and set(helping) <= NOT_IN_REFERENCE:
         lines.append(
             "* None of the options that help is what the reference code does (it "

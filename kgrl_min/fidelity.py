@@ -227,6 +227,9 @@ def minimal_set_markdown(results_dir) -> str:
 BASELINES = ("ppo", "ppo_bc", "kogun", "a2t", *E.FIDELITY_BASELINE_VARIANTS)
 
 
+#: the rows of the efficiency table against the baselines: the default KIAN, the
+#: combined variants and the reference's logit fusion
+VERSUS = (DEFAULT, *COMBINED, "kian_logit_fusion")
 #: the rows of the Dynamic-Obstacles table against the baselines
 OBSTACLE_VARIANTS = (DEFAULT, *(v for v in E.FIDELITY_OBSTACLE_VARIANTS
                                 if v not in E.FIDELITY_BASELINE_VARIANTS))
@@ -245,10 +248,10 @@ def baseline_runs(results_dir) -> dict:
 def versus_baselines(results_dir, variants=None, group="efficiency") -> list[dict]:
     """P(a run of the variant beats one of the baseline) on the group's scores (AUCs)
     both have: does an option turn Fig. 3's ranking (KIAN ahead of every baseline)
-    around? ``variants`` default: the default KIAN and the combined variants."""
+    around? ``variants`` default: ``VERSUS``."""
     runs, base = load(results_dir), baseline_runs(results_dir)
     rows = []
-    for v in variants or (DEFAULT, *COMBINED):
+    for v in variants or VERSUS:
         for b in BASELINES:
             eff, ids = effect(runs.get(v, {}), base.get(b, {}), group)
             rows.append({"variant": v, "baseline": b, "effect": eff, "scores": ids,

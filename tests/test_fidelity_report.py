@@ -94,8 +94,11 @@ def test_versus_baselines_compares_with_the_fig3_runs(tmp_path):
     assert by[("kian", "ppo")]["verdict"] == "better"
     assert by[("kian", "kogun")]["effect"] is None  # no kogun runs stored
     table = F.versus_baselines_markdown(tmp_path)
-    # ppo_bc, kogun and a2t_norm_adv have no runs here, for both variants
-    assert table.count("too few runs") == 6
+    # ppo_bc, kogun and a2t_norm_adv have no runs here, for both variants; and the
+    # logit-fusion row (a default row) has no runs at all
+    assert table.count("too few runs") == 6 + len(F.BASELINES)
+    assert [r["variant"] for r in F.versus_baselines(tmp_path)][::len(F.BASELINES)] \
+        == list(F.VERSUS)
 
 
 def test_dynamic_obstacles_is_a_group_of_its_own(tmp_path):
