@@ -552,15 +552,17 @@ if gaps and default["gap"] is not None:
         lines.append(
             "* No option brings the five zero-shot cells within 0.1 of the paper on "
             "average: with what is stored, none of these differences explains the gap.")
-do_better = [(r["effects"]["obstacles"][0], r["method"]) for r in options
-             if r["verdicts"]["obstacles"] == "better"]
-if do_better:
-    p_best, m_best = max(do_better)
+DO_AUC = "Dynamic-Obstacles-16x16 AUC"
+# P saturates at 1 when every run beats every default run: rank by the mean AUC instead
+do_better = sorted(((r["means"][DO_AUC][0], r["method"]) for r in options
+                    if r["verdicts"]["obstacles"] == "better"), reverse=True)
+if do_better and DO_AUC in default["means"]:
+    auc_best, m_best = do_better[0]
     lines.append(
-        "* On Dynamic-Obstacles-16x16, the task the default KIAN fails, these options "
-        "raise its area under the curve: "
-        + ", ".join(f"`{m}` (P {pv:.2f})" for pv, m in sorted(do_better, reverse=True))
-        + f"; the largest effect is `{m_best}`'s.")
+        "* On Dynamic-Obstacles-16x16, the task the default KIAN fails (AUC "
+        f"{default['means'][DO_AUC][0]:.2f}), these options raise its area under the "
+        "curve (mean AUC): " + ", ".join(f"`{m}` ({a:.2f})" for a, m in do_better)
+        + f"; the highest is `{m_best}`'s.")
 missing = [r["method"] for r in rows if r["verdict"] == "not yet run"]
 if missing:
     lines.append(f"* Not yet run (or fewer than {fidelity.MIN_SEEDS} seeds): "
@@ -576,6 +578,10 @@ display(Markdown("\n".join(lines) or "No fidelity runs are stored yet."))
 # * Multi-hot rows make eq. (5) twice as sharp at the same $\beta$; a fresh agent's $\beta$ is
 #   small; the cosine cap keeps some weight on the knowledge whatever the agent learns.
 # * Options the runs do not support stay options: the defaults remain the paper's text.
+# * Where a task's programs are silent most of the time (Dynamic-Obstacles), how the policies
+#   are fused matters most: in a sum of logits a silent program changes nothing, in a
+#   mixture of distributions it adds uniform mass. The fusion rule is part of the method,
+#   and the reference code switches it by the number of actions.
 #
 # ## Exercises
 #
@@ -591,6 +597,10 @@ display(Markdown("\n".join(lines) or "No fidelity runs are stored yet."))
 #    it to `FIDELITY_FETCH_VARIANTS`. Do the weights stay alive?
 # 4. Run `kgrl_min.evaluate` with `--greedy` on a stored agent (train one first: weights are
 #    not committed). Why does a greedy KIAN fail on Empty-16x16 where a sampling one does not?
+# 5. In the logit fusion, what does a program whose coefficient grows large do to the actions
+#    it does not allow? Train `--fusion-space logits` on Dynamic-Obstacles for 100K frames
+#    and plot the logged shares (`w_*` in `metrics.csv`): which program takes over, and why
+#    that one?
 
 # %%
 print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r}.")
