@@ -350,7 +350,7 @@ assert opinion.any(0).mean() < 0.5
 # speak, a one-hot suggestion enters eq. (5) as $\operatorname{softmax}(\beta\,\pi_g)$,
 # close to uniform for a fresh agent's small $\beta$ (suspect 3), while A2T mixes the
 # one-hot row itself (eq. 3). Where they are silent, a uniform row stays uniform whatever
-# $\beta$ is, and the cosine cap of suspect 4 keeps at least $1 - $ `cap` of KIAN's fused
+# $\beta$ is, and the cosine cap of suspect 4 keeps at least `1 - cap` of KIAN's fused
 # policy on it, however much the agent learns; A2T's attention logits come from a linear
 # layer, not cosines, and have no such floor; nor has the reference code's KIAN on this
 # task alone, which sums the policies' logits weighted by raw dot products (no cosine, no
