@@ -369,7 +369,7 @@ display(Markdown(fidelity.versus_baselines_markdown(
 vs_do = fidelity.versus_baselines(RESULTS, fidelity.OBSTACLE_VARIANTS, "obstacles")
 for r in vs_do:
     assert r["effect"] is None or 0.0 <= r["effect"][1] <= r["effect"][2] <= 1.0, r
-    assert r["scores"] in ([], ["Dynamic-Obstacles-16x16 AUC"]), r["scores"]
+    assert r["scores"] in ([], [g[0] for g in fidelity.GROUPS["obstacles"]]), r
 do_said = []
 study_by = {r["method"]: r for r in fidelity.study(RESULTS)}
 for v in fidelity.OBSTACLE_VARIANTS:
@@ -507,7 +507,7 @@ if gaps and default["gap"] is not None:
     IN_REFERENCE = {"kian_key_head", "kian_multihot", "kian_ref_programs"}
     helping = [r["method"] for r in options if r["verdict"] == "helps"]
     logit_row = next((r for r in options if r["method"] == "kian_logit_fusion"), None)
-    if logit_row is not None and logit_row["verdict"] not in ("not yet run",):
+    if logit_row is not None and logit_row["verdict"] != "not yet run":
         said_groups = ", ".join(f"{g} {v}" for g, v in logit_row["verdicts"].items()
                                 if v != "too few runs")
         lines.append(
@@ -552,12 +552,12 @@ if gaps and default["gap"] is not None:
         lines.append(
             "* No option brings the five zero-shot cells within 0.1 of the paper on "
             "average: with what is stored, none of these differences explains the gap.")
-DO_AUC = "Dynamic-Obstacles-16x16 AUC"
+DO_AUC = fidelity.GROUPS["obstacles"][0][0]  # the group's one score
 # P saturates at 1 when every run beats every default run: rank by the mean AUC instead
 do_better = sorted(((r["means"][DO_AUC][0], r["method"]) for r in options
                     if r["verdicts"]["obstacles"] == "better"), reverse=True)
 if do_better and DO_AUC in default["means"]:
-    auc_best, m_best = do_better[0]
+    m_best = do_better[0][1]
     lines.append(
         "* On Dynamic-Obstacles-16x16, the task the default KIAN fails (AUC "
         f"{default['means'][DO_AUC][0]:.2f}), these options raise its area under the "

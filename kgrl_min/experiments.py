@@ -456,8 +456,8 @@ def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
 #: row) in most views: the cosine cap keeps at least e/(e + 2/e) = 21% of KIAN's weight
 #: on those rows (temperature 0.25 lifts the cap), and where they speak eq. 5 softens a
 #: one-hot row for a small beta (query gain 4). Beside them advantage normalisation,
-#: alone and with the gain, and A2T with the same PPO change. Seeds 0-4, the seeds of
-#: fig3's baselines there
+#: alone and with the gain or the cap lifted, the reference's logit fusion, and A2T with
+#: the same PPO change. Seeds 0-4, the seeds of fig3's baselines there
 FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_adv",
                               "kian_gain4_norm_adv", "kian_temp0.25_norm_adv",
                               "kian_logit_fusion", "a2t_norm_adv")
@@ -478,8 +478,8 @@ def _fidelity_tasks() -> tuple[Task, ...]:
     # and on Dynamic-Obstacles, where A2T is the one method that learns
     doorkey, empty = (replace(t, methods=_FIDELITY_ALL) for t in (doorkey, empty))
     unlock = replace(_intra_task("Unlock"),
-                     methods=tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS)
-                                   if m not in FIDELITY_OBSTACLE_ONLY))
+                     methods=tuple(m for m in _FIDELITY_ALL
+                                   if m not in FIDELITY_BASELINE_VARIANTS))
     obstacles = replace(_intra_task("Dynamic-Obstacles-16x16"),
                         methods=(*FIDELITY_BASE, *FIDELITY_OBSTACLE_VARIANTS))
     return (doorkey, empty, unlock, obstacles)

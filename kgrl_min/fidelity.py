@@ -197,7 +197,7 @@ def minimal_set_markdown(results_dir) -> str:
     """The combination against each of its parts, then what that says."""
     rows = minimal_set(results_dir)
     lines = ["| combination | against the part alone | P(combination > part): "
-             "efficiency (tasks) | zero-shot | Dynamic-Obstacles |",
+             f"efficiency (tasks) | zero-shot | {GROUP_TITLES['obstacles']} |",
              "|---|---|---|---|---|"]
     for r in rows:
         (ee, ei), (ze, zi) = r["effects"]["efficiency"], r["effects"]["zero-shot"]

@@ -161,12 +161,6 @@ REFERENCE_PRESET = {"inner_key": "head", "knowledge_encoding": "multihot",
 #: and, for kian on a task with at most 3 actions, ``fusion_space="logits"``
 
 
-def _n_actions(env_id: str) -> int:
-    from .ppo import n_actions_of
-
-    return n_actions_of(env_id)
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog="python -m kgrl_min.train", description=__doc__.split("\n\n")[0].strip("`")
@@ -606,8 +600,10 @@ def _train_minigrid(args, parser, resumed) -> int:
             if applies and getattr(args, name) is None:
                 setattr(args, name, value)
         # on a 3-action task (Dynamic-Obstacles) the reference's KIAN fuses logits
+        from .ppo import n_actions_of
+
         if (args.method == "kian" and args.fusion_space is None
-                and args.temperature is None and _n_actions(args.env) <= 3):
+                and args.temperature is None and n_actions_of(args.env) <= 3):
             args.fusion_space = "logits"
     for name in ("temperature", *KIAN_OPTIONS, "init_keys"):
         if getattr(args, name) is not None and not kian:
@@ -621,7 +617,7 @@ def _train_minigrid(args, parser, resumed) -> int:
     if args.fusion_space == "logits" and (args.method != "kian"
                                           or args.temperature not in (None, 1.0)):
         raise UsageError("--fusion-space logits replaces eqs. 2, 5 and 6: it needs "
-                         "--method kian and no --temperature")
+                         "--method kian and no --temperature (other than 1)")
     for name in ("temperature", "query_gain"):
         v = getattr(args, name)
         if v is not None and not (math.isfinite(v) and v > 0):
