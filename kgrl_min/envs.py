@@ -26,7 +26,7 @@ MINIGRID_TRAIN_IDS = (
     "MiniGrid-DoorKey-8x8-v0",
     "MiniGrid-Dynamic-Obstacles-16x16-v0",
     "MiniGrid-LavaCrossingS9N2-v0",
-    "MiniGrid-MultiRoom-N4-S5-v0",
+    "MiniGrid-MultiRoom-N4-S5-v1",  # v1: the paper's 4 rooms (experiments.mg)
     "MiniGrid-KeyCorridorS3R2-v0",
 )
 MINIGRID_TEST_IDS = (
@@ -44,8 +44,8 @@ class UnknownEnvError(ValueError):
     """An env id that is not registered with Gymnasium."""
 
 
-# MultiRoom-N4-S5-v0 is the paper's id; Gymnasium warns that a v1 exists on every make(),
-# which would fill the book's outputs; we keep v0, the id the paper names.
+# The legacy 6-room MultiRoom-N4-S5-v0 (experiment multiroom_v0) makes Gymnasium warn on
+# every make() that a v1 exists; we know, and the warning would fill sweep logs.
 warnings.filterwarnings("ignore", message=r".*MultiRoom-N4-S5-v0 is out of date.*")
 
 

@@ -37,7 +37,7 @@ Choices where Apps. B-C are ambiguous (each is also said where it is used):
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 
 #: evaluation env seeds start here (training envs use seeds seed .. seed + n_envs - 1)
 EVAL_SEED_OFFSET = 10_000
@@ -158,8 +158,19 @@ class Experiment:
         raise KeyError(label)
 
 
+#: Tasks whose MiniGrid ``-v0`` id is not the paper's task. The paper ran gym-minigrid
+#: 1.0.2, where MultiRoom-N4-S5 is 4 rooms of at most 5x5 and 80 steps; minigrid 3 keeps
+#: the v0 id for a 6-room, 120-step grid (a registration slip it keeps for backwards
+#: compatibility, Farama-Foundation/Minigrid issue #471) and names the 4-room task v1.
+MINIGRID_VERSION = {"MultiRoom-N4-S5": "v1"}
+#: the 6-room grid our MultiRoom runs used before this was found (experiment
+#: ``multiroom_v0``)
+LEGACY_MULTIROOM = "MiniGrid-MultiRoom-N4-S5-v0"
+
+
 def mg(name: str) -> str:
-    return f"MiniGrid-{name}-v0"
+    """The paper's task ``name`` as a minigrid 3 id."""
+    return f"MiniGrid-{name}-{MINIGRID_VERSION.get(name, 'v0')}"
 
 
 #: App. B: the eight MiniGrid tasks and their training frames; lr 1e-3 and batch 256 are
@@ -343,6 +354,17 @@ def _fig4_tasks() -> tuple[Task, ...]:
                               ("--preset", "paper", "--sac-lr", lr),
                               methods=("sac", "kogun", "a2t", "kian"),
                               blocked=FIG4_BLOCK))
+    return tuple(tasks)
+
+
+def _multiroom_v0_tasks() -> tuple[Task, ...]:
+    """The MultiRoom runs made on the 6-room legacy id before the mix-up was found: the
+    fig3 cells and fig4's S3/S4 KIAN, unchanged but for the env and the label."""
+    tasks = [Task("MultiRoom-N4-S5-v0", LEGACY_MULTIROOM,
+                  MINIGRID_FRAMES["MultiRoom-N4-S5"])]
+    for t in _fig4_tasks():
+        if t.env == mg("MultiRoom-N4-S5") and t.home is None:
+            tasks.append(replace(t, label=f"{t.label}-v0", env=LEGACY_MULTIROOM))
     return tuple(tasks)
 
 
@@ -548,10 +570,39 @@ _add(Experiment(
     ("kian", "kian_naive", *FIDELITY_FETCH_VARIANTS), seeds=(0, 1, 2),
     variants=FIDELITY_FETCH_VARIANTS))
 _add(Experiment(
+    "multiroom_v0", "MultiRoom-N4-S5 on minigrid's legacy v0 id: 6 rooms and 120 steps, "
+    "not the paper's 4 rooms and 80 (kept as the record of the mix-up)",
+    _multiroom_v0_tasks(), MINIGRID_METHODS, seeds=tuple(range(5)),
+    notes=("These runs were made by fig3 and fig4 (their provenance says so) before "
+           "mg() mapped MultiRoom-N4-S5 to v1; they moved here unchanged.",)))
+_add(Experiment(
     "smoke", "A tiny grid for tests: seconds per run",
     (Task("Empty-Random-5x5", mg("Empty-Random-5x5"), 512, SMOKE_TRAIN_ARGS,
           (Eval("Empty-Random-6x6", mg("Empty-Random-6x6"), episodes=4),)),),
     ("ppo", "kian"), seeds=(0,)))
+
+
+#: the fields of a cell that fix what its training is (the seed is in the folder name)
+RUN_IDENTITY = ("env", "method", "cli_method", "frames", "train_args")
+
+
+def mismatch(cell: Cell, stored: dict | None) -> str | None:
+    """How the training recorded in ``stored`` (a run's provenance ``"cell"``) differs
+    from the one ``cell`` asks for, e.g. ``"env 'X-v0', not 'X-v1'"``; None when it is
+    the same training or nothing was recorded. A grid that changes under stored runs
+    (an env id, a budget, an option) must not pass their results off as the new cell's."""
+    if not stored:
+        return None
+    want = asdict(cell)
+    for key in RUN_IDENTITY:
+        if key not in stored:
+            continue
+        have, need = stored[key], want[key]
+        if key == "train_args":
+            have, need = list(have or ()), list(need or ())
+        if have != need:
+            return f"{key} {have!r}, not {need!r}"
+    return None
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:

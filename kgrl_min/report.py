@@ -143,11 +143,18 @@ def load_runs(results_dir, experiment: str, task: str | None = None,
                  for d in sorted(root.glob(f"{experiment}/*/*")) if d.is_dir()]
         pairs = [p for p in pairs if (task is None or p[1] == task)
                  and (method is None or p[2] == method)]
+    # a known experiment's cell per folder, so that a stored run of some other training
+    # (the grid changed under it: kgrl_min.experiments.mismatch) is left out
+    protos = ({c.key[:3]: c for c in E.cells(E.get(experiment))}
+              if experiment in E.EXPERIMENTS else {})
     runs = []
     for home, t, m in pairs:
         seeds = sorted((root / home / t / m).glob("seed_*"),
                        key=lambda p: int(p.name.split("_", 1)[1]))
-        runs += [load_run(d, t, m) for d in seeds if training_done(d)]
+        proto = protos.get((home, t, m))
+        runs += [load_run(d, t, m) for d in seeds if training_done(d)
+                 and not (proto and E.mismatch(
+                     proto, (_read_json(d / "provenance.json") or {}).get("cell")))]
     return runs
 
 

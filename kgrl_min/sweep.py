@@ -55,7 +55,7 @@ REPO = Path(__file__).resolve().parent.parent
 TRAIN_DIR = "_train"
 PACKAGES = ("torch", "numpy", "gymnasium", "minigrid", "gymnasium-robotics", "mujoco",
             "scipy")
-STATES = ("done", "running", "failed", "interrupted", "missing", "blocked")
+STATES = ("done", "running", "failed", "interrupted", "missing", "blocked", "stale")
 
 
 def now() -> str:
@@ -302,6 +302,8 @@ def cell_state(out: Path, cell: E.Cell) -> str:
     if cell.blocked:
         return "blocked"
     run = out / cell.rel_dir
+    if stale_reason(out, cell):
+        return "stale"
     st = read_json(run / "status.json") or {}
     state = st.get("state", "missing")
     if state == "running":
@@ -313,6 +315,12 @@ def cell_state(out: Path, cell: E.Cell) -> str:
     if state == "done":  # trained, but this experiment asks for more evaluations
         return "missing"
     return state
+
+
+def stale_reason(out: Path, cell: E.Cell) -> str | None:
+    """Why the run stored in the cell's folder is some other training, or None."""
+    prov = read_json(out / cell.rel_dir / "provenance.json") or {}
+    return E.mismatch(cell, prov.get("cell"))
 
 
 def _pid_alive(pid) -> bool:
@@ -342,10 +350,13 @@ def run_cells(cells: list[E.Cell], out: Path, backend: str = "local",
             continue
         seen.add(c.key)
         state = cell_state(out, c)
-        if state in ("done", "blocked", "running"):
+        if state in ("done", "blocked", "running", "stale"):
             counts[state] += 1
             if state == "running":
                 log(f"skip {c.rel_dir}: running elsewhere")
+            if state == "stale":  # never overwrite a stored run: the user decides
+                log(f"stale {c.rel_dir}: its run has {stale_reason(out, c)}; "
+                    "move or delete it to rerun this cell")
         else:
             todo.append(c)
     log(f"{len(todo)} runs to do, {counts['done']} done, {counts['blocked']} blocked")
@@ -555,7 +566,7 @@ def main(argv=None) -> int:
     command = "python -m kgrl_min.sweep " + " ".join(given)
     counts = run_cells(cells, args.out, args.backend, args.jobs, args.address, command)
     print(json.dumps(counts))
-    return 0 if counts["failed"] == 0 and counts["interrupted"] == 0 else 1
+    return 0 if counts["failed"] == counts["interrupted"] == counts["stale"] == 0 else 1
 
 
 if __name__ == "__main__":
