@@ -755,6 +755,46 @@ def _aggregate_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
     return lines + ["", f"![AUC profile]({fig.relative_to(root).as_posix()})", ""]
 
 
+def multiroom_rows(root) -> list[tuple[str, list, list]]:
+    """(row label, v0 runs, v1 runs) for MultiRoom-N4-S5: each method's runs on the
+    legacy 6-room id (experiment ``multiroom_v0``) beside the same cells on the paper's
+    4-room task (fig3, and fig4's S3 / S4 KIAN)."""
+    v0, v1 = "multiroom_v0", "MultiRoom-N4-S5"
+    rows = [(m, load_runs(root, v0, f"{v1}-v0", m), load_runs(root, "fig3", v1, m))
+            for m in E.MINIGRID_METHODS]
+    for t in E.get(v0).tasks[1:]:
+        label = t.label.removesuffix("-v0")
+        rows.append((f"kian, {label.split('-')[0]} (keys from M1)",
+                     load_runs(root, v0, t.label, "kian"),
+                     load_runs(root, "fig4", label, "kian")))
+    return rows
+
+
+def _multiroom_section(root: Path) -> list[str]:
+    rows = multiroom_rows(root)
+    if not any(a or b for _, a, b in rows):
+        return []
+
+    def cell(runs):
+        if not runs:
+            return "not run"
+        hits = sum(math.isfinite(frames_to(r, LEARNED)) for r in runs)
+        return f"{_fmt_ci([final_return(r) for r in runs])}, {hits} reach {LEARNED}"
+
+    lines = ["## MultiRoom-N4-S5: minigrid's v0 id is not the paper's task", "",
+             "The paper ran gym-minigrid 1.0.2, where MultiRoom-N4-S5 is 4 rooms and 80 "
+             "steps. minigrid 3 keeps the id `MiniGrid-MultiRoom-N4-S5-v0` for a 6-room, "
+             "120-step grid (Farama-Foundation/Minigrid issue #471) and calls the "
+             "4-room task v1. Our first MultiRoom runs used v0; they are kept, "
+             "unchanged, as experiment `multiroom_v0`, and fig3/fig4 now run v1 "
+             "(`kgrl_min.experiments.MINIGRID_VERSION`). Final return (mean [95% CI] "
+             f"over seeds) and the seeds whose running return reaches {LEARNED}:", "",
+             "| method | v0: 6 rooms, 120 steps | v1: 4 rooms, 80 steps (the paper's) |",
+             "|---|---|---|"]
+    lines += [f"| {label} | {cell(a)} | {cell(b)} |" for label, a, b in rows]
+    return lines + [""]
+
+
 def write_report(results_dir) -> Path:
     """Write ``results_dir/REPORT.md``, ``figures/*.png`` and ``README.md``."""
     from .sweep import STATES, status
@@ -793,6 +833,7 @@ def write_report(results_dir) -> Path:
     from .fidelity import section as fidelity_section
 
     lines += fidelity_section(root, figdir)
+    lines += _multiroom_section(root)
     lines += ["## Learning curves (Fig. 3 / Fig. 5 / App. F)", ""]
     for exp in ("fig3", "fig5", "appF"):
         lines += _curves_section(root, exp, figdir)

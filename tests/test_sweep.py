@@ -64,7 +64,9 @@ def test_smoke_layout_and_provenance(local_smoke):
             assert (run / f).is_file(), f
         assert not (run / sweep.TRAIN_DIR).exists()
         prov = json.loads((run / "provenance.json").read_text())
-        assert len(prov["commit"]) == 40
+        # the checkout's commit (none in a copy outside git, as mutation_test.py makes)
+        here = sweep.git_info()["commit"]
+        assert prov["commit"] == here and (here is None or len(here) == 40)
         assert prov["versions"]["torch"] and prov["machine"]["host"]
         assert [s["kind"] for s in prov["steps"]] == ["train", "eval_Empty-Random-6x6"]
         assert prov["steps"][0]["command"].startswith("python -m kgrl_min.train")
@@ -146,6 +148,61 @@ def test_status_counts_running_interrupted_and_missing(local_smoke, tmp_path):
     assert last_json(r.stdout)["fig4"]["blocked"] == sum(c.blocked is not None
                                                          for c in fig4)
     assert 0 < sum(c.blocked is None for c in fig4) < len(fig4)
+
+
+def test_a_run_of_another_training_is_stale_never_counted_or_overwritten(local_smoke,
+                                                                         tmp_path):
+    # the grid changes under a stored run (here the env id, as when MultiRoom-N4-S5
+    # moved from minigrid's 6-room v0 to the 4-room v1): the run is not this cell's
+    shutil.copytree(local_smoke / "smoke", tmp_path / "smoke")
+    smoke = E.get("smoke")
+    task = replace(smoke.tasks[0], env="MiniGrid-Empty-Random-6x6-v0")
+    moved = replace(smoke, tasks=(task,), methods=("ppo",))
+    cell = E.cells(moved)[0]
+    assert E.mismatch(cell, None) is None
+    reason = sweep.stale_reason(tmp_path, cell)
+    assert reason == ("env 'MiniGrid-Empty-Random-5x5-v0', "
+                      "not 'MiniGrid-Empty-Random-6x6-v0'")
+    assert sweep.cell_state(tmp_path, cell) == "stale"
+    # the unchanged cell is still done; a changed budget or option is stale too
+    assert sweep.cell_state(tmp_path, E.cells(smoke)[0]) == "done"
+    for t in (replace(smoke.tasks[0], frames=1024),
+              replace(smoke.tasks[0], train_args=("--lr", "1e-4"))):
+        assert sweep.cell_state(tmp_path, E.cells(replace(moved, tasks=(t,)))[0]) \
+            == "stale"
+    before = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*") if p.is_file()}
+    logged = []
+    counts = sweep.run_cells([cell], tmp_path, log=logged.append)
+    assert counts["stale"] == 1 and counts["done"] == 0
+    assert any(m.startswith("stale smoke/Empty-Random-5x5/ppo/seed_0") and reason in m
+               for m in logged)
+    assert before == {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")
+                      if p.is_file()}
+    # and the report leaves it out of the experiment it no longer belongs to
+    assert len(R.load_runs(tmp_path, "smoke", method="ppo")) == 1
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setitem(E.EXPERIMENTS, "smoke", moved)
+        assert R.load_runs(tmp_path, "smoke", method="ppo") == []
+        assert sweep.status(tmp_path)["smoke"]["counts"]["stale"] == 1
+
+
+def test_multiroom_is_the_papers_four_room_task():
+    # gym-minigrid 1.0.2 (the paper's) built 4 rooms in 80 steps; minigrid 3's v0 id
+    # builds 6 in 120 (Farama-Foundation/Minigrid #471)
+    from kgrl_min.envs import MINIGRID_TRAIN_IDS, make_env
+
+    env_id = E.mg("MultiRoom-N4-S5")
+    assert env_id in MINIGRID_TRAIN_IDS
+    assert E.get("fig3").task("MultiRoom-N4-S5").env == env_id
+    env = make_env(env_id)
+    env.reset(seed=0)
+    assert env.unwrapped.max_steps == 80 and len(env.unwrapped.rooms) == 4
+    legacy = make_env(E.LEGACY_MULTIROOM)
+    legacy.reset(seed=0)
+    assert legacy.unwrapped.max_steps == 120 and len(legacy.unwrapped.rooms) == 6
+    assert {t.env for t in E.get("multiroom_v0").tasks} == {E.LEGACY_MULTIROOM}
+    # every fig4 MultiRoom setup runs the 4-room task too
+    assert {c.env for c in E.cells(E.get("fig4")) if "MultiRoom" in c.task} == {env_id}
 
 
 def test_cli_rejects_bad_arguments_with_one_line():
