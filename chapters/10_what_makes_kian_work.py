@@ -74,6 +74,7 @@ print("budget:", BUDGET, "(this page trains nothing: it reads results/)")
 # | 5 | "move to the nearest X" | every visible X, any door, beside-cells | `--knowledge-conditions reference` |
 # | 6 | entropy bonus on the fused $\pi$ | on $\pi_{in}$; normalised advantages | `--entropy-of inner`, `--norm-adv` |
 # | 8 | fused distributions, cosine weights (eqs. (2), (5), (6)) | on its 3-action task: logits weighted by raw dot products | `--fusion-space logits` |
+# | 9 | MultiRoom-N4-S5 as the paper's gym-minigrid built it (4 rooms) | minigrid 3's id of that name (6 rooms) | experiment `multiroom_v0` |
 # | all | | everything the reference does differently | `--preset reference` |
 #
 # Two more differences need no training. The reference samples from
@@ -387,6 +388,72 @@ for v in fidelity.OBSTACLE_VARIANTS:
 display(Markdown("\n".join(do_said) or "No Dynamic-Obstacles runs stored yet."))
 
 # %% [markdown]
+# ### MultiRoom-N4-S5: is the environment the paper's?
+#
+# Every method, ours and the baselines, ended every MultiRoom-N4-S5 episode of our first
+# runs at the step limit. The task's name says 4 rooms of at most 5x5. The paper ran
+# gym-minigrid 1.0.2, where that is what the name builds; minigrid 3 kept the id
+# `MiniGrid-MultiRoom-N4-S5-v0` for a grid with 6 rooms (a registration slip it keeps for
+# old results, Farama-Foundation/Minigrid issue #471) and calls the 4-room task v1. The
+# same id, two tasks. How much harder is the legacy one for the knowledge? The programs'
+# mean (`open_the_unlocked_door`, `go_to_the_goal`, `do_not_hit_walls`) played as a
+# policy, on both:
+
+# %%
+from kgrl_min import experiments
+
+mr_ids = {"v0": experiments.LEGACY_MULTIROOM, "v1": experiments.mg("MultiRoom-N4-S5")}
+mr_episodes = 64 if BUDGET == "smoke" else 400
+mr_success = {}
+mr_rng = np.random.default_rng(1)
+for label, env_id in mr_ids.items():
+    envs = make_vec_env(env_id, 64, seed=1)
+    mr_set = knowledge_for(env_id)
+    obs, _ = envs.reset(seed=1)
+    first = envs.envs[0].unwrapped  # a SyncVectorEnv keeps its copies at hand
+    rooms, limit = len(first.rooms), first.max_steps
+    # the id's grid: gym-minigrid 1.0.2's 4 rooms in 80 steps, or the legacy 6 in 120
+    assert (rooms, limit) == {"v0": (6, 120), "v1": (4, 80)}[label], env_id
+    wins = ends = 0
+    while ends < mr_episodes:
+        mix = mr_set(obs, int(envs.single_action_space.n)).mean(0)  # (64, A)
+        a = (mix.cumsum(-1) > mr_rng.random((64, 1))).argmax(-1)  # a draw per row
+        obs, r, term, trunc, _ = envs.step(a)
+        wins, ends = wins + int((r > 0).sum()), ends + int((term | trunc).sum())
+    envs.close()
+    mr_success[label] = wins / ends
+    print(f"{env_id}: {rooms} rooms, {limit} steps; the programs' mean succeeds in "
+          f"{wins} of {ends} episodes ({wins / ends:.1%})")
+
+# %% [markdown]
+# Our first runs were on v0; they stay in `results/` as the experiment `multiroom_v0`,
+# and `fig3` and `fig4` now run v1 (`kgrl_min.experiments.MINIGRID_VERSION`; a test pins
+# every task's grid size, step limit and action count to gym-minigrid 1.0.2's). The
+# same cells on both (final return, mean [95% interval] over seeds, and the seeds whose
+# running return reaches 0.5):
+
+# %% tags=["remove-input"]
+mr_table = report.multiroom_table(RESULTS)
+display(Markdown("\n".join(mr_table) or "No MultiRoom runs are stored yet."))
+mr_rows = report.multiroom_rows(RESULTS)
+mr_learn = [label for label, _, v1 in mr_rows if v1 and report.learns(v1)]
+mr_v0_learn = [label for label, v0, _ in mr_rows if v0 and report.learns(v0)]
+mr_v1_runs = sum(len(v1) for _, _, v1 in mr_rows)
+mr_said = [f"* The programs' mean succeeds {mr_success['v1']:.1%} of the time on v1 "
+           f"and {mr_success['v0']:.1%} on v0."]
+if mr_v0_learn:
+    mr_said.append("* On v0, these learn the task: " + "; ".join(mr_v0_learn) + ".")
+else:
+    mr_said.append("* On v0, no method learns the task (none reaches 0.5 in half its "
+                   "seeds).")
+if mr_v1_runs:
+    mr_said.append("* On v1, the paper's task, "
+                   + (("these learn it: " + "; ".join(mr_learn)) if mr_learn else
+                      f"no method learns it ({mr_v1_runs} runs stored)")
+                   + ".")
+display(Markdown("\n".join(mr_said)))
+
+# %% [markdown]
 # ### The evaluation protocol
 #
 # The same default-KIAN agents evaluated three ways: sampled actions with a fixed share of
@@ -582,6 +649,8 @@ display(Markdown("\n".join(lines) or "No fidelity runs are stored yet."))
 #   are fused matters most: in a sum of logits a silent program changes nothing, in a
 #   mixture of distributions it adds uniform mass. The fusion rule is part of the method,
 #   and the reference code switches it by the number of actions.
+# * Check the environment before the method: an id is not a task. minigrid 3's
+#   MultiRoom-N4-S5-v0 has 6 rooms where the paper's had 4, and every method failed it.
 #
 # ## Exercises
 #
@@ -601,6 +670,10 @@ display(Markdown("\n".join(lines) or "No fidelity runs are stored yet."))
 #    it does not allow? Train `--fusion-space logits` on Dynamic-Obstacles for 100K frames
 #    and plot the logged shares (`w_*` in `metrics.csv`): which program takes over, and why
 #    that one?
+# 6. Build `MultiRoomEnv(minNumRooms=n, maxNumRooms=n, maxRoomSize=5)` for n = 2 to 6 and
+#    measure the programs' mean success per n, as in the MultiRoom cell. How fast does the
+#    chance of a first reward fall with each room, and what does that mean for a PPO agent
+#    that only learns from rewards it has seen?
 
 # %%
 print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r}.")

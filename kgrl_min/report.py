@@ -770,7 +770,10 @@ def multiroom_rows(root) -> list[tuple[str, list, list]]:
     return rows
 
 
-def _multiroom_section(root: Path) -> list[str]:
+def multiroom_table(root) -> list[str]:
+    """Markdown rows of :func:`multiroom_rows`: final return (mean [95% CI] over seeds)
+    and how many seeds reach a running return of ``LEARNED``; [] when nothing is
+    stored."""
     rows = multiroom_rows(root)
     if not any(a or b for _, a, b in rows):
         return []
@@ -781,18 +784,24 @@ def _multiroom_section(root: Path) -> list[str]:
         hits = sum(math.isfinite(frames_to(r, LEARNED)) for r in runs)
         return f"{_fmt_ci([final_return(r) for r in runs])}, {hits} reach {LEARNED}"
 
-    lines = ["## MultiRoom-N4-S5: minigrid's v0 id is not the paper's task", "",
-             "The paper ran gym-minigrid 1.0.2, where MultiRoom-N4-S5 is 4 rooms and 80 "
-             "steps. minigrid 3 keeps the id `MiniGrid-MultiRoom-N4-S5-v0` for a 6-room, "
-             "120-step grid (Farama-Foundation/Minigrid issue #471) and calls the "
-             "4-room task v1. Our first MultiRoom runs used v0; they are kept, "
-             "unchanged, as experiment `multiroom_v0`, and fig3/fig4 now run v1 "
-             "(`kgrl_min.experiments.MINIGRID_VERSION`). Final return (mean [95% CI] "
-             f"over seeds) and the seeds whose running return reaches {LEARNED}:", "",
-             "| method | v0: 6 rooms, 120 steps | v1: 4 rooms, 80 steps (the paper's) |",
-             "|---|---|---|"]
-    lines += [f"| {label} | {cell(a)} | {cell(b)} |" for label, a, b in rows]
-    return lines + [""]
+    return ["| method | v0: 6 rooms, 120 steps | v1: 4 rooms, 80 steps (the paper's) |",
+            "|---|---|---|", *(f"| {label} | {cell(a)} | {cell(b)} |"
+                               for label, a, b in rows)]
+
+
+def _multiroom_section(root: Path) -> list[str]:
+    table = multiroom_table(root)
+    if not table:
+        return []
+    return ["## MultiRoom-N4-S5: minigrid's v0 id is not the paper's task", "",
+            "The paper ran gym-minigrid 1.0.2, where MultiRoom-N4-S5 is 4 rooms and 80 "
+            "steps. minigrid 3 keeps the id `MiniGrid-MultiRoom-N4-S5-v0` for a 6-room, "
+            "120-step grid (Farama-Foundation/Minigrid issue #471) and calls the "
+            "4-room task v1. Our first MultiRoom runs used v0; they are kept, "
+            "unchanged, as experiment `multiroom_v0`, and fig3/fig4 now run v1 "
+            "(`kgrl_min.experiments.MINIGRID_VERSION`). Final return (mean [95% CI] "
+            f"over seeds) and the seeds whose running return reaches {LEARNED}:", "",
+            *table, ""]
 
 
 def write_report(results_dir) -> Path:

@@ -205,6 +205,29 @@ def test_multiroom_is_the_papers_four_room_task():
     assert {c.env for c in E.cells(E.get("fig4")) if "MultiRoom" in c.task} == {env_id}
 
 
+# (grid width, height, step limit, actions) of the paper's tasks as gym-minigrid 1.0.2
+# built them (its formulas: Empty 4 n^2, DoorKey 10 n^2, Unlock 8 * 6^2, obstacles
+# 4 n^2 with 3 actions, crossing 4 n^2, MultiRoom 20 per room, KeyCorridor 30 * 3^2):
+# a minigrid upgrade that changes a task fails here, not in a sweep's numbers
+PAPER_GRIDS = {
+    "Empty-Random-5x5": (5, 5, 100, 7), "Unlock": (11, 6, 288, 7),
+    "DoorKey-5x5": (5, 5, 250, 7), "DoorKey-8x8": (8, 8, 640, 7),
+    "Dynamic-Obstacles-16x16": (16, 16, 1024, 3), "LavaCrossingS9N2": (9, 9, 324, 7),
+    "MultiRoom-N4-S5": (25, 25, 80, 7), "KeyCorridorS3R2": (7, 5, 270, 7),
+}
+
+
+def test_the_paper_tasks_are_the_grids_the_paper_ran():
+    from kgrl_min.envs import make_env
+
+    assert set(PAPER_GRIDS) == set(E.MINIGRID_FRAMES)
+    for name, want in PAPER_GRIDS.items():
+        env = make_env(E.mg(name))
+        env.reset(seed=0)
+        u = env.unwrapped
+        assert (u.width, u.height, u.max_steps, int(env.action_space.n)) == want, name
+
+
 def test_cli_rejects_bad_arguments_with_one_line():
     r = cli("run", "nope", "--out", "x", check=False)
     assert r.returncode == 2 and "unknown experiment 'nope'" in r.stderr
