@@ -483,6 +483,12 @@ def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
 FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_adv",
                               "kian_gain4_norm_adv", "kian_temp0.25_norm_adv",
                               "kian_logit_fusion", "a2t_norm_adv")
+#: MultiRoom-N4-S5 (the paper's 4 rooms): no method gets a reward in 500K frames, and a
+#: fresh default KIAN reaches the goal in none of 960 episodes where the programs' mean
+#: does in 9% (chapter 10): eq. 5 with a fresh agent's small beta flattens the programs'
+#: rows towards uniform. A larger initial beta (query gain 8) and the reference's logit
+#: fusion (silent programs neutral) are the two options that change that; seeds 0-4
+FIDELITY_MULTIROOM_VARIANTS = ("kian_query_gain8", "kian_logit_fusion")
 #: variants trained on Dynamic-Obstacles only (a follow-up of what it measured there)
 FIDELITY_OBSTACLE_ONLY = ("kian_temp0.25_norm_adv",)
 _FIDELITY_ALL = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS,
@@ -504,7 +510,9 @@ def _fidelity_tasks() -> tuple[Task, ...]:
                                    if m not in FIDELITY_BASELINE_VARIANTS))
     obstacles = replace(_intra_task("Dynamic-Obstacles-16x16"),
                         methods=(*FIDELITY_BASE, *FIDELITY_OBSTACLE_VARIANTS))
-    return (doorkey, empty, unlock, obstacles)
+    multiroom = replace(_intra_task("MultiRoom-N4-S5"),
+                        methods=(*FIDELITY_BASE, *FIDELITY_MULTIROOM_VARIANTS))
+    return (doorkey, empty, unlock, obstacles, multiroom)
 
 
 #: hypothesis 7 (continuous): continuous KIAN's weights collapse onto the inner policy

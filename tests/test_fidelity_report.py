@@ -53,8 +53,7 @@ def test_too_few_seeds_gives_no_verdict(tmp_path):
     grid(tmp_path, {"kian": 0.5})
     grid(tmp_path, {"kian_multihot": 0.9}, seeds=range(F.MIN_SEEDS - 1))
     r = row(F.study(tmp_path), "kian_multihot")
-    assert r["verdicts"] == {"efficiency": "too few runs", "zero-shot": "too few runs",
-                             "obstacles": "too few runs"}
+    assert r["verdicts"] == {g: "too few runs" for g in F.GROUPS}
     assert r["verdict"] == "not yet run"
 
 
