@@ -403,7 +403,7 @@ display(Markdown("\n".join(do_said) or "No Dynamic-Obstacles runs stored yet."))
 from kgrl_min import experiments
 
 mr_ids = {"v0": experiments.LEGACY_MULTIROOM, "v1": experiments.mg("MultiRoom-N4-S5")}
-mr_episodes = 64 if BUDGET == "smoke" else 400
+mr_episodes = 64 if BUDGET == "smoke" else 256
 mr_success = {}
 mr_rng = np.random.default_rng(1)
 for label, env_id in mr_ids.items():
@@ -424,6 +424,64 @@ for label, env_id in mr_ids.items():
     mr_success[label] = wins / ends
     print(f"{env_id}: {rooms} rooms, {limit} steps; the programs' mean succeeds in "
           f"{wins} of {ends} episodes ({wins / ends:.1%})")
+
+# %% [markdown]
+# PPO learns only from rewards it has seen, so on a task this sparse the first reward has
+# to come from the untrained policy. How often does a *fresh* agent of each kind reach the
+# goal of the 4-room task? (Two seeds each; the KIAN rows are the default, a larger
+# initial $\beta$ and the reference's logit fusion.)
+
+# %%
+from kgrl_min.actors import make_actor
+
+FRESH = {"ppo": ("ppo", {}), "a2t": ("a2t", {}), "kian": ("kian", {}),
+         "kian_naive": ("kian_naive", {}),
+         "kian, query gain 8": ("kian", {"query_gain": 8.0}),
+         "kian, logit fusion": ("kian", {"fusion_space": "logits"})}
+fresh_episodes = 64 if BUDGET == "smoke" else 192
+fresh_success = {}
+for label, (method, options) in FRESH.items():
+    wins = ends = 0
+    for seed in (0, 1):
+        torch.manual_seed(seed)
+        envs = make_vec_env(mr_ids["v1"], 64, seed=100 + seed)
+        A_mr = int(envs.single_action_space.n)
+        mr_set = knowledge_for(mr_ids["v1"], n_actions=A_mr)
+        agent = make_actor(method, A_mr, mr_set.names, **options)
+        obs, _ = envs.reset(seed=100 + seed)
+        seen = 0
+        with torch.no_grad():
+            while seen < fresh_episodes:
+                know = torch.from_numpy(mr_set(obs, A_mr)).transpose(0, 1)  # (B, K, A)
+                probs = agent(torch.from_numpy(obs), know)[0]
+                a = torch.multinomial(probs, 1).squeeze(1).numpy()
+                obs, r, term, trunc, _ = envs.step(a)
+                wins, seen = wins + int((r > 0).sum()), seen + int((term | trunc).sum())
+        envs.close()
+        ends += seen
+    fresh_success[label] = wins / ends
+    print(f"{label:20s} reaches the goal in {wins:3d} of {ends} episodes "
+          f"({wins / ends:.1%})")
+# the prose below reads this: the unsoftened mixture explores where eq. (5) does not
+assert fresh_success["kian_naive"] > fresh_success["kian"], fresh_success
+
+# %% [markdown]
+# A fresh KIAN's $\beta$ is small (suspect 3), and eq. (5) turns each program's one-hot
+# row into $\operatorname{softmax}(\beta\,\pi_g)$, close to uniform: the agent starts
+# as a random walker, which in four rooms and 80 steps almost never finds the goal. The
+# naive mixture of eq. (3) and A2T put the rows in unsoftened, so the programs lead a
+# fresh agent through some doors. Eq. (5) is the paper's fix for entropy imbalance
+# (Fig. 5); on a task whose first reward depends on the programs it also removes the
+# exploration the programs would give. (Generated:)
+
+# %% tags=["remove-input"]
+fresh_zero = [f"`{k}`" for k, v in fresh_success.items() if v == 0]
+fresh_some = [f"`{k}` ({v:.1%})" for k, v in fresh_success.items() if v > 0]
+display(Markdown(
+    ("* Reach the goal at least once when fresh: " + ", ".join(fresh_some) + ".\n"
+     if fresh_some else "* No fresh agent reaches the goal.\n")
+    + ("* Never reach it when fresh: " + ", ".join(fresh_zero) + "." if fresh_zero
+       else "* Every fresh agent reaches it at least once.")))
 
 # %% [markdown]
 # Our first runs were on v0; they stay in `results/` as the experiment `multiroom_v0`,

@@ -483,10 +483,10 @@ def _fidelity_evals(tests: tuple[str, ...], protocol_tests: tuple[str, ...]):
 FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_adv",
                               "kian_gain4_norm_adv", "kian_temp0.25_norm_adv",
                               "kian_logit_fusion", "a2t_norm_adv")
-#: MultiRoom-N4-S5 (the paper's 4 rooms): no method gets a reward in 500K frames, and a
-#: fresh default KIAN reaches the goal in none of 960 episodes where the programs' mean
-#: does in 9% (chapter 10): eq. 5 with a fresh agent's small beta flattens the programs'
-#: rows towards uniform. A larger initial beta (query gain 8) and the reference's logit
+#: MultiRoom-N4-S5 (the paper's 4 rooms): no method learns it in 500K frames, and in
+#: chapter 10's probe a fresh default KIAN never reaches the goal where the programs'
+#: mean, A2T and kian_naive sometimes do: eq. 5 with a fresh agent's small beta flattens
+#: the programs' rows towards uniform. A larger initial beta (query gain 8) and the reference's logit
 #: fusion (silent programs neutral) are the two options that change that; seeds 0-4
 FIDELITY_MULTIROOM_VARIANTS = ("kian_query_gain8", "kian_logit_fusion")
 #: variants trained on Dynamic-Obstacles only (a follow-up of what it measured there)
