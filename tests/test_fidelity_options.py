@@ -378,6 +378,13 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
                                             for e in (ev.methods or ())}
     assert obst["kian_gain4_norm_adv"].frames == E.MINIGRID_FRAMES[
         "Dynamic-Obstacles-16x16"]
+    # MultiRoom: the paper's 4-room task, the fig3 runs and two options, a group of its own
+    room = {c.method: c for c in cells if c.task == "MultiRoom-N4-S5"}
+    assert set(room) == {*E.FIDELITY_BASE, *E.FIDELITY_MULTIROOM_VARIANTS}
+    assert room["kian"].home == "fig3" and room["kian_query_gain8"].home == "fidelity"
+    assert {c.env for c in room.values()} == {E.mg("MultiRoom-N4-S5")}
+    assert room["kian_logit_fusion"].train_argv("o")[-2:] == ["--fusion-space", "logits"]
+    assert F.GROUPS["multiroom"] == [("MultiRoom-N4-S5 AUC", "MultiRoom-N4-S5", None)]
 
 
 def test_continuous_temperature_divides_the_dot_products():
