@@ -113,7 +113,7 @@ rows = -(-len(frames) // cols)
 fig, axes = plt.subplots(rows, cols, figsize=(width(), 2.0 * rows))
 for ax, (env_id, frame) in zip(np.ravel(axes), frames.items()):
     ax.imshow(frame)
-    ax.set_title(env_id.removeprefix("MiniGrid-").removesuffix("-v0"), fontsize=9)
+    ax.set_title(env_id.removeprefix("MiniGrid-").rsplit("-v", 1)[0], fontsize=9)
     ax.axis("off")
 for ax in np.ravel(axes)[len(frames) :]:
     ax.axis("off")
@@ -435,7 +435,7 @@ for env_id in EVAL_TASKS:
         print(f"    {k:20} return {m:.3f} ± {s:.3f}, success {p:.2f}")
 
 # %%
-labels = [e.removeprefix("MiniGrid-").removesuffix("-v0") for e in results]
+labels = [e.removeprefix("MiniGrid-").rsplit("-v", 1)[0] for e in results]
 x = np.arange(len(results))
 fig, ax = plt.subplots(figsize=(width(), 3.5))
 for i, who in enumerate(("knowledge only (BC)", "uniform random")):
@@ -471,7 +471,7 @@ BC, RND = "knowledge only (BC)", "uniform random"
 
 
 def short(env_id):
-    return env_id.removeprefix("MiniGrid-").removesuffix("-v0")
+    return env_id.removeprefix("MiniGrid-").rsplit("-v", 1)[0]
 
 
 better = [short(e) for e, r in results.items() if r[BC][0] > r[RND][0]]
