@@ -415,6 +415,9 @@ FIDELITY_VARIANTS = {
     # what the reference code does on its one 3-action task (Dynamic-Obstacles), tried
     # on every task of the study
     "kian_logit_fusion": ("kian", ("--fusion-space", "logits")),
+    # MultiRoom only: eq. 3 (whose fresh agent explores with the programs) without the
+    # entropy bonus on the fused policy that pulls the weights onto silent programs
+    "kian_naive_inner_entropy": ("kian_naive", ("--entropy-of", "inner")),
 }
 #: a baseline given a KIAN variant's PPO change (advantage normalisation is PPO tuning,
 #: not KIAN): is the comparison with Fig. 3's baselines fair? Not a KIAN hypothesis, so
@@ -437,6 +440,8 @@ FIDELITY_HYPOTHESES = {
                               "(Dynamic-Obstacles only)",
     "kian_logit_fusion": "8. fusion: logits weighted by raw dot products (the "
                          "reference's KIAN on its 3-action task)",
+    "kian_naive_inner_entropy": "5 + 6: eq. 3 with the entropy bonus on pi_in "
+                                "(MultiRoom only)",
     "kian_naive": "Fig. 5: eq. 3 instead of eq. 5 (the ablation)",
     "a2t_norm_adv": "fairness: A2T with the advantage normalisation a KIAN variant "
                     "gets (a baseline, not a KIAN option)",
@@ -486,14 +491,21 @@ FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_ad
 #: MultiRoom-N4-S5 (the paper's 4 rooms): no method learns it in 500K frames, and in
 #: chapter 10's probe a fresh default KIAN never reaches the goal where the programs'
 #: mean, A2T and kian_naive sometimes do: eq. 5 with a fresh agent's small beta flattens
-#: the programs' rows towards uniform. A larger initial beta (query gain 8) and the reference's logit
-#: fusion (silent programs neutral) are the two options that change that; seeds 0-4
-FIDELITY_MULTIROOM_VARIANTS = ("kian_query_gain8", "kian_logit_fusion")
+#: the programs' rows towards uniform. A larger initial beta (query gain 8) and the
+#: reference's logit fusion (silent programs neutral) change that. In the stored runs
+#: of A2T and kian_naive, whose fresh agents do reach the goal, the weights move onto
+#: the silent programs and the entropy to its maximum: the entropy bonus on the fused
+#: policy, not rewards, steers them; so the bonus on pi_in alone, with eq. 5 and with
+#: eq. 3. Seeds 0-4
+FIDELITY_MULTIROOM_VARIANTS = ("kian_query_gain8", "kian_logit_fusion",
+                               "kian_inner_entropy", "kian_naive_inner_entropy")
+#: variants trained on MultiRoom only
+FIDELITY_MULTIROOM_ONLY = ("kian_naive_inner_entropy",)
 #: variants trained on Dynamic-Obstacles only (a follow-up of what it measured there)
 FIDELITY_OBSTACLE_ONLY = ("kian_temp0.25_norm_adv",)
 _FIDELITY_ALL = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS,
                                   *FIDELITY_BASELINE_VARIANTS)
-                      if m not in FIDELITY_OBSTACLE_ONLY)
+                      if m not in (*FIDELITY_OBSTACLE_ONLY, *FIDELITY_MULTIROOM_ONLY))
 
 
 def _fidelity_tasks() -> tuple[Task, ...]:

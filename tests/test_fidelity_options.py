@@ -385,6 +385,11 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     assert {c.env for c in room.values()} == {E.mg("MultiRoom-N4-S5")}
     assert room["kian_logit_fusion"].train_argv("o")[-2:] == ["--fusion-space", "logits"]
     assert F.GROUPS["multiroom"] == [("MultiRoom-N4-S5 AUC", "MultiRoom-N4-S5", None)]
+    assert {c.task for c in E.cells(exp) if c.method in E.FIDELITY_MULTIROOM_ONLY} == \
+        {"MultiRoom-N4-S5"}
+    naive = room["kian_naive_inner_entropy"]  # eq. 3 with the bonus on pi_in
+    assert naive.cli_method == "kian_naive"
+    assert naive.train_argv("o")[-2:] == ["--entropy-of", "inner"]
 
 
 def test_continuous_temperature_divides_the_dot_products():
