@@ -484,6 +484,71 @@ display(Markdown(
        else "* Every fresh agent reaches it at least once.")))
 
 # %% [markdown]
+# A2T and the naive mixture do reach the goal at the start. What do they learn from it?
+# Their stored `fig3` runs log each policy's weight (`w_*` in `metrics.csv`) and the
+# fused policy's entropy; below, the share of `open_the_unlocked_door` (the one program
+# that leads through the rooms) and the fused policy's entropy over its maximum
+# $\ln |A|$, mean over seeds, beside the fidelity runs that put the entropy bonus on
+# $\pi_{in}$ alone (`--entropy-of inner`, suspect 6; they log $\pi_{in}$'s entropy,
+# the one their bonus acts on, so only their weights are drawn):
+
+# %%
+DOOR = "w_open_the_unlocked_door"
+mr_logs = {"a2t": ("fig3", "a2t"), "kian_naive": ("fig5", "kian_naive"),
+           "kian_naive, bonus on pi_in": ("fidelity", "kian_naive_inner_entropy"),
+           "kian, bonus on pi_in": ("fidelity", "kian_inner_entropy")}
+mr_trend = {}
+fig, (ax_w, ax_h) = plt.subplots(1, 2, figsize=(width(), 2.8))
+for label, (exp_name, method) in mr_logs.items():
+    runs = [r for r in report.load_runs(RESULTS, exp_name, "MultiRoom-N4-S5", method)
+            if DOOR in r["metrics"]]
+    if not runs:
+        continue
+    n = min(len(r["metrics"]["frames"]) for r in runs)
+    frames = runs[0]["metrics"]["frames"][:n]
+    door = np.mean([r["metrics"][DOOR][:n] for r in runs], axis=0)
+    line, = ax_w.plot(frames, door, label=label)
+    fused = exp_name != "fidelity"  # the logged entropy is of the fused policy
+    ent = np.mean([r["metrics"]["entropy"][:n] for r in runs], axis=0) / math.log(7)
+    if fused:
+        ax_h.plot(frames, ent, label=label, color=line.get_color())
+    mr_trend[label] = (door[0], door[-1], ent[-1] if fused else None, len(runs))
+ax_w.set(xlabel="frames", ylabel="weight of open_the_unlocked_door")
+ax_h.set(xlabel="frames", ylabel="entropy / ln |A|")
+ax_w.legend(fontsize=7)
+show(fig, "MultiRoom-N4-S5 (4 rooms), stored runs: the door program's weight and the "
+     "fused policy's entropy over training, mean over seeds (results/fig3: the fig3 "
+     "and fig5 runs; results/fidelity)")
+for label, (w0, w1, h1, k) in mr_trend.items():
+    h = "" if h1 is None else f", final fused entropy {h1:.2f} of the maximum"
+    print(f"{label:28s} door weight {w0:.2f} -> {w1:.2f}{h} ({k} seeds)")
+
+# %% [markdown]
+# (Generated:)
+
+# %% tags=["remove-input"]
+mr_read = []
+for label in ("a2t", "kian_naive"):
+    if label in mr_trend:
+        w0, w1, h1, _ = mr_trend[label]
+        if w1 < w0 / 2 and h1 > 0.95:
+            mr_read.append(
+                f"* `{label}`: the door program's weight falls from {w0:.2f} to "
+                f"{w1:.2f} while the entropy ends at {h1:.2f} of its maximum: it "
+                "drifts to uniform. A reading, which the runs with the bonus on "
+                "pi_in test: with almost no rewards, the entropy bonus on the fused "
+                "policy is the strongest gradient, and the silent programs (uniform "
+                "rows) are where it points.")
+        else:
+            mr_read.append(f"* `{label}`: door weight {w0:.2f} -> {w1:.2f}, final "
+                           f"entropy {h1:.2f} of its maximum.")
+for label in ("kian_naive, bonus on pi_in", "kian, bonus on pi_in"):
+    if label in mr_trend:
+        w0, w1, h1, k = mr_trend[label]
+        mr_read.append(f"* `{label}` ({k} seeds): door weight {w0:.2f} -> {w1:.2f}.")
+display(Markdown("\n".join(mr_read) or "No MultiRoom runs with weight logs stored."))
+
+# %% [markdown]
 # Our first runs were on v0; they stay in `results/` as the experiment `multiroom_v0`,
 # and `fig3` and `fig4` now run v1 (`kgrl_min.experiments.MINIGRID_VERSION`; a test pins
 # every task's grid size, step limit and action count to gym-minigrid 1.0.2's). The
