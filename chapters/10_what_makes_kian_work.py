@@ -497,7 +497,7 @@ DOOR = "w_open_the_unlocked_door"
 mr_logs = {"a2t": ("fig3", "a2t"), "kian_naive": ("fig5", "kian_naive"),
            "kian_naive, bonus on pi_in": ("fidelity", "kian_naive_inner_entropy"),
            "kian, bonus on pi_in": ("fidelity", "kian_inner_entropy")}
-mr_trend = {}
+mr_trend, mr_final, mr_learned = {}, {}, {}
 fig, (ax_w, ax_h) = plt.subplots(1, 2, figsize=(width(), 2.8))
 for label, (exp_name, method) in mr_logs.items():
     runs = [r for r in report.load_runs(RESULTS, exp_name, "MultiRoom-N4-S5", method)
@@ -513,6 +513,8 @@ for label, (exp_name, method) in mr_logs.items():
     if fused:
         ax_h.plot(frames, ent, label=label, color=line.get_color())
     mr_trend[label] = (door[0], door[-1], ent[-1] if fused else None, len(runs))
+    mr_final[label] = [report.final_return(r) for r in runs]
+    mr_learned[label] = report.learns(runs)
 ax_w.set(xlabel="frames", ylabel="weight of open_the_unlocked_door")
 ax_h.set(xlabel="frames", ylabel="entropy / ln |A|")
 ax_w.legend(fontsize=7)
@@ -520,8 +522,9 @@ show(fig, "MultiRoom-N4-S5 (4 rooms), stored runs: the door program's weight and
      "fused policy's entropy over training, mean over seeds (results/fig3: the fig3 "
      "and fig5 runs; results/fidelity)")
 for label, (w0, w1, h1, k) in mr_trend.items():
-    h = "" if h1 is None else f", final fused entropy {h1:.2f} of the maximum"
-    print(f"{label:28s} door weight {w0:.2f} -> {w1:.2f}{h} ({k} seeds)")
+    h = "" if h1 is None else f", fused entropy {h1:.2f} of the maximum"
+    print(f"{label:28s} door weight {w0:.2f} -> {w1:.2f}{h}, final return "
+          f"{np.mean(mr_final[label]):.2f} ({k} seeds)")
 
 # %% [markdown]
 # (Generated:)
@@ -545,7 +548,13 @@ for label in ("a2t", "kian_naive"):
 for label in ("kian_naive, bonus on pi_in", "kian, bonus on pi_in"):
     if label in mr_trend:
         w0, w1, h1, k = mr_trend[label]
-        mr_read.append(f"* `{label}` ({k} seeds): door weight {w0:.2f} -> {w1:.2f}.")
+        finals = mr_final[label]
+        scoring = sum(f > 0 for f in finals)
+        mr_read.append(
+            f"* `{label}` ({k} seeds): door weight {w0:.2f} -> {w1:.2f}; final return "
+            f"{np.mean(finals):.2f}, above 0 in {scoring} of {k} seeds; "
+            + ("reaches" if mr_learned[label] else "does not reach")
+            + f" {report.LEARNED} in half of them.")
 display(Markdown("\n".join(mr_read) or "No MultiRoom runs with weight logs stored."))
 
 # %% [markdown]
@@ -774,6 +783,9 @@ display(Markdown("\n".join(lines) or "No fidelity runs are stored yet."))
 #   and the reference code switches it by the number of actions.
 # * Check the environment before the method: an id is not a task. minigrid 3's
 #   MultiRoom-N4-S5-v0 has 6 rooms where the paper's had 4, and every method failed it.
+# * Where rewards are rare, the entropy bonus steers: on the fused policy it pulls the
+#   weights onto programs that say nothing, on $\pi_{in}$ alone it leaves them to the
+#   rewards (the MultiRoom runs above say how far each gets in the paper's budget).
 #
 # ## Exercises
 #
