@@ -697,10 +697,11 @@ if gaps and default["gap"] is not None:
             "* The reference code's choices together (`--preset reference`): gap "
             f"{ref['gap']:.2f}; verdict **{ref['verdict']}**.")
     # which of the helpful options the reference code itself has (REFERENCE_NOTES: its
-    # PPO is rl-starter-files without advantage normalisation; its query has the same
-    # rl-starter init as ours, so the same initial beta)
+    # PPO is rl-starter-files without advantage normalisation, with the entropy of the
+    # fused policy; its query has the same rl-starter init as ours, so the same beta)
     NOT_IN_REFERENCE = {"kian_query_gain4", "kian_query_gain8", "kian_norm_adv",
-                        "kian_gain4_norm_adv", "kian_temp0.25", "kian_temp0.25_norm_adv"}
+                        "kian_gain4_norm_adv", "kian_temp0.25", "kian_temp0.25_norm_adv",
+                        "kian_inner_entropy", "kian_naive_inner_entropy"}
     # rows 1, 2 and 5 of the suspects: what --preset reference bundles on 7-action
     # tasks (row 8, the logit fusion, is the reference's on its 3-action task only)
     IN_REFERENCE = {"kian_key_head", "kian_multihot", "kian_ref_programs"}
@@ -718,8 +719,9 @@ if gaps and default["gap"] is not None:
     if helping and set(helping) <= NOT_IN_REFERENCE:
         lines.append(
             "* None of the options that help is what the reference code does (it "
-            "normalises no advantages and initialises the query as we do), so the "
-            "reference code does not account for the paper's numbers either.")
+            "normalises no advantages, initialises the query as we do and puts the "
+            "entropy bonus on the fused policy), so the reference code does not "
+            "account for the paper's numbers either.")
     ref_help = [f"`{m}`" for m in helping if m in IN_REFERENCE]
     other = [f"`{m}`" for m in helping if m in NOT_IN_REFERENCE]
     if ref_help:
@@ -727,8 +729,9 @@ if gaps and default["gap"] is not None:
             f"* Of the options that help, {', '.join(ref_help)} "
             + ("is" if len(ref_help) == 1 else "are")
             + " what the reference code does; "
-            + (", ".join(other) + " are not (it normalises no advantages and "
-               "initialises the query as we do)" if other else "no other is")
+            + (", ".join(other) + " are not (it normalises no advantages, "
+               "initialises the query as we do and puts the entropy bonus on the "
+               "fused policy)" if other else "no other is")
             + f". The reference's choices together: **{ref['verdict']}**.")
     if {"kian_multihot", "kian_query_gain4"} <= set(helping):
         lines.append(
