@@ -501,6 +501,10 @@ FIDELITY_MULTIROOM_VARIANTS = ("kian_query_gain8", "kian_logit_fusion",
                                "kian_inner_entropy", "kian_naive_inner_entropy")
 #: variants trained on MultiRoom only
 FIDELITY_MULTIROOM_ONLY = ("kian_naive_inner_entropy",)
+#: KeyCorridorS3R2 (1M frames): our default KIAN ends at 0 return there too, and its
+#: fresh agent reaches the goal far less often than A2T's (chapter 10's probe on
+#: MultiRoom, the same mechanism): the option that let KIAN learn MultiRoom, seeds 0-4
+FIDELITY_KEYCORRIDOR_VARIANTS = ("kian_inner_entropy",)
 #: variants trained on Dynamic-Obstacles only (a follow-up of what it measured there)
 FIDELITY_OBSTACLE_ONLY = ("kian_temp0.25_norm_adv",)
 _FIDELITY_ALL = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS,
@@ -524,7 +528,9 @@ def _fidelity_tasks() -> tuple[Task, ...]:
                         methods=(*FIDELITY_BASE, *FIDELITY_OBSTACLE_VARIANTS))
     multiroom = replace(_intra_task("MultiRoom-N4-S5"),
                         methods=(*FIDELITY_BASE, *FIDELITY_MULTIROOM_VARIANTS))
-    return (doorkey, empty, unlock, obstacles, multiroom)
+    keycorridor = replace(_intra_task("KeyCorridorS3R2"),
+                          methods=(*FIDELITY_BASE, *FIDELITY_KEYCORRIDOR_VARIANTS))
+    return (doorkey, empty, unlock, obstacles, multiroom, keycorridor)
 
 
 #: hypothesis 7 (continuous): continuous KIAN's weights collapse onto the inner policy

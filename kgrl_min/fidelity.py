@@ -44,12 +44,15 @@ GROUPS = {
     # apart from "efficiency": the fig3 baselines there have seeds 0-4 only, and one
     # score with 5 seeds would cut the three-task comparison from 10 seeds to 5
     "obstacles": [("Dynamic-Obstacles-16x16 AUC", "Dynamic-Obstacles-16x16", None)],
-    # the same for MultiRoom-N4-S5, where no method gets a reward (seeds 0-4)
+    # the same for MultiRoom-N4-S5 and KeyCorridorS3R2, where the fig3 methods end at
+    # 0 return (seeds 0-4)
     "multiroom": [("MultiRoom-N4-S5 AUC", "MultiRoom-N4-S5", None)],
+    "keycorridor": [("KeyCorridorS3R2 AUC", "KeyCorridorS3R2", None)],
 }
 #: a group's column title in the tables
 GROUP_TITLES = {"efficiency": "efficiency (tasks)", "zero-shot": "zero-shot",
-                "obstacles": "Dynamic-Obstacles", "multiroom": "MultiRoom"}
+                "obstacles": "Dynamic-Obstacles", "multiroom": "MultiRoom",
+                "keycorridor": "KeyCorridor"}
 PAPER_KIAN = {f"-> {t}": E.TABLE1[(train, t)]["KIAN"][0]
               for train, t in E.TABLE1 if train in ("Empty-Random-5x5", "DoorKey-5x5")}
 #: evaluation-protocol variants of the zero-shot cells (same agents, other protocol)

@@ -387,6 +387,8 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     assert F.GROUPS["multiroom"] == [("MultiRoom-N4-S5 AUC", "MultiRoom-N4-S5", None)]
     assert {c.task for c in E.cells(exp) if c.method in E.FIDELITY_MULTIROOM_ONLY} == \
         {"MultiRoom-N4-S5"}
+    corridor = {c.method for c in cells if c.task == "KeyCorridorS3R2"}
+    assert corridor == {*E.FIDELITY_BASE, *E.FIDELITY_KEYCORRIDOR_VARIANTS}
     naive = room["kian_naive_inner_entropy"]  # eq. 3 with the bonus on pi_in
     assert naive.cli_method == "kian_naive"
     assert naive.train_argv("o")[-2:] == ["--entropy-of", "inner"]
