@@ -498,14 +498,14 @@ mr_logs = {"a2t": ("fig3", "a2t"), "kian_naive": ("fig5", "kian_naive"),
            "kian_naive, bonus on pi_in": ("fidelity", "kian_naive_inner_entropy"),
            "kian, bonus on pi_in": ("fidelity", "kian_inner_entropy")}
 mr_trend, mr_final, mr_learned = {}, {}, {}
-fig, (ax_w, ax_h) = plt.subplots(1, 2, figsize=(width(), 2.8))
+fig, (ax_w, ax_h) = plt.subplots(1, 2, figsize=(width(), 3.4))
 for label, (exp_name, method) in mr_logs.items():
     runs = [r for r in report.load_runs(RESULTS, exp_name, "MultiRoom-N4-S5", method)
             if DOOR in r["metrics"]]
     if not runs:
         continue
     n = min(len(r["metrics"]["frames"]) for r in runs)
-    frames = runs[0]["metrics"]["frames"][:n]
+    frames = runs[0]["metrics"]["frames"][:n] / 1e3
     door = np.mean([r["metrics"][DOOR][:n] for r in runs], axis=0)
     line, = ax_w.plot(frames, door, label=label)
     fused = exp_name != "fidelity"  # the logged entropy is of the fused policy
@@ -515,9 +515,10 @@ for label, (exp_name, method) in mr_logs.items():
     mr_trend[label] = (door[0], door[-1], ent[-1] if fused else None, len(runs))
     mr_final[label] = [report.final_return(r) for r in runs]
     mr_learned[label] = report.learns(runs)
-ax_w.set(xlabel="frames", ylabel="weight of open_the_unlocked_door")
-ax_h.set(xlabel="frames", ylabel="entropy / ln |A|")
-ax_w.legend(fontsize=7)
+ax_w.set(xlabel="frames (thousands)", ylabel="weight of open_the_unlocked_door")
+ax_h.set(xlabel="frames (thousands)", ylabel="fused entropy / ln |A|")
+fig.legend(*ax_w.get_legend_handles_labels(), loc="outside lower center", ncol=2,
+           fontsize=9)
 show(fig, "MultiRoom-N4-S5 (4 rooms), stored runs: the door program's weight and the "
      "fused policy's entropy over training, mean over seeds (results/fig3: the fig3 "
      "and fig5 runs; results/fidelity)")
