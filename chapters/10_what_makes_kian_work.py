@@ -422,8 +422,8 @@ for label, env_id in mr_ids.items():
         wins, ends = wins + int((r > 0).sum()), ends + int((term | trunc).sum())
     envs.close()
     mr_success[label] = wins / ends
-    print(f"{env_id}: {rooms} rooms, {limit} steps; the programs' mean succeeds in "
-          f"{wins} of {ends} episodes ({wins / ends:.1%})")
+    print(f"{label} ({rooms} rooms, {limit} steps): the programs' mean wins {wins} of "
+          f"{ends} episodes ({wins / ends:.1%})")
 
 # %% [markdown]
 # PPO learns only from rewards it has seen, so on a task this sparse the first reward has
@@ -495,8 +495,8 @@ display(Markdown(
 # %%
 DOOR = "w_open_the_unlocked_door"
 mr_logs = {"a2t": ("fig3", "a2t"), "kian_naive": ("fig5", "kian_naive"),
-           "kian_naive, bonus on pi_in": ("fidelity", "kian_naive_inner_entropy"),
-           "kian, bonus on pi_in": ("fidelity", "kian_inner_entropy")}
+           "kian_naive, pi_in bonus": ("fidelity", "kian_naive_inner_entropy"),
+           "kian, pi_in bonus": ("fidelity", "kian_inner_entropy")}
 mr_trend, mr_final, mr_learned = {}, {}, {}
 fig, (ax_w, ax_h) = plt.subplots(1, 2, figsize=(width(), 3.4))
 for label, (exp_name, method) in mr_logs.items():
@@ -523,8 +523,8 @@ show(fig, "MultiRoom-N4-S5 (4 rooms), stored runs: the door program's weight and
      "fused policy's entropy over training, mean over seeds (results/fig3: the fig3 "
      "and fig5 runs; results/fidelity)")
 for label, (w0, w1, h1, k) in mr_trend.items():
-    h = "" if h1 is None else f", fused entropy {h1:.2f} of the maximum"
-    print(f"{label:28s} door weight {w0:.2f} -> {w1:.2f}{h}, final return "
+    h = "" if h1 is None else f", entropy {h1:.2f} of max"
+    print(f"{label:23s} door {w0:.2f} -> {w1:.2f}{h}, final "
           f"{np.mean(mr_final[label]):.2f} ({k} seeds)")
 
 # %% [markdown]
@@ -546,7 +546,7 @@ for label in ("a2t", "kian_naive"):
         else:
             mr_read.append(f"* `{label}`: door weight {w0:.2f} -> {w1:.2f}, final "
                            f"entropy {h1:.2f} of its maximum.")
-for label in ("kian_naive, bonus on pi_in", "kian, bonus on pi_in"):
+for label in ("kian_naive, pi_in bonus", "kian, pi_in bonus"):
     if label in mr_trend:
         w0, w1, h1, k = mr_trend[label]
         finals = mr_final[label]
