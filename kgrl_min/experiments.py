@@ -491,8 +491,9 @@ FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_ad
 #: MultiRoom-N4-S5 (the paper's 4 rooms): no method learns it in 500K frames, and in
 #: chapter 10's probe a fresh default KIAN never reaches the goal where the programs'
 #: mean, A2T and kian_naive sometimes do: eq. 5 with a fresh agent's small beta flattens
-#: the programs' rows towards uniform. A larger initial beta (query gain 8) and the
-#: reference's logit fusion (silent programs neutral) change that. In the stored runs
+#: the programs' rows towards uniform. The first two candidates: a larger initial beta
+#: (query gain 8; its fresh agent reaches the goal at times) and the reference's logit
+#: fusion (silent programs neutral; its fresh agent does not). In the stored runs
 #: of A2T and kian_naive, whose fresh agents do reach the goal, the weights move onto
 #: the silent programs and the entropy to its maximum: the entropy bonus on the fused
 #: policy, not rewards, steers them; so the bonus on pi_in alone, with eq. 5 and with

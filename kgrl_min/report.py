@@ -152,9 +152,9 @@ def load_runs(results_dir, experiment: str, task: str | None = None,
         seeds = sorted((root / home / t / m).glob("seed_*"),
                        key=lambda p: int(p.name.split("_", 1)[1]))
         proto = protos.get((home, t, m))
-        runs += [load_run(d, t, m) for d in seeds if training_done(d)
-                 and not (proto and E.mismatch(
-                     proto, (_read_json(d / "provenance.json") or {}).get("cell")))]
+        loaded = [load_run(d, t, m) for d in seeds if training_done(d)]
+        runs += [r for r in loaded
+                 if not (proto and E.mismatch(proto, r["provenance"].get("cell")))]
     return runs
 
 
