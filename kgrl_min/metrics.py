@@ -2,7 +2,21 @@
 from __future__ import annotations
 
 import csv
+import math
+import numbers
 import os
+
+#: significant digits kept for a float: the curves need far fewer, and a full repr (17
+#: digits) made metrics.csv about twice the size (results/ must stay under 50 MB)
+DIGITS = 6
+
+
+def cell(value):
+    """A value as written: floats to ``DIGITS`` significant digits, the rest unchanged."""
+    real = isinstance(value, numbers.Real) and not isinstance(value, numbers.Integral)
+    if real and math.isfinite(value):
+        return format(value, f".{DIGITS}g")
+    return value
 
 
 class MetricsCSV:
@@ -18,7 +32,7 @@ class MetricsCSV:
 
     def write(self, row: dict) -> None:
         if self._fh:
-            self._writer.writerow({k: row.get(k, "") for k in self.fields})
+            self._writer.writerow({k: cell(row.get(k, "")) for k in self.fields})
             self._fh.flush()
 
     def close(self) -> None:
