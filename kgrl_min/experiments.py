@@ -415,8 +415,9 @@ FIDELITY_VARIANTS = {
     # what the reference code does on its one 3-action task (Dynamic-Obstacles), tried
     # on every task of the study
     "kian_logit_fusion": ("kian", ("--fusion-space", "logits")),
-    # MultiRoom only: eq. 3 (whose fresh agent explores with the programs) without the
-    # entropy bonus on the fused policy that pulls the weights onto silent programs
+    # MultiRoom and KeyCorridor only: eq. 3 (whose fresh agent explores with the
+    # programs) without the entropy bonus on the fused policy that pulls the weights
+    # onto silent programs
     "kian_naive_inner_entropy": ("kian_naive", ("--entropy-of", "inner")),
 }
 #: a baseline given a KIAN variant's PPO change (advantage normalisation is PPO tuning,
@@ -441,7 +442,7 @@ FIDELITY_HYPOTHESES = {
     "kian_logit_fusion": "8. fusion: logits weighted by raw dot products (the "
                          "reference's KIAN on its 3-action task)",
     "kian_naive_inner_entropy": "5 + 6: eq. 3 with the entropy bonus on pi_in "
-                                "(MultiRoom only)",
+                                "(MultiRoom, KeyCorridor only)",
     "kian_naive": "Fig. 5: eq. 3 instead of eq. 5 (the ablation)",
     "a2t_norm_adv": "fairness: A2T with the advantage normalisation a KIAN variant "
                     "gets (a baseline, not a KIAN option)",
@@ -500,17 +501,19 @@ FIDELITY_OBSTACLE_VARIANTS = ("kian_temp0.25", "kian_query_gain4", "kian_norm_ad
 #: eq. 3. Seeds 0-4
 FIDELITY_MULTIROOM_VARIANTS = ("kian_query_gain8", "kian_logit_fusion",
                                "kian_inner_entropy", "kian_naive_inner_entropy")
-#: variants trained on MultiRoom only
-FIDELITY_MULTIROOM_ONLY = ("kian_naive_inner_entropy",)
+#: variants trained on the two sparse tasks only (MultiRoom and KeyCorridor)
+FIDELITY_SPARSE_ONLY = ("kian_naive_inner_entropy",)
 #: KeyCorridorS3R2 (1M frames): our default KIAN ends at 0 return there too, and its
 #: fresh agent reaches the goal far less often than A2T's (chapter 10's probe on
-#: MultiRoom, the same mechanism): the option that let KIAN learn MultiRoom, seeds 0-4
-FIDELITY_KEYCORRIDOR_VARIANTS = ("kian_inner_entropy",)
+#: MultiRoom, the same mechanism): the option that let KIAN learn MultiRoom, seeds 0-4;
+#: and, since fig5's kian_naive (eq. 3, fused bonus) learns KeyCorridor where KIAN does
+#: not, eq. 3 with the bonus on pi_in: the other corner of fusion x bonus placement
+FIDELITY_KEYCORRIDOR_VARIANTS = ("kian_inner_entropy", "kian_naive_inner_entropy")
 #: variants trained on Dynamic-Obstacles only (a follow-up of what it measured there)
 FIDELITY_OBSTACLE_ONLY = ("kian_temp0.25_norm_adv",)
 _FIDELITY_ALL = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS,
                                   *FIDELITY_BASELINE_VARIANTS)
-                      if m not in (*FIDELITY_OBSTACLE_ONLY, *FIDELITY_MULTIROOM_ONLY))
+                      if m not in (*FIDELITY_OBSTACLE_ONLY, *FIDELITY_SPARSE_ONLY))
 
 
 def _fidelity_tasks() -> tuple[Task, ...]:

@@ -804,6 +804,57 @@ def _multiroom_section(root: Path) -> list[str]:
             *table, ""]
 
 
+#: the two tasks whose reward is rare in the paper's budget, and the stored rows that
+#: say what learns them: fig3's methods, eq. 3 (fig5's ablation, stored under fig3) and
+#: the fidelity runs with the entropy bonus on pi_in (suspect 6)
+SPARSE_TASKS = ("MultiRoom-N4-S5", "KeyCorridorS3R2")
+SPARSE_ROWS = (*((m, "fig3", m) for m in E.MINIGRID_METHODS),
+               ("kian_naive (eq. 3)", "fig5", "kian_naive"),
+               ("kian, bonus on pi_in", "fidelity", "kian_inner_entropy"),
+               ("kian_naive, bonus on pi_in", "fidelity", "kian_naive_inner_entropy"))
+
+
+def sparse_rows(root) -> list[tuple[str, dict]]:
+    """(row label, task -> runs) for :data:`SPARSE_ROWS` on :data:`SPARSE_TASKS`; rows
+    with no stored run on either task are left out."""
+    rows = [(label, {t: load_runs(root, exp, t, m) for t in SPARSE_TASKS})
+            for label, exp, m in SPARSE_ROWS]
+    return [(label, by_task) for label, by_task in rows if any(by_task.values())]
+
+
+def sparse_table(root) -> list[str]:
+    """Markdown rows of :func:`sparse_rows`: final return (mean [95% CI] over seeds)
+    and the seeds whose running return reaches ``LEARNED``; [] when nothing is
+    stored."""
+    rows = sparse_rows(root)
+    if not rows:
+        return []
+
+    def cell(runs):
+        if not runs:
+            return "not run"
+        hits = sum(math.isfinite(frames_to(r, LEARNED)) for r in runs)
+        return (f"{_fmt_ci([final_return(r) for r in runs])}, "
+                f"{hits} reach {LEARNED}")
+
+    return ["| method | " + " | ".join(SPARSE_TASKS) + " |",
+            "|---" * (len(SPARSE_TASKS) + 1) + "|",
+            *(f"| {label} | " + " | ".join(cell(by[t]) for t in SPARSE_TASKS) + " |"
+              for label, by in rows)]
+
+
+def _sparse_section(root: Path) -> list[str]:
+    table = sparse_table(root)
+    if not table:
+        return []
+    return ["## Sparse rewards: MultiRoom-N4-S5 and KeyCorridorS3R2", "",
+            "Every stored method on the two tasks whose reward is rare in the paper's "
+            "budget: Fig. 3's methods, the naive fusion of eq. 3 (Fig. 5's ablation) "
+            "and the fidelity runs that put PPO's entropy bonus on pi_in instead of "
+            "the fused policy. Final return (mean [95% CI] over seeds) and the seeds "
+            f"whose running return reaches {LEARNED}:", "", *table, ""]
+
+
 def write_report(results_dir) -> Path:
     """Write ``results_dir/REPORT.md``, ``figures/*.png`` and ``README.md``."""
     from .sweep import STATES, status
@@ -843,6 +894,7 @@ def write_report(results_dir) -> Path:
 
     lines += fidelity_section(root, figdir)
     lines += _multiroom_section(root)
+    lines += _sparse_section(root)
     lines += ["## Learning curves (Fig. 3 / Fig. 5 / App. F)", ""]
     for exp in ("fig3", "fig5", "appF"):
         lines += _curves_section(root, exp, figdir)

@@ -385,8 +385,8 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     assert {c.env for c in room.values()} == {E.mg("MultiRoom-N4-S5")}
     assert room["kian_logit_fusion"].train_argv("o")[-2:] == ["--fusion-space", "logits"]
     assert F.GROUPS["multiroom"] == [("MultiRoom-N4-S5 AUC", "MultiRoom-N4-S5", None)]
-    assert {c.task for c in E.cells(exp) if c.method in E.FIDELITY_MULTIROOM_ONLY} == \
-        {"MultiRoom-N4-S5"}
+    assert {c.task for c in E.cells(exp) if c.method in E.FIDELITY_SPARSE_ONLY} == \
+        {"MultiRoom-N4-S5", "KeyCorridorS3R2"}
     corridor = {c.method for c in cells if c.task == "KeyCorridorS3R2"}
     assert corridor == {*E.FIDELITY_BASE, *E.FIDELITY_KEYCORRIDOR_VARIANTS}
     naive = room["kian_naive_inner_entropy"]  # eq. 3 with the bonus on pi_in

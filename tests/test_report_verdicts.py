@@ -49,3 +49,23 @@ def test_report_counts_every_verdict(tmp_path):
     fig5_verdict(tmp_path, -0.8, -0.85)
     text = R.write_report(tmp_path).read_text()
     assert "1 inconclusive" in text and "0 reproduced" in text
+
+
+def test_sparse_table_gathers_fig3_fig5_and_fidelity_rows(tmp_path):
+    corridor = "KeyCorridorS3R2"
+    for s in range(3):
+        fake_run(tmp_path, "fig3", corridor, "kian", s, 0.0)
+        fake_run(tmp_path, "fig3", corridor, "kian_naive", s, (0.6, 0.7, 0.1)[s])
+        fake_run(tmp_path, "fidelity", corridor, "kian_inner_entropy", s, 0.3)
+    table = R.sparse_table(tmp_path)
+    cells = [line.strip("| ").split(" | ") for line in table[2:]]
+    rows = {c[0]: c[1:] for c in cells}
+    assert table[0] == "| method | MultiRoom-N4-S5 | KeyCorridorS3R2 |"
+    # only the rows with stored runs, each under the task it ran
+    assert set(rows) == {"kian", "kian_naive (eq. 3)", "kian, bonus on pi_in"}
+    assert rows["kian"][0] == "not run"
+    assert rows["kian"][1].startswith("0.00 [0.00, 0.00] (3 seeds), 0 reach 0.5")
+    assert rows["kian_naive (eq. 3)"][1].startswith("0.47 [")
+    assert "2 reach 0.5" in rows["kian_naive (eq. 3)"][1]
+    assert rows["kian, bonus on pi_in"][1].startswith("0.30 [0.30, 0.30] (3 seeds)")
+    assert R.sparse_table(tmp_path / "empty") == []
