@@ -587,6 +587,48 @@ if mr_v1_runs:
 display(Markdown("\n".join(mr_said)))
 
 # %% [markdown]
+# ### KeyCorridorS3R2: the other sparse task
+#
+# KeyCorridorS3R2 (1M frames) also pays only at the goal: find the key in a side room,
+# open the locked door, pick up the ball behind it. The same question on both tasks:
+# which fusion, and which distribution the entropy bonus acts on, let PPO learn at all?
+# Every stored run on the two (fig3's methods; eq. 3, Fig. 5's ablation; the fidelity
+# runs with the bonus on $\pi_{in}$), final return and the seeds that reach 0.5:
+
+# %% tags=["remove-input"]
+sparse = report.sparse_table(RESULTS)
+display(Markdown("\n".join(sparse) or "No runs on the sparse tasks are stored yet."))
+
+# %% [markdown]
+# (Generated: eq. 5 against eq. 3, each with the bonus on the fused policy and on
+# $\pi_{in}$; P(row > KIAN) is the probability of improvement on the final return.)
+
+# %% tags=["remove-input"]
+sparse_by = dict(report.sparse_rows(RESULTS))
+sparse_read = []
+for task in report.SPARSE_TASKS:
+    base = sparse_by.get("kian", {}).get(task, [])
+    said = []
+    for label in ("kian_naive (eq. 3)", "kian, bonus on pi_in",
+                  "kian_naive, bonus on pi_in"):
+        runs = sparse_by.get(label, {}).get(task, [])
+        if not (runs and base):
+            continue
+        p = report.prob_improvement([report.final_return(r) for r in runs],
+                                    [report.final_return(r) for r in base])
+        verb = "learns it" if report.learns(runs) else "does not learn it"
+        said.append(f"`{label}` {verb} (P(> KIAN) {p:.2f}, {len(runs)} seeds)")
+    if said:
+        kian_verb = "learns it" if report.learns(base) else "does not learn it"
+        learners = [label for label, by in sparse_by.items()
+                    if by.get(task) and report.learns(by[task])]
+        sparse_read.append(
+            f"* {task}: default KIAN {kian_verb}; " + "; ".join(said) + ". Rows whose "
+            f"seeds reach {report.LEARNED} in at least half: "
+            + (", ".join(f"`{x}`" for x in learners) or "none") + ".")
+display(Markdown("\n".join(sparse_read) or "Too few sparse-task runs to compare."))
+
+# %% [markdown]
 # ### The evaluation protocol
 #
 # The same default-KIAN agents evaluated three ways: sampled actions with a fixed share of
@@ -790,6 +832,10 @@ display(Markdown("\n".join(lines) or "No fidelity runs are stored yet."))
 # * Where rewards are rare, the entropy bonus steers: on the fused policy it pulls the
 #   weights onto programs that say nothing, on $\pi_{in}$ alone it leaves them to the
 #   rewards (the MultiRoom runs above say how far each gets in the paper's budget).
+# * Eq. (5) is a fix for entropy imbalance; on a sparse task it also softens the programs
+#   that would give a fresh agent its first rewards. Which of eq. (3) and eq. (5), with
+#   which entropy bonus, learns MultiRoom and KeyCorridor is in the generated reading of
+#   the sparse-task table: a measurement beside Fig. 5's claim, not a reading of it.
 #
 # ## Exercises
 #
