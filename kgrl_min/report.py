@@ -755,6 +755,15 @@ def _aggregate_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
     return lines + ["", f"![AUC profile]({fig.relative_to(root).as_posix()})", ""]
 
 
+def _final_and_hits(runs) -> str:
+    """One table cell: final return (mean [95% CI] over seeds) and how many seeds reach a
+    running return of ``LEARNED``; "not run" without runs."""
+    if not runs:
+        return "not run"
+    hits = sum(math.isfinite(frames_to(r, LEARNED)) for r in runs)
+    return f"{_fmt_ci([final_return(r) for r in runs])}, {hits} reach {LEARNED}"
+
+
 def multiroom_rows(root) -> list[tuple[str, list, list]]:
     """(row label, v0 runs, v1 runs) for MultiRoom-N4-S5: each method's runs on the
     legacy 6-room id (experiment ``multiroom_v0``) beside the same cells on the paper's
@@ -777,13 +786,7 @@ def multiroom_table(root) -> list[str]:
     rows = multiroom_rows(root)
     if not any(a or b for _, a, b in rows):
         return []
-
-    def cell(runs):
-        if not runs:
-            return "not run"
-        hits = sum(math.isfinite(frames_to(r, LEARNED)) for r in runs)
-        return f"{_fmt_ci([final_return(r) for r in runs])}, {hits} reach {LEARNED}"
-
+    cell = _final_and_hits
     return ["| method | v0: 6 rooms, 120 steps | v1: 4 rooms, 80 steps (the paper's) |",
             "|---|---|---|", *(f"| {label} | {cell(a)} | {cell(b)} |"
                                for label, a, b in rows)]
@@ -829,18 +832,10 @@ def sparse_table(root) -> list[str]:
     rows = sparse_rows(root)
     if not rows:
         return []
-
-    def cell(runs):
-        if not runs:
-            return "not run"
-        hits = sum(math.isfinite(frames_to(r, LEARNED)) for r in runs)
-        return (f"{_fmt_ci([final_return(r) for r in runs])}, "
-                f"{hits} reach {LEARNED}")
-
     return ["| method | " + " | ".join(SPARSE_TASKS) + " |",
             "|---" * (len(SPARSE_TASKS) + 1) + "|",
-            *(f"| {label} | " + " | ".join(cell(by[t]) for t in SPARSE_TASKS) + " |"
-              for label, by in rows)]
+            *(f"| {label} | " + " | ".join(_final_and_hits(by[t]) for t in SPARSE_TASKS)
+              + " |" for label, by in rows)]
 
 
 def _sparse_section(root: Path) -> list[str]:
