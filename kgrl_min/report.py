@@ -927,19 +927,44 @@ def _preset(train_args) -> str | None:
 
 
 def measured_fps(root: Path) -> dict:
-    """(env id, --preset) -> median training frames/s over the stored finished runs.
+    """(env id, method, --preset) -> median training frames/s over the stored finished
+    runs.
 
     The rate of a run is its own (provenance ``train.frames_per_s``), so it already holds
-    whatever else shared the machine while it ran (sweeps here run two at a time)."""
+    whatever else shared the machine while it ran (sweeps here run two at a time). The
+    method is part of the key because it sets most of the cost: BC's supervised epochs
+    run several times faster than any PPO actor on the same env."""
     rates: dict = {}
     for prov_path in root.glob("*/*/*/seed_*/provenance.json"):
         prov = _read_json(prov_path) or {}
         fps = (prov.get("train") or {}).get("frames_per_s")
         cell = prov.get("cell") or {}
         if fps and cell.get("env") and training_done(prov_path.parent):
-            key = (cell["env"], _preset(cell.get("train_args") or ()))
+            preset = _preset(cell.get("train_args") or ())
+            key = (cell["env"], cell.get("method"), preset)
             rates.setdefault(key, []).append(float(fps))
     return {k: float(np.median(v)) for k, v in rates.items()}
+
+
+def _rate(fps: dict, env: str, method: str, preset: str | None) -> float | None:
+    """The frames/s to price a cell: its own (env, method, preset) if measured. Else, on
+    MiniGrid without a preset, where the nets and not the grid set the cost: the
+    method's median over the MiniGrid envs, then the median of every MiniGrid rate.
+    Elsewhere (Fetch): any method's median on the env and preset. None when nothing
+    applies (unmeasured)."""
+    def median(keep):
+        v = [r for (e, m, p), r in fps.items() if keep(e, m, p)]
+        return float(np.median(v)) if v else None
+
+    def plain(e, p):
+        return e.startswith("MiniGrid-") and p is None
+
+    if (env, method, preset) in fps:
+        return fps[(env, method, preset)]
+    if not plain(env, preset):
+        return median(lambda e, m, p: e == env and p == preset)
+    rate = median(lambda e, m, p: m == method and plain(e, p))
+    return rate if rate is not None else median(lambda e, m, p: plain(e, p))
 
 
 def _frames_trained(run: Path) -> int:
@@ -956,17 +981,13 @@ def compute_left(root, first=None) -> dict:
     its default seeds (only the ``first`` of them if given), their frames, and the
     core-hours they need.
 
-    Hours use :func:`measured_fps` for the cell's env and preset; a MiniGrid env with no
-    stored run falls back to the median over all MiniGrid runs without a preset (the nets,
-    not the grid, set the cost there). Cells with no such rate count in ``unmeasured``.
+    Hours use :func:`measured_fps` for the cell's env, method and preset, with the
+    fallbacks of :func:`_rate`. Cells with no rate at all count in ``unmeasured``.
     A cell whose training is done but an evaluation is missing needs no frames."""
     from .sweep import cell_state
 
     root = Path(root)
     fps = measured_fps(root)
-    minigrid = [v for (env, preset), v in fps.items()
-                if env.startswith("MiniGrid-") and preset is None]
-    fallback = float(np.median(minigrid)) if minigrid else None
     out, seen = {}, {}
     for name, exp in E.EXPERIMENTS.items():
         if name == "smoke":
@@ -977,10 +998,7 @@ def compute_left(root, first=None) -> dict:
                 continue
             run = root / c.rel_dir
             frames = 0 if training_done(run) else max(0, c.frames - _frames_trained(run))
-            rate = fps.get((c.env, _preset(c.train_args)))
-            if rate is None and c.env.startswith("MiniGrid-") and not _preset(
-                    c.train_args):
-                rate = fallback
+            rate = _rate(fps, c.env, c.method, _preset(c.train_args))
             part = {"runs": int(frames > 0), "frames": frames,
                     "hours": frames / rate / 3600 if rate and frames else 0.0,
                     "unmeasured": int(frames > 0 and not rate)}
@@ -1010,8 +1028,9 @@ def compute_left_markdown(root) -> list[str]:
                      f"{r['frames']:,} | {hours(r)} |")
     return lines + [
         "", "Core-hours: each training's frames left over the median frames/s of the "
-        "stored runs on the same env and preset (`kgrl_min.report.measured_fps`; a "
-        "MiniGrid env not yet run takes the median of all MiniGrid runs), one core per "
+        "stored runs with the same env, method and preset (`kgrl_min.report."
+        "measured_fps`; where a MiniGrid env has no run of that method yet, the "
+        "method's median over the other MiniGrid envs), one core per "
         "run as the sweep runs them; divide by the cores (or Ray workers) for wall "
         "hours. Unmeasured: no stored run has that env and preset (Fetch at `--preset "
         "paper`), so there is no rate to use. Experiments share runs (fig3's are Table "

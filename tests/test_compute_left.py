@@ -1,6 +1,6 @@
-"""kgrl_min.report.compute_left on hand-made run folders: the rate comes from runs on the
-same env and preset, a run shared by experiments is counted once, partial progress and
-finished trainings need fewer frames."""
+"""kgrl_min.report.compute_left on hand-made run folders: the rate comes from runs on
+the same env, method and preset, a run shared by experiments is counted once, partial
+progress and finished trainings need fewer frames."""
 
 from __future__ import annotations
 
@@ -13,12 +13,14 @@ RATE = 2048.0  # frames/s of the one stored MiniGrid run
 
 
 def finished(root, rel, env, fps, train_args=()):
-    """A finished training (no evaluations) with the provenance a sweep writes."""
+    """A finished training (no evaluations) with the provenance a sweep writes; the
+    method is the folder's (``home/task/method/seed_N``)."""
     d = root / rel
     d.mkdir(parents=True)
     (d / "config.json").write_text(json.dumps({"interrupted": False}))
     (d / "metrics.csv").write_text("update,frames,return_mean\n1,2048,0.5\n")
-    prov = {"cell": {"env": env, "train_args": list(train_args)},
+    prov = {"cell": {"env": env, "method": d.parent.name,
+                     "train_args": list(train_args)},
             "train": {"frames_per_s": fps}}
     (d / "provenance.json").write_text(json.dumps(prov))
 
@@ -37,8 +39,8 @@ def test_rates_follow_env_and_preset(tmp_path):
     # a Fetch run at the tutorial preset must not price the paper preset's runs
     finished(tmp_path, "fidelity_fetch/FetchPush/kian/seed_0", "FetchPush-v4", 37.0,
              ("--preset", "tutorial"))
-    assert R.measured_fps(tmp_path) == {("MiniGrid-DoorKey-5x5-v0", None): RATE,
-                                        ("FetchPush-v4", "tutorial"): 37.0}
+    assert R.measured_fps(tmp_path) == {("MiniGrid-DoorKey-5x5-v0", "ppo", None): RATE,
+                                        ("FetchPush-v4", "kian", "tutorial"): 37.0}
     left = R.compute_left(tmp_path, first=1)
     cells = first_cells("fig5")
     mg = [c for c in cells if minigrid(c)]
@@ -78,3 +80,28 @@ def test_readme_shows_the_table(tmp_path):
     text = R.write_readme(tmp_path).read_text()
     assert "## Compute still needed" in text
     assert "| all (each run once) |" in text and "runs unmeasured" in text
+
+
+def test_a_fast_method_does_not_price_the_slow_ones(tmp_path):
+    # BC is the only method run on DoorKey-8x8 and is 10x faster than PPO: the PPO-based
+    # cells there take their own method's rate from another env, not BC's
+    finished(tmp_path, "fig3/DoorKey-5x5/ppo/seed_0", "MiniGrid-DoorKey-5x5-v0", RATE)
+    finished(tmp_path, "fig3/DoorKey-5x5/kian/seed_0", "MiniGrid-DoorKey-5x5-v0",
+             RATE / 2)
+    finished(tmp_path, "fig3/DoorKey-8x8/bc/seed_0", "MiniGrid-DoorKey-8x8-v0",
+             10 * RATE)
+    fps = R.measured_fps(tmp_path)
+    assert R._rate(fps, "MiniGrid-DoorKey-8x8-v0", "bc", None) == 10 * RATE
+    assert R._rate(fps, "MiniGrid-DoorKey-8x8-v0", "ppo", None) == RATE
+    assert R._rate(fps, "MiniGrid-DoorKey-8x8-v0", "kian", None) == RATE / 2
+    # a method not run on MiniGrid at all: the median of every MiniGrid rate
+    assert R._rate(fps, "MiniGrid-DoorKey-8x8-v0", "a2t", None) == RATE
+    # Fetch: the env and preset's runs of any method, never a MiniGrid rate
+    assert R._rate(fps, "FetchPush-v4", "kian", "paper") is None
+    left = R.compute_left(tmp_path, first=1)
+    done = "fig3/DoorKey-5x5/kian/seed_0"  # fig5 asks no evaluation of it: done
+    mg = [c for c in first_cells("fig5") if minigrid(c) and c.rel_dir != done]
+    assert {"kian", "kian_naive"} == {c.method for c in mg}
+    # fig5 on MiniGrid: kian at its own rate, kian_naive (never run) at the median
+    want = sum(c.frames / (RATE / 2 if c.method == "kian" else RATE) for c in mg)
+    assert abs(left["fig5"]["hours"] - want / 3600) < 1e-9
