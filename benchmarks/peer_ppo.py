@@ -33,6 +33,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
+# the sample-efficiency benchmark's CSV reader and threshold rule (this script's folder
+# is on sys.path when it runs)
+from sample_efficiency import first_reach, read_metrics
 
 IMPLS = ("ours", "torch_ac")
 N_ENVS, N_STEPS = 16, 128
@@ -144,16 +147,7 @@ def run_one(impl: str, env_id: str, frames: int, seed: int, out: Path) -> list[d
         start = time.perf_counter()
         (train_ours if impl == "ours" else train_torch_ac)(env_id, frames, seed, path)
         done.write_text(f"{time.perf_counter() - start:.1f}\n")
-    with open(path) as fh:
-        return [{k: math.nan if v in ("", "nan") else float(v) for k, v in r.items()}
-                for r in csv.DictReader(fh)]
-
-
-def first_reach(rows, threshold, min_episodes=N_ENVS):
-    for r in rows:
-        if r["episodes"] >= min_episodes and r["return_mean"] >= threshold:
-            return r["frames"]
-    return None
+    return read_metrics(path)
 
 
 def main() -> None:
@@ -181,7 +175,8 @@ def main() -> None:
             tail = [r["return_mean"] for r in rows[-5:]
                     if not math.isnan(r["return_mean"])]
             finals.append(round(statistics.fmean(tail), 3) if tail else math.nan)
-            reach.append(first_reach(rows, args.threshold))
+            frames_at = first_reach(rows, args.threshold)
+            reach.append(None if math.isinf(frames_at) else frames_at)
         table[impl] = {"return_at_budget_per_seed": finals,
                        f"frames_to_{args.threshold}_per_seed": reach}
         reached = ["never" if r is None else f"{r:,.0f}" for r in reach]

@@ -786,10 +786,10 @@ def multiroom_table(root) -> list[str]:
     rows = multiroom_rows(root)
     if not any(a or b for _, a, b in rows):
         return []
-    cell = _final_and_hits
     return ["| method | v0: 6 rooms, 120 steps | v1: 4 rooms, 80 steps (the paper's) |",
-            "|---|---|---|", *(f"| {label} | {cell(a)} | {cell(b)} |"
-                               for label, a, b in rows)]
+            "|---|---|---|",
+            *(f"| {label} | {_final_and_hits(a)} | {_final_and_hits(b)} |"
+              for label, a, b in rows)]
 
 
 def _multiroom_section(root: Path) -> list[str]:
