@@ -946,12 +946,15 @@ def measured_fps(root: Path) -> dict:
     return {k: float(np.median(v)) for k, v in rates.items()}
 
 
-def _rate(fps: dict, env: str, method: str, preset: str | None) -> float | None:
+def _rate(fps: dict, env: str, method: str, preset: str | None,
+          base: str | None = None) -> float | None:
     """The frames/s to price a cell: its own (env, method, preset) if measured. Else, on
     MiniGrid without a preset, where the nets and not the grid set the cost: the
-    method's median over the MiniGrid envs, then the median of every MiniGrid rate.
-    Elsewhere (Fetch): any method's median on the env and preset. None when nothing
-    applies (unmeasured)."""
+    method's median over the MiniGrid envs; for a variant never run (``base``: the
+    trainer's --method it runs, e.g. ``kian`` for ``kian_t0.5``), the base method's
+    rate by these same rules; then the median of every MiniGrid rate. Elsewhere
+    (Fetch): any method's median on the env and preset. None when nothing applies
+    (unmeasured)."""
     def median(keep):
         v = [r for (e, m, p), r in fps.items() if keep(e, m, p)]
         return float(np.median(v)) if v else None
@@ -964,6 +967,8 @@ def _rate(fps: dict, env: str, method: str, preset: str | None) -> float | None:
     if not plain(env, preset):
         return median(lambda e, m, p: e == env and p == preset)
     rate = median(lambda e, m, p: m == method and plain(e, p))
+    if rate is None and base and base != method:
+        return _rate(fps, env, base, preset)
     return rate if rate is not None else median(lambda e, m, p: plain(e, p))
 
 
@@ -998,7 +1003,7 @@ def compute_left(root, first=None) -> dict:
                 continue
             run = root / c.rel_dir
             frames = 0 if training_done(run) else max(0, c.frames - _frames_trained(run))
-            rate = _rate(fps, c.env, c.method, _preset(c.train_args))
+            rate = _rate(fps, c.env, c.method, _preset(c.train_args), c.cli_method)
             part = {"runs": int(frames > 0), "frames": frames,
                     "hours": frames / rate / 3600 if rate and frames else 0.0,
                     "unmeasured": int(frames > 0 and not rate)}

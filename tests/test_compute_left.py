@@ -105,3 +105,38 @@ def test_a_fast_method_does_not_price_the_slow_ones(tmp_path):
     # fig5 on MiniGrid: kian at its own rate, kian_naive (never run) at the median
     want = sum(c.frames / (RATE / 2 if c.method == "kian" else RATE) for c in mg)
     assert abs(left["fig5"]["hours"] - want / 3600) < 1e-9
+
+
+def test_a_variant_never_run_takes_its_base_methods_rate(tmp_path):
+    # kian runs at a quarter to half of PPO's speed; a fidelity variant of kian (trainer
+    # --method kian) not run anywhere costs what kian costs, not the median of all rates
+    runs = {"fig3/DoorKey-5x5/ppo/seed_0": ("MiniGrid-DoorKey-5x5-v0", RATE),
+            "fig3/DoorKey-5x5/a2t/seed_0": ("MiniGrid-DoorKey-5x5-v0", RATE),
+            "fig3/Unlock/kian/seed_0": ("MiniGrid-Unlock-v0", RATE / 2),
+            "fig3/DoorKey-5x5/kian/seed_0": ("MiniGrid-DoorKey-5x5-v0", RATE / 4)}
+    for rel, (env, fps) in runs.items():
+        finished(tmp_path, rel, env, fps)
+    fps = R.measured_fps(tmp_path)
+    dk5, empty = "MiniGrid-DoorKey-5x5-v0", "MiniGrid-Empty-Random-5x5-v0"
+    # on an env where kian ran: kian's rate there; elsewhere kian's MiniGrid median
+    assert R._rate(fps, dk5, "kian_t0.5", None, "kian") == RATE / 4
+    assert R._rate(fps, empty, "kian_t0.5", None, "kian") == 3 * RATE / 8
+    assert R._rate(fps, empty, "kian_t0.5", None) == 3 * RATE / 4  # all four's median
+    # compute_left passes each cell's trainer method: fidelity's hours are its cells'
+    # frames at the base-aware rates, which differ from the variant-blind ones
+    exp = E.get("fidelity")
+    cells = [c for c in E.cells(exp, seeds=tuple(exp.seeds)[:1])
+             if not c.blocked and c.rel_dir not in runs]
+    assert any(c.cli_method == "kian" and c.method != "kian" for c in cells)
+
+    def hours(with_base):
+        total = 0.0
+        for c in cells:
+            base = c.cli_method if with_base else None
+            rate = R._rate(fps, c.env, c.method, R._preset(c.train_args), base)
+            total += c.frames / rate if rate else 0.0
+        return total / 3600
+
+    left = R.compute_left(tmp_path, first=1)["fidelity"]["hours"]
+    assert abs(left - hours(True)) < 1e-9
+    assert abs(hours(True) - hours(False)) > 0.01 * hours(True)
