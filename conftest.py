@@ -21,6 +21,8 @@ failing cell and its traceback as nbmake reports them.
 """
 from __future__ import annotations
 
+import kgrl_min  # noqa: F401  (first of all: pins the numerics, kgrl_min.numerics)
+
 import importlib.util
 import os
 from pathlib import Path

@@ -166,7 +166,8 @@ def make_vec_env(
 
     Copy ``i`` is seeded with ``seed + i`` at the first ``reset(seed=seed)`` (Gymnasium's
     rule), so a seed fixes the whole stream of episodes. ``SyncVectorEnv`` by default: on two
-    cores a process per env costs more than it saves (FACTS.md).
+    cores a process per env costs more than it saves (16 DoorKey-5x5 copies, random actions:
+    4.4-4.8K steps/s in sync, 4.1K in async).
     """
     check_env_id(env_id)
     fns = [make_env_fn(env_id) for _ in range(n_envs)]

@@ -128,31 +128,45 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def agent_knowledge(args, meta: dict, n_actions=None):
-    """The knowledge set an agent acts with: from ``--knowledge`` when the user gives it (the
-    only way user code is imported), else the built-in programs its checkpoint names."""
-    from .checkpoint import check_knowledge
-    from .knowledge import KnowledgeSet, knowledge_argument, resolve_knowledge
+    """The knowledge set an agent acts with: from ``--knowledge`` when the user gives it now
+    (the only way user code is imported), else the built-in programs its checkpoint names.
 
-    names = list(meta.get("knowledge", []))
-    config = meta.get("config") or {}
+    What the checkpoint says is data, never code: its names are looked up among the
+    built-in programs only, whatever they look like; one that is not there (a program of
+    the user's, or anything else) is a one-line error that gives the ``--knowledge`` to
+    pass, and nothing is imported."""
+    from .checkpoint import check_knowledge
+    from .knowledge import (
+        KnowledgeSet,
+        recorded_import_paths,
+        recorded_knowledge,
+        repeat_argument,
+        resolve_knowledge,
+    )
+
+    names = meta.get("knowledge", [])
+    config = meta.get("config")
+    config = config if isinstance(config, dict) else {}
     sources = config.get("knowledge_sources") or {}
     kw = {} if n_actions is None else {"n_actions": n_actions}
     if config.get("knowledge_conditions", "paper") != "paper":  # fidelity study runs
         kw["conditions"] = config["knowledge_conditions"]
-    if args.knowledge is not None:
+    if args.knowledge is not None:  # typed now: the only items ever imported
         kset, _ = resolve_knowledge(args.env, args.knowledge, **kw)
         check_knowledge(meta, kset.names, args.run_dir)
         return kset
     if not names:
         return KnowledgeSet()
-    user = sorted({s for n, s in sources.items() if s and n in names})
+    listed = [n for n in names if isinstance(n, str)] if isinstance(names, list) else []
+    user = recorded_import_paths(sources, config.get("knowledge_arg"), listed)
     if user:
         raise UsageError(
             f"{args.run_dir} was trained with your own knowledge "
             f"({', '.join(user)}); kgrl_min never imports code named in a "
-            f"checkpoint, so name it: --knowledge {knowledge_argument(sources)}"
+            "checkpoint, so name it: --knowledge "
+            f"{repeat_argument(sources, config.get('knowledge_arg'))}"
         )
-    return resolve_knowledge(args.env, names, **kw)[0]
+    return recorded_knowledge(args.env, names, where=f"{args.run_dir}'s checkpoint", **kw)
 
 
 def main(argv=None) -> int:

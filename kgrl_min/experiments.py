@@ -424,7 +424,7 @@ FIDELITY_VARIANTS = {
 #: not KIAN): is the comparison with Fig. 3's baselines fair? Not a KIAN hypothesis, so
 #: not a row of the study; a column beside the baselines (kgrl_min.fidelity)
 FIDELITY_BASELINE_VARIANTS = {"a2t_norm_adv": ("a2t", ("--norm-adv",))}
-#: what each variant tests: the hypotheses of the fidelity issue
+#: what each variant tests: the hypotheses of the fidelity study (chapter 10)
 FIDELITY_HYPOTHESES = {
     "kian_key_head": "1. inner key: a state-dependent head (reference), not a vector",
     "kian_multihot": "2. knowledge encoding: multi-hot 0/1 rows into eq. 5",

@@ -16,9 +16,10 @@ Rendering is never needed: leave ``MUJOCO_GL`` unset (or ``egl``); ``osmesa`` fa
 
 Vectorisation: Fetch episodes all last exactly 50 steps and never terminate early, so a batch of
 ``n`` envs reset together stays in lockstep. :class:`FetchBatch` steps them from a plain Python
-list (for MiniGrid that was cheaper than Gymnasium's vector env on 2 cores, FACTS.md) and
-returns stacked arrays. SAC makes one gradient step per env step, so one env is the default;
-evaluation runs its episodes 10 at a time to batch the actor's forward passes.
+list (for 16 MiniGrid envs on 2 cores that gave 7.2K steps/s, against 4.4-4.8K through
+Gymnasium's ``SyncVectorEnv``) and returns stacked arrays. SAC makes one gradient step per
+env step, so one env is the default; evaluation runs its episodes 10 at a time to batch the
+actor's forward passes.
 """
 
 from __future__ import annotations

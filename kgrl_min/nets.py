@@ -7,6 +7,18 @@ from torch import nn
 HIDDEN = 64
 
 
+def adam(params, lr: float, eps: float = 1e-8) -> torch.optim.Adam:
+    """Adam on torch's fused CPU kernel: one pass over all tensors, and its square root is
+    the exact IEEE one. The default (foreach) Adam takes the root through MKL's vector math,
+    which on some CPUs starts from an approximate instruction whose bits differ by CPU
+    vendor (``kgrl_min.numerics``)."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, eps=eps, fused=True)
+    except (RuntimeError, TypeError):  # a build without the fused CPU kernel
+        return torch.optim.Adam(params, lr=lr, eps=eps, foreach=True)
+
+
 def init_linear(layer: nn.Linear) -> nn.Linear:
     """Unit-norm rows and zero bias, as in rl-starter-files (the paper's PPO code base):
     every pre-activation starts with the same scale whatever the fan-in."""

@@ -27,6 +27,7 @@ from .actors import ActorCritic, make_actor
 from .envs import make_vec_env
 from .knowledge import KnowledgeSet, knowledge_for
 from .metrics import MetricsCSV
+from .nets import adam
 from .vec import GroupedVectorEnv
 
 LOG_EPS = 1e-12
@@ -47,7 +48,8 @@ class PPOConfig:
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     bc_coef: float = 0.0
-    #: torch threads; one is ~100x faster than two for these small nets on 2 cores (FACTS.md)
+    #: torch threads; one is ~100x faster than two for these small nets on 2 cores (a small
+    #: conv batch measured 0.4 ms on one thread, 56-79 ms on two)
     threads: int = 1
     #: step the envs in a worker process, overlapped with acting, in ``env_groups`` groups
     #: (the same rollout either way; vec.py). Off by default: measured slower on a busy
@@ -277,8 +279,8 @@ class PPO:
         self.knowledge_memo = KnowledgeMemo(kset, self.n_actions)
         params = [p for p in actor.parameters() if p.requires_grad]
         self.optimizer = (
-            # foreach: one kernel per step over all tensors; the same numbers, half the time
-            torch.optim.Adam(params, foreach=True, lr=cfg.lr, eps=cfg.adam_eps)
+            # fused: one kernel per step over all tensors, exact square roots (nets.adam)
+            adam(params, lr=cfg.lr, eps=cfg.adam_eps)
             if actor.learns
             else None
         )

@@ -37,7 +37,8 @@ Settings (:data:`PRESETS`): ``paper`` is App. B (SB3-based: 3 x 512 nets, batch 
 Speed (the update is the bottleneck, env stepping is ~1.5 ms): both critics are one batched
 network (``torch.baddbmm`` over a leading axis of 2), the actor loss skips the critic's weight
 gradients, Adam runs fused, the target update is one ``_foreach_lerp_``, HER sampling is numpy
-over the whole batch, and torch uses 1 thread (FACTS.md: 2 threads on 2 busy cores are slower).
+over the whole batch, and torch uses 1 thread (on 2 busy cores a second thread makes such
+small nets slower, not faster).
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ from .actors.continuous import (
 from .fetch_envs import FetchBatch, goal_obs, task_of
 from .knowledge import KnowledgeError, KnowledgeSet, knowledge_for
 from .metrics import MetricsCSV
+from .nets import adam
 
 FETCH_METHODS = tuple(CONTINUOUS_METHODS)
 
@@ -318,11 +320,7 @@ def knowledge_means(
 
 
 def _adam(params, lr):
-    params = list(params)
-    try:
-        return torch.optim.Adam(params, lr=lr, fused=True)
-    except (RuntimeError, TypeError):  # a build without the fused CPU kernel
-        return torch.optim.Adam(params, lr=lr, foreach=True)
+    return adam(params, lr=lr)
 
 
 # --- the agent ----------------------------------------------------------------------------------

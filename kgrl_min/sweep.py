@@ -49,7 +49,7 @@ import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from . import experiments as E
+from . import experiments as E, numerics
 
 REPO = Path(__file__).resolve().parent.parent
 TRAIN_DIR = "_train"
@@ -103,8 +103,13 @@ def package_versions() -> dict:
 
 
 def machine_info() -> dict:
+    """The machine a step ran on: host, OS, cores, the CPU model and instruction sets, and
+    the numeric pins in force (``kgrl_min.numerics``; the trainer records them in full)."""
+    cpu = numerics.cpu_info()
     return {"host": socket.gethostname(), "platform": platform.platform(),
-            "cpus": os.cpu_count(), "processor": platform.processor() or None}
+            "cpus": os.cpu_count(), "processor": cpu["model"],
+            "cpu": cpu, "numerics": {"mode": numerics.pin()["mode"],
+                                     **{v: os.environ.get(v) for v in numerics.PINS}}}
 
 
 # --- running one cell (in any process: the driver's pool or a Ray worker) ------------
@@ -159,6 +164,20 @@ def _child_env(code_dir: str) -> dict:
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         env[var] = "1"
     return env
+
+
+#: train options a resume may repeat (the run's other flags come from its config.json)
+RESUME_KEEPS = ("--knowledge", "--checkpoint-every", "--checkpoint-minutes")
+
+
+def resume_argv(python: str, argv: list[str], tdir) -> list[str]:
+    """The command that continues the training ``argv`` started in ``tdir``: ``--resume``
+    with no run flag (the trainer refuses those: they come from the run's config.json)."""
+    out = [python, "-m", "kgrl_min.train", "--resume", str(tdir), "--no-progress"]
+    for flag, value in zip(argv, argv[1:]):
+        if flag in RESUME_KEEPS:
+            out += [flag, value]
+    return out
 
 
 def _tail(text: str, n: int = 2000) -> str:
@@ -228,8 +247,11 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
 
     if not training_done(run):
         tdir = run / TRAIN_DIR
-        resumable = ((tdir / "model.safetensors").exists()
-                     and (tdir / "config.json").exists())
+        # a run stopped by SIGTERM saved its model; one killed outright (SIGKILL, the OOM
+        # killer, a reclaimed machine) left only its last resume.safetensors: both resume
+        resumable = ((tdir / "config.json").exists()
+                     and any((tdir / f).exists()
+                             for f in ("model.safetensors", "resume.safetensors")))
         # the results folder: run_dir is <results>/<home>/<task>/<method>/seed_<s> (a
         # Ray worker runs in a temporary folder of its own: then that folder's parent)
         rel = Path(c.rel_dir).parts
@@ -238,9 +260,7 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
         argv = [python, "-m", "kgrl_min.train", *c.train_argv(str(tdir), str(root))]
         rc = None
         if resumable and "--resume" in train_help(python, code_dir, env):
-            i = argv.index("--out")
-            rc, out, err, wall = step("train-resume",
-                                      argv[:i] + ["--resume", str(tdir)] + argv[i + 2:])
+            rc, out, err, wall = step("train-resume", resume_argv(python, argv, tdir))
         if rc not in (0, 130):
             if tdir.exists():  # nothing to resume from: start again from scratch
                 shutil.rmtree(tdir)

@@ -155,7 +155,7 @@ RUN_FLAGS = (
 KIAN_OPTIONS = {"inner_key": "vector", "knowledge_encoding": "probs", "query_gain": 1.0,
                 "fusion_space": "probs"}
 #: ``--preset reference`` on MiniGrid: what the reference code does where it and the paper's
-#: text differ (../shared/REFERENCE_NOTES.md); knowledge conditions apply to every method
+#: text differ (docs/reference_code.md); knowledge conditions apply to every method
 REFERENCE_PRESET = {"inner_key": "head", "knowledge_encoding": "multihot",
                     "knowledge_conditions": "reference"}
 #: and, for kian on a task with at most 3 actions, ``fusion_space="logits"``
@@ -374,6 +374,16 @@ def load_run_config(folder: Path) -> dict:
     need = {"env", "method", "frames", "seed"}
     if not isinstance(cfg, dict) or not need <= set(cfg):
         raise UsageError(f"--resume {folder}: {CONFIG_FILE} lacks {sorted(need)}")
+    bad = [k for k in ("env", "method") if not isinstance(cfg[k], str)]
+    bad += [k for k in ("frames", "seed") if not isinstance(cfg[k], int)
+            or isinstance(cfg[k], bool)]
+    if not isinstance(cfg.get("knowledge_sources") or {}, dict):
+        bad.append("knowledge_sources")
+    if not isinstance(cfg.get("init_keys") or "", str):
+        bad.append("init_keys")
+    if bad:
+        raise UsageError(
+            f"--resume {folder}: {CONFIG_FILE} is broken ({', '.join(bad)})")
     return cfg
 
 
@@ -398,18 +408,19 @@ def resume_arguments(args, parser):
     for name in (*KIAN_OPTIONS, "knowledge_conditions", "key_map"):
         setattr(args, name, cfg.get(name))
     args.init_keys = Path(cfg["init_keys"]) if cfg.get("init_keys") else None
-    sources = cfg.get("knowledge_sources") or {}
-    user = sorted({s for s in sources.values() if s})
+    from .knowledge import recorded_import_paths, repeat_argument
+
+    sources, recorded = cfg.get("knowledge_sources") or {}, cfg.get("knowledge_arg")
+    user = recorded_import_paths(sources, recorded)
     if args.knowledge is None:
         if user:
-            from .knowledge import knowledge_argument
-
             raise UsageError(
                 f"{args.resume} was trained with your own knowledge ({', '.join(user)}); "
                 "kgrl_min never imports code named in a run folder, so say it again: "
-                f"--resume {args.resume} --knowledge {knowledge_argument(sources)}"
+                f"--resume {args.resume} --knowledge {repeat_argument(sources, recorded)}"
             )
-        args.knowledge = cfg.get("knowledge_arg")
+        # names read from the run folder are data: built-in programs only (_knowledge)
+        args.knowledge, args.knowledge_from_run = recorded, True
     return cfg
 
 
@@ -501,11 +512,20 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
         atomic_write_text,
         read_resume,
     )
+    from .numerics import state as numerics_state
 
     out = args.out
     resume = read_resume(out, family) if resumed is not None else None
     folder.prepare(overwrite=bool(args.overwrite))
     config.update(frames_done=0, interrupted=False, complete=False)
+    # the numeric pins, the CPU and torch's kernel level this run trained under
+    # (kgrl_min.numerics); a resumed run keeps its start's and adds one entry per resume
+    numerics = numerics_state()
+    if resumed is not None and resumed.get("numerics"):
+        config["numerics"] = resumed["numerics"]
+        config["resumed_under"] = [*resumed.get("resumed_under", []), numerics]
+    else:
+        config["numerics"] = numerics
     if resumed is None or not (out / CONFIG_FILE).exists():
         atomic_write_text(out / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
     checkpointer = ResumeCheckpointer(
@@ -544,20 +564,25 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
 
 
 def _knowledge(args, uses: bool, n_actions=None, conditions: str = "paper"):
-    """The knowledge set the command line names (imports user code it names, only then)."""
+    """The knowledge set the command line names (imports user code it names, only then);
+    with ``--resume`` and no ``--knowledge``, the built-in programs the run folder names
+    (never an import: what a run folder says is data, not code)."""
     from .actors.kian import INNER
-    from .knowledge import KnowledgeSet, resolve_knowledge
+    from .knowledge import KnowledgeSet, recorded_knowledge, resolve_knowledge
 
     if not uses and args.knowledge is None:
         return (
             KnowledgeSet(),
             {},
         )  # a method that ignores knowledge needs no default set
-    if n_actions is None:
-        kset, sources = resolve_knowledge(args.env, args.knowledge)
+    more = () if n_actions is None else (n_actions, conditions)
+    if getattr(args, "knowledge_from_run", False):
+        kset = recorded_knowledge(args.env, args.knowledge, *more,
+                                  where=f"{args.resume}/config.json",
+                                  flag=f"--resume {args.resume} --knowledge")
+        sources = {} if args.knowledge is None else {n: None for n in kset.names}
     else:
-        kset, sources = resolve_knowledge(args.env, args.knowledge, n_actions,
-                                          conditions)
+        kset, sources = resolve_knowledge(args.env, args.knowledge, *more)
     if INNER in kset.names:
         raise UsageError(
             f"a knowledge policy may not be called {INNER!r}: KIAN's inner "

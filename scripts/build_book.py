@@ -134,6 +134,7 @@ def convert(src: Path, budget: str) -> Path:
         "source": str(src.relative_to(ROOT)),
         "sha256": sha256(src),
         "budget": budget,
+        **run_key(),
     }
     if budget != "smoke":  # nbmake's default of 300 s per cell is for the smoke budget
         nb.metadata["execution"] = {"timeout": 4 * 3600}
@@ -142,9 +143,21 @@ def convert(src: Path, budget: str) -> Path:
     return dst
 
 
+def run_key() -> dict:
+    """What besides source and budget decides a notebook's outputs: the book's seed offset
+    (``KGRL_SEED_OFFSET``) and the numeric mode (``KGRL_NUMERICS``)."""
+    return {"seed_offset": os.environ.get("KGRL_SEED_OFFSET", "0").strip() or "0",
+            "numerics": os.environ.get("KGRL_NUMERICS", "portable")}
+
+
 def kernel_env(budget: str) -> dict:
-    """Environment for notebook kernels: the budget, and the repository importable."""
+    """Environment for notebook kernels: the budget, the repository importable and the
+    numeric pins (``kgrl_min.numerics``: same bits on every CPU) set before they start."""
     env = dict(os.environ)
+    sys.path.insert(0, str(ROOT))
+    from kgrl_min import numerics
+
+    numerics.pin(env)
     env["KGRL_BUDGET"] = budget
     env["PYTHONPATH"] = os.pathsep.join(
         filter(None, [str(ROOT), env.get("PYTHONPATH", "")])
@@ -171,6 +184,8 @@ def executed_ok(ipynb: Path, src: Path, budget: str) -> bool:
     stamp = nb.metadata.get("kgrl", {})
     if stamp.get("sha256") != sha256(src) or stamp.get("budget") != budget:
         return False
+    if any(stamp.get(k) != v for k, v in run_key().items()):
+        return False  # run at another seed offset or with other numerics
     for cell in nb.cells:
         if cell.cell_type != "code" or not cell.source.strip():
             continue

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: runs ``kgrl_min.train`` with a SIGKILL planted at the ``n``-th call of one function
 KILLER = r"""
 import os, signal, sys
-import torch, kgrl_min.checkpoint as ck, kgrl_min.ppo as ppo, kgrl_min.sac as sac
+import kgrl_min, torch, kgrl_min.checkpoint as ck, kgrl_min.ppo as ppo, kgrl_min.sac as sac
 where, n = sys.argv[1].split(":")
 n, calls = int(n), [0]
 
@@ -87,9 +87,10 @@ def same_run(a: Path, b: Path):
     for k in ta:
         assert torch.equal(ta[k], tb[k]), f"{k} differs"
     assert rows(a / "metrics.csv") == rows(b / "metrics.csv")
-    assert json.loads((a / "config.json").read_text()) == json.loads(
-        (b / "config.json").read_text()
-    )
+    ca, cb = (json.loads((d / "config.json").read_text()) for d in (a, b))
+    # a resumed run records the numerics of each resume beside its start's
+    assert cb.pop("resumed_under") and "resumed_under" not in ca
+    assert ca == cb
     assert not (b / "resume.safetensors").exists(), (
         "a complete run keeps no resume state"
     )

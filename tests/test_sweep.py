@@ -322,3 +322,32 @@ def test_report_refuses_to_overwrite_a_foreign_readme(tmp_path):
         R.write_report(tmp_path)
     assert (tmp_path / "README.md").read_text() == "# My project\n"
     assert not (tmp_path / "REPORT.md").exists()
+
+
+def test_a_killed_sweep_resumes_its_training_from_the_checkpoint(tmp_path):
+    """SIGKILL leaves a cell's ``_train`` with resume.safetensors and no model: the rerun
+    continues it (provenance says ``train-resume``) and ends as an uninterrupted sweep."""
+    from test_resume import KILLER
+
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    cli("run", "smoke", "--out", str(ref), "--methods", "ppo")
+    cell = E.cells(E.EXPERIMENTS["smoke"], methods=["ppo"])[0]
+    tdir = cut / cell.rel_dir / sweep.TRAIN_DIR
+    tdir.parent.mkdir(parents=True)
+    argv = [*cell.train_argv(str(tdir), str(cut)), "--checkpoint-every", "1"]
+    r = subprocess.run([sys.executable, "-c", KILLER, "step:100", *argv], cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == -9, r.stderr[-800:]
+    assert (tdir / "resume.safetensors").exists()
+    assert not (tdir / "model.safetensors").exists()
+    cli("run", "smoke", "--out", str(cut), "--methods", "ppo")
+    a, b = ref / cell.rel_dir, cut / cell.rel_dir
+    prov = json.loads((b / "provenance.json").read_text())
+    assert prov["steps"][0]["kind"] == "train-resume"
+    assert "--resume" in prov["steps"][0]["command"]
+    ta, tb = (safe_open(d / "model.safetensors", "pt") for d in (a, b))
+    assert set(ta.keys()) == set(tb.keys())
+    for k in ta.keys():
+        assert ta.get_tensor(k).equal(tb.get_tensor(k)), k
+    assert learning_columns(a / "metrics.csv") == learning_columns(b / "metrics.csv")

@@ -1,6 +1,6 @@
 """KIAN for discrete actions (Sec. 4, eqs. 1-3 and 5-7).
 
-Equation numbers are those of the paper's source (shared/paper): (5) modified fusion,
+Equation numbers are the paper's (arXiv:2210.03729, Sec. 4): (5) modified fusion,
 (6) cosine weights, (7) beta; (4) is the two-Gaussian mixture inside Prop. 4.2.
 
 Three parts (Sec. 4.1):
@@ -24,7 +24,7 @@ e^2 / (e^2 + K) (0.71 for K = 3): the agent never fully ignores its knowledge. `
 (default 1, the paper) divides the cosines before the softmax for those who want to lift that cap.
 
 Options of the fidelity study (the paper's reading is each default; ``--preset reference`` in
-``kgrl_min.train`` picks what the reference code does, ../shared/REFERENCE_NOTES.md):
+``kgrl_min.train`` picks what the reference code does, docs/reference_code.md):
 
 * ``inner_key="head"``: the inner policy's key is a state-dependent output layer on the
   shared hidden layer, as in the reference code, instead of one learned vector (Sec. 4.1).

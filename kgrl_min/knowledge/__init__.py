@@ -15,6 +15,9 @@ from .sets import (
     knowledge_argument,
     knowledge_for,
     minigrid_knowledge,
+    recorded_import_paths,
+    recorded_knowledge,
+    repeat_argument,
     resolve_knowledge,
 )
 
@@ -32,6 +35,9 @@ __all__ = [
     "knowledge_argument",
     "knowledge_policy",
     "minigrid_knowledge",
+    "recorded_import_paths",
+    "recorded_knowledge",
+    "repeat_argument",
     "resolve_knowledge",
     "validate_output",
 ]

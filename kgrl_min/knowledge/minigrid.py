@@ -14,7 +14,7 @@ view) it returns the **uniform** distribution: after KIAN's ``softmax(beta * pi_
 is still uniform, i.e. it pulls toward no action.
 
 ``conditions="reference"`` (:data:`REFERENCE_PROGRAMS`, the fidelity study) gives the same
-programs with the reference code's conditions (../shared/REFERENCE_NOTES.md), which differ in
+programs with the reference code's conditions (docs/reference_code.md), which differ in
 three ways: "move to X" sets the directions toward *every* visible X at once (no nearest
 choice), and only the interaction when some X is directly in front; "open the door" also
 targets open doors; "do not hit X" always allows left, right and forward and clears the

@@ -54,7 +54,7 @@ def minigrid_knowledge(
 ) -> KnowledgeSet:
     """A :class:`KnowledgeSet` of the named MiniGrid programs for an env with ``n_actions``
     actions; ``conditions="reference"``: the reference code's if-conditions (.minigrid)."""
-    if conditions not in CONDITIONS:
+    if not isinstance(conditions, str) or conditions not in CONDITIONS:
         raise KnowledgeError(
             f"unknown knowledge conditions {conditions!r}; choose from "
             f"{', '.join(CONDITIONS)}"
@@ -163,8 +163,9 @@ def resolve_knowledge(
 
     ``items``: None (the paper's set for the task) or strings, each a built-in program name
     or an import path ``package.module:NAME``. Importing runs the user's module: only call
-    this with items the user typed. Returns ``(kset, sources)`` with ``sources`` mapping each
-    policy name to its import path (None for built-in programs).
+    this with items the user typed now, never with names read from a run folder (those go
+    to :func:`recorded_knowledge`, which never imports). Returns ``(kset, sources)`` with
+    ``sources`` mapping each policy name to its import path (None for built-in programs).
     """
     if items is None:
         return knowledge_for(env_id, None, n_actions, conditions), {}
@@ -201,8 +202,86 @@ def resolve_knowledge(
 def knowledge_argument(sources: dict) -> str:
     """The ``--knowledge`` value that names a set with these sources again."""
     items = []
-    for name, spec in sorted(sources.items()):
-        item = spec or name
+    for name, spec in sorted(sources.items(), key=lambda kv: str(kv[0])):
+        item = _shown(spec or name)
         if item not in items:
             items.append(item)
     return ",".join(items)
+
+
+# --- names read from a run folder: data, never code ---------------------------------------
+def _shown(item) -> str:
+    """``item`` as a message may print it on one line (a run folder may hold anything)."""
+    text = item if isinstance(item, str) else repr(item)
+    return text if text.isprintable() else repr(text)
+
+
+def builtin_program_names(env_id: str, conditions: str = "paper") -> list[str]:
+    """The names :func:`knowledge_for` knows for ``env_id``: the built-in registry."""
+    if env_id.startswith("Fetch"):
+        from .fetch import NAMES
+
+        return sorted(NAMES)
+    if not isinstance(conditions, str) or conditions not in CONDITIONS:
+        raise KnowledgeError(
+            f"unknown knowledge conditions {_shown(conditions)}; choose from "
+            f"{', '.join(CONDITIONS)}"
+        )
+    return sorted({**CONDITIONS[conditions], **DISTRACTORS})
+
+
+def recorded_import_paths(sources, knowledge_arg=None, names=None) -> list[str]:
+    """The import paths of user programs a run folder records (``knowledge_sources``
+    values, for ``names`` only when given, and import paths in ``knowledge_arg``): what
+    the user must repeat on the command line, since kgrl_min never imports them itself."""
+    found = []
+    if isinstance(sources, dict):
+        for name, spec in sources.items():
+            if spec and (names is None or name in names):
+                found.append(_shown(spec))
+    if isinstance(knowledge_arg, (list, tuple)):
+        found += [_shown(i) for i in knowledge_arg if not isinstance(i, str)
+                  or is_import_path(i)]
+    return sorted(set(found))
+
+
+def repeat_argument(sources, knowledge_arg=None) -> str:
+    """The ``--knowledge`` value a run folder says its knowledge set was named by: from
+    its ``knowledge_sources`` (a run kgrl_min.train wrote), else its ``knowledge_arg``."""
+    if isinstance(sources, dict) and any(sources.values()):
+        return knowledge_argument(sources)
+    if isinstance(knowledge_arg, (list, tuple)) and knowledge_arg:
+        return ",".join(_shown(i) for i in knowledge_arg)
+    return "NAME,...,package.module:NAME"
+
+
+def recorded_knowledge(
+    env_id: str, names=None, n_actions: int = N_MINIGRID_ACTIONS,
+    conditions: str = "paper", where: str = "the run folder",
+    flag: str = "--knowledge",
+) -> KnowledgeSet:
+    """The knowledge set named by ``names`` read from a run folder (a checkpoint's
+    metadata, ``config.json``, ``resume.safetensors``): built-in programs only.
+
+    A run folder is data, never code: a name in it is looked up in the built-in registry
+    and nothing else, whatever it looks like (``package.module:NAME`` included); a name
+    that is not there raises a one-line :class:`KnowledgeError` naming it and the option
+    (``flag``, then a value) that names the user's own programs on the command line, and
+    nothing is imported. ``names=None``: the paper's set for ``env_id``.
+    """
+    if names is None:
+        return knowledge_for(env_id, None, n_actions, conditions)
+    if not isinstance(names, (list, tuple)) or not all(isinstance(n, str) for n in names):
+        raise KnowledgeError(
+            f"{where} holds no list of knowledge names (got {_shown(names)[:120]})"
+        )
+    known = builtin_program_names(env_id, conditions)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        value = ",".join([n for n in names if n in known] + ["package.module:NAME"])
+        raise KnowledgeError(
+            f"{where} names knowledge {', '.join(repr(n) for n in unknown)}, which is "
+            "no built-in program; kgrl_min never imports code named in a run folder, "
+            f"so name your own programs on the command line: {flag} {value}"
+        )
+    return knowledge_for(env_id, list(names), n_actions, conditions)

@@ -1,0 +1,140 @@
+"""What the portable numeric pins cost: training speed pinned vs not, interleaved.
+
+The pins (``kgrl_min.numerics``) cap MKL, oneDNN, ATen and numpy at their AVX2 kernels, so a
+seed gives the same bits on every x86-64 CPU. On a CPU with AVX-512 that can cost speed.
+This script trains the same short runs through the command line under each setting, in
+alternation (A B A B ...) so that a slow spell of the machine hits both, and reports the
+median frames/s of each run's updates (``metrics.csv``'s ``fps``; the first update, which
+warms up, is left out) and the ratio pinned / unpinned.
+
+    python benchmarks/numerics_cost.py [--frames 32768] [--repeats 2] [--methods ppo,kian]
+
+Settings: ``fast`` (``KGRL_NUMERICS=fast``: each library's own choice), ``portable`` (the
+default pins). ``--micro`` times gradient steps of the nets alone instead (steadier on a
+busy machine). ``--also VAR=VALUE`` adds a portable run with one pin changed (e.g.
+``--also MKL_CBWR=AVX2,STRICT``), as the pins were chosen. The last stdout line is JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+ENVS = {"ppo": "MiniGrid-DoorKey-5x5-v0", "kian": "MiniGrid-DoorKey-5x5-v0",
+        "sac": "FetchReach-v4"}
+
+
+def run_fps(method: str, frames: int, env_over: dict, out: Path) -> float:
+    env = {k: v for k, v in os.environ.items() if k not in env_over or env_over[k] is not None}
+    env.update({k: v for k, v in env_over.items() if v is not None})
+    env["PYTHONPATH"] = str(ROOT)
+    argv = [sys.executable, "-m", "kgrl_min.train", "--env", ENVS[method], "--method", method,
+            "--frames", str(frames), "--seed", "0", "--out", str(out), "--no-progress"]
+    if method == "sac":
+        argv += ["--preset", "tutorial", "--sac-eval-every", "0", "--sac-eval-episodes", "1"]
+    r = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"{method} failed: {r.stderr.strip()[-400:]}")
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    fps = [float(r["fps"]) for r in rows[1:] if r.get("fps")]
+    return statistics.median(fps)
+
+
+MICRO = r"""
+import sys, time, json
+sys.path.insert(0, sys.argv[1])
+import kgrl_min, torch
+from torch import nn
+torch.set_num_threads(1)
+torch.manual_seed(0)
+from kgrl_min.nets import MiniGridEncoder, mlp_head
+enc, pi, v = MiniGridEncoder(), mlp_head(64, 7), mlp_head(64, 1)
+ppo = nn.ModuleList([enc, pi, v]); opt_p = torch.optim.Adam(ppo.parameters(), 1e-3)
+obs = torch.randint(0, 10, (256, 7, 7, 3), dtype=torch.uint8)
+sac = nn.Sequential(nn.Linear(31, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(),
+                    nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, 1))
+opt_s = torch.optim.Adam(sac.parameters(), 5e-4); x = torch.randn(256, 31)
+def ppo_step():
+    z = enc(obs); loss = torch.log_softmax(pi(z), -1).mean() + v(z).pow(2).mean()
+    opt_p.zero_grad(); loss.backward(); opt_p.step()
+def sac_step():
+    loss = sac(x).pow(2).mean(); opt_s.zero_grad(); loss.backward(); opt_s.step()
+out = {}
+for name, f in (("ppo_update_256", ppo_step), ("sac_critic_update_256", sac_step)):
+    for _ in range(20): f()
+    best = float("inf")
+    for _ in range(7):
+        t = time.perf_counter()
+        for _ in range(30): f()
+        best = min(best, (time.perf_counter() - t) / 30)
+    out[name] = best * 1e3
+print(json.dumps(out))
+"""
+
+
+def micro(settings: dict, repeats: int) -> dict:
+    """Milliseconds per gradient step of PPO's nets and a SAC critic (best of 7 x 30
+    steps, one process per setting, interleaved ``repeats`` times; the least of them)."""
+    ms: dict[str, dict[str, float]] = {}
+    for _ in range(repeats):
+        for name, over in settings.items():
+            env = {**os.environ, **over}
+            r = subprocess.run([sys.executable, "-c", MICRO, str(ROOT)], env=env,
+                               capture_output=True, text=True, check=True)
+            for k, v in json.loads(r.stdout.strip().splitlines()[-1]).items():
+                ms.setdefault(k, {})[name] = min(v, ms.get(k, {}).get(name, float("inf")))
+    return {k: {n: round(v, 3) for n, v in d.items()} for k, d in ms.items()}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--frames", type=int, default=32768)
+    p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--methods", default="ppo,kian")
+    p.add_argument("--also", action="append", default=[], metavar="VAR=VALUE")
+    p.add_argument("--micro", action="store_true",
+                   help="time gradient steps of the nets alone (no envs): less noise")
+    args = p.parse_args(argv)
+    settings = {"fast": {"KGRL_NUMERICS": "fast"}, "portable": {"KGRL_NUMERICS": "portable"}}
+    for item in args.also:
+        var, _, value = item.partition("=")
+        settings[f"portable {item}"] = {"KGRL_NUMERICS": "portable", var: value}
+    if args.micro:
+        ms = micro(settings, args.repeats)
+        print(json.dumps({"cpu": _cpu(), "ms_per_step": ms, "fast_over_setting": {
+            k: {n: round(d["fast"] / v, 3) for n, v in d.items()} for k, d in ms.items()}}))
+        return 0
+    fps: dict[str, dict[str, list[float]]] = {}
+    with tempfile.TemporaryDirectory(prefix="kgrl-numcost-") as tmp:
+        for rep in range(args.repeats):
+            for method in args.methods.split(","):
+                for name, over in settings.items():
+                    out = Path(tmp) / f"{method}-{len(fps.get(method, {}).get(name, []))}-"\
+                        f"{abs(hash(name))}"
+                    f = run_fps(method, args.frames, over, out)
+                    fps.setdefault(method, {}).setdefault(name, []).append(f)
+                    print(f"repeat {rep}: {method:5s} {name:34s} {f:8.0f} frames/s",
+                          flush=True)
+    result = {"frames": args.frames, "repeats": args.repeats, "cpu": _cpu(), "fps": fps,
+              "ratio_to_fast": {m: {n: round(statistics.median(v) / statistics.median(d["fast"]), 3)
+                                    for n, v in d.items()} for m, d in fps.items()}}
+    print(json.dumps(result))
+    return 0
+
+
+def _cpu() -> str | None:
+    sys.path.insert(0, str(ROOT))
+    from kgrl_min.numerics import cpu_info
+
+    return cpu_info()["model"]
+
+
+if __name__ == "__main__":
+    sys.exit(main())
