@@ -147,6 +147,21 @@ def load_state(path, module, state: dict, method: str) -> None:
         ) from exc
 
 
+#: no task has more actions or observation numbers than this: a larger size is a crafted file
+MAX_DIM = 4096
+
+
+def meta_dims(path, meta: dict, *keys) -> list[int]:
+    """The sizes ``meta`` gives under ``keys``, each a whole number from 1 to ``MAX_DIM``
+    (checked before a layer of that size is built), else CheckpointError."""
+    for k in keys:
+        v = meta.get(k)
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_DIM:
+            raise CheckpointError(f"{path}: its metadata gives {k} = {v!r}, not a whole "
+                                  f"number from 1 to {MAX_DIM}")
+    return [meta[k] for k in keys]
+
+
 def build_from_meta(path, build):
     """``build()``, with metadata that cannot make an actor reported as CheckpointError."""
     try:
@@ -179,11 +194,12 @@ def load_actor(path, knowledge=None):
     from .actors import METHODS, make_actor
 
     tensors, meta = read_model(path, "minigrid", METHODS, knowledge)
+    (n_actions,) = meta_dims(path, meta, "n_actions")
     actor = build_from_meta(
         path,
         lambda: make_actor(
             meta["method"],
-            int(meta["n_actions"]),
+            n_actions,
             meta["knowledge"],
             **meta.get("actor_kwargs", {}),
         ),

@@ -4,19 +4,20 @@ Runs a trained agent on any env with the same action space (zero-shot transfer, 
 with its own knowledge set, and prints as the last stdout line one JSON object:
 ``{"env", "episodes", "return_mean", "return_std", "success_rate", ...}``.
 A MiniGrid episode is a success when it terminates with a positive reward (the goal reached).
+The JSON is strict: ``null`` where a number is not finite. A bad argument or run folder is one
+line on stderr and exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from .envs import UnknownEnvError, check_env_id, is_fetch, is_minigrid, make_vec_env
+from .metrics import json_line
 
 
 PROTOCOLS = ("quota", "first-finished")
@@ -93,16 +94,16 @@ def evaluate_actor(
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .train import OneLineParser, _positive_int, parse_knowledge
+    from .train import OneLineParser, _folder, _positive_int, _seed, parse_knowledge
 
     p = OneLineParser(
         prog="python -m kgrl_min.evaluate",
         description=__doc__.split("\n\n")[0].strip("`"),
     )
-    p.add_argument("run_dir", type=Path, help="a folder written by kgrl_min.train")
+    p.add_argument("run_dir", type=_folder, help="a folder written by kgrl_min.train")
     p.add_argument("--env", required=True)
     p.add_argument("--episodes", type=_positive_int, default=100)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0, help="0 <= S < 2**31 (default 0)")
     p.add_argument(
         "--greedy",
         action=argparse.BooleanOptionalAction,
@@ -223,7 +224,7 @@ def _main(args) -> int:
         )
     except ValueError as exc:  # not transferable (another action set)
         raise UsageError(str(exc)) from None
-    print(json.dumps(_result(args, meta, returns, successes)))
+    print(json_line(_result(args, meta, returns, successes)))
     return 0
 
 
@@ -261,7 +262,7 @@ def _evaluate_fetch(args, meta) -> int:
         )
     except ValueError as exc:  # not transferable (another observation size)
         raise UsageError(str(exc)) from None
-    print(json.dumps(_result(args, meta, returns, successes)))
+    print(json_line(_result(args, meta, returns, successes)))
     return 0
 
 

@@ -38,6 +38,7 @@ Choices where Apps. B-C are ambiguous (each is also said where it is used):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 
 #: evaluation env seeds start here (training envs use seeds seed .. seed + n_envs - 1)
 EVAL_SEED_OFFSET = 10_000
@@ -635,22 +636,37 @@ def mismatch(cell: Cell, stored: dict | None) -> str | None:
     return None
 
 
+#: the seeds every command line takes: 0 <= seed < SEED_LIMIT (numpy takes seeds below
+#: 2**32, and the trainers seed their envs and evaluations at small offsets from the seed)
+SEED_LIMIT = 2**31
+#: the most seeds one sweep lists: a slip like 0-1000000000 is refused before it is expanded
+MAX_SWEEP_SEEDS = 1000
+
+
+def seed_of(folder) -> int | None:
+    """The seed of a run folder named ``seed_<S>``; None for any other name (a folder the
+    user made beside the runs, ``seed_x``)."""
+    prefix, _, digits = Path(folder).name.partition("_")
+    ok = prefix == "seed" and digits.isascii() and digits.isdigit()
+    return int(digits) if ok else None
+
+
 def parse_seeds(text: str) -> tuple[int, ...]:
     """``"0-9"``, ``"0,3,5-7"`` -> sorted unique seeds; ValueError names a bad part."""
     seeds: set[int] = set()
     for part in text.split(","):
         part = part.strip()
         try:
-            if "-" in part:
-                lo, hi = (int(x) for x in part.split("-"))
-                if hi < lo:
-                    raise ValueError
-                seeds.update(range(lo, hi + 1))
-            else:
-                seeds.add(int(part))
+            lo, hi = (int(x) for x in part.split("-")) if "-" in part else (int(part),) * 2
+            if hi < lo:
+                raise ValueError
         except ValueError:
             raise ValueError(f"bad seed range {part!r} (use e.g. 0-9 or 0,2,5-7)") \
                 from None
+        if hi >= SEED_LIMIT or hi - lo + 1 + len(seeds) > MAX_SWEEP_SEEDS:
+            raise ValueError(f"seed range {part!r} is too large: a sweep takes at most "
+                             f"{MAX_SWEEP_SEEDS} seeds, each below 2**31")
+        seeds.update(range(lo, hi + 1))
     if not seeds or min(seeds) < 0:
         raise ValueError(f"bad seeds {text!r}")
     return tuple(sorted(seeds))

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import numbers
 import os
@@ -17,6 +18,23 @@ def cell(value):
     if real and math.isfinite(value):
         return format(value, f".{DIGITS}g")
     return value
+
+
+def finite(value):
+    """``value`` with every NaN or infinite float (in lists and dicts too) replaced by None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite(v) for v in value]
+    return value
+
+
+def json_line(value) -> str:
+    """Strict JSON (NaN is no JSON value: a parser other than Python's refuses it), with
+    ``null`` where a number is not finite, e.g. a mean return before any episode ended."""
+    return json.dumps(finite(value), allow_nan=False)
 
 
 class MetricsCSV:

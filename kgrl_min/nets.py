@@ -1,10 +1,28 @@
 """Networks of App. B.3 (MiniGrid): a 3-layer conv encoder and 64-unit tanh heads."""
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
 HIDDEN = 64
+
+
+class Diverged(ArithmeticError):
+    """Training produced a non-finite loss or weight; the trainers stop (exit status 1)."""
+
+
+def divergence(losses: dict, weights) -> str | None:
+    """What is not finite among ``losses`` (name -> float) and ``weights`` ((name, tensor)
+    pairs), or None. One reduction per tensor: cheap next to an update."""
+    bad = [f"{k} {v}" for k, v in losses.items() if not math.isfinite(v)]
+    if bad:
+        return "non-finite loss (" + ", ".join(bad) + ")"
+    for name, w in weights:
+        if not bool(torch.isfinite(w).all()):
+            return f"non-finite weight {name}"
+    return None
 
 
 def adam(params, lr: float, eps: float = 1e-8) -> torch.optim.Adam:

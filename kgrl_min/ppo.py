@@ -27,7 +27,7 @@ from .actors import ActorCritic, make_actor
 from .envs import make_vec_env
 from .knowledge import KnowledgeSet, knowledge_for
 from .metrics import MetricsCSV
-from .nets import adam
+from .nets import Diverged, adam, divergence
 from .vec import GroupedVectorEnv
 
 LOG_EPS = 1e-12
@@ -105,6 +105,40 @@ def validate_fields(cfg, rules: dict, flag=lambda name: name) -> None:
             raise ValueError(f"{flag(f.name)} must be {what}, got {v!r}")
         if not math.isfinite(v) or not test(v):
             raise ValueError(f"{flag(f.name)} must be {what}, got {v!r}")
+
+
+#: memory one MiniGrid env holds (measured: 14 KiB on DoorKey-8x8; bigger maps hold more)
+ENV_BYTES = 64 * 1024
+
+
+def rollout_bytes(cfg: PPOConfig, n_knowledge: int, n_actions: int) -> int:
+    """Memory of one update's buffers (a 7x7x3 view, the knowledge rows and 8 numbers per
+    frame) and of the envs: what PPO allocates up front."""
+    per_frame = 7 * 7 * 3 + 4 * n_knowledge * n_actions + 8 * 8
+    return cfg.n_steps * cfg.n_envs * per_frame + cfg.n_envs * ENV_BYTES
+
+
+def available_memory() -> int | None:
+    """Bytes this machine can still give (Linux's MemAvailable, else its RAM), or None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_memory(need: int, what: str) -> None:
+    """ValueError, before anything is allocated, when ``need`` bytes cannot be had."""
+    have = available_memory()
+    if have is not None and need > have:
+        raise ValueError(f"{what} would take {need / 2**30:,.1f} GiB of memory; this "
+                         f"machine has {have / 2**30:,.1f} GiB free")
 
 
 def gae(rewards, values, dones, last_value, gamma: float, lam: float):
@@ -591,7 +625,13 @@ def train(
         for u in bar:
             adv, ret = algo.collect()
             row = {"update": u + 1, "frames": algo.frames}
-            row.update(algo.update(adv, ret))
+            losses = algo.update(adv, ret)
+            # a diverged update stops the run before its row or a checkpoint is written
+            what = divergence(losses, actor.named_parameters())
+            if what:
+                raise Diverged(f"training diverged at update {u + 1} (frames "
+                               f"{algo.frames}): {what}")
+            row.update(losses)
             row.update(algo.episodes.summary())
             row["episodes"] = len(algo.episodes.returns)
             row["fps"] = algo.frames / (time.perf_counter() - start)

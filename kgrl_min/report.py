@@ -101,7 +101,7 @@ def training_done(run_dir: Path) -> bool:
 
 
 def load_run(run_dir: Path, task: str, method: str) -> dict:
-    seed = int(run_dir.name.split("_", 1)[1])
+    seed = E.seed_of(run_dir)
     evals = {}
     for p in sorted(run_dir.glob("eval_*.json")):
         data = _read_json(p)
@@ -149,8 +149,8 @@ def load_runs(results_dir, experiment: str, task: str | None = None,
               if experiment in E.EXPERIMENTS else {})
     runs = []
     for home, t, m in pairs:
-        seeds = sorted((root / home / t / m).glob("seed_*"),
-                       key=lambda p: int(p.name.split("_", 1)[1]))
+        seeds = sorted((d for d in (root / home / t / m).glob("seed_*")
+                        if E.seed_of(d) is not None), key=E.seed_of)
         proto = protos.get((home, t, m))
         loaded = [load_run(d, t, m) for d in seeds if training_done(d)]
         runs += [r for r in loaded
@@ -1053,8 +1053,8 @@ def write_readme(results_dir) -> Path:
         for d in sorted(home.glob("*/*")):
             if not d.is_dir():
                 continue
-            done = [int(s.name.split("_", 1)[1]) for s in d.glob("seed_*")
-                    if training_done(s)]
+            done = [E.seed_of(s) for s in d.glob("seed_*")
+                    if E.seed_of(s) is not None and training_done(s)]
             evals = sorted({p.stem[5:] for p in d.glob("seed_*/eval_*.json")})
             for s in d.glob("seed_*/provenance.json"):
                 prov = _read_json(s) or {}

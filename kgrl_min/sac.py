@@ -62,7 +62,7 @@ from .actors.continuous import (
 from .fetch_envs import FetchBatch, goal_obs, task_of
 from .knowledge import KnowledgeError, KnowledgeSet, knowledge_for
 from .metrics import MetricsCSV
-from .nets import adam
+from .nets import Diverged, adam, divergence
 
 FETCH_METHODS = tuple(CONTINUOUS_METHODS)
 
@@ -137,6 +137,18 @@ _SAC_RULES = {
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
     "bc_coef": (lambda v: v >= 0, "zero or positive"),
 }
+
+
+#: memory of one Fetch env (measured: 9.5 MiB, FetchPush) and of one step in the replay
+#: buffer (observation, goals, action: at most 25 + 3 + 3 + 4 float32s)
+ENV_BYTES, STEP_BYTES = 10 * 2**20, 4 * 35
+
+
+def memory_bytes(cfg: SACConfig) -> int:
+    """What SAC allocates up front: the replay buffer (mapped whole, filled as it goes), the
+    training and evaluation envs, and a batch through the widest layers."""
+    return (cfg.buffer_size * STEP_BYTES + (cfg.n_envs + 10) * ENV_BYTES
+            + cfg.batch_size * 64 * max(cfg.hidden))
 
 
 PRESETS = {
@@ -482,11 +494,13 @@ class SAC:
         with torch.no_grad():
             torch._foreach_lerp_(self._target_params, self._online_params, cfg.tau)
         self.updates += 1
-        self._log(
-            critic_loss=critic_loss.item(),
-            actor_loss=actor_loss.item(),
-            entropy=-logp.mean().item(),
-        )
+        losses = {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
+                  "entropy": -logp.mean().item()}
+        what = divergence(losses, ())  # the weights: once per batch of episodes (train)
+        if what:
+            raise Diverged(f"training diverged at update {self.updates} (frames "
+                           f"{self.steps}): {what}")
+        self._log(**losses)
         if "w_hat" in extras:
             self._log(w_hat=extras["w_hat"].detach().mean(0).numpy())
 
@@ -611,6 +625,12 @@ class SAC:
         if self.actor_opt is not None:
             opts["actor"] = self.actor_opt
         return opts
+
+    def named_weights(self):
+        """(name, tensor) of every trained weight: actor, critics, log alpha."""
+        yield from self.actor.named_parameters(prefix="actor")
+        yield from self.critic.named_parameters(prefix="critic")
+        yield "log_alpha", self.log_alpha
 
     def state_tensors(self) -> dict:
         t = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
@@ -789,6 +809,11 @@ def train(
                 "updates": agent.updates,
             }
             row.update(agent.pop_stats())
+            # before the row and any checkpoint: a diverged agent is never saved
+            what = divergence({}, agent.named_weights())
+            if what:
+                raise Diverged(f"training diverged by update {agent.updates} (frames "
+                               f"{agent.steps}): {what}")
             done = agent.steps >= frames
             if done or (cfg.eval_every > 0 and agent.steps >= next_eval):
                 er, es = evaluate_policy(
@@ -851,9 +876,10 @@ def load_fetch_actor(path, knowledge=None):
     """``(actor, meta)`` from a Fetch checkpoint; with ``knowledge`` (names) check it matches."""
     from .checkpoint import load_state, read_model
 
-    from .checkpoint import build_from_meta
+    from .checkpoint import build_from_meta, meta_dims
 
     tensors, meta = read_model(path, "fetch", CONTINUOUS_METHODS, knowledge)
+    obs_dim, act_dim = meta_dims(path, meta, "obs_dim", "act_dim")
 
     def build():
         kw = dict(meta.get("actor_kwargs", {}))
@@ -862,8 +888,8 @@ def load_fetch_actor(path, knowledge=None):
                 kw[k] = tuple(kw[k])
         return make_continuous_actor(
             meta["method"],
-            int(meta["obs_dim"]),
-            int(meta["act_dim"]),
+            obs_dim,
+            act_dim,
             meta["knowledge"],
             meta.get("knowledge_stds", ()),
             **kw,

@@ -29,6 +29,9 @@ Ray is optional (``pip install -r requirements-ray.txt``).
 ``status DIR`` counts done / running / failed / interrupted / missing / blocked runs per
 experiment; ``report DIR`` writes ``DIR/REPORT.md`` and figures
 (:mod:`kgrl_min.report`).
+
+A bad argument is one line on stderr and exit status 2. Each command's last stdout line is
+strict JSON (``null`` where a number is not finite), as are the JSON files it writes.
 """
 from __future__ import annotations
 
@@ -50,6 +53,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from . import experiments as E, numerics
+from .metrics import finite, json_line
 
 REPO = Path(__file__).resolve().parent.parent
 TRAIN_DIR = "_train"
@@ -69,7 +73,7 @@ def atomic_write(path: Path, text: str) -> None:
 
 
 def write_json(path: Path, data) -> None:
-    atomic_write(path, json.dumps(data, indent=2) + "\n")
+    atomic_write(path, json.dumps(finite(data), indent=2, allow_nan=False) + "\n")
 
 
 def read_json(path: Path):
@@ -490,8 +494,8 @@ def status(out: Path) -> dict:
         for c in cells:
             d = out / c.home / c.task / c.method
             for s in d.glob("seed_*") if d.is_dir() else ():
-                seed = int(s.name.split("_", 1)[1])
-                if seed not in exp.seeds:
+                seed = E.seed_of(s)  # None: a folder of the user's, not a run
+                if seed is not None and seed not in exp.seeds:
                     extra[(c.task, c.method, seed)] = replace(c, seed=seed)
         cells += [extra[k] for k in sorted(extra)]
         counts = {s: 0 for s in STATES}
@@ -515,7 +519,7 @@ def print_status(out: Path) -> dict:
         print(f"{name:10s} " + " ".join(f"{row['counts'][s]:>11d}" for s in STATES))
         for f in row["failed"]:
             print(f"  failed: {f}")
-    print(json.dumps({k: v["counts"] for k, v in table.items()}))
+    print(json_line({k: v["counts"] for k, v in table.items()}))
     return table
 
 
@@ -528,13 +532,15 @@ def _names(values):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m kgrl_min.sweep",
-                                description="Run, track and report the paper's "
-                                            "experiments.")
+    from .train import OneLineParser, _folder
+
+    # the subcommands' parsers are OneLineParsers too (argparse makes them of this class)
+    p = OneLineParser(prog="python -m kgrl_min.sweep",
+                      description="Run, track and report the paper's experiments.")
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run the cells of an experiment that are not done")
     r.add_argument("experiment", help=f"one of {', '.join(E.EXPERIMENTS)}")
-    r.add_argument("--out", required=True, type=Path,
+    r.add_argument("--out", required=True, type=_folder,
                    help="results folder, e.g. results")
     r.add_argument("--seeds", default=None, help="e.g. 0-9 or 0,2,5-7 (default: the "
                                                  "experiment's, the paper's 0-9)")
@@ -548,20 +554,31 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ray backend: a running cluster's address (default: a new "
                         "local instance)")
     s = sub.add_parser("status", help="done / running / failed / missing runs")
-    s.add_argument("out", type=Path)
+    s.add_argument("out", type=_folder)
     rep = sub.add_parser("report", help="write DIR/REPORT.md and figures")
-    rep.add_argument("out", type=Path)
+    rep.add_argument("out", type=_folder)
     return p
 
 
 def main(argv=None) -> int:
     p = build_parser()
     args = p.parse_args(argv)
+    try:
+        return _main(p, args, argv)
+    except OSError as exc:  # a results folder it cannot write, a full disk: name the path
+        print(f"error: {exc.filename or args.out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+
+
+def _main(p, args, argv) -> int:
     if args.cmd == "status":
         print_status(args.out)
         return 0
     if args.cmd == "report":
         from .report import write_report
+
+        if not args.out.is_dir():  # a typo must not become a new, empty results folder
+            p.error(f"report {args.out}: no such folder")
 
         path = write_report(args.out)
         # the repository's own results/ also refresh the README's fidelity table
@@ -570,11 +587,11 @@ def main(argv=None) -> int:
             from .fidelity import update_readme
 
             update_readme(readme, args.out)
-        print(json.dumps({"report": str(path)}))
+        print(json_line({"report": str(path)}))
         return 0
     try:
         exp = E.get(args.experiment)
-        seeds = E.parse_seeds(args.seeds) if args.seeds else None
+        seeds = E.parse_seeds(args.seeds) if args.seeds is not None else None
         cells = E.cells(exp, seeds, _names(args.methods), _names(args.tasks))
     except (KeyError, ValueError) as exc:
         p.error(str(exc).strip("'\""))
@@ -585,7 +602,7 @@ def main(argv=None) -> int:
     given = argv if argv is not None else sys.argv[1:]
     command = "python -m kgrl_min.sweep " + " ".join(given)
     counts = run_cells(cells, args.out, args.backend, args.jobs, args.address, command)
-    print(json.dumps(counts))
+    print(json_line(counts))
     return 0 if counts["failed"] == counts["interrupted"] == counts["stale"] == 0 else 1
 
 

@@ -17,7 +17,12 @@ checkpoint ``DIR/model.safetensors``.
   (``config.json`` says ``"interrupted": true``); the exit status is then 130.
 * ``--knowledge`` takes built-in program names and import paths ``package.module:NAME`` of
   your own programs (a program, a list of programs or a factory); see the README.
-* A bad argument is one line on stderr and exit status 2, never a traceback.
+* A bad argument, a folder it cannot write or a full disk is one line on stderr and exit
+  status 2, never a traceback; seeds are ``0 <= S < 2**31``.
+* Training that diverges (a non-finite loss or weight) stops with one line saying where and
+  exit status 1; the last checkpoint on disk, taken before, is kept.
+* The last stdout line is a JSON summary, strict JSON: ``null`` where a number is not
+  finite (``return_mean`` before enough episodes ended).
 """
 
 from __future__ import annotations
@@ -26,13 +31,17 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import signal
 import sys
 from dataclasses import asdict, fields
 from pathlib import Path
 
 from .envs import UnknownEnvError, check_env_id, is_fetch, is_minigrid
+from .experiments import SEED_LIMIT
 from .knowledge import KnowledgeError
+from .metrics import json_line
+from .nets import Diverged
 
 DISCRETE_METHODS = ("bc", "ppo", "ppo_bc", "kogun", "a2t", "kian", "kian_naive")
 CHECKPOINT_MINUTES = 5.0
@@ -111,6 +120,23 @@ def _minutes(text):
     return v
 
 
+def _seed(text):
+    try:
+        v = int(text)
+    except ValueError:
+        v = None
+    if v is None or not 0 <= v < SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"expected an integer 0 <= S < 2**31, got {text!r}")
+    return v
+
+
+def _folder(text):
+    # Path("") is Path("."): an empty --out would write a run into the current folder
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a folder, got {text!r}")
+    return Path(text)
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -177,8 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         help="env frames (Fetch: env steps) to train for",
     )
-    p.add_argument("--seed", type=int, default=None, help="default 0")
-    p.add_argument("--out", type=Path, help="output folder (must not hold a run yet)")
+    p.add_argument("--seed", type=_seed, default=None, help="default 0; 0 <= S < 2**31")
+    p.add_argument("--out", type=_folder, help="output folder (must not hold a run yet)")
     p.add_argument(
         "--overwrite",
         action="store_true",
@@ -187,7 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--resume",
-        type=Path,
+        type=_folder,
         metavar="DIR",
         help="continue the run in DIR with its own config (no other run flags)",
     )
@@ -312,6 +338,13 @@ class RunFolder:
         self.path = path
         if path.exists() and not path.is_dir():
             raise UsageError(f"--out {path} is a file, not a folder")
+        # the folder, or the nearest one above it that exists, must take new files: else
+        # the run would fail at its first write
+        base = next(p for p in (path, *path.absolute().parents) if p.exists())
+        if not base.is_dir():
+            raise UsageError(f"--out {path}: {base} is a file, not a folder")
+        if not os.access(base, os.W_OK | os.X_OK):
+            raise UsageError(f"--out {path}: cannot write in {base} (permission denied)")
         self.created = not path.exists()
         self.existing = (
             [f for f in RUN_FILES if (path / f).exists()] if path.is_dir() else []
@@ -357,8 +390,51 @@ class RunFolder:
             self.path.rmdir()
 
 
+#: what a resume accepts in a run's config.json: key -> its JSON types (None: null);
+#: a key not listed here is refused (a hand-edited or foreign file)
+NUMBER, TEXT = (int, float), (str,)
+CONFIG_TYPES = {
+    "env": TEXT, "method": TEXT, "frames": (int,), "seed": (int,), "frames_done": (int,),
+    "interrupted": (bool,), "complete": (bool,), "knowledge": (list,),
+    "knowledge_arg": (list, None), "knowledge_sources": (dict, None),
+    "temperature": (*NUMBER, None), "query_gain": (*NUMBER, None),
+    "preset": (*TEXT, None), "knowledge_conditions": (*TEXT, None),
+    "inner_key": (*TEXT, None), "knowledge_encoding": (*TEXT, None),
+    "fusion_space": (*TEXT, None), "init_keys": (*TEXT, None), "key_map": (dict, None),
+    "ppo": (dict,), "sac": (dict,), "numerics": (dict,), "resumed_under": (list,),
+}
+
+
+def _of_type(value, types) -> bool:
+    if value is None:
+        return None in types
+    if isinstance(value, bool):  # JSON's true is no number
+        return bool in types
+    return isinstance(value, tuple(t for t in types if t is not None))
+
+
+def _settings_problem(cls, block) -> str | None:
+    """What is wrong with a run's ``ppo``/``sac`` block (ranges: ``cls.validate`` later)."""
+    defaults = {f.name: f.default for f in fields(cls)}
+    unknown = sorted(set(block) - set(defaults))
+    if unknown:
+        return f"unknown setting {unknown[0]!r}"
+    for k, v in block.items():
+        d = defaults[k]
+        want = ((bool,) if isinstance(d, bool) else NUMBER if isinstance(d, float)
+                else (int,) if isinstance(d, int) else TEXT if isinstance(d, str)
+                else (list,))
+        if not _of_type(v, want):
+            return f"{k} {json.dumps(v)[:40]}"
+    return None
+
+
 def load_run_config(folder: Path) -> dict:
+    """The run's config.json, checked key by key: a broken file is one line, not a
+    traceback somewhere inside the trainer."""
     from .checkpoint import CONFIG_FILE
+    from .ppo import PPOConfig
+    from .sac import SACConfig
 
     path = folder / CONFIG_FILE
     if not folder.is_dir():
@@ -374,13 +450,23 @@ def load_run_config(folder: Path) -> dict:
     need = {"env", "method", "frames", "seed"}
     if not isinstance(cfg, dict) or not need <= set(cfg):
         raise UsageError(f"--resume {folder}: {CONFIG_FILE} lacks {sorted(need)}")
-    bad = [k for k in ("env", "method") if not isinstance(cfg[k], str)]
-    bad += [k for k in ("frames", "seed") if not isinstance(cfg[k], int)
-            or isinstance(cfg[k], bool)]
-    if not isinstance(cfg.get("knowledge_sources") or {}, dict):
-        bad.append("knowledge_sources")
-    if not isinstance(cfg.get("init_keys") or "", str):
-        bad.append("init_keys")
+    bad = [k for k in cfg if k not in CONFIG_TYPES]
+    bad = [f"unknown key {bad[0]!r}"] if bad else []
+    bad += [f"{k} {json.dumps(v)[:40]}" for k, v in cfg.items()
+            if k in CONFIG_TYPES and not _of_type(v, CONFIG_TYPES[k])]
+    if not bad:
+        if cfg["frames"] < 1:
+            bad.append(f"frames {cfg['frames']}")
+        if not 0 <= cfg["seed"] < SEED_LIMIT:
+            bad.append(f"seed {cfg['seed']} (0 <= S < 2**31)")
+        if not all(isinstance(n, str) for n in cfg.get("knowledge", [])):
+            bad.append("knowledge (not a list of names)")
+        # the trainer's settings: the block of the env's family, every key known
+        block, cls = ("sac", SACConfig) if is_fetch(cfg["env"]) else ("ppo", PPOConfig)
+        if block not in cfg:
+            bad.append(f"no {block!r} settings")
+        elif problem := _settings_problem(cls, cfg[block]):
+            bad.append(f"{block}: {problem}")
     if bad:
         raise UsageError(
             f"--resume {folder}: {CONFIG_FILE} is broken ({', '.join(bad)})")
@@ -408,6 +494,11 @@ def resume_arguments(args, parser):
     for name in (*KIAN_OPTIONS, "knowledge_conditions", "key_map"):
         setattr(args, name, cfg.get(name))
     args.init_keys = Path(cfg["init_keys"]) if cfg.get("init_keys") else None
+    for action in parser._actions:  # a value the flag limits to choices, as if typed
+        v = getattr(args, action.dest, None)
+        if action.choices and v is not None and v not in action.choices:
+            raise UsageError(f"--resume {args.resume}: config.json is broken "
+                             f"({action.dest} {v!r})")
     from .knowledge import recorded_import_paths, repeat_argument
 
     sources, recorded = cfg.get("knowledge_sources") or {}, cfg.get("knowledge_arg")
@@ -435,6 +526,17 @@ def main(argv=None) -> int:
     except (UsageError, KnowledgeError, CheckpointError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except Diverged as exc:  # not a bad input: the run itself went wrong (exit 1)
+        from .checkpoint import MODEL_FILE, RESUME_FILE
+
+        kept = [args.out / f for f in (RESUME_FILE, MODEL_FILE) if (args.out / f).exists()]
+        print(f"error: {exc}; " + (f"kept the last checkpoint, {kept[0]}" if kept
+                                   else "nothing saved"), file=sys.stderr)
+        return 1
+    except OSError as exc:  # a folder it cannot write, a full disk: name the path
+        where = exc.filename or args.out
+        print(f"error: {where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
 
 
 def _main(args, parser) -> int:
@@ -449,7 +551,7 @@ def _main(args, parser) -> int:
                 file=sys.stderr,
             )
             print(
-                json.dumps(
+                json_line(
                     {
                         "out": str(args.out),
                         "frames": resumed.get("frames_done"),
@@ -516,7 +618,6 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
 
     out = args.out
     resume = read_resume(out, family) if resumed is not None else None
-    folder.prepare(overwrite=bool(args.overwrite))
     config.update(frames_done=0, interrupted=False, complete=False)
     # the numeric pins, the CPU and torch's kernel level this run trained under
     # (kgrl_min.numerics); a resumed run keeps its start's and adds one entry per resume
@@ -526,19 +627,21 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
         config["resumed_under"] = [*resumed.get("resumed_under", []), numerics]
     else:
         config["numerics"] = numerics
-    if resumed is None or not (out / CONFIG_FILE).exists():
-        atomic_write_text(out / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
     checkpointer = ResumeCheckpointer(
         out, args.checkpoint_every, args.checkpoint_minutes
     )
     try:
+        folder.prepare(overwrite=bool(args.overwrite))
+        if resumed is None or not (out / CONFIG_FILE).exists():
+            atomic_write_text(out / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
         with sigterm_as_interrupt():
             actor_save, history, frames_done, interrupted, summary = train_fn(
                 checkpointer, resume, out / METRICS_FILE
             )
     except BaseException:
         if resumed is None and not (out / RESUME_FILE).exists():
-            folder.discard()
+            with contextlib.suppress(OSError):  # report the first error, not this one
+                folder.discard()
         raise
     if not history:
         if resumed is None:
@@ -559,7 +662,7 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
         (out / RESUME_FILE).unlink(
             missing_ok=True
         )  # a complete run needs no resume state
-    print(json.dumps({"out": str(out), **summary, "interrupted": interrupted}))
+    print(json_line({"out": str(out), **summary, "interrupted": interrupted}))
     return 130 if interrupted else 0
 
 
@@ -588,6 +691,14 @@ def _knowledge(args, uses: bool, n_actions=None, conditions: str = "paper"):
             f"a knowledge policy may not be called {INNER!r}: KIAN's inner "
             "policy has that name"
         )
+    # KIAN keeps a key per policy in a torch ParameterDict, whose own attributes
+    # (keys, update, forward, ...) no key may shadow
+    from torch import nn
+
+    taken = [n for n in kset.names if hasattr(nn.ParameterDict(), n)]
+    if taken:
+        raise UsageError(f"a knowledge policy may not be called {taken[0]!r}: torch "
+                         "keeps that name for itself; rename it")
     return kset, sources
 
 
@@ -648,7 +759,7 @@ def _train_minigrid(args, parser, resumed) -> int:
         if v is not None and not (math.isfinite(v) and v > 0):
             raise UsageError(f"{_flag(name)} must be a positive number, got {v}")
     from .checkpoint import save_actor
-    from .ppo import PPOConfig, n_actions_of, train
+    from .ppo import PPOConfig, check_memory, n_actions_of, rollout_bytes, train
 
     if resumed is not None:
         cfg = PPOConfig(**resumed["ppo"])
@@ -671,8 +782,14 @@ def _train_minigrid(args, parser, resumed) -> int:
     folder = RunFolder(args.out, bool(args.overwrite), resumed is not None)
     uses = args.method != "ppo" or cfg.bc_coef > 0
     conditions = args.knowledge_conditions or "paper"
-    kset, sources = _knowledge(args, uses, n_actions_of(args.env), conditions)
+    n_actions = n_actions_of(args.env)
+    kset, sources = _knowledge(args, uses, n_actions, conditions)
     _check_resumed_knowledge(resumed, kset, uses)
+    try:  # before any env or buffer exists
+        check_memory(rollout_bytes(cfg, len(kset), n_actions),
+                     f"--n-envs {cfg.n_envs} x --n-steps {cfg.n_steps}")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     actor_kwargs = {
         k: getattr(args, k)
         for k in ("temperature", *KIAN_OPTIONS)
@@ -759,7 +876,8 @@ def _key_reuse(args, kset):
 
 
 def _train_fetch(args, parser, resumed) -> int:
-    from .sac import FETCH_METHODS, SACConfig, preset_config, save_agent, train
+    from .ppo import check_memory
+    from .sac import FETCH_METHODS, SACConfig, memory_bytes, preset_config, save_agent, train
 
     if args.method not in FETCH_METHODS:
         raise UsageError(
@@ -789,7 +907,8 @@ def _train_fetch(args, parser, resumed) -> int:
         )
     preset = args.preset or "tutorial"
     if resumed is not None:
-        cfg = SACConfig(**{**resumed["sac"], "hidden": tuple(resumed["sac"]["hidden"])})
+        hidden = tuple(resumed["sac"].get("hidden", SACConfig.hidden))
+        cfg = SACConfig(**{**resumed["sac"], "hidden": hidden})
     else:
         overrides = {
             k[4:]: v
@@ -812,6 +931,11 @@ def _train_fetch(args, parser, resumed) -> int:
     uses = args.method != "sac" or cfg.bc_coef > 0
     kset, sources = _knowledge(args, uses)
     _check_resumed_knowledge(resumed, kset, uses)
+    try:  # before any env or buffer exists
+        check_memory(memory_bytes(cfg), f"--sac-buffer-size {cfg.buffer_size}, --sac-n-envs "
+                     f"{cfg.n_envs} and --sac-batch-size {cfg.batch_size}")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     config = _common_config(args, kset, sources)
     config.update(
         knowledge=kset.names if uses else [],

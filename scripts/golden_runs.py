@@ -125,6 +125,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--write", action="store_true", help="store the recomputed digests")
     p.add_argument("--only", default=",".join(RUNS), help="comma-separated run names")
+    p.add_argument("--record", metavar="PATH", help="also write the comparison, with "
+                   "its commit, command and machine, as JSON to PATH")
     p.add_argument("--wrap", default="", metavar="COMMAND",
                    help="run each training under this command, e.g. an emulated CPU: "
                         "'qemu-x86_64 -cpu Haswell' (compare only)")
@@ -147,9 +149,37 @@ def main(argv=None) -> int:
     bad = compare(json.loads(GOLDEN.read_text()), fresh)
     for line in bad:
         print(line, file=sys.stderr)
-    print(json.dumps({n: {"same_bits": not any(b.startswith(n + ":") for b in bad),
-                          "wall_s": r["wall_s"]} for n, r in fresh.items()}))
+    summary = {n: {"same_bits": not any(b.startswith(n + ":") for b in bad),
+                   "wall_s": r["wall_s"]} for n, r in fresh.items()}
+    if args.record:
+        record(Path(args.record), summary, bad, fresh, wrap)
+    print(json.dumps(summary))
     return 1 if bad else 0
+
+
+def record(path: Path, summary: dict, bad: list[str], fresh: dict, wrap) -> None:
+    """Keep a comparison as data with its provenance (results/numerics/)."""
+    import datetime as dt
+    import platform
+
+    def out(*cmd):
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        return r.stdout.strip().splitlines()[0] if r.returncode == 0 and r.stdout else None
+
+    any_run = next(iter(fresh.values()))
+    data = {"command": " ".join(["python", "scripts/golden_runs.py", *sys.argv[1:]]),
+            "commit": out("git", "-C", str(ROOT), "rev-parse", "HEAD"),
+            "dirty": bool(out("git", "-C", str(ROOT), "status", "--porcelain", "--",
+                              "kgrl_min", "scripts")),
+            "finished": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "host_cpu": json.loads(GOLDEN.read_text())["ppo"]["numerics"]["cpu"],
+            "wrap": wrap, "wrap_version": out(wrap[0], "--version") if wrap else None,
+            "seen_by_the_runs": {"torch_cpu_capability":
+                                 any_run["numerics"]["torch_cpu_capability"],
+                                 "numpy_simd": any_run["numerics"]["numpy_simd"]},
+            "platform": platform.platform(), "runs": summary, "differences": bad}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -176,6 +176,12 @@ class KnowledgeSet:
                     f"knowledge policy of type {type(p).__name__} has no name "
                     f"(got {getattr(p, 'name', None)!r:.60})"
                 )
+            # actors name a parameter after each policy, and torch's names are dotted paths
+            if "." in p.name:
+                raise KnowledgeError(
+                    f"knowledge policy name {p.name!r:.60} holds a '.', which a torch "
+                    "parameter name cannot; rename it (e.g. with '_')"
+                )
         names = [p.name for p in policies]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
