@@ -9,8 +9,9 @@ warms up, is left out) and the ratio pinned / unpinned.
 
     python benchmarks/numerics_cost.py [--frames 32768] [--repeats 2] [--methods ppo,kian]
 
-Settings: ``fast`` (``KGRL_NUMERICS=fast``: each library's own choice), ``portable`` (the
-default pins). ``--micro`` times gradient steps of the nets alone instead (steadier on a
+Settings: ``fast`` (``KGRL_NUMERICS=fast``: each library's own choice), ``avx2`` (MKL's AVX2
+path: the same bits within one CPU vendor), ``portable`` (the default pins: the same bits on
+every x86-64 CPU with AVX2). ``--micro`` times gradient steps of the nets alone instead (steadier on a
 busy machine). ``--also VAR=VALUE`` adds a portable run with one pin changed (e.g.
 ``--also MKL_CBWR=AVX2,STRICT``), as the pins were chosen. The last stdout line is JSON.
 """
@@ -43,7 +44,11 @@ def run_fps(method: str, frames: int, env_over: dict, out: Path) -> float:
     if r.returncode != 0:
         raise SystemExit(f"{method} failed: {r.stderr.strip()[-400:]}")
     rows = list(csv.DictReader((out / "metrics.csv").open()))
+    if "updates" in rows[0]:  # SAC: the episodes that trained (after the warm-up)
+        rows = [r for r in rows if float(r["updates"] or 0) > 0]
     fps = [float(r["fps"]) for r in rows[1:] if r.get("fps")]
+    if not fps:
+        raise SystemExit(f"{method}: --frames {frames} gives no timed update; raise it")
     return statistics.median(fps)
 
 
@@ -102,7 +107,7 @@ def main(argv=None) -> int:
     p.add_argument("--micro", action="store_true",
                    help="time gradient steps of the nets alone (no envs): less noise")
     args = p.parse_args(argv)
-    settings = {"fast": {"KGRL_NUMERICS": "fast"}, "portable": {"KGRL_NUMERICS": "portable"}}
+    settings = {m: {"KGRL_NUMERICS": m} for m in ("fast", "avx2", "portable")}
     for item in args.also:
         var, _, value = item.partition("=")
         settings[f"portable {item}"] = {"KGRL_NUMERICS": "portable", var: value}

@@ -13,8 +13,10 @@ pinned before torch runs its first operation.
 * The switches are environment variables that each library reads once, at its first use
   (numpy's two: when numpy is imported). Setting them after ``import torch`` still works as
   long as no tensor operation ran; :func:`state` says what is in force.
-* ``KGRL_NUMERICS=fast`` leaves the libraries their own choice (a little faster on AVX-512
-  machines; bits then depend on the CPU). A variable you set yourself is kept, with a
+* ``KGRL_NUMERICS=portable`` (the default) gives the same bits on every x86-64 CPU with
+  AVX2, Intel or AMD; ``avx2`` takes MKL's AVX2 path instead (the same bits across one
+  vendor's CPUs, faster for SAC's wide layers); ``fast`` leaves the libraries their own
+  choice (bits then depend on the CPU model). A variable you set yourself is kept, with a
   one-line note on stderr. Either way the run's provenance records what was in force.
 * Threads: one torch thread is the default of every trainer (``--threads``); a different
   count sums in a different order too. The run's config records it beside the pins.
@@ -25,7 +27,7 @@ import os
 import platform
 import sys
 
-MODES = ("portable", "fast")
+MODES = ("portable", "avx2", "fast")
 
 #: variable -> the portable value; each line says what it pins
 PINS = {
@@ -43,6 +45,10 @@ PINS = {
     # numpy's own SIMD loops (read when numpy loads): none of its AVX-512 builds
     "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
 }
+#: ``KGRL_NUMERICS=avx2``: the same pins but MKL's AVX2 path, which keeps bits equal across
+#: the CPUs of one vendor (AVX2 or AVX-512) and costs little speed, where the portable one
+#: costs SAC's wide layers much more (benchmarks/numerics_cost.py)
+AVX2_PINS = {**PINS, "MKL_CBWR": "AVX2,STRICT"}
 #: read when numpy is imported: too late to pin in a process that imported numpy first
 NUMPY_VARS = ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")
 
@@ -84,16 +90,19 @@ def pin(environ=None) -> dict:
         return _STATE
     env = os.environ if environ is None else environ
     mode = env.get("KGRL_NUMERICS", "portable")
-    if mode not in MODES:
-        raise ValueError(f"KGRL_NUMERICS={mode!r}: choose one of {', '.join(MODES)}")
+    if mode not in MODES:  # the safest choice, said in one line (an import cannot exit 2)
+        print(f"kgrl_min: KGRL_NUMERICS={mode!r} is none of {', '.join(MODES)}; using "
+              "portable", file=sys.stderr)
+        mode = "portable"
     decided = {"mode": mode, "set": [], "user": {}, "numpy_loaded_first": False}
-    if mode == "portable":
+    if mode in ("portable", "avx2"):
+        pins = PINS if mode == "portable" else AVX2_PINS
         cpu = cpu_info()
         if cpu["avx2"] is False:  # pinning AVX2 kernels on a CPU without AVX2 would crash
             decided["mode"] = "unpinned (no AVX2)"
         else:
             decided["numpy_loaded_first"] = "numpy" in sys.modules
-            for var, value in PINS.items():
+            for var, value in pins.items():
                 have = env.get(var)
                 if have is None:
                     env[var] = value
@@ -106,8 +115,8 @@ def pin(environ=None) -> dict:
                       "on every CPU", file=sys.stderr)
             if decided["user"]:
                 mine = ", ".join(f"{k}={v}" for k, v in decided["user"].items())
-                print(f"kgrl_min: keeping your {mine} (portable pins: "
-                      f"{', '.join(f'{k}={PINS[k]}' for k in decided['user'])}); "
+                print(f"kgrl_min: keeping your {mine} ({mode} pins: "
+                      f"{', '.join(f'{k}={pins[k]}' for k in decided['user'])}); "
                       "bits may then differ on another CPU", file=sys.stderr)
     if environ is None:
         _STATE.update(decided)
