@@ -60,6 +60,7 @@
 # | 7 | [SAC, HER and KIAN on Fetch](07_sac_her_fetch.md) | soft actor-critic with hindsight replay; KIAN on a robot arm |
 # | 8 | [Bring your own knowledge](08_your_own_knowledge.md) | a new program, validated, plugged in, watched |
 # | 9 | [Results](09_results.md) | every claim of the paper's experiments beside our measurement |
+# | 10 | [What makes KIAN work](10_what_makes_kian_work.md) | the paper's text against its reference code, one option per difference, read from stored runs |
 #
 # The appendix holds the [proof notebooks](../proofs/appendix.md): each proposition of the paper
 # checked symbolically with SymPy, with a verdict. The [notation page](../notation.md) lists every
@@ -106,11 +107,31 @@
 # | `paper` | the paper's frame counts and seeds | hours to days on a CPU |
 #
 # For example `KGRL_BUDGET=smoke python chapters/05_kian_minigrid.py`. A budget changes sizes
-# (frames, seeds, episodes), never which checks run. A check that needs a long run, such as "KIAN
-# is ahead of PPO", states the evidence it needs (finished episodes, frames) and is asserted
-# whenever the run has that much; with less, the chapter prints that the claim was *not tested at
-# this size* instead of passing silently (`kgrl_min.claims`). Every chapter ends by printing how
-# long it took, and the last page of the book lists the times of the build you are reading.
+# (frames, seeds, episodes), never which checks run. Every chapter ends by printing how long it
+# took, and the last page of the book lists the times of the build you are reading.
+#
+# ## What a chapter asserts
+#
+# No chapter bets on one run. A training run is a long chain of floating-point sums, and the
+# same seed on another CPU, or the next seed on the same one, can give another curve; what one
+# run happened to do is shown and printed, and the text around it is generated from the
+# printed numbers, but it is not asserted. What the chapters do assert:
+#
+# * what is deterministic: a piece built from scratch equals the library's, a loss equals its
+#   formula, shapes, a program's output, exact mathematics;
+# * sampling and training outcomes only where they are robust: across several seeds, with a
+#   margin that was checked at other seeds too, or read from the multi-seed runs stored in
+#   `results/` (Chapters 5, 7, 9 and 10). A claim that needs more evidence than a build has
+#   (seeds, frames) says it was *not tested at this size* instead of passing silently
+#   (`kgrl_min.claims`).
+#
+# Every seed a chapter uses is written as `seed(base)` (`kgrl_min.budget`): the base plus the
+# environment variable `KGRL_SEED_OFFSET` (default 0). Building the book with
+# `KGRL_SEED_OFFSET=1`, `2`, ... runs every chapter on other seeds, and every check must still
+# pass. Seeds that *select* stored runs in `results/` are data, not draws, and stay as they are.
+# And `import kgrl_min` comes first in every notebook: it pins NumPy's and PyTorch's kernels to
+# their AVX2 versions (`kgrl_min.numerics`), so that one seed gives the same bits on every
+# x86-64 CPU.
 #
 # The chapters' own runs are small. The paper-scale runs (the paper's frames and seeds) are made
 # by the sweep runner (`python -m kgrl_min.sweep`), stored with their provenance in the
@@ -120,11 +141,15 @@
 # The cell below records the machine this copy of the book was executed on.
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # scripts/install.sh installs kgrl_min
+
 import os
 import platform
 import time
 
-from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+from kgrl_min.budget import current_budget, seed_offset
 
 T0 = time.perf_counter()
 BUDGET = current_budget()
@@ -147,14 +172,17 @@ import minigrid
 import numpy
 import torch
 
-import kgrl_min
+from kgrl_min import numerics
 
-print(f"budget        {BUDGET}")
+print(f"budget        {BUDGET}, seed offset {seed_offset()}")
 print(f"machine       {cpu_name()}, {os.cpu_count()} core(s) visible")
 system = f"{platform.system()} {platform.release()}"
 print(f"system        {system}, Python {platform.python_version()}")
 for mod in (kgrl_min, torch, numpy, gymnasium, minigrid, matplotlib):
     print(f"{mod.__name__:13} {mod.__version__}")
+pins = numerics.state()  # what kgrl_min.numerics put in force
+print(f"numerics      {pins.get('mode')}, torch kernels "
+      f"{pins.get('torch_cpu_capability')}, portable {pins.get('portable')}")
 
 # %% [markdown]
 # ## One habit: one torch thread

@@ -35,9 +35,13 @@
 # on **MuJoCo**); NumPy does the quadratures and Matplotlib draws.
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # scripts/install.sh installs kgrl_min
+
 import time
 
-from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+from kgrl_min.budget import current_budget, seed, seed_offset
 
 T0 = time.perf_counter()
 BUDGET = current_budget()
@@ -73,7 +77,7 @@ from kgrl_min.plotting import book_style, show, width
 
 torch.set_num_threads(1)
 book_style()
-print("budget:", BUDGET)
+print("budget:", BUDGET, "| seed offset:", seed_offset())
 
 
 def normal_pdf(x, mu, var):
@@ -132,7 +136,7 @@ def entropy_by_quadrature(p, x=X):
     return -np.trapezoid(np.where(p > 0, p * np.log(np.maximum(p, 1e-300)), 0.0), x)
 
 
-rng = np.random.default_rng(0)
+rng = np.random.default_rng(seed(0))
 for _ in range(20):
     w1 = rng.uniform()
     mus, vars_ = rng.normal(0, 2, 2), rng.uniform(0.05, 3.0, 2)
@@ -350,7 +354,7 @@ def exact_prob_eq9(w_hat, p_components_at_a):
     return (w_hat * p_components_at_a).sum(1)
 
 
-g = torch.Generator().manual_seed(1)
+g = torch.Generator().manual_seed(seed(1))
 B, K, d_a = 256, 2, 4
 w_hat = torch.softmax(2 * torch.randn(B, 1 + K, generator=g, dtype=torch.float64), -1)
 std_g = torch.rand(K, generator=g, dtype=torch.float64) * 0.9 + 0.1
@@ -490,7 +494,7 @@ show(
 
 # %%
 w1, s1, s2, n_mc = 0.6, 0.5, 0.3, 200_000
-gen = torch.Generator().manual_seed(0)
+gen = torch.Generator().manual_seed(seed(0))
 # common random numbers
 z = torch.randn(n_mc, generator=gen, dtype=torch.float64)
 pick_inner = torch.rand(n_mc, generator=gen, dtype=torch.float64) < w1  # the choice e
@@ -514,7 +518,8 @@ for d in deltas:
 sampled_var, entropy_est = np.array(sampled_var), np.array(entropy_est)
 kian_var = w1 * s1**2 + w1 * (1 - w1) * deltas**2
 surrogate_var = np.pi / 6 * (w1 * s1**2 + (1 - w1) * s2**2)
-# what KIAN samples: grows with Delta
+# what KIAN samples: grows with Delta (a Monte Carlo check: with 200,000 draws the
+# relative standard error of a sample variance is below 0.005, so rtol 0.02 is 4 of them)
 assert np.allclose(sampled_var, kian_var, rtol=0.02)
 # (8)'s entropy estimate: exactly flat
 assert np.ptp(entropy_est) == 0.0
@@ -609,6 +614,7 @@ for s_in, color in zip([1.0, 0.25, 0.1], ["tab:red", "tab:orange", "tab:blue"]):
         ]
     )
     best = W_IN[est.argmax()]
+    # the two ends differ by >= 0.11 nats, the Monte Carlo error is ~0.003
     assert best in (0.0, 1.0) and (best == 1.0) == (math.e * s_in**2 > s_g**2)
     ax.plot(
         W_IN,
@@ -650,11 +656,13 @@ def gumbel_st(log_w_hat, generator=None, tau=1.0):
     return h + y - y.detach()
 
 
+torch.manual_seed(seed(2))
 logits = torch.randn(64, 4, requires_grad=True)
 target = torch.randn(64, 4)
 outs, grads = [], []
 for fn in (gumbel_st, gumbel_choice):
-    out = fn(torch.log_softmax(logits, -1), generator=torch.Generator().manual_seed(3))
+    noise = torch.Generator().manual_seed(seed(3))  # the same draws for both
+    out = fn(torch.log_softmax(logits, -1), generator=noise)
     (grad,) = torch.autograd.grad((out * target).sum(), logits)
     outs.append(out.detach())
     grads.append(grad)
@@ -676,12 +684,13 @@ print(
 N_DRAWS = 20_000
 WEIGHTS = [[0.6, 0.25, 0.1, 0.05], [0.25, 0.25, 0.25, 0.25], [0.97, 0.01, 0.01, 0.01]]
 fig, axes = plt.subplots(1, 3, figsize=(width(), 2.9), sharey=True)
-gen = torch.Generator().manual_seed(0)
+gen = torch.Generator().manual_seed(seed(0))
 for ax, wv in zip(axes, WEIGHTS):
     wv = torch.tensor(wv)
     choice = gumbel_choice(torch.log(wv).expand(N_DRAWS, -1), generator=gen)
     freq = choice.mean(0)
     se = torch.sqrt(wv * (1 - wv) / N_DRAWS)
+    # 4 standard errors: a draw fails one of these 12 checks with probability < 1e-3
     assert torch.all((freq - wv).abs() < 4 * se + 1e-9), (freq, wv)
     idx = np.arange(4)
     ax.bar(idx - 0.2, wv, 0.4, color="lightgray", label="weight $\\hat w_e$")
@@ -718,7 +727,7 @@ show(
 # %%
 ENV_ID = "FetchReach-v4"
 kset = knowledge_for(ENV_ID)
-envs = FetchBatch(ENV_ID, 8, seed=0)
+envs = FetchBatch(ENV_ID, 8, seed=seed(0))
 print(
     f"{ENV_ID}: goal-conditioned observation {envs.obs_dim} numbers, "
     f"action {envs.act_dim}, {envs.horizon} steps per episode;\n"
@@ -728,22 +737,22 @@ o = envs.reset()
 views = []
 for _ in range(6):
     views.append(goal_obs(o))
-    o, *_ = envs.step(np.random.default_rng(len(views)).uniform(-1, 1, (8, 4)))
+    o, *_ = envs.step(np.random.default_rng(seed(len(views))).uniform(-1, 1, (8, 4)))
 obs_np = np.concatenate(views)
 envs.close()
 obs = torch.from_numpy(obs_np)
 know = knowledge_means(kset, obs_np, 4)  # (B, K, 4): the programs' means
 print("observations", tuple(obs.shape), "knowledge means", tuple(know.shape))
 
-torch.manual_seed(0)
+torch.manual_seed(seed(0))
 kian = KIANActor(
     envs.obs_dim, 4, kset.names, [KNOWLEDGE_STD] * len(kset), hidden=(64, 64)
 )
-torch.manual_seed(5)
+torch.manual_seed(seed(5))
 a_lib, logp_lib, ex = kian(obs, know)
 
 # the same random numbers, in the library's order: inner noise, then Gumbel noise
-torch.manual_seed(5)
+torch.manual_seed(seed(5))
 mu, log_std = kian.inner_actor(obs)
 u = mu + torch.randn_like(mu) * log_std.exp()
 a_in = torch.tanh(u)
@@ -778,7 +787,7 @@ print(
 # %%
 grad_norm = {}
 for fusion in ("modified", "naive"):
-    torch.manual_seed(0)
+    torch.manual_seed(seed(0))
     actor = KIANActor(
         envs.obs_dim,
         4,

@@ -22,11 +22,15 @@
 # `kgrl_min.ppo` for training, Matplotlib for the plots.
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # scripts/install.sh installs kgrl_min
+
 import copy
 import textwrap
 import time
 
-from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+from kgrl_min.budget import current_budget, seed, seed_offset
 
 T0 = time.perf_counter()
 BUDGET = current_budget()
@@ -50,7 +54,7 @@ from kgrl_min.ppo import train
 book_style()
 
 torch.set_num_threads(1)
-print("budget:", BUDGET)
+print("budget:", BUDGET, "| seed offset:", seed_offset())
 
 # %% [markdown]
 # ## The contract
@@ -170,40 +174,40 @@ plus = base.add(look_around)
 print(base, "->")
 print(plus)
 FRAMES = {"smoke": 2048, "tutorial": 30_720, "paper": 75_000}[BUDGET]
-SEEDS = {"smoke": [0], "tutorial": [0], "paper": [0, 1, 2]}[BUDGET]
+SEEDS = [seed(s) for s in {"smoke": [0], "tutorial": [0], "paper": [0, 1, 2]}[BUDGET]]
 
 runs = {}
 for label, kset in (("DoorKey set", base), ("DoorKey set + look_around", plus)):
-    for seed in SEEDS:
+    for s in SEEDS:
         t = time.perf_counter()
         actor, hist, _ = train(
-            ENV, "kian", FRAMES, seed=seed, knowledge=kset, progress=False
+            ENV, "kian", FRAMES, seed=s, knowledge=kset, progress=False
         )
-        runs[(label, seed)] = (actor, hist)
+        runs[(label, s)] = (actor, hist)
         print(
-            f"{label:26} seed {seed}: {hist[-1]['frames']} frames in "
+            f"{label:26} seed {s}: {hist[-1]['frames']} frames in "
             f"{time.perf_counter() - t:.0f} s, "
             f"last running mean return {hist[-1]['return_mean']:.3f}"
         )
 
 # %%
 fig, axes = plt.subplots(2, 1, figsize=(width(), 6.4), sharex=True)
-for (label, seed), (_, hist) in runs.items():
+for (label, s), (_, hist) in runs.items():
     f = [r["frames"] for r in hist]
     axes[0].plot(
         f,
         [r["return_mean"] for r in hist],
-        label=f"{label}, seed {seed}",
+        label=f"{label}, seed {s}",
         marker="." if len(f) < 10 else None,
     )
-for seed in SEEDS:
-    hist = runs[("DoorKey set + look_around", seed)][1]
+for s in SEEDS:
+    hist = runs[("DoorKey set + look_around", s)][1]
     f = [r["frames"] for r in hist]
     for name in ["inner", *plus.names]:
         axes[1].plot(
             f,
             [r[f"w_{name}"] for r in hist],
-            label=name if seed == SEEDS[0] else None,
+            label=name if s == SEEDS[0] else None,
             lw=2.5 if name == "look_around" else 1,
             marker="." if len(f) < 10 else None,
         )
@@ -253,9 +257,9 @@ display(
         f"{end['DoorKey set']:.2f} without the rule and "
         f"{end['DoorKey set + look_around']:.2f} with it. "
         + (
-            "The agent gave the rule less weight as it trained: turning left when "
-            "nothing is "
-            "in view is something the inner policy learns quickly by itself. "
+            "The agent gave the rule less weight as it trained (one reading: turning "
+            "left when nothing is in view is something the inner policy can learn by "
+            "itself). "
             if w_last < w_first
             else "The agent gave the rule more weight as it trained. "
         )
@@ -433,7 +437,7 @@ r = shell(
     "--frames",
     CLI_FRAMES,
     "--seed",
-    0,
+    seed(0),
     "--out",
     RUN.name,
     "--knowledge",
@@ -469,6 +473,8 @@ r = shell(
     TEST_ENV,
     "--episodes",
     20,
+    "--seed",
+    seed(0),
     "--knowledge",
     KNOWLEDGE,
 )

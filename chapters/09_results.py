@@ -38,9 +38,13 @@
 #   tools cannot run that cell yet; the claim's row says which).
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # scripts/install.sh installs kgrl_min
+
 import time
 
-from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+from kgrl_min.budget import current_budget
 
 T0 = time.perf_counter()
 BUDGET = current_budget()
@@ -52,7 +56,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 from IPython.display import Markdown, display
 
-import kgrl_min
 from kgrl_min import report
 from kgrl_min.plotting import book_style, show, width
 
@@ -224,7 +227,10 @@ display(Markdown(text))
 # 1. Pick one claim that is not yet run, run its command for two seeds, rebuild the book and
 #    watch its row change. How many seeds does the interval need before the verdict settles?
 # 2. Read `results/<experiment>/.../provenance.json` of one run and rerun exactly that command
-#    on your machine. Are the metrics identical? (They should be, on a CPU, with the same seed.)
+#    on your machine. Are the metrics identical? (They should be, apart from the timing
+#    column `fps`: same seed, same thread count, and `kgrl_min.numerics` pins the kernels, so
+#    any x86-64 CPU with AVX2 sums in the same order; a run made since the pins records
+#    them under `numerics` in its `config.json`.)
 
 # %%
 print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r}.")

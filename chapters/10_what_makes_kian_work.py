@@ -18,19 +18,24 @@
 # bigger grids of Table 1, while our PPO matches the paper's "RL" row. So the gap sits in KIAN.
 # Three suspects: the paper's claims, the paper's reference code (which may do something the
 # text does not say), or our reading of the text. The reference code and the text differ in
-# several places (the project's `REFERENCE_NOTES.md` lists them). This chapter turns each
-# difference into one option of `kgrl_min`, looks at what it changes on small examples you can
-# run in a second, and then reads the `fidelity` sweep from `results/`: each option trained
-# beside the default KIAN on the paper's tasks, many seeds each, with intervals and a verdict.
+# several places (the repository's `docs/reference_code.md` lists them). This chapter turns
+# each difference into one option of `kgrl_min`, looks at what it changes on small examples
+# you can run in a second, and then reads the `fidelity` sweep from `results/`: each option
+# trained beside the default KIAN on the paper's tasks, many seeds each, with intervals and a
+# verdict.
 #
 # Libraries: `kgrl_min.actors` (the options), `kgrl_min.knowledge` (the programs under both
 # readings), `kgrl_min.fidelity` (scores, rliable's probability of improvement with a
 # stratified bootstrap, verdicts), Matplotlib.
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # scripts/install.sh installs kgrl_min
+
 import time
 
-from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+from kgrl_min.budget import current_budget, seed, seed_offset
 
 T0 = time.perf_counter()
 BUDGET = current_budget()
@@ -45,10 +50,10 @@ from IPython.display import Markdown, display
 from minigrid.core.actions import Actions
 from minigrid.core.constants import OBJECT_TO_IDX
 
-import kgrl_min
 from kgrl_min import fidelity, report
 from kgrl_min.actors import make_actor
 from kgrl_min.actors.kian import fuse_discrete
+from kgrl_min.claims import Claims
 from kgrl_min.envs import make_vec_env
 from kgrl_min.knowledge import knowledge_for
 from kgrl_min.knowledge.sets import minigrid_knowledge
@@ -57,7 +62,9 @@ from kgrl_min.plotting import book_style, show, width
 book_style()
 torch.set_num_threads(1)
 RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
-print("budget:", BUDGET, "(this page trains nothing: it reads results/)")
+claims = Claims()
+print("budget:", BUDGET, "(this page trains nothing: it reads results/);",
+      "seed offset:", seed_offset())
 
 # %% [markdown]
 # ## The suspects
@@ -143,14 +150,14 @@ show(fig, "softmax(beta * pi_g) of eq. (5) for a program that allows two of seve
 # flat until the query grows. Measured on real DoorKey-5x5 views:
 
 # %%
-envs = make_vec_env("MiniGrid-DoorKey-5x5-v0", 64, seed=0)
-obs, _ = envs.reset(seed=0)
+envs = make_vec_env("MiniGrid-DoorKey-5x5-v0", 64, seed=seed(0))
+obs, _ = envs.reset(seed=seed(0))
 envs.close()
 obs_t = torch.from_numpy(obs)
 names = knowledge_for("MiniGrid-DoorKey-5x5-v0").names
 median_beta = {}
 for gain in (1.0, 4.0):
-    torch.manual_seed(0)
+    torch.manual_seed(seed(0))
     actor = make_actor("kian", A, names, query_gain=gain)
     with torch.no_grad():
         hidden = actor.inner_hidden(actor.encoder(obs_t))
@@ -173,7 +180,7 @@ assert math.isclose(median_beta[4.0], 4 * median_beta[1.0], rel_tol=1e-4)
 # %%
 K = 3
 for c in (1.0, 0.5, 0.25):
-    torch.manual_seed(0)
+    torch.manual_seed(seed(0))
     actor = make_actor("kian", A, names, temperature=c)
     with torch.no_grad():
         k_in = actor.knowledge_keys["inner"]
@@ -326,11 +333,11 @@ display(Markdown("\n".join(said) or "No baseline runs stored yet."))
 
 # %%
 do_id = "MiniGrid-Dynamic-Obstacles-16x16-v0"
-do_envs = make_vec_env(do_id, 64, seed=0)
+do_envs = make_vec_env(do_id, 64, seed=seed(0))
 A_do = int(do_envs.single_action_space.n)
 do_set = knowledge_for(do_id, n_actions=A_do)
-play = np.random.default_rng(0)
-do_obs, _ = do_envs.reset(seed=0)
+play = np.random.default_rng(seed(0))
+do_obs, _ = do_envs.reset(seed=seed(0))
 do_rows = []
 for _ in range(50):
     do_rows.append(do_set(do_obs, A_do))  # (K, 64, A)
@@ -405,11 +412,11 @@ from kgrl_min import experiments
 mr_ids = {"v0": experiments.LEGACY_MULTIROOM, "v1": experiments.mg("MultiRoom-N4-S5")}
 mr_episodes = 64 if BUDGET == "smoke" else 256
 mr_success = {}
-mr_rng = np.random.default_rng(1)
+mr_rng = np.random.default_rng(seed(1))
 for label, env_id in mr_ids.items():
-    envs = make_vec_env(env_id, 64, seed=1)
+    envs = make_vec_env(env_id, 64, seed=seed(1))
     mr_set = knowledge_for(env_id)
-    obs, _ = envs.reset(seed=1)
+    obs, _ = envs.reset(seed=seed(1))
     first = envs.envs[0].unwrapped  # a SyncVectorEnv keeps its copies at hand
     rooms, limit = len(first.rooms), first.max_steps
     # the id's grid: gym-minigrid 1.0.2's 4 rooms in 80 steps, or the legacy 6 in 120
@@ -428,8 +435,8 @@ for label, env_id in mr_ids.items():
 # %% [markdown]
 # PPO learns only from rewards it has seen, so on a task this sparse the first reward has
 # to come from the untrained policy. How often does a *fresh* agent of each kind reach the
-# goal of the 4-room task? (Two seeds each; the KIAN rows are the default, a larger
-# initial $\beta$ and the reference's logit fusion.)
+# goal of the 4-room task? (Two seeds each, three for the two fusions compared below; the
+# KIAN rows are the default, a larger initial $\beta$ and the reference's logit fusion.)
 
 # %%
 from kgrl_min.actors import make_actor
@@ -438,17 +445,18 @@ FRESH = {"ppo": ("ppo", {}), "a2t": ("a2t", {}), "kian": ("kian", {}),
          "kian_naive": ("kian_naive", {}),
          "kian, query gain 8": ("kian", {"query_gain": 8.0}),
          "kian, logit fusion": ("kian", {"fusion_space": "logits"})}
-fresh_episodes = 64 if BUDGET == "smoke" else 192
-fresh_success = {}
+fresh_episodes = 64 if BUDGET == "smoke" else 256  # per seed
+COMPARED = ("kian", "kian_naive")  # the claim below: three seeds, the others two
+fresh_success, fresh_ends = {}, {}
 for label, (method, options) in FRESH.items():
     wins = ends = 0
-    for seed in (0, 1):
-        torch.manual_seed(seed)
-        envs = make_vec_env(mr_ids["v1"], 64, seed=100 + seed)
+    for s in [seed(0), seed(1), seed(2)][: 3 if label in COMPARED else 2]:
+        torch.manual_seed(s)
+        envs = make_vec_env(mr_ids["v1"], 64, seed=100 + s)
         A_mr = int(envs.single_action_space.n)
         mr_set = knowledge_for(mr_ids["v1"], n_actions=A_mr)
         agent = make_actor(method, A_mr, mr_set.names, **options)
-        obs, _ = envs.reset(seed=100 + seed)
+        obs, _ = envs.reset(seed=100 + s)
         seen = 0
         with torch.no_grad():
             while seen < fresh_episodes:
@@ -459,17 +467,27 @@ for label, (method, options) in FRESH.items():
                 wins, seen = wins + int((r > 0).sum()), seen + int((term | trunc).sum())
         envs.close()
         ends += seen
-    fresh_success[label] = wins / ends
+    fresh_success[label], fresh_ends[label] = wins / ends, ends
     print(f"{label:20s} reaches the goal in {wins:3d} of {ends} episodes "
           f"({wins / ends:.1%})")
-# the prose below reads this: the unsoftened mixture explores where eq. (5) does not
-assert fresh_success["kian_naive"] > fresh_success["kian"], fresh_success
+# The prose below reads this: the unsoftened mixture explores where eq. (5) does not.
+# A fresh kian_naive wins about 1.5% of its episodes (seed offsets 0-2: 1.4-1.8% of 768),
+# a fresh kian at most one in 768: with 768 episodes the chance that kian_naive wins
+# none is about 1e-5, so the claim needs that many.
+claims.check(
+    "a fresh kian_naive (eq. 3) reaches the goal more often than a fresh kian (eq. 5)",
+    lambda: fresh_success["kian_naive"] > fresh_success["kian"],
+    have=min(fresh_ends["kian_naive"], fresh_ends["kian"]),
+    need=768,
+    unit="episodes per agent",
+    detail=f"{fresh_success['kian_naive']:.1%} against {fresh_success['kian']:.1%}",
+)
 
 # %% [markdown]
 # A fresh KIAN's $\beta$ is small (suspect 3), and eq. (5) turns each program's one-hot
 # row into $\operatorname{softmax}(\beta\,\pi_g)$, close to uniform: the agent starts
 # as a random walker, which in four rooms and 80 steps almost never finds the goal. The
-# naive mixture of eq. (3) and A2T put the rows in unsoftened, so the programs lead a
+# naive mixture of eq. (3) and A2T put the rows in unsoftened, so the programs can lead a
 # fresh agent through some doors. Eq. (5) is the paper's fix for entropy imbalance
 # (Fig. 5); on a task whose first reward depends on the programs it also removes the
 # exploration the programs would give. (Generated:)
@@ -484,8 +502,9 @@ display(Markdown(
        else "* Every fresh agent reaches it at least once.")))
 
 # %% [markdown]
-# A2T and the naive mixture do reach the goal at the start. What do they learn from it?
-# Their stored `fig3` runs log each policy's weight (`w_*` in `metrics.csv`) and the
+# What do A2T and the naive mixture, the two that put the programs' rows in unsoftened,
+# learn from the rewards they find? Their stored `fig3` runs log each policy's weight
+# (`w_*` in `metrics.csv`) and the
 # fused policy's entropy; below, the share of `open_the_unlocked_door` (the one program
 # that leads through the rooms) and the fused policy's entropy over its maximum
 # $\ln |A|$, mean over seeds, beside the fidelity runs that put the entropy bonus on
@@ -642,8 +661,9 @@ display(Markdown(fidelity.protocol_table(RESULTS)))
 # ### Suspect 7: continuous KIAN on FetchPush
 #
 # On Fetch, KIAN's weights $\hat w = \operatorname{softmax}(\Phi(\mathbf s)\cdot\mathbf k)$
-# (raw dot products, $c = 1$) moved onto the inner policy within about a hundred SAC updates
-# in our runs. Two candidates: SAC's entropy weight $\alpha$ starts at 1, and eq. (8)'s
+# (raw dot products, $c = 1$) moved onto the inner policy early in training in our runs
+# (how early: generated below the table). Two candidates: SAC's entropy weight $\alpha$
+# starts at 1, and eq. (8)'s
 # log-probability is lower when the inner policy carries the weight (a spread-out
 # tanh-Gaussian has a lower density than a program's fixed-std Gaussian at its mean), so
 # the entropy term alone pays the agent to leave its knowledge; and raw dot products can
@@ -667,6 +687,16 @@ display(Markdown(fidelity.protocol_table(RESULTS)))
 
 # %% tags=["remove-input"]
 display(Markdown(fidelity.continuous_table(RESULTS)))
+took = []  # how early the default's weight left the knowledge, per stored seed
+for r in report.load_runs(RESULTS, fidelity.FETCH_EXPERIMENT, method=fidelity.DEFAULT):
+    w_in = np.asarray(r["metrics"].get("w_inner", []), float)
+    first_row = np.flatnonzero(np.isfinite(w_in) & (w_in > 0.99))
+    if len(first_row) and "updates" in r["metrics"]:
+        took.append((r["seed"], int(r["metrics"]["updates"][first_row[0]])))
+if took:
+    display(Markdown("In the default runs the inner weight first exceeded 0.99 after "
+                     + ", ".join(f"{u:,} SAC updates (seed {s})" for s, u in took)
+                     + "."))
 fetch_rows = [line for line in fidelity.continuous_table(RESULTS).splitlines()
               if line.startswith("| ") and "`" in line]
 alive = [line.split("`")[1] for line in fetch_rows if "**alive**" in line]
@@ -726,7 +756,8 @@ if naive["verdict"] in ("helps", "mixed"):
         "(`kian_naive`) scores higher than eq. (5) on at least one group, where the "
         "paper reports that eq. (3) hurts.")
 elif naive["verdict"] == "hurts":
-    lines.append("* As in Fig. 5, the naive fusion of eq. (3) scores lower than eq. (5).")
+    lines.append("* As in Fig. 5, the naive fusion of eq. (3) scores lower than "
+                 "eq. (5).")
 gaps = [(r["gap"], r["method"]) for r in rows if r["gap"] is not None
         and r["method"] != "ppo"]
 if gaps and default["gap"] is not None:
@@ -739,12 +770,14 @@ if gaps and default["gap"] is not None:
         lines.append(
             "* The reference code's choices together (`--preset reference`): gap "
             f"{ref['gap']:.2f}; verdict **{ref['verdict']}**.")
-    # which of the helpful options the reference code itself has (REFERENCE_NOTES: its
-    # PPO is rl-starter-files without advantage normalisation, with the entropy of the
-    # fused policy; its query has the same rl-starter init as ours, so the same beta)
+    # which of the helpful options the reference code itself has
+    # (docs/reference_code.md: its PPO is rl-starter-files without advantage
+    # normalisation, with the entropy of the fused policy; its query has the same
+    # rl-starter init as ours, so the same beta)
     NOT_IN_REFERENCE = {"kian_query_gain4", "kian_query_gain8", "kian_norm_adv",
-                        "kian_gain4_norm_adv", "kian_temp0.25", "kian_temp0.25_norm_adv",
-                        "kian_inner_entropy", "kian_naive_inner_entropy"}
+                        "kian_gain4_norm_adv", "kian_temp0.25",
+                        "kian_temp0.25_norm_adv", "kian_inner_entropy",
+                        "kian_naive_inner_entropy"}
     # rows 1, 2 and 5 of the suspects: what --preset reference bundles on 7-action
     # tasks (row 8, the logit fusion, is the reference's on its 3-action task only)
     IN_REFERENCE = {"kian_key_head", "kian_multihot", "kian_ref_programs"}

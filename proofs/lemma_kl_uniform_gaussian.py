@@ -38,17 +38,22 @@
 # 4.4 uses it: the direction of the KL, and the fact that $p/12$ is not small.
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # noqa: F401
+
 import matplotlib.pyplot as plt
 import numpy as np
 import scipy.optimize as so
 import sympy as sp
 from scipy.special import erfc, logsumexp
 
+from kgrl_min import budget
 from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
-rng = np.random.default_rng(20230404)
+rng = np.random.default_rng(budget.seed(20230404))  # KGRL_SEED_OFFSET: other draws
 EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
 record, verdict = EVIDENCE.record, EVIDENCE.verdict
 KL_BOUND = np.pi / 12                          # the lemma's constant

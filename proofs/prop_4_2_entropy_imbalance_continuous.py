@@ -38,16 +38,21 @@
 # entropy, and for any number of components.
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # noqa: F401
+
 import matplotlib.pyplot as plt
 import numpy as np
 import scipy.optimize as so
 import sympy as sp
 
+from kgrl_min import budget
 from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
-rng = np.random.default_rng(20230402)
+rng = np.random.default_rng(budget.seed(20230402))  # KGRL_SEED_OFFSET: other draws
 R = sp.Rational
 EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
 record, verdict = EVIDENCE.record, EVIDENCE.verdict
@@ -438,7 +443,7 @@ def maximise_on_simplex(fun_grad, m, seed):
     cons = [{"type": "eq", "fun": lambda v: v.sum() - 1, "jac": lambda v: np.ones(m)}]
     best = None
     starts = [np.eye(m)[0], np.full(m, 1 / m),
-              np.random.default_rng(seed).dirichlet(np.ones(m))]
+              np.random.default_rng(budget.seed(seed)).dirichlet(np.ones(m))]
     for start in starts:
         r = so.minimize(lambda v: tuple(-t for t in fun_grad(v)), start, jac=True,
                         method="SLSQP", bounds=[(0, 1)] * m, constraints=cons,

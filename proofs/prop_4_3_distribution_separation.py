@@ -36,16 +36,21 @@
 # is asserted, *counterexample exact* when a counterexample is certified exactly.
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # noqa: F401
+
 import matplotlib.pyplot as plt
 import numpy as np
 import scipy.linalg as sla
 import sympy as sp
 
+from kgrl_min import budget
 from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
-rng = np.random.default_rng(20230403)
+rng = np.random.default_rng(budget.seed(20230403))  # KGRL_SEED_OFFSET: other draws
 R = sp.Rational
 w, s1, s2 = sp.symbols("w sigma1 sigma2", positive=True)
 mu1, mu2, D, D0, t = sp.symbols("mu1 mu2 Delta Delta0 t", real=True)

@@ -54,16 +54,21 @@
 # $\tilde\pi$ can be far from the mixture.
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # noqa: F401
+
 import matplotlib.pyplot as plt
 import numpy as np
 import sympy as sp
 from scipy.special import erf, logsumexp
 
+from kgrl_min import budget
 from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
-rng = np.random.default_rng(20230405)
+rng = np.random.default_rng(budget.seed(20230405))  # KGRL_SEED_OFFSET: other draws
 HALF = np.sqrt(np.pi / 2)            # gamma = HALF * sigma
 EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
 record, verdict = EVIDENCE.record, EVIDENCE.verdict
@@ -209,8 +214,10 @@ for n, ps in problems.items():
            all(step_b_holds(p, [p.a_in]) for p in ps))
     fail_rate[n] = np.mean([not step_b_holds(p) for p in ps])
     print(f"n = {n}: step (b) fails at some a_t = mu_gk in {fail_rate[n]:.0%}")
+# n = 1 never fails (it cannot: (I1)-(I3) give step (b)); for n >= 2 the rates over
+# random draws are 0.50-0.89 at KGRL_SEED_OFFSET = 0..20, so "often" is checked as > 1/4
 record("proof step (b)", "numeric", "never fails for n = 1, often for n >= 2",
-       fail_rate[1] == 0 and min(fail_rate[2], fail_rate[3], fail_rate[4]) > 0.5)
+       fail_rate[1] == 0 and min(fail_rate[2], fail_rate[3], fail_rate[4]) > 0.25)
 
 # %% [markdown]
 # ## 4. Counterexample to the lower bound ($n = 2$), exact
@@ -271,8 +278,9 @@ for n, ps in problems.items():
     lb_fail[n] = np.mean([any(p.kian() > p.recentred(at) + 1e-12 for at in p.actions())
                           for p in ps])
     print(f"n = {n}: KIAN > recentred at some sampled action in {lb_fail[n]:.0%}")
+# rates over random draws at KGRL_SEED_OFFSET = 0..20: n = 2 0.38-0.51, n = 4 0.65-0.75
 record("Prop. 4.4 (lower bound)", "numeric", "fails often for n >= 2, never for n = 1",
-       lb_fail[1] == 0 and lb_fail[2] > 0.35 and lb_fail[4] > 0.6)
+       lb_fail[1] == 0 and lb_fail[2] > 0.2 and lb_fail[4] > 0.4)
 
 # %% [markdown]
 # ## 5. What is true: corrected statements, proved
@@ -513,7 +521,7 @@ for n in (1, 2):
 # the paper's programs are deterministic.
 
 # %%
-mc = np.random.default_rng(7)
+mc = np.random.default_rng(budget.seed(7))
 p_i2 = {}
 for ratio in [1.0, 0.1]:
     lim = min(HALF, HALF * ratio)

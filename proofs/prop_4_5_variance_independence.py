@@ -45,15 +45,20 @@
 # is asserted, *counterexample exact* when a counterexample is certified exactly.
 
 # %%
+# importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics)
+import kgrl_min  # noqa: F401
+
 import matplotlib.pyplot as plt
 import numpy as np
 import sympy as sp
 
+from kgrl_min import budget
 from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
 
 book_style()
-rng = np.random.default_rng(20230406)
+rng = np.random.default_rng(budget.seed(20230406))  # KGRL_SEED_OFFSET: other draws
 x = sp.symbols("x", real=True)
 mu1, mu2, D, eps_ = sp.symbols("mu1 mu2 Delta epsilon", real=True)
 s1, s2, g1, g2, c = sp.symbols("sigma1 sigma2 gamma1 gamma2 c", positive=True)
@@ -267,7 +272,7 @@ for trial in range(20):
 
 grads = {}
 for fusion in ("modified", "naive"):
-    torch.manual_seed(1)
+    torch.manual_seed(budget.seed(1))
     actor = KIANActor(obs_dim=5, act_dim=2, knowledge_names=["g1", "g2"],
                       knowledge_stds=[0.3, 0.5], hidden=(32, 32), fusion=fusion)
     obs = torch.randn(256, 5)
@@ -335,7 +340,7 @@ formula = 2 * r_t * torch.tanh(u_t[:, 0])
 record(claim_sq, "numeric", "library gradient = 2 r tanh(u), and nonzero",
        torch.allclose(g_mu[:, 0], formula.detach(), atol=1e-12)
        and g_mu.abs().max().item() > 1e-2)
-torch.manual_seed(2)
+torch.manual_seed(budget.seed(2))
 actor = KIANActor(obs_dim=5, act_dim=2, knowledge_names=["g1"], knowledge_stds=[0.3],
                   hidden=(32, 32), fusion="modified")
 obs = torch.randn(128, 5)
@@ -363,7 +368,7 @@ axes[0].plot(deltas, wv * sd1 ** 2 + wv * (1 - wv) * deltas ** 2, "--",
              label="KIAN's samples")
 axes[0].set(xlabel="Delta = mu_1 - mu_2", ylabel="variance", title="w_1 = 0.6")
 axes[0].legend()
-crn = np.random.default_rng(3).normal(size=4000)
+crn = np.random.default_rng(budget.seed(3)).normal(size=4000)
 est8 = [-np.log(wv * npdf(crn, 0, sd1) + (1 - wv) * npdf(0, 0, sd2)).mean()
         for _ in deltas]
 est9 = [(wv * -np.log(wv * npdf(d0 + sd1 * crn, d0, sd1)
