@@ -25,10 +25,15 @@
 # knowledge programs; Matplotlib draws.
 
 # %%
+# Importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics).
+import kgrl_min  # noqa: F401  (scripts/install.sh installs kgrl_min)
+
 import textwrap
 import time
 
-from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+# every seed below goes through seed(): base + KGRL_SEED_OFFSET (default 0)
+from kgrl_min.budget import current_budget, seed
 
 T0 = time.perf_counter()
 BUDGET = current_budget()
@@ -44,12 +49,14 @@ from minigrid.core.constants import (
     STATE_TO_IDX,
 )
 
+from kgrl_min.claims import Claims
 from kgrl_min.envs import MINIGRID_TRAIN_IDS, make_env, make_vec_env
 from kgrl_min.knowledge import KnowledgeSet, knowledge_for
 from kgrl_min.knowledge.minigrid import PROGRAMS
 from kgrl_min.plotting import book_style, show, width
 
 book_style()
+claims = Claims()
 
 torch.set_num_threads(1)
 print("budget:", BUDGET)
@@ -103,7 +110,7 @@ print("budget:", BUDGET)
 TOUR = MINIGRID_TRAIN_IDS if BUDGET != "smoke" else MINIGRID_TRAIN_IDS[:4]
 frames = {}
 for env_id in TOUR:
-    env = make_env(env_id, seed=1, render_mode="rgb_array")
+    env = make_env(env_id, seed=seed(1), render_mode="rgb_array")
     frames[env_id] = env.render()
     env.close()
     assert frames[env_id].ndim == 3 and frames[env_id].shape[2] == 3
@@ -120,7 +127,7 @@ for ax in np.ravel(axes)[len(frames) :]:
 show(
     fig,
     f"The paper's MiniGrid tasks, {len(frames)} of them at the {BUDGET} budget: "
-    "the first state of seed 1, rendered (no training).",
+    f"the first state of seed {seed(1)}, rendered (no training).",
 )
 
 # %% [markdown]
@@ -135,8 +142,8 @@ show(
 # Let us decode one view of DoorKey-5x5 into words.
 
 # %%
-env = make_env("MiniGrid-DoorKey-5x5-v0", seed=3)
-view, _ = env.reset(seed=3)
+env = make_env("MiniGrid-DoorKey-5x5-v0", seed=seed(3))
+view, _ = env.reset(seed=seed(3))
 assert view.shape == (7, 7, 3) and view.dtype == np.uint8
 IDX_TO_STATE = {v: k for k, v in STATE_TO_IDX.items()}
 
@@ -289,10 +296,10 @@ print(textwrap.fill(", ".join(READABLE), width=88))
 
 
 # %%
-def random_views(env_id, n, seed):
-    env = make_env(env_id, seed=seed)
-    rng = np.random.default_rng(seed)
-    obs, _ = env.reset(seed=seed)
+def random_views(env_id, n, env_seed):
+    env = make_env(env_id, seed=env_seed)
+    rng = np.random.default_rng(env_seed)
+    obs, _ = env.reset(seed=env_seed)
     out = []
     for _ in range(n):
         out.append(obs)
@@ -305,7 +312,7 @@ def random_views(env_id, n, seed):
 
 n_views = 100 if BUDGET == "smoke" else 1000
 views = np.concatenate(
-    [random_views(e, n_views, seed=i) for i, e in enumerate(MINIGRID_TRAIN_IDS)]
+    [random_views(e, n_views, seed(i)) for i, e in enumerate(MINIGRID_TRAIN_IDS)]
 )
 print("views collected:", views.shape)
 
@@ -338,8 +345,20 @@ show(
     f"How often each program has an opinion (is not uniform), on {len(views)} "
     f"views from random play in the eight tasks ({BUDGET} budget).",
 )
-# every rule fires sometimes, none always
-assert all(0 < s < 1 for s in speaks.values()), speaks
+# No rule has an opinion always (the most talkative, do_not_hit_walls, speaks in under
+# half the views at every seed checked).
+assert all(s < 1 for s in speaks.values()), speaks
+# Every rule speaks sometimes: the rarest ones (lava, balls) speak in a few views per
+# thousand, so this needs the tutorial's 8,000 views to be a safe bet (with the smoke
+# budget's 800, a seed may see none).
+claims.check(
+    "every program has an opinion in some of the views",
+    lambda: all(s > 0 for s in speaks.values()),
+    have=len(views),
+    need=8000,
+    unit="views",
+    detail=f"rarest {min(speaks, key=speaks.get)}: {min(speaks.values()):.4f}",
+)
 
 # %% [markdown]
 # And here is what DoorKey's knowledge set says about the view we decoded above.
@@ -423,7 +442,7 @@ for env_id in EVAL_TASKS:
         ("knowledge only (BC)", make_actor("bc", n, ks.names)),
         ("uniform random", UniformRandom(n)),
     ):
-        returns, success = evaluate_actor(actor, ks, env_id, EPISODES, seed=0)
+        returns, success = evaluate_actor(actor, ks, env_id, EPISODES, seed=seed(0))
         row[label] = (
             returns.mean(),
             returns.std() / np.sqrt(len(returns)),
@@ -452,13 +471,24 @@ show(
     f"{EPISODES} episodes per task ({BUDGET} budget), with standard errors.",
 )
 
-# the claims of this section, checked on the numbers just measured
+# The claims of this section, checked on the numbers just measured. The knowledge helps:
+# on these tasks BC is ahead of random play by 0.27 or more in mean return at every seed
+# checked (KGRL_SEED_OFFSET 0-5), with 16 episodes as with 64.
 for env_id, row in results.items():
     if env_id.startswith(("MiniGrid-Empty", "MiniGrid-Unlock", "MiniGrid-DoorKey")):
-        # the knowledge helps
         assert row["knowledge only (BC)"][0] > row["uniform random"][0], env_id
+# ... but following it does not solve DoorKey-5x5 well: BC's mean return there is about
+# 0.5, and its standard error over 16 episodes (about 0.1) leaves too much room for one
+# evaluation to land near 0.8, so the claim needs the tutorial's 64 episodes.
 dk = results["MiniGrid-DoorKey-5x5-v0"]["knowledge only (BC)"]
-assert dk[0] < 0.8, dk  # ... but following it does not solve DoorKey well
+claims.check(
+    "following the knowledge (BC) does not solve DoorKey-5x5: mean return below 0.8",
+    lambda: dk[0] < 0.8,
+    have=EPISODES,
+    need=64,
+    unit="episodes",
+    detail=f"mean return {dk[0]:.3f} ± {dk[1]:.3f} (s.e.)",
+)
 
 # %% [markdown]
 # What the numbers say, in words generated from the table just measured (so they always match
@@ -485,8 +515,8 @@ display(
         f"{len(results)} tasks evaluated ({', '.join(better)}). It scores best on "
         f"{short(easy)}, mean return {results[easy][BC][0]:.2f} with success "
         f"{results[easy][BC][2]:.2f}. On DoorKey-5x5 the mixture of three rules "
-        "reaches "
-        f"a mean return of only {dk[0]:.2f}: the rules pull in different directions "
+        f"reaches a mean return of {dk[0]:.2f} ± {dk[1]:.2f} (s.e.) in "
+        f"{EPISODES} episodes: the rules pull in different directions "
         "when the key, the door and the goal are all in view, and none of them knows "
         "what to do when nothing is in view. "
         + (
@@ -499,6 +529,7 @@ display(
         "say how its BC combines them."
     )
 )
+display(Markdown(claims.markdown()))
 
 # %% [markdown]
 # That is the opening for KIAN: the rules are useful *in some states*. An agent that learns *when*

@@ -31,11 +31,17 @@
 # Matplotlib draws the curve.
 
 # %%
+# Importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics).
+import kgrl_min  # noqa: F401  (scripts/install.sh installs kgrl_min)
+
 import copy
 import textwrap
 import time
+from pathlib import Path
 
-from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+# every seed below goes through seed(): base + KGRL_SEED_OFFSET (default 0)
+from kgrl_min.budget import current_budget, seed
 
 T0 = time.perf_counter()
 BUDGET = current_budget()
@@ -131,7 +137,7 @@ print("returns with lambda=1:", ret[:, 0], "  advantages with lambda=0:", adv0[:
 # rearranged. We check it on random rollouts with episode ends scattered through them.
 
 # %%
-rng = np.random.default_rng(0)
+rng = np.random.default_rng(seed(0))
 for trial in range(20):
     T, N = int(rng.integers(1, 40)), int(rng.integers(1, 6))
     r = rng.normal(size=(T, N))
@@ -199,9 +205,12 @@ def ppo_loss(
 # its sample contributes no gradient at all.
 
 # %%
-torch.manual_seed(0)
+torch.manual_seed(seed(0))
 logits = torch.randn(5, 4, requires_grad=True)
 actions = torch.tensor([0, 1, 2, 3, 0])
+# sample 0 took its least likely action (probability at most 1/4), so that the step
+# below makes it more than 1 + eps times likelier whatever the seed
+actions[0] = logits[0].argmin()
 adv = torch.tensor([1.0, -0.5, 2.0, 0.3, -1.0])
 old_logp = torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1).detach()
 zeros = torch.zeros(5)
@@ -218,13 +227,15 @@ torch.testing.assert_close(g_ppo, g_pg)
 print("at theta_old, the PPO gradient == the policy gradient")
 
 far = logits.detach().clone()
-far[0, 0] += 3.0  # action 0 (advantage +1) now much likelier than when it was collected
+# sample 0's action (advantage +1) now much likelier than when it was collected: with
+# p <= 1/4 before, the ratio e^3 / (1 - p + p e^3) is at least 3.4
+far[0, actions[0]] += 3.0
 far.requires_grad_(True)
 loss = ppo_loss(
     torch.softmax(far, -1), zeros, actions, old_logp, zeros, adv, zeros, c_h=0.0
 )
 (g,) = torch.autograd.grad(loss, far)
-ratio0 = (torch.log_softmax(far, -1)[0, 0] - old_logp[0]).exp().item()
+ratio0 = (torch.log_softmax(far, -1)[0, actions[0]] - old_logp[0]).exp().item()
 assert ratio0 > 1.2 and torch.all(g[0] == 0), (ratio0, g[0])
 print(
     f"ratio {ratio0:.2f} > 1 + eps: that sample's gradient is exactly {g[0].tolist()}"
@@ -245,9 +256,11 @@ print(
 # %%
 cfg = kppo.PPOConfig()
 print(textwrap.fill(repr(cfg), width=88, subsequent_indent="    "))
-torch.manual_seed(0)
+torch.manual_seed(seed(0))
 actor = make_actor("ppo", 7)
-algo = kppo.PPO("MiniGrid-Empty-Random-5x5-v0", actor, KnowledgeSet(), cfg, seed=0)
+algo = kppo.PPO(
+    "MiniGrid-Empty-Random-5x5-v0", actor, KnowledgeSet(), cfg, seed=seed(0)
+)
 adv_lib, ret_lib = algo.collect()
 b = algo.buf
 with torch.no_grad():
@@ -302,9 +315,9 @@ def update_from_scratch(actor, buf, adv, ret, cfg):
 
 ours = copy.deepcopy(actor)
 before = copy.deepcopy(actor.state_dict())
-torch.manual_seed(123)
+torch.manual_seed(seed(123))
 stats = algo.update(adv_lib, ret_lib)  # kgrl_min
-torch.manual_seed(123)
+torch.manual_seed(seed(123))
 update_from_scratch(ours, b, adv_lib, ret_lib, cfg)  # this chapter
 algo.close()
 
@@ -328,36 +341,37 @@ assert moved > 1e-3 and gap < 1e-5
 # Now the real thing with `kgrl_min.ppo.train`, which repeats collect-and-update and returns one
 # row per update. The curve shows the **running mean return**: the mean return of the episodes
 # that ended during the update (rl-starter-files' measure, and the paper's). DoorKey-5x5 is the
-# paper's 75K-frame task; the tutorial budget runs a little longer so that the plateau shows.
+# paper's 75K-frame task; the tutorial budget runs a little longer, to give a plateau room to
+# show. One run is an illustration: what it happens to do depends on its seed (and, without
+# `kgrl_min`'s numeric pins, on the CPU). Whether PPO *learns* the task is a claim about many
+# seeds, checked below on the paper-scale runs stored in `results/`.
 
 # %%
 ENV = "MiniGrid-DoorKey-5x5-v0"
 RUN = {
-    "smoke": dict(frames=2 * 2048, seeds=[0]),
-    "tutorial": dict(frames=100_000, seeds=[0]),
-    "paper": dict(frames=75_000, seeds=list(range(10))),
+    "smoke": dict(frames=2 * 2048, seeds=[seed(0)]),
+    "tutorial": dict(frames=100_000, seeds=[seed(0)]),
+    "paper": dict(frames=75_000, seeds=[seed(s) for s in range(10)]),
 }[BUDGET]
 histories = {}
-for seed in RUN["seeds"]:
+for s in RUN["seeds"]:
     t = time.perf_counter()
-    _, histories[seed], _ = kppo.train(
-        ENV, "ppo", RUN["frames"], seed=seed, progress=False
-    )
-    h = histories[seed]
+    _, histories[s], _ = kppo.train(ENV, "ppo", RUN["frames"], seed=s, progress=False)
+    h = histories[s]
     print(
-        f"seed {seed}: {h[-1]['frames']} frames in {time.perf_counter() - t:.0f} s "
+        f"seed {s}: {h[-1]['frames']} frames in {time.perf_counter() - t:.0f} s "
         f"({h[-1]['fps']:.0f} frames/s), "
         f"last running mean return {h[-1]['return_mean']:.3f}"
     )
 
 # %%
 fig, ax = plt.subplots(figsize=(width(0.9), 3.6))
-for seed, h in histories.items():
+for s, h in histories.items():
     ax.plot(
         [row["frames"] for row in h],
         [row["return_mean"] for row in h],
         marker="." if len(h) < 10 else None,
-        label=f"seed {seed}" if len(histories) <= 3 else None,
+        label=f"seed {s}" if len(histories) <= 3 else None,
         alpha=0.8,
     )
 ax.set_xlabel("frames")
@@ -373,34 +387,80 @@ show(
     "Gaps: updates before 16 episodes had finished.",
 )
 
+# what holds for every run: one row per 2048-frame update, finite losses
 for h in histories.values():
     assert [row["frames"] for row in h] == [2048 * (i + 1) for i in range(len(h))]
     assert all(
         np.isfinite([row["policy_loss"], row["value_loss"], row["entropy"]]).all()
         for row in h
     )
-# PPO (rl-starter-files' settings) first passes 0.9 on DoorKey-5x5 after about 50K
-# frames,
-# so the claim "PPO learns DoorKey-5x5" needs 60K frames of training to be tested.
-best = [
-    max(
-        (r["return_mean"] for r in h[-10:] if np.isfinite(r["return_mean"])),
-        default=np.nan,
-    )
-    for h in histories.values()
-]
+
+
+def best_late(returns) -> float:
+    """The best running mean return over the last 10 updates (NaN: none finite)."""
+    late = [r for r in returns[-10:] if np.isfinite(r)]
+    return max(late) if late else np.nan
+
+
+# "PPO learns DoorKey-5x5" is a claim about seeds: it is tested on 3 or more runs of
+# 60K frames or more (the stored runs below first pass 0.9 after about 35K-60K frames).
+best = [best_late([r["return_mean"] for r in h]) for h in histories.values()]
 print("best running mean return over the last 10 updates, per seed:", np.round(best, 3))
+CLAIM = "PPO learns DoorKey-5x5 (median over seeds, best of the last 10 updates > 0.8)"
 claims.check(
-    "PPO learns DoorKey-5x5 (median over seeds, best of the last 10 updates > 0.8)",
-    lambda: np.median(best) > 0.8,
-    have=min(h[-1]["frames"] for h in histories.values()),
+    CLAIM + ": this build's runs",
+    # NaN (no finished episode late in a run) counts as a failure of that seed
+    lambda: np.median(np.nan_to_num(best, nan=0.0)) > 0.8,
+    have=min(h[-1]["frames"] for h in histories.values())
+    if len(histories) >= 3
+    else 0,
     need=60_000,
-    unit="frames",
+    unit="frames per run (with 3+ seeds)",
     detail=f"median {np.median(best):.3f}",
 )
 
 # %% [markdown]
-# How the run went, in numbers from the run itself:
+# The same claim on the paper-scale runs of the sweep runner's `fig3` experiment, stored in
+# `results/` (data, not runs of this build: their seeds are the stored ones, whatever
+# `KGRL_SEED_OFFSET` says).
+
+# %%
+from kgrl_min import report
+
+RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
+stored = [
+    r
+    for r in report.load_runs(RESULTS, "fig3", task="DoorKey-5x5", method="ppo")
+    if "return_mean" in r["metrics"]
+]
+# NaN-safe: a run with no finite running mean in its last 10 updates counts as 0
+stored_best = [
+    np.nan_to_num(best_late(list(r["metrics"]["return_mean"])), nan=0.0)
+    for r in stored
+]
+stored_reach = [report.frames_to(r, 0.9) for r in stored]
+print(f"stored fig3 PPO runs on DoorKey-5x5: {len(stored)}")
+if stored:
+    for line in (
+        "source: " + report.curve_source(stored),
+        f"best of the last 10 updates: {np.round(stored_best, 3).tolist()}",
+        f"frames to 0.9: {['never' if np.isinf(x) else int(x) for x in stored_reach]}",
+    ):
+        print(textwrap.fill(line, width=88, initial_indent="    ",
+                            subsequent_indent="        "))
+claims.check(
+    CLAIM + ": the stored fig3 runs",
+    lambda: np.median(stored_best) > 0.8,
+    have=len(stored),
+    need=3,
+    unit="stored seeds",
+    detail=f"median {np.median(stored_best):.3f} over {len(stored)} seeds"
+    if stored
+    else "",
+)
+
+# %% [markdown]
+# How the run went, in numbers from the run itself (and from the stored runs):
 
 # %%
 from IPython.display import Markdown, display
@@ -410,25 +470,40 @@ def first_at(h, level):
     return next((r["frames"] for r in h if r["return_mean"] >= level), None)
 
 
-h0 = histories[RUN["seeds"][0]]
+s0 = RUN["seeds"][0]
+h0 = histories[s0]
 lift, solved = first_at(h0, 0.1), first_at(h0, 0.9)
 if solved is not None:
     text = (
-        f"With seed {RUN['seeds'][0]} the running mean return first reached 0.1 after "
-        f"{lift:,} frames and 0.9 after {solved:,} frames: a long flat start, while "
-        "random exploration rarely finds the key, the door *and* the goal, then a "
-        "steep climb once it does."
+        f"With seed {s0} the running mean return first reached 0.1 after "
+        f"{lift:,} frames and 0.9 after {solved:,} frames: "
+        f"{lift / solved:.0%} of the frames it took to reach 0.9 went by before the "
+        "return left the floor. Until random exploration finds the key, the door "
+        "*and* the goal in one episode, there is no reward to learn from."
     )
 elif lift is not None:
     text = (
-        f"With seed {RUN['seeds'][0]} the running mean return first reached 0.1 after "
+        f"With seed {s0} the running mean return first reached 0.1 after "
         f"{lift:,} frames and did not reach 0.9 within {h0[-1]['frames']:,} frames."
     )
 else:
     text = (
-        f"In {h0[-1]['frames']:,} frames (the {BUDGET} budget) the running mean return "
-        "never reached 0.1: random exploration has not yet found the key, the door "
-        "*and* the goal. Run the chapter at the `tutorial` budget to see the climb."
+        f"With seed {s0}, in {h0[-1]['frames']:,} frames ({BUDGET} budget), the "
+        "running mean return never reached 0.1: random exploration had not yet found "
+        "the key, the door *and* the goal often enough."
+        + (" Run the chapter at the `tutorial` budget to see more." if BUDGET == "smoke"
+           else "")
+    )
+reached = [x for x in stored_reach if np.isfinite(x)]
+if stored:
+    text += (
+        f" In the {len(stored)} stored paper-scale runs, {len(reached)} reached 0.9"
+        + (
+            f", after {int(min(reached)):,} to {int(max(reached)):,} frames "
+            f"(median {int(np.median(reached)):,})."
+            if reached
+            else "."
+        )
     )
 display(
     Markdown(
@@ -436,6 +511,7 @@ display(
         "Chapter 5 puts KIAN on the same task."
     )
 )
+display(Markdown(claims.markdown()))
 
 # %% [markdown]
 # ## Summary
@@ -445,7 +521,8 @@ display(
 # * PPO's clipped ratio gives the plain policy gradient at the start of an update and no gradient
 #   once a sample's ratio has left $[1-\epsilon, 1+\epsilon]$ in its favoured direction.
 # * `kgrl_min.ppo.PPO.update` and the loop written here from the equations give the same network.
-# * Plain PPO learns DoorKey-5x5, after a long flat start.
+# * Plain PPO learns DoorKey-5x5 after a flat start: a claim about seeds, checked on the
+#   stored paper-scale runs (the table above says with how many); the live run illustrates it.
 #
 # ## Exercises
 #

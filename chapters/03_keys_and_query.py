@@ -28,10 +28,15 @@
 # MiniGrid through `kgrl_min` for observations and knowledge, Matplotlib for the plots.
 
 # %%
+# Importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics).
+import kgrl_min  # noqa: F401  (scripts/install.sh installs kgrl_min)
+
 import copy
 import time
 
-from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+# every seed below goes through seed(): base + KGRL_SEED_OFFSET (default 0)
+from kgrl_min.budget import current_budget, seed
 
 T0 = time.perf_counter()
 BUDGET = current_budget()
@@ -98,7 +103,7 @@ def attention(u, keys, normalise="cosine"):
     return w, torch.softmax(w, dim=1)
 
 
-torch.manual_seed(0)
+torch.manual_seed(seed(0))
 u, keys = torch.randn(5, 8), torch.randn(4, 8)
 w, w_hat = attention(u, keys)
 assert torch.all(w.abs() <= 1 + 1e-6)  # cosines
@@ -116,9 +121,9 @@ print("weights of state 0:", w_hat[0].numpy().round(3))
 # %%
 ENV = "MiniGrid-DoorKey-5x5-v0"
 kset = knowledge_for(ENV)
-env = make_env(ENV, seed=0)
-obs_list, o = [], env.reset(seed=0)[0]
-rng = np.random.default_rng(0)
+env = make_env(ENV, seed=seed(0))
+obs_list, o = [], env.reset(seed=seed(0))[0]
+rng = np.random.default_rng(seed(0))
 for _ in range(64):
     obs_list.append(o)
     o, _, term, trunc, _ = env.step(int(rng.integers(7)))
@@ -127,7 +132,7 @@ for _ in range(64):
 obs = torch.from_numpy(np.stack(obs_list))
 know = knowledge_tensor(kset, obs.numpy(), 7)  # (B, K, A)
 
-torch.manual_seed(1)
+torch.manual_seed(seed(1))
 kian = make_actor("kian", 7, kset.names)
 print("knowledge keys, by name:")
 for k, v in kian.knowledge_keys.items():
@@ -173,12 +178,12 @@ print(f"KIAN, policies given in the order\n  {names_perm}:")
 print(f"  set and actor both use {kset.names};")
 print("  same weights, same policy")
 
-torch.manual_seed(2)
+torch.manual_seed(seed(2))
 a2t = make_actor("a2t", 7, kset.names)
 q1, _, _ = a2t(obs, know)
 q2, _, _ = a2t(obs, know[:, perm])
 gap_a2t = (q1 - q2).abs().max().item()
-assert gap_a2t > 1e-3
+assert gap_a2t > 1e-3  # any fresh A2T: at least 0.027 at KGRL_SEED_OFFSET 0-5
 print(
     "A2T, same network, policies permuted: its action probabilities change by "
     f"up to {gap_a2t:.3f}"
@@ -276,6 +281,7 @@ assert moved["go_to_the_goal"] == 0.0 and all(
 # %%
 n = len(kset)
 bound = np.e**2 / (np.e**2 + n)
+torch.manual_seed(seed(3))
 u_free = torch.randn(1, 8, requires_grad=True)
 k_free = torch.randn(1 + n, 8, requires_grad=True)
 opt = torch.optim.Adam([u_free, k_free], lr=0.05)
@@ -286,6 +292,8 @@ for step in range(300 if BUDGET == "smoke" else 1000):
     opt.step()
 best = attention(u_free, k_free)[1][0, 0].item()
 print(f"highest inner weight found {best:.4f}; the bound e^2/(e^2+{n}) = {bound:.4f}")
+# a toy optimisation: within 1e-6 of the bound at KGRL_SEED_OFFSET 0-5, at 300 and 1000
+# steps; the tolerance asked for is 0.01
 assert best <= bound + 1e-6 and best > bound - 0.01
 
 # %% [markdown]
@@ -317,13 +325,13 @@ def phase_of(env) -> int:
     return 1 if (u.carrying is not None and u.carrying.type == "key") else 0
 
 
-def expert_data(episodes: int, seed: int):
+def expert_data(episodes: int, first_seed: int):
     views, phases, actions = [], [], []
     rules = {name: kset[name] for name in PHASES}
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(first_seed)
     for ep in range(episodes):
         env = make_env(ENV)
-        o, _ = env.reset(seed=seed + ep)
+        o, _ = env.reset(seed=first_seed + ep)
         done = False
         while not done:
             ph = phase_of(env)
@@ -340,7 +348,7 @@ def expert_data(episodes: int, seed: int):
 
 EPISODES = {"smoke": 30, "tutorial": 200, "paper": 200}[BUDGET]
 STEPS = {"smoke": 300, "tutorial": 1500, "paper": 1500}[BUDGET]
-views, phases, actions = expert_data(EPISODES, seed=100)
+views, phases, actions = expert_data(EPISODES, seed(100))
 know_all = knowledge_tensor(kset, views, 7)
 obs_all = torch.from_numpy(views)
 print(
@@ -368,14 +376,14 @@ def mean_weights(actor):
     )
 
 
-torch.manual_seed(0)
+torch.manual_seed(seed(0))
 student = make_actor("kian", 7, kset.names)
 for p in student.inner_logits.parameters():
     # the inner policy stays as initialised: only attention can fit
     p.requires_grad_(False)
 w_before = mean_weights(student)
 opt = torch.optim.Adam([p for p in student.parameters() if p.requires_grad], lr=3e-3)
-g = torch.Generator().manual_seed(0)
+g = torch.Generator().manual_seed(seed(0))
 # each phase equally often
 per_phase = torch.from_numpy(1.0 / np.bincount(phases, minlength=3)[phases])
 losses = []
@@ -422,6 +430,9 @@ show(
     f"({BUDGET} budget).",
 )
 
+# A toy optimisation, checked at KGRL_SEED_OFFSET 0-5 at both step counts: the
+# cross-entropy falls by 0.39 or more (asked: 0.1); the phase's rule leads the other rules
+# by 0.25 or more; its weight grows by 0.047 or more.
 assert np.mean(losses[-20:]) < np.mean(losses[:20]) - 0.1
 for p, rule in enumerate(PHASES):
     ext = w_after[p, 1:]

@@ -26,9 +26,14 @@
 # the reference actor, Matplotlib for plots.
 
 # %%
+# Importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
+# seed gives the same bits on every CPU (kgrl_min.numerics).
+import kgrl_min  # noqa: F401  (scripts/install.sh installs kgrl_min)
+
 import time
 
-from kgrl_min.budget import current_budget  # scripts/install.sh installs kgrl_min
+# every seed below goes through seed(): base + KGRL_SEED_OFFSET (default 0)
+from kgrl_min.budget import current_budget, seed
 
 T0 = time.perf_counter()
 BUDGET = current_budget()
@@ -78,7 +83,7 @@ def fuse_naive(inner, knowledge, w_hat):
     return w_hat[:, :1] * inner + (w_hat[:, 1:, None] * knowledge).sum(1)
 
 
-torch.manual_seed(0)
+torch.manual_seed(seed(0))
 inner = torch.softmax(torch.randn(4, 7), -1)
 knowledge = torch.softmax(3 * torch.randn(4, 3, 7), -1)
 w_hat = torch.softmax(torch.randn(4, 4), -1)
@@ -110,9 +115,9 @@ print("eq. (3) == kgrl_min.actors.fuse_discrete(beta=None)")
 # %%
 ENV = "MiniGrid-DoorKey-5x5-v0"
 kset = knowledge_for(ENV)
-rng = np.random.default_rng(0)
-env = make_env(ENV, seed=0)
-o, views = env.reset(seed=0)[0], []
+rng = np.random.default_rng(seed(0))
+env = make_env(ENV, seed=seed(0))
+o, views = env.reset(seed=seed(0))[0], []
 while len(views) < 256:
     views.append(o)
     o, _, term, trunc, _ = env.step(int(rng.integers(7)))
@@ -129,7 +134,7 @@ print(
     f"per rule: {dict(zip(kset.names, opinion.sum(0).tolist()))}"
 )
 
-torch.manual_seed(0)
+torch.manual_seed(seed(0))
 kian = make_actor("kian", 7, kset.names)
 with torch.no_grad():
     _, _, ex = kian(obs, know)
@@ -167,7 +172,8 @@ print(
     f"{trace_naive[0]:.3f} -> {trace_naive[-1]:.3f} "
     f"after {STEPS} ascent steps;\ninner weight now {w_naive[states, 0].mean():.3f}"
 )
-# Prop. 4.1: the entropy maximiser drops every opinionated rule
+# Prop. 4.1: the entropy maximiser drops every opinionated rule (a toy optimisation:
+# at most 0.02 left at KGRL_SEED_OFFSET 0-5, at 300 and at 1000 steps)
 assert trace_naive[-1] < 0.05
 
 # %% [markdown]
@@ -247,10 +253,12 @@ show(
 #
 # What is $\beta$ in a freshly built KIAN? The keys start as $\mathcal{N}(0, I_8)$ vectors (norm
 # about $\sqrt 8 \approx 2.8$), but the query is the output of a freshly initialised layer and is
-# short, so $\beta = \lVert \Phi \rVert \lVert \mathbf{k} \rVert$ starts well below 1 and the rules
-# enter the mixture nearly flattened. Then the rules are almost as uniform as the inner policy,
-# and the entropy bonus has almost nothing to gain by moving weight. We measure the entropy's
-# gradient with respect to the weight logits, in the same states, for both fusions.
+# short, so $\beta = \lVert \Phi \rVert \lVert \mathbf{k} \rVert$ starts small (the cell below
+# prints it; it depends on the seed) and the rules enter the mixture flattened: at $\beta = 1$ a
+# one-action rule keeps only 0.31 of its mass on its action. The flatter the rules, the closer
+# they are to the inner policy, and the less the entropy bonus has to gain by moving weight. We
+# measure the entropy's gradient with respect to the weight logits, in the same states, for both
+# fusions.
 
 # %%
 with torch.no_grad():
@@ -283,14 +291,28 @@ print(
     f"the entropy term pushes the weights {ratio:.0f} times harder "
     "with the naive fusion"
 )
-assert ratio > 10
+# The push is weaker with the modified fusion at every seed checked (KGRL_SEED_OFFSET
+# 0-39: by a factor of 2.6 or more); by how much depends on the initial beta (from 3 to
+# 140 there), so only the direction is asserted.
+assert ratio > 1
+
+from IPython.display import Markdown, display
+
+b_lo, b_hi = min(mean_beta.values()), max(mean_beta.values())
+display(
+    Markdown(
+        "At the start of training, where the imbalance does its damage, the entropy "
+        f"bonus's push on the weights is {ratio:.0f} times weaker with the modified "
+        f"fusion in this fresh KIAN, whose mean $\\beta$ per rule lies between "
+        f"{b_lo:.2f} and {b_hi:.2f}. By how much depends on the initial $\\beta$, and "
+        "so on the seed: the shorter the query and keys, the flatter the rules and the "
+        "weaker the push. The price is visible too: flattened rules barely steer the "
+        "action at first, so KIAN must *learn* to lengthen its query and keys where a "
+        "rule is worth following; that is the reward's job, through $\\beta$."
+    )
+)
 
 # %% [markdown]
-# At the start of training, where the imbalance does its damage, the entropy bonus's push on the
-# weights is more than an order of magnitude weaker with the modified fusion. The price is visible
-# too: flattened rules barely steer the action at first, so KIAN must *learn* to lengthen its
-# query and keys where a rule is worth following; that is the reward's job, through $\beta$.
-#
 # Does the modified fusion remove the push altogether? No. Run the same pure entropy ascent again,
 # now letting $\beta$ move too (it is a function of the query's and keys' lengths, which the learner
 # controls): the entropy reaches its maximum, and weight still drains from the opinionated rules,
@@ -327,9 +349,13 @@ show(
     f"ascent, naive fusion (3) against the modified fusion (5) with $\\beta$ free "
     f"({BUDGET} budget; no environment interaction).",
 )
+# toy optimisations, checked at KGRL_SEED_OFFSET 0-5 at both step counts: the modified
+# fusion reaches at least the naive one's entropy, drains more slowly early on, and still
+# drains (to a quarter of its start or less)
 assert h_mod >= h_naive - 1e-4
 i = int(0.1 * STEPS)
 assert trace_mod[i] > trace_naive[i]  # slower to drain early on
+assert trace_mod[-1] < 0.5 * trace_mod[0]  # but it drains
 
 # %% [markdown]
 # So the modification is a matter of degree, which is how the paper puts it ("alleviate"): the
@@ -392,7 +418,7 @@ class KIANFromScratch(nn.Module):
 
 
 for method, fusion in (("kian", "modified"), ("kian_naive", "naive")):
-    torch.manual_seed(3)
+    torch.manual_seed(seed(3))
     lib = make_actor(method, 7, kset.names)
     ours = KIANFromScratch(7, kset.names, fusion=fusion)
     ours.load_state_dict(lib.state_dict())  # strict: the same parameters, name for name
@@ -412,16 +438,19 @@ for method, fusion in (("kian", "modified"), ("kian_naive", "naive")):
 # on DoorKey-5x5 (PPO, entropy coefficient 0.01, the paper's settings) and record, per update, the
 # mean weight each policy received over the rollout (`kgrl_min` logs it as `w_inner`, `w_<rule>`).
 # The full ablation, over seeds and tasks, is the paper's Fig. 5; here it is one seed per fusion,
-# so read the curves as an illustration, not a measurement of the effect's size.
+# so read the curves as an illustration, not a measurement of the effect's size: what one run
+# does depends on its seed, and nothing is asserted about it. The claims are checked on the
+# paper-scale runs of both fusions stored in `results/`, after the live run.
 
 # %%
 from kgrl_min.ppo import train
 
 FRAMES = {"smoke": 2048, "tutorial": 60_000, "paper": 75_000}[BUDGET]
+RUN_SEED = seed(0)
 runs = {}
 for method in ("kian_naive", "kian"):
     t = time.perf_counter()
-    _, hist, _ = train(ENV, method, FRAMES, seed=0, progress=False)
+    _, hist, _ = train(ENV, method, FRAMES, seed=RUN_SEED, progress=False)
     runs[method] = hist
     print(
         f"{method:10}: {hist[-1]['frames']} frames in {time.perf_counter() - t:.0f} s, "
@@ -452,67 +481,75 @@ for ax in axes:
     ax.legend()
 show(
     fig,
-    f"Naive (3) against modified (5) fusion under PPO on DoorKey-5x5, seed 0, "
+    f"Naive (3) against modified (5) fusion under PPO on DoorKey-5x5, seed {RUN_SEED}, "
     f"{FRAMES:,} frames ({BUDGET} budget): running mean return (top; gaps before 16 "
     "episodes had finished) and the mean inner weight in each rollout (bottom).",
 )
 
+# what holds for every run, whatever its seed: the logged weights are a distribution
 for hist in runs.values():
     assert all(0 < r["w_inner"] < 1 for r in hist)
     cols = [k for k in hist[-1] if k.startswith("w_")]
-    # the logged weights are a distribution
     assert abs(sum(hist[-1][k] for k in cols) - 1) < 1e-4, cols
-claims = Claims()
+
 N_EARLY = 32  # finished episodes before "early" return is a mean over real episodes
-# the first frame count at which both runs have finished N_EARLY episodes
-episodes_at = {m: {r["frames"]: r["episodes"] for r in h} for m, h in runs.items()}
-both = [
-    f
-    for f in episodes_at["kian"]
-    if all(e.get(f, 0) >= N_EARLY for e in episodes_at.values())
-]
-at = both[0] if both else None
-early = {
-    m: next((r["return_mean"] for r in h if r["frames"] == at), np.nan)
-    for m, h in runs.items()
-}
-late = {m: finite_mean(r["return_mean"] for r in h[-3:]) for m, h in runs.items()}
-w_end = {m: finite_mean(r["w_inner"] for r in h[-3:]) for m, h in runs.items()}
+
+
+def early_and_late(group):
+    """``group``: method -> list of histories (one per seed; rows with "frames",
+    "episodes", "return_mean", "w_inner").
+
+    Returns the first frame count at which every run had finished ``N_EARLY`` episodes
+    (None if there is none) and, per method, the running mean return there, that of the
+    last 3 updates and the inner weight of the last 3 updates, each a NaN-safe mean over
+    the method's runs (NaN: no evidence)."""
+    ok = [
+        {r["frames"] for r in h if r["episodes"] >= N_EARLY}
+        for hs in group.values()
+        for h in hs
+    ]
+    common = sorted(set.intersection(*ok)) if ok else []
+    at = common[0] if common else None
+    early = {
+        m: finite_mean(r["return_mean"] for h in hs for r in h if r["frames"] == at)
+        for m, hs in group.items()
+    }
+    late = {
+        m: finite_mean(finite_mean(r["return_mean"] for r in h[-3:]) for h in hs)
+        for m, hs in group.items()
+    }
+    w_end = {
+        m: finite_mean(finite_mean(r["w_inner"] for r in h[-3:]) for h in hs)
+        for m, hs in group.items()
+    }
+    return at, early, late, w_end
+
+
+at, early, late, w_end = early_and_late({m: [h] for m, h in runs.items()})
 for m in runs:
     print(
         f"{m:10}: running mean return at {at} frames {early[m]:.3f},\n"
         "            "
         f"last 3 updates {late[m]:.3f}; inner weight, last 3 updates {w_end[m]:.3f}"
     )
-claims.check(
-    "sharp rules steer from the start: the naive fusion is ahead early",
-    lambda: early["kian_naive"] > early["kian"],
-    have=0 if at is None else N_EARLY,
-    need=N_EARLY,
-    unit="finished episodes per run",
-    detail=f"at {at} frames: naive {early['kian_naive']:.3f}, "
-    f"modified {early['kian']:.3f}",
-)
-claims.check(
-    "both fusions learn DoorKey-5x5 (last 3 updates above 0.8)",
-    lambda: min(late.values()) > 0.8,
-    have=min(h[-1]["frames"] for h in runs.values()),
-    need=60_000,
-    unit="frames",
-    detail=", ".join(f"{m} {v:.3f}" for m, v in late.items()),
-)
 
 # %% [markdown]
 # What to look for. The naive fusion passes the rules to the policy as they are, sharp, so from
-# the first update it behaves much like the knowledge alone (Chapter 1's BC). The modified
-# fusion starts with $\beta$ well below 1 (measured earlier in this chapter), so its rules enter
-# nearly flat and it starts close to plain PPO, catching up as the query and keys grow. What
-# this build's run did, generated from its numbers:
+# the first update it should behave much like the knowledge alone (Chapter 1's BC). The
+# modified fusion starts with small $\beta$ (measured earlier in this chapter), so its rules
+# enter nearly flat and it should start closer to plain PPO, and catch up only as the query and
+# keys grow. What this build's run did, generated from its numbers:
 
 # %%
 from IPython.display import Markdown, display
 
 from kgrl_min.ppo import frames_to_threshold
+
+
+
+def fmt(x):
+    return f"{x:.2f}" if np.isfinite(x) else "none (too few episodes)"
+
 
 reach = {m: frames_to_threshold(h, 0.9) for m, h in runs.items()}
 if at is None:
@@ -522,11 +559,12 @@ if at is None:
         "compare yet."
     )
 else:
+    lead = "naive" if early["kian_naive"] > early["kian"] else "modified"
     start = (
         f"At {at:,} frames, the first point where both runs had finished "
         f"{N_EARLY} episodes, the naive fusion's running mean return was "
         f"{early['kian_naive']:.2f} and the modified fusion's "
-        f"{early['kian']:.2f}."
+        f"{early['kian']:.2f}: in this run the {lead} fusion was ahead early."
     )
 ends = "; ".join(
     f"{m} first reached 0.9 at {x:,} frames" if x else f"{m} never reached 0.9"
@@ -534,25 +572,93 @@ ends = "; ".join(
 )
 display(
     Markdown(
-        f"{start} By the end ({runs['kian'][-1]['frames']:,} frames): {ends}. "
-        "The inner weight over the last three updates was "
-        f"{w_end['kian_naive']:.2f} (naive) and {w_end['kian']:.2f} (modified): "
+        f"{start} By the end ({runs['kian'][-1]['frames']:,} frames): {ends}; the "
+        "mean running return of the last three updates was "
+        f"{fmt(late['kian_naive'])} (naive) and {fmt(late['kian'])} (modified). "
+        "The inner weight over the last "
+        f"three updates was {w_end['kian_naive']:.2f} (naive) and "
+        f"{w_end['kian']:.2f} (modified): "
         + (
             "neither drove it toward 1. The imbalance of Prop. 4.1 is real for free "
-            "weights, but here the cosine cap of Chapter 3 and the reward term keep it "
-            "in check."
+            "weights, but here the cosine cap of Chapter 3 bounds the inner weight "
+            "(at most $e^2/(e^2+3) \\approx 0.71$ with three rules) and the reward "
+            "term pulls the other way."
             if max(w_end.values()) < 0.9
             else "the imbalance of Prop. 4.1 shows in this run."
         )
         + " One seed on the smallest DoorKey is not the paper's ablation (Fig. 5: ten "
-        "seeds, with the harm growing with task complexity); exercise 3 below is the "
-        "next "
-        "step "
-        "toward it, and the Results page compares the stored `fig5` runs with the "
-        "paper."
+        "seeds, with the harm growing with task complexity)."
     )
 )
-display(Markdown(claims.markdown()))
+
+# %% [markdown]
+# ### The claims, on the stored runs
+#
+# The sweep runner's `fig5` experiment trains both fusions at the paper's size; its runs are
+# stored in `results/` (data, not runs of this build: their seeds are the stored ones, whatever
+# `KGRL_SEED_OFFSET` says). The same two measurements as above, now a mean over the stored
+# seeds, decide this section's claims; each needs 3 or more stored seeds per fusion.
+
+# %%
+from pathlib import Path
+
+from kgrl_min import report
+
+RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
+COLS = ("frames", "episodes", "return_mean", "w_inner")
+
+
+def as_history(run):
+    """A stored run's metrics.csv as the list of rows ``train`` returns."""
+    m = run["metrics"]
+    rows = [dict(zip(COLS, row)) for row in zip(*(m[c] for c in COLS))]
+    return [{**r, "frames": int(r["frames"])} for r in rows]
+
+
+stored = {
+    m: [
+        as_history(r)
+        for r in report.load_runs(RESULTS, "fig5", task="DoorKey-5x5", method=m)
+        if all(c in r["metrics"] for c in COLS)
+    ]
+    for m in ("kian_naive", "kian")
+}
+n_stored = min(len(hs) for hs in stored.values())
+s_at, s_early, s_late, s_wend = early_and_late(stored)
+for m, hs in stored.items():
+    print(
+        f"stored {m:10}: {len(hs)} seeds; running mean return at {s_at} frames "
+        f"{s_early[m]:.3f},\n    last 3 updates {s_late[m]:.3f}, "
+        f"inner weight {s_wend[m]:.3f} (means over seeds)"
+    )
+claims = Claims()
+claims.check(
+    "sharp rules steer from the start: the naive fusion is ahead early "
+    "(stored fig5 runs, mean over seeds)",
+    lambda: s_early["kian_naive"] > s_early["kian"],
+    have=n_stored if s_at is not None else 0,
+    need=3,
+    unit="stored seeds per fusion",
+    detail=f"at {s_at} frames: naive {s_early['kian_naive']:.3f}, "
+    f"modified {s_early['kian']:.3f}",
+)
+claims.check(
+    "both fusions learn DoorKey-5x5 (stored fig5 runs: mean of the last 3 updates "
+    "above 0.8, mean over seeds)",
+    lambda: min(s_late.values()) > 0.8,
+    have=n_stored,
+    need=3,
+    unit="stored seeds per fusion",
+    detail=", ".join(f"{m} {v:.3f}" for m, v in s_late.items()),
+)
+fig5 = [c for c in report.claims(RESULTS) if c["id"] == "fig5/DoorKey-5x5"]
+lines = [claims.markdown(), ""]
+for c in fig5:
+    lines.append(
+        f"The paper's Fig. 5 claim on the stored runs: {c['claim']} "
+        f"**{c['verdict']}**" + (f" (ours: {c['ours']})." if c["ours"] else ".")
+    )
+display(Markdown("\n".join(lines)))
 
 # %% [markdown]
 # ## Summary
