@@ -274,9 +274,11 @@ class ResumeCheckpointer:
     trigger off. A write is atomic: a kill during it leaves the previous checkpoint intact.
     """
 
-    def __init__(self, folder, every: int = 0, minutes: float = 0.0):
+    def __init__(self, folder, every: int = 0, minutes: float = 0.0, after_save=None):
         self.path = Path(folder) / RESUME_FILE
         self.every, self.minutes = int(every), float(minutes)
+        #: called after each write (``kgrl_min.train``: the first one commits --overwrite)
+        self.after_save = after_save
         self._since = 0
         self._last = time.monotonic()
 
@@ -291,6 +293,8 @@ class ResumeCheckpointer:
         write_tensors(self.path, {**tensors, **rng_t}, {**meta, "global_rng": rng_m})
         self._since = 0
         self._last = time.monotonic()
+        if self.after_save is not None:
+            self.after_save()
 
     def maybe_save(self, build) -> bool:
         if not self.due():

@@ -181,6 +181,10 @@ def main(argv=None) -> int:
     except (UsageError, CheckpointError, KnowledgeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # e.g. an env whose data files are missing: name the path
+        print(f"error: {exc.filename or args.run_dir}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return 2
 
 
 def _main(args) -> int:
@@ -191,6 +195,13 @@ def _main(args) -> int:
         raise UsageError(str(exc)) from None
     if not (is_minigrid(args.env) or is_fetch(args.env)):
         raise UsageError(f"--env {args.env} is neither a MiniGrid nor a Fetch task")
+    if is_fetch(args.env):
+        from .train import UsageError as TrainUsageError, check_fetch_id
+
+        try:
+            check_fetch_id(args.env)
+        except TrainUsageError as exc:
+            raise UsageError(str(exc)) from None
     from .checkpoint import read_tensors
 
     if args.run_dir.exists() and not args.run_dir.is_dir():

@@ -1,8 +1,8 @@
 """Run the paper's experiments: ``python -m kgrl_min.sweep run|status|report``.
 
 ``run EXPERIMENT --out DIR [--seeds 0-9] [--methods ...] [--tasks ...]
-[--backend local|ray] [--jobs N] [--address ADDR]`` runs every cell of an experiment of
-:mod:`kgrl_min.experiments` that is not done yet. One cell = one training
+[--backend local|ray] [--jobs N] [--address ADDR] [--wait]`` runs every cell of an
+experiment of :mod:`kgrl_min.experiments` that is not done yet. One cell = one training
 (``python -m kgrl_min.train``) plus the evaluations that reuse its agent
 (``python -m kgrl_min.evaluate``), each in its own process with one torch thread,
 written to ``DIR/<home>/<task>/<method>/seed_<s>/``:
@@ -20,6 +20,14 @@ It is idempotent: finished runs are skipped, and a rerun runs only what is missi
 has ``--resume`` and restarts from scratch otherwise. A failed run is recorded with its
 error and does not stop the others. SIGTERM or Ctrl-C stops the sweep: running trainings
 save their agent and are marked interrupted.
+
+One sweep at a time per results folder: ``run`` holds ``DIR/.sweep.lock`` (an ``flock``,
+freed by the kernel when the sweep ends or dies) and a second ``run`` on the same folder is
+refused with one line naming the holder (pid, host, start, command), exit status 2, or with
+``--wait`` waits for it. A cell's ``_train`` folder is deleted (to restart it from scratch)
+only while no trainer holds its ``.train.lock`` (:mod:`kgrl_min.locks`). ``status`` and
+``report`` take no lock: every file a sweep writes is replaced atomically, so they read a
+consistent snapshot while a sweep runs (``report`` writes only ``REPORT.md`` and figures).
 
 Backends: ``local`` keeps ``--jobs`` runs going at once (default: the core count);
 ``ray`` submits every run as a Ray task with ``num_cpus=1`` to the cluster at
@@ -53,6 +61,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from . import experiments as E, numerics
+from .locks import TRAIN_LOCK, SWEEP_LOCK, Busy, FolderLock, describe
 from .metrics import finite, json_line
 
 REPO = Path(__file__).resolve().parent.parent
@@ -184,6 +193,21 @@ def resume_argv(python: str, argv: list[str], tdir) -> list[str]:
     return out
 
 
+def remove_training(tdir: Path) -> str | None:
+    """Delete a cell's ``_train`` folder unless a trainer is writing it (it holds the folder's
+    ``.train.lock``, :mod:`kgrl_min.locks`); returns why it was left, or None. The lock is
+    held while deleting, so no trainer starts writing there halfway."""
+    if not tdir.exists():
+        return None
+    try:
+        with FolderLock(tdir / TRAIN_LOCK, command="kgrl_min.sweep (removing it)"):
+            shutil.rmtree(tdir)
+    except Busy as exc:
+        return (f"{tdir} is in use by a running training ({describe(exc.holder)}); "
+                "left as it is")
+    return None
+
+
 def _tail(text: str, n: int = 2000) -> str:
     return text[-n:].strip()
 
@@ -266,8 +290,9 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
         if resumable and "--resume" in train_help(python, code_dir, env):
             rc, out, err, wall = step("train-resume", resume_argv(python, argv, tdir))
         if rc not in (0, 130):
-            if tdir.exists():  # nothing to resume from: start again from scratch
-                shutil.rmtree(tdir)
+            busy = remove_training(tdir)  # nothing to resume from: start from scratch
+            if busy:
+                return finish("failed", busy)
             rc, out, err, wall = step("train", argv)
         if rc == 130 or STOPPER.stopping.is_set():
             return finish("interrupted", "stopped; rerun to continue")
@@ -363,9 +388,21 @@ def _cell_dict(cell: E.Cell) -> dict:
 
 def run_cells(cells: list[E.Cell], out: Path, backend: str = "local",
               jobs: int | None = None, address: str | None = None,
-              command: str | None = None, log=print) -> dict[str, int]:
-    """Run every cell that is not done; returns counts of the final states."""
+              command: str | None = None, log=print, wait: bool = False) -> dict[str, int]:
+    """Run every cell that is not done; returns counts of the final states.
+
+    Holds ``out/.sweep.lock`` throughout: raises :class:`kgrl_min.locks.Busy` when another
+    sweep holds it, or with ``wait`` waits for it."""
     out.mkdir(parents=True, exist_ok=True)
+
+    def waiting(holder):
+        log(f"waiting for the sweep that holds {out} ({describe(holder)})")
+
+    with FolderLock(out / SWEEP_LOCK, command, wait=wait, on_wait=waiting):
+        return _run_cells(cells, out, backend, jobs, address, command, log)
+
+
+def _run_cells(cells, out, backend, jobs, address, command, log) -> dict[str, int]:
     info = {**git_info(), "versions": package_versions(), "sweep_command": command}
     todo, counts = [], {s: 0 for s in STATES}
     seen = set()
@@ -471,7 +508,7 @@ def _run_ray(todo, out, info, address, jobs, log):
                     stale = run / TRAIN_DIR  # the worker moved its training files up
                     if stale.exists() and not any(k.startswith(TRAIN_DIR)
                                                   for k in back):
-                        shutil.rmtree(stale)
+                        remove_training(stale)
                 except Exception as exc:  # the task died (or was cancelled)
                     state = "interrupted" if STOPPER.stopping.is_set() else "failed"
                     st = {"state": state, "error": f"ray: {exc!r}"[:2000]}
@@ -553,6 +590,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--address", default=None,
                    help="ray backend: a running cluster's address (default: a new "
                         "local instance)")
+    r.add_argument("--wait", action="store_true",
+                   help="if another sweep is running on --out, wait for it to end "
+                        "(default: refuse, exit status 2)")
     s = sub.add_parser("status", help="done / running / failed / missing runs")
     s.add_argument("out", type=_folder)
     rep = sub.add_parser("report", help="write DIR/REPORT.md and figures")
@@ -565,6 +605,13 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         return _main(p, args, argv)
+    except Busy as exc:
+        print(f"error: --out {args.out} is in use by another sweep ({describe(exc.holder)}); "
+              "wait for it to end, or pass --wait", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # Ctrl-C before the sweep's own handlers (e.g. in --wait)
+        print("error: stopped (Ctrl-C)", file=sys.stderr)
+        return 130
     except OSError as exc:  # a results folder it cannot write, a full disk: name the path
         print(f"error: {exc.filename or args.out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
@@ -601,7 +648,8 @@ def _main(p, args, argv) -> int:
         p.error("--address needs --backend ray")
     given = argv if argv is not None else sys.argv[1:]
     command = "python -m kgrl_min.sweep " + " ".join(given)
-    counts = run_cells(cells, args.out, args.backend, args.jobs, args.address, command)
+    counts = run_cells(cells, args.out, args.backend, args.jobs, args.address, command,
+                       wait=args.wait)
     print(json_line(counts))
     return 0 if counts["failed"] == counts["interrupted"] == counts["stale"] == 0 else 1
 

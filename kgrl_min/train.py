@@ -5,7 +5,12 @@ the end), ``DIR/metrics.csv`` (one row per update: at least ``frames,return_mean
 checkpoint ``DIR/model.safetensors``.
 
 * ``--out`` refuses a folder that already holds a run; ``--overwrite`` replaces that run's
-  files (and only those), ``--resume DIR`` continues it.
+  files (and only those) once the new run has saved its first checkpoint (until then it
+  trains in ``DIR/.overwrite/`` and the old run stays whole: a new run that fails or is
+  killed before that leaves the old one as it was); ``--resume DIR`` continues it.
+* While it writes ``DIR`` the run holds ``DIR/.train.lock`` (``kgrl_min.locks``): a second
+  trainer on the same folder is refused (one line naming the holder, exit status 2), and
+  ``kgrl_min.sweep`` never deletes a folder a trainer holds.
 * While it trains, the run writes ``DIR/resume.safetensors`` every ``--checkpoint-minutes``
   minutes and/or every ``--checkpoint-every`` updates (PPO) or batches of episodes (SAC):
   weights, optimisers, every random generator, the envs' positions, the episode log and the
@@ -32,6 +37,7 @@ import contextlib
 import json
 import math
 import os
+import shutil
 import signal
 import sys
 from dataclasses import asdict, fields
@@ -56,6 +62,15 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+    def _get_values(self, action, arg_strings):
+        # Python 3.11's argparse drops the value of ``--seeds=--`` and stores [] without
+        # its type or choices check (a traceback later): take "--" as the value it is
+        if action.option_strings and arg_strings == ["--"]:
+            value = self._get_value(action, "--")
+            self._check_value(action, value)
+            return value if action.nargs in (None, argparse.OPTIONAL) else [value]
+        return super()._get_values(action, arg_strings)
 
 
 def parse_knowledge(text):
@@ -328,13 +343,26 @@ def _given(args, prefix: str) -> list[str]:
 
 
 # --- the run folder -------------------------------------------------------------------------
+#: ``--overwrite`` trains here, inside ``--out``, until the new run's first checkpoint
+STAGING = ".overwrite"
+#: in STAGING: the names of the files that replace the old run's (written before moving)
+COMMIT = "COMMIT"
+
+
 class RunFolder:
     """``--out``: refuse an existing run unless asked to replace it; after a failed start,
-    leave nothing behind (no half-written files, no empty folder)."""
+    leave nothing behind (no half-written files, no empty folder).
+
+    While a run writes the folder (:meth:`open` to :meth:`close`) it holds the folder's
+    ``.train.lock`` (:mod:`kgrl_min.locks`; the kernel frees it if the trainer dies): a
+    second trainer on the folder (``--out``, ``--overwrite``, ``--resume``) is refused with
+    one line, and a sweep never deletes it. ``--overwrite`` of an existing run trains in
+    ``DIR/.overwrite/`` until the new run's first checkpoint is on disk (its first
+    ``resume.safetensors``, or its model at the end); only then do its files replace the
+    old run's (:meth:`commit`). A new run that fails or is killed before that leaves the
+    old run as it was (what it wrote in ``.overwrite/`` goes at the next start)."""
 
     def __init__(self, path: Path, overwrite: bool = False, resume: bool = False):
-        from .checkpoint import RUN_FILES
-
         self.path = path
         if path.exists() and not path.is_dir():
             raise UsageError(f"--out {path} is a file, not a folder")
@@ -346,25 +374,86 @@ class RunFolder:
         if not os.access(base, os.W_OK | os.X_OK):
             raise UsageError(f"--out {path}: cannot write in {base} (permission denied)")
         self.created = not path.exists()
+        self.overwrite, self.resume = overwrite, resume
+        self.lock = None
+        self.work = path  # where the run writes: path, or its staging folder
+        self.staged = False  # writing in the staging folder: the old run untouched
+        self.replacing = self.replaced = False  # an old run to replace; replaced it
+        self._refuse_existing()
+
+    @property
+    def staging(self) -> Path:
+        return self.path / STAGING
+
+    def _refuse_existing(self) -> None:
+        from .checkpoint import RUN_FILES
+
+        path = self.path
         self.existing = (
             [f for f in RUN_FILES if (path / f).exists()] if path.is_dir() else []
         )
-        if self.existing and not (overwrite or resume):
+        if self.existing and not (self.overwrite or self.resume):
             raise UsageError(
                 f"--out {path} already holds a run ({', '.join(self.existing)}); "
                 f"continue it with --resume {path}, or replace it with --overwrite"
             )
 
-    def prepare(self, overwrite: bool) -> None:
-        """Make the folder; with ``overwrite``, remove the old run's files first."""
-        from .checkpoint import RUN_FILES
+    def open(self) -> None:
+        """Make the folder and take its lock; settle what a killed ``--overwrite`` left;
+        with ``--overwrite`` of an existing run, write into the staging folder."""
+        from .locks import TRAIN_LOCK, Busy, FolderLock, describe
 
-        if overwrite:
-            for f in RUN_FILES:
-                (self.path / f).unlink(missing_ok=True)
-            self.emptied = bool(self.existing)
         self.path.mkdir(parents=True, exist_ok=True)
-        self.remove_temporaries()
+        try:
+            self.lock = FolderLock(self.path / TRAIN_LOCK).acquire()
+        except Busy as exc:
+            self._remove_if_empty()
+            raise UsageError(
+                f"{self.path} is in use by a running training ({describe(exc.holder)}); "
+                "wait for it to end"
+            ) from None
+        try:
+            if (self.staging / COMMIT).exists():  # killed while committing: finish
+                self._move_staged()
+            elif self.staging.exists():  # killed before its first checkpoint: drop it
+                shutil.rmtree(self.staging)
+            self._refuse_existing()  # (what the line above finished may be a run)
+            self.remove_temporaries()
+            if self.overwrite and self.existing and not self.resume:
+                self.staging.mkdir()
+                self.work, self.staged, self.replacing = self.staging, True, True
+        except BaseException:
+            self.close()
+            raise
+
+    def commit(self) -> None:
+        """The new run's first checkpoint is on disk: its files replace the old run's (a
+        no-op unless it writes in the staging folder)."""
+        from .checkpoint import RUN_FILES, atomic_write_text
+
+        if not self.staged:
+            return
+        names = [f for f in RUN_FILES if (self.staging / f).exists()]
+        atomic_write_text(self.staging / COMMIT, "\n".join(names) + "\n")
+        self._move_staged()
+        self.work, self.staged, self.replaced = self.path, False, True
+
+    def _move_staged(self) -> None:
+        """Replace the old run's files with those COMMIT names (again after a kill: each
+        step can be repeated). config.json first: from then on the folder's config is the
+        new run's, whose resume state (if any) follows."""
+        from .checkpoint import CONFIG_FILE, RUN_FILES
+
+        listed = (self.staging / COMMIT).read_text().split()
+        names = [f for f in RUN_FILES if f in listed]  # the folder is data: only these
+        for f in sorted(names, key=lambda f: f != CONFIG_FILE):
+            if (self.staging / f).exists():
+                os.replace(self.staging / f, self.path / f)
+            if f == CONFIG_FILE:
+                for old in RUN_FILES:
+                    if old not in names:
+                        (self.path / old).unlink(missing_ok=True)
+        shutil.rmtree(self.staging)
 
     def remove_temporaries(self) -> None:
         """Half-written files of a process killed while writing (never read: they are
@@ -376,18 +465,28 @@ class RunFolder:
                 tmp.unlink(missing_ok=True)
 
     def discard(self) -> None:
-        """A run that failed before its first update: remove what it wrote."""
+        """A run that failed before its first checkpoint: remove what it wrote (with
+        ``--overwrite``, the staging folder: the old run stays as it was)."""
         from .checkpoint import RUN_FILES
 
-        for f in RUN_FILES:
-            (self.path / f).unlink(missing_ok=True)
-        self.remove_temporaries()
-        if (
-            (self.created or getattr(self, "emptied", False))
-            and self.path.is_dir()
-            and not any(self.path.iterdir())
-        ):
+        if self.staged:
+            shutil.rmtree(self.staging, ignore_errors=True)
+        else:
+            for f in RUN_FILES:
+                (self.path / f).unlink(missing_ok=True)
+            self.remove_temporaries()
+        self.close()
+        self._remove_if_empty()
+
+    def _remove_if_empty(self) -> None:
+        if self.created and self.path.is_dir() and not any(self.path.iterdir()):
             self.path.rmdir()
+
+    def close(self) -> None:
+        """Release the folder's lock (and remove the lock file)."""
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
 
 
 #: what a resume accepts in a run's config.json: key -> its JSON types (None: null);
@@ -529,6 +628,11 @@ def main(argv=None) -> int:
     except Diverged as exc:  # not a bad input: the run itself went wrong (exit 1)
         from .checkpoint import MODEL_FILE, RESUME_FILE
 
+        folder = getattr(args, "run_folder", None)
+        if folder is not None and folder.replacing and not folder.replaced:
+            print(f"error: {exc}; nothing saved; the run already in {args.out} is kept "
+                  "as it was", file=sys.stderr)
+            return 1
         kept = [args.out / f for f in (RESUME_FILE, MODEL_FILE) if (args.out / f).exists()]
         print(f"error: {exc}; " + (f"kept the last checkpoint, {kept[0]}" if kept
                                    else "nothing saved"), file=sys.stderr)
@@ -583,8 +687,19 @@ def _main(args, parser) -> int:
             "(Fetch*) task; kgrl_min trains only those"
         )
     if is_fetch(args.env):
+        check_fetch_id(args.env)
         return _train_fetch(args, parser, resumed)
     return _train_minigrid(args, parser, resumed)
+
+
+def check_fetch_id(env_id: str) -> None:
+    """Of the registered Fetch ids, the agents run the four sparse-reward v4 tasks (the
+    ``Dense`` variants have other rewards; v1 needs the old mujoco_py bindings)."""
+    from .envs import FETCH_IDS
+
+    if env_id not in FETCH_IDS:
+        raise UsageError(f"--env {env_id}: kgrl_min's Fetch agents run the paper's tasks "
+                         f"{', '.join(FETCH_IDS)} only")
 
 
 def _common_config(args, kset, sources) -> dict:
@@ -605,6 +720,15 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
     ``train_fn(checkpoint, resume, metrics_path)`` returns ``(actor, history, frames_done,
     interrupted, summary)``.
     """
+    folder.open()  # the folder's lock, from here until the run ends (a finally below)
+    args.run_folder = folder  # for main's message when the run diverges
+    try:
+        return _run_open(args, resumed, folder, family, config, train_fn)
+    finally:
+        folder.close()
+
+
+def _run_open(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
     from .checkpoint import (
         CONFIG_FILE,
         METRICS_FILE,
@@ -627,19 +751,25 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
         config["resumed_under"] = [*resumed.get("resumed_under", []), numerics]
     else:
         config["numerics"] = numerics
+
+    def first_checkpoint():  # --overwrite: the new run now replaces the old one
+        folder.commit()
+        checkpointer.path, checkpointer.after_save = out / RESUME_FILE, None
+
     checkpointer = ResumeCheckpointer(
-        out, args.checkpoint_every, args.checkpoint_minutes
+        folder.work, args.checkpoint_every, args.checkpoint_minutes,
+        after_save=first_checkpoint if folder.staged else None,
     )
     try:
-        folder.prepare(overwrite=bool(args.overwrite))
         if resumed is None or not (out / CONFIG_FILE).exists():
-            atomic_write_text(out / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
+            atomic_write_text(folder.work / CONFIG_FILE,
+                              json.dumps(config, indent=2) + "\n")
         with sigterm_as_interrupt():
             actor_save, history, frames_done, interrupted, summary = train_fn(
-                checkpointer, resume, out / METRICS_FILE
+                checkpointer, resume, folder.work / METRICS_FILE
             )
     except BaseException:
-        if resumed is None and not (out / RESUME_FILE).exists():
+        if resumed is None and (folder.staged or not (out / RESUME_FILE).exists()):
             with contextlib.suppress(OSError):  # report the first error, not this one
                 folder.discard()
         raise
@@ -647,15 +777,17 @@ def _run(args, resumed, folder: RunFolder, family: str, config: dict, train_fn):
         if resumed is None:
             folder.discard()
         print(
-            "error: stopped before the first update ended; nothing saved",
+            "error: stopped before the first update ended; nothing saved"
+            + (f"; the run already in {out} is kept as it was" if folder.replacing else ""),
             file=sys.stderr,
         )
         return 130
     config.update(
         frames_done=frames_done, interrupted=interrupted, complete=not interrupted
     )
-    actor_save(out / MODEL_FILE, config)
-    atomic_write_text(out / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
+    actor_save(folder.work / MODEL_FILE, config)
+    atomic_write_text(folder.work / CONFIG_FILE, json.dumps(config, indent=2) + "\n")
+    folder.commit()  # --overwrite without a resume checkpoint yet: the model is the first
     if interrupted:
         report_interrupt(frames_done, args.frames, out)
     else:

@@ -319,11 +319,24 @@ def test_json_line_writes_null_for_non_finite_numbers():
     (["run", "--out", "res"], "experiment"),
     (["nope"], "'nope'"),
     (["report", "missing"], "missing"),
+    (["run", "smoke", "--out", "res", "--seeds=--"], "'--'"),  # found by test_cli_properties
 ])
 def test_bad_sweep_arguments(tmp_path, argv, culprit):
     r = cli("kgrl_min.sweep", *argv, cwd=tmp_path)
     refused(r, culprit)
     assert not list(tmp_path.iterdir()), "a refused sweep wrote a folder"
+
+
+@pytest.mark.parametrize("module, argv, culprit", [
+    ("kgrl_min.train", [*TINY, "--out", "run", "--frames=--"], "--frames"),
+    ("kgrl_min.train", [*TINY, "--out", "run", "--inner-key=--"], "--inner-key"),
+    ("kgrl_min.evaluate", ["run", "--env", ENV, "--episodes=--"], "--episodes"),
+])
+def test_an_option_given_the_value_double_dash(tmp_path, module, argv, culprit):
+    """``--opt=--``: Python 3.11's argparse stored [] unchecked (a traceback later)."""
+    r = cli(module, *argv, cwd=tmp_path)
+    refused(r, culprit, "'--'")
+    assert not list(tmp_path.iterdir())
 
 
 def test_sweep_status_over_a_folder_that_is_no_seed(tmp_path):
@@ -336,3 +349,106 @@ def test_sweep_status_over_a_folder_that_is_no_seed(tmp_path):
         r = cli("kgrl_min.sweep", cmd, "res", cwd=tmp_path)
         assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
         strict_json(r.stdout.splitlines()[-1])
+
+
+# --- 11. --overwrite replaces the old run only at the new run's first checkpoint -----------
+def run_files(run: Path) -> dict:
+    """The run folder's files and their bytes (hidden ones, a staging folder, left out)."""
+    return {p.name: p.read_bytes() for p in run.iterdir()
+            if p.is_file() and not p.name.startswith(".")}
+
+
+def killed(*args, at, cwd):
+    """``kgrl_min.train ARGS`` SIGKILLed at the ``at`` call (tests/test_resume.py's KILLER)."""
+    from test_resume import KILLER
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    r = subprocess.run([sys.executable, "-c", KILLER, at, *map(str, args)], cwd=cwd,
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == -9, r.stderr[-800:]
+
+
+def test_overwrite_that_diverges_keeps_the_old_run(trained, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(trained, run)
+    (run / "notes.txt").write_text("mine")
+    before = run_files(run)
+    r = cli("kgrl_min.train", *TINY, "--lr", "1e30", "--seed", "5", "--overwrite",
+            "--out", run, cwd=tmp_path)
+    refused(r, "diverged at update 1", "nothing saved", f"the run already in {run} is kept",
+            code=1)
+    assert run_files(run) == before
+    assert sorted(p.name for p in run.iterdir()) == sorted(before), "left files behind"
+
+
+@pytest.mark.parametrize("at, replaced", [("step:5", False), ("step:24", True)])
+def test_overwrite_killed_before_or_after_its_first_checkpoint(trained, tmp_path, at,
+                                                              replaced):
+    """Killed during its first update, the new run leaves the old one whole; killed after
+    its first checkpoint (update 1 of 4), the folder holds the new run, which resumes."""
+    run = tmp_path / "run"
+    shutil.copytree(trained, run)
+    before = run_files(run)
+    new = [*TINY, "--frames", "128", "--checkpoint-every", "1", "--seed", "5"]
+    killed(*new, "--overwrite", "--out", run, at=at, cwd=tmp_path)
+    cfg = json.loads((run / "config.json").read_text())
+    if not replaced:
+        assert run_files(run) == before
+        r = cli("kgrl_min.evaluate", run, "--env", ENV, "--episodes", "1", cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+        # the next start on the folder drops what the killed run left in .overwrite/
+        r = cli("kgrl_min.train", *new, "--overwrite", "--out", run, cwd=tmp_path)
+    else:
+        assert cfg["seed"] == 5 and cfg["complete"] is False
+        assert (run / "resume.safetensors").exists()
+        assert not (run / "model.safetensors").exists()  # the old run's model is gone
+        r = cli("kgrl_min.train", "--resume", run, "--no-progress", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    cfg = json.loads((run / "config.json").read_text())
+    assert (cfg["seed"], cfg["frames_done"], cfg["complete"]) == (5, 128, True)
+    assert sorted(p.name for p in run.iterdir()) == ["config.json", "metrics.csv",
+                                                     "model.safetensors"]
+
+
+# --- 12. a knowledge module or program that calls sys.exit ---------------------------------
+QUITS_AT_RUN_TIME = """
+import sys
+from kgrl_min.knowledge import knowledge_policy
+
+@knowledge_policy(name="quits")
+def quits(obs):
+    sys.exit(0)
+"""
+
+
+@pytest.mark.parametrize("command, body, said", [
+    ("train", "import sys\nsys.exit(0)\n", "it called sys.exit(0)"),
+    ("train", "import sys\nsys.exit('bye')\n", "it called sys.exit('bye')"),
+    ("train", "raise SystemExit(3)\n", "it called sys.exit(3)"),
+    ("evaluate", "import sys\nsys.exit(0)\n", "it called sys.exit(0)"),
+    ("train", QUITS_AT_RUN_TIME.replace("def quits(obs):\n    sys.exit(0)",
+                                        "def quits(obs):\n    return None\nsys.exit()"),
+     "it called sys.exit(None)"),
+])
+def test_knowledge_module_that_exits_on_import(trained, tmp_path, command, body, said):
+    """``sys.exit()`` while importing a user's module used to end the run with exit 0 and
+    no output at all: now one line naming the module, exit 2, nothing written."""
+    (tmp_path / "quitter.py").write_text(body)
+    out = tmp_path / "run"
+    if command == "train":
+        r = cli("kgrl_min.train", *TINY, "--out", out, "--knowledge",
+                "go_to_the_goal,quitter:quits", cwd=tmp_path, path=[tmp_path])
+    else:
+        r = cli("kgrl_min.evaluate", trained, "--env", ENV, "--knowledge",
+                "go_to_the_goal,open_the_door,quitter:quits", cwd=tmp_path, path=[tmp_path])
+    refused(r, "importing 'quitter' for --knowledge quitter:quits failed", said)
+    assert not out.exists()
+
+
+def test_knowledge_program_that_exits_while_training(tmp_path):
+    (tmp_path / "quitter.py").write_text(QUITS_AT_RUN_TIME)
+    out = tmp_path / "run"
+    r = cli("kgrl_min.train", *TINY, "--out", out, "--knowledge",
+            "go_to_the_goal,quitter:quits", cwd=tmp_path, path=[tmp_path])
+    refused(r, "knowledge policy 'quits' called sys.exit(0)")
+    assert not out.exists()

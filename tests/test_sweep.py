@@ -6,8 +6,11 @@ import json
 import os
 import shutil
 import socket
+import signal
 import subprocess
 import sys
+import threading
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,6 +19,7 @@ import pytest
 from safetensors import safe_open
 
 from kgrl_min import experiments as E
+from kgrl_min import locks
 from kgrl_min import report as R
 from kgrl_min import sweep
 
@@ -351,3 +355,100 @@ def test_a_killed_sweep_resumes_its_training_from_the_checkpoint(tmp_path):
     for k in ta.keys():
         assert ta.get_tensor(k).equal(tb.get_tensor(k)), k
     assert learning_columns(a / "metrics.csv") == learning_columns(b / "metrics.csv")
+
+
+def _started(proc, ready, timeout=180.0) -> None:
+    """Wait until ``ready()`` (``proc`` has begun its work: it holds its lock by then)."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "the process never began"
+        time.sleep(0.05)
+
+
+def test_one_sweep_at_a_time_per_results_folder(tmp_path, capsys):
+    """A second sweep on a folder a sweep is running is refused with one line naming the
+    holder (exit 2), or with --wait runs once the first has ended; then a rerun works."""
+    out = tmp_path / "res"
+    argv = ["run", "smoke", "--out", str(out), "--methods", "ppo"]
+    first = subprocess.Popen([sys.executable, "-m", "kgrl_min.sweep", *argv], cwd=ROOT,
+                             env={**os.environ, "PYTHONPATH": str(ROOT)},
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    watchdog = threading.Timer(300, first.kill)  # a hung first sweep must not hang --wait
+    watchdog.start()
+    status = out / "smoke/Empty-Random-5x5/ppo/seed_0/status.json"
+    try:  # the first sweep is training its cell
+        _started(first, lambda: (sweep.read_json(status) or {}).get("pid") == first.pid)
+        capsys.readouterr()
+        assert sweep.main(argv) == 2
+        assert first.poll() is None, "the first sweep ended before the second was refused"
+        err = capsys.readouterr().err
+        lines = err.splitlines()
+        assert len(lines) == 1 and "Traceback" not in err, err
+        assert f"--out {out} is in use by another sweep" in lines[0]
+        assert f"pid {first.pid} on {socket.gethostname()} since " in lines[0]
+        assert "kgrl_min.sweep run smoke" in lines[0] and "--wait" in lines[0]
+        assert sweep.main([*argv, "--wait"]) == 0
+        stdout = capsys.readouterr().out
+        # it waited, then found the cell done: it ran only once the first had let go
+        assert f"waiting for the sweep that holds {out} (pid {first.pid}" in stdout
+        assert "0 runs to do, 1 done" in stdout
+    finally:
+        try:
+            first_out, first_err = first.communicate(timeout=300)
+        finally:
+            watchdog.cancel()
+            if first.poll() is None:  # only if this test failed midway
+                first.kill()
+    assert first.returncode == 0, first_err
+    assert last_json(first_out)["done"] == 1
+    r = cli(*argv)
+    assert "0 runs to do, 1 done" in r.stdout
+    assert not (out / locks.SWEEP_LOCK).exists()  # a clean end removes the lock file
+    st = json.loads((out / "smoke/Empty-Random-5x5/ppo/seed_0/status.json").read_text())
+    assert st["state"] == "done" and st["pid"] == first.pid
+
+
+def test_a_killed_holder_frees_its_lock(tmp_path):
+    lock = tmp_path / locks.SWEEP_LOCK
+    code = ("import os, signal, sys; from kgrl_min.locks import FolderLock; "
+            "FolderLock(sys.argv[1]).acquire(); os.kill(os.getpid(), signal.SIGKILL)")
+    r = subprocess.run([sys.executable, "-c", code, str(lock)], cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=120)
+    assert r.returncode == -9
+    dead = locks.holder(lock)  # its file stays behind, but the kernel freed the lock
+    assert dead is not None and dead["pid"] != os.getpid() and not locks.held(lock)
+    with locks.FolderLock(lock, command="test"):
+        assert locks.held(lock) and locks.holder(lock)["pid"] == os.getpid()
+        with pytest.raises(locks.Busy):  # another open file description: refused
+            locks.FolderLock(lock).acquire()
+    assert not lock.exists()
+
+
+def test_a_training_in_progress_is_never_deleted(tmp_path):
+    """A cell whose ``_train`` folder a trainer is writing (here one started by hand) is not
+    restarted from scratch: the sweep leaves the folder, records why, and the training
+    goes on; a second trainer (``--overwrite``) is refused there too."""
+    cell = E.cells(E.EXPERIMENTS["smoke"], methods=["ppo"])[0]
+    run = tmp_path / cell.rel_dir
+    tdir = run / sweep.TRAIN_DIR
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    argv = [sys.executable, "-m", "kgrl_min.train", *cell.train_argv(str(tdir), str(tmp_path))]
+    trainer = subprocess.Popen([*argv, "--frames", "100000000"], cwd=ROOT, env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:  # the trainer has begun: written its config.json
+        _started(trainer, lambda: (tdir / "config.json").exists())
+        st = sweep.run_cell(sweep._cell_dict(cell), str(run), {})
+        assert st["state"] == "failed", st
+        assert f"{tdir} is in use by a running training (pid {trainer.pid}" in st["error"]
+        assert trainer.poll() is None and (tdir / "config.json").exists()
+        r = subprocess.run([*argv, "--overwrite"], cwd=ROOT, env=env, capture_output=True,
+                           text=True, timeout=300)
+        assert r.returncode == 2 and len(r.stderr.splitlines()) == 1, r.stderr
+        assert f"in use by a running training (pid {trainer.pid}" in r.stderr
+    finally:
+        trainer.send_signal(signal.SIGTERM)  # it saves the agent trained so far
+        _, err = trainer.communicate(timeout=300)
+    assert trainer.returncode == 130, err
+    assert json.loads((tdir / "config.json").read_text())["interrupted"] is True
+    assert (tdir / "model.safetensors").exists() and not (tdir / locks.TRAIN_LOCK).exists()

@@ -101,6 +101,10 @@ def _call(policy: KnowledgePolicy, obs: np.ndarray):
         return policy(obs)
     except KnowledgeError:
         raise
+    except SystemExit as exc:  # sys.exit() in a program would end the run without a word
+        raise KnowledgeError(
+            f"knowledge policy {policy.name!r} called sys.exit({exc.code!r})"
+        ) from None
     except Exception as exc:  # noqa: BLE001 - a bug in a knowledge program: name the program
         raise KnowledgeError(
             f"knowledge policy {policy.name!r} raised {type(exc).__name__}: {exc}"

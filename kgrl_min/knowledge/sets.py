@@ -107,16 +107,29 @@ def import_object(spec: str):
             f"cannot import {module!r} for --knowledge {spec} ({exc}); is "
             "its folder the current directory or on PYTHONPATH?"
         ) from None
-    except Exception as exc:  # noqa: BLE001 - the user's module failed: say which and how
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's module failed
+        # (sys.exit() in a module would otherwise end the run, exit 0 and not a word)
         raise KnowledgeError(
-            f"importing {module!r} for --knowledge {spec} failed: "
-            f"{type(exc).__name__}: {exc}"
+            f"importing {module!r} for --knowledge {spec} failed: {raised(exc)}"
         ) from None
     for part in attr.split("."):
-        if not hasattr(obj, part):
+        try:
+            found, obj = hasattr(obj, part), getattr(obj, part, None)
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a module __getattr__
+            raise KnowledgeError(
+                f"looking up {attr!r} in {module!r} (--knowledge {spec}) failed: "
+                f"{raised(exc)}"
+            ) from None
+        if not found:
             raise KnowledgeError(f"{module!r} has no {attr!r} (--knowledge {spec})")
-        obj = getattr(obj, part)
     return obj
+
+
+def raised(exc: BaseException) -> str:
+    """``ValueError: bad``, or ``it called sys.exit(0)`` for a SystemExit."""
+    if isinstance(exc, SystemExit):
+        return f"it called sys.exit({exc.code!r})"
+    return f"{type(exc).__name__}: {exc}"
 
 
 def policies_from(obj, spec: str) -> list[KnowledgePolicy]:
@@ -137,10 +150,10 @@ def policies_from(obj, spec: str) -> list[KnowledgePolicy]:
     if callable(obj):
         try:
             made = obj()
-        except Exception as exc:  # noqa: BLE001 - the user's factory failed
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's factory failed
             raise KnowledgeError(
                 f"--knowledge {spec} is a callable but not a knowledge policy, and calling it "
-                f"as a factory with no arguments failed ({type(exc).__name__}: {exc}); a "
+                f"as a factory with no arguments failed ({raised(exc)}); a "
                 "program needs the @knowledge_policy decorator"
             ) from None
         if isinstance(made, (KnowledgePolicy, KnowledgeSet, list, tuple)):
