@@ -431,8 +431,8 @@ show(
 )
 
 # A toy optimisation, checked at KGRL_SEED_OFFSET 0-5 at both step counts: the
-# cross-entropy falls by 0.39 or more (asked: 0.1); the phase's rule leads the other rules
-# by 0.25 or more; its weight grows by 0.047 or more.
+# cross-entropy falls by 0.39 or more (asked: 0.1); the phase's rule leads the other
+# rules by 0.25 or more; its weight grows by 0.047 or more.
 assert np.mean(losses[-20:]) < np.mean(losses[:20]) - 0.1
 for p, rule in enumerate(PHASES):
     ext = w_after[p, 1:]

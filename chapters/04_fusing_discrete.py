@@ -350,8 +350,8 @@ show(
     f"({BUDGET} budget; no environment interaction).",
 )
 # toy optimisations, checked at KGRL_SEED_OFFSET 0-5 at both step counts: the modified
-# fusion reaches at least the naive one's entropy, drains more slowly early on, and still
-# drains (to a quarter of its start or less)
+# fusion reaches at least the naive one's entropy, drains more slowly early on, and
+# still drains (to a quarter of its start or less)
 assert h_mod >= h_naive - 1e-4
 i = int(0.1 * STEPS)
 assert trace_mod[i] > trace_naive[i]  # slower to drain early on

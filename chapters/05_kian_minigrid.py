@@ -358,12 +358,13 @@ for h in kian_rows:
 
 dk = "MiniGrid-DoorKey-5x5-v0"
 kian_auc, ppo_auc = table[(dk, "kian")]["auc"][0], table[(dk, "ppo")]["auc"][0]
-# The paper's sample-efficiency claim at this chapter's size, a claim about seeds: KIAN's
-# mean AUC over 3+ seeds of 40K frames or more above plain PPO's. PPO leaves its flat
-# start after roughly 30K frames, so fewer frames say nothing. Checked at the tutorial
-# budget on seeds 0-7 (KGRL_SEED_OFFSET 0-5): KIAN's AUC is above PPO's in each of the
-# 8 seeds, and the 3-seed means are 0.21 or more apart at every offset. (The last-quarter
-# return is no such measure: at the paper's 75K frames PPO's is the higher.)
+# The paper's sample-efficiency claim at this chapter's size, a claim about seeds:
+# KIAN's mean AUC over 3+ seeds of 40K frames or more above plain PPO's. PPO leaves its
+# flat start after roughly 30K frames, so fewer frames say nothing. Checked at the
+# tutorial budget on seeds 0-7 (KGRL_SEED_OFFSET 0-5): KIAN's AUC is above PPO's in each
+# of the 8 seeds, and the 3-seed means are 0.21 or more apart at every offset. (The
+# last-quarter return is no such measure: at the paper's 75K frames PPO's is the
+# higher.)
 claims.check(
     "KIAN ahead of plain PPO on DoorKey-5x5 (area under the curve, mean over seeds)",
     lambda: kian_auc > ppo_auc,

@@ -519,7 +519,8 @@ sampled_var, entropy_est = np.array(sampled_var), np.array(entropy_est)
 kian_var = w1 * s1**2 + w1 * (1 - w1) * deltas**2
 surrogate_var = np.pi / 6 * (w1 * s1**2 + (1 - w1) * s2**2)
 # what KIAN samples: grows with Delta (a Monte Carlo check: with 200,000 draws the
-# relative standard error of a sample variance is below 0.005, so rtol 0.02 is 4 of them)
+# relative standard error of a sample variance is below 0.005, so rtol 0.02 is 4 of
+# them)
 assert np.allclose(sampled_var, kian_var, rtol=0.02)
 # (8)'s entropy estimate: exactly flat
 assert np.ptp(entropy_est) == 0.0

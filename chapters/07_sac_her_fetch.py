@@ -177,7 +177,8 @@ print(
 # 4,000 draws: the share's standard error is 0.006, so 0.03 is 5 of them
 assert abs(rel.mean() - 0.8) < 0.03
 # the point of HER: a goal reached later in the episode is reached far more often than
-# the real one (true of random play whatever the seed: the real goal is almost never hit)
+# the real one (true of random play whatever the seed: the real goal is almost never
+# hit)
 assert hit["relabelled"] > hit["original"] + 0.05
 
 # %% [markdown]

@@ -471,9 +471,9 @@ for label, (method, options) in FRESH.items():
     print(f"{label:20s} reaches the goal in {wins:3d} of {ends} episodes "
           f"({wins / ends:.1%})")
 # The prose below reads this: the unsoftened mixture explores where eq. (5) does not.
-# A fresh kian_naive wins about 1.5% of its episodes (seed offsets 0-2: 1.4-1.8% of 768),
-# a fresh kian at most one in 768: with 768 episodes the chance that kian_naive wins
-# none is about 1e-5, so the claim needs that many.
+# A fresh kian_naive wins about 1.5% of its episodes (seed offsets 0-2: 1.4-1.8% of
+# 768), a fresh kian at most one in 768: with 768 episodes the chance that kian_naive
+# wins none is about 1e-5, so the claim needs that many.
 claims.check(
     "a fresh kian_naive (eq. 3) reaches the goal more often than a fresh kian (eq. 5)",
     lambda: fresh_success["kian_naive"] > fresh_success["kian"],
