@@ -419,25 +419,30 @@ def sweep_vectors(draw):
 #: the same vectors in every run (CI cannot be flaky); KGRL_CLI_RANDOM=1 explores new ones
 DERANDOMIZE = os.environ.get("KGRL_CLI_RANDOM", "0") != "1"
 
-@settings(max_examples=int(os.environ.get("KGRL_CLI_EXAMPLES", 250)), deadline=None, derandomize=DERANDOMIZE,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
-                                 HealthCheck.filter_too_much])
+
+def vector_settings(default: int):
+    """Hypothesis settings of one CLI's test: ``default`` vectors (``KGRL_CLI_EXAMPLES``
+    overrides), no deadline (a vector may train), the same vectors every run."""
+    return settings(max_examples=int(os.environ.get("KGRL_CLI_EXAMPLES", default)),
+                    deadline=None, derandomize=DERANDOMIZE,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                           HealthCheck.too_slow,
+                                           HealthCheck.filter_too_much])
+
+
+@vector_settings(250)
 @given(argv=train_vectors())
 def test_train_argument_vectors(runs, argv):
     check(train, "train", argv, runs)
 
 
-@settings(max_examples=int(os.environ.get("KGRL_CLI_EXAMPLES", 80)), deadline=None, derandomize=DERANDOMIZE,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
-                                 HealthCheck.filter_too_much])
+@vector_settings(80)
 @given(argv=evaluate_vectors())
 def test_evaluate_argument_vectors(runs, argv):
     check(evaluate, "evaluate", argv, runs)
 
 
-@settings(max_examples=int(os.environ.get("KGRL_CLI_EXAMPLES", 100)), deadline=None, derandomize=DERANDOMIZE,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
-                                 HealthCheck.filter_too_much])
+@vector_settings(100)
 @given(argv=sweep_vectors())
 def test_sweep_argument_vectors(runs, argv):
     check(sweep, "sweep", argv, runs)
