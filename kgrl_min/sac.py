@@ -331,10 +331,6 @@ def knowledge_means(
     return torch.from_numpy(kset(obs_np, act_dim)).transpose(0, 1)
 
 
-def _adam(params, lr):
-    return adam(params, lr=lr)
-
-
 # --- the agent ----------------------------------------------------------------------------------
 class SAC:
     """Owns the envs, the actor, the critics, their optimisers and the HER buffer."""
@@ -384,12 +380,12 @@ class SAC:
         self.critic_target.requires_grad_(False)
         self.log_alpha = torch.full((1,), math.log(cfg.init_alpha), requires_grad=True)
         self.target_entropy = -float(self.act_dim)
-        self.critic_opt = _adam(self.critic.parameters(), cfg.lr)
+        self.critic_opt = adam(self.critic.parameters(), cfg.lr)
         trainable = [p for p in actor.parameters() if p.requires_grad]
         self.actor_opt = (
-            _adam(trainable, cfg.lr) if actor.learns and trainable else None
+            adam(trainable, cfg.lr) if actor.learns and trainable else None
         )
-        self.alpha_opt = _adam([self.log_alpha], cfg.lr)
+        self.alpha_opt = adam([self.log_alpha], cfg.lr)
         self.buffer = HerReplayBuffer(
             cfg.buffer_size,
             self.envs.horizon,
