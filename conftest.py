@@ -85,6 +85,23 @@ def pytest_pycollect_makemodule(module_path: Path, parent):
     return None
 
 
+def _is_book_item(item) -> bool:
+    path = Path(str(item.fspath))
+    return path.name == "test_book.py" or (
+        path.parent.parent == ROOT and path.parent.name in _BOOK.NOTEBOOK_DIRS)
+
+
 def pytest_collection_modifyitems(session, config, items):
-    """The book test last, so that it finds the notebooks nbmake has just executed."""
+    """The book test last, so that it finds the notebooks nbmake has just executed.
+
+    Under pytest-xdist (``-n 2 --dist loadgroup``, the README's test command) the notebooks
+    and the book test form one group, which one worker runs in this order while the other
+    workers share the unit tests."""
     items.sort(key=lambda item: Path(str(item.fspath)).name == "test_book.py")
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        # the book's group is the longest chain of the run: hand it out first, so that
+        # it runs beside the unit tests rather than after them
+        items.sort(key=lambda item: not _is_book_item(item))
+        for item in items:
+            if _is_book_item(item):
+                item.add_marker(pytest.mark.xdist_group("book"))

@@ -561,6 +561,38 @@ FIDELITY_FETCH_HYPOTHESES = {
     "kian_naive": "eq. 9 (the exact mixture density) instead of eq. 8",
 }
 
+# --- incremental learning within one run (Def. 3.5 (1)) -------------------------------
+#: DoorKey-8x8 frames of the two schedule cells: where KIAN with the full set learns the
+#: task in most seeds (fig3: 0.8 mean return at 425K-1M frames, A2T and KoGuN by 420K)
+INCREMENTAL_FRAMES = 1_000_000
+#: the frame count at which each schedule changes the set: before any method of fig3
+#: reaches 0.8 on DoorKey-8x8 (the earliest, A2T, at 241K)
+INCREMENTAL_CHANGE = 200_000
+#: the wrong rule of cell (b): a fixed random rule, one confident action per view
+INCREMENTAL_WRONG = "random_rule_0"
+INCREMENTAL_SCHEDULES = {
+    # (a) the goal rule arrives late
+    "DoorKey-8x8-goal-late":
+        f"0:open_the_door,pick_up_the_key;{INCREMENTAL_CHANGE}:+go_to_the_goal",
+    # (b) a wrong rule is present at first, then removed
+    "DoorKey-8x8-wrong-first":
+        f"0:go_to_the_goal,open_the_door,pick_up_the_key,{INCREMENTAL_WRONG};"
+        f"{INCREMENTAL_CHANGE}:-{INCREMENTAL_WRONG}",
+}
+INCREMENTAL_METHODS = ("kian", "a2t", "kogun")
+
+
+def _incremental_tasks() -> tuple[Task, ...]:
+    # (c) the full set from the start and (d) no knowledge are fig3's DoorKey-8x8 runs
+    # (the same training: their first 1M frames are what these cells are compared with)
+    tasks = [replace(_intra_task("DoorKey-8x8"),
+                     methods=(*INCREMENTAL_METHODS, "ppo"))]
+    for label, schedule in INCREMENTAL_SCHEDULES.items():
+        tasks.append(Task(label, mg("DoorKey-8x8"), INCREMENTAL_FRAMES,
+                          ("--knowledge-schedule", schedule)))
+    return tuple(tasks)
+
+
 SMOKE_TRAIN_ARGS = ("--n-envs", "4", "--n-steps", "64")
 
 EXPERIMENTS: dict[str, Experiment] = {}
@@ -600,6 +632,14 @@ _add(Experiment(
     (Task("FetchPush", FETCH_IDS["Push"], 3_000, ("--preset", "tutorial")),),
     ("kian", "kian_naive", *FIDELITY_FETCH_VARIANTS), seeds=(0, 1, 2),
     variants=FIDELITY_FETCH_VARIANTS))
+_add(Experiment(
+    "incremental", "Incremental learning within one run (Def. 3.5 (1)): DoorKey-8x8 "
+    "with the goal rule arriving late, with a wrong rule removed, with the full set, "
+    "without knowledge",
+    _incremental_tasks(), INCREMENTAL_METHODS, seeds=tuple(range(5)),
+    notes=("The full-set and no-knowledge cells are fig3's DoorKey-8x8 runs (3M "
+           "frames), compared over their first 1M frames; A2T and KoGuN rebuild their "
+           "set-dependent networks at a change (App. C), KIAN adds or drops one key.",)))
 _add(Experiment(
     "multiroom_v0", "MultiRoom-N4-S5 on minigrid's legacy v0 id: 6 rooms and 120 steps, "
     "not the paper's 4 rooms and 80 (kept as the record of the mix-up)",

@@ -37,6 +37,20 @@ def adam(params, lr: float, eps: float = 1e-8) -> torch.optim.Adam:
         return torch.optim.Adam(params, lr=lr, eps=eps, foreach=True)
 
 
+def adam_again(old: torch.optim.Adam, params) -> torch.optim.Adam:
+    """A new Adam over ``params`` with ``old``'s settings, each parameter that ``old``
+    already had keeping its moments and step count bit for bit, a new one starting
+    fresh: what a knowledge set that changes within a run needs (the old optimiser
+    still holds a removed key's state, and has none for an added one)."""
+    params = list(params)
+    settings = {k: v for k, v in old.param_groups[0].items() if k != "params"}
+    new = type(old)(params, **settings)
+    for p in params:
+        if p in old.state:
+            new.state[p] = old.state[p]
+    return new
+
+
 def init_linear(layer: nn.Linear) -> nn.Linear:
     """Unit-norm rows and zero bias, as in rl-starter-files (the paper's PPO code base):
     every pre-activation starts with the same scale whatever the fan-in."""

@@ -23,11 +23,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from .actors import ActorCritic, make_actor
+from .actors import ActorCritic, change_knowledge, make_actor
 from .envs import make_vec_env
 from .knowledge import KnowledgeSet, knowledge_for
+from .knowledge.schedule import change_seed, change_text, subset
 from .metrics import MetricsCSV
-from .nets import Diverged, adam, divergence
+from .nets import Diverged, adam, adam_again, divergence
 from .vec import GroupedVectorEnv
 
 LOG_EPS = 1e-12
@@ -333,6 +334,21 @@ class PPO:
         self.frames = 0
         self.weights_sum = None
 
+    def set_knowledge(self, kset: KnowledgeSet) -> None:
+        """Use ``kset`` from the next rollout on (the actor has been changed to it, e.g.
+        by :func:`kgrl_min.actors.change_knowledge`): every parameter the optimiser had
+        keeps its Adam state, a new one starts fresh, a removed one is dropped."""
+        self.actor.check_knowledge_set(kset.names)
+        if self.with_knowledge and len(kset) == 0:
+            raise ValueError("this method needs a non-empty knowledge set")
+        self.kset = kset
+        self.knowledge_memo = KnowledgeMemo(kset, self.n_actions)
+        if self.optimizer is not None:
+            self.optimizer = adam_again(
+                self.optimizer, [p for p in self.actor.parameters() if p.requires_grad])
+        self.buf = Rollout.empty(self.cfg.n_steps, self.cfg.n_envs, self.obs.shape[1:],
+                                 len(kset), self.n_actions, self.with_knowledge)
+
     def knowledge(self, obs_np):
         if not self.with_knowledge:
             return None
@@ -556,6 +572,7 @@ def train(
     stop_on_interrupt: bool = False,
     checkpoint=None,
     resume=None,
+    schedule=None,
 ):
     """Train ``method`` on ``env_id`` for at least ``frames`` env frames (whole updates).
 
@@ -568,6 +585,9 @@ def train(
     ``checkpoint``: a :class:`kgrl_min.checkpoint.ResumeCheckpointer`, offered the state after
     every update. ``resume``: ``(tensors, meta)`` of such a checkpoint: the run continues from
     there and ends exactly as the uninterrupted run would (same weights, same rows).
+    ``schedule``: a knowledge set that changes during the run
+    (:mod:`kgrl_min.knowledge.schedule`; ``knowledge`` is then ignored): it is asked
+    before every rollout, and a change takes effect from that rollout on.
     """
     cfg = cfg or PPOConfig(bc_coef=0.001 if method == "ppo_bc" else 0.0)
     cfg.validate()
@@ -575,7 +595,10 @@ def train(
     torch.manual_seed(seed)
     np.random.seed(seed)
     n_actions = n_actions_of(env_id)
-    if isinstance(knowledge, KnowledgeSet):
+    if schedule is not None:  # the set in use when the run (or its resume) starts
+        kset = subset(schedule.pool, resume[1]["knowledge_now"] if resume is not None
+                      else schedule.initial)
+    elif isinstance(knowledge, KnowledgeSet):
         kset = knowledge
     else:
         kset = knowledge_for(env_id, knowledge, n_actions)
@@ -597,8 +620,12 @@ def train(
         restore_rng(*resume)
         history, elapsed = list(resume[1]["history"]), float(resume[1]["elapsed"])
     weighted = hasattr(actor, "knowledge_keys") or method == "a2t"
-    extra_fields = [f"w_{n}" for n in ["inner", *kset.names]] if weighted else []
-    metrics = MetricsCSV(metrics_path, METRIC_FIELDS + extra_fields)
+    # with a schedule, a weight column for every policy that may ever be present (empty
+    # while it is absent), the set in use and, where it changed, how
+    every = schedule.pool.names if schedule is not None else kset.names
+    extra_fields = [f"w_{n}" for n in ["inner", *every]] if weighted else []
+    set_fields = ["knowledge", "knowledge_change"] if schedule is not None else []
+    metrics = MetricsCSV(metrics_path, METRIC_FIELDS + extra_fields + set_fields)
     for row in history:  # a resumed run's CSV: exactly the rows up to its checkpoint
         metrics.write(row)
     start = time.perf_counter() - elapsed
@@ -610,6 +637,8 @@ def train(
             history=history,
             elapsed=time.perf_counter() - start,
         )
+        if schedule is not None:
+            meta["knowledge_now"] = list(algo.kset.names)
         return t, meta
 
     try:
@@ -623,8 +652,17 @@ def train(
             total=n_updates,
         )
         for u in bar:
+            change = ""
+            if schedule is not None:  # between two rollouts: the only place it changes
+                want = tuple(schedule.decide(algo.frames, history, algo.kset.names))
+                if want != tuple(algo.kset.names):
+                    change = change_text(algo.kset.names, want)
+                    change_knowledge(actor, want, change_seed(seed, u))
+                    algo.set_knowledge(subset(schedule.pool, want))
             adv, ret = algo.collect()
             row = {"update": u + 1, "frames": algo.frames}
+            if schedule is not None:
+                row.update(knowledge="+".join(algo.kset.names), knowledge_change=change)
             losses = algo.update(adv, ret)
             # a diverged update stops the run before its row or a checkpoint is written
             what = divergence(losses, actor.named_parameters())
@@ -636,9 +674,8 @@ def train(
             row["episodes"] = len(algo.episodes.returns)
             row["fps"] = algo.frames / (time.perf_counter() - start)
             if extra_fields and algo.weights_sum is not None:
-                row.update(
-                    {f: float(v) for f, v in zip(extra_fields, algo.weights_sum)}
-                )
+                now = [f"w_{n}" for n in ["inner", *algo.kset.names]]
+                row.update({f: float(v) for f, v in zip(now, algo.weights_sum)})
             history.append(row)
             metrics.write(row)
             bar.set_postfix(ret=f"{row['return_mean']:.2f}", fps=f"{row['fps']:.0f}")

@@ -53,6 +53,7 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+from .actors.base import change_knowledge
 from .actors.continuous import (
     CONTINUOUS_METHODS,
     ContinuousActor,
@@ -61,8 +62,9 @@ from .actors.continuous import (
 )
 from .fetch_envs import FetchBatch, goal_obs, task_of
 from .knowledge import KnowledgeError, KnowledgeSet, knowledge_for
+from .knowledge.schedule import change_seed, change_text, subset
 from .metrics import MetricsCSV
-from .nets import Diverged, adam, divergence
+from .nets import Diverged, adam, adam_again, divergence
 
 FETCH_METHODS = tuple(CONTINUOUS_METHODS)
 
@@ -412,6 +414,22 @@ class SAC:
         self._target_params = list(self.critic_target.parameters())
         self._online_params = list(self.critic.parameters())
 
+    def set_knowledge(self, kset: KnowledgeSet) -> None:
+        """Use ``kset`` from the next gradient step on (the actor has been changed to it,
+        e.g. by :func:`kgrl_min.actors.change_knowledge`). The replay buffer stores no
+        knowledge: every batch computes the set's means from its stored observations, so
+        old transitions are read with the new set. The actor's optimiser keeps every
+        remaining parameter's Adam state; the critics and alpha are not touched."""
+        if list(kset.names) != list(self.actor.knowledge_names):
+            raise KnowledgeError(f"knowledge set {kset.names} does not match the "
+                                 f"actor's {self.actor.knowledge_names}")
+        if self.with_knowledge and len(kset) == 0:
+            raise KnowledgeError("this method needs a non-empty knowledge set")
+        self.kset = kset
+        if self.actor_opt is not None:
+            self.actor_opt = adam_again(
+                self.actor_opt, [p for p in self.actor.parameters() if p.requires_grad])
+
     def knowledge(self, obs_np):
         return (
             knowledge_means(self.kset, obs_np, self.act_dim)
@@ -714,6 +732,7 @@ def train(
     checkpoint=None,
     resume=None,
     actor_kwargs=None,
+    schedule=None,
 ):
     """Train ``method`` on a Fetch task for at least ``frames`` env steps (whole episodes).
 
@@ -725,12 +744,18 @@ def train(
     ``checkpoint``: a :class:`kgrl_min.checkpoint.ResumeCheckpointer`, offered the state after
     every batch of episodes. ``resume``: ``(tensors, meta)`` of such a checkpoint: the run
     continues from there and ends exactly as the uninterrupted run would.
+    ``schedule``: a knowledge set that changes during the run
+    (:mod:`kgrl_min.knowledge.schedule`; ``knowledge`` is then ignored), asked after
+    every batch of episodes (between gradient steps).
     """
     cfg = cfg or preset_config("paper", env_id, method)
     cfg.validate()
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(seed)
-    if isinstance(knowledge, KnowledgeSet):
+    if schedule is not None:  # the set in use when the run (or its resume) starts
+        kset = subset(schedule.pool, resume[1]["knowledge_now"] if resume is not None
+                      else schedule.initial)
+    elif isinstance(knowledge, KnowledgeSet):
         kset = knowledge
     else:
         kset = knowledge_for(env_id, knowledge)
@@ -745,7 +770,10 @@ def train(
     agent = SAC(env_id, actor, kset, cfg, seed)
     eval_envs = FetchBatch(env_id, max(1, min(10, cfg.eval_episodes)), seed + 10_000)
     weighted = method in ("kian", "kian_naive", "a2t")
-    extra = [f"w_{n}" for n in ["inner", *kset.names]] if weighted else []
+    every = schedule.pool.names if schedule is not None else kset.names
+    extra = [f"w_{n}" for n in ["inner", *every]] if weighted else []
+    if schedule is not None:
+        extra += ["knowledge", "knowledge_change"]
     history, elapsed, next_eval = [], 0.0, cfg.eval_every
     if resume is not None:
         from .checkpoint import restore_rng
@@ -775,6 +803,8 @@ def train(
             eval_envs=eval_envs.snapshot(),
             elapsed=time.perf_counter() - start,
         )
+        if schedule is not None:
+            meta["knowledge_now"] = list(agent.kset.names)
         return t, meta
 
     bar = tqdm(
@@ -786,10 +816,20 @@ def train(
         initial=agent.steps,
     )
     done = bool(history) and history[-1]["frames"] >= frames
+    boundary, change = True, ""  # at a row boundary: where the knowledge set may change
     try:
         # whole batches of episodes, the last one reaching ``frames``: however small
         # ``frames``, a run ends with a row (and a saved agent)
         while not done:
+            if boundary and schedule is not None:
+                want = tuple(schedule.decide(agent.steps, history, agent.kset.names))
+                if want != tuple(agent.kset.names):
+                    change = change_text(agent.kset.names, want)
+                    new = subset(schedule.pool, want)
+                    change_knowledge(actor, want, change_seed(seed, len(history)),
+                                     stds=new.stds.tolist())
+                    agent.set_knowledge(new)
+            boundary = False
             before = agent.steps
             ended = agent.step()
             bar.update(agent.steps - before)
@@ -805,6 +845,9 @@ def train(
                 "updates": agent.updates,
             }
             row.update(agent.pop_stats())
+            if schedule is not None:
+                row.update(knowledge="+".join(agent.kset.names), knowledge_change=change)
+                change = ""
             # before the row and any checkpoint: a diverged agent is never saved
             what = divergence({}, agent.named_weights())
             if what:
@@ -813,7 +856,7 @@ def train(
             done = agent.steps >= frames
             if done or (cfg.eval_every > 0 and agent.steps >= next_eval):
                 er, es = evaluate_policy(
-                    actor, kset, eval_envs, cfg.eval_episodes, greedy=True
+                    actor, agent.kset, eval_envs, cfg.eval_episodes, greedy=True
                 )
                 row.update(
                     eval_return_mean=float(er.mean()),
@@ -823,6 +866,7 @@ def train(
                     next_eval += cfg.eval_every
             history.append(row)
             metrics.write(row)
+            boundary = True
             bar.set_postfix(succ=f"{row['success_rate']:.2f}", fps=f"{row['fps']:.0f}")
             if checkpoint is not None and not done:
                 checkpoint.maybe_save(state)
@@ -837,7 +881,7 @@ def train(
         agent.close()
         eval_envs.close()
         metrics.close()
-    return agent, history, kset
+    return agent, history, agent.kset
 
 
 def first_frames_at(history, key: str = "eval_success_rate", threshold: float = 0.9):

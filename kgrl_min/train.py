@@ -22,6 +22,11 @@ checkpoint ``DIR/model.safetensors``.
   (``config.json`` says ``"interrupted": true``); the exit status is then 130.
 * ``--knowledge`` takes built-in program names and import paths ``package.module:NAME`` of
   your own programs (a program, a list of programs or a factory); see the README.
+* ``--knowledge-schedule`` changes the knowledge set while the agent learns (Def. 3.5 (1);
+  :mod:`kgrl_min.knowledge.schedule`): KIAN adds or drops a key and keeps every other
+  parameter and its optimiser state; A2T and KoGuN, whose networks depend on the set,
+  rebuild those networks (App. C). ``metrics.csv`` then has a weight column per policy
+  that was ever present (empty while absent), the set in use and where it changed.
 * A bad argument, a folder it cannot write or a full disk is one line on stderr and exit
   status 2, never a traceback; seeds are ``0 <= S < 2**31``.
 * Training that diverges (a non-finite loss or weight) stops with one line saying where and
@@ -238,6 +243,15 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="comma-separated program names and/or import paths "
         "package.module:NAME (default: the paper's set for the task)",
+    )
+    p.add_argument(
+        "--knowledge-schedule",
+        metavar="F:ITEMS;...",
+        default=None,
+        help="a knowledge set that changes while the agent learns, e.g. "
+        "'0:pick_up_the_key,open_the_door;40000:+go_to_the_goal;120000:-open_the_door' "
+        "(items as --knowledge takes them; +X adds, -X removes, plain items name the "
+        "whole set; a change takes effect at the next update boundary)",
     )
     p.add_argument(
         "--progress",
@@ -501,6 +515,7 @@ CONFIG_TYPES = {
     "inner_key": (*TEXT, None), "knowledge_encoding": (*TEXT, None),
     "fusion_space": (*TEXT, None), "init_keys": (*TEXT, None), "key_map": (dict, None),
     "ppo": (dict,), "sac": (dict,), "numerics": (dict,), "resumed_under": (list,),
+    "knowledge_schedule": (*TEXT, None), "knowledge_pool": (list, None),
 }
 
 
@@ -602,6 +617,30 @@ def resume_arguments(args, parser):
 
     sources, recorded = cfg.get("knowledge_sources") or {}, cfg.get("knowledge_arg")
     user = recorded_import_paths(sources, recorded)
+    schedule = cfg.get("knowledge_schedule")
+    if args.knowledge_schedule is not None and args.knowledge_schedule != schedule:
+        raise UsageError(
+            f"--resume {args.resume}: " + ("the run has no knowledge schedule; drop "
+                                           "--knowledge-schedule" if schedule is None
+                                           else "--knowledge-schedule differs from the "
+                                           f"run's own ({schedule!r})"))
+    if schedule is not None:
+        again = (f"--resume {args.resume} --knowledge-schedule {schedule!r}"
+                 + (f" --knowledge {repeat_argument({}, recorded)}" if recorded else ""))
+        if args.knowledge_schedule is None:
+            if user:
+                raise UsageError(
+                    f"{args.resume} was trained with your own knowledge "
+                    f"({', '.join(user)}); kgrl_min never imports code named in a run "
+                    f"folder, so say it again: {again}")
+            # built-in programs only: read as data (_knowledge, recorded=True)
+            args.knowledge_schedule, args.schedule_from_run = schedule, True
+            args.knowledge = recorded
+        elif args.knowledge is None:  # the user repeated the schedule, naming their code
+            if recorded_import_paths({}, recorded):
+                raise UsageError(f"{args.resume}: say the initial set again too: {again}")
+            args.knowledge = recorded  # built-in names: nothing to import
+        return cfg
     if args.knowledge is None:
         if user:
             raise UsageError(
@@ -802,9 +841,27 @@ def _knowledge(args, uses: bool, n_actions=None, conditions: str = "paper"):
     """The knowledge set the command line names (imports user code it names, only then);
     with ``--resume`` and no ``--knowledge``, the built-in programs the run folder names
     (never an import: what a run folder says is data, not code)."""
-    from .actors.kian import INNER
     from .knowledge import KnowledgeSet, recorded_knowledge, resolve_knowledge
 
+    args.schedule = None
+    if args.knowledge_schedule is not None:
+        if not uses:
+            raise UsageError(f"--knowledge-schedule: --method {args.method} never reads "
+                             "the knowledge set")
+        if args.init_keys is not None:
+            # a reused key is frozen for the whole run; which keys exist changes here
+            raise UsageError("--knowledge-schedule and --init-keys cannot be combined "
+                             "(yet): keys reused from another run are fixed for a "
+                             "whole run, and a schedule changes which keys exist")
+        from .knowledge.schedule import resolve_schedule, subset
+
+        from_run = getattr(args, "schedule_from_run", False)
+        args.schedule, sources = resolve_schedule(
+            args.env, args.knowledge_schedule, args.knowledge, n_actions, conditions,
+            recorded=from_run, where=f"{args.resume}/config.json")
+        kset = subset(args.schedule.pool, args.schedule.initial)
+        _check_names(args.schedule.pool)
+        return kset, sources
     if not uses and args.knowledge is None:
         return (
             KnowledgeSet(),
@@ -818,6 +875,14 @@ def _knowledge(args, uses: bool, n_actions=None, conditions: str = "paper"):
         sources = {} if args.knowledge is None else {n: None for n in kset.names}
     else:
         kset, sources = resolve_knowledge(args.env, args.knowledge, *more)
+    _check_names(kset)
+    return kset, sources
+
+
+def _check_names(kset) -> None:
+    """Names no knowledge policy may have (KIAN's inner key, torch's own attributes)."""
+    from .actors.kian import INNER
+
     if INNER in kset.names:
         raise UsageError(
             f"a knowledge policy may not be called {INNER!r}: KIAN's inner "
@@ -831,7 +896,15 @@ def _knowledge(args, uses: bool, n_actions=None, conditions: str = "paper"):
     if taken:
         raise UsageError(f"a knowledge policy may not be called {taken[0]!r}: torch "
                          "keeps that name for itself; rename it")
-    return kset, sources
+
+
+def _schedule_config(args) -> dict:
+    """config.json's record of a schedule: its text (what --resume reads again) and the
+    pool of every policy it may hold; nothing for a run without one."""
+    if args.schedule is None:
+        return {}
+    return {"knowledge_schedule": args.knowledge_schedule,
+            "knowledge_pool": args.schedule.pool.names}
 
 
 def _check_resumed_knowledge(resumed, kset, uses) -> None:
@@ -918,7 +991,8 @@ def _train_minigrid(args, parser, resumed) -> int:
     kset, sources = _knowledge(args, uses, n_actions, conditions)
     _check_resumed_knowledge(resumed, kset, uses)
     try:  # before any env or buffer exists
-        check_memory(rollout_bytes(cfg, len(kset), n_actions),
+        most = len(args.schedule.pool) if args.schedule is not None else len(kset)
+        check_memory(rollout_bytes(cfg, most, n_actions),
                      f"--n-envs {cfg.n_envs} x --n-steps {cfg.n_steps}")
     except ValueError as exc:
         raise UsageError(str(exc)) from None
@@ -933,7 +1007,8 @@ def _train_minigrid(args, parser, resumed) -> int:
                   knowledge_conditions=conditions, preset=args.preset,
                   init_keys=None if args.init_keys is None else str(args.init_keys),
                   key_map=args.key_map,
-                  **{k: getattr(args, k) for k in KIAN_OPTIONS})
+                  **{k: getattr(args, k) for k in KIAN_OPTIONS},
+                  **_schedule_config(args))
 
     def train_fn(checkpoint, resume, metrics_path):
         actor, history, _ = train(
@@ -950,6 +1025,7 @@ def _train_minigrid(args, parser, resumed) -> int:
             stop_on_interrupt=True,
             checkpoint=checkpoint,
             resume=resume,
+            schedule=args.schedule,
         )
         if not history:
             return None, history, 0, True, {}
@@ -1073,6 +1149,7 @@ def _train_fetch(args, parser, resumed) -> int:
         knowledge=kset.names if uses else [],
         preset=preset,
         sac={**asdict(cfg), "hidden": list(cfg.hidden)},
+        **_schedule_config(args),
     )
 
     def train_fn(checkpoint, resume, metrics_path):
@@ -1090,6 +1167,7 @@ def _train_fetch(args, parser, resumed) -> int:
             resume=resume,
             actor_kwargs=(None if args.temperature is None
                           else {"temperature": args.temperature}),
+            schedule=args.schedule,
         )
         if not history:
             return None, history, 0, True, {}

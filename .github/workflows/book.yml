@@ -39,7 +39,7 @@ jobs:
       - name: Stage the site (the test command below rebuilds build/book at the smoke budget)
         run: cp -r build/book/html _site && cp build/book/book.zip _site/book.zip
       - name: Run the tests (the README's test command)
-        run: .venv/bin/python -m pytest tests chapters proofs --nbmake --overwrite
+        run: .venv/bin/python -m pytest tests chapters proofs --nbmake --overwrite -n 2 --dist loadgroup
       - uses: actions/upload-artifact@v4
         with:
           name: book-zip

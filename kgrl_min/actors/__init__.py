@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from .a2t import A2TActorCritic
-from .base import ActorCritic
+from .base import ActorCritic, change_knowledge
 from .bc import BCActorCritic
 from .kian import KIANActorCritic, cosine_weights, fuse_discrete
 from .kogun import KoGuNActorCritic
@@ -34,6 +34,6 @@ def make_actor(method: str, n_actions: int, knowledge_names=(), **kwargs) -> Act
 
 __all__ = [
     "METHODS", "A2TActorCritic", "ActorCritic", "BCActorCritic", "KIANActorCritic", "KoGuNActorCritic",
-    "PlainActorCritic", "cosine_weights", "fuse_discrete", "make_actor",
+    "PlainActorCritic", "change_knowledge", "cosine_weights", "fuse_discrete", "make_actor",
     "CONTINUOUS_METHODS", "ContinuousActor", "KIANActor", "make_continuous_actor",
 ]

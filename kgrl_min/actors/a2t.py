@@ -21,6 +21,15 @@ class A2TActorCritic(ActorCritic):
         self.inner_actor = mlp_head(self.encoder.out_dim, n_actions)
         self.attention = mlp_head(self.encoder.out_dim, 1 + len(self.knowledge_names))
 
+    def set_knowledge(self, names) -> list[str]:
+        """A new knowledge set changes the attention network's output size and the meaning
+        of its rows, so, as App. C does between tasks, the inner policy and the attention
+        network start again from scratch; the encoder and the critic are kept."""
+        self.knowledge_names = sorted(names)
+        self.inner_actor = mlp_head(self.encoder.out_dim, self.n_actions)
+        self.attention = mlp_head(self.encoder.out_dim, 1 + len(self.knowledge_names))
+        return ["inner_actor", "attention"]
+
     def forward(self, obs, knowledge):
         self.check_knowledge(knowledge, len(obs))
         z = self.encoder(obs)

@@ -64,6 +64,24 @@ class ActorCritic(nn.Module):
                 + (f"; unknown to the actor {extra}" if extra else "")
             )
 
+    def set_knowledge(self, names) -> list[str]:
+        """Change the knowledge set under the actor while it learns (Def. 3.5 (1),
+        ``kgrl_min.knowledge.schedule``). Returns the submodules it rebuilt (drawn afresh
+        from torch's generator: the caller decides which one). Here: none, for actors
+        whose parameters do not depend on the set (PPO's, PPO+BC's and BC's)."""
+        self.knowledge_names = sorted(names)
+        return []
+
     def extra_config(self) -> dict:
         """Constructor arguments beyond ``n_actions`` and ``knowledge_names`` (for checkpoints)."""
         return {}
+
+
+def change_knowledge(actor, names, seed: int, **kwargs) -> list[str]:
+    """``actor.set_knowledge(names, **kwargs)``, whatever it draws afresh (a new key, a
+    rebuilt network) taken from a generator seeded with ``seed``, and torch's global
+    generator left where it was: a change in the knowledge set does not shift the random
+    stream of the rest of the run, and a resumed run draws the same new weights."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return actor.set_knowledge(names, **kwargs)

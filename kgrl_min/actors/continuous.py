@@ -159,14 +159,7 @@ class ContinuousActor(nn.Module):
     ):
         super().__init__()
         self.obs_dim, self.act_dim, self.hidden = obs_dim, act_dim, tuple(hidden)
-        names = list(knowledge_names)
-        if len(knowledge_stds) not in (0, len(names)):
-            raise ValueError("knowledge_stds needs one std per knowledge policy")
-        stds = [float(s) for s in knowledge_stds] or [math.exp(-1.0)] * len(names)
-        # the canonical order of a KnowledgeSet (by name), whatever order they were listed in
-        order = sorted(range(len(names)), key=names.__getitem__)
-        self.knowledge_names = [names[i] for i in order]
-        self.knowledge_stds = [stds[i] for i in order]
+        self._set_names(knowledge_names, knowledge_stds)
 
     def check_knowledge(self, knowledge, batch: int) -> None:
         if not self.uses_knowledge:
@@ -178,6 +171,23 @@ class ContinuousActor(nn.Module):
                 f"{type(self).__name__} expects knowledge means of shape ({batch}, {k}, {self.act_dim}) "
                 f"for {self.knowledge_names}, got {got}"
             )
+
+    def set_knowledge(self, names, stds=()) -> list[str]:
+        """Change the knowledge set under the actor while it learns (Def. 3.5 (1));
+        ``stds`` as the constructor takes them. Returns the submodules it rebuilt
+        (drawn afresh from torch's generator). Here: none (SAC's, SAC+BC's, BC's)."""
+        self._set_names(names, stds)
+        return []
+
+    def _set_names(self, names, stds=()) -> None:
+        names = list(names)
+        if len(stds) not in (0, len(names)):
+            raise ValueError("knowledge_stds needs one std per knowledge policy")
+        stds = [float(s) for s in stds] or [math.exp(-1.0)] * len(names)
+        # the canonical order of a KnowledgeSet (by name), whatever order they were listed in
+        order = sorted(range(len(names)), key=names.__getitem__)
+        self.knowledge_names = [names[i] for i in order]
+        self.knowledge_stds = [stds[i] for i in order]
 
     def extra_config(self) -> dict:
         """Constructor arguments besides the dims and the knowledge set (for checkpoints)."""
@@ -236,6 +246,14 @@ class KoGuNActor(ContinuousActor):
             obs_dim + len(self.knowledge_names) * act_dim, act_dim, hidden
         )
 
+    def set_knowledge(self, names, stds=()) -> list[str]:
+        """The actor's input width depends on the set: it starts again (App. C)."""
+        self._set_names(names, stds)
+        self.inner_actor = TanhGaussianActor(
+            self.obs_dim + len(self.knowledge_names) * self.act_dim, self.act_dim,
+            self.hidden)
+        return ["inner_actor"]
+
     def forward(self, obs, knowledge, greedy: bool = False):
         self.check_knowledge(knowledge, len(obs))
         a, logp, _, _ = self.inner_actor.sample(
@@ -263,6 +281,15 @@ class A2TActor(ContinuousActor):
         self.attention = mlp(
             obs_dim, self.attention_hidden, 1 + len(self.knowledge_names)
         )
+
+    def set_knowledge(self, names, stds=()) -> list[str]:
+        """The attention's output rows depend on the set: as App. C does between tasks,
+        the inner policy and the attention network start again from scratch."""
+        self._set_names(names, stds)
+        self.inner_actor = TanhGaussianActor(self.obs_dim, self.act_dim, self.hidden)
+        self.attention = mlp(
+            self.obs_dim, self.attention_hidden, 1 + len(self.knowledge_names))
+        return ["inner_actor", "attention"]
 
     def forward(self, obs, knowledge, greedy: bool = False):
         self.check_knowledge(knowledge, len(obs))
@@ -349,6 +376,23 @@ class KIANActor(ContinuousActor):
                 f"{list(self.knowledge_keys)}"
             )
         self.knowledge_keys[name].requires_grad_(not frozen)
+
+    def set_knowledge(self, names, stds=()) -> list[str]:
+        """Within one run: drop the keys of policies that left, draw one per newcomer,
+        touch nothing else (the keys in a fresh actor's order, for resume)."""
+        stds = list(stds) or [math.exp(-1.0)] * len(names)
+        want = dict(zip(names, stds))
+        if INNER in want:
+            raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
+        for name in [n for n in self.knowledge_names if n not in want]:
+            self.remove_knowledge(name)
+        for name in sorted(n for n in want if n not in self.knowledge_keys):
+            self.add_knowledge(name, want[name])
+        keys = self.knowledge_keys
+        # pairs, not a dict: ParameterDict sorts a plain dict's keys
+        self.knowledge_keys = nn.ParameterDict(
+            [(INNER, keys[INNER]), *((n, keys[n]) for n in self.knowledge_names)])
+        return []
 
     def keys_matrix(self) -> torch.Tensor:
         """(1 + K, d_k): the inner key first, then the knowledge keys in ``knowledge_names`` order."""

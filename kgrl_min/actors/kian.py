@@ -170,6 +170,24 @@ class KIANActorCritic(ActorCritic):
             )
         self.knowledge_keys[name].requires_grad_(not frozen)
 
+    def set_knowledge(self, names) -> list[str]:
+        """Within one run (Def. 3.5 (1)): drop the keys of policies that left, draw a key
+        for each newcomer, and touch nothing else, since a weight depends only on the
+        query and its own key (eq. 1). The keys are kept in the order a fresh actor of
+        this set would have them, so its parameters line up with a resumed run's."""
+        names = sorted(names)
+        if INNER in names:
+            raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
+        for name in [n for n in self.knowledge_names if n not in names]:
+            self.remove_knowledge(name)
+        for name in [n for n in names if n not in self.knowledge_keys]:
+            self.add_knowledge(name)
+        keys = self.knowledge_keys
+        # pairs, not a dict: ParameterDict sorts a plain dict's keys
+        self.knowledge_keys = nn.ParameterDict(
+            [(INNER, keys[INNER]), *((n, keys[n]) for n in self.knowledge_names)])
+        return []
+
     def reuse_keys(
         self, source: "KIANActorCritic", mapping=None, freeze: bool = True
     ) -> None:

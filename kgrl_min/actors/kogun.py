@@ -18,6 +18,15 @@ class KoGuNActorCritic(ActorCritic):
         super().__init__(n_actions, knowledge_names)
         self.actor = mlp_head(self.encoder.out_dim + len(self.knowledge_names) * n_actions, n_actions)
 
+    def set_knowledge(self, names) -> list[str]:
+        """A new knowledge set changes the actor's input width and what each input column
+        means, so, as App. C does between tasks, the actor starts again from scratch; the
+        encoder and the critic are kept."""
+        self.knowledge_names = sorted(names)
+        width = self.encoder.out_dim + len(self.knowledge_names) * self.n_actions
+        self.actor = mlp_head(width, self.n_actions)
+        return ["actor"]
+
     def forward(self, obs, knowledge):
         self.check_knowledge(knowledge, len(obs))
         z = self.encoder(obs)
