@@ -487,6 +487,198 @@ print(
 assert result["knowledge"] == sorted(KNOWLEDGE.replace("my_rules:", "").split(","))
 
 # %% [markdown]
+# ## Within one run: a knowledge schedule
+#
+# Def. 3.5 names two abilities of an incremental agent. The second, solving a sequence of
+# tasks with different knowledge sets, is what the previous sections did: train, stop,
+# change the set, train again. The first is stronger: the set changes *while* the agent
+# learns one task, $\mathcal{G}_1, \ldots, \mathcal{G}_T$, and nothing stops. The paper
+# claims KIAN can do it, because a weight depends only on the query and that policy's own
+# key (eq. 1), and never shows it. `kgrl_min` does it with a *schedule*: which set holds
+# from which frame count on, asked before every rollout.
+#
+# ```text
+# for each PPO update u = 0, 1, ...:
+#     G_u <- schedule(frames so far, metrics so far)
+#     if G_u != G_(u-1):
+#         KIAN:       drop the keys of policies that left; k_g ~ N(0, I) per newcomer
+#         A2T, KoGuN: draw the set-dependent networks afresh (as App. C does)
+#         Adam:       every parameter still there keeps its moments and step count
+#     collect a rollout with G_u, then update as always
+# ```
+#
+# A change takes effect at an update boundary, never inside an update, and what it
+# draws afresh comes from a generator seeded by the run's seed and the update: a
+# resumed run draws the same key, and the rest of the run's random stream does not move.
+# On the command line the same schedule is a string,
+# `--knowledge-schedule "0:pick_up_the_key,open_the_door;40000:+go_to_the_goal"`
+# (`+X` adds, `-X` removes, plain names give the whole set); in a notebook it is a
+# `KnowledgeSchedule` over a *pool*, the set of every policy that may ever be present.
+
+# %%
+from kgrl_min.actors import change_knowledge, make_actor
+from kgrl_min.actors.kian import D_K
+from kgrl_min.knowledge.schedule import KnowledgeSchedule, change_seed, subset
+from kgrl_min.ppo import PPO, PPOConfig
+
+SCHED_FRAMES = {"smoke": 4096, "tutorial": 30_720, "paper": 75_000}[BUDGET]
+CHANGE = SCHED_FRAMES // 2
+schedule = KnowledgeSchedule(plus, [(0, base.names), (CHANGE, plus.names)])
+print(textwrap.fill(schedule.describe(), 88, subsequent_indent="    "))
+for f in (0, CHANGE - 1, CHANGE):
+    print(f"  frames {f:>6,}: {', '.join(schedule.names_at(f))}")
+
+# %% [markdown]
+# What a change does to KIAN, built by hand and checked against the library: one update
+# with the DoorKey set (so Adam has state), then `look_around` arrives. By hand, the new
+# key is one draw of $\mathcal{N}(0, I_{d_k})$ from a generator seeded with
+# `change_seed(seed, update)`; every other tensor, and Adam's state for it, must not move
+# by a single bit.
+
+# %%
+torch.manual_seed(SEEDS[0])
+agent = make_actor("kian", 7, base.names)
+algo = PPO(ENV, agent, base, PPOConfig(n_envs=2, n_steps=16, batch_size=16, epochs=1),
+           seed=SEEDS[0])
+algo.update(*algo.collect())
+params_before = {n: p.detach().clone() for n, p in agent.named_parameters()}
+adam_before = {n: {k: v.clone() for k, v in algo.optimizer.state[p].items()}
+               for n, p in agent.named_parameters()}
+
+with torch.random.fork_rng(devices=[]):  # by hand
+    torch.manual_seed(change_seed(SEEDS[0], 1))
+    key_by_hand = torch.randn(D_K)
+change_knowledge(agent, plus.names, change_seed(SEEDS[0], 1))  # the library
+algo.set_knowledge(plus)
+algo.close()
+
+assert torch.equal(agent.knowledge_keys["look_around"].detach(), key_by_hand)
+new_params = dict(agent.named_parameters())
+assert set(new_params) - set(params_before) == {"knowledge_keys.look_around"}
+for n, before in params_before.items():
+    assert torch.equal(new_params[n].detach(), before), n
+    state = algo.optimizer.state[new_params[n]]
+    assert all(torch.equal(state[k], v) for k, v in adam_before[n].items()), n
+assert new_params["knowledge_keys.look_around"] not in algo.optimizer.state
+print(f"{len(params_before)} tensors and their Adam state unchanged; one new key:")
+print(" ", np.round(key_by_hand.numpy(), 2))
+
+# %% [markdown]
+# Now a whole run with the schedule: the DoorKey set for the first half, then
+# `look_around` joins. `metrics.csv` (here the history's rows) gets a weight column for
+# every policy of the pool, empty while a policy is absent, the set in use, and the
+# change where it happened.
+
+# %%
+t = time.perf_counter()
+sched_actor, sched_hist, _ = train(
+    ENV, "kian", SCHED_FRAMES, seed=SEEDS[0], schedule=schedule, progress=False
+)
+at = next(i for i, r in enumerate(sched_hist) if r["knowledge_change"])
+assert sched_hist[at]["knowledge_change"] == "+look_around"
+# the first update boundary at or past CHANGE frames, and not one earlier
+assert sched_hist[at - 1]["frames"] >= CHANGE
+assert at < 2 or sched_hist[at - 2]["frames"] < CHANGE
+assert all("w_look_around" not in r for r in sched_hist[:at])
+assert all(0 < r["w_look_around"] < 1 for r in sched_hist[at:])
+assert sched_actor.knowledge_names == plus.names
+print(f"{sched_hist[-1]['frames']:,} frames in {time.perf_counter() - t:.0f} s; "
+      f"the set changed before update {sched_hist[at]['update']}")
+
+fig, axes = plt.subplots(2, 1, figsize=(width(), 6.4), sharex=True)
+f = [r["frames"] for r in sched_hist]
+axes[0].plot(f, [r["return_mean"] for r in sched_hist], color="tab:red",
+             marker="." if len(f) < 10 else None)
+for name in ["inner", *plus.names]:
+    pts = [(r["frames"], r[f"w_{name}"]) for r in sched_hist if f"w_{name}" in r]
+    axes[1].plot(*zip(*pts), label=name, lw=2.5 if name == "look_around" else 1,
+                 marker="." if len(pts) < 10 else None)
+for ax in axes:
+    ax.axvline(sched_hist[at - 1]["frames"], color="k", ls="--", lw=1)
+axes[0].set_ylabel("running mean return")
+axes[1].set_ylabel("mean weight in the rollout")
+axes[1].set_xlabel("frames (dashed: look_around joins)")
+axes[1].legend()
+show(
+    fig,
+    f"One KIAN run on {ENV}, seed {SEEDS[0]}, {SCHED_FRAMES:,} frames ({BUDGET} "
+    f"budget), `look_around` added at {CHANGE:,}: running mean return (top), weights "
+    "(bottom).",
+)
+side = 3
+w_in_before = np.mean([r["w_inner"] for r in sched_hist[max(0, at - side):at]])
+w_in_after = np.mean([r["w_inner"] for r in sched_hist[at:at + side]])
+print(f"inner weight, {side} updates before / after the change: "
+      f"{w_in_before:.3f} / {w_in_after:.3f}")
+print(f"look_around's weight, {side} updates after: "
+      f"{np.mean([r['w_look_around'] for r in sched_hist[at:at + side]]):.3f}")
+
+# %% [markdown]
+# One run shows what happens on this seed; what holds across seeds is the stored
+# experiment below. From the shell, the schedule takes your programs by import path like
+# `--knowledge` does. A2T has no keys: its attention network has one output per policy,
+# so at the change it draws its inner policy and attention network afresh (App. C does
+# the same between tasks) and keeps the encoder and the critic. A resume of such a run
+# asks for the schedule again, for the same reason as evaluate above.
+
+# %%
+A2T_FRAMES = {"smoke": 4096, "tutorial": 8192, "paper": 30_720}[BUDGET]
+SCHEDULE_ARG = (f"0:pick_up_the_key,open_the_door;{A2T_FRAMES // 2}:"
+                "+my_rules:look_around")
+A2T_RUN = WORK / "a2t_schedule"
+r = shell("kgrl_min.train", "--env", ENV, "--method", "a2t", "--frames", A2T_FRAMES,
+          "--seed", seed(0), "--out", A2T_RUN.name, "--knowledge-schedule",
+          SCHEDULE_ARG, "--no-progress", "--overwrite")
+assert r.returncode == 0, r.stderr
+import csv
+
+with open(A2T_RUN / "metrics.csv", newline="") as fh:
+    a2t_rows = list(csv.DictReader(fh))
+marks = [(r["update"], r["frames"], r["knowledge_change"]) for r in a2t_rows
+         if r["knowledge_change"]]
+print("changes (update, frames, change):", marks)
+assert [m[2] for m in marks] == ["+look_around"]
+assert a2t_rows[0]["w_look_around"] == "" and a2t_rows[-1]["w_look_around"] != ""
+assert a2t_rows[-1]["knowledge"] == "look_around+open_the_door+pick_up_the_key"
+
+# %% [markdown]
+# ### The stored experiment
+#
+# `python -m kgrl_min.sweep run incremental --out results` trains DoorKey-8x8 under two
+# schedules, (a) the goal rule arriving late and (b) a wrong rule (a fixed random rule)
+# present at first and then removed, for KIAN, A2T and KoGuN, 5 seeds each; (c) the
+# full set from the start and (d) no knowledge are fig3's runs over the same frames.
+# The table is computed from `results/` (`kgrl_min.incremental.rows`), whatever is
+# stored there when the book is built; REPORT.md has the curves and the verdicts.
+
+# %%
+from kgrl_min import experiments as E
+from kgrl_min.incremental import THRESHOLD, condition_of
+from kgrl_min.incremental import rows as incremental_rows
+
+stored = incremental_rows(ROOT / "results")
+lines = [f"| condition | method | seeds | return after the change | frames to "
+         f"{THRESHOLD} after it | inner weight before -> after |", "|---" * 6 + "|"]
+for row in stored:
+    w = row["weights"].get("inner")
+    w_txt = "-" if w is None else " -> ".join(
+        "absent" if np.isnan(v) else f"{v:.2f}" for v in w)
+    to = row["to_threshold"]
+    lines.append(
+        f"| {condition_of(row['condition'], row['method'])} | {row['method']} | "
+        f"{len(row['seeds'])} | {row['after'][0]:.2f} | "
+        f"{'never' if np.isinf(to) else f'{to:,.0f}'} "
+        f"({row['reaching']}/{len(row['seeds'])}) | {w_txt} |")
+display(Markdown(
+    f"DoorKey-8x8, change at {E.INCREMENTAL_CHANGE:,} of {E.INCREMENTAL_FRAMES:,} "
+    "frames; return after the change: the mean running return from the change to the "
+    "end, averaged over seeds; frames to the threshold: median over seeds, counted "
+    "from the change.\n\n" + ("\n".join(lines) if stored else
+                              "No incremental runs are stored yet.")))
+for row in stored:
+    assert 0 <= row["reaching"] <= len(row["seeds"])
+
+# %% [markdown]
 # ## Summary
 #
 # * A knowledge policy is any function from a batch of views to a batch of distributions; the
@@ -495,6 +687,9 @@ assert result["knowledge"] == sorted(KNOWLEDGE.replace("my_rules:", "").split(",
 #   do not sum to one, NaNs, duplicate names and mixed kinds are all refused.
 # * A new rule joins KIAN as one new key, from the start or under an agent that has already
 #   trained; its weight in the logs shows whether the agent finds it useful.
+# * Within one run, a schedule (`KnowledgeSchedule`, `--knowledge-schedule`) changes the set
+#   at update boundaries: KIAN adds or drops one key and nothing else moves; A2T and KoGuN
+#   must draw their set-dependent networks afresh.
 # * From the shell, `--knowledge package.module:NAME` adds your programs to
 #   `kgrl_min.train` and `kgrl_min.evaluate`; a run folder records the import paths but
 #   never triggers an import, so evaluating (or resuming) such a run names them again.
@@ -506,6 +701,9 @@ assert result["knowledge"] == sorted(KNOWLEDGE.replace("my_rules:", "").split(",
 # 2. Write a deliberately *bad* rule (always `drop`) and add it. How fast does its weight fall?
 # 3. Freeze the new key (`grown.freeze_knowledge("look_around")`) before continuing training.
 #    What does the weight do now, and why can it still change?
+# 4. Write a `KnowledgeCallback` that adds `look_around` only when the running return has
+#    not improved for five updates, and one that removes a policy whose weight stays
+#    below half an equal share. Which fires first on DoorKey-5x5?
 
 # %%
 print(f"This chapter ran in {time.perf_counter() - T0:.1f} s at budget {BUDGET!r}.")

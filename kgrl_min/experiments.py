@@ -759,6 +759,9 @@ FIGURE_CLAIMS = {
             "the external policies; the harm grows with task complexity (Fig. 5).",
     "fig4": "Given the same updated knowledge set, KIAN needs fewer samples to solve "
             "M2 than RL, KoGuN and A2T in all experiments (Fig. 4).",
+    "incremental": "KIAN's keys are independent, so a policy can be added or removed "
+                   "while the agent learns one task (Def. 3.5 (1), Sec. 4.1): claimed, "
+                   "not shown in the paper",
     "appF": "More irrelevant policies lead to a marginal decline in performance, but "
             "agents still reach high rewards with small variance (App. F, Unlock).",
 }

@@ -65,8 +65,13 @@ PAPER_NAME = {"ppo": "RL", "sac": "RL", "ppo_bc": "RL+BC", "sac_bc": "RL+BC",
 
 
 # --- reading runs -------------------------------------------------------------------
+#: metrics.csv columns of text: a knowledge schedule's set in use and its changes
+TEXT_COLUMNS = ("knowledge", "knowledge_change")
+
+
 def read_metrics(path: Path) -> dict[str, np.ndarray]:
-    """metrics.csv -> column -> float array (empty cells are nan)."""
+    """metrics.csv -> column -> float array (empty cells are nan); the text columns
+    (``TEXT_COLUMNS``) as arrays of strings."""
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
     if not rows:
@@ -74,6 +79,9 @@ def read_metrics(path: Path) -> dict[str, np.ndarray]:
     cols = {}
     for k in rows[0]:
         vals = [r[k] for r in rows]
+        if k in TEXT_COLUMNS:
+            cols[k] = np.array([v or "" for v in vals], dtype=object)
+            continue
         cols[k] = np.array([float(v) if v not in ("", None) else math.nan
                             for v in vals])
     return cols
@@ -440,6 +448,9 @@ def claims(results_dir) -> list[dict]:
                                  others_task=s.m2))
     out.append(_appf_claim(root))
     out.append(_appf_claim(root, "random"))
+    from .incremental import claims as incremental_claims
+
+    out += incremental_claims(root)
     return out
 
 
@@ -890,6 +901,9 @@ def write_report(results_dir) -> Path:
     lines += fidelity_section(root, figdir)
     lines += _multiroom_section(root)
     lines += _sparse_section(root)
+    from .incremental import section as incremental_section
+
+    lines += incremental_section(root, figdir)
     lines += ["## Learning curves (Fig. 3 / Fig. 5 / App. F)", ""]
     for exp in ("fig3", "fig5", "appF"):
         lines += _curves_section(root, exp, figdir)
