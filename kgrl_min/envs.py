@@ -3,6 +3,8 @@
 MiniGrid renders a 7x7 egocentric view; :class:`minigrid.wrappers.ImgObsWrapper` keeps only
 that image, a ``(7, 7, 3)`` uint8 array of (object, colour, state) codes. Gymnasium's vector
 envs batch ``n_envs`` copies so that actors and knowledge programs always see ``(B, 7, 7, 3)``.
+``view_size=5`` (App. B.2.1: "a 5x5 grid"; MiniGrid's ``agent_view_size``) gives
+``(B, 5, 5, 3)`` views instead; the programs and the encoder read either size.
 Every env made here computes that view with :mod:`kgrl_min.minigrid_view` (the same arrays,
 about 4x cheaper than MiniGrid's own ``gen_obs``).
 """
@@ -38,6 +40,11 @@ MINIGRID_TEST_IDS = (
 MINIGRID_IDS = MINIGRID_TRAIN_IDS + MINIGRID_TEST_IDS
 
 FETCH_IDS = ("FetchReach-v4", "FetchPush-v4", "FetchSlide-v4", "FetchPickAndPlace-v4")
+
+
+#: the agent views the code supports: MiniGrid's default and the paper's (App. B.2.1)
+VIEW_SIZES = (7, 5)
+DEFAULT_VIEW = 7
 
 
 class UnknownEnvError(ValueError):
@@ -86,14 +93,45 @@ def check_env_id(env_id: str) -> None:
     )
 
 
-def make_env(env_id: str, seed: int | None = None, **kwargs) -> gym.Env:
-    """One MiniGrid env returning the 7x7x3 view; reset once with ``seed`` when given."""
+#: the agent's action set: MiniGrid's seven, or App. B.2.1's six (left, right, forward,
+#: pickup, drop, toggle: MiniGrid's without ``done``, which is its last action, index 6)
+ACTION_SETS = ("seven", "six")
+
+
+def agent_actions(env_actions: int, actions: str = "seven") -> int:
+    """How many outputs the agent has on an env with ``env_actions`` actions: all of
+    them, or with ``actions="six"`` the first six (``done`` dropped; an env with fewer,
+    Dynamic-Obstacles' three, keeps its own)."""
+    if actions not in ACTION_SETS:
+        raise ValueError(f"actions must be one of {', '.join(ACTION_SETS)}, "
+                         f"got {actions!r}")
+    return min(env_actions, 6) if actions == "six" else env_actions
+
+
+def check_view_size(view_size) -> int:
+    """``view_size`` if the code supports it (:data:`VIEW_SIZES`), else ValueError."""
+    if isinstance(view_size, bool) or view_size not in VIEW_SIZES:
+        raise ValueError(f"view size must be one of {', '.join(map(str, VIEW_SIZES))}, "
+                         f"got {view_size!r}")
+    return int(view_size)
+
+
+def _view_kwargs(view_size: int) -> dict:
+    # the default view passes nothing: gym.make is then called exactly as before
+    check_view_size(view_size)
+    return {} if view_size == DEFAULT_VIEW else {"agent_view_size": view_size}
+
+
+def make_env(env_id: str, seed: int | None = None, view_size: int = DEFAULT_VIEW,
+             **kwargs) -> gym.Env:
+    """One MiniGrid env returning the ``view_size`` x ``view_size`` x 3 view; reset once
+    with ``seed`` when given."""
     check_env_id(env_id)
     if not is_minigrid(env_id):
         raise UnknownEnvError(
             f"{env_id!r} is not a MiniGrid id; Fetch envs are built by kgrl_min.fetch_envs"
         )
-    env = ImgObsWrapper(gym.make(env_id, **kwargs))
+    env = ImgObsWrapper(gym.make(env_id, **_view_kwargs(view_size), **kwargs))
     install_fast_view(env)
     if seed is not None:
         env.reset(seed=seed)
@@ -101,11 +139,12 @@ def make_env(env_id: str, seed: int | None = None, **kwargs) -> gym.Env:
     return env
 
 
-def make_env_fn(env_id: str):
+def make_env_fn(env_id: str, view_size: int = DEFAULT_VIEW):
     """A factory for vector envs: one MiniGrid env with the image view."""
+    extra = _view_kwargs(view_size)
 
     def make():
-        env = ImgObsWrapper(gym.make(env_id))
+        env = ImgObsWrapper(gym.make(env_id, **extra))
         install_fast_view(env)
         return env
 
@@ -160,7 +199,8 @@ class EpisodeRecorder(gym.Wrapper):
 
 
 def make_vec_env(
-    env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = False
+    env_id: str, n_envs: int, seed: int = 0, asynchronous: bool = False,
+    view_size: int = DEFAULT_VIEW,
 ) -> gym.vector.VectorEnv:
     """``n_envs`` copies of ``env_id`` in a Gymnasium vector env (autoreset: next step).
 
@@ -170,7 +210,7 @@ def make_vec_env(
     4.4-4.8K steps/s in sync, 4.1K in async).
     """
     check_env_id(env_id)
-    fns = [make_env_fn(env_id) for _ in range(n_envs)]
+    fns = [make_env_fn(env_id, view_size) for _ in range(n_envs)]
     cls = gym.vector.AsyncVectorEnv if asynchronous else gym.vector.SyncVectorEnv
     envs = cls(fns, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     envs.action_space.seed(seed)

@@ -37,6 +37,8 @@ def evaluate_actor(
     greedy: bool = False,
     n_envs: int = 16,
     protocol: str = "quota",
+    view_size: int = 7,
+    actions: str = "seven",
 ):
     """Per-episode returns and successes of ``actor`` on ``env_id``.
 
@@ -44,7 +46,9 @@ def evaluate_actor(
     short episodes are not over-counted. ``"first-finished"``: the reference code's
     protocol, the first ``episodes`` episodes to finish in any copy (biased toward short
     episodes, which are the successful ones; kept to measure that bias).
+    ``view_size``, ``actions``: the agent's view and action set, as it was trained.
     """
+    from .envs import agent_actions
     from .ppo import knowledge_tensor
 
     if protocol not in PROTOCOLS:
@@ -56,12 +60,14 @@ def evaluate_actor(
         n_envs = max(1, min(n_envs, episodes))
         quota = np.full(n_envs, episodes // n_envs)
         quota[: episodes % n_envs] += 1
-    envs = make_vec_env(env_id, n_envs, seed)
-    n_actions = int(envs.single_action_space.n)
+    envs = make_vec_env(env_id, n_envs, seed, view_size=view_size)
+    n_actions = agent_actions(int(envs.single_action_space.n), actions)
     if n_actions != actor.n_actions:
         envs.close()
         raise ValueError(
-            f"agent has {actor.n_actions} actions, {env_id} has {n_actions}: not transferable"
+            f"agent has {actor.n_actions} actions, {env_id} has {n_actions}"
+            + (" (done dropped: --actions six)" if actions == "six" else "")
+            + ": not transferable"
         )
     obs, _ = envs.reset(seed=seed)
     ret, done_count = np.zeros(n_envs), np.zeros(n_envs, dtype=int)
@@ -228,15 +234,34 @@ def _main(args) -> int:
     kset = (
         agent_knowledge(args, meta, meta["n_actions"]) if actor.uses_knowledge else None
     )
+    view_size, actions = agent_settings(args.run_dir, meta)
     try:
         returns, successes = evaluate_actor(
             actor, kset, args.env, args.episodes, args.seed, args.greedy,
-            protocol=args.protocol,
+            protocol=args.protocol, view_size=view_size, actions=actions,
         )
     except ValueError as exc:  # not transferable (another action set)
         raise UsageError(str(exc)) from None
     print(json_line(_result(args, meta, returns, successes)))
     return 0
+
+
+def agent_settings(run_dir, meta: dict) -> tuple[int, str]:
+    """The view size and action set the agent was trained with (its checkpoint's
+    ``ppo`` settings; a run from before these options: 7 and seven)."""
+    from .envs import ACTION_SETS, VIEW_SIZES
+
+    config = meta.get("config")
+    ppo = config.get("ppo") if isinstance(config, dict) else None
+    ppo = ppo if isinstance(ppo, dict) else {}
+    view_size, actions = ppo.get("view_size", 7), ppo.get("actions", "seven")
+    if isinstance(view_size, bool) or view_size not in VIEW_SIZES:
+        raise UsageError(f"{run_dir}: its checkpoint gives view_size {view_size!r}, "
+                         f"not one of {', '.join(map(str, VIEW_SIZES))}")
+    if actions not in ACTION_SETS:
+        raise UsageError(f"{run_dir}: its checkpoint gives actions {actions!r}, "
+                         f"not one of {', '.join(ACTION_SETS)}")
+    return int(view_size), actions
 
 
 def _result(args, meta, returns, successes) -> dict:

@@ -399,6 +399,15 @@ def _appf_tasks() -> tuple[Task, ...]:
 #: hypothesis label -> (the trainer's method, its flags); each changes one thing from the
 #: default KIAN (the paper's text as we read it), except ``kian_reference``, which is all
 #: that the reference code does differently at once (``--preset reference``)
+#: App. B.2's settings, which no run had used, for every method: each alone, then all
+#: together (label suffix -> flags)
+APPENDIX_B_SETTINGS = {
+    "view5": ("--view-size", "5"),
+    "six_actions": ("--actions", "six"),
+    "ent0": ("--ent-coef", "0"),  # the search's other value (0.01: the default)
+    "paper_text": ("--preset", "paper-text"),  # 5x5, six actions, 0.01
+    "paper_text_ent0": ("--preset", "paper-text", "--ent-coef", "0"),
+}
 FIDELITY_VARIANTS = {
     "kian_key_head": ("kian", ("--inner-key", "head")),
     "kian_multihot": ("kian", ("--knowledge-encoding", "multihot")),
@@ -420,11 +429,25 @@ FIDELITY_VARIANTS = {
     # programs) without the entropy bonus on the fused policy that pulls the weights
     # onto silent programs
     "kian_naive_inner_entropy": ("kian_naive", ("--entropy-of", "inner")),
+    **{f"kian_{k}": ("kian", v) for k, v in APPENDIX_B_SETTINGS.items()},
 }
 #: a baseline given a KIAN variant's PPO change (advantage normalisation is PPO tuning,
 #: not KIAN): is the comparison with Fig. 3's baselines fair? Not a KIAN hypothesis, so
 #: not a row of the study; a column beside the baselines (kgrl_min.fidelity)
 FIDELITY_BASELINE_VARIANTS = {"a2t_norm_adv": ("a2t", ("--norm-adv",))}
+#: App. B.2's settings apply to every method: PPO with each, and A2T (the baseline
+#: closest to KIAN) with the paper's text at both entropy coefficients, so that a change
+#: in KIAN's rows can be read against the same change on the other side. Each is read
+#: against its own method under the default settings (ppo_view5 vs ppo), not against
+#: KIAN: neither a row of the study nor a column of its baseline table
+FIDELITY_SETTING_BASELINES = {
+    **{f"ppo_{k}": ("ppo", v) for k, v in APPENDIX_B_SETTINGS.items()},
+    **{f"a2t_{k}": ("a2t", APPENDIX_B_SETTINGS[k])
+       for k in ("paper_text", "paper_text_ent0")},
+}
+#: the setting baselines that also train on Unlock, the task of the paper's RL row
+#: (PPO 0.92 there): PPO's, which are what that row is about
+FIDELITY_UNLOCK_BASELINES = tuple(f"ppo_{k}" for k in APPENDIX_B_SETTINGS)
 #: what each variant tests: the hypotheses of the fidelity study (chapter 10)
 FIDELITY_HYPOTHESES = {
     "kian_key_head": "1. inner key: a state-dependent head (reference), not a vector",
@@ -447,7 +470,45 @@ FIDELITY_HYPOTHESES = {
     "kian_naive": "Fig. 5: eq. 3 instead of eq. 5 (the ablation)",
     "a2t_norm_adv": "fairness: A2T with the advantage normalisation a KIAN variant "
                     "gets (a baseline, not a KIAN option)",
+    "kian_view5": "9. App. B.2.1: a 5x5 agent view (--view-size 5), not MiniGrid's 7x7",
+    "kian_six_actions": "10. App. B.2.1: six actions, no done (--actions six)",
+    "kian_ent0": "11. App. B.2.4: entropy coefficient 0, the search's other value",
+    "kian_paper_text": "9 + 10: --preset paper-text (5x5 view, six actions, "
+                       "entropy 0.01)",
+    "kian_paper_text_ent0": "9 + 10 + 11: --preset paper-text --ent-coef 0",
+    **{f"{m}_{k}": f"{name} with App. B.2.1's {what} (a baseline, not a KIAN option)"
+       for m, name in (("ppo", "PPO"), ("a2t", "A2T"))
+       for k, what in (("view5", "5x5 view"), ("six_actions", "six actions"),
+                       ("ent0", "entropy coefficient 0"),
+                       ("paper_text", "settings (--preset paper-text)"),
+                       ("paper_text_ent0", "settings at entropy coefficient 0"))
+       if f"{m}_{k}" in FIDELITY_SETTING_BASELINES},
 }
+#: App. B.2.4: "The coefficient of the entropy term alpha is searched to be 0 or 0.01,
+#: the default value." How the better of the two was chosen, the paper does not say.
+ENT_COEF_SELECTION = (
+    "The paper states no criterion for its entropy search (no score, no validation "
+    "split, no per-task values). Ours, per training task and method: the coefficient "
+    "whose runs have the higher mean training AUC over the seeds (the efficiency "
+    "score of the fidelity table: the mean running return over the task's budget); a "
+    "tie keeps 0.01, the paper's default. Only training curves choose: the zero-shot "
+    "cells of a training task take the agents of the coefficient chosen there, so "
+    "that no test score picks its own winner.")
+#: the search's pairs: the cell at 0.01 -> its cell at 0
+ENT_COEF_PAIRS = {"kian": "kian_ent0", "ppo": "ppo_ent0",
+                  **{f"{m}_paper_text": f"{m}_paper_text_ent0"
+                     for m in ("kian", "ppo", "a2t")}}
+
+
+def better_ent_coef(auc_at_001, auc_at_0) -> float:
+    """The entropy coefficient ENT_COEF_SELECTION keeps (0.01 or 0.0), given the
+    training AUCs of the runs at each (one per seed); 0.01 while either has no run."""
+    if len(auc_at_001) == 0 or len(auc_at_0) == 0:
+        return 0.01
+    mean = lambda xs: sum(map(float, xs)) / len(xs)  # noqa: E731
+    return 0.0 if mean(auc_at_0) > mean(auc_at_001) else 0.01
+
+
 FIDELITY_BASE = ("ppo", "kian", "kian_naive")
 #: the evaluation protocol (hypothesis 5b): greedy actions and the reference's
 #: first-finished episodes, for the default KIAN on two zero-shot cells with large gaps
@@ -513,7 +574,8 @@ FIDELITY_KEYCORRIDOR_VARIANTS = ("kian_inner_entropy", "kian_naive_inner_entropy
 #: variants trained on Dynamic-Obstacles only (a follow-up of what it measured there)
 FIDELITY_OBSTACLE_ONLY = ("kian_temp0.25_norm_adv",)
 _FIDELITY_ALL = tuple(m for m in (*FIDELITY_BASE, *FIDELITY_VARIANTS,
-                                  *FIDELITY_BASELINE_VARIANTS)
+                                  *FIDELITY_BASELINE_VARIANTS,
+                                  *FIDELITY_SETTING_BASELINES)
                       if m not in (*FIDELITY_OBSTACLE_ONLY, *FIDELITY_SPARSE_ONLY))
 
 
@@ -528,7 +590,9 @@ def _fidelity_tasks() -> tuple[Task, ...]:
     doorkey, empty = (replace(t, methods=_FIDELITY_ALL) for t in (doorkey, empty))
     unlock = replace(_intra_task("Unlock"),
                      methods=tuple(m for m in _FIDELITY_ALL
-                                   if m not in FIDELITY_BASELINE_VARIANTS))
+                                   if m not in (*FIDELITY_BASELINE_VARIANTS,
+                                                *FIDELITY_SETTING_BASELINES)
+                                   or m in FIDELITY_UNLOCK_BASELINES))
     obstacles = replace(_intra_task("Dynamic-Obstacles-16x16"),
                         methods=(*FIDELITY_BASE, *FIDELITY_OBSTACLE_VARIANTS))
     multiroom = replace(_intra_task("MultiRoom-N4-S5"),
@@ -624,7 +688,9 @@ _add(Experiment(
     "fidelity", "Why our KIAN trails the paper's: one option per hypothesis, 10 seeds",
     _fidelity_tasks(),
     (*FIDELITY_BASE, *FIDELITY_VARIANTS, *FIDELITY_BASELINE_VARIANTS),
-    variants={**FIDELITY_VARIANTS, **FIDELITY_BASELINE_VARIANTS},
+    # the setting baselines are cells of the tasks but not the study's methods (rows)
+    variants={**FIDELITY_VARIANTS, **FIDELITY_BASELINE_VARIANTS,
+              **FIDELITY_SETTING_BASELINES},
     notes=("Plain ppo, kian and kian_naive are the fig3 runs (shared); each variant "
            "lives in fidelity/<task>/<variant>/.",)))
 _add(Experiment(

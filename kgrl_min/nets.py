@@ -71,10 +71,15 @@ def mlp_head(n_in: int, n_out: int, hidden: int = HIDDEN) -> nn.Sequential:
 
 
 class MiniGridEncoder(nn.Module):
-    """(B, 7, 7, 3) uint8 view -> (B, 64) embedding.
+    """(B, n, n, 3) uint8 view -> (B, 64) embedding, for a 7x7 or a 5x5 view.
 
     Conv 2x2 (3->16), ReLU, max-pool 2x2, conv 2x2 (16->32), ReLU, conv 2x2 (32->64), ReLU:
     7 -> 6 -> 3 -> 2 -> 1 cells. The raw (object, colour, state) codes are fed as floats.
+    A 5x5 view (App. B.2.1) would end with no cell at all (5 -> 4 -> 2 -> 1 -> 0; the
+    same happens in rl-starter-files' formula), so there the pool moves one cell at a
+    time: 5 -> 4 -> 3 -> 2 -> 1. The layers and their weights are the same for both sizes (a
+    convolution's weights do not depend on the input's size), and every output feature
+    still sees the whole view.
     """
 
     out_dim = 64
@@ -89,4 +94,11 @@ class MiniGridEncoder(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         x = obs.permute(0, 3, 1, 2).float()
-        return self.conv(x).flatten(1)
+        if x.shape[-2:] == (7, 7):
+            return self.conv(x).flatten(1)
+        if x.shape[-2:] != (5, 5):
+            raise ValueError(f"MiniGridEncoder reads 7x7 or 5x5 views, got "
+                             f"{tuple(obs.shape[1:3])}")
+        conv1, relu, _, conv2, relu2, conv3, relu3 = self.conv
+        x = nn.functional.max_pool2d(relu(conv1(x)), 2, stride=1)
+        return relu3(conv3(relu2(conv2(x)))).flatten(1)

@@ -24,7 +24,7 @@ import torch
 from tqdm import tqdm
 
 from .actors import ActorCritic, change_knowledge, make_actor
-from .envs import make_vec_env
+from .envs import ACTION_SETS, VIEW_SIZES, agent_actions, make_vec_env
 from .knowledge import KnowledgeSet, knowledge_for
 from .knowledge.schedule import change_seed, change_text, subset
 from .metrics import MetricsCSV
@@ -62,6 +62,10 @@ class PPOConfig:
     #: advantage normalisation (off in rl-starter-files and the reference; on in CleanRL)
     entropy_of: str = "fused"
     norm_adv: bool = False
+    #: App. B.2's settings, for every method: the agent's view (MiniGrid's
+    #: agent_view_size; the paper: 5) and its action set ("six": no ``done``)
+    view_size: int = 7
+    actions: str = "seven"
 
     def validate(self, flag=lambda name: name) -> None:
         """Raise ValueError naming the first setting out of range (``flag`` spells its name,
@@ -71,6 +75,11 @@ class PPOConfig:
             raise ValueError(
                 f"{flag('entropy_of')} must be one of {', '.join(ENTROPY_OF)}, "
                 f"got {self.entropy_of!r}"
+            )
+        if self.actions not in ACTION_SETS:
+            raise ValueError(
+                f"{flag('actions')} must be one of {', '.join(ACTION_SETS)}, "
+                f"got {self.actions!r}"
             )
 
 
@@ -92,6 +101,8 @@ _PPO_RULES = {
         n: (lambda v: v >= 0, "zero or positive")
         for n in ("ent_coef", "vf_coef", "bc_coef")
     },
+    "view_size": (lambda v: isinstance(v, int) and v in VIEW_SIZES,
+                  f"an integer, {' or '.join(map(str, sorted(VIEW_SIZES)))}"),
 }
 
 
@@ -113,9 +124,9 @@ ENV_BYTES = 64 * 1024
 
 
 def rollout_bytes(cfg: PPOConfig, n_knowledge: int, n_actions: int) -> int:
-    """Memory of one update's buffers (a 7x7x3 view, the knowledge rows and 8 numbers per
-    frame) and of the envs: what PPO allocates up front."""
-    per_frame = 7 * 7 * 3 + 4 * n_knowledge * n_actions + 8 * 8
+    """Memory of one update's buffers (a 7x7x3 or 5x5x3 view, the knowledge rows and 8
+    numbers per frame) and of the envs: what PPO allocates up front."""
+    per_frame = cfg.view_size**2 * 3 + 4 * n_knowledge * n_actions + 8 * 8
     return cfg.n_steps * cfg.n_envs * per_frame + cfg.n_envs * ENV_BYTES
 
 
@@ -234,11 +245,12 @@ class EpisodeLog:
         }
 
 
-def n_actions_of(env_id: str) -> int:
+def n_actions_of(env_id: str, actions: str = "seven") -> int:
+    """The agent's action count on ``env_id`` (``actions``: see envs.agent_actions)."""
     env = make_vec_env(env_id, 1)
     n = int(env.single_action_space.n)
     env.close()
-    return n
+    return agent_actions(n, actions)
 
 
 def knowledge_tensor(
@@ -294,9 +306,12 @@ class PPO:
     ):
         self.cfg, self.actor, self.kset, self.seed = cfg, actor, kset, seed
         self.envs = GroupedVectorEnv(
-            env_id, cfg.n_envs, seed, cfg.env_groups, cfg.pipeline
+            env_id, cfg.n_envs, seed, cfg.env_groups, cfg.pipeline, cfg.view_size
         )
-        self.n_actions = int(self.envs.single_action_space.n)
+        # the agent's outputs: the env's actions, or its first six (App. B.2.1): indices
+        # 0-5 are MiniGrid's own, so a sampled action goes to the env as it is
+        env_actions = int(self.envs.single_action_space.n)
+        self.n_actions = agent_actions(env_actions, cfg.actions)
         if actor.n_actions != self.n_actions:
             self.envs.close()
             raise ValueError(
@@ -594,7 +609,7 @@ def train(
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(seed)
     np.random.seed(seed)
-    n_actions = n_actions_of(env_id)
+    n_actions = n_actions_of(env_id, cfg.actions)
     if schedule is not None:  # the set in use when the run (or its resume) starts
         kset = subset(schedule.pool, resume[1]["knowledge_now"] if resume is not None
                       else schedule.initial)

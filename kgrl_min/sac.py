@@ -963,11 +963,13 @@ def add_sac_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--preset",
-        choices=[*sorted(PRESETS), "reference"],
+        choices=[*sorted(PRESETS), "reference", "paper-text"],
         default=None,
         help="tutorial: 3x256 nets, batch 256, lr 1e-3 (CPU, the default); "
         "paper: App. B, 3x512, batch 2048, lr 5e-4 (Slide 4e-4); reference: "
-        "MiniGrid only, the reference code's KIAN (see the fidelity options)",
+        "MiniGrid only, the reference code's KIAN (see the fidelity options); "
+        "paper-text: MiniGrid only, App. B.2.1's 5x5 view, six actions and entropy "
+        "coefficient 0.01 for every method (flags given win)",
     )
     for f in fields(SACConfig):
         flag, dest = f"--sac-{f.name.replace('_', '-')}", f"sac_{f.name}"

@@ -205,6 +205,21 @@ KIAN_OPTIONS = {"inner_key": "vector", "knowledge_encoding": "probs", "query_gai
 REFERENCE_PRESET = {"inner_key": "head", "knowledge_encoding": "multihot",
                     "knowledge_conditions": "reference"}
 #: and, for kian on a task with at most 3 actions, ``fusion_space="logits"``
+#: ``--preset paper-text`` on MiniGrid, for every method: App. B.2.1's 5x5 view and six
+#: actions, and the entropy coefficient at 0.01, the default of the paper's search over
+#: 0 and 0.01 (App. B.2.4; the search's other half is ``--preset paper-text
+#: --ent-coef 0``, and experiments.ENT_COEF_SELECTION says how the better is chosen)
+PAPER_TEXT_PRESET = {"view_size": 5, "actions": "six", "ent_coef": 0.01}
+MINIGRID_PRESETS = ("reference", "paper-text")
+#: the PPOConfig fields whose CLI help says more than their default
+PPO_HELP = {
+    "view_size": "the agent's view: 7 (MiniGrid's default) or 5 (App. B.2.1); every "
+                 "method; default 7",
+    "actions": "the agent's action set: seven (MiniGrid's) or six (App. B.2.1: left, "
+               "right, forward, pickup, drop, toggle; never done); default seven",
+    "ent_coef": "entropy coefficient alpha (App. B.2.4 searches 0 and 0.01); "
+                "default 0.01",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -333,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
                 type=type(f.default),
                 default=None,
                 dest=dest,
-                help=f"default {f.default}",
+                help=PPO_HELP.get(f.name, f"default {f.default}"),
             )
     from .sac import (
         add_sac_arguments,
@@ -924,13 +939,14 @@ def _train_minigrid(args, parser, resumed) -> int:
             f"--method {args.method!r} is not a MiniGrid method; choose from "
             f"{', '.join(DISCRETE_METHODS)}"
         )
-    fetch_preset = args.preset is not None and args.preset != "reference"
+    fetch_preset = args.preset is not None and args.preset not in MINIGRID_PRESETS
     sac_given = _given(args, "sac_") + (["preset"] if fetch_preset else [])
     if sac_given:
         raise UsageError(
             f"Fetch options ({', '.join(_flag(k) for k in sac_given)}) do not "
             "apply to MiniGrid tasks"
-            + (" (MiniGrid's one preset is --preset reference)" if fetch_preset else "")
+            + (" (MiniGrid's presets: --preset reference, paper-text)"
+               if fetch_preset else "")
         )
     kian = args.method.startswith("kian")
     if args.preset == "reference" and resumed is None:
@@ -946,6 +962,11 @@ def _train_minigrid(args, parser, resumed) -> int:
         if (args.method == "kian" and args.fusion_space is None
                 and args.temperature is None and n_actions_of(args.env) <= 3):
             args.fusion_space = "logits"
+    if args.preset == "paper-text" and resumed is None:
+        # explicit flags win; a resumed run reads its settings from config.json
+        for name, value in PAPER_TEXT_PRESET.items():
+            if getattr(args, f"ppo_{name}") is None:
+                setattr(args, f"ppo_{name}", value)
     for name in ("temperature", *KIAN_OPTIONS, "init_keys"):
         if getattr(args, name) is not None and not kian:
             raise UsageError(f"{_flag(name)} applies to kian and kian_naive only")
@@ -987,7 +1008,7 @@ def _train_minigrid(args, parser, resumed) -> int:
     folder = RunFolder(args.out, bool(args.overwrite), resumed is not None)
     uses = args.method != "ppo" or cfg.bc_coef > 0
     conditions = args.knowledge_conditions or "paper"
-    n_actions = n_actions_of(args.env)
+    n_actions = n_actions_of(args.env, cfg.actions)
     kset, sources = _knowledge(args, uses, n_actions, conditions)
     _check_resumed_knowledge(resumed, kset, uses)
     try:  # before any env or buffer exists
@@ -1102,9 +1123,9 @@ def _train_fetch(args, parser, resumed) -> int:
         )
     mg_only = [k for k in (*KIAN_OPTIONS, "knowledge_conditions", "init_keys", "key_map")
                if getattr(args, k) is not None]
-    if mg_only or args.preset == "reference":
+    if mg_only or args.preset in MINIGRID_PRESETS:
         raise UsageError(
-            f"{', '.join(_flag(k) for k in mg_only) or '--preset reference'} "
+            f"{', '.join(_flag(k) for k in mg_only) or f'--preset {args.preset}'} "
             "applies to MiniGrid tasks only (Fetch presets: paper, tutorial)"
         )
     ppo_given = _given(args, "ppo_")

@@ -24,11 +24,11 @@ import gymnasium as gym
 import numpy as np
 
 
-def make_sync(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
+def make_sync(env_id: str, n: int, view_size: int = 7) -> gym.vector.SyncVectorEnv:
     from .envs import EpisodeRecorder, make_env_fn
 
     def one():
-        return EpisodeRecorder(make_env_fn(env_id)())
+        return EpisodeRecorder(make_env_fn(env_id, view_size)())
 
     return gym.vector.SyncVectorEnv(
         [one for _ in range(n)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP
@@ -44,11 +44,11 @@ class _Groups:
     (kgrl_min.minigrid_view) those were about a quarter of the stepping time.
     """
 
-    def __init__(self, env_id, bounds, arrays):
+    def __init__(self, env_id, bounds, arrays, view_size=7):
         from .envs import EpisodeRecorder, make_env_fn
 
         self.bounds = bounds
-        make = make_env_fn(env_id)
+        make = make_env_fn(env_id, view_size)
         self.envs = [EpisodeRecorder(make()) for _ in range(bounds[-1][1])]
         self.obs, self.actions, self.rewards, self.terms, self.truncs = arrays
 
@@ -86,11 +86,11 @@ def _shared(ctx, shape, dtype):
     return raw, np.frombuffer(raw, dtype=dtype).reshape(shape)
 
 
-def _worker(env_id, bounds, raws, shapes, dtypes, conn):
+def _worker(env_id, bounds, raws, shapes, dtypes, conn, view_size=7):
     arrays = [
         np.frombuffer(r, dtype=d).reshape(s) for r, s, d in zip(raws, shapes, dtypes)
     ]
-    groups = _Groups(env_id, bounds, arrays)
+    groups = _Groups(env_id, bounds, arrays, view_size)
     try:
         while True:
             cmd, arg = conn.recv()
@@ -125,12 +125,13 @@ class GroupedVectorEnv:
         seed: int = 0,
         n_groups: int = 1,
         pipeline: bool = False,
+        view_size: int = 7,
     ):
         n_groups = max(1, min(n_groups, n_envs))
         edges = np.linspace(0, n_envs, n_groups + 1).round().astype(int)
         self.bounds = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
         self.slices = [slice(a, b) for a, b in self.bounds]
-        probe = make_sync(env_id, 1)
+        probe = make_sync(env_id, 1, view_size)
         self.single_observation_space = probe.single_observation_space
         self.single_action_space = probe.single_action_space
         probe.close()
@@ -158,7 +159,7 @@ class GroupedVectorEnv:
             self._conn, child = ctx.Pipe()
             self._proc = ctx.Process(
                 target=_worker,
-                args=(env_id, self.bounds, raws, shapes, dtypes, child),
+                args=(env_id, self.bounds, raws, shapes, dtypes, child, view_size),
                 daemon=True,
             )
             self._proc.start()
@@ -166,7 +167,7 @@ class GroupedVectorEnv:
             self._local = None
         else:
             arrays = [np.zeros(s, d) for s, d in zip(shapes, dtypes)]
-            self._local = _Groups(env_id, self.bounds, arrays)
+            self._local = _Groups(env_id, self.bounds, arrays, view_size)
         self.obs, self.actions, self.rewards, self.terms, self.truncs = arrays
         self._closed = False
 

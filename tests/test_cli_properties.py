@@ -48,6 +48,7 @@ from hypothesis import strategies as st
 from helpers import TINY_KIAN_RUN, fake_run
 from kgrl_min import evaluate, sweep, train
 from kgrl_min import experiments as E
+from kgrl_min.envs import ACTION_SETS
 from kgrl_min.knowledge.minigrid import PROGRAMS
 from kgrl_min.ppo import _PPO_RULES, ENTROPY_OF
 from kgrl_min.sac import _SAC_RULES, CHOICE_GRADIENTS, FETCH_METHODS, _int_tuple
@@ -160,6 +161,13 @@ def strategy(cmd: str, action) -> tuple:
                 st.one_of(st.sampled_from(["-1", str(2**31), str(2**40), "1.0"]), junk))
     if t is train.parse_knowledge:
         return KNOWLEDGE
+    if dest == "knowledge_schedule":
+        return (st.sampled_from(["0:go_to_the_goal",
+                                 "0:pick_up_the_key;16:+open_the_door",
+                                 "0:go_to_the_goal,open_the_door;32:-open_the_door"]),
+                st.one_of(st.sampled_from(["", ";", "0:", "x:go_to_the_goal", "-1:a",
+                                           "0:go_to_the_goal;0:+open_the_door",
+                                           "16:go_to_the_goal"]), junk))
     if t is train.parse_key_map:
         return (st.sampled_from(["go_to_the_goal", "go_to_the_goal=open_the_door"]),
                 st.sampled_from(["", "=", "a=", "=b", "a=b,a=c", ",", "a=b=c"]))
@@ -170,6 +178,8 @@ def strategy(cmd: str, action) -> tuple:
     if dest.startswith("ppo_"):
         if dest == "ppo_entropy_of":
             return texts(ENTROPY_OF)
+        if dest == "ppo_actions":
+            return texts(ACTION_SETS)
         return rule_values(dest, _PPO_RULES, "ppo_")
     if dest.startswith("sac_"):
         if dest == "sac_choice_gradient":
@@ -214,7 +224,9 @@ def options(parser, cmd):
 def sweep_parsers():
     top = sweep.build_parser()
     sub = next(a for a in top._actions if a.choices and isinstance(a.choices, dict))
-    return sub.choices  # "run" / "status" / "report" -> its parser
+    # "run" / "status" / "report" -> its parser; "verify" re-runs stored trainings
+    # (minutes per vector), so its CLI is tested on one short run in tests/test_verify.py
+    return {k: v for k, v in sub.choices.items() if k != "verify"}
 
 
 @st.composite
@@ -352,7 +364,8 @@ def test_every_option_has_a_strategy():
     assert set(table) == {"train", "evaluate", "sweep run", "sweep status", "sweep report"}
     assert len(table["train"][0]) > 50
     flags = {f for opts, _ in table.values() for a, _ in opts for f in a.option_strings}
-    assert {"--n-envs", "--sac-tau", "--knowledge", "--episodes", "--wait"} <= flags
+    assert {"--n-envs", "--sac-tau", "--knowledge", "--episodes", "--wait",
+            "--view-size", "--actions", "--ent-coef"} <= flags
 
 
 @st.composite

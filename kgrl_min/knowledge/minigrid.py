@@ -3,6 +3,8 @@
 Each program is an if-else rule on the egocentric view ``image[x, y] = (object, colour, state)``:
 the agent stands at ``(3, 6)`` (bottom centre) facing toward ``y = 0``; the cell in front is
 ``(3, 5)``. The agent is not drawn: its own cell shows what it carries, so programs ignore it.
+On a 5x5 view (App. B.2.1; ``--view-size 5``) the same rules read the same geometry
+scaled: the agent at ``(2, 4)``, the cell in front ``(2, 3)`` (:func:`geometry`).
 
 "Move to X" follows App. B.2: for the nearest visible X at ``(x, y)``, suggest ``right`` if
 ``x > 3``, ``left`` if ``x < 3`` and ``forward`` if ``y < 6``; when X is directly in front the
@@ -27,21 +29,48 @@ import numpy as np
 from minigrid.core.actions import Actions
 from minigrid.core.constants import OBJECT_TO_IDX, STATE_TO_IDX
 
+from ..envs import VIEW_SIZES  # the view sizes the programs read
 from .base import KnowledgePolicy
 
 N_MINIGRID_ACTIONS = len(Actions)  # 7: left, right, forward, pickup, drop, toggle, done
 AGENT_X, AGENT_Y = 3, 6
 FRONT = (3, 5)
 
-_xs, _ys = np.meshgrid(np.arange(7), np.arange(7), indexing="ij")  # view is indexed [x, y]
-#: Manhattan distance of each view cell from the agent; the agent's own cell is excluded.
-_DIST = (np.abs(_xs - AGENT_X) + np.abs(_ys - AGENT_Y)).astype(np.float64)
-_DIST[AGENT_X, AGENT_Y] = np.inf
+
+class Geometry:
+    """Where the agent and the cell in front are in an ``n`` x ``n`` view, each cell's
+    coordinates, and the cells nearest first."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.ax, self.ay = n // 2, n - 1  # bottom centre, facing toward y = 0
+        self.front = (self.ax, self.ay - 1)
+        # the view is indexed [x, y]
+        self.xs, self.ys = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        # Manhattan distance of each view cell from the agent, its own cell excluded
+        dist = np.abs(self.xs - self.ax) + np.abs(self.ys - self.ay)
+        dist = dist.astype(np.float64)
+        dist[self.ax, self.ay] = np.inf
+        # view cells (flat x * n + y) nearest first, ties in flat order (as argmin
+        # breaks them); the agent's own cell is left out
+        self.by_dist = np.argsort(dist.ravel(), kind="stable")[:-1]
 
 
-#: view cells (flat x * 7 + y) nearest first, ties in flat order (as argmin breaks them);
-#: the agent's own cell is left out
-_BY_DIST = np.argsort(_DIST.ravel(), kind="stable")[:-1]
+_GEOMETRY = {n: Geometry(n) for n in VIEW_SIZES}
+
+
+def geometry(n: int) -> Geometry:
+    return _GEOMETRY[n]
+
+
+def check_views(obs: np.ndarray, name: str) -> np.ndarray:
+    """``obs`` as an array if it is a batch of (n, n, 3) views of a supported size."""
+    obs = np.asarray(obs)
+    if (obs.ndim != 4 or obs.shape[1] != obs.shape[2] or obs.shape[3] != 3
+            or obs.shape[1] not in VIEW_SIZES):
+        raise ValueError(f"knowledge policy {name!r} expects (B, 7, 7, 3) or "
+                         f"(B, 5, 5, 3) views, got {obs.shape}")
+    return obs
 
 
 def to_simplex(scores: np.ndarray, n_actions: int) -> np.ndarray:
@@ -58,24 +87,26 @@ def to_simplex(scores: np.ndarray, n_actions: int) -> np.ndarray:
 
 
 def nearest(mask: np.ndarray):
-    """For a ``(B, 7, 7)`` target mask: (found ``(B,)``, x ``(B,)``, y ``(B,)``) of the nearest
-    target (x = y = 0 where none is found)."""
-    by_dist = mask.reshape(len(mask), -1)[:, _BY_DIST]  # the first True is the nearest
+    """For a ``(B, n, n)`` target mask: (found ``(B,)``, x ``(B,)``, y ``(B,)``) of the
+    nearest target (x = y = 0 where none is found)."""
+    g = geometry(mask.shape[1])
+    by_dist = mask.reshape(len(mask), -1)[:, g.by_dist]  # the first True is the nearest
     first = by_dist.argmax(axis=1)
     found = by_dist[np.arange(len(mask)), first]
-    flat = np.where(found, _BY_DIST[first], 0)
-    return found, flat // 7, flat % 7
+    flat = np.where(found, g.by_dist[first], 0)
+    return found, flat // g.n, flat % g.n
 
 
 def move_to(mask: np.ndarray, interact: int | None) -> np.ndarray:
     """Multi-hot ``(B, 7)`` suggestions of "move to the nearest target, then ``interact``"."""
+    g = geometry(mask.shape[1])
     found, x, y = nearest(mask)
     scores = np.zeros((len(mask), N_MINIGRID_ACTIONS), np.float32)
-    in_front = found & (x == FRONT[0]) & (y == FRONT[1])
+    in_front = found & (x == g.front[0]) & (y == g.front[1])
     approach = found if interact is None else found & ~in_front
-    scores[:, Actions.right] = approach & (x > AGENT_X)
-    scores[:, Actions.left] = approach & (x < AGENT_X)
-    scores[:, Actions.forward] = approach & (y < AGENT_Y)
+    scores[:, Actions.right] = approach & (x > g.ax)
+    scores[:, Actions.left] = approach & (x < g.ax)
+    scores[:, Actions.forward] = approach & (y < g.ay)
     if interact is not None:
         scores[:, interact] = in_front
     return scores
@@ -84,11 +115,12 @@ def move_to(mask: np.ndarray, interact: int | None) -> np.ndarray:
 def move_to_all(mask: np.ndarray, interact: int | None) -> np.ndarray:
     """The reference's "move to": directions toward every visible target at once, or only
     ``interact`` when a target is directly in front."""
-    right = (mask & (_xs > AGENT_X)).any(axis=(1, 2))
-    left = (mask & (_xs < AGENT_X)).any(axis=(1, 2))
-    ahead = (mask & (_ys < AGENT_Y)).any(axis=(1, 2))
+    g = geometry(mask.shape[1])
+    right = (mask & (g.xs > g.ax)).any(axis=(1, 2))
+    left = (mask & (g.xs < g.ax)).any(axis=(1, 2))
+    ahead = (mask & (g.ys < g.ay)).any(axis=(1, 2))
     scores = np.zeros((len(mask), N_MINIGRID_ACTIONS), np.float32)
-    in_front = mask[:, FRONT[0], FRONT[1]] if interact is not None else False
+    in_front = mask[:, g.front[0], g.front[1]] if interact is not None else False
     scores[:, Actions.right] = right & ~in_front
     scores[:, Actions.left] = left & ~in_front
     scores[:, Actions.forward] = ahead & ~in_front
@@ -100,10 +132,11 @@ def move_to_all(mask: np.ndarray, interact: int | None) -> np.ndarray:
 def avoid_beside(mask: np.ndarray) -> np.ndarray:
     """The reference's "do not hit": left, right, forward allowed, minus the one whose
     neighbour cell (beside or in front) holds a target."""
+    g = geometry(mask.shape[1])
     scores = np.zeros((len(mask), N_MINIGRID_ACTIONS), np.float32)
-    scores[:, Actions.left] = ~mask[:, AGENT_X - 1, AGENT_Y]
-    scores[:, Actions.right] = ~mask[:, AGENT_X + 1, AGENT_Y]
-    scores[:, Actions.forward] = ~mask[:, FRONT[0], FRONT[1]]
+    scores[:, Actions.left] = ~mask[:, g.ax - 1, g.ay]
+    scores[:, Actions.right] = ~mask[:, g.ax + 1, g.ay]
+    scores[:, Actions.forward] = ~mask[:, g.front[0], g.front[1]]
     return scores
 
 
@@ -115,7 +148,8 @@ def avoid_front(mask: np.ndarray) -> np.ndarray:
 
     Turning never collides in MiniGrid, so only the cell in front matters.
     """
-    blocked = mask[:, FRONT[0], FRONT[1]]
+    front = geometry(mask.shape[1]).front
+    blocked = mask[:, front[0], front[1]]
     scores = np.zeros((len(mask), N_MINIGRID_ACTIONS), np.float32)
     scores[blocked] = 1.0
     scores[blocked, Actions.forward] = 0.0
@@ -138,9 +172,7 @@ class MiniGridProgram(KnowledgePolicy):
         return MiniGridProgram(self.name, self.target, self.rule, self.interact, n_actions)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs)
-        if obs.ndim != 4 or obs.shape[1:] != (7, 7, 3):
-            raise ValueError(f"knowledge policy {self.name!r} expects (B, 7, 7, 3) views, got {obs.shape}")
+        obs = check_views(obs, self.name)
         mask = self.target(obs)
         if self.rule in RULES:
             scores = RULES[self.rule](mask, self.interact)
@@ -225,11 +257,10 @@ class RandomRule(KnowledgePolicy):
         return RandomRule(self.seed, n_actions)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs)
-        if obs.ndim != 4 or obs.shape[1:] != (7, 7, 3):
-            raise ValueError(f"knowledge policy {self.name!r} expects (B, 7, 7, 3) "
-                             f"views, got {obs.shape}")
-        h = obs.reshape(len(obs), -1).astype(np.int64) @ self._w
+        obs = check_views(obs, self.name)
+        # a 5x5 view hashes with the first 75 weights: still one fixed action per view
+        w = self._w[: obs[0].size]
+        h = obs.reshape(len(obs), -1).astype(np.int64) @ w
         action = (h % self._PRIME) % self.n_actions
         out = np.zeros((len(obs), self.n_actions), np.float32)
         out[np.arange(len(obs)), action] = 1.0
