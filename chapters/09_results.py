@@ -21,21 +21,8 @@
 # folder, each with its provenance (commit, command, package versions, machine, date), and a
 # claim whose runs are not there yet says **not yet run**.
 #
-# The verdicts mean (the rules are `kgrl_min.report`'s; with few seeds, intervals decide, and a
-# verdict needs at least 3 seeds of every method it compares):
-#
-# * **reproduced**: for a table cell, the paper's KIAN value lies within our KIAN mean's 95%
-#   interval over seeds (at least $\pm 0.05$ wide); for a Fig. 3 / Fig. 5 task, the
-#   probability that a KIAN run has the larger area under its learning curve (rliable's
-#   probability of improvement) exceeds 0.5 against every other method with runs, and
-#   KIAN learns the task (its running return reaches 0.5 in at least half its seeds);
-# * **not reproduced**: the runs are there and the claim does not hold in them (for a
-#   Fig. 3 / Fig. 5 task, also when another method learns the task and KIAN does not);
-# * **inconclusive**: a Fig. 3 / Fig. 5 task that no method compared learns within the
-#   paper's budget: "learns faster" cannot be judged where nothing learns, and which
-#   failure has the larger area under its curve is not evidence either way;
-# * **not yet run**: `results/` does not hold the runs the claim needs (or our command-line
-#   tools cannot run that cell yet; the claim's row says which).
+# The verdict rules are `kgrl_min.verdicts`', the one module that REPORT.md, the fidelity
+# study, chapter 10 and the README use; the cell below states them with their numbers.
 
 # %%
 # importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
@@ -63,6 +50,40 @@ book_style()
 RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
 print("budget:", BUDGET, "(this page trains nothing: it reads results/)")
 print("results folder:", RESULTS, "(present)" if RESULTS.is_dir() else "(missing)")
+
+# %% tags=["remove-input"]
+from kgrl_min import tables, verdicts
+
+display(Markdown("\n".join(["**The rules** (`kgrl_min.verdicts`):", "",
+                             *verdicts.rules_markdown()])))
+
+# %% [markdown]
+# ## Tables 1 and 2: the paper's number beside ours
+#
+# The paper's shape: rows train -> test, columns the methods. Each cell holds the
+# paper's mean and ours with its 95% interval over seeds, shaded by the verdict of that
+# value.
+
+# %% tags=["remove-input"]
+cells = tables.cells(RESULTS)
+for name in tables.TABLES:
+    fig = tables.table_figure(cells, name)
+    show(fig, f"{tables.TITLES[name]}, MiniGrid cells: paper / ours [95% t-interval "
+              "over seeds], shaded by verdict (green reproduced, red not reproduced, "
+              "yellow inconclusive, violet protocol-dependent). Source: results/ ("
+              + report.curve_source([r for c in cells if c["table"] == name
+                                     for r in c["runs"]]) + ").")
+display(Markdown(tables.summary_text(cells)))
+
+# %% [markdown]
+# Every value claim at once: the paper's number (a cross) with the band of plus or minus
+# the margin, ours as a mean with its 95% interval, the row shaded by its verdict.
+
+# %% tags=["remove-input"]
+fig = tables.forest(cells)
+show(fig, "Every value claim of Tables 1-2 with stored runs: paper (x) with the band "
+          f"±{verdicts.DELTA}, ours (mean, 95% t-interval over seeds); shade: "
+          "verdict. Source: results/.")
 
 # %% [markdown]
 # ## The claims
@@ -147,9 +168,9 @@ display(Markdown(fidelity.markdown(RESULTS)))
 # %% [markdown]
 # ## Learning curves from the stored runs
 #
-# Every stored training run, once (Tables 1-2 and Fig. 5 evaluate the agents that the `fig3`
-# sweep trained): the mean return over seeds against frames, with a 95% band over seeds, one
-# panel per task. (Chapter 5 draws the same curves beside its own live runs.)
+# Every stored training run, once (Tables 1-2 and Fig. 5 evaluate the agents that the
+# `fig3` sweep trained): the mean return over seeds against frames, with a 95% t-interval
+# band over seeds, one panel per task. (Chapter 5 draws the same curves beside its own live runs.)
 
 # %%
 runs, seen = [], set()
@@ -164,21 +185,18 @@ for task in sorted({r["task"] for r in runs}):
     fig, ax = plt.subplots(figsize=(width(), 3.4))
     for method in sorted({r["method"] for r in of_task}):
         group = [r for r in of_task if r["method"] == method]
-        n = min(len(r["metrics"]["frames"]) for r in group)
-        f = np.asarray(group[0]["metrics"]["frames"][:n])
-        y = np.array([np.nan_to_num(np.asarray(r["metrics"]["return_mean"][:n], float))
-                      for r in group])
-        ax.plot(f, y.mean(0), label=f"{method} ({len(group)} seeds)")
+        # mean and its 95% t-interval over seeds (report.mean_curve)
+        f, mean, lo, hi = report.mean_curve(group)
+        ax.plot(f, mean, label=f"{method} ({len(group)} seeds)")
         if len(group) > 1:
-            half = 1.96 * y.std(0, ddof=1) / np.sqrt(len(group))
-            ax.fill_between(f, y.mean(0) - half, y.mean(0) + half, alpha=0.15)
+            ax.fill_between(f, lo, hi, alpha=0.15)
     ax.set_xlabel("frames")
     ax.set_ylabel("running mean return")
     ax.set_title(f"stored runs: {task}")
     ax.legend(loc="lower right", ncol=2)
-    show(fig, f"Stored training runs on {task}, mean over seeds with a 95% band "
-              f"(updates before 16 finished episodes count as 0). Source: results/ "
-              f"({report.curve_source(of_task)}).")
+    show(fig, f"Stored training runs on {task}, mean over seeds with a 95% t-interval "
+              f"band (updates before {report.MIN_EPISODES} finished episodes count as "
+              f"0). Source: results/ ({report.curve_source(of_task)}).")
     n_figures += 1
 print(f"{n_figures} figure(s) from {len(runs)} stored runs")
 
@@ -224,8 +242,9 @@ display(Markdown(text))
 #
 # ## Exercises
 #
-# 1. Pick one claim that is not yet run, run its command for two seeds, rebuild the book and
-#    watch its row change. How many seeds does the interval need before the verdict settles?
+# 1. Pick one claim that is not yet run, run its command for as many seeds as the rules ask
+#    for, rebuild the book and watch its row change. An inconclusive value claim names the
+#    seeds that would decide it: run that many and see whether it does.
 # 2. Read `results/<experiment>/.../provenance.json` of one run and rerun exactly that command
 #    on your machine. Are the metrics identical? (They should be, apart from the timing
 #    column `fps`: same seed, same thread count, and `kgrl_min.numerics` pins the kernels, so

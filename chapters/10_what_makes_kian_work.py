@@ -13,11 +13,11 @@
 # %% [markdown]
 # # 10. What makes KIAN work: a fidelity study
 #
-# **Overview.** Chapter 9 puts our measurements beside the paper's. Our KIAN leads plain PPO in
-# zero-shot transfer, as the paper says, but it falls well short of the paper's KIAN on the
-# bigger grids of Table 1, while our PPO matches the paper's "RL" row. So the gap sits in KIAN.
-# Three suspects: the paper's claims, the paper's reference code (which may do something the
-# text does not say), or our reading of the text. The reference code and the text differ in
+# **Overview.** Chapter 9 puts our measurements beside the paper's; how far our KIAN and
+# our PPO each are from the paper's rows is computed below the imports, from `results/`.
+# Where our KIAN misses the paper's, there are three suspects: the paper's claims, the
+# paper's reference code (which may do something the text does not say), or our reading of
+# the text. The reference code and the text differ in
 # several places (the repository's `docs/reference_code.md` lists them). This chapter turns
 # each difference into one option of `kgrl_min`, looks at what it changes on small examples
 # you can run in a second, and then reads the `fidelity` sweep from `results/`: each option
@@ -65,6 +65,12 @@ RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
 claims = Claims()
 print("budget:", BUDGET, "(this page trains nothing: it reads results/);",
       "seed offset:", seed_offset())
+
+# %% tags=["remove-input"]
+from kgrl_min import tables
+
+# the chapter's starting point, computed: our PPO and KIAN against the paper's rows
+display(Markdown("(Generated:) " + tables.summary_text(tables.cells(RESULTS))))
 
 # %% [markdown]
 # ## The suspects
@@ -323,11 +329,23 @@ for v in fidelity.COMBINED:
 display(Markdown("\n".join(said) or "No baseline runs stored yet."))
 
 # %% [markdown]
-# ### Dynamic-Obstacles: the task our default KIAN fails
+# ### Dynamic-Obstacles-16x16
 #
-# On Dynamic-Obstacles-16x16 (300K frames, three actions, an episode ends at the first
-# collision with a moving ball) the `fig3` runs put our default KIAN last but BC, while
-# A2T learns the task. Its knowledge is two programs, `go_to_the_goal` and
+# Dynamic-Obstacles-16x16 (300K frames, three actions, an episode ends at the first
+# collision with a moving ball), the `fig3` runs ranked by final return (generated):
+
+# %% tags=["remove-input"]
+do_runs = report._group(report.load_runs(RESULTS, "fig3", "Dynamic-Obstacles-16x16"))
+do_rank = sorted(((np.mean([report.final_return(r) for r in rs]), m, len(rs))
+                  for m, rs in do_runs.items()), reverse=True)
+display(Markdown("; ".join(f"{m} {v:.2f} ({n} seeds, "
+                           f"{'learns' if report.learns(do_runs[m]) else 'does not learn'})"
+                           for v, m, n in do_rank)
+                 + f" (learns: running return {report.LEARNED} in half the seeds)."
+                 if do_rank else "No fig3 runs on Dynamic-Obstacles-16x16 stored."))
+
+# %% [markdown]
+# Its knowledge is two programs, `go_to_the_goal` and
 # `do_not_hit_balls`. How often do they have an opinion at all (a row that is not
 # uniform)? On the views of random play:
 

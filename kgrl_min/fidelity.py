@@ -18,7 +18,8 @@ scores of one group (tasks stratified), with a stratified-bootstrap 95% interval
 per group: "better" when the interval lies above 1/2, "worse" when below, "no clear
 effect" otherwise; per hypothesis "helps" (better somewhere, worse nowhere), "hurts"
 (the reverse), "mixed" or "no clear effect". A group needs ``MIN_SEEDS`` runs of both
-the variant and the default on every one of its scores, else it is "too few runs".
+the variant and the default on every one of its scores, on matched seeds (the rules:
+``kgrl_min.verdicts``), else it is "too few runs".
 Distance to the paper: the mean over the zero-shot cells of |paper KIAN - our mean|.
 """
 from __future__ import annotations
@@ -30,8 +31,9 @@ import numpy as np
 
 from . import experiments as E
 from . import report as R
+from . import verdicts as V
 
-MIN_SEEDS = 5
+MIN_SEEDS = V.SEED_MIN
 EXPERIMENT = "fidelity"
 DEFAULT = "kian"
 #: group -> [(score id, training task, evaluation name or None for the AUC)]
@@ -113,15 +115,15 @@ def score_means(by_task: dict) -> dict[str, tuple]:
 
 def poi(x: np.ndarray, y: np.ndarray, seed: int = 0,
         reps: int | None = None) -> tuple[float, float, float]:
-    """rliable's probability of improvement with its interval (``report.poi_interval``)."""
-    return R.poi_interval(x, y, seed, reps)
+    """rliable's probability of improvement with its interval
+    (``kgrl_min.verdicts.poi_interval``)."""
+    return V.poi_interval(x, y, seed, reps)
 
 
 def group_verdict(effect) -> str:
-    if effect is None:
-        return "too few runs"
-    _, lo, hi = effect
-    return "better" if lo > 0.5 else "worse" if hi < 0.5 else "no clear effect"
+    """``kgrl_min.verdicts.rank``, with "undecided" called "no clear effect"."""
+    r = V.rank(effect)
+    return "no clear effect" if r == "undecided" else r
 
 
 def hypothesis_verdict(verdicts: list[str]) -> str:
@@ -146,9 +148,8 @@ def effect(a: dict, b: dict, group: str):
     ``a`` and ``b`` are ``load(...)[method]``."""
     ids = shared_scores(a, b, group)
     mine, ref = run_scores(a, group, ids), run_scores(b, group, ids)
-    if ids and len(mine) >= MIN_SEEDS and len(ref) >= MIN_SEEDS:
-        return poi(np.array(list(mine.values())), np.array(list(ref.values()))), ids
-    return None, []
+    e = V.poi_matched(mine, ref) if ids else None  # matched seeds only
+    return (e[:3], ids) if e is not None else (None, [])
 
 
 def study(results_dir) -> list[dict]:
@@ -334,25 +335,39 @@ def markdown(results_dir) -> str:
     return "\n".join(lines)
 
 
-def protocol_table(results_dir) -> str:
-    """The same agents under three evaluation protocols (hypothesis 5b)."""
+def protocol_rows(results_dir) -> list[dict]:
+    """Per method and cell: the seeds that have every protocol's evaluation, and the
+    mean [95% t-interval] of each protocol on exactly those seeds."""
     runs = load(results_dir)
-    lines = ["| method | cell | " + " | ".join(PROTOCOLS) + " |",
-             "|---" * (len(PROTOCOLS) + 2) + "|"]
-    found = False
+    out = []
     for m in E._PROTOCOL_EVALS:
         for cell in PROTOCOL_CELLS:
             train = "Empty-Random-5x5" if cell.startswith("Empty") else "DoorKey-5x5"
-            vals = []
-            for suffix in PROTOCOLS.values():
-                v = [R.eval_score(r, cell + suffix)
-                     for r in runs.get(m, {}).get(train, [])]
-                v = [x for x in v if x is not None]
-                found |= bool(v) and bool(suffix)
-                vals.append(_cell((*R.mean_ci(v), len(v))) + f" ({len(v)})" if v
-                            else "")
-            lines.append(f"| `{m}` | {train} -> {cell} | " + " | ".join(vals) + " |")
-    return "\n".join(lines) if found else "No protocol evaluations stored yet."
+            per = {name: {r["seed"]: R.eval_score(r, cell + suffix)
+                          for r in runs.get(m, {}).get(train, [])
+                          if cell + suffix in r["evals"]}
+                   for name, suffix in PROTOCOLS.items()}
+            seeds = sorted(set.intersection(*(set(v) for v in per.values())))
+            out.append({"method": m, "train": train, "cell": cell, "seeds": seeds,
+                        "protocols": {name: R.mean_ci([v[s] for s in seeds])
+                                      for name, v in per.items()} if seeds else {}})
+    return out
+
+
+def protocol_table(results_dir) -> str:
+    """The same agents under three evaluation protocols (hypothesis 5b), every column
+    on the same seeds."""
+    rows = protocol_rows(results_dir)
+    if not any(r["seeds"] for r in rows):
+        return "No protocol evaluations stored yet."
+    lines = ["| method | cell | seeds | " + " | ".join(PROTOCOLS) + " |",
+             "|---" * (len(PROTOCOLS) + 3) + "|"]
+    for r in rows:
+        vals = [_cell((*r["protocols"][p], len(r["seeds"]))) if r["seeds"] else ""
+                for p in PROTOCOLS]
+        lines.append(f"| `{r['method']}` | {r['train']} -> {r['cell']} | "
+                     f"{R._seed_text(r['seeds']) or '-'} | " + " | ".join(vals) + " |")
+    return "\n".join(lines)
 
 
 # --- hypothesis 7: continuous KIAN on FetchPush ---------------------------------------
@@ -452,7 +467,8 @@ def section(root: Path, figdir: Path) -> list[str]:
              "Each row changes one thing from the default KIAN (`kgrl_min.fidelity`: "
              "scores, effect, verdict rules).", "", markdown(root), "",
              "### Evaluation protocol: the same agents, three protocols", "",
-             protocol_table(root), "",
+             "Each row: the seeds that have all three evaluations, every column on "
+             "those seeds.", "", protocol_table(root), "",
              "### Continuous KIAN: do the knowledge weights stay alive? (FetchPush)", "",
              "Weight on the knowledge = 1 - w_inner, averaged over the first and the "
              "last quarter of the logged rows (range over seeds in brackets); "
@@ -461,14 +477,23 @@ def section(root: Path, figdir: Path) -> list[str]:
              "### Do the options that help add up?", "", minimal_set_markdown(root), "",
              "### Against Fig. 3's baselines (fig3 runs, same tasks and seeds)", "",
              versus_baselines_markdown(root), "",
-             "### Dynamic-Obstacles-16x16: the task our default KIAN fails", "",
-             "The same comparison on its AUC, for the options run there (seeds 0-4):",
+             "### Dynamic-Obstacles-16x16", "",
+             "The same comparison on its AUC, for the options run there (seeds "
+             f"{_obstacle_seeds(root)}):",
              "", versus_baselines_markdown(root, OBSTACLE_VARIANTS, "obstacles"), ""]
     rows = study(root)
     if any(r["effects"][g] for r in rows for g in GROUPS):
         fig = figure(root, figdir / "fidelity_effects.png")
         lines += [f"![fidelity effects]({fig.relative_to(root).as_posix()})", ""]
     return lines
+
+
+def _obstacle_seeds(root) -> str:
+    """The seeds of the stored Dynamic-Obstacles-16x16 runs of the obstacle variants."""
+    task = GROUPS["obstacles"][0][1]
+    runs = load(root)
+    return R._seed_text(r["seed"] for m in OBSTACLE_VARIANTS
+                        for r in runs.get(m, {}).get(task, [])) or "none"
 
 
 # --- the README's copy of the table -------------------------------------------------
@@ -482,7 +507,10 @@ def readme_block(results_dir) -> str:
     runs = [run for m in load(results_dir).values() for t in m.values() for run in t]
     src = R.curve_source(runs) if runs else "no stored runs"
     n = sum(r["verdict"] not in ("reference", "not yet run") for r in rows)
-    return "\n".join([README_BEGIN, "", markdown(results_dir), "",
+    from .tables import cells, summary_text
+
+    return "\n".join([README_BEGIN, "", summary_text(cells(results_dir)), "",
+                       markdown(results_dir), "",
                        f"{n} options compared; source: results/ ({src}).", "",
                        "Do the options that help add up?", "",
                        minimal_set_markdown(results_dir), "",
@@ -490,8 +518,8 @@ def readme_block(results_dir) -> str:
                        "seeds, the default PPO without advantage normalisation; "
                        "`a2t_norm_adv`: A2T with it, the fair column for a variant "
                        "that has it):", "", versus_baselines_markdown(results_dir), "",
-                       "The same on Dynamic-Obstacles-16x16, the task our default KIAN "
-                       "fails (seeds 0-4):", "",
+                       "The same on Dynamic-Obstacles-16x16 (seeds "
+                       f"{_obstacle_seeds(results_dir)}):", "",
                        versus_baselines_markdown(results_dir, OBSTACLE_VARIANTS,
                                                  "obstacles"), "",
                        README_END])

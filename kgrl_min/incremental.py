@@ -11,9 +11,9 @@ first ``INCREMENTAL_FRAMES`` frames. What is measured, per condition and method:
   frames from the change until the running return first reaches 0.8;
 * the weights across the change: each policy's mean weight over the ``WINDOW`` updates
   before the change and the ``WINDOW`` after it;
-* the verdicts use Fig. 3's rule (``kgrl_min.report``: P(KIAN > method) of the area
-  under the whole curve above 0.5 for every other method, KIAN learning the task),
-  over matched seeds.
+* the verdicts use Fig. 3's rule (``kgrl_min.verdicts.versus``: P(KIAN > method) of
+  the area under the whole curve, its bootstrap interval above 1/2 for every other
+  method, KIAN learning the task), over matched seeds.
 
 Data first: :func:`rows` returns dicts; :func:`section` renders them for REPORT.md.
 """

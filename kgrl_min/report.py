@@ -2,31 +2,17 @@
 
 * :func:`load_runs` reads the runs of one experiment from ``results/`` (layout: see
   :mod:`kgrl_min.experiments`).
-* :func:`claims` gives one verdict per claim of Sec. 5 and App. F: "reproduced",
-  "not reproduced", "inconclusive" (no method learns the task within the budget) or
-  "not yet run" (no stored runs, or a cell our CLI cannot run yet).
+* :func:`claims` gives one verdict per claim of Sec. 5 and App. F (one of
+  ``kgrl_min.verdicts.VERDICTS``; "not yet run": no stored runs, too few seeds, or a
+  cell our CLI cannot run yet).
 * :func:`write_report` writes ``REPORT.md`` and its figures (``python -m kgrl_min.sweep
-  report DIR``): Tables 1-2 with the paper's value beside ours, learning curves with 95%
-  bands, rliable's IQM with stratified-bootstrap intervals, performance profiles,
-  probability of improvement, frames to thresholds.
+  report DIR``): its rules, Tables 1-2 in the paper's shape (``kgrl_min.tables``),
+  the claims, the verdicts these rules changed (:func:`verdict_changes`), learning
+  curves with 95% bands, rliable's IQM with stratified-bootstrap intervals, performance
+  profiles, probability of improvement, frames to thresholds.
 
-Verdict rules (few seeds, so intervals, not single numbers, decide; a verdict needs at
-least ``MIN_SEEDS`` = 3 seeds per method compared, else the claim stays "not yet run"):
-* a table cell: reproduced when the paper's KIAN value lies within our KIAN mean's 95%
-  t-interval over seeds, widened to at least +-0.05 (a near-zero spread would otherwise
-  reject any difference of 0.01);
-* "KIAN best in most cells": reproduced when our KIAN mean is the highest in more than
-  half of the cells where every method has runs;
-* a Fig. 3 / Fig. 5 task: reproduced when the probability that a KIAN run has a larger
-  area under its learning curve than a run of the other method (rliable's probability of
-  improvement, one task) exceeds 0.5 for every other method with runs, and KIAN learns
-  the task (``learns``: the running return reaches ``LEARNED`` = 0.5 in at least half of
-  its seeds). "Learns faster" is a claim about learning: where no method compared learns
-  the task within the budget, the verdict is "inconclusive", whatever the AUCs of the
-  failures say; where KIAN does not learn it and another method does, "not reproduced";
-* App. F (once with other tasks' programs, once with random rules): reproduced when
-  KIAN's final return with 2+2 and 2+4 of them is within 0.1 of that with the 2 relevant
-  ones and its spread over seeds (std) is at most 0.1.
+Verdict rules: :mod:`kgrl_min.verdicts` (the one rule module; REPORT.md states them
+with their numbers).
 """
 from __future__ import annotations
 
@@ -38,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from . import experiments as E
+from . import verdicts as V
 
 #: metrics.csv columns that measure time, not learning (they differ between reruns)
 TIMING_COLUMNS = ("fps",)
@@ -47,10 +34,10 @@ THRESHOLDS = (0.5, 0.8, 0.9)
 #: a method "learns" a task when its running return reaches this in half its seeds
 LEARNED = 0.5
 #: every verdict a claim can get
-VERDICTS = ("reproduced", "not reproduced", "inconclusive", "not yet run")
+VERDICTS = V.VERDICTS
 FINAL_UPDATES = 5
-#: a verdict needs this many seeds per method (with 2, a 95% t-interval is +-12.7 SE)
-MIN_SEEDS = 3
+#: a verdict needs this many seeds per method (kgrl_min.verdicts)
+MIN_SEEDS = V.SEED_MIN
 BASELINES = {"minigrid": ("ppo", "ppo_bc", "kogun", "a2t"),
              "fetch": ("sac", "sac_bc", "kogun", "a2t")}
 #: one colour per method in every figure
@@ -234,17 +221,7 @@ def eval_score(run, name: str) -> float | None:
 
 
 # --- statistics ---------------------------------------------------------------------
-def mean_ci(values, level: float = 0.95) -> tuple[float, float, float]:
-    """Mean and its t-interval over seeds (the paper's error bands)."""
-    from scipy import stats
-
-    v = np.asarray(values, dtype=float)
-    m = float(v.mean())
-    if len(v) < 2:
-        return m, math.nan, math.nan
-    t = stats.t.ppf(0.5 + level / 2, len(v) - 1)
-    half = float(t * v.std(ddof=1) / math.sqrt(len(v)))
-    return m, m - half, m + half
+mean_ci = V.mean_ci
 
 
 def prob_improvement(x, y) -> float:
@@ -276,7 +253,21 @@ def _family(task: str) -> str:
     return "fetch" if task in E.FETCH_FRAMES else "minigrid"
 
 
+def _cell_rank(effects: dict) -> str:
+    """One table cell of "KIAN best": better than every baseline, worse than one, or
+    undecided (each P(KIAN > baseline) on matched seeds, kgrl_min.verdicts.rank)."""
+    ranks = [V.rank(e) for e in effects.values()]
+    return "worse" if "worse" in ranks else "better" if all(
+        r == "better" for r in ranks) else "undecided"
+
+
 def _table_claims(root: Path, name: str, table: dict) -> list[dict]:
+    """One value claim per cell (KIAN's number, kgrl_min.verdicts.value_verdict; the
+    protocol check where first-finished evaluations exist) and one ranking claim per
+    family ("KIAN best in most cells", matched seeds)."""
+    from .tables import cells
+
+    rows = cells(root, (name,))
     out, ranked = [], []
     for (train, test), paper in table.items():
         fam = _family(train)
@@ -286,55 +277,63 @@ def _table_claims(root: Path, name: str, table: dict) -> list[dict]:
         claim = (f"Trained on {train}, KIAN's zero-shot mean return on {test} is "
                  f"{paper['KIAN'][0]:.2f}; the best baseline ({best_name}) has "
                  f"{best_v:.2f}.")
-        paper_txt = ", ".join(f"{k} {m:.2f}±{s:.2f}" for k, (m, s) in paper.items())
-        exp_task = E.get(name).task(train)
-        ev = next(e for e in exp_task.evals if e.name == test)
-        runs = [r for r in load_runs(root, name, task=train) if test in r["evals"]]
-        by_m: dict[str, list] = {}
-        for r in runs:
-            by_m.setdefault(r["method"], []).append(r)
-        kian = [eval_score(r, test) for r in by_m.get("kian", [])]
+        paper_txt = (f"KIAN {paper['KIAN'][0]:.2f}±{paper['KIAN'][1]:.2f}, {best_name} "
+                     f"{best_v:.2f}; equivalence margin ±{V.DELTA}")
+        ev = next(e for e in E.get(name).task(train).evals if e.name == test)
+        mine = {c["method"]: c for c in rows if (c["train"], c["test"]) == (train, test)}
+        k = mine["kian"]
         c = {"id": cid, "experiment": name, "claim": claim, "paper": paper_txt,
              "ours": None, "verdict": "not yet run", "command": _cmd(name, [train]),
              "source": None}
         if ev.blocked:
             c["ours"] = f"blocked: {ev.blocked}"
-        elif len(kian) >= MIN_SEEDS:
-            m, lo, hi = mean_ci(kian)
-            tol = max(hi - m, 0.05)
-            ok = abs(m - paper["KIAN"][0]) <= tol
-            ours = [f"KIAN {_fmt_ci(kian)}"]
+        elif k["value"]["mean"] is not None:
+            ours = [f"KIAN {V.value_text(k['value'])}"]
+            if k["first"] is not None:
+                seeds = _seed_text(k["protocol_seeds"])
+                ours.append(f"seeds {seeds}, sampled {V.value_text(k['sampled_matched'])}"
+                            f" {k['sampled_matched']['verdict']}, first-finished "
+                            f"{V.value_text(k['first'])} {k['first']['verdict']}")
             for meth in BASELINES[fam]:
-                vals = [eval_score(r, test) for r in by_m.get(meth, [])]
+                vals = list(mine[meth]["scores"].values())
                 if vals:
                     ours.append(f"{PAPER_NAME[meth]} {np.mean(vals):.2f} ({len(vals)})")
-            seeds = _seed_text(r["seed"] for r in runs)
-            c.update(ours="; ".join(ours),
-                     verdict="reproduced" if ok else "not reproduced",
-                     command=_cmd(name, [train], seeds=seeds),
+            runs = [r for m in mine.values() for r in m["runs"]]
+            c.update(ours="; ".join(ours), verdict=k["verdict"],
+                     command=_cmd(name, [train],
+                                  seeds=_seed_text(r["seed"] for r in runs)),
                      source=curve_source(runs))
-            if all(len(by_m.get(meth, [])) >= MIN_SEEDS
-                   for meth in (*BASELINES[fam], "kian")):
-                means = {meth: np.mean([eval_score(r, test) for r in by_m[meth]])
-                         for meth in (*BASELINES[fam], "kian")}
-                ranked.append((fam, max(means, key=means.get) == "kian", runs))
+        if not ev.blocked:
+            effects = {b: V.poi_matched(k["scores"], mine[b]["scores"])
+                       for b in BASELINES[fam]}
+            if all(e is not None for e in effects.values()):
+                ranked.append((fam, cid, _cell_rank(effects), effects,
+                               [r for m in mine.values() for r in m["runs"]]))
         out.append(c)
     for fam in ("minigrid", "fetch"):
-        cells = [(tr, te) for tr, te in table if _family(tr) == fam]
-        best = sum(max(table[k], key=lambda r: table[k][r][0]) == "KIAN" for k in cells)
+        cells_ = [(tr, te) for tr, te in table if _family(tr) == fam]
+        best = sum(max(table[k], key=lambda r: table[k][r][0]) == "KIAN" for k in cells_)
         mine = [x for x in ranked if x[0] == fam]
         c = {"id": f"{name}/{fam}/kian-best", "experiment": name,
              "claim": f"KIAN has the highest mean return in most {fam} cells of "
                       f"{'Table 1' if name == 'table1' else 'Table 2'}.",
-             "paper": f"KIAN highest in {best} of {len(cells)} cells",
+             "paper": f"KIAN highest in {best} of {len(cells_)} cells",
              "ours": None, "verdict": "not yet run",
-             "command": _cmd(name, sorted({tr for tr, _ in cells})), "source": None}
+             "command": _cmd(name, sorted({tr for tr, _ in cells_})), "source": None}
         if mine:
-            wins = sum(x[1] for x in mine)
-            runs = [r for x in mine for r in x[2]]
-            c.update(ours=f"KIAN highest in {wins} of {len(mine)} cells run "
-                          f"(of {len(cells)})",
-                     verdict="reproduced" if wins * 2 > len(mine) else "not reproduced",
+            n = {r: sum(x[2] == r for x in mine) for r in ("better", "worse",
+                                                           "undecided")}
+            weakest = []
+            for _, cid, _, eff, _ in mine:
+                b, e = min(eff.items(), key=lambda kv: kv[1][0])
+                weakest.append(f"{cid.split('/', 1)[1]}: P(KIAN > {PAPER_NAME[b]}) "
+                               f"{e[0]:.2f} [{e[1]:.2f}, {e[2]:.2f}] ({len(e[3])})")
+            runs = [r for x in mine for r in x[4]]
+            c.update(ours=f"of {len(mine)} cells with {MIN_SEEDS}+ matched seeds (of "
+                          f"{len(cells_)}): KIAN ahead of every baseline in "
+                          f"{n['better']}, behind one in {n['worse']}, undecided in "
+                          f"{n['undecided']}; lowest P per cell: " + "; ".join(weakest),
+                     verdict=V.most([x[2] for x in mine]),
                      source=curve_source(runs))
         out.append(c)
     return out
@@ -350,7 +349,8 @@ def _group(runs) -> dict[str, list]:
 def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper,
                   others_task=None) -> dict:
     """KIAN's runs on ``task`` against ``others`` (on ``others_task``, default the same
-    task: Fig. 4 compares a setup's KIAN with the baselines' from-scratch M2 runs)."""
+    task: Fig. 4 compares a setup's KIAN with the baselines' from-scratch M2 runs): P(a
+    KIAN run's AUC > the other's) on matched seeds, ``kgrl_min.verdicts.versus``."""
     tasks = [task] if others_task is None else [task, others_task]
     c = {"id": cid, "experiment": exp, "claim": claim, "paper": paper, "ours": None,
          "verdict": "not yet run", "command": _cmd(exp, tasks), "source": None}
@@ -358,35 +358,36 @@ def _versus_claim(root, exp, task, kian_method, others, cid, claim, paper,
     by_m = _group(runs)
     if len(by_m.get(kian_method, [])) < MIN_SEEDS:
         return c
-    k_auc = [auc(r) for r in by_m[kian_method]]
-    pis, parts = {}, [f"AUC {kian_method} {np.mean(k_auc):.2f}"]
+    k_auc = {r["seed"]: auc(r) for r in by_m[kian_method]}
+    effects, parts = {}, [f"AUC {kian_method} {np.mean(list(k_auc.values())):.2f}"]
+    used_seeds: dict = {}
     for m in others:
-        if len(by_m.get(m, [])) >= MIN_SEEDS:
-            pis[m] = prob_improvement(k_auc, [auc(r) for r in by_m[m]])
-            parts.append(f"P({kian_method} > {m}) {pis[m]:.2f}")
-    if not pis:
+        effects[m] = V.poi_matched(k_auc, {r["seed"]: auc(r)
+                                           for r in by_m.get(m, [])})
+        if effects[m] is None:
+            parts.append(f"{m}: fewer than {MIN_SEEDS} matched seeds")
+            continue
+        p_, lo, hi, seeds = effects[m]
+        used_seeds[m] = seeds
+        parts.append(f"P({kian_method} > {m}) {p_:.2f} [{lo:.2f}, {hi:.2f}] "
+                     f"(seeds {_seed_text(seeds)})")
+    if not used_seeds:
         return c
-    med = np.median([frames_to(r, 0.9) for r in by_m[kian_method]])
-    parts.append(f"{kian_method} frames to 0.9 (median) "
-                 f"{'never' if math.isinf(med) else f'{med:,.0f}'}")
-    used = [r for r in runs if r["method"] in (kian_method, *pis)]
-    missing = [m for m in others if m not in pis]
-    learners = [m for m in (kian_method, *pis) if learns(by_m[m])]
-    if kian_method in learners and min(pis.values()) <= 0.5:
-        verdict = "not reproduced"  # one baseline at least as good decides it
-    elif learners and kian_method not in learners:
-        verdict = "not reproduced"  # another method learns the task, KIAN does not
-        parts.append(f"{kian_method} does not reach {LEARNED} in half its seeds; "
-                     f"{', '.join(learners)} does")
-    elif missing:  # ahead of those run so far: not a verdict on "every baseline"
-        verdict = "not yet run"
-        parts.append(f"fewer than {MIN_SEEDS} seeds: {', '.join(missing)}")
-    elif not learners:
-        verdict = "inconclusive"
+    pool = set().union(*map(set, used_seeds.values()))
+    mine = [r for r in by_m[kian_method] if r["seed"] in pool]
+    med = np.median([frames_to(r, 0.9) for r in mine])
+    parts.append(f"{kian_method} frames to 0.9 (median) {_fmt_never(float(med))}")
+    used = mine + [r for m, seeds in used_seeds.items() for r in by_m[m]
+                   if r["seed"] in seeds]
+    learners = [m for m in (kian_method, *used_seeds)
+                if learns([r for r in used if r["method"] == m])]
+    verdict = V.versus(effects, kian_method in learners, bool(learners))
+    if not learners:
         parts.append(f"no method reaches {LEARNED} in half its seeds: a tie of "
                      "failures, not evidence either way")
-    else:
-        verdict = "reproduced"
+    elif kian_method not in learners:
+        parts.append(f"{kian_method} does not reach {LEARNED} in half its seeds; "
+                     f"{', '.join(learners)} does")
     c.update(ours="; ".join(parts), verdict=verdict,
              command=_cmd(exp, tasks, seeds=_seed_text(r["seed"] for r in used)),
              source=curve_source(used))
@@ -411,18 +412,20 @@ def claims(results_dir) -> list[dict]:
             "curves' values are not in the source)"))
         by_m = _group(load_runs(root, "fig3", task=t.label))
         if by_m.get("bc"):
-            bc = np.mean([final_return(r) for r in by_m["bc"]])
-            bc_parts.append(f"{t.label} {bc:.2f}")
-            bc_ok.append(bc < 0.9)
+            finals = [final_return(r) for r in by_m["bc"]]
+            bc_parts.append(f"{t.label} {_fmt_ci(finals)}")
+            bc_ok.append(V.below(finals, 0.9))
             bc_runs += by_m["bc"]
     c = {"id": "fig3/bc", "experiment": "fig3", "claim": E.FIGURE_CLAIMS["fig3/bc"] +
-         " (BC's final return below 0.9 on every task)",
+         " (BC's final return below 0.9 on every task: the 95% t-interval under 0.9)",
          "paper": "BC fails on every task (Fig. 3)", "ours": None,
          "verdict": "not yet run", "command": _cmd("fig3", methods=["bc"]),
          "source": None}
-    if bc_parts:
+    if bc_parts and "too few seeds" not in bc_ok:
         c.update(ours="BC final return: " + ", ".join(bc_parts),
-                 verdict="reproduced" if all(bc_ok) else "not reproduced",
+                 verdict=("reproduced" if all(v == "below" for v in bc_ok)
+                          else "not reproduced" if "above" in bc_ok
+                          else "inconclusive"),
                  command=_cmd("fig3", methods=["bc"],
                               seeds=_seed_text(r["seed"] for r in bc_runs)),
                  source=curve_source(bc_runs))
@@ -455,50 +458,67 @@ def claims(results_dir) -> list[dict]:
 
 
 def _appf_claim(root: Path, kind: str = "") -> dict:
-    """App. F with the other tasks' programs (``kind=""``) or random rules ("random")."""
+    """App. F with the other tasks' programs (``kind=""``) or random rules ("random"):
+    on final return and on sample efficiency (AUC), each set's runs minus the 2-program
+    runs of the same seed, ``kgrl_min.verdicts.equivalence`` (inside +- DELTA); frames
+    to 0.9 reported beside them."""
     what = "random rules" if kind else "irrelevant programs"
     labels = ("Unlock", f"Unlock-2+2{kind}", f"Unlock-2+4{kind}")
     c = {"id": f"appF/Unlock{'-' + kind if kind else ''}", "experiment": "appF",
-         "claim": f"With 2+2 and 2+4 {what}, KIAN's final return on Unlock "
-                  "stays within 0.1 of that with the 2 relevant ones, with a std over "
-                  "seeds of at most 0.1.",
+         "claim": f"With 2+2 and 2+4 {what}, KIAN on Unlock ends as high and learns as "
+                  "fast as with the 2 relevant ones (final return and AUC, per matched "
+                  f"seed, within ±{V.DELTA}).",
          "paper": E.FIGURE_CLAIMS["appF"], "ours": None, "verdict": "not yet run",
          "command": _cmd("appF", list(labels), methods=["kian"]), "source": None}
-    finals, used = {}, []
-    for label in labels:
-        runs = load_runs(root, "appF", task=label, method="kian")
-        if len(runs) >= MIN_SEEDS:
-            finals[label] = [final_return(r) for r in runs]
-            used += runs
-    if len(finals) == 3:
-        base = np.mean(finals["Unlock"])
-        ok = all(abs(np.mean(v) - base) <= 0.1 and np.std(v, ddof=1) <= 0.1
-                 for v in finals.values())
-        c.update(ours="; ".join(f"{k}: {_fmt_ci(v)}" for k, v in finals.items()),
-                 verdict="reproduced" if ok else "not reproduced",
-                 command=_cmd("appF", list(labels), methods=["kian"],
-                              seeds=_seed_text(r["seed"] for r in used)),
-                 source=curve_source(used))
+    runs = {label: {r["seed"]: r for r in load_runs(root, "appF", task=label,
+                                                    method="kian")}
+            for label in labels}
+    base, parts, used, found = runs["Unlock"], [], [], []
+    for label in labels[1:]:
+        seeds = V.matched(base, runs[label])
+        if len(seeds) < MIN_SEEDS:
+            return c
+        used += [base[s] for s in seeds] + [runs[label][s] for s in seeds]
+        for score, f in (("final return", final_return), ("AUC", auc)):
+            eq = V.equivalence([f(runs[label][s]) - f(base[s]) for s in seeds])
+            found.append(eq["verdict"])
+            parts.append(f"{label} - Unlock {score}: {V.value_text(eq)} {eq['verdict']}")
+        to9 = [float(np.median([frames_to(r[s], 0.9) for s in seeds]))
+               for r in (base, runs[label])]
+        parts.append(f"frames to 0.9 (median) {_fmt_never(to9[0])} -> "
+                     f"{_fmt_never(to9[1])}")
+    verdict = ("not reproduced" if "differs" in found else "reproduced"
+               if all(v == "same" for v in found) else "inconclusive")
+    used = list({r["dir"]: r for r in used}.values())
+    c.update(ours="; ".join(parts), verdict=verdict,
+             command=_cmd("appF", list(labels), methods=["kian"],
+                          seeds=_seed_text(r["seed"] for r in used)),
+             source=curve_source(used))
     return c
 
 
 # --- rliable aggregates ---------------------------------------------------------------
-BOOTSTRAP_REPS = 2000
+BOOTSTRAP_REPS = V.BOOTSTRAP_REPS
 
 
 def score_matrix(runs_by_method: dict, score) -> dict:
     """method -> (runs, tasks) array for rliable; ``score(run, task)`` per cell.
 
     ``runs_by_method[m][task]`` lists runs; only the tasks every method has, and the
-    seeds a method has in all of them, are kept (rliable needs full matrices)."""
+    seeds every method has in all of them, are kept (rliable needs full matrices;
+    matched seeds, ``kgrl_min.verdicts``)."""
     out = {}
     if not runs_by_method:
         return out
     tasks = sorted(set.intersection(*(set(d) for d in runs_by_method.values())))
+    # matched seeds (kgrl_min.verdicts): those every method has in every task
+    matched_seeds = set.intersection(*({r["seed"] for r in d[t]}
+                                       for d in runs_by_method.values() for t in tasks)
+                                     ) if tasks else set()
     for m, by_task in runs_by_method.items():
         if not tasks:
             break
-        common = set.intersection(*({r["seed"] for r in by_task[t]} for t in tasks))
+        common = matched_seeds
         if len(common) < 2:
             continue
         cols = []
@@ -509,30 +529,7 @@ def score_matrix(runs_by_method: dict, score) -> dict:
     return out
 
 
-def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """P(X > Y) + P(X = Y) / 2 per task, averaged over tasks: ``x`` (..., n_x, tasks),
-    ``y`` (..., n_y, tasks) -> (...)."""
-    gt = (x[..., :, None, :] > y[..., None, :, :]).mean(axis=(-3, -2))
-    eq = (x[..., :, None, :] == y[..., None, :, :]).mean(axis=(-3, -2))
-    return (gt + 0.5 * eq).mean(-1)
-
-
-def poi_interval(x: np.ndarray, y: np.ndarray, seed: int = 0,
-                 reps: int | None = None) -> tuple[float, float, float]:
-    """rliable's probability of improvement P(X > Y) of runs ``x`` (n_x, tasks) over
-    ``y`` (n_y, tasks), with rliable's interval: the percentile 95% interval of a
-    stratified bootstrap (runs resampled within each task, X and Y independently).
-
-    Written out and vectorised because rliable's own loop takes ~25 s per pair here
-    (tests/test_fidelity_report.py checks the point estimate against rliable's)."""
-    reps = reps or BOOTSTRAP_REPS
-    g = np.random.default_rng(seed)
-    tasks = np.arange(x.shape[1])
-    ix = g.integers(0, len(x), size=(reps, len(x), x.shape[1]))
-    iy = g.integers(0, len(y), size=(reps, len(y), y.shape[1]))
-    boot = _poi(x[ix, tasks], y[iy, tasks])
-    lo, hi = np.percentile(boot, [2.5, 97.5])
-    return float(_poi(x, y)), float(lo), float(hi)
+_poi, poi_interval = V._poi, V.poi_interval
 
 
 def rliable_summary(scores: dict, kian: str = "kian", seed: int = 0) -> dict:
@@ -631,38 +628,32 @@ def _ci_txt(t) -> str:
 
 
 def _table_section(root: Path, name: str, table: dict, figdir: Path) -> list[str]:
+    """rliable over the cells of one table (the table itself heads the report)."""
     title = "Table 1 (zero-shot S2C)" if name == "table1" else "Table 2 (zero-shot C2S)"
-    lines = [f"## {title}", "",
-             "Each cell: paper mean ± std (App. E) / ours: mean [95% t-interval] "
-             "(seeds). Mean return over 100 sampled episodes per run.", ""]
+    lines = [f"## {title}: rliable over its cells", "",
+             "Mean return over 100 sampled episodes per run; the cells, paper beside "
+             "ours, are at the top of this report.", ""]
     fams = {}
     for train, test in table:
         fams.setdefault(_family(train), []).append((train, test))
     for fam, keys in fams.items():
         methods = E.TABLE_FETCH_METHODS if fam == "fetch" else E.TABLE_MINIGRID_METHODS
-        head = " | ".join(PAPER_NAME[m] for m in methods)
-        lines += [f"| train -> test | {head} |", "|---" * (len(methods) + 1) + "|"]
         by_method: dict = {}
         for train, test in keys:
             runs = [r for r in load_runs(root, name, task=train) if test in r["evals"]]
-            cells = []
             for m in methods:
-                pm, ps = table[(train, test)][PAPER_NAME[m]]
-                vals = [eval_score(r, test) for r in runs if r["method"] == m]
-                ours = _fmt_ci(vals) if vals else "not run"
-                cells.append(f"{pm:.2f}±{ps:.2f} / {ours}")
                 for r in runs:
                     if r["method"] == m:
                         by_method.setdefault(m, {}).setdefault(f"{train}->{test}",
                                                                []).append(r)
-            lines.append(f"| {train} -> {test} | " + " | ".join(cells) + " |")
-        lines.append("")
         scores = score_matrix(by_method, lambda r, t: eval_score(r, t.split("->")[1]))
         if len(scores) >= 2:
             summ = rliable_summary(scores)
             ntask = next(iter(scores.values())).shape[1]
-            lines += [f"rliable over the {ntask} {fam} cells with runs (stratified "
-                      f"bootstrap, {BOOTSTRAP_REPS} reps, 95% CIs):", "",
+            seeds = next(iter(scores.values())).shape[0]
+            lines += [f"rliable over the {ntask} {fam} cells with runs, {seeds} "
+                      f"matched seeds (stratified bootstrap, {BOOTSTRAP_REPS} reps, "
+                      "95% CIs):", "",
                       "| method | runs x cells | IQM | mean | P(KIAN > method) |",
                       "|---|---|---|---|---|"]
             for m, s in summ["methods"].items():
@@ -711,21 +702,7 @@ def _curves_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
         lines += [f"### {exp_name}: {title}", "",
                   f"![curves]({fig.relative_to(root).as_posix()})", "",
                   f"Source: {curve_source(runs)}. Bands: 95% t-interval over "
-                  "seeds.", "",
-                  "| method | seeds | final return | AUC | "
-                  + " | ".join(f"frames to {th} (median; seeds reaching)"
-                               for th in THRESHOLDS) + " |",
-                  "|---" * (4 + len(THRESHOLDS)) + "|"]
-        for m, rs in sorted(by_m.items()):
-            cols = []
-            for th in THRESHOLDS:
-                f = [frames_to(r, th) for r in rs]
-                cols.append(f"{_fmt_never(float(np.median(f)))}; "
-                            f"{sum(not math.isinf(v) for v in f)}/{len(f)}")
-            lines.append(f"| {m} | {_seed_text(r['seed'] for r in rs)} | "
-                         f"{_fmt_ci([final_return(r) for r in rs])} | "
-                         f"{np.mean([auc(r) for r in rs]):.3f} | " + " | ".join(cols)
-                         + " |")
+                  "seeds.", "", *curve_table(by_m)]
         scores = score_matrix({m: {title: rs} for m, rs in by_m.items()},
                               lambda r, _: auc(r))
         if "kian" in scores and len(scores) >= 2:
@@ -737,6 +714,25 @@ def _curves_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
                                      if m in summ["poi"] else "")
                                   for m, s in summ["methods"].items())]
         lines.append("")
+    return lines
+
+
+def curve_table(by_m: dict) -> list[str]:
+    """Markdown rows: per method, seeds, final return, AUC and frames to each of
+    ``THRESHOLDS`` (median over seeds; seeds reaching)."""
+    lines = ["| method | seeds | final return | AUC | "
+             + " | ".join(f"frames to {th} (median; seeds reaching)"
+                          for th in THRESHOLDS) + " |",
+             "|---" * (4 + len(THRESHOLDS)) + "|"]
+    for m, rs in sorted(by_m.items()):
+        cols = []
+        for th in THRESHOLDS:
+            f = [frames_to(r, th) for r in rs]
+            cols.append(f"{_fmt_never(float(np.median(f)))}; "
+                        f"{sum(not math.isinf(v) for v in f)}/{len(f)}")
+        lines.append(f"| {m} | {_seed_text(r['seed'] for r in rs)} | "
+                     f"{_fmt_ci([final_return(r) for r in rs])} | "
+                     f"{np.mean([auc(r) for r in rs]):.3f} | " + " | ".join(cols) + " |")
     return lines
 
 
@@ -873,10 +869,25 @@ def write_report(results_dir) -> Path:
     for old in figdir.glob("*.png"):  # ours only: a figure of runs now gone goes too
         old.unlink()
     cl = claims(root)
+    from . import tables as T
+
+    cells = T.cells(root)
+    forest = T.forest(cells, figdir / "value_claims_forest.png")
+    shaded = {n: T.table_figure(cells, n, path=figdir / f"{n}_cells.png")
+              .relative_to(root).as_posix() for n in T.TABLES}
     lines = ["# Reproduction report", "",
              "Written by `python -m kgrl_min.sweep report results` from the runs "
              "stored here; every number below is computed from them. Paper numbers: "
-             "`kgrl_min/experiments.py`. Verdict rules: `kgrl_min/report.py`.", "",
+             "`kgrl_min/experiments.py`. Verdict rules: `kgrl_min/verdicts.py`, "
+             "stated here:", "", *V.rules_markdown(), "",
+             "## Tables 1 and 2: paper / ours", "",
+             *T.markdown(root, "table1", cells), *T.markdown(root, "table2", cells),
+             "The MiniGrid blocks shaded by verdict (green reproduced, red not "
+             "reproduced, yellow inconclusive, violet protocol-dependent):", "",
+             *(f"![{n}]({shaded[n]})" for n in T.TABLES), "",
+             "Every value claim, paper (x, with the band ± δ) beside ours (mean and "
+             "95% t-interval), coloured by verdict:", "",
+             f"![value claims]({forest.relative_to(root).as_posix()})", "",
              "## Coverage (`python -m kgrl_min.sweep status results`)", "",
              "| experiment | " + " | ".join(STATES) + " |",
              "|---" * (len(STATES) + 1) + "|"]
@@ -909,6 +920,7 @@ def write_report(results_dir) -> Path:
         lines += _curves_section(root, exp, figdir)
         if exp != "appF":
             lines += _aggregate_section(root, exp, figdir)
+    lines += changed_section(root, cl)
     lines += ["## Reproduce", "", "Each claim's command is in `claims()` "
               "(`kgrl_min.report`); the whole of it: `python -m kgrl_min.sweep run "
               "EXPERIMENT --out results` for each experiment, then "
@@ -919,8 +931,44 @@ def write_report(results_dir) -> Path:
     return path
 
 
+#: the verdicts under the rules before kgrl_min.verdicts (scripts/verdict_snapshot.py)
+VERDICT_HISTORY = "verdict_history.json"
+
+
+def verdict_changes(root: Path, cl: list[dict] | None = None) -> list[tuple]:
+    """(claim id, old verdict, new verdict) against ``VERDICT_HISTORY``; [] without
+    it."""
+    old = _read_json(Path(root) / VERDICT_HISTORY)
+    if not old:
+        return []
+    from .fidelity import study
+
+    cl = claims(root) if cl is None else cl
+    new = {c["id"]: c["verdict"] for c in cl}
+    new.update({f"fidelity/{r['method']}": r["verdict"] for r in study(root)})
+    return V.changes(old["verdicts"], new)
+
+
+def changed_section(root: Path, cl: list[dict]) -> list[str]:
+    old = _read_json(root / VERDICT_HISTORY)
+    if not old:
+        return []
+    ch = verdict_changes(root, cl)
+    return ["## Verdicts changed by these rules", "",
+            f"Against {old['source']} (`{VERDICT_HISTORY}`, written by "
+            f"`{old['command']}`): {len(ch)} verdicts changed (claims, and the "
+            "fidelity study's rows as `fidelity/<method>`).", "",
+            "| claim | old | new |", "|---|---|---|",
+            *(f"| {cid} | {a} | {b} |" for cid, a, b in ch), ""]
+
+
 #: measurements stored beside the runs (not sweep runs): file -> what it holds
 LOOSE_FILES = {
+    VERDICT_HISTORY: "each claim's verdict under the rules before `kgrl_min.verdicts` "
+                     "(`scripts/verdict_snapshot.py`), for REPORT.md's list of changed "
+                     "verdicts",
+    "verify_sample.json": "`python -m kgrl_min.sweep verify` on a sample of stored "
+                          "runs: each rerun at HEAD against the stored one",
     "fetch_goal_ranges.json": "the share of Fetch goals on the table at 1x, 5x, 10x "
                               "`target_range` (`scripts/fetch_goal_ranges.py`; why "
                               "Table 1's Fetch goal-range cells are blocked)",

@@ -10,7 +10,8 @@ written to ``DIR/<home>/<task>/<method>/seed_<s>/``:
 * ``config.json``, ``metrics.csv``, ``model.safetensors``: the trainer's files;
 * ``eval_<name>.json``: the evaluation's JSON (its last stdout line);
 * ``provenance.json``: git commit, every command, package versions, machine, wall
-  times, frames/s;
+  times, frames/s; the top level names the training's commit, command and machine and
+  is never overwritten, and each step records its own;
 * ``status.json``: the runner's state of the run (done / running / failed /
   interrupted) and, for a failure, the error.
 
@@ -33,6 +34,9 @@ Backends: ``local`` keeps ``--jobs`` runs going at once (default: the core count
 ``ray`` submits every run as a Ray task with ``num_cpus=1`` to the cluster at
 ``--address`` (or to a new local Ray instance), and the files come back to ``DIR``.
 Ray is optional (``pip install -r requirements-ray.txt``).
+
+``verify DIR [--sample N | --cells ...]`` re-runs stored runs at HEAD in a scratch folder
+and compares them with what is stored (:mod:`kgrl_min.verify`).
 
 ``status DIR`` counts done / running / failed / interrupted / missing / blocked runs per
 experiment; ``report DIR`` writes ``DIR/REPORT.md`` and figures
@@ -180,7 +184,8 @@ def _child_env(code_dir: str) -> dict:
 
 
 #: train options a resume may repeat (the run's other flags come from its config.json)
-RESUME_KEEPS = ("--knowledge", "--checkpoint-every", "--checkpoint-minutes")
+RESUME_KEEPS = ("--knowledge", "--knowledge-schedule", "--checkpoint-every",
+               "--checkpoint-minutes")
 
 
 def resume_argv(python: str, argv: list[str], tdir) -> list[str]:
@@ -250,9 +255,14 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
     prov.setdefault("requested_by", [])
     if c.experiment not in prov["requested_by"]:
         prov["requested_by"].append(c.experiment)
-    prov.update({k: info[k] for k in ("commit", "dirty", "versions", "sweep_command")
-                 if k in info})
-    prov["machine"] = machine_info()
+    # who made this step: each step keeps its own; the top level names the training's
+    # and is written only when this call trains (a later evaluation leaves it as it is)
+    here = {**{k: info[k] for k in ("commit", "dirty", "versions", "sweep_command")
+               if k in info}, "machine": machine_info()}
+    from .report import training_done
+
+    if not training_done(run) or "commit" not in prov:
+        prov.update(here)
     status = {"state": "running", "pid": os.getpid(), "host": socket.gethostname(),
               "started": now(), "error": None}
     write_json(run / "status.json", status)
@@ -261,7 +271,7 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
         started = now()
         rc, out, err, wall = STOPPER.run(argv, code_dir, env)
         prov["steps"].append({"kind": kind, "command": _short(argv, python), "rc": rc,
-                              "started": started, "wall_s": round(wall, 2)})
+                              "started": started, "wall_s": round(wall, 2), **here})
         return rc, out, err, wall
 
     def finish(state, error=None):
@@ -270,8 +280,6 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
         write_json(run / "provenance.json", prov)
         write_json(run / "status.json", status)
         return status
-
-    from .report import training_done
 
     if not training_done(run):
         tdir = run / TRAIN_DIR
@@ -597,6 +605,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("out", type=_folder)
     rep = sub.add_parser("report", help="write DIR/REPORT.md and figures")
     rep.add_argument("out", type=_folder)
+    v = sub.add_parser("verify", help="re-run stored runs at HEAD and compare "
+                                      "(kgrl_min.verify)")
+    v.add_argument("out", type=_folder)
+    pick = v.add_mutually_exclusive_group()
+    pick.add_argument("--sample", type=int, default=None,
+                      help="this many finished runs, drawn at random (--sample-seed)")
+    pick.add_argument("--cells", nargs="+", default=None,
+                      help="run folders relative to DIR, e.g. "
+                           "fig3/Empty-Random-5x5/kian/seed_0")
+    v.add_argument("--sample-seed", type=int, default=0)
+    v.add_argument("--max-frames", type=int, default=None,
+                   help="draw the sample among runs of at most this many frames")
+    v.add_argument("--train-only", action="store_true",
+                   help="re-run the training only, not the evaluations")
+    v.add_argument("--jobs", type=int, default=1)
+    v.add_argument("--record", type=Path, default=None,
+                   help="also write the outcome (with commit and command) to this JSON")
     return p
 
 
@@ -621,6 +646,8 @@ def _main(p, args, argv) -> int:
     if args.cmd == "status":
         print_status(args.out)
         return 0
+    if args.cmd == "verify":
+        return _verify(p, args, argv)
     if args.cmd == "report":
         from .report import write_report
 
@@ -631,9 +658,9 @@ def _main(p, args, argv) -> int:
         # the repository's own results/ also refresh the README's fidelity table
         readme = REPO / "README.md"
         if Path(args.out).resolve() == (REPO / "results").resolve() and readme.exists():
-            from .fidelity import update_readme
+            from .readme_blocks import update
 
-            update_readme(readme, args.out)
+            update(readme, args.out)
         print(json_line({"report": str(path)}))
         return 0
     try:
@@ -652,6 +679,35 @@ def _main(p, args, argv) -> int:
                        wait=args.wait)
     print(json_line(counts))
     return 0 if counts["failed"] == counts["interrupted"] == counts["stale"] == 0 else 1
+
+
+def _verify(p, args, argv) -> int:
+    from . import verify as V
+
+    if not args.out.is_dir():
+        p.error(f"verify {args.out}: no such folder")
+    if args.jobs < 1 or (args.sample is not None and args.sample < 1):
+        p.error("--jobs and --sample must be at least 1")
+    runs = V.pick(args.out, args.sample, args.cells, args.max_frames, args.sample_seed)
+    missing = [r for r in runs if not R_training_done(r)]
+    if missing:
+        p.error(f"not a finished run: {missing[0]}")
+    rows = V.verify(args.out, runs, args.train_only, args.jobs)
+    counts = {o: sum(r["outcome"] == o for r in rows) for o in V.OUTCOMES}
+    if args.record:
+        given = argv if argv is not None else sys.argv[1:]
+        write_json(args.record, {**git_info(), "machine": machine_info(),
+                                 "command": "python -m kgrl_min.sweep "
+                                            + " ".join(given),
+                                 "finished": now(), "counts": counts, "runs": rows})
+    print(json_line(counts))
+    return 0 if counts["drifted"] == counts["failed"] == 0 else 1
+
+
+def R_training_done(run: Path) -> bool:
+    from .report import training_done
+
+    return training_done(run)
 
 
 if __name__ == "__main__":

@@ -56,7 +56,8 @@ def test_rows_measure_after_the_change_and_the_weights_across_it(tmp_path):
 @pytest.mark.parametrize("kian, others, want", [
     (0.9, 0.6, "reproduced"), (0.6, 0.9, "not reproduced")])
 def test_claims_use_fig3s_rule(tmp_path, kian, others, want):
-    for s in range(3):
+    # kgrl_min.verdicts.SEED_MIN matched seeds of each method
+    for s in range(5):
         schedule_run(tmp_path, "kian", s, 0.1, kian)
         for m in ("a2t", "kogun"):
             schedule_run(tmp_path, m, s, 0.1, others + 0.001 * s)

@@ -11,8 +11,9 @@ def test_appf_groups_and_claims(tmp_path):
     for s in range(5):
         fake_run(tmp_path, "fig3", "Unlock", "ppo", s, 0.5)
         fake_run(tmp_path, "fig3", "Unlock", "kian", s, 0.93 + 0.001 * s)
-        fake_run(tmp_path, "appF", "Unlock-2+2", "kian", s, 0.92)
-        fake_run(tmp_path, "appF", "Unlock-2+4", "kian", s, 0.91)
+        # within kgrl_min.verdicts.DELTA of the 2-program runs, seed by seed
+        fake_run(tmp_path, "appF", "Unlock-2+2", "kian", s, 0.925)
+        fake_run(tmp_path, "appF", "Unlock-2+4", "kian", s, 0.925)
         fake_run(tmp_path, "appF", "Unlock-2+2random", "kian", s, 0.70)
     groups = dict(R._appf_groups(tmp_path))
     # the random kind lacks its 2+4 runs but still has more than fig3's own runs
