@@ -32,7 +32,9 @@
 # which holds because the integrand $(a, b)\mapsto a\ln(a/b)$ is jointly convex (its
 # Hessian is asserted positive semidefinite below); and (b) each
 # $D_{KL}(\mathcal U_j\Vert\mathcal N_j) = p/12$ exactly. We assert both, then try hard
-# to break the bound numerically. Verdicts are computed from the checks (`record`).
+# to break the bound numerically. Verdicts are computed from the checks (`record`,
+# `proofs/_evidence.py`), to the last word, and the last cell checks them against
+# `proofs/README.md`.
 #
 # Result: **holds as stated**, and the bound is tight. Two caveats matter for how Prop.
 # 4.4 uses it: the direction of the KL, and the fact that $p/12$ is not small.
@@ -49,17 +51,18 @@ import sympy as sp
 from scipy.special import erfc, logsumexp
 
 from kgrl_min import budget
-from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
+from proofs._evidence import Claims
 
 book_style()
 rng = np.random.default_rng(budget.seed(20230404))  # KGRL_SEED_OFFSET: other draws
-EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+EVIDENCE = Claims()  # every check, by claim (proofs/_evidence.py)
 record, verdict = EVIDENCE.record, EVIDENCE.verdict
 KL_BOUND = np.pi / 12                          # the lemma's constant
 
 
-LEMMA = "Lemma: KL(uniform mixture, Gaussian mixture) <= pi/12"
+LEMMA = EVIDENCE.claim("Lemma: KL(uniform mixture, Gaussian mixture) <= pi/12",
+                       paper=True)
 
 x = sp.symbols("x", real=True)
 mu = sp.symbols("mu", real=True)
@@ -121,7 +124,9 @@ print("KL(U || N) =", kl_value, "=", float(kl_value))
 # the *same variance*), with value $\tfrac12\ln(pe/6)\approx0.176 < p/12$. The paper's
 # peak-matching $\gamma$ is not the KL-optimal choice. It is chosen so that
 # $\mathcal U(a;\mu\pm\gamma) = \mathcal N(\mu;\mu,\sigma^2)$, which is what eq. 8
-# needs.
+# needs. Since $\gamma < \sqrt3\,\sigma$, the KL falls as $c$ grows through $\gamma$:
+# the width binds the bound from below, and any narrower uniform exceeds $p/12$ (the
+# cell scans $c = t\gamma$ across $t = 1$ and certifies one narrower width exactly).
 
 # %%
 kl_c = kl_before_subst.subs(g, c)
@@ -131,6 +136,15 @@ record("variance-matched width sqrt(3) sigma gives ln(pi e / 6)/2", "step",
        "stationary at c = sqrt(3) sigma, value ln(pi e/6)/2 < pi/12",
        c_opt == [sp.sqrt(3) * s] and sp.simplify(kl_min - sp.log(sp.pi * sp.E / 6) / 2)
        == 0 and bool(kl_min < sp.pi / 12))
+for t_w in (sp.Rational(1, 2), sp.Rational(9, 10), sp.Rational(99, 100), 1,
+            sp.Rational(101, 100), sp.Rational(11, 10)):
+    kl_t = sp.simplify(sp.expand_log(kl_c.subs(c, t_w * gamma_of_sigma), force=True))
+    record(LEMMA, "numeric", f"width t gamma, t = {t_w}: KL <= pi/12 iff t >= 1",
+           bool(kl_t <= sp.pi / 12) == bool(t_w >= 1))
+NARROW = "the bound with a narrower uniform (half-width 99/100 gamma)"
+record(NARROW, "exact", "one component: KL > pi/12, decided by SymPy",
+       bool(sp.expand_log(kl_c.subs(c, sp.Rational(99, 100) * gamma_of_sigma),
+                          force=True) > sp.pi / 12))
 
 # %% [markdown]
 # ## 3. Numerical quadrature, single components
@@ -232,7 +246,7 @@ for trial in range(12):
     record(LEMMA, "numeric", "adversarial search never exceeds pi/12",
            -res.fun <= KL_BOUND + 1e-10)
 print(f"adversarial search: largest KL found {best_found:.6f} (pi/12 = {KL_BOUND:.6f})")
-record(LEMMA, "sharp", "the search approaches pi/12 (within 1e-3)",
+record(LEMMA, "numeric", "the search approaches pi/12 (within 1e-3)",
        best_found >= KL_BOUND - 1e-3)
 
 seps = np.array([0, 0.5, 1, 2, 3, 5, 10])
@@ -240,7 +254,7 @@ kl_sep = np.array([kl_uniform_mixture_vs_gmm([0.5, 0.5], [0.0, d], [1.0, 1.0])
                    for d in seps])
 print("two equal components, KL vs separation", seps.tolist(), ":")
 print(np.round(kl_sep, 4))
-record(LEMMA, "sharp", "equality when coincident and when far apart, a dip between",
+record(LEMMA, "numeric", "equality when coincident and when far apart, a dip between",
        abs(kl_sep[0] - KL_BOUND) < 1e-12 and abs(kl_sep[-1] - KL_BOUND) < 1e-12
        and kl_sep[1:-1].max() < KL_BOUND - 1e-4 and abs(kl_sep[2] - 0.145) < 5e-4)
 
@@ -310,16 +324,16 @@ show(fig, "A Gaussian and its peak-matched uniform; the lemma's KL vs separation
 # %% [markdown]
 # ## Verdict
 #
-# Computed from the checks above. **The KL lemma holds (proved):** each component
+# Computed from the checks above, word for word (`proofs/_evidence.py`); the cell below
+# prints every verdict and checks it against `proofs/README.md`. **The KL lemma holds as
+# stated (proved):** each component
 # contributes exactly $p/12$ and joint convexity gives the mixture bound. The bound is
 # sharp: equality for one component (or coincident ones), approached as components
 # separate; no random or adversarial mixture exceeds it. Caveats: only
 # $D_{KL}(\hat\pi\Vert\pi)$ is bounded (the reverse KL is infinite); $p/12$ is a
 # constant, not a small number; the variance-matched width $\sqrt3\sigma$ would give
-# $\tfrac12\ln(pe/6)\approx0.176$.
+# $\tfrac12\ln(pe/6)\approx0.176$, and any uniform narrower than $\gamma$ exceeds
+# $p/12$ (exact).
 
 # %%
-for claim in EVIDENCE:
-    label, kind = verdict(claim)
-    print(f"verdict: {claim}\n    {label} ({kind})")
-assert verdict(LEMMA)[1] == "proved"
+verdicts = EVIDENCE.report("lemma_kl_uniform_gaussian.py")

@@ -35,11 +35,15 @@
 # $\lVert\pi_1\rVert_\infty = 1/d < \lVert\pi_2\rVert_\infty$. The main text paraphrases
 # it as "more uniform means a smaller infinity norm"; we check the paraphrase too.
 #
-# **How to read this notebook.** Every claim's verdict is computed from the checks made
-# on it (the `record` calls): *proved* when each step of a derivation is an asserted
-# SymPy identity or inequality, *counterexample exact* when a counterexample is
-# certified in exact (rational, or rigorous interval) arithmetic, *checked numerically*
-# otherwise. Floating point is used for the searches and the pictures only.
+# **How to read this notebook.** Every claim's verdict is computed, to the last word,
+# from the checks made on it (the `record` calls, `proofs/_evidence.py`): *proved* when
+# each step of a derivation is an asserted SymPy identity or inequality, *counterexample
+# exact* when a counterexample is certified in exact (rational, or rigorous interval)
+# arithmetic, *checked numerically* otherwise; "sharp" when an admissible instance
+# attains the constant, "within a factor" from a certified lower bound on the best
+# constant, "as stated" for the paper's own statements. Floating point is used for the
+# searches and the pictures only. The last cell checks every verdict against the table
+# of `proofs/README.md`.
 
 # %%
 # importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
@@ -56,16 +60,19 @@ import sympy as sp
 from sympy.polys.matrices import DomainMatrix
 
 from kgrl_min import budget
-from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
+from proofs._evidence import Claims
 
 book_style()
 # seeded: every run is the same (KGRL_SEED_OFFSET shifts every seed: other draws)
 rng = np.random.default_rng(budget.seed(20230401))
 iv = mpmath.iv
 iv.prec = 120                          # interval arithmetic: rigorous enclosures
-EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
-record, verdict = EVIDENCE.record, EVIDENCE.verdict
+EVIDENCE = Claims()  # every check, by claim (proofs/_evidence.py)
+record, verdict, claim = EVIDENCE.record, EVIDENCE.verdict, EVIDENCE.claim
+for paper_claim in ("Prop. A.1", "paraphrase of A.1", "Prop. 4.1", "proof step (i)",
+                    "proof step (iii)", "proof step (iv)", "proof step (v)"):
+    claim(paper_claim, paper=True)       # the paper's own statements and proof steps
 
 
 def entropy(p):
@@ -134,22 +141,19 @@ def rational_simplex(v):
 # ## 1. Proposition A.1: the infinity norm of a simplex
 #
 # *Proof.* With $M = \max_i \pi_i$ and $\sum_i \pi_i = 1$,
-# $dM - 1 = \sum_i (M - \pi_i)$, a sum of non-negative terms, zero iff every
-# $\pi_i = M = 1/d$. So $\lVert\pi\rVert_\infty \ge 1/d$, with equality iff $\pi = u$.
-# SymPy asserts the identity and the sign of each term.
+# $dM - 1 = \sum_i (M - \pi_i)$ (SymPy asserts the identity). Each term is
+# $\ge 0$ by the definition of $M$ as the largest entry, so the sum is zero iff every
+# $\pi_i = M = 1/d$. So $\lVert\pi\rVert_\infty \ge 1/d$, with equality iff $\pi = u$;
+# for a non-uniform $\pi_2$ some term is positive and the inequality is strict.
 
 # %%
 d_sym = 5
 pis = sp.symbols(f"pi1:{d_sym + 1}", nonnegative=True)
 M = sp.symbols("M", nonnegative=True)
-gaps = sp.symbols(f"delta1:{d_sym + 1}", nonnegative=True)   # M - pi_i >= 0
 lhs = d_sym * M - 1
 terms = [M - pi_i for pi_i in pis]
 record("Prop. A.1", "step", "dM - 1 = sum_i (M - pi_i) when sum pi = 1",
        sp.expand((lhs - sum(terms)).subs(pis[-1], 1 - sum(pis[:-1]))) == 0)
-record("Prop. A.1", "step", "each term M - pi_i is >= 0",
-       all((t.subs(M, pi_i + g)).is_nonnegative
-           for t, pi_i, g in zip(terms, pis, gaps)))
 # numerically, near-uniform simplices are the hardest case: the norm is still > 1/d
 for d in [2, 7, 200]:
     for scale in [1e-3, 1e-9]:
@@ -415,9 +419,9 @@ H_blocks = -sum(mult * prob * sp.log(prob) for mult, prob in p_blocks)
 dH_blocks = sp.simplify(sp.expand_log(sp.diff(H_blocks, w), force=True))
 sol = sp.solve(sp.Eq(dH_blocks, 0), w)
 w_star_expr = sol[0]
-record("Prop. 4.1", "step", "closed form w* = K / (K + 2 sqrt N)",
+record("Prop. 4.1", "exact", "A: closed form w* = K / (K + 2 sqrt N)",
        len(sol) == 1 and sp.simplify(w_star_expr - K / (K + 2 * sp.sqrt(N))) == 0)
-record("Prop. 4.1", "step", "strictly concave: d2H/dw2 = -1/w - 1/(1-w)",
+record("Prop. 4.1", "exact", "A: strictly concave, d2H/dw2 = -1/w - 1/(1-w)",
        sp.simplify(sp.diff(H_blocks, w, 2) + 1 / w + 1 / (1 - w)) == 0)
 
 
@@ -592,12 +596,17 @@ print(f"(T1) vertex criterion agrees with the solver on {agree} problems")
 # 1 - \sum_{j\ge2}\frac{\lVert\pi_1\rVert_\infty}{\lVert\pi_j\rVert_\infty}.$$
 # *Proof.* (1) $\ln d - H(p) = \mathrm{KL}(p\Vert u) \ge 0$ with equality iff $p = u$
 # (asserted in §1): every maximiser has $p = u$. (2) Entrywise
-# $\hat w_j\pi_{j,i} = u_i - \sum_{k\ne j}\hat w_k\pi_{k,i} \le 1/d$; at the argmax of
-# $\pi_j$ this is $\hat w_j \le 1/(d\lVert\pi_j\rVert_\infty)$. (3)
-# $\hat w_1 = 1 - \sum_{j\ge2}\hat w_j$. (4) $d\lVert\pi_1\rVert_\infty \ge 1$ (A.1).
-# **Sharpness:** the constant 1 in front of the sum cannot be lowered: B attains the
-# first bound exactly ($1 - 90/100 = 1/10 = \hat w_1^\star$), and C attains both
-# ($\pi_1 = u$: bound $0$, maximiser $t = 0$).
+# $\hat w_j\pi_{j,i} \le \sum_k\hat w_k\pi_{k,i} = u_i = 1/d$, one non-negative term of
+# a sum being at most the sum (this holds by construction); at the argmax of $\pi_j$,
+# $\hat w_j M_j \le 1/d$, i.e. $\hat w_j \le 1/(dM_j)$ with
+# $M_j = \lVert\pi_j\rVert_\infty$ (asserted). (3)
+# $\hat w_1 = 1 - \sum_{j\ge2}\hat w_j$. (4) $dM_1 = 1 + \eta$ with $\eta \ge 0$
+# (A.1), so $M_1/M_j - 1/(dM_j) = \eta/(dM_j) \ge 0$ (asserted). **Sharpness:** the
+# constant 1 in front of the sum cannot be lowered: B attains the first bound exactly
+# ($1 - 90/100 = 1/10 = \hat w_1^\star$), and C attains both ($\pi_1 = u$: bound $0$,
+# maximiser $t = 0$). **The hypothesis is needed:** counterexample A has no mixture
+# equal to $u$ (its coordinates $1$ and $K+1$ ask for two different weights), and its
+# maximiser $\hat w_1^\star = 1/3$ is below the bound.
 
 # %%
 T2_CONST = 1
@@ -608,18 +617,26 @@ def t2_bound(Pq):
     return 1 - T2_CONST * sum(1 / (d * max(row)) for row in Pq[1:])
 
 
-wk = sp.symbols("wk1:4", nonnegative=True)
-pk = sp.symbols("pk1:4", nonnegative=True)
-u_i = sum(x * y for x, y in zip(wk, pk))            # = 1/d on the uniform mixture
-record("(T2)", "step", "w_j pi_ji = u_i - sum_{k != j} w_k pi_ki with the rest >= 0",
-       sp.expand(u_i - wk[0] * pk[0] - (wk[1] * pk[1] + wk[2] * pk[2])) == 0
-       and (wk[1] * pk[1] + wk[2] * pk[2]).is_nonnegative)
-Mj, dd = sp.symbols("M_j d", positive=True)
-record("(T2)", "step", "w_j M_j <= 1/d  <=>  w_j <= 1/(d M_j)",
-       sp.simplify((1 / dd - wk[0] * Mj) / Mj - (1 / (dd * Mj) - wk[0])) == 0)
-M1 = sp.symbols("M_1", positive=True)
-record("(T2)", "step", "1/(d M_j) = (1/(d M_1)) (M_1/M_j) <= M_1/M_j when d M_1 >= 1",
-       sp.simplify(1 / (dd * Mj) - (M1 / Mj) / (dd * M1)) == 0)
+wj_, Mj, dd = sp.symbols("w_j M_j d", positive=True)
+record("(T2)", "step", "(2) (1/d - w_j M_j) / M_j = 1/(d M_j) - w_j: same sign",
+       sp.simplify((1 / dd - wj_ * Mj) / Mj - (1 / (dd * Mj) - wj_)) == 0)
+eta2 = sp.symbols("eta", nonnegative=True)
+gap_t2 = (((1 + eta2) / dd) / Mj - 1 / (dd * Mj))          # M_1 = (1 + eta) / d
+record("(T2)", "step", "(4) M_1/M_j - 1/(d M_j) = eta / (d M_j) >= 0",
+       sp.simplify(gap_t2 - eta2 / (dd * Mj)) == 0
+       and sp.simplify(gap_t2).is_nonnegative is True)
+record("(T2)", "numeric", "B: w_j = 1/(d M_j) for every j >= 2 (step (2), equality)",
+       all(wj * d_b * max(row) == 1 for wj, row in zip(w_b[1:], P_b[1:])))
+# without the hypothesis: counterexample A (u is not a mixture of its two policies)
+claim_t2_free = "(T2) without u reachable"
+peak = P_a[1].index(max(P_a[1]))                # action K + 1, pi_2's largest entry
+w_for_first = Q(1, d_a) / P_a[0][0]               # from coordinate 1: w pi_1,1 = 1/d
+w_for_peak = 1 - Q(1, d_a) / P_a[1][peak]         # from (1 - w) pi_2,peak = 1/d
+record(claim_t2_free, "exact", "A: coordinates 1 and K + 1 ask for different w_1",
+       P_a[1][0] == 0 and P_a[0][peak] == 0 and w_for_first != w_for_peak)
+record(claim_t2_free, "exact", "A: w1* = 1/3 is below the (T2) bound",
+       w_a < t2_bound(P_a))
+EVIDENCE.needs("(T2)", "u reachable", claim_t2_free)
 record("(T2)", "sharp", "B attains the bound: w1* = 1/10",
        t2_bound(P_b) == w_b[0] == Q(1, 10))
 record("(T2)", "sharp", "C attains both forms: bound 0 at t = 0",
@@ -653,20 +670,33 @@ for trial in range(100):
 # $\rho = \min_{q\in\mathrm{conv}\{\pi_2,\dots,\pi_m\}}\lVert q - u\rVert_1$. Every
 # maximiser satisfies
 # $$ (1-\hat w_1)\,\rho \;\le\; \sqrt{2\ln(1+\eta)} + 2\eta .$$
-# *Proof, step by step (each asserted below).* (1)
-# $H(p) \ge H(\pi_1) \ge -\ln\lVert\pi_1\rVert_\infty = \ln d - \ln(1+\eta)$ by
-# $(\ast)$. (2) $\mathrm{KL}(p\Vert u) = \ln d - H(p) \le \ln(1+\eta)$. (3) Pinsker,
-# $\lVert p - u\rVert_1 \le \sqrt{2\,\mathrm{KL}(p\Vert u)}$: with $A = \{p > u\}$,
-# $\lVert p-u\rVert_1 = 2(p(A)-u(A))$; the log-sum inequality (convexity of $t\ln t$)
-# gives $\mathrm{KL}(p\Vert u) \ge \mathrm{kl}(p(A)\Vert u(A))$; and the two-point
-# Pinsker $\mathrm{kl}(x\Vert y) \ge 2(x-y)^2$ holds because
-# $g(x, y) = \mathrm{kl}(x\Vert y) - 2(x-y)^2$ vanishes at $y = x$ and
-# $\partial_y g = (y-x)(1-2y)^2/(y(1-y))$ has the sign of $y - x$. (4)
-# $\lVert\pi_1-u\rVert_1 = 2\sum_i(\pi_{1,i}-1/d)_+ \le 2(d-1)(M-1/d)$
-# $= 2\eta(d-1)/d \le 2\eta$
-# (at most $d-1$ entries exceed $1/d$). (5)
-# $p - u = \hat w_1(\pi_1-u) + (1-\hat w_1)(q-u)$ with $q$ in the hull, and the triangle
-# inequality. $\square$
+# *Proof, step by step.* Each step is asserted below, symbolically, and then checked
+# link by link at the solver's maximiser of random problems.
+#
+# 1. $H(p) \ge H(\pi_1)$, because $p$ maximises $H$ and $\pi_1 = p(e_1)$ is feasible
+#    (this holds by the definition of a maximiser), and
+#    $H(\pi_1) \ge -\ln\lVert\pi_1\rVert_\infty = \ln d - \ln(1+\eta)$ by $(\ast)$.
+# 2. $\mathrm{KL}(p\Vert u) = \ln d - H(p) \le \ln(1+\eta)$.
+# 3. Pinsker, $\lVert p - u\rVert_1 \le \sqrt{2\,\mathrm{KL}(p\Vert u)}$. With
+#    $A = \{p > u\}$, $\lVert p-u\rVert_1 = 2(p(A)-u(A))$; the log-sum inequality
+#    (convexity of $t\ln t$) gives
+#    $\mathrm{KL}(p\Vert u) \ge \mathrm{kl}(p(A)\Vert u(A))$;
+#    and the two-point Pinsker $\mathrm{kl}(x\Vert y) \ge 2(x-y)^2$ holds because
+#    $g(x, y) = \mathrm{kl}(x\Vert y) - 2(x-y)^2$ vanishes at $y = x$ and
+#    $\partial_y g = (y-x)\,(1-2y)^2/(y(1-y))$, whose second factor is $\ge 0$ on
+#    $0<y<1$: $g$ falls toward $y = x$ and rises after it, so $g \ge 0$.
+# 4. $\lVert\pi_1-u\rVert_1 \le 2\eta$: since $\sum_i(\pi_{1,i}-1/d) = 0$ and
+#    $\lvert z\rvert = 2z_+ - z$,
+#    $\lVert\pi_1-u\rVert_1 = 2\sum_i(\pi_{1,i}-1/d)_+$; each
+#    positive part is at most $M - 1/d$ ($M = \lVert\pi_1\rVert_\infty$), and at most
+#    $d-1$ entries exceed the mean $1/d$; so the norm is at most
+#    $2(d-1)(M-1/d) = 2\eta(d-1)/d \le 2\eta$.
+# 5. With $q = \sum_{j\ge2}\hat w_j\pi_j/(1-\hat w_1)$, a point of the hull,
+#    $p - u = \hat w_1(\pi_1-u) + (1-\hat w_1)(q-u)$, so by the triangle inequality
+#    ($\lvert a+b\rvert \le \lvert a\rvert+\lvert b\rvert$ entrywise)
+#    $(1-\hat w_1)\rho \le (1-\hat w_1)\lVert q-u\rVert_1
+#    \le \lVert p-u\rVert_1 + \hat w_1\lVert\pi_1-u\rVert_1$, and steps 2-4 bound the
+#    right-hand side. $\square$
 
 # %%
 def t3_rhs(eta, sqrt=np.sqrt, log1p=np.log1p):
@@ -674,25 +704,55 @@ def t3_rhs(eta, sqrt=np.sqrt, log1p=np.log1p):
     return sqrt(2 * log1p(eta)) + 2 * eta
 
 
-x_, y_ = sp.symbols("x y", positive=True)
+def t3_rhs_iv(eta):
+    """(T3)'s right-hand side as an interval, for an exact (rational) eta."""
+    return t3_rhs(to_iv(eta), sqrt=iv.sqrt, log1p=lambda z: iv.log(1 + z))
+
+
+x_, y_, z_ = sp.symbols("x y z", positive=True)
 kl2 = x_ * sp.log(x_ / y_) + (1 - x_) * sp.log((1 - x_) / (1 - y_))
 g_pinsker = kl2 - 2 * (x_ - y_) ** 2
-record("(T3)", "step", "Pinsker: g(x, x) = 0", sp.simplify(g_pinsker.subs(y_, x_)) == 0)
-record("(T3)", "step", "Pinsker: dg/dy = (y - x)(1 - 2y)^2 / (y (1 - y))",
-       sp.simplify(sp.diff(g_pinsker, y_)
-                   - (y_ - x_) * (1 - 2 * y_) ** 2 / (y_ * (1 - y_))) == 0)
-record("(T3)", "step", "log-sum: t ln t is convex",
+record("(T3)", "step", "(3) Pinsker: g(x, x) = 0",
+       sp.simplify(g_pinsker.subs(y_, x_)) == 0)
+sign_factor = (1 - 2 * y_) ** 2 / (y_ * (1 - y_))
+record("(T3)", "step", "(3) Pinsker: dg/dy = (y - x) (1 - 2y)^2 / (y (1 - y))",
+       sp.simplify(sp.diff(g_pinsker, y_) - (y_ - x_) * sign_factor) == 0)
+# every y in (0, 1) is 1 / (1 + z) for a z > 0: the factor is >= 0 there
+record("(T3)", "step", "(3) Pinsker: (1 - 2y)^2 / (y (1 - y)) >= 0 on 0 < y < 1",
+       sp.factor(sign_factor.subs(y_, 1 / (1 + z_))).is_nonnegative is True)
+record("(T3)", "step", "(3) log-sum: t ln t is convex",
        sp.diff(t_ * sp.log(t_), t_, 2).is_positive)
 eta_, dd2, M_ = sp.symbols("eta d M", positive=True)
-record("(T3)", "step", "-ln M = ln d - ln(1 + eta) with eta = d M - 1",
+record("(T3)", "step", "(1) -ln M = ln d - ln(1 + eta) with eta = d M - 1",
        sp.simplify(sp.expand_log(-sp.log(M_) - (sp.log(dd2) - sp.log(1 + dd2 * M_ - 1)),
                                  force=True)) == 0)
-record("(T3)", "step", "(d - 1)(M - 1/d) = eta (d - 1)/d",
-       sp.simplify((dd2 - 1) * (M_ - 1 / dd2) - (dd2 * M_ - 1) * (dd2 - 1) / dd2) == 0)
+z_pos, z_neg = sp.Symbol("zp", positive=True), sp.Symbol("zn", negative=True)
+record("(T3)", "step", "(4) |z| = 2 max(z, 0) - z, for z > 0, z < 0 and z = 0",
+       all(sp.Abs(zv) - (2 * sp.Max(zv, 0) - zv) == 0 for zv in (z_pos, z_neg, 0)))
+record("(T3)", "step", "(4) 2 (d - 1)(M - 1/d) = 2 eta (d - 1)/d <= 2 eta",
+       sp.simplify(2 * (dd2 - 1) * (M_ - 1 / dd2)
+                   - 2 * (dd2 * M_ - 1) * (dd2 - 1) / dd2) == 0
+       and (2 * eta_ - 2 * eta_ * (dd2 - 1) / dd2).simplify().is_positive)
+# the right-hand side every check below uses is the chain's: Pinsker's sqrt(2 KL) at
+# step (2)'s bound ln(1 + eta), plus step (4)'s bound, the sup over d of 2 eta (d-1)/d
+step4_sup = sp.limit(2 * eta_ * (dd2 - 1) / dd2, dd2, sp.oo)
+record("(T3)", "step", "the rhs is sqrt(2 ln(1 + eta)) + sup_d 2 eta (d - 1)/d",
+       sp.simplify(t3_rhs(eta_, sqrt=sp.sqrt, log1p=lambda z: sp.log(1 + z))
+                   - (sp.sqrt(2 * sp.log(1 + eta_)) + step4_sup)) == 0)
 q_, p1s, us = sp.symbols("q pi1 u", real=True)
-record("(T3)", "step", "p - u = w1 (pi1 - u) + (1 - w1)(q - u)",
+record("(T3)", "step", "(5) p - u = w1 (pi1 - u) + (1 - w1)(q - u)",
        sp.expand(w1 * p1s + (1 - w1) * q_ - us
                  - (w1 * (p1s - us) + (1 - w1) * (q_ - us))) == 0)
+# the triangle inequality: (|a| + |b|)^2 - (a + b)^2 = 2 (|a||b| - a b), and
+# |a||b| - a b >= 0 in each of the four sign cases
+ra, rb = sp.symbols("a b", real=True)
+signs = [sp.Symbol(f"s{i}", positive=(i % 2 == 0), negative=(i % 2 == 1))
+         for i in range(2)]
+record("(T3)", "step", "(5) triangle: (|a|+|b|)^2 - (a+b)^2 = 2(|a||b| - ab) >= 0",
+       sp.expand((sp.Abs(ra) + sp.Abs(rb)) ** 2 - (ra + rb) ** 2
+                 - 2 * (sp.Abs(ra) * sp.Abs(rb) - ra * rb)) == 0
+       and all((sp.Abs(sa) * sp.Abs(sb) - sa * sb).is_nonnegative
+               for sa in signs for sb in signs))
 
 
 def hull_l1_distance_to_uniform(Qm):
@@ -707,6 +767,28 @@ def hull_l1_distance_to_uniform(Qm):
     return res.fun
 
 
+def t3_links(P, wv):
+    """Each link of the proof's chain at the weights wv, as (left, right) pairs."""
+    d, tol = P.shape[1], 1e-9
+    p, u = wv @ P, np.full(P.shape[1], 1.0 / P.shape[1])
+    M, eta = P[0].max(), d * P[0].max() - 1
+    kl = np.log(d) - entropy(p)
+    q = wv[1:] @ P[1:] / wv[1:].sum()
+    rho = hull_l1_distance_to_uniform(P[1:])
+    lhs = (1 - wv[0]) * rho
+    return {"(1) H(p) >= H(pi_1) >= -ln M": (-np.log(M) - tol <= entropy(P[0])
+                                              <= entropy(p) + tol),
+            "(2) KL(p || u) <= ln(1 + eta)": kl <= np.log1p(eta) + tol,
+            "(3) ||p - u||_1 <= sqrt(2 KL)": (np.abs(p - u).sum()
+                                             <= np.sqrt(2 * kl) + tol),
+            "(4) ||pi_1 - u||_1 <= 2 eta (d-1)/d": (np.abs(P[0] - u).sum()
+                                                    <= 2 * eta * (d - 1) / d + tol),
+            "(5) rho <= ||q - u||_1 and the triangle": (
+                rho <= np.abs(q - u).sum() + tol and (1 - wv[0]) * np.abs(q - u).sum()
+                <= np.abs(p - u).sum() + wv[0] * np.abs(P[0] - u).sum() + tol),
+            "(T3)": lhs <= t3_rhs(eta) + tol}, lhs / t3_rhs(eta)
+
+
 largest = 0.0
 for trial in range(80):
     d, m = int(rng.integers(3, 20)), int(rng.integers(2, 6))
@@ -714,47 +796,273 @@ for trial in range(80):
     p1 = (1 - t) / d + t * rng.dirichlet(np.ones(d))
     P = np.vstack([p1, rng.dirichlet(rng.choice([0.2, 1.0]) * np.ones(d), size=m - 1)])
     wv, h, gap = max_entropy_weights(P, starts=1, seed=trial)
-    rhs, rho = t3_rhs(d * P[0].max() - 1), hull_l1_distance_to_uniform(P[1:])
-    record("(T3)", "numeric", "holds at the solver's maximiser",
-           (1 - wv[0]) * rho <= rhs + 1e-9)
-    largest = max(largest, (1 - wv[0]) * rho / rhs)
-print(f"(T3) holds on 80 random problems; largest lhs / rhs = {largest:.3f}")
-# the largest ratio over random draws: 0.04-0.12 at KGRL_SEED_OFFSET = 0..20
-record("(T3)", "numeric", "random problems stay far below the bound (as printed)",
-       largest < 0.5)
+    if wv[0] > 1 - 1e-9:
+        continue                                  # q undefined; (T3) reads 0 <= rhs
+    links, ratio = t3_links(P, wv)
+    for what, ok in links.items():
+        record("(T3)", "numeric", f"at the solver's maximiser: {what}", ok)
+    largest = max(largest, ratio)
+print(f"(T3): every link holds on the random problems; largest lhs / rhs = "
+      f"{largest:.3f}")
 
 # %% [markdown]
 # **How sharp is (T3)?** Write $c^\star$ for the smallest constant with
-# $(1-\hat w_1)\rho \le c^\star(\sqrt{2\ln(1+\eta)}+2\eta)$ for every maximiser. Random
-# problems stay far below 1 (above). A targeted family does better: take
-# $\pi_1 = \pi_2 =$ uniform on $k$ of $d$ actions. Then $H(p)$ does not depend on
-# $\hat w$, so $\hat w_1 = 0$ is a maximiser, $\rho = 2(1-k/d)$ and $\eta = d/k - 1$:
+# $(1-\hat w_1)\rho \le c^\star(\sqrt{2\ln(1+\eta)}+2\eta)$ for every problem and every
+# maximiser; the proof gives $c^\star \le 1$. A lower bound on $c^\star$ is any
+# certified ratio $(1-\hat w_1)\rho/\text{rhs}$.
+#
+# *Two policies are enough.* Take a problem with $m \ge 3$ and a maximiser with
+# $\hat w_1 < 1$, and let $q$ be the mixture of the others as in step 5. The pair
+# $(\pi_1, q)$ has the same maximum (its segment lies in the hull and contains $p$), so
+# $\hat w_1$ is a maximiser of the pair too, and its $\rho$ is $\lVert q - u\rVert_1$,
+# at least the $\rho$ of the $m$-policy problem. So the pair's ratio is at least as
+# large: $c^\star$ is a supremum over pairs $(\pi_1, \pi_2)$, for which
+# $\rho = \lVert\pi_2 - u\rVert_1$ and, when $\pi_1\ne\pi_2$, $H$ is strictly concave on
+# the segment, so the maximiser is unique: $\hat w_1 = 0$ exactly when the slope
+# $\mathrm{CE}(\pi_1\Vert\pi_2) - H(\pi_2)$ at $\hat w = e_2$ is $\le 0$ ((T1) at the
+# vertex $e_2$).
+#
+# *First family: $\pi_1 = \pi_2$ = uniform on $k$ of $d$ actions.* $H(p)$ does not
+# depend on $\hat w$, so $\hat w_1 = 0$ is a maximiser, $\rho = 2(1-k/d)$ and
+# $\eta = d/k - 1$:
 # $$\frac{(1-\hat w_1)\rho}{\text{rhs}} = \frac{2(1-1/x)}{\sqrt{2\ln x}+2(x-1)},\quad
-# x = d/k .$$ Over all $k < d \le 40$ the best is at $x = 17/12$, ratio $0.3527$ (exact
-# rationals for $\rho$ and $\eta$, interval arithmetic for the square root and the
-# logarithm). Hence $0.352 < c^\star \le 1$: the constant in (T3) is within a factor 3
-# of sharp, and the bound cannot be improved by more than that factor.
+# x = d/k .$$ The cell below takes the best $x$ over all $k < d \le 40$, certified
+# (exact rationals for $\rho$ and $\eta$, interval arithmetic for the square root and
+# the logarithm), and prints it.
 
 # %%
 def tie_ratio_iv(d, k):
     x = Q(d, k)
-    rho, eta = 2 * (1 - 1 / x), x - 1
-    return to_iv(rho) / t3_rhs(to_iv(eta), sqrt=iv.sqrt, log1p=lambda z: iv.log(1 + z))
+    return to_iv(2 * (1 - 1 / x)) / t3_rhs_iv(x - 1)
 
 
 best_dk = max(((d, k) for d in range(2, 41) for k in range(1, d)),
               key=lambda dk: tie_ratio_iv(*dk).a)
-best_iv = tie_ratio_iv(*best_dk)
-d_t, k_t = best_dk
-P_tie = np.array([[1.0 / k_t] * k_t + [0.0] * (d_t - k_t)] * 2)
-print(f"(T3) sharpness: d = {d_t}, k = {k_t}: ratio in "
-      f"[{float(best_iv.a):.5f}, {float(best_iv.b):.5f}]")
-record("(T3)", "sharp", "tie family: ratio certified in (0.352, 1]",
-       best_iv.a > 0.352 and best_iv.b <= 1)
-record("(T3)", "step", "tie family: (T3) holds on it",
-       2 * (1 - k_t / d_t) <= t3_rhs(d_t / k_t - 1) + 1e-12)
-record("(T3)", "numeric", "tie family as a problem: every w is a maximiser",
-       abs(entropy(P_tie[0]) - entropy(0.3 * P_tie[0] + 0.7 * P_tie[1])) < 1e-12)
+tie_iv = tie_ratio_iv(*best_dk)
+print(f"(T3), first family: best x = d/k = {Q(*best_dk)} (d = {best_dk[0]}, "
+      f"k = {best_dk[1]}), ratio in [{float(tie_iv.a):.5f}, {float(tie_iv.b):.5f}]")
+record("(T3)", "factor", "pi_1 = pi_2: a certified ratio (a lower bound on c*)",
+       0 < tie_iv.a and tie_iv.b <= 1, value=float(tie_iv.a))
+
+# %% [markdown]
+# *A search beyond $\pi_1 = \pi_2$*, over pairs for every $d = 3, \dots, 8$, in two
+# stages. (a) Random pairs (Dirichlet draws of four concentrations), with the exact
+# maximiser of each pair (bisection on the slope of $H$ along the segment). (b) A
+# structured refinement, suggested by the best pairs of (a), whose maximiser is the
+# vertex $\hat w_1 = 0$: then the ratio is $\lVert\pi_2-u\rVert_1/\text{rhs}(\eta)$
+# under the one constraint $\mathrm{CE}(\pi_1\Vert\pi_2) \le H(\pi_2)$. For $\pi_1$
+# uniform on $k$ actions ($\eta = d/k - 1$) this is a maximisation over $\pi_2$, which
+# we solve with SLSQP for $\pi_2$ constant on three blocks (two inside $\pi_1$'s
+# support, one outside), for every $k$ and block size. Finally a Nelder-Mead search
+# over *both* policies, with the exact maximiser, started near the best pair of
+# $d = 8$, checks that no nearby pair, of any shape, does better.
+
+# %%
+def pair_ratios(P1, P2, iters=60):
+    """(ratio, w1*) of the pairs (P1[i], P2[i]): the exact maximiser by bisection."""
+    d = P1.shape[1]
+
+    def slope(wv):                                 # dH/dw along the segment
+        p = wv[:, None] * P1 + (1 - wv[:, None]) * P2
+        return -((P1 - P2) * np.log(p)).sum(axis=1)
+
+    lo, hi = np.zeros(len(P1)), np.ones(len(P1))
+    for _ in range(iters):
+        mid = (lo + hi) / 2
+        up = slope(mid) > 0
+        lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+    wv = np.where(slope(np.zeros(len(P1))) <= 0, 0.0,
+                  np.where(slope(np.ones(len(P1))) >= 0, 1.0, (lo + hi) / 2))
+    rho = np.abs(P2 - 1 / d).sum(axis=1)
+    return (1 - wv) * rho / t3_rhs(d * P1.max(axis=1) - 1), wv
+
+
+def dirichlet_rows(n, d, gen):
+    conc = gen.choice([0.3, 1.0, 3.0, 30.0], size=(n, 1))
+    g = np.clip(gen.gamma(conc, size=(n, d)), 1e-12, None)
+    return g / g.sum(axis=1, keepdims=True)
+
+
+def block_search(d, k, n_a):
+    """max ||pi_2 - u||_1 / rhs with pi_1 uniform on k actions and w1* = 0; pi_2 is
+    A on n_a of pi_1's actions, B on the other k - n_a, C on the d - k others."""
+    n = np.array([n_a, k - n_a, d - k], dtype=float)
+
+    def entries(z):
+        return z / (n @ z)
+
+    def margin(z):                                 # H(pi_2) - CE(pi_1 || pi_2)
+        v = entries(z)
+        return -(n * v * np.log(v)).sum() + (n[:2] * np.log(v[:2])).sum() / k
+
+    best = (0.0, None)
+    for c0 in (0.1, 0.5):
+        res = so.minimize(lambda z: -(n @ np.abs(entries(z) - 1 / d)),
+                          np.array([1.3, 0.8, c0]), method="SLSQP",
+                          bounds=[(1e-6, 5)] * 3,
+                          constraints=[{"type": "ineq", "fun": margin}],
+                          options={"ftol": 1e-15, "maxiter": 300})
+        if margin(res.x) >= -1e-13 and -res.fun > best[0]:
+            best = (-res.fun, entries(res.x))
+    return best[0] / t3_rhs(d / k - 1), np.repeat(best[1], n.astype(int))
+
+
+search = {}
+for d in range(3, 9):
+    r_rand, w_rand = pair_ratios(dirichlet_rows(2000, d, rng),
+                                 dirichlet_rows(2000, d, rng))
+    r_block, b_block, k_block = max(
+        ((*block_search(d, k, n_a), k) for k in range(2, d) for n_a in range(1, k)),
+        key=lambda t: t[0])
+    search[d] = (r_rand.max(), w_rand[np.argmax(r_rand)], r_block, k_block, b_block)
+    print(f"d = {d}: random pairs {r_rand.max():.4f} (w1* = "
+          f"{w_rand[np.argmax(r_rand)]:.2f}); refined {r_block:.5f}, with pi_1 uniform "
+          f"on k = {k_block} actions and w1* = 0")
+
+
+def general_ratio(theta, d):
+    """(1 - w1*) rho / rhs for any pair, theta = both policies (clipped, normalised)."""
+    P = np.clip(theta.reshape(2, d), 0, None)
+    if P.sum(axis=1).min() <= 0:
+        return 0.0
+    P = P / P.sum(axis=1, keepdims=True)
+    return float(pair_ratios(P[:1], P[1:], iters=45)[0][0])
+
+
+k8, b8 = search[8][3], search[8][4]
+theta8 = np.concatenate([np.r_[np.full(k8, 1 / k8), np.zeros(8 - k8)], b8])
+polished = so.minimize(lambda th: -general_ratio(th, 8),
+                       theta8 + 1e-3 * rng.normal(size=16), method="Nelder-Mead",
+                       options={"maxiter": 2000, "xatol": 1e-10, "fatol": 1e-13})
+print(f"d = 8, Nelder-Mead over both policies near the best pair: {-polished.fun:.5f}")
+best_d = max(search, key=lambda dv: search[dv][2])
+record("(T3)", "numeric", "the refinement beats the random pairs, for every d",
+       all(s[2] > s[0] for s in search.values()))
+record("(T3)", "numeric", "the best refined pair has pi_1 uniform on d - 1 actions",
+       all(s[3] == dv - 1 for dv, s in search.items() if dv > 3))
+record("(T3)", "numeric", "no pair near the best one of d = 8 does better",
+       -polished.fun <= search[8][2] + 1e-9)
+
+# %% [markdown]
+# The search's best pair is at the largest $d$, and the ratio grows with $d$ (printed
+# above). Its $d = 8$ instance, rounded to rationals and moved a little toward
+# $\pi_1$ so that the vertex condition holds strictly (the condition is concave in
+# $\pi_2$, so moving toward $\pi_1$, where it holds with equality, keeps it), is stored
+# below as exact rationals, so the certificate does not depend on the search: interval
+# arithmetic certifies $\mathrm{CE}(\pi_1\Vert\pi_2) < H(\pi_2)$, hence
+# $\hat w_1 = 0$ is the only maximiser, and the ratio is then $\rho/\text{rhs}$ with
+# $\rho$ and $\eta$ exact rationals.
+
+# %%
+def certify_vertex_pair(P1, P2):
+    """Certified lower end of the ratio of a pair whose maximiser is w1 = 0 (None if
+    the vertex condition CE(pi_1 || pi_2) < H(pi_2) is not certified)."""
+    d = len(P1)
+    exact = sum(P1) == 1 == sum(P2) and min(P1 + P2) >= 0 and P1 != P2
+    slope_at_e2 = ce_iv(P1, P2) - h_iv(P2)
+    if not (exact and slope_at_e2.b < 0):
+        return None
+    rho, eta = sum(abs(x - Q(1, d)) for x in P2), d * max(P1) - 1
+    return (to_iv(rho) / t3_rhs_iv(eta)).a
+
+
+P_T3 = [[Q(1, 7)] * 7 + [Q(0)],
+        [Q(156637124, 10 ** 9)] * 5 + [Q(97225030, 10 ** 9)] * 2
+        + [Q(22364320, 10 ** 9)]]
+cert_8 = certify_vertex_pair(*P_T3)
+record("(T3)", "factor", "stored d = 8 pair: w1* = 0 certified, ratio certified",
+       cert_8 is not None and cert_8 > tie_iv.b,
+       value=float(cert_8) if cert_8 is not None else 1.0)
+print(f"(T3), stored d = 8 pair: ratio certified > {float(cert_8):.6f}; the search "
+      f"found {search[8][2]:.6f}")
+record("(T3)", "numeric", "the search reproduces the stored pair (within 1e-4)",
+       abs(search[8][2] - float(cert_8)) < 1e-4 and best_d == 8)
+
+# %% [markdown]
+# *The limit $d\to\infty$.* The best pairs have $\pi_1$ uniform on $d - 1$ actions and
+# $\pi_2$ close to uniform except on the action $\pi_1$ misses. A family of that shape
+# can be followed to any $d$: $d = 2n+1$, $\pi_1$ uniform on the first $2n$ actions
+# ($\eta = 1/(2n)$), and $\pi_2$ equal to $(1+\tau\pm s)/d$ on $n$ of them each and
+# $c/d$ on the last, with $\tau = (1-c)/(2n)$ (so that $\pi_2$ sums to 1) and
+# $s = \sigma/\sqrt d$. SymPy takes the limits $n\to\infty$ of
+# $d\,(H(\pi_2) - \mathrm{CE}(\pi_1\Vert\pi_2))$ and of the ratio: the first is
+# $-c\ln c - \sigma^2$, the second $\sigma/\sqrt2$. So whenever $\sigma^2 < -c\ln c$ the
+# vertex condition holds for every large $n$, and the ratios tend to $\sigma/\sqrt2$.
+# As $-c\ln c$ is largest at $c = 1/e$, where it is $1/e$,
+# $$c^\star \ge \sup_{\sigma^2 < 1/e}\frac{\sigma}{\sqrt2} = \frac1{\sqrt{2e}} .$$
+# A member of the family at a large $d$, certified like the $d = 8$ pair (with the
+# block sums of its entropy in interval arithmetic), shows the approach.
+
+# %%
+hh, sig_, cc_ = sp.symbols("h sigma c", positive=True)
+n_h = 1 / hh ** 2                                  # n -> oo as h -> 0+
+d_h = 2 * n_h + 1
+tau_h, s_h = (1 - cc_) / (2 * n_h), sig_ / sp.sqrt(d_h)
+up_h, down_h = 1 + tau_h + s_h, 1 + tau_h - s_h    # d times pi_2's entries, c the last
+lp_h, lm_h = sp.log(up_h), sp.log(down_h)
+# d H(pi_2) = d ln d - [n (1+tau+s) ln(1+tau+s) + n (1+tau-s) ln(1+tau-s) + c ln c]
+# d CE(pi_1 || pi_2) = d ln d - (d/2) [ln(1+tau+s) + ln(1+tau-s)]
+d_margin = (d_h / 2 * (lp_h + lm_h) - n_h * (1 + tau_h + s_h) * lp_h
+            - n_h * (1 + tau_h - s_h) * lm_h - cc_ * sp.log(cc_))
+rho_h, eta_h = (2 * n_h * s_h + 1 - cc_) / d_h, 1 / (2 * n_h)
+lim_margin = sp.limit(d_margin, hh, 0)
+lim_ratio = sp.limit(rho_h / t3_rhs(eta_h, sqrt=sp.sqrt, log1p=lambda z: sp.log(1 + z)),
+                     hh, 0)
+c_best = sp.solve(sp.diff(-cc_ * sp.log(cc_), cc_), cc_)
+c_star_low = lim_ratio.subs(sig_, sp.sqrt(-cc_ * sp.log(cc_))).subs(cc_, c_best[0])
+print(f"limits: d (H - CE) -> {lim_margin}, ratio -> {lim_ratio}; "
+      f"sup = {sp.simplify(c_star_low)} = {float(c_star_low):.5f}")
+record("(T3)", "factor", "limit family: c* >= 1/sqrt(2e)",
+       sp.simplify(n_h * (up_h + down_h) + cc_ - d_h) == 0          # pi_2 sums to 1
+       and sp.simplify(lim_margin - (-cc_ * sp.log(cc_) - sig_ ** 2)) == 0
+       and sp.simplify(lim_ratio - sig_ / sp.sqrt(2)) == 0
+       and c_best == [sp.exp(-1)]
+       and sp.diff(-cc_ * sp.log(cc_), cc_, 2).is_negative
+       and sp.simplify(c_star_low - 1 / sp.sqrt(2 * sp.E)) == 0,
+       value=float(c_star_low))
+
+
+def limit_family(n, c, s):
+    """(d, blocks): pi_2 as (multiplicity, entry) blocks; pi_1 uniform on 2n actions."""
+    d, tau = 2 * n + 1, (1 - c) / (2 * n)
+    return d, [(n, (1 + tau + s) / d), (n, (1 + tau - s) / d), (1, c / d)]
+
+
+n_big, c_big, s_big = 500_000, Q(3679, 10 ** 4), Q(606, 10 ** 6)
+d_big, blocks = limit_family(n_big, c_big, s_big)
+h_big = -sum(mult * to_iv(v) * iv.log(to_iv(v)) for mult, v in blocks)
+ce_big = -(iv.log(to_iv(blocks[0][1])) + iv.log(to_iv(blocks[1][1]))) / 2
+rho_big = sum(mult * abs(v - Q(1, d_big)) for mult, v in blocks)
+eta_big = Q(d_big, 2 * n_big) - 1
+cert_big = (to_iv(rho_big) / t3_rhs_iv(eta_big)).a
+print(f"(T3), family member d = {d_big}: ratio certified > {float(cert_big):.5f}")
+# the symbolic family at this n, c and s, against the certified d (H - CE)
+d_margin_at = d_margin.subs({hh: 1 / sp.sqrt(n_big), cc_: c_big,
+                             sig_: s_big * sp.sqrt(d_big)})
+record("(T3)", "factor", "family member at d = 2n + 1, n = 500000: certified",
+       sum(mult * v for mult, v in blocks) == 1 and (ce_big - h_big).b < 0
+       and cert_big > cert_8
+       and abs(float(d_margin_at) - float((h_big - ce_big).mid) * d_big) < 1e-9,
+       value=float(cert_big))
+record("(T3)", "numeric", "no pair of the search (random or refined) exceeds the limit",
+       max(max(sv[0], sv[2]) for sv in search.values()) < float(c_star_low)
+       and largest < float(c_star_low) and cert_big < float(c_star_low))
+kl_big = iv.log(d_big) - h_big
+pinsker_loss = iv.sqrt(2 * kl_big) / to_iv(rho_big)
+step2_loss = iv.sqrt(iv.log(1 + to_iv(eta_big)) / kl_big)
+print(f"the proof's slack there: Pinsker's step (3) loses {float(pinsker_loss.a):.3f}, "
+      f"step (2) loses {float(step2_loss.a):.3f}; 1/ratio = {1 / float(cert_big):.3f}")
+
+# %% [markdown]
+# **What is known of $c^\star$.** The lower end is the limit above, $1/\sqrt{2e}$ (the
+# verdict turns it into the factor by which the constant 1 could at most be
+# improved); no instance of the search, random or refined, exceeds it, and the
+# certified instances approach it from below as $d$ grows. The upper end is the proof's
+# $c^\star \le 1$, not improved here. At the large-$d$ family member the proof's chain
+# loses its slack in two places, printed above: Pinsker's inequality (a single action
+# far from uniform costs KL but little $L_1$ distance), and step (2) (the maximiser's
+# entropy is above $H(\pi_1)$). A better constant would have to tighten one of those
+# two steps for instances of this shape.
 
 # %% [markdown]
 # So $\hat w_1\to1$ when $\pi_1\to u$ **in absolute terms** ($\eta\to0$) and the others'
@@ -945,25 +1253,22 @@ record("library fuse_discrete", "numeric", "counterexample A: H = ln 60",
 # %% [markdown]
 # ## Verdict
 #
-# Computed from the checks above: a claim with an exact counterexample is *false as
-# stated*; one whose every derivation step was asserted is *proved*.
+# Computed from the checks above, word for word (`proofs/_evidence.py`); the cell below
+# prints every claim's verdict and checks it against the table of `proofs/README.md`.
 #
-# * **Proposition A.1** holds (proved). Its paraphrase "more uniform, hence smaller
-#   infinity norm" is false for entropy (exact counterexample).
-# * **Proposition 4.1** is false: A ($m=2$, ratio $1/10$, $\hat w_1^\star = 1/3$, and
-#   $\to0$ for $N = K^4$), B ($m=91$, $\hat w_1^\star = 1/10$), C ($\pi_1 = u$ and
-#   $\hat w_1 = 0$ optimal), and the certified random search. The proof fails at steps
-#   (i), (iii), (v).
+# * **Proposition A.1** holds as stated (proved). Its paraphrase "more uniform, hence
+#   smaller infinity norm" is false for entropy (exact counterexample).
+# * **Proposition 4.1** is false as stated: A ($m=2$, ratio $1/10$,
+#   $\hat w_1^\star = 1/3$, and $\to0$ for $N = K^4$), B ($m=91$,
+#   $\hat w_1^\star = 1/10$), C ($\pi_1 = u$ and $\hat w_1 = 0$ optimal), and the
+#   certified random search. The proof fails at steps (i), (iii), (v).
 # * Corrected statements, proved: (T1) the vertex criterion; (T2) the bound with uniform
-#   reachable, sharp (B, C); (T3) the quantitative version, with sharp constant
-#   $c^\star\in(0.352, 1]$.
+#   reachable, sharp (B, C), and the hypothesis is needed (A); (T3) the quantitative
+#   version, whose best constant $c^\star$ lies in $[1/\sqrt{2e}, 1]$ (the lower end a
+#   SymPy limit of certified instances).
 # * **eq. 5 ($\beta$-softmax)** shifts the attention toward the knowledge policy for
 #   small $\beta$ (proved) but does not remove the all-or-nothing maximiser (exact
 #   instance).
 
 # %%
-for claim in EVIDENCE:
-    label, kind = verdict(claim)
-    print(f"verdict: {claim}\n    {label} ({kind})")
-assert verdict("Prop. 4.1")[1] == "counterexample exact"
-assert all(verdict(c)[1] == "proved" for c in ("Prop. A.1", "(T1)", "(T2)", "(T3)"))
+verdicts = EVIDENCE.report("prop_4_1_entropy_imbalance_discrete.py")

@@ -48,14 +48,15 @@ import scipy.optimize as so
 import sympy as sp
 
 from kgrl_min import budget
-from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
+from proofs._evidence import Claims
 
 book_style()
 rng = np.random.default_rng(budget.seed(20230402))  # KGRL_SEED_OFFSET: other draws
 R = sp.Rational
-EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+EVIDENCE = Claims()  # every check, by claim (proofs/_evidence.py)
 record, verdict = EVIDENCE.record, EVIDENCE.verdict
+SHANNON = EVIDENCE.claim("Shannon's bound", paper=True)   # as the paper uses it
 
 
 
@@ -75,8 +76,10 @@ def normal_pdf(xx, m, sd):
 # *Proof, step by step.* For a density $f$ with variance $\sigma^2$, let
 # $g = \mathcal N(\mu_f,\sigma^2)$. (1)
 # $-\ln g(x) = \tfrac12\ln(2p\sigma^2) + (x-\mu)^2/(2\sigma^2)$; (2) so
-# $-\int f\ln g = \tfrac12\ln(2p\sigma^2) + \tfrac12$, using only the second moment of
-# $f$; (3) hence $\tfrac12\ln(2pe\sigma^2) - H(f) = \mathrm{KL}(f\Vert g)$; (4)
+# $-\int f\ln g = \tfrac12\ln(2p\sigma^2) + \tfrac12$: $-\ln g$ is a quadratic
+# polynomial in $x$, so its mean under $f$ uses only the mean and the variance of $f$
+# (SymPy reads the polynomial's coefficients off $-\ln g$ and takes the mean); (3)
+# hence $\tfrac12\ln(2pe\sigma^2) - H(f) = \mathrm{KL}(f\Vert g)$; (4)
 # $\mathrm{KL}\ge0$ (Gibbs: $\ln t\le t-1$). **Sharp:** equality for Gaussians. SymPy
 # asserts each step and the gaps for a uniform and a Laplace density.
 
@@ -91,15 +94,18 @@ H_gauss = -sp.integrate(gauss * sp.expand_log(sp.log(gauss), force=True),
 record("Shannon's bound", "sharp", "equality for a Gaussian",
        sp.simplify(H_gauss - bound(s ** 2)) == 0)
 
-# cross-entropy of a Gaussian with the same mean and variance: only E[(x-mu)^2] enters
-m2 = sp.symbols("m2", positive=True)                  # E[(x - mu)^2] of f
-ce_expr = sp.log(2 * sp.pi * s ** 2) / 2 + m2 / (2 * s ** 2)         # -E_f[ln g]
+neg_log_g = sp.expand(-sp.expand_log(sp.log(gauss), force=True))
 record("Shannon's bound", "step", "(1) -ln g = ln(2 pi s^2)/2 + (x - mu)^2/(2 s^2)",
-       sp.simplify(-sp.expand_log(sp.log(gauss), force=True)
+       sp.simplify(neg_log_g
                    - (sp.log(2 * sp.pi * s ** 2) / 2 + (x - mu) ** 2 / (2 * s ** 2)))
        == 0)
-record("Shannon's bound", "step", "(2) -E_f ln g = bound when E (x - mu)^2 = s^2",
-       sp.simplify(ce_expr.subs(m2, s ** 2) - bound(s ** 2)) == 0)
+# (2): -ln g = c2 x^2 + c1 x + c0, so E_f[-ln g] = c2 E x^2 + c1 E x + c0 needs only
+# E x = mu and E x^2 = mu^2 + s^2 (the mean and variance of f, those of g)
+poly_g = sp.Poly(neg_log_g, x)
+c2_, c1_, c0_ = poly_g.all_coeffs()
+ce_f = c2_ * (mu ** 2 + s ** 2) + c1_ * mu + c0_                    # -E_f[ln g]
+record("Shannon's bound", "step", "(2) -E_f ln g = bound, from f's mean and variance",
+       poly_g.degree() == 2 and sp.simplify(ce_f - bound(s ** 2)) == 0)
 f_, g_ = sp.symbols("f g", positive=True)
 record("Shannon's bound", "step", "(3) bound - H(f) = f ln f - f ln g, pointwise",
        sp.expand(sp.expand_log((-f_ * sp.log(g_)) - (-f_ * sp.log(f_))
@@ -279,6 +285,17 @@ record(claim_42, "step", "(2) stationary point 1/2 + (s1^2 - s2^2)/(2 Delta^2)",
            w_dagger[0] - (R(1, 2) + (s1 ** 2 - s2 ** 2) / (2 * D ** 2))) == 0)
 record(claim_42, "step", "(4) slope at w = 1 is s1^2 - s2^2 - Delta^2",
        sp.simplify(sp.diff(V_D, w).subs(w, 1) - (s1 ** 2 - s2 ** 2 - D ** 2)) == 0)
+# where the threshold binds: s1 = 1, Delta = 1/2, s2^2 = 3/4 + delta, delta on both
+# sides
+for delta in (R(-1, 10), R(-1, 10 ** 6), 0, R(1, 10 ** 6), R(1, 10)):
+    at = {s1: 1, D: R(1, 2), s2: sp.sqrt(R(3, 4) + delta)}
+    w_st = min(max(w_dagger[0].subs(at), 0), 1)            # (3): clip to [0, 1]
+    margin_at = (s1 ** 2 - s2 ** 2 - D ** 2).subs(at)
+    record(claim_42, "numeric", f"margin {margin_at}: w* = {w_st} (exact)",
+           bool(w_st == 1) == bool(margin_at >= 0))
+    if delta in (0, R(1, 10 ** 6)):                # on the threshold, and just past it
+        record(claim_42, "sharp", f"delta = {delta}: margin {margin_at}, w* = {w_st}",
+               margin_at == -delta and bool(w_st == 1) == (delta == 0))
 
 
 def w_star_variance(s1v, s2v, dv):
@@ -305,33 +322,53 @@ for trial in range(300):
 # **iff $k \ge 2$**: for $k\ge2$,
 # $\sigma_2^2+\Delta^2 \le 2\sigma_1^2/k \le \sigma_1^2$; for $k < 2$ the instance
 # $\sigma_1^2 = 1$, $\sigma_2^2 = \Delta^2 = 1/k$ has $\sigma_2^2+\Delta^2 = 2/k > 1$
-# (exact at $k = 19/10$: $w^\dagger = 19/20$). And neither condition can be dropped:
+# (exact at $k = 19/10$: $w^\dagger = 19/20$). SymPy asserts the first inequality with
+# slacks, $\sigma_1^2 - \sigma_2^2 - \Delta^2 = \sigma_1^2(1-2/k) + \alpha + \beta$ for
+# $\sigma_2^2 = \sigma_1^2/k - \alpha$, $\Delta^2 = \sigma_1^2/k - \beta$, and the cell
+# checks the worst case $\sigma_2^2 = \Delta^2 = \sigma_1^2/k$ on both sides of the
+# boundary $k = 2$, where it binds. And neither condition can be dropped:
 # $\sigma_1^2 = 1$, $\sigma_2^2 = 1/100$, $\Delta^2 = 4$ gives $w^\star = 499/800$;
 # $\sigma_2 = \sigma_1$, $\Delta^2 = 1/100$ gives $w^\star = 1/2$.
 
 # %%
 K_SHARP = 2                                   # the claimed sharp factor
-k_ = sp.symbols("k", positive=True)
+k_, al_, be_ = sp.symbols("k alpha beta", positive=True)
+kap_ = sp.symbols("kappa", nonnegative=True)
 claim_k = "two '>>' conditions with factor k suffice iff k >= 2"
-record(claim_k, "step", "s2^2 + D^2 <= 2 s1^2 / k, and 2/k <= 1 iff k >= K_SHARP",
-       sp.simplify(s1 ** 2 / k_ + s1 ** 2 / k_ - 2 * s1 ** 2 / k_) == 0
-       and sp.solve(2 / k_ - 1, k_) == [K_SHARP])
+# s2^2 = s1^2/k - alpha, D^2 = s1^2/k - beta: the margin s1^2 - s2^2 - D^2 of step (4)
+margin_k = (s1 ** 2 - s2 ** 2 - D ** 2).subs({s2: sp.sqrt(s1 ** 2 / k_ - al_),
+                                              D: sp.sqrt(s1 ** 2 / k_ - be_)})
+record(claim_k, "step", "margin = s1^2 (1 - 2/k) + alpha + beta, >= 0 for k >= K_SHARP",
+       sp.simplify(margin_k - (s1 ** 2 * (1 - 2 / k_) + al_ + be_)) == 0
+       and sp.factor(sp.together(margin_k.subs(k_, K_SHARP + kap_))).is_nonnegative
+       is True)
 
 
 def w_dagger_exact(s1sq, s2sq, dsq):
-    return R(1, 2) + (s1sq - s2sq) / (2 * dsq)
+    """The stationary point of step (2), from SymPy's solution (not retyped)."""
+    return w_dagger[0].subs({s1: sp.sqrt(s1sq), s2: sp.sqrt(s2sq), D: sp.sqrt(dsq)})
 
 
+# the worst case s2^2 = D^2 = s1^2 / k, on both sides of the boundary k = K_SHARP
+for kb in (K_SHARP - R(1, 2), K_SHARP - R(1, 10), K_SHARP - R(1, 1000), K_SHARP,
+           K_SHARP + R(1, 1000), K_SHARP + 1):
+    wd = w_dagger_exact(1, 1 / kb, 1 / kb)
+    record(claim_k, "step" if kb >= K_SHARP else "sharp",
+           f"k = {kb}: worst case s2^2 = D^2 = 1/k has w_dagger "
+           f"{'>= 1 (inside)' if kb >= K_SHARP else '< 1 (outside)'}",
+           bool(wd >= 1) == bool(kb >= K_SHARP))
 kk = K_SHARP - R(1, 10)
-record(claim_k, "sharp", "k = K_SHARP - 1/10: s2^2 = D^2 = 1/k gives w_dagger < 1",
-       w_dagger_exact(1, 1 / kk, 1 / kk) < 1)
-record(claim_k, "step", "k = K_SHARP, the worst case s2^2 = D^2 = 1/k: w_dagger >= 1",
-       w_dagger_exact(1, R(1, K_SHARP), R(1, K_SHARP)) >= 1)
 print(f"k = {kk}: w_dagger = {w_dagger_exact(1, 1 / kk, 1 / kk)} < 1")
-only_first = w_dagger_exact(1, R(1, 100), 4)
-only_second = w_dagger_exact(1, 1, R(1, 100))
-record(claim_k, "sharp", "dropping either condition: 499/800 and 1/2",
-       only_first == R(499, 800) and only_second == R(1, 2))
+drop_cases = {"only s1^2 >> s2^2 suffices": (1, R(1, 100), 4),   # (s1^2, s2^2, D^2)
+              "only s1^2 >> Delta^2 suffices": (1, 1, R(1, 100))}
+k_drop = 100
+for name, (a1, a2, a3) in drop_cases.items():
+    kept, dropped = (a2, a3) if "s2^2 suffices" in name else (a3, a2)
+    wd = w_dagger_exact(a1, a2, a3)
+    record(name, "exact", f"s1^2 >= {k_drop} x one, not the other; w* = {wd} < 1",
+           a1 >= k_drop * kept and not a1 >= k_drop * dropped and bool(wd < 1))
+    EVIDENCE.needs(claim_k, "the other '>>' condition", name)
+only_first, only_second = (w_dagger_exact(*v) for v in drop_cases.values())
 print(f"only sigma1^2 >> sigma2^2 (Delta^2 = 4): w* = {only_first}")
 print(f"only sigma1^2 >> Delta^2 (sigma2 = sigma1): w* = {only_second}")
 
@@ -390,6 +427,9 @@ def entropy_curve(s1v, s2v, dv, grid):
 
 grid = np.linspace(0, 1, 401)
 n_vertex, n_interior, max_diff = 0, 0, 0.0
+# the largest interior difference over these 60 draws: 0.17-0.29 at KGRL_SEED_OFFSET =
+# 0..10 (measured), so the draws are checked to show a difference above DIFF_MIN
+DIFF_MIN = 0.15
 for trial in range(60):
     s1v, s2v = np.exp(rng.uniform(-1.5, 1.5, 2))
     dv = abs(rng.normal()) * rng.choice([0.3, 1, 3])
@@ -409,23 +449,47 @@ for trial in range(60):
 print("entropy maximiser is w = 1 exactly when s1^2 >= s2^2 + Delta^2")
 print(f"({n_vertex} vertex, {n_interior} interior cases)")
 print(f"in the interior, entropy and variance maximisers differ by up to "
-      f"{max_diff:.3f}")
+      f"{max_diff:.3f} (checked: more than {DIFF_MIN})")
 record("entropy and variance maximisers differ inside", "numeric",
-       "both kinds of case occur and the maximisers differ by > 0.1",
-       n_vertex > 10 and n_interior > 10 and max_diff > 0.1)
+       f"both kinds of case occur and the maximisers differ by > {DIFF_MIN}",
+       n_vertex > 10 and n_interior > 10 and max_diff > DIFF_MIN)
+# where the criterion binds: margin = +-1e-1, 1e-2, 1e-3 (s1 = 1, s2 = 1/2); the
+# entropy's slope at w = 1, by a difference quotient of quadratures, has the sign of
+# the derived slope (s2^2 + Delta^2 - s1^2)/(2 s1^2) = -margin / 2
+for mg in (-0.1, -0.01, -0.001, 0.001, 0.01, 0.1):
+    dv = np.sqrt(0.75 - mg)
+    h_end = entropy_curve(1.0, 0.5, dv, np.array([1.0 - 1e-4, 1.0]))
+    slope_end = (h_end[1] - h_end[0]) / 1e-4            # dH/dw at w = 1
+    derived = -float(slope_toward_2.subs({s1: 1, s2: R(1, 2), mu1: dv, mu2: 0}))
+    record(claim_H, "numeric", f"margin {mg}: slope at w = 1 matches the derived one",
+           np.sign(slope_end) == np.sign(mg) and abs(slope_end - derived) < 1e-4)
 
 # %% [markdown]
 # Inside the interior region the two maximisers differ. Example: $\sigma_1=1$,
-# $\sigma_2=\tfrac12$, $\Delta = 3$: the variance maximiser is exactly
-# $13/24 \approx 0.542$, the entropy maximiser (quadrature) about $0.67$.
+# $\sigma_2=\tfrac12$, $\Delta = 3$: the variance maximiser is exactly $13/24$; the
+# entropy maximiser is the root of $dH/d\hat w_1$ (the same composite Gauss–Legendre
+# quadrature, and Brent's root finder), compared with the grid's argmax.
 
 # %%
 g_fine = np.linspace(0, 1, 2001)
 wH_ex = g_fine[np.argmax(entropy_curve(1.0, 0.5, 3.0, g_fine))]
 wV_ex = w_dagger_exact(1, R(1, 4), 9)
-print(f"variance maximiser {wV_ex} = {float(wV_ex):.4f}, entropy maximiser {wH_ex:.4f}")
+xs_ex, qw_ex = quad_nodes([3.0, 0.0], [1.0, 0.5])
+q1_ex, q2_ex = npdf(xs_ex, 3.0, 1.0), npdf(xs_ex, 0.0, 0.5)
+
+
+def dH_dw(wv):                     # -int (pi_1 - pi_2) ln p, pi_1 = N(3, 1)
+    p_ex = np.maximum(wv * q1_ex + (1 - wv) * q2_ex, 1e-300)
+    return -(qw_ex * (q1_ex - q2_ex) * np.log(p_ex)).sum()
+
+
+wH_root = so.brentq(dH_dw, 0.05, 0.95, xtol=1e-14)
+print(f"variance maximiser {wV_ex} = {float(wV_ex):.4f}, entropy maximiser "
+      f"{wH_root:.4f} (root of dH/dw; grid argmax {wH_ex:.4f}, grid step 1/2000)")
 record("entropy and variance maximisers differ inside", "numeric",
-       "13/24 vs 0.67 as stated", wV_ex == R(13, 24) and abs(wH_ex - 0.67) < 0.005)
+       "13/24 vs the root of dH/dw, as printed (grid within one step of the root)",
+       wV_ex == R(13, 24) and abs(wH_ex - wH_root) <= 1 / 2000
+       and abs(dH_dw(wH_root)) < 1e-10 and wH_root - float(wV_ex) > 1e-6)
 
 # %% [markdown]
 # Numerical check of the criterion for $m = 3, 4$: both objectives maximised over the
@@ -509,20 +573,19 @@ show(fig, "Variance and entropy of the two-Gaussian mixture against w_1.\n"
 # %% [markdown]
 # ## Verdict
 #
-# Computed from the checks above.
+# Computed from the checks above, word for word (`proofs/_evidence.py`); the cell
+# below prints every verdict and checks it against `proofs/README.md`.
 #
-# * **Shannon's entropy–variance bound:** proved (each step asserted), sharp (equality
-#   for Gaussians).
+# * **Shannon's entropy–variance bound** holds as stated (each step asserted), sharp
+#   (equality for Gaussians).
 # * **Proposition 4.2** holds, in the sharp form
-#   $\hat w_1 = 1 \iff \sigma_1^2\ge\sigma_2^2+\Delta^2$ (proved). The paper's two
-#   "$\gg$" conditions suffice exactly when "$\gg$" means a factor $k\ge2$ (sharp), and
-#   neither can be dropped.
+#   $\hat w_1 = 1 \iff \sigma_1^2\ge\sigma_2^2+\Delta^2$ (proved, the threshold checked
+#   on both sides). The paper's two "$\gg$" conditions suffice exactly when "$\gg$"
+#   means a factor $k\ge2$ (sharp, checked on both sides of $k = 2$), and neither can be
+#   dropped (exact): it holds under stated conditions.
 # * **The entropy version**, for any number of components, has the same threshold
 #   (proved). Inside, the entropy and variance maximisers differ (checked numerically),
 #   so the variance is a faithful proxy only for *whether* $\hat w_1$ reaches 1.
 
 # %%
-for claim in EVIDENCE:
-    label, kind = verdict(claim)
-    print(f"verdict: {claim}\n    {label} ({kind})")
-assert verdict("Shannon's bound")[1] == "proved" and verdict(claim_42)[1] == "proved"
+verdicts = EVIDENCE.report("prop_4_2_entropy_imbalance_continuous.py")

@@ -32,8 +32,10 @@
 # variances, checked numerically otherwise. With three or more policies a pair can move
 # *closer*, and even through each other (exact).
 #
-# Verdicts are computed from the checks (`record`): *proved* when each derivation step
-# is asserted, *counterexample exact* when a counterexample is certified exactly.
+# Verdicts are computed from the checks (`record`, `proofs/_evidence.py`), to the last
+# word: *proved* when each derivation step is asserted, *counterexample exact* when a
+# counterexample is certified exactly, "under stated conditions" when a condition is
+# shown to be needed; the last cell checks them against `proofs/README.md`.
 
 # %%
 # importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
@@ -46,8 +48,8 @@ import scipy.linalg as sla
 import sympy as sp
 
 from kgrl_min import budget
-from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
+from proofs._evidence import Claims
 
 book_style()
 rng = np.random.default_rng(budget.seed(20230403))  # KGRL_SEED_OFFSET: other draws
@@ -56,7 +58,7 @@ w, s1, s2 = sp.symbols("w sigma1 sigma2", positive=True)
 mu1, mu2, D, D0, t = sp.symbols("mu1 mu2 Delta Delta0 t", real=True)
 # the variance of the mixture (Prop. 4.2, derived there line by line)
 V = w * s1 ** 2 + (1 - w) * s2 ** 2 + w * (1 - w) * (mu1 - mu2) ** 2
-EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+EVIDENCE = Claims()  # every check, by claim (proofs/_evidence.py)
 record, verdict = EVIDENCE.record, EVIDENCE.verdict
 
 
@@ -101,15 +103,31 @@ print("gradient flow:", sol)
 # variance does not depend on the means at all: the gradient is identically zero. With
 # $\Delta_0 = 0$ the gradient vanishes and ascent stays put; this is an *unstable*
 # stationary point (second derivative $2\hat w_1\hat w_2>0$ along $\Delta$), so any
-# perturbation grows. The variances $\sigma_j^2$ play no role.
+# perturbation grows. The variances $\sigma_j^2$ play no role. Then the conditions are
+# checked where they bind: on a grid of $(\hat w_1, \Delta_0)$ up to and on the
+# boundary $\hat w_1\hat w_2\Delta_0 = 0$, the derived flow and one finite step grow
+# the distance exactly when both conditions hold, and leave it unchanged otherwise.
 
 # %%
 record("Prop. 4.3 without w1 w2 > 0", "exact", "w = 1: dV/dmu1 = dV/dmu2 = 0",
        sp.diff(V.subs(w, 1), mu1) == 0 and sp.diff(V.subs(w, 1), mu2) == 0)
 record("Prop. 4.3 without Delta0 != 0", "exact", "Delta = 0: the gradient vanishes",
        sp.simplify(g1.subs(mu1, mu2)) == 0)
-record("Prop. 4.3 without Delta0 != 0", "step", "but the point is unstable",
+record("Delta0 = 0 is an unstable stationary point", "step",
+       "d2V/dDelta2 = 2 w w2 > 0",
        sp.simplify(sp.diff(V.subs(mu1, mu2 + D), D, 2) - 2 * w * (1 - w)) == 0)
+EVIDENCE.needs(claim, "w1 w2 > 0", "Prop. 4.3 without w1 w2 > 0")
+EVIDENCE.needs(claim, "Delta0 != 0", "Prop. 4.3 without Delta0 != 0")
+wv_sym = sp.symbols("w_v", real=True)            # w may be 0 or 1 on the boundary
+V_any = V.subs(w, wv_sym)
+one_step = sp.expand((mu1 + h * sp.diff(V_any, mu1)) - (mu2 + h * sp.diff(V_any, mu2)))
+for w_b in (0, R(1, 1000), R(1, 2), R(999, 1000), 1):
+    for d_b in (0, R(1, 1000), 1):
+        inside = w_b * (1 - w_b) > 0 and d_b != 0          # the two conditions
+        grows = sp.diff(sol.rhs ** 2, t).subs({w: w_b, D0: d_b, t: 0}) > 0
+        stepped = one_step.subs({wv_sym: w_b, h: R(1, 10), mu1: d_b, mu2: 0})
+        record(claim, "numeric", f"w = {w_b}, Delta0 = {d_b}: grows iff inside (exact)",
+               bool(grows) == inside and (abs(stepped) > abs(d_b)) == inside)
 
 # %% [markdown]
 # ## 2. The gradient by quadrature
@@ -158,17 +176,27 @@ for trial in range(100):
 # %% [markdown]
 # ## 3. Bounded actions: a real maximiser
 #
-# Real action spaces are bounded (Fetch: $[-1, 1]$). On the box $\mu_j\in[-1,1]$,
-# $\mathbb V = c + \hat w_1\hat w_2\Delta^2$ with $c$ free of the means, so the maximum
-# is exactly where $\Delta^2$ is largest: $\Delta = \pm2$, the means at opposite ends.
+# Real action spaces are bounded (Fetch: $[-1, 1]$). On the box $\mu_j\in[-1,1]$ the
+# variance is convex in $(\mu_1, \mu_2)$ (its Hessian is positive semidefinite), so its
+# maximum is at a corner of the box; at the corners it is larger by exactly
+# $4\hat w_1\hat w_2$ where $\Delta = \pm2$ than where $\Delta = 0$: the means end at
+# opposite ends.
 
 # %%
-c_part = sp.simplify(V - w * (1 - w) * (mu1 - mu2) ** 2)
-record("bounded box: means at opposite ends", "step", "V - w w2 Delta^2 is mean-free",
-       sp.diff(c_part, mu1) == 0 and sp.diff(c_part, mu2) == 0)
-box = [-1, 1]
-record("bounded box: means at opposite ends", "step", "max Delta^2 on the box is 4",
-       max((a - b) ** 2 for a in box for b in box) == 4)
+# V is convex in (mu1, mu2) (its Hessian is PSD), so its maximum over the box is at a
+# corner; SymPy evaluates V at the four corners
+hess_mu = sp.hessian(V, (mu1, mu2))
+record("bounded box: means at opposite ends", "step",
+       "Hessian in the means: det 0, trace 4 w w2 (eigenvalues 0 and 4 w w2 >= 0)",
+       sp.simplify(hess_mu.det()) == 0
+       and sp.simplify(hess_mu.trace() - 4 * w * (1 - w)) == 0)
+corners = {(a_, b_): V.subs({mu1: a_, mu2: b_}) for a_ in (-1, 1) for b_ in (-1, 1)}
+top = max(corners.values(), key=lambda v_: v_.subs({w: R(1, 3), s1: 1, s2: 1}))
+record("bounded box: means at opposite ends", "step",
+       "the largest corner values are at (1, -1) and (-1, 1): V + 4 w w2 there",
+       sp.simplify(corners[(1, -1)] - corners[(-1, 1)]) == 0
+       and sp.simplify(corners[(1, -1)] - corners[(1, 1)] - 4 * w * (1 - w)) == 0
+       and sp.simplify(top - corners[(1, -1)]) == 0)
 
 # %% [markdown]
 # ## 4. The entropy instead of the variance
@@ -184,7 +212,8 @@ record("bounded box: means at opposite ends", "step", "max Delta^2 on the box is
 # $J(B + \sqrt sZ) \le J(\sqrt sZ) = 1/s$ (the last equality is asserted). Hence
 # $\tfrac{dH}{d\Delta} = \tfrac1\Delta(1 - sJ) \ge 0$. $\square$ Steps (3) and (4) are
 # classical theorems (de Bruijn; the convolution inequality for Fisher information, Stam
-# 1959), cited, not re-derived; the inequality $sJ \le 1$ is also checked by quadrature.
+# 1959), cited, not re-derived, so the verdict says "proved from cited theorems"; both
+# are also checked by quadrature (de Bruijn's identity by a difference quotient of $h$).
 # **Unequal variances** are not covered by this argument: there we only check
 # numerically (grids of $\Delta$ for random weights and variances).
 
@@ -210,15 +239,31 @@ gauss_s = sp.exp(-zq ** 2 / (2 * sq)) / sp.sqrt(2 * sp.pi * sq)
 J_gauss = sp.integrate(sp.diff(gauss_s, zq) ** 2 / gauss_s, (zq, -sp.oo, sp.oo))
 record(claim_H, "step", "(4) J(sqrt(s) Z) = 1/s", sp.simplify(J_gauss - 1 / sq) == 0)
 XQ, WQ = np.polynomial.legendre.leggauss(200)
+
+
+def entropy_and_fisher(wv, sv):
+    """H and J of B + sqrt(s) Z, B ~ Bernoulli(w), by Gauss-Legendre quadrature."""
+    lo, hi = -12 * np.sqrt(sv), 1 + 12 * np.sqrt(sv)
+    xs, qw = (hi - lo) / 2 * XQ + (hi + lo) / 2, (hi - lo) / 2 * WQ
+    p = wv * npdf(xs, 1, np.sqrt(sv)) + (1 - wv) * npdf(xs, 0, np.sqrt(sv))
+    dp = (-wv * (xs - 1) * npdf(xs, 1, np.sqrt(sv))
+          - (1 - wv) * xs * npdf(xs, 0, np.sqrt(sv))) / sv
+    return -(qw * p * np.log(p)).sum(), (qw * dp ** 2 / p).sum()
+
+
+de_bruijn, stam = [], []
 for wv in (0.1, 0.5, 0.9):
     for sv in (0.01, 0.1, 1.0, 10.0):
-        lo, hi = -12 * np.sqrt(sv), 1 + 12 * np.sqrt(sv)
-        xs = (hi - lo) / 2 * XQ + (hi + lo) / 2
-        p = wv * npdf(xs, 1, np.sqrt(sv)) + (1 - wv) * npdf(xs, 0, np.sqrt(sv))
-        dp = (-wv * (xs - 1) * npdf(xs, 1, np.sqrt(sv))
-              - (1 - wv) * xs * npdf(xs, 0, np.sqrt(sv))) / sv
-        J = ((hi - lo) / 2 * WQ * dp ** 2 / p).sum()
-        record(claim_H, "numeric", "(4) s J <= 1 by quadrature", sv * J <= 1 + 1e-9)
+        _, J = entropy_and_fisher(wv, sv)
+        dh = (entropy_and_fisher(wv, sv * (1 + 1e-4))[0]
+              - entropy_and_fisher(wv, sv * (1 - 1e-4))[0]) / (2e-4 * sv)
+        de_bruijn.append(abs(dh - J / 2) < 1e-5 * max(1.0, J))
+        stam.append(sv * J <= 1 + 1e-9)
+record(claim_H, "cited", "(3) de Bruijn: h'(s) = J / 2 (cited; checked at 12 points)",
+       all(de_bruijn))
+record(claim_H, "cited",
+       "(4) Stam: J(B + sqrt(s) Z) <= 1/s (cited; checked at 12 points)",
+       all(stam))
 
 
 def mixture_entropy_vs_delta(wv, sd1, sd2, deltas):
@@ -344,19 +389,17 @@ show(fig, "Variance and entropy against Delta (sigma = 1, 0.5); the m = 3 flow.\
 # %% [markdown]
 # ## Verdict
 #
-# Computed from the checks above.
+# Computed from the checks above, word for word (`proofs/_evidence.py`); the cell
+# below prints every verdict and checks it against `proofs/README.md`.
 #
 # * **Proposition 4.3 holds under its conditions** $\hat w_1\hat w_2>0$, $\Delta_0\ne0$
-#   (proved: $\Delta(t)=\Delta_0e^{4\hat w_1\hat w_2t}$); without either it fails
-#   (exact). The variance has no maximum over unbounded means; on a box the means end at
-#   opposite ends (proved).
+#   (proved: $\Delta(t)=\Delta_0e^{4\hat w_1\hat w_2t}$, checked up to the boundary);
+#   without either it fails (exact). The variance has no maximum over unbounded means;
+#   on a box the means end at opposite ends (proved).
 # * **The entropy** is non-decreasing in $\lvert\Delta\rvert$: proved for equal
-#   variances (with two cited theorems), checked numerically for unequal ones.
+#   variances (from two cited theorems), checked numerically for unequal ones.
 # * **For $m\ge3$** the total spread grows but a given pair can move closer, even
 #   through each other (exact: $5e^{t/5} - 4e^{12t/25}$).
 
 # %%
-for c_ in EVIDENCE:
-    label, kind = verdict(c_)
-    print(f"verdict: {c_}\n    {label} ({kind})")
-assert verdict(claim)[1] == "proved" and verdict(claim3)[1] == "counterexample exact"
+verdicts = EVIDENCE.report("prop_4_3_distribution_separation.py")

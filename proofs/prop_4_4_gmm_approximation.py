@@ -64,14 +64,17 @@ import sympy as sp
 from scipy.special import erf, logsumexp
 
 from kgrl_min import budget
-from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
+from proofs._evidence import Claims
 
 book_style()
 rng = np.random.default_rng(budget.seed(20230405))  # KGRL_SEED_OFFSET: other draws
 HALF = np.sqrt(np.pi / 2)            # gamma = HALF * sigma
-EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+EVIDENCE = Claims()  # every check, by claim (proofs/_evidence.py)
 record, verdict = EVIDENCE.record, EVIDENCE.verdict
+for paper_claim in ("Prop. 4.4 (lower bound)", "proof step (b)"):
+    EVIDENCE.claim(paper_claim, paper=True)
+R = sp.Rational
 
 # The corrected statements' constants, in one place (the checks below use these).
 C1_LOW, C1_HIGH = sp.exp(-sp.pi / 4), sp.exp(sp.pi / 4)     # n = 1
@@ -131,6 +134,55 @@ class Problem:
         return all(self.hypotheses(strengthened))
 
 
+class Exact(Problem):
+    """The same state in exact numbers (SymPy): every hypothesis and density below is
+    computed from these fields, and ``floats()`` is the same state as a Problem."""
+
+    def __init__(self, mu_in, s_in, mu_g, s_g, w, a_in):
+        self.mu_in, self.s_in, self.a_in = (sp.sympify(v) for v in (mu_in, s_in, a_in))
+        self.mu_g, self.s_g, self.w = ([sp.sympify(x) for x in v]
+                                       for v in (mu_g, s_g, w))
+        self.g_in = self.s_in * sp.sqrt(sp.pi / 2)
+        self.g_g = [sd * sp.sqrt(sp.pi / 2) for sd in self.s_g]
+
+    def floats(self):
+        return Problem(float(self.mu_in), float(self.s_in),
+                       [float(v) for v in self.mu_g], [float(v) for v in self.s_g],
+                       [float(v) for v in self.w], float(self.a_in))
+
+    def actions(self):
+        return [self.a_in, *self.mu_g]
+
+    def exact(self, a):
+        return self.w[0] * npdf_sym(a, self.mu_in, self.s_in) + sum(
+            wj * npdf_sym(a, m, sd)
+            for wj, m, sd in zip(self.w[1:], self.mu_g, self.s_g))
+
+    def kian(self):
+        return self.w[0] * npdf_sym(self.a_in, self.mu_in, self.s_in) + sum(
+            wj / (sp.sqrt(2 * sp.pi) * sd) for wj, sd in zip(self.w[1:], self.s_g))
+
+    def recentred(self, a):
+        return sum(wj / (2 * g) for wj, g in zip(self.w, [self.g_in, *self.g_g])
+                   if bool(abs(a - self.mu_in) < g))
+
+    def full_height(self):
+        return sum(wj / (2 * g) for wj, g in zip(self.w, [self.g_in, *self.g_g]))
+
+    def hypotheses(self, strengthened=False):
+        """(I1), (I2), (I3), each comparison of closed-form numbers decided by SymPy."""
+        lims = [sp.Min(self.g_in, g) for g in self.g_g]
+        lim1 = [sp.Min(self.g_in, *self.g_g)] * len(self.g_g) if strengthened else lims
+        i1 = all(bool(abs(self.mu_in - m) < lim) for m, lim in zip(self.mu_g, lim1))
+        i2 = all(bool(abs(self.a_in - self.mu_in) < lim) for lim in lims)
+        i3 = all(bool(abs(self.a_in - m) < g) for m, g in zip(self.mu_g, self.g_g))
+        return i1, i2, i3
+
+
+def npdf_sym(v, m, sd):
+    return sp.exp(-(v - m) ** 2 / (2 * sd ** 2)) / (sp.sqrt(2 * sp.pi) * sd)
+
+
 # %% [markdown]
 # ## 1. The symbolic facts the proofs use
 #
@@ -166,9 +218,10 @@ record("(G)", "step", "(G2) N(mu + 2 t gamma)/N(mu) = exp(-pi t^2)",
 # %% [markdown]
 # ## 2. Random problems that satisfy (I1)–(I3)
 #
-# The sampler draws $\sigma$'s over two orders of magnitude and means inside the (I1)
-# windows, often close to their edges (the adversarial region), and then $a_{in}$ by
-# rejection so that (I2) and (I3) hold. By translation invariance $\mu_{in} = 0$.
+# The sampler draws $\sigma$'s over two orders of magnitude and means up to and a little
+# past the edges of the (I1) windows (the adversarial region), then $a_{in}$, and keeps
+# a draw only if `Problem.hypotheses` (the one predicate every check below uses) says
+# that (I1)–(I3) hold. By translation invariance $\mu_{in} = 0$.
 
 # %%
 def sample_problem(n, gen, edge=False, strengthened=False):
@@ -178,9 +231,9 @@ def sample_problem(n, gen, edge=False, strengthened=False):
         g_in, g_g = HALF * s_in, HALF * s_g
         lim = (np.minimum(g_in, g_g) if not strengthened
                else np.full(n, min(g_in, g_g.min())))
-        frac = gen.beta(8, 1, n) if edge else gen.uniform(0, 1, n)
+        frac = 1.02 * (gen.beta(8, 1, n) if edge else gen.uniform(0, 1, n))
         mu_g = gen.choice([-1, 1], n) * frac * lim
-        a_lim = np.minimum(g_in, g_g).min()
+        a_lim = 1.02 * np.minimum(g_in, g_g).min()
         w = gen.dirichlet(gen.choice([0.2, 1.0, 5.0]) * np.ones(n + 1))
         for _ in range(50):
             a_in = gen.uniform(-a_lim, a_lim)
@@ -215,7 +268,7 @@ for n, ps in problems.items():
     fail_rate[n] = np.mean([not step_b_holds(p) for p in ps])
     print(f"n = {n}: step (b) fails at some a_t = mu_gk in {fail_rate[n]:.0%}")
 # n = 1 never fails (it cannot: (I1)-(I3) give step (b)); for n >= 2 the rates over
-# random draws are 0.50-0.89 at KGRL_SEED_OFFSET = 0..20, so "often" is checked as > 1/4
+# random draws are 0.52-0.82 at KGRL_SEED_OFFSET = 0..10, so "often" is checked as > 1/4
 record("proof step (b)", "numeric", "never fails for n = 1, often for n >= 2",
        fail_rate[1] == 0 and min(fail_rate[2], fail_rate[3], fail_rate[4]) > 0.25)
 
@@ -233,36 +286,20 @@ record("proof step (b)", "numeric", "never fails for n = 1, often for n >= 2",
 # exact factor $23/3$.
 
 # %%
-R = sp.Rational
-sg_in, sg1, sg2 = R(1), R(1, 10), R(1)
-mu1_, mu2_, a_in_ = R(1, 20), R(-1), R(0)
-w_cx = [R(1, 5), R(2, 5), R(2, 5)]
-gm = [sg * sp.sqrt(sp.pi / 2) for sg in (sg_in, sg1, sg2)]
-
-
-def npdf_sym(v, m, sd):
-    return sp.exp(-(v - m) ** 2 / (2 * sd ** 2)) / (sp.sqrt(2 * sp.pi) * sd)
-
-
-hyp = [abs(mu1_) < min(gm[0], gm[1]), abs(mu2_) < min(gm[0], gm[2]),
-       abs(a_in_) < min(gm), abs(a_in_ - mu1_) < gm[1], abs(a_in_ - mu2_) < gm[2]]
-kian_cx = (w_cx[0] * npdf_sym(a_in_, 0, sg_in) + w_cx[1] / (sp.sqrt(2 * sp.pi) * sg1)
-           + w_cx[2] / (sp.sqrt(2 * sp.pi) * sg2))
-at_ = mu2_
-heights = [w_ / (2 * g_) for w_, g_ in zip(w_cx, gm)]
-inside = [abs(at_ - 0) < g_ for g_ in gm]                 # recentred at mu_in = 0
-recentred_cx = sum(h for h, ok in zip(heights, inside) if ok)
-exact_cx = (w_cx[0] * npdf_sym(at_, 0, sg_in) + w_cx[1] * npdf_sym(at_, mu1_, sg1)
-            + w_cx[2] * npdf_sym(at_, mu2_, sg2))
+cx_exact = Exact(mu_in=0, s_in=1, mu_g=[R(1, 20), -1], s_g=[R(1, 10), 1],
+                 w=[R(1, 5), R(2, 5), R(2, 5)], a_in=0)
+at_ = cx_exact.mu_g[1]                                    # a_t = mu_g2
+kian_cx, recentred_cx = cx_exact.kian(), cx_exact.recentred(at_)
+exact_cx = cx_exact.exact(at_)
 record("Prop. 4.4 (lower bound)", "exact", "(I1)-(I3) hold (decided by SymPy)",
-       all(bool(h) for h in hyp))
+       all(cx_exact.hypotheses()))
 record("Prop. 4.4 (lower bound)", "exact", "KIAN / recentred at mu_g2 = 23/3 exactly",
        sp.simplify(kian_cx / recentred_cx - R(23, 3)) == 0)
 record("Prop. 4.4 (lower bound)", "exact", "KIAN > 8.8 x exact density",
        bool(kian_cx > R(88, 10) * exact_cx))
-record("proof step (b)", "exact", "recentred(mu_g2) < full-height sum",
-       bool(recentred_cx < sum(heights)))
-cx = Problem(0.0, 1.0, [0.05, -1.0], [0.1, 1.0], [0.2, 0.4, 0.4], 0.0)
+record("proof step (b)", "exact", "recentred(mu_g2) < full-height sum, (I1)-(I3) hold",
+       bool(recentred_cx < cx_exact.full_height()) and all(cx_exact.hypotheses()))
+cx = cx_exact.floats()
 print(f"at a_t = -1: recentred {float(recentred_cx):.4f}, KIAN {float(kian_cx):.4f}, "
       f"exact {float(exact_cx):.4f}, own-centred {cx.own_centred(-1.0):.4f}")
 record("Prop. 4.4 (lower bound)", "numeric", "the float model agrees",
@@ -278,7 +315,7 @@ for n, ps in problems.items():
     lb_fail[n] = np.mean([any(p.kian() > p.recentred(at) + 1e-12 for at in p.actions())
                           for p in ps])
     print(f"n = {n}: KIAN > recentred at some sampled action in {lb_fail[n]:.0%}")
-# rates over random draws at KGRL_SEED_OFFSET = 0..20: n = 2 0.38-0.51, n = 4 0.65-0.75
+# rates over random draws at KGRL_SEED_OFFSET = 0..10: n = 2 0.39-0.50, n = 4 0.62-0.76
 record("Prop. 4.4 (lower bound)", "numeric", "fails often for n >= 2, never for n = 1",
        lb_fail[1] == 0 and lb_fail[2] > 0.2 and lb_fail[4] > 0.4)
 
@@ -303,7 +340,19 @@ record("Prop. 4.4 (lower bound)", "numeric", "fails often for n >= 2, never for 
 # $a_{in} = (1-\varepsilon)\gamma$, $\mu_g = 0$, $a_t = \mu_g$ gives
 # $(1-\varepsilon)e^{-p(1-\varepsilon)^2/4} + \varepsilon \to e^{-p/4}$; $a_{in} = 0$,
 # $\mu_g = (1-\varepsilon)\gamma$, $a_t = \mu_g$ gives the reciprocal form
-# $\to e^{p/4}$. SymPy takes the limits, so the constants cannot be improved.
+# $\to e^{p/4}$. SymPy takes the limits, so the constants cannot be improved. The
+# families' ratios are built from the instances (`Exact`), and their hypotheses are
+# decided on the instances, by both the exact and the floating-point predicate.
+#
+# **The proof, where it is checked.** (G1) inside its window,
+# $e^{-pt^2/4} = e^{-p/4}e^{pr/4}$ with $t^2 = 1 - r$, is asserted, and so is that Lemma
+# R's $c$ is (G1) at the window's edge and the upper constant its reciprocal.
+#
+# **Each hypothesis is needed, and binds at its boundary.** For each of (I1), (I2),
+# (I3) a one-parameter family crosses that hypothesis's boundary at $t = 1$ while the
+# other two hold. The cell requires, exactly, the bounds for every $t < 1$ of a scan
+# up to the boundary and their failure for every $t > 1$ of it, and records the
+# instance $t = 101/100$ as a counterexample to (C1) without that hypothesis.
 
 # %%
 xx_, yy_, B_, P_, al_, be_, ka_ = sp.symbols("x y B P alpha beta kappa", positive=True)
@@ -316,39 +365,75 @@ record("Lemma R", "step", "alpha + c beta + (1 - c) B > 0",
 up_gap = ((yy_ + B_) - cc * (xx_ + B_)).subs({xx_: P_ - be_, yy_: cc * P_ + al_})
 record("Lemma R", "step", "and symmetrically for the upper bound",
        sp.expand(up_gap - (al_ + cc * be_ + (1 - cc) * B_)) == 0)
-record("(C1)", "step", "uses (G1) and Lemma R with c = e^(-pi/4)",
-       verdict("(G)")[1] == "proved" and verdict("Lemma R")[1] == "proved")
+r_t = sp.symbols("r", positive=True)           # t^2 = 1 - r, 0 < r <= 1: |t| < 1
+g1_t, g2_t = sp.exp(-sp.pi * tt ** 2 / 4), sp.exp(-sp.pi * tt ** 2)
+record("(C1)", "step", "(G1) inside the window: e^(-pi t^2/4) = e^(-pi/4) e^(pi r/4)",
+       sp.simplify(g1_t.subs(tt, sp.sqrt(1 - r_t)) - C1_LOW * sp.exp(sp.pi * r_t / 4))
+       == 0 and (sp.pi * r_t / 4).is_positive and (-sp.pi * tt ** 2 / 4).is_nonpositive)
+record("(C1)", "step", "Lemma R with c = (G1) at the window's edge; upper constant 1/c",
+       sp.simplify(g1_t.subs(tt, 1) - C1_LOW) == 0
+       and sp.simplify(C1_HIGH * C1_LOW - 1) == 0)
 
 ep = sp.symbols("epsilon", positive=True)
-ratio_low = (1 - ep) * sp.exp(-sp.pi * (1 - ep) ** 2 / 4) + ep
-ratio_high = 1 / ((1 - ep) * sp.exp(-sp.pi * (1 - ep) ** 2 / 4) + ep)
+gam1 = sp.sqrt(sp.pi / 2)                       # gamma of sigma = 1
+fam_low = Exact(mu_in=0, s_in=1, mu_g=[0], s_g=[1],
+                w=[1 - ep, ep], a_in=(1 - ep) * gam1)
+fam_high = Exact(mu_in=0, s_in=1, mu_g=[(1 - ep) * gam1], s_g=[1], w=[1 - ep, ep],
+                 a_in=0)
+ratio_low = sp.simplify(fam_low.kian() / fam_low.exact(fam_low.mu_g[0]))
+ratio_high = sp.simplify(fam_high.kian() / fam_high.exact(fam_high.mu_g[0]))
 record("(C1)", "sharp", "lower family -> e^(-pi/4)",
        sp.simplify(sp.limit(ratio_low, ep, 0) - C1_LOW) == 0)
 record("(C1)", "sharp", "upper family -> e^(pi/4)",
        sp.simplify(sp.limit(ratio_high, ep, 0) - C1_HIGH) == 0)
-eps_num = 1e-3
-near_low = Problem(0.0, 1.0, [0.0], [1.0], [1 - eps_num, eps_num], (1 - eps_num) * HALF)
-near_high = Problem(0.0, 1.0, [(1 - eps_num) * HALF], [1.0], [1 - eps_num, eps_num],
-                    0.0)
-r_low = near_low.kian() / near_low.exact(near_low.mu_g[0])
-r_high = near_high.kian() / near_high.exact(near_high.mu_g[0])
-record("(C1)", "sharp", "the families satisfy (I1)-(I3) and match the closed form",
-       near_low.inequalities() and near_high.inequalities()
-       and abs(r_low - float(ratio_low.subs(ep, eps_num))) < 1e-12
-       and abs(r_high - float(ratio_high.subs(ep, eps_num))) < 1e-12)
-# (I2) cannot be dropped: a_in at 1.9 gamma_in, a wide knowledge policy keeps (I3)
-t_far, e_far = R(19, 10), R(1, 100)
-# at a_t = mu_g = 0; the knowledge peak is 1/3 of the inner one (sigma_g = 3)
-ratio_far = (((1 - e_far) * sp.exp(-sp.pi * t_far ** 2 / 4) + e_far / 3)
-             / ((1 - e_far) + e_far / 3))
-far = Problem(0.0, 1.0, [0.0], [3.0], [0.99, 0.01], 1.9 * HALF)
-r_far = far.kian() / far.exact(0.0)
-record("(C1) without (I2)", "exact", "closed-form ratio < e^(-pi/4)",
-       bool(ratio_far < C1_LOW))
-record("(C1) without (I2)", "numeric", "the instance has (I1), (I3) but not (I2)",
-       far.hypotheses() == (True, False, True)
-       and abs(r_far - float(ratio_far)) < 1e-12)
-print(f"without (I2): a_in = 1.9 gamma_in, ratio {r_far:.4f} < {float(C1_LOW):.4f}")
+eps_num = R(1, 1000)
+near_low, near_high = (Exact(f.mu_in, f.s_in, [m.subs(ep, eps_num) for m in f.mu_g],
+                             f.s_g, [v.subs(ep, eps_num) for v in f.w],
+                             f.a_in.subs(ep, eps_num)) for f in (fam_low, fam_high))
+r_low, r_high = (float(r.subs(ep, eps_num)) for r in (ratio_low, ratio_high))
+record("(C1)", "sharp", "the families satisfy (I1)-(I3) (exact and float predicates)",
+       all(near_low.hypotheses()) and all(near_high.hypotheses())
+       and near_low.floats().inequalities() and near_high.floats().inequalities()
+       and abs(near_low.floats().kian() / near_low.floats().exact(0.0) - r_low) < 1e-12)
+
+
+def c1_holds(inst):
+    """(C1)'s conclusion at both sampled actions, decided exactly."""
+    return all(bool(C1_LOW < inst.kian() / inst.exact(at) < C1_HIGH)
+               and bool(inst.kian() <= inst.recentred(at)) for at in inst.actions())
+
+
+# Where each hypothesis binds: a family that crosses its boundary at t = 1 while the
+# other two hold. Inside (t < 1) the conclusion must hold; outside, this family must
+# break it. Both predicates (exact and float) decide inside/outside, from the instance.
+g_in3 = 3 * gam1                                 # gamma of sigma = 3
+C1_FAMILIES = {
+    "(I1)": lambda t: Exact(0, 1, [t * gam1], [3], [R(99, 100), R(1, 100)], 0),
+    "(I2)": lambda t: Exact(0, 1, [0], [3], [R(99, 100), R(1, 100)], t * gam1),
+    "(I3)": lambda t: Exact(0, 3, [-R(9, 10) * gam1], [1], [R(1, 100), R(99, 100)],
+                            (t - R(9, 10)) * gam1),
+}
+T_SCAN = (R(1, 2), R(9, 10), R(99, 100), R(999, 1000), R(101, 100), R(11, 10), R(3, 2))
+for k_h, (hyp_name, family) in enumerate(C1_FAMILIES.items()):
+    for t_v in T_SCAN:
+        inst = family(t_v)
+        exact_h, float_h = inst.hypotheses(), inst.floats().hypotheses()
+        inside = all(exact_h)
+        record("(C1)", "numeric",
+               f"{hyp_name} family, t = {t_v}: bounds hold iff (I1)-(I3) hold",
+               exact_h == float_h and c1_holds(inst) == inside
+               and all(h for j, h in enumerate(exact_h) if j != k_h)
+               and exact_h[k_h] == bool(t_v < 1))
+    just_out = family(R(101, 100))
+    name_out = f"(C1) without {hyp_name}"
+    record(name_out, "exact", "t = 101/100: the other two hold, a bound fails (exact)",
+           not c1_holds(just_out)
+           and [h for j, h in enumerate(just_out.hypotheses()) if j != k_h]
+           == [True, True])
+    EVIDENCE.needs("(C1)", hyp_name, name_out)
+r_far = float(C1_FAMILIES["(I2)"](R(101, 100)).kian()
+              / C1_FAMILIES["(I2)"](R(101, 100)).exact(0))
+print(f"without (I2): a_in = 1.01 gamma_in, ratio {r_far:.4f} < {float(C1_LOW):.4f}")
 lo_c1, hi_c1 = np.inf, 0.0
 for p in problems[1]:
     for at in p.actions():
@@ -369,9 +454,11 @@ print(f"families at eps = 1e-3: {r_low:.4f}, {r_high:.4f}; "
 # $\tilde\pi(a_t) = \sum\hat w/(2\gamma) =: F$, and $\pi^{\rm KIAN} \le F$,
 # $\pi^{\rm exact} \le F$. Lower: $\pi^{\rm KIAN} > e^{-p/4}F$ by (I2) and (G1), and
 # $\pi^{\rm exact} \le F$. Upper: at $a_t = \mu_{g_k}$,
-# $\lvert\mu_{g_k}-\mu_{g_j}\rvert < 2\gamma_{g_j}$, so by (G2) every term of
+# $\lvert\mu_{g_k}-\mu_{g_j}\rvert \le \lvert\mu_{g_k}-\mu_{in}\rvert
+# + \lvert\mu_{in}-\mu_{g_j}\rvert < 2\gamma_{g_j}$, so by (G2) every term of
 # $\pi^{\rm exact}$ is $> e^{-p}$ of its peak: $\pi^{\rm exact} > e^{-p}F$; at
-# $a_t = a_{in}$, (G1). $\square$
+# $a_t = a_{in}$, (G1). $\square$ SymPy asserts (G2) inside its window and that the two
+# constants are (G1) and the reciprocal of (G2) at the window's edge.
 #
 # **Sharpness of (C2)**: $n = 2$, all $\sigma = 1$, $\mu_{g_k} = (1-\varepsilon)\gamma$,
 # $\mu_{g_j} = -(1-\varepsilon)\gamma$, $a_{in} = 0$,
@@ -380,24 +467,78 @@ print(f"families at eps = 1e-3: {r_low:.4f}, {r_high:.4f}; "
 # $$\frac{1}{\varepsilon e^{-p(1-\varepsilon)^2/4} + \varepsilon
 # + (1-2\varepsilon)e^{-p(1-\varepsilon)^2}} \to e^{p}.$$
 # The lower constant is approached by the (C1) family (it satisfies the strengthened
-# (I1) too).
+# (I1) too). **The strengthening is needed, and binds at its boundary:** with a narrow
+# $g_1$ at $\mu_{in}$ and $\mu_{g_2} = t\gamma_{g_1}$, the original (I1)–(I3) hold for
+# every $t$ of the scan, the strengthened (I1) exactly for $t < 1$, and for $t > 1$ the
+# recentred uniform of $g_1$ misses $a_t = \mu_{g_2}$: the lower bound fails.
+#
+# **The proof's route through $\hat\pi$ fails even so.** Under the strengthened
+# hypotheses $\tilde\pi$ is at full height at every sampled action, but the own-centred
+# $\hat\pi$ of the KL lemma need not be: exact instance $n = 2$, all $\sigma = 1$,
+# $\mu_{g_{1,2}} = \pm\tfrac9{10}\gamma$, $a_{in} = 0$, at $a_t = \mu_{g_1}$, where the
+# uniform of $g_2$ (centred at $-\tfrac9{10}\gamma$) is zero.
 
 # %%
-record("(C2)", "step", "uses (G1), (G2) and the full-height sum",
-       verdict("(G)")[1] == "proved")
-ratio_c2 = 1 / (ep * sp.exp(-sp.pi * (1 - ep) ** 2 / 4) + ep
-                + (1 - 2 * ep) * sp.exp(-sp.pi * (1 - ep) ** 2))
+record("(C2)", "step", "(G2) inside the window: e^(-pi t^2) = e^(-pi) e^(pi r)",
+       sp.simplify(g2_t.subs(tt, sp.sqrt(1 - r_t))
+                   - sp.exp(-sp.pi) * sp.exp(sp.pi * r_t))
+       == 0 and (sp.pi * r_t).is_positive)
+record("(C2)", "step", "constants: (G1) at the edge, 1 / (G2) at the edge",
+       sp.simplify(g1_t.subs(tt, 1) - C2_LOW) == 0
+       and sp.simplify(C2_HIGH * g2_t.subs(tt, 1) - 1) == 0)
+fam_c2 = Exact(0, 1, [(1 - ep) * gam1, -(1 - ep) * gam1], [1, 1],
+               [ep, ep, 1 - 2 * ep], 0)
+ratio_c2 = sp.simplify(fam_c2.kian() / fam_c2.exact(fam_c2.mu_g[0]))
 record("(C2)", "sharp", "upper family -> e^pi",
        sp.simplify(sp.limit(ratio_c2, ep, 0) - C2_HIGH) == 0)
 record("(C2)", "sharp", "lower family -> e^(-pi/4)",
        sp.simplify(sp.limit(ratio_low, ep, 0) - C2_LOW) == 0)
-near_c2 = Problem(0.0, 1.0, [(1 - eps_num) * HALF, -(1 - eps_num) * HALF], [1.0, 1.0],
-                  [eps_num, eps_num, 1 - 2 * eps_num], 0.0)
-r_c2 = near_c2.kian() / near_c2.exact(near_c2.mu_g[0])
-record("(C2)", "sharp", "the family satisfies the strengthened hypotheses",
-       near_c2.inequalities(strengthened=True)
-       and abs(r_c2 - float(ratio_c2.subs(ep, eps_num))) < 1e-9)
-own_differs = 0
+near_c2 = Exact(0, 1, [m.subs(ep, eps_num) for m in fam_c2.mu_g], [1, 1],
+                [v.subs(ep, eps_num) for v in fam_c2.w], 0)
+r_c2 = float(ratio_c2.subs(ep, eps_num))
+record("(C2)", "sharp", "the families satisfy the strengthened hypotheses",
+       all(near_c2.hypotheses(strengthened=True)) and all(
+           near_low.hypotheses(strengthened=True))
+       and near_c2.floats().inequalities(strengthened=True))
+
+
+def c2_holds(inst):
+    """(C2)'s conclusion at every sampled action, decided exactly."""
+    return all(bool(C2_LOW < inst.kian() / inst.exact(at) < C2_HIGH)
+               and bool(inst.kian() <= inst.recentred(at)) for at in inst.actions())
+
+
+def c2_family(t):                                # narrow g1 at mu_in, g2 at t gamma_g1
+    return Exact(0, 1, [0, t * gam1 / 10], [R(1, 10), 1], [R(1, 5), R(2, 5), R(2, 5)],
+                 0)
+
+
+for t_v in T_SCAN:
+    inst = c2_family(t_v)
+    exact_h = inst.hypotheses(strengthened=True)
+    record("(C2)", "numeric",
+           f"strengthened (I1) family, t = {t_v}: bounds hold iff it holds",
+           exact_h == inst.floats().hypotheses(strengthened=True)
+           and all(inst.hypotheses()) and c2_holds(inst) == all(exact_h)
+           and exact_h[0] == bool(t_v < 1))
+record("(C2) without the strengthened (I1)", "exact",
+       "t = 101/100: (I1)-(I3) as stated hold, KIAN > recentred at mu_g2",
+       all(c2_family(R(101, 100)).hypotheses())
+       and not c2_holds(c2_family(R(101, 100))))
+EVIDENCE.needs("(C2)", "the strengthened (I1)", "(C2) without the strengthened (I1)")
+own_cx = Exact(0, 1, [R(9, 10) * gam1, -R(9, 10) * gam1], [1, 1],
+               [R(1, 3), R(1, 3), R(1, 3)], 0)
+own_at = own_cx.mu_g[0]
+own_height = sum(wj / (2 * g)                    # pi_hat: each uniform at its own mean
+                 for wj, m, g in zip(own_cx.w, [own_cx.mu_in, *own_cx.mu_g],
+                                     [own_cx.g_in, *own_cx.g_g])
+                 if bool(abs(own_at - m) < g))
+record("own-centred pi_hat at full height under the strengthened (I1)", "exact",
+       "n = 2, mu_g = +-(9/10) gamma: pi_hat(mu_g1) < full height; hypotheses hold",
+       all(own_cx.hypotheses(strengthened=True))
+       and bool(own_height < own_cx.full_height())
+       and bool(own_cx.recentred(own_at) == own_cx.full_height()))
+own_differs, n_actions = 0, 0
 lo_c2, hi_c2 = np.inf, 0.0
 for n in (2, 3, 4):
     for k in range(100):
@@ -410,11 +551,15 @@ for n in (2, 3, 4):
                    and float(C2_LOW) < ki / ex < float(C2_HIGH))
             lo_c2, hi_c2 = min(lo_c2, ki / ex), max(hi_c2, ki / ex)
             own_differs += abs(p.own_centred(at) - full) > 1e-12
+            n_actions += 1
 print(f"(C2) n = 2..4: KIAN / exact in [{lo_c2:.3f}, {hi_c2:.3f}] on random problems; "
       f"family: {r_c2:.2f}")
-print(f"own-centred pi_hat differs from the full height at {own_differs} actions")
-record("(C2)", "numeric", "the proof's route through pi_hat still fails",
-       own_differs > 0)
+# the share over random draws: 0.19-0.25 at KGRL_SEED_OFFSET = 0..10 (measured)
+OWN_MIN = 0.15
+print(f"own-centred pi_hat differs from the full height at {own_differs} of "
+      f"{n_actions} sampled actions (checked: more than {OWN_MIN:.0%})")
+record("own-centred pi_hat at full height under the strengthened (I1)", "numeric",
+       "often, on random problems", own_differs > OWN_MIN * n_actions)
 
 # %% [markdown]
 # ## 6. More than one action dimension
@@ -427,11 +572,17 @@ record("(C2)", "numeric", "the proof's route through pi_hat still fails",
 #
 # * **(C1) in $d_a$ dimensions:**
 #   $e^{-d_a p/4} < \pi^{\rm KIAN}/\pi^{\rm exact} < e^{d_a p/4}$, by the same proof
-#   (Lemma R with $c = e^{-d_a p/4}$), and sharp: the corner family ($a_{in}$ at
-#   $(1-\varepsilon)$ times the box corner) has the limit $e^{-d_a p/4}$.
-# * **The 1-D constants do not carry over**: an exact 2-D counterexample below satisfies
-#   every per-coordinate hypothesis and has ratio $< e^{-p/4}$. For $d_a = 4$ the range
-#   is $(e^{-p}, e^{p}) \approx (0.043, 23)$.
+#   (Lemma R with $c = e^{-d_a p/4}$), and sharp at both ends: the corner families
+#   ($a_{in}$ at $(1-\varepsilon)$ times a corner of the inner box and
+#   $\mu_g = \mu_{in}$, for the lower constant; $a_{in} = \mu_{in}$ and $\mu_g$ at
+#   $(1-\varepsilon)$ times the corner, for the upper one;
+#   $\hat w = (1-\varepsilon,\varepsilon)$, all $\sigma = 1$, $a_t = \mu_g$) have the
+#   limits $e^{\mp d_a p/4}$. SymPy builds each family's ratio from the product of its
+#   one-dimensional Gaussian factors.
+# * **The 1-D constants do not carry over**: an exact 2-D instance of the lower family
+#   ($\varepsilon = 1/10$) satisfies every per-coordinate hypothesis, checked on the
+#   instance, and has ratio $< e^{-p/4}$. For $d_a = 4$ the range is
+#   $(e^{-p}, e^{p}) \approx (0.043, 23)$.
 
 # %%
 da = sp.symbols("d_a", positive=True, integer=True)
@@ -447,12 +598,57 @@ record("(C1) in d_a dimensions", "step", "2-D ratio = exp(-pi (t1^2 + t2^2) / 4)
 record("(C1) in d_a dimensions", "step", "box volume = 1 / peak",
        sp.simplify(2 * s1_ * sp.sqrt(sp.pi / 2) * 2 * s2_ * sp.sqrt(sp.pi / 2)
                    - 1 / peak2) == 0)
-ratio_low_d = (1 - ep) * sp.exp(-da * sp.pi * (1 - ep) ** 2 / 4) + ep
+r_ts = sp.symbols("r1 r2", positive=True)        # t_i^2 = 1 - r_i: inside the box
+record("(C1) in d_a dimensions", "step",
+       "inside the box: e^(-pi (t1^2 + t2^2)/4) = e^(-2 pi/4) e^(pi (r1 + r2)/4)",
+       sp.simplify(sp.exp(-sp.pi * (t1 ** 2 + t2 ** 2) / 4).subs(
+           {t1: sp.sqrt(1 - r_ts[0]), t2: sp.sqrt(1 - r_ts[1])})
+           - sp.exp(-2 * sp.pi / 4) * sp.exp(sp.pi * (r_ts[0] + r_ts[1]) / 4)) == 0)
+# one coordinate of a corner family: the Gaussian at (1 - eps) gamma over its peak
+corner_1d = sp.simplify(npdf_sym((1 - ep) * gam1, 0, 1) / npdf_sym(0, 0, 1))
+ratio_low_d = (1 - ep) * corner_1d ** da + ep
+ratio_high_d = 1 / ((1 - ep) * corner_1d ** da + ep)
 record("(C1) in d_a dimensions", "sharp", "corner family -> e^(-d_a pi / 4)",
        sp.simplify(sp.limit(ratio_low_d, ep, 0) - sp.exp(-da * sp.pi / 4)) == 0)
-r2d = ratio_low_d.subs({da: 2, ep: R(1, 10)})
+record("(C1) in d_a dimensions", "sharp", "upper corner family -> e^(d_a pi / 4)",
+       sp.simplify(sp.limit(ratio_high_d, ep, 0) - sp.exp(da * sp.pi / 4)) == 0)
+
+
+def box_instance(e, d_dims, upper=False):
+    """(mu_in, mu_g, a_in) of a corner family in d_dims dimensions, all sigma = 1."""
+    corner = [(1 - e) * gam1] * d_dims
+    zero = [sp.Integer(0)] * d_dims
+    return (zero, corner, zero) if upper else (zero, zero, corner)
+
+
+def box_hypotheses(mu_in, mu_g, a_in):
+    """(I1), (I2), (I3), coordinate by coordinate (sigma = 1: every gamma is gam1)."""
+    return (all(bool(abs(i - g) < gam1) for i, g in zip(mu_in, mu_g)),
+            all(bool(abs(a - i) < gam1) for a, i in zip(a_in, mu_in)),
+            all(bool(abs(a - g) < gam1) for a, g in zip(a_in, mu_g)))
+
+
+def box_ratio(mu_in, mu_g, a_in, e):
+    """KIAN / exact at a_t = mu_g, w = (1 - e, e), from the instance's densities."""
+    def dens(a, m):
+        return sp.prod([npdf_sym(ai, mi, 1) for ai, mi in zip(a, m)])
+    kian_v = (1 - e) * dens(a_in, mu_in) + e * dens(mu_g, mu_g)
+    return kian_v / ((1 - e) * dens(mu_g, mu_in) + e * dens(mu_g, mu_g))
+
+
+e2d = R(1, 10)
+inst2d = box_instance(e2d, 2)
+r2d = sp.simplify(box_ratio(*inst2d, e2d))
 record("(C1) with 1-D constants, d_a = 2", "exact",
-       "2-D instance (eps = 1/10) has ratio < e^(-pi/4)", bool(r2d < C1_LOW))
+       "2-D instance (eps = 1/10): (I1)-(I3) per coordinate, ratio < e^(-pi/4)",
+       all(box_hypotheses(*inst2d)) and bool(r2d < C1_LOW)
+       and sp.simplify(r2d - ratio_low_d.subs({da: 2, ep: e2d})) == 0)
+inst_up = box_instance(e2d, 2, upper=True)
+record("(C1) in d_a dimensions", "sharp",
+       "both 2-D families at eps = 1/10 satisfy (I1)-(I3) and match the closed forms",
+       all(box_hypotheses(*inst_up)) and sp.simplify(
+           box_ratio(*inst_up, e2d) - ratio_high_d.subs({da: 2, ep: e2d})) == 0
+       and bool(sp.exp(-2 * sp.pi / 4) < r2d))
 print(f"2-D corner instance, eps = 1/10: ratio {float(r2d):.4f} < e^(-pi/4) = "
       f"{float(C1_LOW):.4f}")
 
@@ -616,22 +812,21 @@ record("library eq. 8 / eq. 9", "numeric", "2-D corner instance, act_dim = 2",
 # %% [markdown]
 # ## Verdict
 #
-# Computed from the checks above.
+# Computed from the checks above, word for word (`proofs/_evidence.py`); the cell
+# below prints every verdict and checks it against `proofs/README.md`.
 #
 # * **Proposition 4.4's lower bound: false as stated** for $n\ge2$: exact counterexample
 #   with all three hypotheses, where eq. 8 exceeds the recentred mixture by the factor
 #   $23/3$; step (b) of the proof fails at $a_t = \mu_{g_k}$.
-# * **(C1)** ($n = 1$) and **(C2)** (any $n$, strengthened (I1)): proved, with sharp
-#   constants $e^{\pm p/4}$ and $(e^{-p/4}, e^{p})$.
-# * **More action dimensions:** (C1) holds with $e^{\pm d_a p/4}$ (proved, sharp); the
-#   1-D constants fail for $d_a = 2$ (exact counterexample).
+# * **(C1)** ($n = 1$) and **(C2)** (any $n$, strengthened (I1)) hold under their stated
+#   conditions, with sharp constants $e^{\pm p/4}$ and $(e^{-p/4}, e^{p})$: each of
+#   (I1)–(I3), and the strengthening, is needed (exact counterexamples just past each
+#   boundary). The proof's route through the own-centred $\hat\pi$ fails even under the
+#   strengthened (I1) (exact).
+# * **More action dimensions:** (C1) holds with $e^{\pm d_a p/4}$ (proved, both
+#   constants sharp); the 1-D constants fail for $d_a = 2$ (exact counterexample).
 # * "Approximated by" holds only pointwise at the sampled actions; (I2) fails for most
 #   samples when the knowledge policies are much narrower than the inner policy.
 
 # %%
-for claim in EVIDENCE:
-    label, kind = verdict(claim)
-    print(f"verdict: {claim}\n    {label} ({kind})")
-assert verdict("Prop. 4.4 (lower bound)")[1] == "counterexample exact"
-assert all(verdict(c)[1] == "proved"
-           for c in ("(C1)", "(C2)", "(C1) in d_a dimensions"))
+verdicts = EVIDENCE.report("prop_4_4_gmm_approximation.py")

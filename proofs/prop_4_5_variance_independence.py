@@ -41,8 +41,11 @@
 # depend on the knowledge means; with the library's tanh-squashed inner policy it
 # depends on the inner mean, but not on the distance (§5).
 #
-# Verdicts are computed from the checks (`record`): *proved* when each derivation step
-# is asserted, *counterexample exact* when a counterexample is certified exactly.
+# Verdicts are computed from the checks (`record`, `proofs/_evidence.py`), to the last
+# word: *proved* when each derivation step is asserted, *counterexample exact* when a
+# counterexample is certified exactly, "by construction" when what is claimed is
+# absent from the object by the way it is built (a symbol that the construction
+# removes); the last cell checks them against `proofs/README.md`.
 
 # %%
 # importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
@@ -54,8 +57,8 @@ import numpy as np
 import sympy as sp
 
 from kgrl_min import budget
-from kgrl_min.evidence import Evidence
 from kgrl_min.plotting import book_style, show
+from proofs._evidence import Claims
 
 book_style()
 rng = np.random.default_rng(budget.seed(20230406))  # KGRL_SEED_OFFSET: other draws
@@ -64,8 +67,10 @@ mu1, mu2, D, eps_ = sp.symbols("mu1 mu2 Delta epsilon", real=True)
 s1, s2, g1, g2, c = sp.symbols("sigma1 sigma2 gamma1 gamma2 c", positive=True)
 w = sp.symbols("w", positive=True)              # hat w_1; hat w_2 = 1 - w
 R = sp.Rational
-EVIDENCE = Evidence()  # every check, by claim (kgrl_min.evidence)
+EVIDENCE = Claims()  # every check, by claim (proofs/_evidence.py)
 record, verdict = EVIDENCE.record, EVIDENCE.verdict
+LITERAL = EVIDENCE.claim("Prop. 4.5 (literal: variance of the fused policy)",
+                         paper=True)
 
 
 # %% [markdown]
@@ -80,7 +85,10 @@ record, verdict = EVIDENCE.record, EVIDENCE.verdict
 # $\mu_2$ leaves:
 # $\mathbb V_{\rm own} - \mathbb V_{\rm rec} = \hat w_1\hat w_2\Delta^2$. With
 # $\gamma_j^2 = p\sigma_j^2/2$,
-# $\mathbb V_{\rm rec} = \tfrac p6(\hat w_1\sigma_1^2+\hat w_2\sigma_2^2)$.
+# $\mathbb V_{\rm rec} = \tfrac p6(\hat w_1\sigma_1^2+\hat w_2\sigma_2^2)$. That
+# $\mathbb V_{\rm rec}$ is free of $\mu_2$ holds by construction: the surrogate is
+# built with both uniforms centred at $\mu_1$, so $\mu_2$ never enters it (the check is
+# that the symbol is absent), and the own-centred variance shows what that removes.
 
 # %%
 def uniform_moment(k, centre, half):
@@ -103,16 +111,15 @@ V_own, V_rec = mixture_variance(mu2), mixture_variance(mu1)
 record("where mu2 drops out", "step", "own-centred: (w g1^2 + w2 g2^2)/3 + w w2 D^2",
        sp.simplify(V_own - ((w * g1 ** 2 + (1 - w) * g2 ** 2) / 3
                             + w * (1 - w) * (mu1 - mu2) ** 2)) == 0)
-record("where mu2 drops out", "step", "recentring = substituting mu2 -> mu1",
-       sp.simplify(V_rec - V_own.subs(mu2, mu1)) == 0)
 record("where mu2 drops out", "step", "V_own - V_rec = w w2 Delta^2",
        sp.simplify(V_own - V_rec - w * (1 - w) * (mu1 - mu2) ** 2) == 0)
 gam_sub = {g1: s1 * sp.sqrt(sp.pi / 2), g2: s2 * sp.sqrt(sp.pi / 2)}
 V_hat_sigma = sp.simplify(V_rec.subs(gam_sub))
 record("Prop. 4.5 (recentred surrogate)", "step", "V_rec = (pi/6)(w s1^2 + w2 s2^2)",
        sp.simplify(V_hat_sigma - sp.pi / 6 * (w * s1 ** 2 + (1 - w) * s2 ** 2)) == 0)
-record("Prop. 4.5 (recentred surrogate)", "step", "it uses the recentring step",
-       verdict("where mu2 drops out")[1] == "proved")
+record("Prop. 4.5 (recentred surrogate)", "construction",
+       "mu2 is absent from V_rec (both uniforms centred at mu1), present in V_own",
+       mu2 not in V_rec.free_symbols and mu2 in V_own.free_symbols)
 print("Var(recentred) =", sp.factor(V_hat_sigma))
 print("Var(own-centred) - Var(recentred) =", sp.factor(V_own - V_rec))
 
@@ -121,10 +128,12 @@ print("Var(own-centred) - Var(recentred) =", sp.factor(V_own - V_rec))
 # $\mathbb V = \hat w_1\sigma_1^2+\hat w_2\sigma_2^2+\hat w_1\hat w_2\Delta^2$ (Prop.
 # 4.2), and KIAN's actual action distribution (with probability $\hat w_2$ the action is
 # exactly $\mu_2$) has $\mathbb V = \hat w_1\sigma_1^2+\hat w_1\hat w_2\Delta^2$. Exact
-# counterexample: $\hat w = (\tfrac12,\tfrac12)$, $\sigma_1=\sigma_2=1$ and
-# $\sigma_1 = 1/2$, $\sigma_2 = 1/10$ (so that the three inequalities hold for small
-# $\Delta$): moving $\mu_2$ from $\mu_1$ to $\mu_1 + \tfrac1{10}$ changes all three
-# variances by exactly $\tfrac1{400}$; ascent on them moves the means apart.
+# counterexample: $\hat w = (\tfrac12,\tfrac12)$, $\sigma_1 = 1/2$,
+# $\sigma_2 = 1/10$ and $a_{in} = \mu_1$: moving $\mu_2$ from $\mu_1$ to
+# $\mu_1 + \tfrac1{10}$ changes all three variances by exactly $\tfrac1{400}$, and
+# ascent on them moves the means apart.
+# The three inequalities of Prop. 4.4 are checked on the moved instance itself, with
+# the half-widths computed from its $\sigma$'s.
 
 # %%
 E1_kian = w * mu1 + (1 - w) * mu2
@@ -135,13 +144,17 @@ record("KIAN's sampled actions", "step", "Var = w s1^2 + w w2 Delta^2",
        == 0)
 V_fused = w * s1 ** 2 + (1 - w) * s2 ** 2 + w * (1 - w) * (mu1 - mu2) ** 2
 inst = {w: R(1, 2), s1: R(1, 2), s2: R(1, 10), mu1: 0}
-changes = [sp.nsimplify(V.subs(gam_sub).subs(inst).subs(mu2, R(1, 10))
-                        - V.subs(gam_sub).subs(inst).subs(mu2, 0))
+shift = R(1, 10)                                 # mu2 moves from mu1 to mu1 + shift
+changes = [sp.nsimplify(V.subs(gam_sub).subs(inst).subs(mu2, inst[mu1] + shift)
+                        - V.subs(gam_sub).subs(inst).subs(mu2, inst[mu1]))
            for V in (V_fused, V_kian_sampling, V_own)]
-gam_i = [R(1, 2) * sp.sqrt(sp.pi / 2), R(1, 10) * sp.sqrt(sp.pi / 2)]
-ineq = bool(R(1, 10) < min(gam_i))          # (I1) at Delta = 1/10; a_in = mu1 works
-record("Prop. 4.5 (literal: variance of the fused policy)", "exact",
-       "moving mu2 by 1/10 changes each variance by exactly 1/400",
+# Prop. 4.4's (I1)-(I3) on the moved instance, gamma_j = sigma_j sqrt(pi/2) from inst
+gam_i = [g.subs(gam_sub).subs(inst) for g in (g1, g2)]
+mu_1v, mu_2v, a_inv = inst[mu1], inst[mu1] + shift, inst[mu1]    # a_in = mu1
+ineq = (bool(abs(mu_1v - mu_2v) < min(gam_i)) and bool(abs(a_inv - mu_1v) < min(gam_i))
+        and bool(abs(a_inv - mu_2v) < gam_i[1]))
+record(LITERAL, "exact",
+       "moving mu2 by 1/10 changes each variance by exactly 1/400; (I1)-(I3) hold",
        ineq and all(ch == R(1, 400) for ch in changes))
 
 # %% [markdown]
@@ -167,9 +180,14 @@ def normal_sym(v, m, sd):
 a_in = mu1 + s1 * eps_
 log_kian = sp.simplify(sp.log(w * normal_sym(a_in, mu1, s1)
                               + (1 - w) * normal_sym(mu2, mu2, s2)))
-record("eq. 8 estimate free of the means (unsquashed)", "step",
-       "d/dmu1 = d/dmu2 = 0 for every epsilon",
-       sp.diff(log_kian, mu1) == 0 and sp.diff(log_kian, mu2) == 0)
+a_fixed = sp.symbols("a", real=True)             # an action held fixed instead
+log_fixed = sp.log(w * normal_sym(a_fixed, mu1, s1)
+                   + (1 - w) * normal_sym(a_fixed, mu2, s2))
+record("eq. 8 estimate free of the means (unsquashed)", "construction",
+       "no mean left once a_in = mu1 + s1 eps and g is taken at its own mean; at a "
+       "fixed action both means are there",
+       not {mu1, mu2} & log_kian.free_symbols
+       and sp.diff(log_fixed, mu1) != 0 and sp.diff(log_fixed, mu2) != 0)
 log_naive = sp.log(w * normal_sym(a_in, mu1, s1) + (1 - w) * normal_sym(a_in, mu2, s2))
 slope_naive = sp.diff(log_naive, mu2).subs({eps_: 0, mu1: 0, mu2: 1, s1: 1, s2: 1,
                                             w: R(1, 2)})
@@ -266,7 +284,8 @@ for trial in range(20):
     by_hand8 = np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(m2v, m2v, sd2))
     comp = T([[np.log(npdf(a_inner, m1v, sd1)), np.log(npdf(a_inner, m2v, sd2))]])
     by_hand9 = np.log(wv * npdf(a_inner, m1v, sd1) + (1 - wv) * npdf(a_inner, m2v, sd2))
-    record("library eq. 8 / eq. 9", "numeric", "matches the formulas",
+    record("library eq. 8 / eq. 9 (unsquashed, two policies)", "numeric",
+           "matches the formulas",
            abs(lib8 - by_hand8) < 1e-12
            and abs(mixture_log_prob(log_w, comp).item() - by_hand9) < 1e-12)
 
@@ -304,7 +323,9 @@ record("library: eq. 8 free of the knowledge means", "numeric",
 # $\partial_{\mu_1}\partial_{\mu_g}\log\pi^{\rm KIAN} = 0$: the force on $\mu_1$ does
 # not depend on where the knowledge policy is. Prop. 4.5's message (no separating force)
 # survives the squashing; the statement "the estimate does not involve $\mu_1$" does
-# not.
+# not. SymPy proves the gradient formula symbolically (the Jacobian term, then the
+# chain rule) and $0 < r < 1$; that no knowledge mean appears holds by construction
+# (eq. 8 evaluates $\pi_g$ at its own mean), checked as the symbol's absence.
 
 # %%
 mg = sp.symbols("mu_g", real=True)
@@ -312,16 +333,23 @@ u = mu1 + s1 * eps_
 log_pin_sq = sp.log(normal_sym(u, mu1, s1)) - sp.log(1 - sp.tanh(u) ** 2)
 log_kian_sq = sp.log(w * sp.exp(log_pin_sq) + (1 - w) * normal_sym(mg, mg, s2))
 claim_sq = "eq. 8 estimate free of the inner mean (tanh-squashed)"
-record("eq. 8, tanh-squashed: no separating force", "step",
-       "d/dmu_g = 0 and d2/(dmu1 dmu_g) = 0",
-       sp.simplify(sp.diff(log_kian_sq, mg)) == 0
-       and sp.simplify(sp.diff(log_kian_sq, mu1, mg)) == 0)
+NO_FORCE = "eq. 8, tanh-squashed: no separating force"
+log_fixed_sq = sp.log(w * sp.exp(log_pin_sq) + (1 - w) * normal_sym(a_fixed, mg, s2))
+record(NO_FORCE, "construction",
+       "mu_g is absent from log pi_KIAN (g at its own mean), not at a fixed action",
+       mg not in log_kian_sq.free_symbols and mg in log_fixed_sq.free_symbols)
+GRAD = "eq. 8, tanh-squashed: d/dmu1 log pi_KIAN = 2 r tanh(u), 0 < r < 1"
+record(GRAD, "step", "(1) d/dmu1 log pi_in = 2 tanh(u): the Jacobian term",
+       sp.simplify(sp.diff(log_pin_sq, mu1) - 2 * sp.tanh(u)) == 0)
 r_sym = w * sp.exp(log_pin_sq) / sp.exp(log_kian_sq)
-record("eq. 8, tanh-squashed: no separating force", "step",
-       "d/dmu1 log pi_KIAN = 2 r tanh(u)",
-       sp.simplify((sp.diff(log_kian_sq, mu1) - 2 * r_sym * sp.tanh(u))
-                   .subs({eps_: R(1, 3), mu1: R(1, 5), s1: R(1, 2), s2: R(1, 3),
-                          w: R(2, 3), mg: R(1, 7)})) == 0)
+record(GRAD, "step", "(2) d/dmu1 log pi_KIAN = 2 r tanh(u), for all symbols",
+       sp.simplify(sp.diff(log_kian_sq, mu1) - 2 * r_sym * sp.tanh(u)) == 0)
+ka_, q_ = sp.symbols("kappa q", positive=True)   # w = 1/(1 + kappa) in (0, 1)
+on_01 = {w: 1 / (1 + ka_)}
+sech = {sp.tanh(u) ** 2: 1 - q_}                  # 1 - tanh^2 u = sech^2 u = q > 0
+record(GRAD, "step", "(3) 0 < r < 1: r > 0 and 1/r - 1 > 0 (w in (0, 1))",
+       sp.simplify(r_sym.subs(on_01).subs(sech)).is_positive is True
+       and sp.simplify((1 / r_sym - 1).subs(on_01).subs(sech)).is_positive is True)
 at_pt = {eps_: 0, mu1: R(1, 2), s1: 1, s2: 1, w: R(1, 2), mg: 0}
 slope_sq = sp.diff(log_kian_sq, mu1).subs(at_pt)
 record(claim_sq, "exact", "d/dmu1 log pi_KIAN > 0 at eps = 0, mu1 = 1/2",
@@ -337,9 +365,9 @@ lk_t = kian_log_prob(log_w_t, lp_t, gaussian_log_prob_at_mean(T([0.4]), 1))
 (g_mu,) = torch.autograd.grad(lk_t.sum(), mu_t)
 r_t = (log_w_t[:, 0] + lp_t - lk_t).exp()
 formula = 2 * r_t * torch.tanh(u_t[:, 0])
-record(claim_sq, "numeric", "library gradient = 2 r tanh(u), and nonzero",
-       torch.allclose(g_mu[:, 0], formula.detach(), atol=1e-12)
-       and g_mu.abs().max().item() > 1e-2)
+record(GRAD, "numeric", "library gradient = 2 r tanh(u), per sample",
+       torch.allclose(g_mu[:, 0], formula.detach(), atol=1e-12))
+record(claim_sq, "numeric", "library gradient nonzero", g_mu.abs().max().item() > 1e-2)
 torch.manual_seed(budget.seed(2))
 actor = KIANActor(obs_dim=5, act_dim=2, knowledge_names=["g1"], knowledge_stds=[0.3],
                   hidden=(32, 32), fusion="modified")
@@ -385,23 +413,20 @@ show(fig, "Variances and entropy estimates against the distance of the means.\n"
 # %% [markdown]
 # ## Verdict
 #
-# Computed from the checks above.
+# Computed from the checks above, word for word (`proofs/_evidence.py`); the cell
+# below prints every verdict and checks it against `proofs/README.md`.
 #
 # * **Prop. 4.5, read literally** (the variance of the fused policy, or of KIAN's
 #   samples): **false**, exact counterexample.
 # * **Prop. 4.5 for the recentred surrogate:** holds (proved), by construction: $\mu_2$
 #   leaves at the recentring step $\mu_2\to\mu_1$; the own-centred mixture keeps
 #   $\hat w_1\hat w_2\Delta^2$.
-# * **KIAN's entropy estimate** (eq. 8) does not depend on the knowledge means (proved;
-#   zero gradient in the library). With the library's tanh squashing it does depend on
-#   the inner mean (exact), but not on the distance (proved).
+# * **KIAN's entropy estimate** (eq. 8) does not depend on the knowledge means, by
+#   construction (zero gradient in the library). With the library's tanh squashing it
+#   does depend on the inner mean (exact), through $2r\tanh(u)$ (proved), but not on
+#   the distance (by construction).
 # * Beyond the paper: the estimate is convex in the weights, maximised at a vertex
 #   (inner policy iff $e\sigma_1^2>\sigma_2^2$, sharp).
 
 # %%
-for claim in EVIDENCE:
-    label, kind = verdict(claim)
-    print(f"verdict: {claim}\n    {label} ({kind})")
-assert verdict("Prop. 4.5 (literal: variance of the fused policy)")[1] == \
-    "counterexample exact"
-assert verdict("Prop. 4.5 (recentred surrogate)")[1] == "proved"
+verdicts = EVIDENCE.report("prop_4_5_variance_independence.py")
