@@ -29,6 +29,7 @@
 # seed gives the same bits on every CPU (kgrl_min.numerics)
 import kgrl_min  # scripts/install.sh installs kgrl_min
 
+import textwrap
 import time
 
 from kgrl_min.budget import current_budget
@@ -100,7 +101,8 @@ for c in claims:
     # a verdict other than "not yet run" always comes with our measurement
     assert c["verdict"] == "not yet run" or c["ours"] is not None, c["id"]
     assert c["command"].startswith("python -m kgrl_min."), c["command"]
-print(f"{len(claims)} claims: " + ", ".join(f"{counts[v]} {v}" for v in VERDICTS))
+print(textwrap.fill(f"{len(claims)} claims: "
+                    + ", ".join(f"{counts[v]} {v}" for v in VERDICTS), 88))
 
 
 def shell_lines(cmd: str, width: int = 88) -> list[str]:

@@ -285,7 +285,9 @@ def fake_run(root: Path, task, method, seed, evals, curve=(0.2, 0.6, 0.9)):
 
 def test_claims_verdicts_on_partial_results(tmp_path):
     assert {c["verdict"] for c in R.claims(tmp_path / "missing")} == {"not yet run"}
-    for seed, (k8, p8) in enumerate([(0.75, 0.30), (0.77, 0.25), (0.76, 0.33)]):
+    # five seeds: the fewest a verdict takes (kgrl_min.verdicts)
+    for seed, (k8, p8) in enumerate([(0.75, 0.30), (0.77, 0.25), (0.76, 0.33),
+                                     (0.76, 0.28), (0.76, 0.31)]):
         fake_run(tmp_path, "DoorKey-5x5", "kian", seed, {"DoorKey-8x8": k8},
                  curve=(0.5, 0.9, 0.95))
         fake_run(tmp_path, "DoorKey-5x5", "ppo", seed, {"DoorKey-8x8": p8},
@@ -295,19 +297,21 @@ def test_claims_verdicts_on_partial_results(tmp_path):
     by_id = {c["id"]: c for c in R.claims(tmp_path)}
     c = by_id["table1/DoorKey-5x5->DoorKey-8x8"]
     assert c["verdict"] == "reproduced", c
-    assert c["ours"].startswith("KIAN 0.76 [") and "RL 0.29 (3)" in c["ours"]
-    assert "--seeds 0-2" in c["command"] and "seeds 0-2 (3)" in c["source"]
+    assert c["ours"].startswith("KIAN 0.760 [0.751, 0.769] (5 seeds)"), c["ours"]
+    assert "RL 0.29 (5)" in c["ours"]
+    assert "--seeds 0-4" in c["command"] and "seeds 0-4 (5)" in c["source"]
     assert "commit abcdef0" in c["source"] and "2026-12-15" in c["source"]
     assert by_id["table1/Empty-Random-5x5->Empty-16x16"]["verdict"] == "not reproduced"
     assert by_id["table1/Empty-Random-5x5->Empty-8x8"]["verdict"] == "not yet run"
     f3 = by_id["fig3/DoorKey-5x5"]  # ahead of PPO, but the other baselines are not run
     assert f3["verdict"] == "not yet run" and "P(kian > ppo) 1.00" in f3["ours"]
-    assert "fewer than 3 seeds: ppo_bc, kogun, a2t" in f3["ours"]
+    for m in ("ppo_bc", "kogun", "a2t"):
+        assert f"{m}: fewer than 5 matched seeds" in f3["ours"], f3["ours"]
     # one baseline ahead is enough to reject "faster than every baseline"
     assert by_id["fig3/Empty-Random-5x5"]["verdict"] == "not reproduced"
     assert by_id["table1/Push->Push-5x"]["ours"].startswith("blocked:")
     runs = R.load_runs(tmp_path, "table1", task="DoorKey-5x5", method="ppo")
-    assert [r["seed"] for r in runs] == [0, 1, 2]
+    assert [r["seed"] for r in runs] == [0, 1, 2, 3, 4]
     assert runs[0]["metrics"]["return_mean"].tolist() == [0.0, 0.3, 0.9]
     assert runs[0]["evals"]["DoorKey-8x8"]["return_mean"] == 0.30
     path = R.write_report(tmp_path)
