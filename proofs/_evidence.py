@@ -142,3 +142,10 @@ def readme_rows(text: str | None = None) -> dict[str, tuple[str, str, str]]:
                        cells[3].replace("**", "").strip(),
                        cells[4].replace("**", "").strip())
     return rows
+
+
+def say(text: str) -> None:
+    """Print ``text`` wrapped to the book's 88 columns (a long computed sentence)."""
+    import textwrap
+
+    print(textwrap.fill(text, 88, subsequent_indent="  "))

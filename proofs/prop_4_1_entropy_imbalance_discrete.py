@@ -56,12 +56,13 @@ import matplotlib.pyplot as plt
 import mpmath
 import numpy as np
 import scipy.optimize as so
+from scipy.special import kl_div
 import sympy as sp
 from sympy.polys.matrices import DomainMatrix
 
 from kgrl_min import budget
 from kgrl_min.plotting import book_style, show
-from proofs._evidence import Claims
+from proofs._evidence import Claims, say
 
 book_style()
 # seeded: every run is the same (KGRL_SEED_OFFSET shifts every seed: other draws)
@@ -779,8 +780,10 @@ def t3_links(P, wv):
     return {"(1) H(p) >= H(pi_1) >= -ln M": (-np.log(M) - tol <= entropy(P[0])
                                               <= entropy(p) + tol),
             "(2) KL(p || u) <= ln(1 + eta)": kl <= np.log1p(eta) + tol,
+            # KL as a sum of terms p ln(p/u) - p + u >= 0: near u, ln d - H(p)
+            # cancels to rounding noise (even below 0, whose sqrt is nan)
             "(3) ||p - u||_1 <= sqrt(2 KL)": (np.abs(p - u).sum()
-                                             <= np.sqrt(2 * kl) + tol),
+                                             <= np.sqrt(2 * kl_div(p, u).sum()) + tol),
             "(4) ||pi_1 - u||_1 <= 2 eta (d-1)/d": (np.abs(P[0] - u).sum()
                                                     <= 2 * eta * (d - 1) / d + tol),
             "(5) rho <= ||q - u||_1 and the triangle": (
@@ -915,9 +918,9 @@ for d in range(3, 9):
         ((*block_search(d, k, n_a), k) for k in range(2, d) for n_a in range(1, k)),
         key=lambda t: t[0])
     search[d] = (r_rand.max(), w_rand[np.argmax(r_rand)], r_block, k_block, b_block)
-    print(f"d = {d}: random pairs {r_rand.max():.4f} (w1* = "
-          f"{w_rand[np.argmax(r_rand)]:.2f}); refined {r_block:.5f}, with pi_1 uniform "
-          f"on k = {k_block} actions and w1* = 0")
+    say(f"d = {d}: random pairs {r_rand.max():.4f} (w1* = "
+        f"{w_rand[np.argmax(r_rand)]:.2f}); refined {r_block:.5f}, with pi_1 uniform "
+        f"on k = {k_block} actions and w1* = 0")
 
 
 def general_ratio(theta, d):
@@ -1010,8 +1013,8 @@ lim_ratio = sp.limit(rho_h / t3_rhs(eta_h, sqrt=sp.sqrt, log1p=lambda z: sp.log(
                      hh, 0)
 c_best = sp.solve(sp.diff(-cc_ * sp.log(cc_), cc_), cc_)
 c_star_low = lim_ratio.subs(sig_, sp.sqrt(-cc_ * sp.log(cc_))).subs(cc_, c_best[0])
-print(f"limits: d (H - CE) -> {lim_margin}, ratio -> {lim_ratio}; "
-      f"sup = {sp.simplify(c_star_low)} = {float(c_star_low):.5f}")
+say(f"limits: d (H - CE) -> {lim_margin}, ratio -> {lim_ratio}; "
+    f"sup = {sp.simplify(c_star_low)} = {float(c_star_low):.5f}")
 record("(T3)", "factor", "limit family: c* >= 1/sqrt(2e)",
        sp.simplify(n_h * (up_h + down_h) + cc_ - d_h) == 0          # pi_2 sums to 1
        and sp.simplify(lim_margin - (-cc_ * sp.log(cc_) - sig_ ** 2)) == 0
@@ -1050,8 +1053,8 @@ record("(T3)", "numeric", "no pair of the search (random or refined) exceeds the
 kl_big = iv.log(d_big) - h_big
 pinsker_loss = iv.sqrt(2 * kl_big) / to_iv(rho_big)
 step2_loss = iv.sqrt(iv.log(1 + to_iv(eta_big)) / kl_big)
-print(f"the proof's slack there: Pinsker's step (3) loses {float(pinsker_loss.a):.3f}, "
-      f"step (2) loses {float(step2_loss.a):.3f}; 1/ratio = {1 / float(cert_big):.3f}")
+say(f"the proof's slack there: Pinsker's step (3) loses {float(pinsker_loss.a):.3f}, "
+    f"step (2) loses {float(step2_loss.a):.3f}; 1/ratio = {1 / float(cert_big):.3f}")
 
 # %% [markdown]
 # **What is known of $c^\star$.** The lower end is the limit above, $1/\sqrt{2e}$ (the

@@ -49,7 +49,7 @@ import sympy as sp
 
 from kgrl_min import budget
 from kgrl_min.plotting import book_style, show
-from proofs._evidence import Claims
+from proofs._evidence import Claims, say
 
 book_style()
 rng = np.random.default_rng(budget.seed(20230402))  # KGRL_SEED_OFFSET: other draws
@@ -448,8 +448,8 @@ for trial in range(60):
         max_diff = max(max_diff, abs(wH - w_star_variance(s1v, s2v, dv)))
 print("entropy maximiser is w = 1 exactly when s1^2 >= s2^2 + Delta^2")
 print(f"({n_vertex} vertex, {n_interior} interior cases)")
-print(f"in the interior, entropy and variance maximisers differ by up to "
-      f"{max_diff:.3f} (checked: more than {DIFF_MIN})")
+say(f"in the interior, entropy and variance maximisers differ by up to "
+    f"{max_diff:.3f} (checked: more than {DIFF_MIN})")
 record("entropy and variance maximisers differ inside", "numeric",
        f"both kinds of case occur and the maximisers differ by > {DIFF_MIN}",
        n_vertex > 10 and n_interior > 10 and max_diff > DIFF_MIN)
@@ -484,8 +484,8 @@ def dH_dw(wv):                     # -int (pi_1 - pi_2) ln p, pi_1 = N(3, 1)
 
 
 wH_root = so.brentq(dH_dw, 0.05, 0.95, xtol=1e-14)
-print(f"variance maximiser {wV_ex} = {float(wV_ex):.4f}, entropy maximiser "
-      f"{wH_root:.4f} (root of dH/dw; grid argmax {wH_ex:.4f}, grid step 1/2000)")
+say(f"variance maximiser {wV_ex} = {float(wV_ex):.4f}, entropy maximiser "
+    f"{wH_root:.4f} (root of dH/dw; grid argmax {wH_ex:.4f}, grid step 1/2000)")
 record("entropy and variance maximisers differ inside", "numeric",
        "13/24 vs the root of dH/dw, as printed (grid within one step of the root)",
        wV_ex == R(13, 24) and abs(wH_ex - wH_root) <= 1 / 2000

@@ -65,7 +65,7 @@ from scipy.special import erf, logsumexp
 
 from kgrl_min import budget
 from kgrl_min.plotting import book_style, show
-from proofs._evidence import Claims
+from proofs._evidence import Claims, say
 
 book_style()
 rng = np.random.default_rng(budget.seed(20230405))  # KGRL_SEED_OFFSET: other draws
@@ -556,8 +556,8 @@ print(f"(C2) n = 2..4: KIAN / exact in [{lo_c2:.3f}, {hi_c2:.3f}] on random prob
       f"family: {r_c2:.2f}")
 # the share over random draws: 0.19-0.25 at KGRL_SEED_OFFSET = 0..10 (measured)
 OWN_MIN = 0.15
-print(f"own-centred pi_hat differs from the full height at {own_differs} of "
-      f"{n_actions} sampled actions (checked: more than {OWN_MIN:.0%})")
+say(f"own-centred pi_hat differs from the full height at {own_differs} of "
+    f"{n_actions} sampled actions (checked: more than {OWN_MIN:.0%})")
 record("own-centred pi_hat at full height under the strengthened (I1)", "numeric",
        "often, on random problems", own_differs > OWN_MIN * n_actions)
 
