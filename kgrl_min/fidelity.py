@@ -425,7 +425,7 @@ def figure(results_dir, path: Path | None = None, ax=None):
     """P(variant > default KIAN) per hypothesis and group, with 95% intervals."""
     import matplotlib.pyplot as plt
 
-    from .plotting import book_style
+    from .plotting import book_style, finish
 
     book_style()
     rows = [r for r in study(results_dir)
@@ -452,13 +452,7 @@ def figure(results_dir, path: Path | None = None, ax=None):
     # above the axes: inside, it would hide a row's interval
     ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=len(GROUPS),
               frameon=False)
-    if own:
-        if path is not None:
-            fig.savefig(path)
-            plt.close(fig)
-            return path
-        return fig
-    return ax
+    return finish(ax, own, path)
 
 
 def section(root: Path, figdir: Path) -> list[str]:

@@ -81,3 +81,18 @@ def show(fig, caption: str) -> None:
     else:
         print(f"[figure] {caption.strip()}")
         plt.show()
+
+
+def finish(ax, own: bool, path=None):
+    """The end of a function that draws on ``ax``, a caller's axes or, with ``own``, those
+    of a figure of its own: that figure is saved to ``path`` and closed (returning the
+    path), or returned; a caller's axes are handed back."""
+    if not own:
+        return ax
+    if path is None:
+        return ax.figure
+    import matplotlib.pyplot as plt
+
+    ax.figure.savefig(path)
+    plt.close(ax.figure)
+    return path

@@ -111,7 +111,7 @@ def forest(rows: list[dict], path: Path | None = None, ax=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plotting import book_style
+    from .plotting import book_style, finish
 
     book_style()
     rows = [c for c in rows if c["value"]["mean"] is not None]
@@ -138,13 +138,7 @@ def forest(rows: list[dict], path: Path | None = None, ax=None):
     ax.legend(handles=[Patch(color=SHADES[k], label=k) for k in V.VERDICTS],
               loc="lower left", bbox_to_anchor=(0, 1), ncol=3, frameon=False,
               fontsize=7)
-    if own:
-        if path is not None:
-            fig.savefig(path)
-            plt.close(fig)
-            return path
-        return fig
-    return ax
+    return finish(ax, own, path)
 
 
 def summary(rows: list[dict]) -> dict:
