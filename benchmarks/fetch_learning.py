@@ -108,7 +108,7 @@ def idle_success(env_id: str, episodes: int, seed: int) -> float:
     from kgrl_min.actors.continuous import ContinuousActor
     from kgrl_min.fetch_envs import FetchBatch
     from kgrl_min.knowledge import KnowledgeSet
-    from kgrl_min.sac import evaluate_policy
+    from kgrl_min.evaluation import evaluate_policy
 
     class Idle(ContinuousActor):
         uses_knowledge, learns = False, False

@@ -26,8 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import torch  # noqa: E402
 
 from kgrl_min.actors.continuous import make_continuous_actor  # noqa: E402
+from kgrl_min.configs import preset_config  # noqa: E402
 from kgrl_min.knowledge import KnowledgeSet, knowledge_for  # noqa: E402
-from kgrl_min.sac import SAC, preset_config  # noqa: E402
+from kgrl_min.sac import SAC  # noqa: E402
 
 TARGET = 1.5
 #: timed steps per stretch and stretches per side, by setting (paper updates take ~0.5 s each)

@@ -164,11 +164,12 @@ def breakdown(method: str, frames: int, seed: int) -> dict:
     (one untimed warm-up update first). ``acting`` is the actor's forward pass, sampling
     and the buffer writes; ``bookkeeping`` is everything not named (episode records, GAE,
     numpy/torch copies, the training loop)."""
+    from kgrl_min import envs as E
     from kgrl_min import ppo as P
 
     torch.manual_seed(seed)
     np.random.seed(seed)
-    n_actions = P.n_actions_of(ENV_ID)
+    n_actions = E.n_actions_of(ENV_ID)
     kset = P.knowledge_for(ENV_ID, None, n_actions)
     algo = P.PPO(ENV_ID, P.make_actor(method, n_actions, kset.names), kset, P.PPOConfig(),
                  seed)

@@ -394,7 +394,7 @@ show(
 
 # %%
 from kgrl_min.actors import make_actor
-from kgrl_min.evaluate import evaluate_actor
+from kgrl_min.evaluation import evaluate_actor
 from kgrl_min.ppo import knowledge_tensor
 
 bc = make_actor("bc", 7, kset.names)
@@ -421,9 +421,9 @@ class UniformRandom(torch.nn.Module):
 
 
 # %% [markdown]
-# `kgrl_min.evaluate.evaluate_actor` plays a fixed number of episodes per vector-env copy (so short
-# episodes are not over-counted) and returns per-episode returns and successes (the episode ended
-# at the goal with a positive reward).
+# `kgrl_min.evaluation.evaluate_actor` plays a fixed number of episodes per vector-env copy
+# (so short episodes are not over-counted) and returns per-episode returns and successes (the
+# episode ended at the goal with a positive reward).
 
 # %%
 EVAL_TASKS = {

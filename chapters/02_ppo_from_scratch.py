@@ -425,12 +425,12 @@ claims.check(
 # `KGRL_SEED_OFFSET` says).
 
 # %%
-from kgrl_min import report
+from kgrl_min.lab import runs as lab_runs, stats as lab_stats
 
 RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
 stored = [
     r
-    for r in report.load_runs(RESULTS, "fig3", task="DoorKey-5x5", method="ppo")
+    for r in lab_runs.load_runs(RESULTS, "fig3", task="DoorKey-5x5", method="ppo")
     if "return_mean" in r["metrics"]
 ]
 # NaN-safe: a run with no finite running mean in its last 10 updates counts as 0
@@ -438,11 +438,11 @@ stored_best = [
     np.nan_to_num(best_late(list(r["metrics"]["return_mean"])), nan=0.0)
     for r in stored
 ]
-stored_reach = [report.frames_to(r, 0.9) for r in stored]
+stored_reach = [lab_stats.frames_to(r, 0.9) for r in stored]
 print(f"stored fig3 PPO runs on DoorKey-5x5: {len(stored)}")
 if stored:
     for line in (
-        "source: " + report.curve_source(stored),
+        "source: " + lab_stats.curve_source(stored),
         f"best of the last 10 updates: {np.round(stored_best, 3).tolist()}",
         f"frames to 0.9: {['never' if np.isinf(x) else int(x) for x in stored_reach]}",
     ):

@@ -44,7 +44,7 @@ import torch
 from torch import nn
 
 from kgrl_min.actors import fuse_discrete, make_actor
-from kgrl_min.claims import Claims, finite_mean
+from kgrl_min.claims import Claims, early_and_late, history, paper_verdict
 from kgrl_min.actors.kian import INNER
 from kgrl_min.envs import make_env
 from kgrl_min.knowledge import knowledge_for
@@ -495,37 +495,9 @@ for hist in runs.values():
 N_EARLY = 32  # finished episodes before "early" return is a mean over real episodes
 
 
-def early_and_late(group):
-    """``group``: method -> list of histories (one per seed; rows with "frames",
-    "episodes", "return_mean", "w_inner").
-
-    Returns the first frame count at which every run had finished ``N_EARLY`` episodes
-    (None if there is none) and, per method, the running mean return there, that of the
-    last 3 updates and the inner weight of the last 3 updates, each a NaN-safe mean over
-    the method's runs (NaN: no evidence)."""
-    ok = [
-        {r["frames"] for r in h if r["episodes"] >= N_EARLY}
-        for hs in group.values()
-        for h in hs
-    ]
-    common = sorted(set.intersection(*ok)) if ok else []
-    at = common[0] if common else None
-    early = {
-        m: finite_mean(r["return_mean"] for h in hs for r in h if r["frames"] == at)
-        for m, hs in group.items()
-    }
-    late = {
-        m: finite_mean(finite_mean(r["return_mean"] for r in h[-3:]) for h in hs)
-        for m, hs in group.items()
-    }
-    w_end = {
-        m: finite_mean(finite_mean(r["w_inner"] for r in h[-3:]) for h in hs)
-        for m, hs in group.items()
-    }
-    return at, early, late, w_end
-
-
-at, early, late, w_end = early_and_late({m: [h] for m, h in runs.items()})
+# kgrl_min.claims.early_and_late: the return at the first frame count where every run
+# had finished N_EARLY episodes, and the last 3 updates' return and inner weight
+at, early, late, w_end = early_and_late({m: [h] for m, h in runs.items()}, N_EARLY)
 for m in runs:
     print(
         f"{m:10}: running mean return at {at} frames {early[m]:.3f},\n"
@@ -602,29 +574,19 @@ display(
 # %%
 from pathlib import Path
 
-from kgrl_min import report
+from kgrl_min.lab import paper_claims
+from kgrl_min.lab.runs import load_runs
 
 RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
 COLS = ("frames", "episodes", "return_mean", "w_inner")
-
-
-def as_history(run):
-    """A stored run's metrics.csv as the list of rows ``train`` returns."""
-    m = run["metrics"]
-    rows = [dict(zip(COLS, row)) for row in zip(*(m[c] for c in COLS))]
-    return [{**r, "frames": int(r["frames"])} for r in rows]
-
-
+# the stored runs as the histories train returns (kgrl_min.claims.history)
 stored = {
-    m: [
-        as_history(r)
-        for r in report.load_runs(RESULTS, "fig5", task="DoorKey-5x5", method=m)
-        if all(c in r["metrics"] for c in COLS)
-    ]
+    m: [h for r in load_runs(RESULTS, "fig5", task="DoorKey-5x5", method=m)
+        if (h := history(r["metrics"], COLS)) is not None]
     for m in ("kian_naive", "kian")
 }
 n_stored = min(len(hs) for hs in stored.values())
-s_at, s_early, s_late, s_wend = early_and_late(stored)
+s_at, s_early, s_late, s_wend = early_and_late(stored, N_EARLY)
 for m, hs in stored.items():
     print(
         f"stored {m:10}: {len(hs)} seeds; running mean return at {s_at} frames "
@@ -651,14 +613,10 @@ claims.check(
     unit="stored seeds per fusion",
     detail=", ".join(f"{m} {v:.3f}" for m, v in s_late.items()),
 )
-fig5 = [c for c in report.claims(RESULTS) if c["id"] == "fig5/DoorKey-5x5"]
-lines = [claims.markdown(), ""]
-for c in fig5:
-    lines.append(
-        f"The paper's Fig. 5 claim on the stored runs: {c['claim']} "
-        f"**{c['verdict']}**" + (f" (ours: {c['ours']})." if c["ours"] else ".")
-    )
-display(Markdown("\n".join(lines)))
+fig5 = [c for c in paper_claims.claims(RESULTS) if c["id"] == "fig5/DoorKey-5x5"]
+said = [f"The paper's Fig. 5 claim on the stored runs: {paper_verdict(c)}"
+        for c in fig5]
+display(Markdown("\n".join([claims.markdown(), "", *said])))
 
 # %% [markdown]
 # ## Summary

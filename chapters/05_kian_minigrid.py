@@ -31,7 +31,6 @@ import kgrl_min  # (scripts/install.sh installs kgrl_min)
 
 import os
 import time
-import warnings
 from pathlib import Path
 
 # every seed below goes through seed(): base + KGRL_SEED_OFFSET (default 0)
@@ -46,12 +45,11 @@ from concurrent.futures import ProcessPoolExecutor
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
-from scipy import stats
 from tqdm import tqdm
 
 from kgrl_min.actors import make_actor
 from kgrl_min.envs import make_env
-from kgrl_min.evaluate import evaluate_actor
+from kgrl_min.evaluation import evaluate_actor
 from kgrl_min.knowledge import knowledge_for
 from kgrl_min.claims import Claims, finite_mean
 from kgrl_min.plotting import book_style, show, width
@@ -168,7 +166,7 @@ print(f"{len(jobs)} runs, {total:,} frames in {time.perf_counter() - t:.0f} s")
 
 # %% [markdown]
 # BC learns nothing, so instead of training it we evaluate the knowledge's mixture directly, with
-# `kgrl_min.evaluate.evaluate_actor`, and draw its mean return as a flat line.
+# `kgrl_min.evaluation.evaluate_actor`, and draw its mean return as a flat line.
 
 # %%
 bc_result = {}
@@ -194,31 +192,33 @@ for env_id in PLAN["tasks"]:
 # Each curve is the running mean return (the episodes finished during each 2048-frame update),
 # averaged over seeds; the band is a 95% confidence interval of that mean, $\bar x \pm
 # t_{0.975,\,m-1}\, s / \sqrt{m}$ over $m$ seeds (with one seed there is no band). An update
-# before 16 episodes have finished has no running mean yet (NaN) and is left out of the mean.
+# before 16 episodes have finished has no running mean yet and counts as 0, as in REPORT.md's
+# curves: the colours, bands and rule are the lab's (`kgrl_min.lab.stats.mean_curve`).
 # Where `results/` holds the sweep runner's `fig3` runs of the same task, they are drawn in a
 # second panel with the same colours: those are the paper-scale curves (the paper's frames, more
 # seeds); the live runs show this build's code at work, at this budget and on these seeds.
 
 # %%
-from kgrl_min import report
+from kgrl_min.lab import paper, paper_claims
+from kgrl_min.lab.runs import load_runs
+from kgrl_min.lab.stats import curve_source, mean_curve
+from kgrl_min.lab.stats import auc as run_auc
+from kgrl_min.plotting import COLORS, band
 
-COLORS = {
-    "ppo": "tab:gray",
-    "ppo_bc": "tab:brown",
-    "kogun": "tab:orange",
-    "a2t": "tab:blue",
-    "kian": "tab:red",
-    "bc": "k",
-}
-LABELS = {
-    "ppo": "RL (PPO)",
-    "ppo_bc": "RL+BC",
-    "kogun": "KoGuN",
-    "a2t": "A2T",
-    "kian": "KIAN",
-    "bc": "BC",
-}
+# the paper's row names (kgrl_min.lab.paper.PAPER_NAME), and BC's own
+LABELS = {m: paper.PAPER_NAME.get(m, m.upper()) for m in (*METHODS, "bc")}
 RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
+
+
+def as_run(history):
+    """A live run's history in the shape of a stored run (kgrl_min.lab.runs.load_run),
+    so that the lab's statistics read both the same way."""
+    cols = ("frames", "episodes", "return_mean")
+    return {"metrics": {c: np.array([r[c] for r in history], float) for c in cols}}
+
+
+def live_runs(env_id, method):
+    return [as_run(histories[(env_id, method, s)]) for s in PLAN["seeds"]]
 
 
 def curves(env_id, method):
@@ -228,22 +228,12 @@ def curves(env_id, method):
     return frames, ret
 
 
-def band(ax, f, r, color, label):
-    """Mean over seeds with a 95% t-interval, NaN-safe (NaN: no finished episodes)."""
-    # an update where fewer than two seeds have a mean has no spread: no band there
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        m = np.isfinite(r).sum(0)
-        mean = np.where(m > 0, np.nansum(r, 0) / np.maximum(m, 1), np.nan)
-        ax.plot(f, mean, color=color, label=label, marker="o" if len(f) < 5 else None)
-        if r.shape[0] > 1:
-            sd = np.nanstd(r, 0, ddof=1)
-            t975 = stats.t.ppf(0.975, np.maximum(m - 1, 1))
-            half = t975 * sd / np.sqrt(np.maximum(m, 1))
-            ok = m > 1
-            ax.fill_between(
-                f[ok], (mean - half)[ok], (mean + half)[ok], color=color, alpha=0.15
-            )
+def draw(ax, runs, method, label):
+    """Mean over seeds with its 95% t-band (kgrl_min.lab.stats.mean_curve), in
+    REPORT.md's colour for ``method``; a marker on runs of a few updates."""
+    x, mean, lo, hi = mean_curve(runs)
+    band(ax, x, mean, lo, hi, COLORS.get(method), label, alpha=0.15,
+         marker="o" if len(x) < 5 else None)
 
 
 def task_name(env_id):  # results/ names tasks as the paper does: "DoorKey-5x5"
@@ -254,7 +244,7 @@ def task_name(env_id):  # results/ names tasks as the paper does: "DoorKey-5x5"
 stored = {
     env_id: [
         r
-        for r in report.load_runs(RESULTS, "fig3", task=task_name(env_id))
+        for r in load_runs(RESULTS, "fig3", task=task_name(env_id))
         if "return_mean" in r["metrics"]
     ]
     for env_id in PLAN["tasks"]
@@ -265,7 +255,7 @@ for env_id in PLAN["tasks"]:
     fig, axes = plt.subplots(panels, 1, figsize=(width(), 3.6 * panels), squeeze=False)
     ax = axes[0, 0]
     for m in METHODS:
-        band(ax, *curves(env_id, m), COLORS[m], LABELS[m])
+        draw(ax, live_runs(env_id, m), m, LABELS[m])
     ax.axhline(bc_result[env_id][0], color="k", ls="--", lw=1, label="BC (rules only)")
     ax.set_title(
         f"{short}: this build's runs, {len(PLAN['seeds'])} seed(s), {BUDGET} budget"
@@ -279,17 +269,11 @@ for env_id in PLAN["tasks"]:
         ax2 = axes[1, 0]
         for m in sorted({r["method"] for r in stored[env_id]}):
             group = [r for r in stored[env_id] if r["method"] == m]
-            n = min(len(r["metrics"]["frames"]) for r in group)
-            f = np.asarray(group[0]["metrics"]["frames"][:n])
-            y = np.array(
-                [np.asarray(r["metrics"]["return_mean"][:n], float) for r in group]
-            )
-            label = f"{LABELS.get(m, m)} ({len(group)})"
-            band(ax2, f, y, COLORS.get(m, "tab:purple"), label)
+            draw(ax2, group, m, f"{LABELS.get(m, m)} ({len(group)})")
         ax2.set_title(f"{short}: stored fig3 runs from results/")
         caption += (
             " Bottom: the stored paper-scale runs, source: results/ ("
-            + report.curve_source(stored[env_id])
+            + curve_source(stored[env_id])
             + ")."
         )
     else:
@@ -304,24 +288,13 @@ for env_id in PLAN["tasks"]:
 # %% [markdown]
 # The same runs as numbers. The **area under the learning curve** (AUC) is the mean running
 # return over all updates of a run, an update before 16 finished episodes counting as 0
-# (`kgrl_min.report`'s rule): it rewards learning *early*, which is what sample efficiency
+# (`kgrl_min.lab.stats`' rule): it rewards learning *early*, which is what sample efficiency
 # means, and it is what the paper-scale verdicts below are computed from. Beside it, the mean
 # return over the last quarter of training, and the first frame count at which a seed's
 # running mean reached 0.9 (`kgrl_min.ppo.frames_to_threshold`; "-" where it never did). Each
 # is a mean over seeds, with the seeds' spread.
 
 # %%
-def auc(h) -> float:
-    """Mean running return over a run's updates, 0 before MIN_EPISODES had finished."""
-    y = [
-        r["return_mean"]
-        if r["episodes"] >= report.MIN_EPISODES and np.isfinite(r["return_mean"])
-        else 0.0
-        for r in h
-    ]
-    return float(np.mean(y))
-
-
 def mean_sd(values) -> tuple[float, float]:
     """NaN-safe mean and spread (NaN: no finite value)."""
     v = np.asarray(values, float)
@@ -337,7 +310,8 @@ for env_id in PLAN["tasks"]:
         hs = [histories[(env_id, m, s)] for s in PLAN["seeds"]]
         reach = [frames_to_threshold(h, 0.9) for h in hs]
         table[(env_id, m)] = dict(
-            auc=mean_sd([auc(h) for h in hs]),
+            # the lab's AUC: 0 before MIN_EPISODES had finished (kgrl_min.lab.stats)
+            auc=mean_sd([run_auc(as_run(h)) for h in hs]),
             last=mean_sd([finite_mean(row[-q:]) for row in r]),
             reach=reach,
         )
@@ -638,7 +612,7 @@ for env_id in PLAN["tasks"]:
             f" ({LABELS[order[0]]} leads)."
         )
     verdict_lines.append(live)
-fig3 = [c for c in report.claims(RESULTS) if c["experiment"] == "fig3"]
+fig3 = [c for c in paper_claims.claims(RESULTS) if c["experiment"] == "fig3"]
 for c in fig3:
     verdict_lines.append(f"* Paper scale, {c['claim']} **{c['verdict']}**"
                          + (f" (ours: {c['ours']})" if c["ours"] else "") + ".")

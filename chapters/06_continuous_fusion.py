@@ -53,6 +53,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from kgrl_min.actors import knowledge_tensor
 from kgrl_min.actors.continuous import (
     KIANActor,
     gaussian_log_prob_at_mean,
@@ -61,17 +62,13 @@ from kgrl_min.actors.continuous import (
     make_continuous_actor,
     mixture_log_prob,
 )
+from kgrl_min.configs import preset_config
+from kgrl_min.evaluation import evaluate_policy
 from kgrl_min.fetch_envs import FetchBatch, goal_obs
+from kgrl_min.her import HerReplayBuffer
 from kgrl_min.knowledge import knowledge_for
 from kgrl_min.knowledge.fetch import KNOWLEDGE_STD
-from kgrl_min.sac import (
-    HerReplayBuffer,
-    evaluate_policy,
-    first_frames_at,
-    knowledge_means,
-    preset_config,
-    train,
-)
+from kgrl_min.sac import first_frames_at, train
 
 from kgrl_min.plotting import book_style, show, width
 
@@ -742,7 +739,7 @@ for _ in range(6):
 obs_np = np.concatenate(views)
 envs.close()
 obs = torch.from_numpy(obs_np)
-know = knowledge_means(kset, obs_np, 4)  # (B, K, 4): the programs' means
+know = knowledge_tensor(kset, obs_np, 4)  # (B, K, 4): the programs' means
 print("observations", tuple(obs.shape), "knowledge means", tuple(know.shape))
 
 torch.manual_seed(seed(0))

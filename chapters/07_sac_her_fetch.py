@@ -25,9 +25,9 @@
 # Libraries: **Gymnasium-Robotics** provides the Fetch tasks (a 7-DoF arm simulated by
 # **MuJoCo**, through its official Python bindings) behind the **Gymnasium** API (`reset`,
 # `step`, dict observations with `achieved_goal` / `desired_goal`, and the task's own
-# `compute_reward`, which HER needs). `kgrl_min.sac` holds SAC + HER, `kgrl_min.fetch_envs`
-# the batched Fetch envs, `kgrl_min.knowledge.fetch` the paper's Fetch programs and
-# `kgrl_min.actors.continuous` the actors of Chapter 6.
+# `compute_reward`, which HER needs). `kgrl_min.sac` holds SAC, `kgrl_min.her` HER,
+# `kgrl_min.fetch_envs` the batched Fetch envs, `kgrl_min.knowledge.fetch` the paper's Fetch
+# programs and `kgrl_min.actors.continuous` the actors of Chapter 6.
 
 # %%
 # importing kgrl_min first pins the numeric libraries to their AVX2 kernels, so that a
@@ -49,21 +49,18 @@ import numpy as np
 import torch
 from IPython.display import Markdown, display
 
-from kgrl_min import experiments, fidelity, report
+from kgrl_min.actors import knowledge_tensor
 from kgrl_min.actors.continuous import make_continuous_actor
 from kgrl_min.claims import Claims
+from kgrl_min.configs import preset_config
+from kgrl_min.evaluation import evaluate_policy
 from kgrl_min.fetch_envs import FetchBatch, goal_obs
+from kgrl_min.her import HerReplayBuffer
 from kgrl_min.knowledge import knowledge_for
+from kgrl_min.lab import experiments, fidelity
+from kgrl_min.lab import runs as lab_runs, stats as lab_stats
 from kgrl_min.plotting import book_style, show, width
-from kgrl_min.sac import (
-    SAC,
-    HerReplayBuffer,
-    evaluate_policy,
-    first_frames_at,
-    knowledge_means,
-    preset_config,
-    train,
-)
+from kgrl_min.sac import SAC, first_frames_at, train
 
 torch.set_num_threads(1)
 book_style()
@@ -228,8 +225,8 @@ logged = agent.pop_stats()
 agent.buffer.rng.bit_generator.state = before["rng"]  # the same batch again
 b = agent.buffer.sample(small.batch_size)
 obs, next_obs = torch.from_numpy(b["obs"]), torch.from_numpy(b["next_obs"])
-know = knowledge_means(kset, b["obs"], agent.act_dim)
-next_know = knowledge_means(kset, b["next_obs"], agent.act_dim)
+know = knowledge_tensor(kset, b["obs"], agent.act_dim)
+next_know = knowledge_tensor(kset, b["next_obs"], agent.act_dim)
 alpha, pi = before["alpha"], before["actor"]
 torch.manual_seed(seed(4))
 with torch.no_grad():
@@ -253,7 +250,7 @@ for mine, lib in ((loss_q, "critic_loss"), (loss_pi, "actor_loss"),
 # %% [markdown]
 # **How far the knowledge alone gets.** Before training anything, the knowledge alone (`bc`:
 # each step one program is picked and its mean is the action), evaluated greedily with
-# `kgrl_min.sac.evaluate_policy` on fresh episodes.
+# `kgrl_min.evaluation.evaluate_policy` on fresh episodes.
 
 # %%
 bc_episodes = 10 if BUDGET == "smoke" else 50
@@ -466,7 +463,7 @@ with torch.no_grad():
         flat = goal_obs(o)
         torch.manual_seed(seed(1000 + t))
         a_t, _, ex = actor(
-            torch.from_numpy(flat), knowledge_means(run_kset, flat, envs.act_dim)
+            torch.from_numpy(flat), knowledge_tensor(run_kset, flat, envs.act_dim)
         )
         dist = float(np.linalg.norm(o["achieved_goal"][0] - o["desired_goal"][0]))
         steps.append((ex["w_hat"][0].numpy(), int(ex["choice"][0]), dist))
@@ -602,12 +599,12 @@ display(Markdown(text))
 
 # %%
 fetch_exp = experiments.get(fidelity.FETCH_EXPERIMENT)
-stored = {m: report.load_runs(RESULTS, fidelity.FETCH_EXPERIMENT, method=m)
+stored = {m: lab_runs.load_runs(RESULTS, fidelity.FETCH_EXPERIMENT, method=m)
           for m in fetch_exp.methods}
 stored = {m: runs for m, runs in stored.items() if runs}
 for m, runs in stored.items():
     # "fidelity_fetch runs: METHOD; seeds ...; frames; commit; date", wrapped
-    src = report.curve_source(runs).split("; ", 1)[1]
+    src = lab_stats.curve_source(runs).split("; ", 1)[1]
     print(f"{m}:\n    {src}")
 fig, ax = plt.subplots(figsize=(width(), 3.6))
 for i, (m, runs) in enumerate(stored.items()):
@@ -629,7 +626,8 @@ ax.legend(fontsize=9, ncol=2)
 ax.set_title("stored runs: FetchPush, tutorial preset")
 show(fig, "Continuous KIAN's weight on the knowledge during training on FetchPush, "
           "mean over seeds (the default's range over seeds shaded), one line per "
-          f"variant. Source: results/ ({report.curve_source(stored.get('kian', []))}; "
+          "variant. Source: results/ ("
+          f"{lab_stats.curve_source(stored.get('kian', []))}; "
           "the variants' provenance is printed above).")
 display(Markdown(fidelity.continuous_table(RESULTS)))
 
@@ -652,7 +650,7 @@ alive = [m for m, runs in stored.items()
          and all(w is not None and w[1] >= 0.1 for w in ws)]
 if late:
     text = (
-        f"In the stored default runs (seeds {report._seed_text(late)}) the knowledge "
+        f"In the stored default runs (seeds {lab_stats.seed_text(late)}) the knowledge "
         "had " + ", ".join(f"{kw[s][0]:.2f}" for s in sorted(kw))
         + " of the weight in the first quarter of the logged rows and "
         + ", ".join(f"{late[s]:.3f}" for s in sorted(late))

@@ -652,9 +652,9 @@ assert a2t_rows[-1]["knowledge"] == "look_around+open_the_door+pick_up_the_key"
 # stored there when the book is built; REPORT.md has the curves and the verdicts.
 
 # %%
-from kgrl_min import experiments as E
-from kgrl_min.incremental import THRESHOLD, condition_of
-from kgrl_min.incremental import rows as incremental_rows
+from kgrl_min.lab import experiments as E
+from kgrl_min.lab.incremental import THRESHOLD, condition_of
+from kgrl_min.lab.incremental import rows as incremental_rows
 
 stored = incremental_rows(ROOT / "results")
 lines = [f"| condition | method | seeds | return after the change | frames to "

@@ -17,11 +17,11 @@
 # works. This page is where the paper's own experiments are compared with ours: every claim of
 # Sec. 5 and App. F, the paper's number or statement, our measurement on the same protocol, a
 # verdict, and the command that reproduces ours. Nothing on this page is typed in: the table is
-# computed by `kgrl_min.report.claims` from the runs stored in the repository's `results/`
+# computed by `kgrl_min.lab.paper_claims` from the runs stored in the repository's `results/`
 # folder, each with its provenance (commit, command, package versions, machine, date), and a
 # claim whose runs are not there yet says **not yet run**.
 #
-# The verdict rules are `kgrl_min.verdicts`', the one module that REPORT.md, the fidelity
+# The verdict rules are `kgrl_min.lab.verdicts`', the one module that REPORT.md, the fidelity
 # study, chapter 10 and the README use; the cell below states them with their numbers.
 
 # %%
@@ -41,11 +41,12 @@ from collections import Counter
 from pathlib import Path
 
 import matplotlib.pyplot as plt
-import numpy as np
 from IPython.display import Markdown, display
 
-from kgrl_min import report
-from kgrl_min.plotting import book_style, show, width
+from kgrl_min.lab import paper_claims, report, stats
+from kgrl_min.lab.figures import COLORS
+from kgrl_min.lab.runs import load_runs
+from kgrl_min.plotting import band, book_style, show, width
 
 book_style()
 RESULTS = Path(kgrl_min.__file__).resolve().parents[1] / "results"
@@ -53,9 +54,9 @@ print("budget:", BUDGET, "(this page trains nothing: it reads results/)")
 print("results folder:", RESULTS, "(present)" if RESULTS.is_dir() else "(missing)")
 
 # %% tags=["remove-input"]
-from kgrl_min import tables, verdicts
+from kgrl_min.lab import tables, verdicts
 
-display(Markdown("\n".join(["**The rules** (`kgrl_min.verdicts`):", "",
+display(Markdown("\n".join(["**The rules** (`kgrl_min.lab.verdicts`):", "",
                              *verdicts.rules_markdown()])))
 
 # %% [markdown]
@@ -72,7 +73,7 @@ for name in tables.TABLES:
     show(fig, f"{tables.TITLES[name]}, MiniGrid cells: paper / ours [95% t-interval "
               "over seeds], shaded by verdict (green reproduced, red not reproduced, "
               "yellow inconclusive, violet protocol-dependent). Source: results/ ("
-              + report.curve_source([r for c in cells if c["table"] == name
+              + stats.curve_source([r for c in cells if c["table"] == name
                                      for r in c["runs"]]) + ").")
 display(Markdown(tables.summary_text(cells)))
 
@@ -89,67 +90,29 @@ show(fig, "Every value claim of Tables 1-2 with stored runs: paper (x) with the 
 # %% [markdown]
 # ## The claims
 #
-# (The cell that builds these tables is hidden in the book; it is in `chapters/09_results.py`.)
+# REPORT.md's own claims table (`kgrl_min.lab.report.claims_table`), one per experiment,
+# with the commands that reproduce it. (The cell that shows them is hidden in the book; it
+# is in `chapters/09_results.py`.)
 
 # %% tags=["remove-input"]
-claims = report.claims(RESULTS)
-VERDICTS = report.VERDICTS
+claims = paper_claims.claims(RESULTS)
 counts = Counter(c["verdict"] for c in claims)
 assert claims, "the paper's experiments define at least one claim"
-assert set(counts) <= set(VERDICTS), counts
+assert set(counts) <= set(verdicts.VERDICTS), counts
 for c in claims:
     # a verdict other than "not yet run" always comes with our measurement
     assert c["verdict"] == "not yet run" or c["ours"] is not None, c["id"]
     assert c["command"].startswith("python -m kgrl_min."), c["command"]
 print(textwrap.fill(f"{len(claims)} claims: "
-                    + ", ".join(f"{counts[v]} {v}" for v in VERDICTS), 88))
-
-
-def shell_lines(cmd: str, width: int = 88) -> list[str]:
-    """A shell command as lines of at most ``width`` columns (``&&`` starts a new line,
-    long commands continue with a backslash)."""
-    out = []
-    for part in cmd.split(" && "):
-        line = ""
-        for word in part.split():
-            if line and len(line) + 1 + len(word) > width - 2:
-                out.append(line + " \\")
-                line = "    " + word
-            else:
-                line = f"{line} {word}" if line else word
-        out.append(line)
-    return out
-
-
-def cell(text) -> str:
-    """A Markdown table cell: no pipes or line breaks from the data."""
-    return "-" if text is None else str(text).replace("|", "/").replace("\n", " ")
-
-
+                    + ", ".join(f"{counts[v]} {v}" for v in verdicts.VERDICTS), 88))
 by_experiment = {}
 for c in claims:
     by_experiment.setdefault(c["experiment"], []).append(c)
-lines = []
-for exp, rows in by_experiment.items():
-    lines += [
-        f"### `{exp}`",
-        "",
-        "| claim | paper | ours | verdict |",
-        "|---|---|---|---|",
-    ]
-    lines += [
-        f"| {cell(c['claim'])} | {cell(c['paper'])} | {cell(c['ours'])} | "
-        f"**{c['verdict']}** |"
-        for c in rows
-    ]
-    cmds = sorted({c["command"] for c in rows})
-    lines += ["", "Reproduce ours:", "", "```bash"]
-    lines += [ln for cmd in cmds for ln in shell_lines(cmd)]
-    lines += ["```", ""]
-    sources = sorted({c["source"] for c in rows if c["source"]})
-    if sources:
-        lines += ["Stored runs: " + "; ".join(sources), ""]
-display(Markdown("\n".join(lines)))
+# REPORT.md's own table, one per experiment, and the commands that reproduce it
+display(Markdown("\n".join(
+    line for exp, rows in by_experiment.items()
+    for line in (f"### `{exp}`", "", *report.claims_table(rows), "",
+                 *report.reproduce_markdown(rows)))))
 
 # %% [markdown]
 # ## The fidelity study: hypothesis, effect, verdict
@@ -158,10 +121,10 @@ display(Markdown("\n".join(lines)))
 # between the paper's text and its reference code (or a choice the text leaves open), trained
 # as an option beside the default KIAN; the effect is the probability that a run with the
 # option beats a default-KIAN run, with a 95% stratified-bootstrap interval (rules:
-# `kgrl_min.fidelity`). Chapter 10 explains each option and what the runs say.
+# `kgrl_min.lab.fidelity`). Chapter 10 explains each option and what the runs say.
 
 # %% tags=["remove-input"]
-from kgrl_min import fidelity
+from kgrl_min.lab import fidelity
 
 fidelity_rows = fidelity.study(RESULTS)
 assert {r["method"] for r in fidelity_rows} >= {"kian", "ppo"}
@@ -177,7 +140,7 @@ display(Markdown(fidelity.markdown(RESULTS)))
 # %%
 runs, seen = [], set()
 for exp in by_experiment:
-    for r in report.load_runs(RESULTS, exp):
+    for r in load_runs(RESULTS, exp):
         if r["dir"] not in seen and {"frames", "return_mean"} <= set(r["metrics"]):
             seen.add(r["dir"])
             runs.append(r)
@@ -187,18 +150,16 @@ for task in sorted({r["task"] for r in runs}):
     fig, ax = plt.subplots(figsize=(width(), 3.4))
     for method in sorted({r["method"] for r in of_task}):
         group = [r for r in of_task if r["method"] == method]
-        # mean and its 95% t-interval over seeds (report.mean_curve)
-        f, mean, lo, hi = report.mean_curve(group)
-        ax.plot(f, mean, label=f"{method} ({len(group)} seeds)")
-        if len(group) > 1:
-            ax.fill_between(f, lo, hi, alpha=0.15)
+        # mean and its 95% t-interval over seeds, in REPORT.md's colours
+        band(ax, *stats.mean_curve(group), COLORS.get(method),
+             f"{method} ({len(group)} seeds)", alpha=0.15)
     ax.set_xlabel("frames")
     ax.set_ylabel("running mean return")
     ax.set_title(f"stored runs: {task}")
     ax.legend(loc="lower right", ncol=2)
     show(fig, f"Stored training runs on {task}, mean over seeds with a 95% t-interval "
-              f"band (updates before {report.MIN_EPISODES} finished episodes count as "
-              f"0). Source: results/ ({report.curve_source(of_task)}).")
+              f"band (updates before {stats.MIN_EPISODES} finished episodes count as "
+              f"0). Source: results/ ({stats.curve_source(of_task)}).")
     n_figures += 1
 print(f"{n_figures} figure(s) from {len(runs)} stored runs")
 

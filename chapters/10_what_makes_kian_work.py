@@ -25,7 +25,7 @@
 # verdict.
 #
 # Libraries: `kgrl_min.actors` (the options), `kgrl_min.knowledge` (the programs under both
-# readings), `kgrl_min.fidelity` (scores, rliable's probability of improvement with a
+# readings), `kgrl_min.lab.fidelity` (scores, rliable's probability of improvement with a
 # stratified bootstrap, verdicts), Matplotlib.
 
 # %%
@@ -50,7 +50,8 @@ from IPython.display import Markdown, display
 from minigrid.core.actions import Actions
 from minigrid.core.constants import OBJECT_TO_IDX
 
-from kgrl_min import fidelity, report
+from kgrl_min.lab import fidelity, findings, report, stats
+from kgrl_min.lab.runs import by_method, load_runs
 from kgrl_min.actors import make_actor
 from kgrl_min.actors.kian import fuse_discrete
 from kgrl_min.claims import Claims
@@ -66,8 +67,13 @@ claims = Claims()
 print("budget:", BUDGET, "(this page trains nothing: it reads results/);",
       "seed offset:", seed_offset())
 
+
+def bullets(sentences) -> str:
+    """The lab's findings (kgrl_min.lab.findings: sentences) as a Markdown list."""
+    return "\n".join(f"* {s}" for s in sentences)
+
 # %% tags=["remove-input"]
-from kgrl_min import tables
+from kgrl_min.lab import tables
 
 # the chapter's starting point, computed: our PPO and KIAN against the paper's rows
 display(Markdown("(Generated:) " + tables.summary_text(tables.cells(RESULTS))))
@@ -244,7 +250,7 @@ assert outputs["reference"][0, 1, Actions.toggle] == 1.0
 # the probability that one of its runs beats one of the default KIAN's, averaged over the
 # scores of a group (rliable's probability of improvement), with a 95% stratified-bootstrap
 # interval; "better" / "worse" when the interval excludes 1/2. "Gap to paper" is the mean
-# distance to the paper's KIAN over the five zero-shot cells. Rules: `kgrl_min.fidelity`.
+# distance to the paper's KIAN over the five zero-shot cells. Rules: `kgrl_min.lab.fidelity`.
 
 # %% tags=["remove-input"]
 rows = fidelity.study(RESULTS)
@@ -265,7 +271,7 @@ if n_compared:
                            layout="constrained")
     fidelity.figure(RESULTS, ax=ax)
     used = [r for r in rows if r["verdict"] not in ("reference", "not yet run")]
-    src = report.curve_source(
+    src = stats.curve_source(
         [run for m in fidelity.load(RESULTS).values() for t in m.values() for run in t])
     show(fig, "Effect of each option: P(a run with the option beats a default-KIAN "
               "run), 95% stratified-bootstrap interval, per score group; right of the "
@@ -305,28 +311,8 @@ display(Markdown(fidelity.versus_baselines_markdown(RESULTS)))
 vs = fidelity.versus_baselines(RESULTS)
 for r in vs:
     assert r["effect"] is None or 0.0 <= r["effect"][1] <= r["effect"][2] <= 1.0, r
-said = []
-for v in dict.fromkeys(r["variant"] for r in vs):
-    mine = [r for r in vs if r["variant"] == v and r["effect"] is not None]
-    ahead = [f"`{r['baseline']}`" for r in mine if r["verdict"] == "better"]
-    behind = [f"`{r['baseline']}`" for r in mine if r["verdict"] == "worse"]
-    level = [f"`{r['baseline']}`" for r in mine if r["verdict"] == "no clear effect"]
-    if mine:
-        said.append(f"* `{v}`: ahead of {', '.join(ahead) or 'none'}; behind "
-                    f"{', '.join(behind) or 'none'}"
-                    + (f"; no clear difference from {', '.join(level)}"
-                       if level else "")
-                    + ("; the paper's ranking." if len(ahead) == len(fidelity.BASELINES)
-                       else "."))
-v_by = {(r["variant"], r["baseline"]): r["verdict"] for r in vs}
-for v in fidelity.COMBINED:
-    if (v_by.get((v, "a2t")) == "better"
-            and v_by.get((v, "a2t_norm_adv")) in ("no clear effect", "worse")):
-        said.append(f"* So `{v}`'s lead over A2T goes with the advantage "
-                    "normalisation: A2T trained with it too (`a2t_norm_adv`) is not "
-                    "clearly behind. With the same PPO on both sides, the paper's "
-                    "clear lead over A2T is not reproduced.")
-display(Markdown("\n".join(said) or "No baseline runs stored yet."))
+display(Markdown(bullets(findings.baselines_reading(vs))
+                 or "No baseline runs stored yet."))
 
 # %% [markdown]
 # ### Dynamic-Obstacles-16x16
@@ -335,13 +321,14 @@ display(Markdown("\n".join(said) or "No baseline runs stored yet."))
 # collision with a moving ball), the `fig3` runs ranked by final return (generated):
 
 # %% tags=["remove-input"]
-do_runs = report._group(report.load_runs(RESULTS, "fig3", "Dynamic-Obstacles-16x16"))
-do_rank = sorted(((np.mean([report.final_return(r) for r in rs]), m, len(rs))
+do_runs = by_method(load_runs(RESULTS, "fig3", "Dynamic-Obstacles-16x16"))
+do_rank = sorted(((np.mean([stats.final_return(r) for r in rs]), m, len(rs))
                   for m, rs in do_runs.items()), reverse=True)
+learn_word = {True: "learns", False: "does not learn"}
 display(Markdown("; ".join(f"{m} {v:.2f} ({n} seeds, "
-                           f"{'learns' if report.learns(do_runs[m]) else 'does not learn'})"
+                           f"{learn_word[stats.learns(do_runs[m])]})"
                            for v, m, n in do_rank)
-                 + f" (learns: running return {report.LEARNED} in half the seeds)."
+                 + f" (learns: running return {stats.LEARNED} in half the seeds)."
                  if do_rank else "No fig3 runs on Dynamic-Obstacles-16x16 stored."))
 
 # %% [markdown]
@@ -396,21 +383,8 @@ vs_do = fidelity.versus_baselines(RESULTS, fidelity.OBSTACLE_VARIANTS, "obstacle
 for r in vs_do:
     assert r["effect"] is None or 0.0 <= r["effect"][1] <= r["effect"][2] <= 1.0, r
     assert r["scores"] in ([], [g[0] for g in fidelity.GROUPS["obstacles"]]), r
-do_said = []
-study_by = {r["method"]: r for r in fidelity.study(RESULTS)}
-for v in fidelity.OBSTACLE_VARIANTS:
-    mine = {r["baseline"]: r for r in vs_do if r["variant"] == v and r["effect"]}
-    if "a2t" not in mine:
-        continue
-    p_a2t = mine["a2t"]["effect"]
-    line = (f"* `{v}` against A2T: P = {p_a2t[0]:.2f} [{p_a2t[1]:.2f}, {p_a2t[2]:.2f}] "
-            f"({mine['a2t']['verdict']})")
-    e = study_by[v]["effects"]["obstacles"] if v != fidelity.DEFAULT else None
-    if e is not None:
-        line += (f"; against the default KIAN: P = {e[0]:.2f} [{e[1]:.2f}, {e[2]:.2f}] "
-                 f"({study_by[v]['verdicts']['obstacles']})")
-    do_said.append(line + ".")
-display(Markdown("\n".join(do_said) or "No Dynamic-Obstacles runs stored yet."))
+display(Markdown(bullets(findings.obstacles_reading(vs_do, rows))
+                 or "No Dynamic-Obstacles runs stored yet."))
 
 # %% [markdown]
 # ### MultiRoom-N4-S5: is the environment the paper's?
@@ -425,9 +399,9 @@ display(Markdown("\n".join(do_said) or "No Dynamic-Obstacles runs stored yet."))
 # policy, on both:
 
 # %%
-from kgrl_min import experiments
+from kgrl_min.lab import paper
 
-mr_ids = {"v0": experiments.LEGACY_MULTIROOM, "v1": experiments.mg("MultiRoom-N4-S5")}
+mr_ids = {"v0": paper.LEGACY_MULTIROOM, "v1": paper.mg("MultiRoom-N4-S5")}
 mr_episodes = 64 if BUDGET == "smoke" else 256
 mr_success = {}
 mr_rng = np.random.default_rng(seed(1))
@@ -537,7 +511,7 @@ mr_logs = {"a2t": ("fig3", "a2t"), "kian_naive": ("fig5", "kian_naive"),
 mr_trend, mr_final, mr_learned = {}, {}, {}
 fig, (ax_w, ax_h) = plt.subplots(1, 2, figsize=(width(), 3.4))
 for label, (exp_name, method) in mr_logs.items():
-    runs = [r for r in report.load_runs(RESULTS, exp_name, "MultiRoom-N4-S5", method)
+    runs = [r for r in load_runs(RESULTS, exp_name, "MultiRoom-N4-S5", method)
             if DOOR in r["metrics"]]
     if not runs:
         continue
@@ -550,8 +524,8 @@ for label, (exp_name, method) in mr_logs.items():
     if fused:
         ax_h.plot(frames, ent, label=label, color=line.get_color())
     mr_trend[label] = (door[0], door[-1], ent[-1] if fused else None, len(runs))
-    mr_final[label] = [report.final_return(r) for r in runs]
-    mr_learned[label] = report.learns(runs)
+    mr_final[label] = [stats.final_return(r) for r in runs]
+    mr_learned[label] = stats.learns(runs)
 ax_w.set(xlabel="frames (thousands)", ylabel="weight of open_the_unlocked_door")
 ax_h.set(xlabel="frames (thousands)", ylabel="fused entropy / ln |A|")
 fig.legend(*ax_w.get_legend_handles_labels(), loc="outside lower center", ncol=2,
@@ -568,36 +542,12 @@ for label, (w0, w1, h1, k) in mr_trend.items():
 # (Generated:)
 
 # %% tags=["remove-input"]
-mr_read = []
-for label in ("a2t", "kian_naive"):
-    if label in mr_trend:
-        w0, w1, h1, _ = mr_trend[label]
-        if w1 < w0 / 2 and h1 > 0.95:
-            mr_read.append(
-                f"* `{label}`: the door program's weight falls from {w0:.2f} to "
-                f"{w1:.2f} while the entropy ends at {h1:.2f} of its maximum: it "
-                "drifts to uniform. A reading, which the runs with the bonus on "
-                "pi_in test: with almost no rewards, the entropy bonus on the fused "
-                "policy is the strongest gradient, and the silent programs (uniform "
-                "rows) are where it points.")
-        else:
-            mr_read.append(f"* `{label}`: door weight {w0:.2f} -> {w1:.2f}, final "
-                           f"entropy {h1:.2f} of its maximum.")
-for label in ("kian_naive, pi_in bonus", "kian, pi_in bonus"):
-    if label in mr_trend:
-        w0, w1, h1, k = mr_trend[label]
-        finals = mr_final[label]
-        scoring = sum(f > 0 for f in finals)
-        mr_read.append(
-            f"* `{label}` ({k} seeds): door weight {w0:.2f} -> {w1:.2f}; final return "
-            f"{np.mean(finals):.2f}, above 0 in {scoring} of {k} seeds; "
-            + ("reaches" if mr_learned[label] else "does not reach")
-            + f" {report.LEARNED} in half of them.")
-display(Markdown("\n".join(mr_read) or "No MultiRoom runs with weight logs stored."))
+display(Markdown(bullets(findings.door_reading(mr_trend, mr_final, mr_learned))
+                 or "No MultiRoom runs with weight logs stored."))
 
 # %% [markdown]
 # Our first runs were on v0; they stay in `results/` as the experiment `multiroom_v0`,
-# and `fig3` and `fig4` now run v1 (`kgrl_min.experiments.MINIGRID_VERSION`; a test pins
+# and `fig3` and `fig4` now run v1 (`kgrl_min.lab.paper.MINIGRID_VERSION`; a test pins
 # every task's grid size, step limit and action count to gym-minigrid 1.0.2's). The
 # same cells on both (final return, mean [95% interval] over seeds, and the seeds whose
 # running return reaches 0.5):
@@ -605,23 +555,8 @@ display(Markdown("\n".join(mr_read) or "No MultiRoom runs with weight logs store
 # %% tags=["remove-input"]
 mr_table = report.multiroom_table(RESULTS)
 display(Markdown("\n".join(mr_table) or "No MultiRoom runs are stored yet."))
-mr_rows = report.multiroom_rows(RESULTS)
-mr_learn = [label for label, _, v1 in mr_rows if v1 and report.learns(v1)]
-mr_v0_learn = [label for label, v0, _ in mr_rows if v0 and report.learns(v0)]
-mr_v1_runs = sum(len(v1) for _, _, v1 in mr_rows)
-mr_said = [f"* The programs' mean succeeds {mr_success['v1']:.1%} of the time on v1 "
-           f"and {mr_success['v0']:.1%} on v0."]
-if mr_v0_learn:
-    mr_said.append("* On v0, these learn the task: " + "; ".join(mr_v0_learn) + ".")
-else:
-    mr_said.append("* On v0, no method learns the task (none reaches 0.5 in half its "
-                   "seeds).")
-if mr_v1_runs:
-    mr_said.append("* On v1, the paper's task, "
-                   + (("these learn it: " + "; ".join(mr_learn)) if mr_learn else
-                      f"no method learns it ({mr_v1_runs} runs stored)")
-                   + ".")
-display(Markdown("\n".join(mr_said)))
+display(Markdown(bullets(findings.multiroom_reading(report.multiroom_rows(RESULTS),
+                                                   mr_success))))
 
 # %% [markdown]
 # ### KeyCorridorS3R2: the other sparse task
@@ -641,29 +576,9 @@ display(Markdown("\n".join(sparse) or "No runs on the sparse tasks are stored ye
 # $\pi_{in}$; P(row > KIAN) is the probability of improvement on the final return.)
 
 # %% tags=["remove-input"]
-sparse_by = dict(report.sparse_rows(RESULTS))
-sparse_read = []
-for task in report.SPARSE_TASKS:
-    base = sparse_by.get("kian", {}).get(task, [])
-    said = []
-    for label in ("kian_naive (eq. 3)", "kian, bonus on pi_in",
-                  "kian_naive, bonus on pi_in"):
-        runs = sparse_by.get(label, {}).get(task, [])
-        if not (runs and base):
-            continue
-        p = report.prob_improvement([report.final_return(r) for r in runs],
-                                    [report.final_return(r) for r in base])
-        verb = "learns it" if report.learns(runs) else "does not learn it"
-        said.append(f"`{label}` {verb} (P(> KIAN) {p:.2f}, {len(runs)} seeds)")
-    if said:
-        kian_verb = "learns it" if report.learns(base) else "does not learn it"
-        learners = [label for label, by in sparse_by.items()
-                    if by.get(task) and report.learns(by[task])]
-        sparse_read.append(
-            f"* {task}: default KIAN {kian_verb}; " + "; ".join(said) + ". Rows whose "
-            f"seeds reach {report.LEARNED} in at least half: "
-            + (", ".join(f"`{x}`" for x in learners) or "none") + ".")
-display(Markdown("\n".join(sparse_read) or "Too few sparse-task runs to compare."))
+display(Markdown(bullets(findings.sparse_reading(report.sparse_rows(RESULTS),
+                                                 report.SPARSE_TASKS))
+                 or "Too few sparse-task runs to compare."))
 
 # %% [markdown]
 # ### The evaluation protocol
@@ -705,50 +620,16 @@ display(Markdown(fidelity.protocol_table(RESULTS)))
 
 # %% tags=["remove-input"]
 display(Markdown(fidelity.continuous_table(RESULTS)))
-took = []  # how early the default's weight left the knowledge, per stored seed
-for r in report.load_runs(RESULTS, fidelity.FETCH_EXPERIMENT, method=fidelity.DEFAULT):
-    w_in = np.asarray(r["metrics"].get("w_inner", []), float)
-    first_row = np.flatnonzero(np.isfinite(w_in) & (w_in > 0.99))
-    if len(first_row) and "updates" in r["metrics"]:
-        took.append((r["seed"], int(r["metrics"]["updates"][first_row[0]])))
+# how early the default's weight left the knowledge, per stored seed
+took = findings.inner_takeover(
+    load_runs(RESULTS, fidelity.FETCH_EXPERIMENT, method=fidelity.DEFAULT))
 if took:
     display(Markdown("In the default runs the inner weight first exceeded 0.99 after "
                      + ", ".join(f"{u:,} SAC updates (seed {s})" for s, u in took)
                      + "."))
-fetch_rows = [line for line in fidelity.continuous_table(RESULTS).splitlines()
-              if line.startswith("| ") and "`" in line]
-alive = [line.split("`")[1] for line in fetch_rows if "**alive**" in line]
-collapsed = [line.split("`")[1] for line in fetch_rows if "**collapses**" in line]
-PHRASE = {"kian_alpha0.1": "alpha_0 = 0.1", "kian_alpha0.01": "alpha_0 = 0.01",
-          "kian_c4": "c = 4", "kian_alpha0.1_c4": "alpha_0 = 0.1 with c = 4",
-          "kian_naive": "eq. (9)", "kian_expected_q": "the expected-Q choice gradient"}
-tried = [PHRASE[m] for m in collapsed if m in PHRASE]
-if collapsed and not alive and tried:
-    text = ("Every run collapses, the default's and those with " + ", ".join(tried)
-            + ": none of these keeps the weights on the knowledge.")
-    if "kian_alpha0.01" in collapsed:
-        text += (" With the entropy term nearly off it still happens, so SAC's entropy "
-                 "bonus is not what drives it.")
-    if "kian_expected_q" in collapsed:
-        text += (" Scoring every candidate by its own Q does not keep them either, so "
-                 "the straight-through estimate is not the cause. A suspect that is "
-                 "left (not measured here): the inner policy is trained to maximise "
-                 "the same critic that judges the choice and the programs are not, so "
-                 "before the critic knows the task the inner action looks best to it "
-                 "by construction, and the unbounded dot products saturate the "
-                 "softmax before that changes.")
-    elif "kian_alpha0.01" in collapsed:
-        text += (" The critic's gradient through the straight-through choice remains "
-                 "the suspect.")
-    display(Markdown(text))
-elif alive:
-    text = ("Weights stay on the knowledge with: "
-            + ", ".join(f"`{m}`" for m in alive) + ".")
-    if "kian_expected_q" in alive:
-        text += (" Scoring every candidate by its own Q keeps them where the "
-                 "straight-through estimate loses them: the linearised choice gradient "
-                 "is what drives the collapse.")
-    display(Markdown(text))
+fetch_text = findings.fetch_reading(fidelity.continuous_rows(RESULTS))
+if fetch_text:
+    display(Markdown(fetch_text))
 
 # %% [markdown]
 # ## What the runs say
@@ -756,114 +637,8 @@ elif alive:
 # (Generated from the table above.)
 
 # %% tags=["remove-input"]
-default = next(r for r in rows if r["method"] == "kian")
-naive = next(r for r in rows if r["method"] == "kian_naive")
-options = [r for r in rows if r["method"] not in ("kian", "ppo", "kian_naive")]
-lines = []
-for verdict, say in (("helps", "make our KIAN better than the default (the direction "
-                               "of the paper's reported advantage)"),
-                     ("hurts", "make it worse"), ("mixed", "help on one score group "
-                                                  "and hurt on the other"),
-                     ("no clear effect", "change nothing we can tell from the spread")):
-    hits = [f"`{r['method']}`" for r in options if r["verdict"] == verdict]
-    if hits:
-        lines.append(f"* These options {say}: {', '.join(hits)}.")
-if naive["verdict"] in ("helps", "mixed"):
-    lines.append(
-        "* The Fig. 5 ablation runs the other way here: the naive fusion of eq. (3) "
-        "(`kian_naive`) scores higher than eq. (5) on at least one group, where the "
-        "paper reports that eq. (3) hurts.")
-elif naive["verdict"] == "hurts":
-    lines.append("* As in Fig. 5, the naive fusion of eq. (3) scores lower than "
-                 "eq. (5).")
-gaps = [(r["gap"], r["method"]) for r in rows if r["gap"] is not None
-        and r["method"] != "ppo"]
-if gaps and default["gap"] is not None:
-    best_gap, best = min(gaps)
-    lines.append(
-        f"* Closest to the paper's zero-shot numbers: `{best}` (mean gap "
-        f"{best_gap:.2f}, default KIAN {default['gap']:.2f}).")
-    ref = next(r for r in rows if r["method"] == "kian_reference")
-    if ref["gap"] is not None:
-        lines.append(
-            "* The reference code's choices together (`--preset reference`): gap "
-            f"{ref['gap']:.2f}; verdict **{ref['verdict']}**.")
-    # which of the helpful options the reference code itself has
-    # (docs/reference_code.md: its PPO is rl-starter-files without advantage
-    # normalisation, with the entropy of the fused policy; its query has the same
-    # rl-starter init as ours, so the same beta)
-    NOT_IN_REFERENCE = {"kian_query_gain4", "kian_query_gain8", "kian_norm_adv",
-                        "kian_gain4_norm_adv", "kian_temp0.25",
-                        "kian_temp0.25_norm_adv", "kian_inner_entropy",
-                        "kian_naive_inner_entropy"}
-    # rows 1, 2 and 5 of the suspects: what --preset reference bundles on 7-action
-    # tasks (row 8, the logit fusion, is the reference's on its 3-action task only)
-    IN_REFERENCE = {"kian_key_head", "kian_multihot", "kian_ref_programs"}
-    helping = [r["method"] for r in options if r["verdict"] == "helps"]
-    logit_row = next((r for r in options if r["method"] == "kian_logit_fusion"), None)
-    if logit_row is not None and logit_row["verdict"] != "not yet run":
-        said_groups = ", ".join(f"{g} {v}" for g, v in logit_row["verdicts"].items()
-                                if v != "too few runs")
-        lines.append(
-            "* The reference's fusion for its 3-action task (`kian_logit_fusion`: "
-            f"logits weighted by raw dot products): **{logit_row['verdict']}** "
-            f"({said_groups}). The reference uses it on Dynamic-Obstacles only; on the "
-            "7-action tasks it is a change neither the paper nor the reference makes.")
-    helping = [m for m in helping if m != "kian_logit_fusion"]
-    if helping and set(helping) <= NOT_IN_REFERENCE:
-        lines.append(
-            "* None of the options that help is what the reference code does (it "
-            "normalises no advantages, initialises the query as we do and puts the "
-            "entropy bonus on the fused policy), so the reference code does not "
-            "account for the paper's numbers either.")
-    ref_help = [f"`{m}`" for m in helping if m in IN_REFERENCE]
-    other = [f"`{m}`" for m in helping if m in NOT_IN_REFERENCE]
-    if ref_help:
-        lines.append(
-            f"* Of the options that help, {', '.join(ref_help)} "
-            + ("is" if len(ref_help) == 1 else "are")
-            + " what the reference code does; "
-            + (", ".join(other) + " are not (it normalises no advantages, "
-               "initialises the query as we do and puts the entropy bonus on the "
-               "fused policy)" if other else "no other is")
-            + f". The reference's choices together: **{ref['verdict']}**.")
-    if {"kian_multihot", "kian_query_gain4"} <= set(helping):
-        lines.append(
-            "* A reading (not a measurement): multi-hot rows act on eq. (5) like a "
-            "doubled beta (the plot above), and the query gains raise beta itself, so "
-            "these options may help the same way: the knowledge enters less flat at "
-            "the start of training.")
-    # the minimal set: the combination, unless it is no better than one of its parts
-    combo_rows = fidelity.minimal_set(RESULTS)
-    if combo_rows and all(r["compared"] for r in combo_rows):
-        combo = combo_rows[0]["combined"]
-        smaller = [r["part"] for r in combo_rows if not r["others_add"]]
-        chosen = f"`{smaller[0]}`" if smaller else f"`{combo}` (all of its parts)"
-        lines.append(
-            "* Of the options that help, the smallest set that does what their "
-            f"combination does: {chosen}; it is "
-            + ("also " if (smaller[0] if smaller else combo) == best else "not ")
-            + "the variant closest to the paper's zero-shot numbers.")
-    if best_gap > 0.1:
-        lines.append(
-            "* No option brings the five zero-shot cells within 0.1 of the paper on "
-            "average: with what is stored, none of these differences explains the gap.")
-DO_AUC = fidelity.GROUPS["obstacles"][0][0]  # the group's one score
-# P saturates at 1 when every run beats every default run: rank by the mean AUC instead
-do_better = sorted(((r["means"][DO_AUC][0], r["method"]) for r in options
-                    if r["verdicts"]["obstacles"] == "better"), reverse=True)
-if do_better and DO_AUC in default["means"]:
-    m_best = do_better[0][1]
-    lines.append(
-        "* On Dynamic-Obstacles-16x16, the task the default KIAN fails (AUC "
-        f"{default['means'][DO_AUC][0]:.2f}), these options raise its area under the "
-        "curve (mean AUC): " + ", ".join(f"`{m}` ({a:.2f})" for a, m in do_better)
-        + f"; the highest is `{m_best}`'s.")
-missing = [r["method"] for r in rows if r["verdict"] == "not yet run"]
-if missing:
-    lines.append(f"* Not yet run (or fewer than {fidelity.MIN_SEEDS} seeds): "
-                 + ", ".join(f"`{m}`" for m in missing) + ".")
-display(Markdown("\n".join(lines) or "No fidelity runs are stored yet."))
+conclusions = findings.study_conclusions(rows, fidelity.minimal_set(RESULTS))
+display(Markdown(bullets(conclusions) or "No fidelity runs are stored yet."))
 
 # %% [markdown]
 # ## Summary

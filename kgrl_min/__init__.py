@@ -1,9 +1,12 @@
 """kgrl_min: a small library for Knowledge-Grounded RL with KIAN (NeurIPS 2023).
 
-Modules, one concern each: ``envs`` (MiniGrid and Fetch through Gymnasium), ``knowledge``
-(the knowledge-policy interface and the paper's programs), ``nets`` (encoder, MLPs),
-``actors`` (KIAN and baselines), ``ppo`` (training), ``checkpoint`` (safe save/load),
-``train`` / ``evaluate`` (the command line).
+Three parts, lower never importing higher. The library: ``envs`` / ``fetch_envs`` / ``vec``
+(MiniGrid and Fetch through Gymnasium), ``knowledge`` (the knowledge-policy interface and
+the paper's programs; numpy only, no env module), ``nets``, ``actors`` (KIAN and the
+baselines), ``configs`` (both trainers' settings), ``checkpoint``, ``ppo`` / ``sac`` /
+``her`` (the algorithms), ``evaluation``. The command line: ``cli`` (``python -m kgrl_min.train``
+and ``kgrl_min.evaluate`` are its entry points). The lab: ``lab`` (the paper's
+experiments, the sweep and its report; ``python -m kgrl_min.sweep``).
 
 Importing the package pins the numeric libraries to their AVX2 kernels first
 (``numerics``), so that a seed gives the same bits on every x86-64 CPU.

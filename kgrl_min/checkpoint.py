@@ -17,17 +17,24 @@ reads and times it.
 from __future__ import annotations
 
 import json
-import os
 import random
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 import torch
-from safetensors import SafetensorError
+from safetensors import SafetensorError, safe_open
 from safetensors.torch import load_file, save_file
+
+from .actors import (
+    CONTINUOUS_METHODS,
+    METHODS,
+    ActorCritic,
+    make_actor,
+    make_continuous_actor,
+)
+from .files import atomic_write
 
 FORMAT = "kgrl_min-checkpoint-1"
 MODEL_FILE = "model.safetensors"
@@ -40,34 +47,6 @@ RUN_FILES = (CONFIG_FILE, METRICS_FILE, MODEL_FILE, RESUME_FILE)
 
 class CheckpointError(ValueError):
     """A checkpoint that cannot be read, or does not fit what the caller asked for."""
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)  # the only way to read it is to set it; put it back at once
-    os.umask(mask)
-    return mask
-
-
-def atomic_write(path: str | os.PathLike, write) -> None:
-    """Call ``write(tmp_path)`` then rename ``tmp_path`` over ``path`` (same filesystem)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        # mkstemp makes the file 0600; a checkpoint is an ordinary file of the user's
-        os.chmod(tmp, 0o666 & ~_umask())
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_text(path, text: str) -> None:
-    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
 
 
 def write_tensors(path, tensors: dict[str, torch.Tensor], meta: dict) -> None:
@@ -86,8 +65,6 @@ def read_tensors(path) -> tuple[dict[str, torch.Tensor], dict]:
         raise CheckpointError(f"no checkpoint at {path}")
     try:
         tensors = load_file(path)
-        from safetensors import safe_open
-
         with safe_open(path, framework="pt") as fh:
             metadata = fh.metadata() or {}
     except (SafetensorError, OSError, ValueError) as exc:
@@ -175,8 +152,6 @@ def build_from_meta(path, build):
 
 def save_actor(path, actor, config: dict) -> None:
     """Save a MiniGrid actor-critic: its weights, its constructor arguments and ``config``."""
-    from .actors import ActorCritic
-
     assert isinstance(actor, ActorCritic)
     meta = {
         "family": "minigrid",
@@ -191,8 +166,6 @@ def save_actor(path, actor, config: dict) -> None:
 
 def load_actor(path, knowledge=None):
     """Load ``(actor, meta)``; with ``knowledge`` (names), check it matches the checkpoint's."""
-    from .actors import METHODS, make_actor
-
     tensors, meta = read_model(path, "minigrid", METHODS, knowledge)
     (n_actions,) = meta_dims(path, meta, "n_actions")
     actor = build_from_meta(
@@ -205,6 +178,51 @@ def load_actor(path, knowledge=None):
         ),
     )
     load_state(path, actor, tensors, meta["method"])
+    return actor, meta
+
+
+def save_fetch_agent(path, agent, config: dict) -> None:
+    """Save a Fetch agent (a :class:`kgrl_min.sac.SAC`): its actor's constructor arguments
+    and ``config`` as metadata, the actor's and critics' weights and alpha as tensors."""
+    actor = agent.actor
+    meta = {
+        "family": "fetch",
+        "method": config["method"],
+        "env": config["env"],
+        "obs_dim": actor.obs_dim,
+        "act_dim": actor.act_dim,
+        "knowledge": list(actor.knowledge_names),
+        "knowledge_stds": list(actor.knowledge_stds),
+        "actor_kwargs": actor.extra_config(),
+        "config": config,
+    }
+    write_tensors(path, agent.state_tensors(), meta)
+
+
+def load_fetch_actor(path, knowledge=None):
+    """``(actor, meta)`` from a Fetch checkpoint; with ``knowledge`` (names) check it matches."""
+    tensors, meta = read_model(path, "fetch", CONTINUOUS_METHODS, knowledge)
+    obs_dim, act_dim = meta_dims(path, meta, "obs_dim", "act_dim")
+
+    def build():
+        kw = dict(meta.get("actor_kwargs", {}))
+        for k in ("hidden", "query_hidden", "attention_hidden"):
+            if k in kw:
+                kw[k] = tuple(kw[k])
+        return make_continuous_actor(
+            meta["method"],
+            obs_dim,
+            act_dim,
+            meta["knowledge"],
+            meta.get("knowledge_stds", ()),
+            **kw,
+        )
+
+    actor = build_from_meta(path, build)
+    state = {
+        k[len("actor.") :]: v for k, v in tensors.items() if k.startswith("actor.")
+    }
+    load_state(path, actor, state, meta["method"])
     return actor, meta
 
 

@@ -93,3 +93,41 @@ def first_with_episodes(history, n_episodes: int):
     finished (None if none did): its running mean return is then a mean over real episodes."""
     return next((r for r in history if r.get("episodes", 0) >= n_episodes
                  and math.isfinite(r["return_mean"])), None)
+
+
+def history(metrics: dict, cols) -> list[dict] | None:
+    """A stored run's metrics (column -> array, as the lab reads ``metrics.csv``) as the
+    rows ``kgrl_min.ppo.train`` returns for a live run, so that one measurement reads
+    both; None when a column of ``cols`` is missing."""
+    if not all(c in metrics for c in cols):
+        return None
+    rows = [dict(zip(cols, row)) for row in zip(*(metrics[c] for c in cols))]
+    return [{**r, "frames": int(r["frames"])} if "frames" in r else r for r in rows]
+
+
+def early_and_late(group: dict, n_early: int):
+    """``group``: method -> list of histories (one per seed; rows with "frames",
+    "episodes", "return_mean", "w_inner").
+
+    Returns the first frame count at which every run had finished ``n_early`` episodes
+    (None if there is none) and, per method, the running mean return there, that of the
+    last 3 updates and the inner weight of the last 3 updates, each a NaN-safe mean over
+    the method's runs (NaN: no evidence)."""
+    ok = [{r["frames"] for r in h if r["episodes"] >= n_early}
+          for hs in group.values() for h in hs]
+    common = sorted(set.intersection(*ok)) if ok else []
+    at = common[0] if common else None
+    early = {m: finite_mean(r["return_mean"] for h in hs for r in h if r["frames"] == at)
+             for m, hs in group.items()}
+    late = {m: finite_mean(finite_mean(r["return_mean"] for r in h[-3:]) for h in hs)
+            for m, hs in group.items()}
+    w_end = {m: finite_mean(finite_mean(r["w_inner"] for r in h[-3:]) for h in hs)
+             for m, hs in group.items()}
+    return at, early, late, w_end
+
+
+def paper_verdict(claim: dict) -> str:
+    """One sentence on a claim of the paper judged on the stored runs (a row of
+    ``kgrl_min.lab.paper_claims.claims``): the claim, its verdict, our number."""
+    return (f"{claim['claim']} **{claim['verdict']}**"
+            + (f" (ours: {claim['ours']})." if claim["ours"] else "."))

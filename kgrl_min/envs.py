@@ -215,3 +215,11 @@ def make_vec_env(
     envs = cls(fns, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     envs.action_space.seed(seed)
     return envs
+
+
+def n_actions_of(env_id: str, actions: str = "seven") -> int:
+    """The agent's action count on ``env_id`` (``actions``: see :func:`agent_actions`)."""
+    env = make_vec_env(env_id, 1)
+    n = int(env.single_action_space.n)
+    env.close()
+    return agent_actions(n, actions)

@@ -3,7 +3,7 @@
 Each Fetch env returns a dict observation: ``observation`` ((25,) for Push/Slide/PickAndPlace,
 (10,) for Reach), ``achieved_goal`` (3,) and ``desired_goal`` (3,). The actor and the critic see
 the goal-conditioned vector ``concat(observation, desired_goal)`` (:func:`goal_obs`); the
-achieved goal is kept apart because HER (in :mod:`kgrl_min.sac`) needs it to relabel goals.
+achieved goal is kept apart because HER (in :mod:`kgrl_min.her`) needs it to relabel goals.
 
 Layout of ``observation`` (Push/Slide/PickAndPlace): [0:3] gripper position, [3:6] object
 position, [6:9] object minus gripper, [9:11] finger joints, then rotations and velocities.
@@ -29,23 +29,9 @@ import numpy as np
 
 from .envs import FETCH_IDS, UnknownEnvError, check_env_id, is_fetch
 
-#: which knowledge-program variant (and obs layout) a Fetch id uses
-TASKS = {
-    "FetchReach": "reach",
-    "FetchPush": "push",
-    "FetchSlide": "slide",
-    "FetchPickAndPlace": "pick_and_place",
-}
-
-
-def task_of(env_id: str) -> str:
-    """``"reach"``, ``"push"``, ``"slide"`` or ``"pick_and_place"`` for a Fetch id."""
-    for prefix, task in TASKS.items():
-        if env_id.startswith(prefix + "-") or env_id == prefix:
-            return task
-    raise UnknownEnvError(
-        f"{env_id!r} is not a Fetch task id (known: {', '.join(FETCH_IDS)})"
-    )
+#: the Fetch ids' names before their version (``FetchPush`` of ``FetchPush-v4``): the
+#: tasks of App. B, whichever version is registered (the ``Dense`` variants are not)
+FETCH_NAMES = tuple(i.partition("-")[0] for i in FETCH_IDS)
 
 
 def goal_obs(obs: dict) -> np.ndarray:
@@ -63,7 +49,10 @@ def make_fetch_env(env_id: str, seed: int | None = None) -> gym.Env:
     check_env_id(env_id)  # registers gymnasium-robotics' ids
     if not is_fetch(env_id):
         raise UnknownEnvError(f"{env_id!r} is not a Fetch id")
-    task_of(env_id)
+    if env_id.partition("-")[0] not in FETCH_NAMES:
+        raise UnknownEnvError(
+            f"{env_id!r} is not a Fetch task id (known: {', '.join(FETCH_IDS)})"
+        )
     env = gym.make(env_id)
     if seed is not None:
         env.action_space.seed(seed)

@@ -1,4 +1,5 @@
-"""Networks of App. B.3 (MiniGrid): a 3-layer conv encoder and 64-unit tanh heads."""
+"""Networks of App. B.3 (MiniGrid): a 3-layer conv encoder and 64-unit tanh heads; SAC's
+twin Q critics (Fetch, App. B); the optimiser and the divergence check both trainers use."""
 from __future__ import annotations
 
 import math
@@ -102,3 +103,36 @@ class MiniGridEncoder(nn.Module):
         conv1, relu, _, conv2, relu2, conv3, relu3 = self.conv
         x = nn.functional.max_pool2d(relu(conv1(x)), 2, stride=1)
         return relu3(conv3(relu2(conv2(x)))).flatten(1)
+
+
+class TwinQ(nn.Module):
+    """``n`` Q networks (3 x hidden ReLU MLPs on ``[s, a]``) evaluated as one batched network.
+
+    Layer ``l`` holds weights ``(n, d_in, d_out)``; a forward is one ``baddbmm`` per layer
+    instead of ``n`` separate matmuls. Init as ``nn.Linear``: U(-1/sqrt(d_in), 1/sqrt(d_in)).
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden=(512, 512, 512), n: int = 2):
+        super().__init__()
+        dims = [obs_dim + act_dim, *hidden, 1]
+        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
+        for d_in, d_out in zip(dims[:-1], dims[1:]):
+            bound = 1.0 / math.sqrt(d_in)
+            self.weights.append(
+                nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound))
+            )
+            self.biases.append(
+                nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound))
+            )
+
+    def forward(self, obs, act, detach_params: bool = False):
+        """Q values ``(n, B)``; ``detach_params``: gradients reach the inputs, not the weights."""
+        h = torch.cat([obs, act], dim=-1).expand(len(self.weights[0]), -1, -1)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            if detach_params:
+                w, b = w.detach(), b.detach()
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = h.relu_()  # in place: baddbmm's backward does not need its output
+        return h.squeeze(-1)

@@ -48,6 +48,20 @@ def width(fraction: float = 1.0) -> float:
     return MAX_FIG_WIDTH_IN * fraction
 
 
+#: one colour per method in every figure of the book and of REPORT.md (the discrete and
+#: the continuous family share a colour where they share a row of the paper's tables)
+COLORS = {"kian": "C0", "ppo": "C1", "sac": "C1", "ppo_bc": "C2", "sac_bc": "C2",
+          "kogun": "C3", "a2t": "C4", "bc": "C7", "kian_naive": "C5"}
+
+
+def band(ax, x, mean, lo, hi, color=None, label=None, alpha=0.2, **line):
+    """A mean curve and its interval as a shaded band (the interval is computed by the
+    caller: :func:`kgrl_min.lab.stats.mean_curve` for runs over seeds); ``line`` goes to
+    the curve's ``ax.plot`` (a marker, for a run of a few updates)."""
+    ax.plot(x, mean, label=label, color=color, **line)
+    ax.fill_between(x, lo, hi, alpha=alpha, color=color)
+
+
 CAPTION_MARK = "<!-- kgrl-caption -->"
 
 

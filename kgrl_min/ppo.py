@@ -1,7 +1,7 @@
 """PPO for discrete actions, written out in one file in the manner of CleanRL.
 
-Settings (defaults) are those of rl-starter-files, the code base the paper's MiniGrid results
-come from (App. B.4): 16 envs x 128 frames per update, 4 epochs of minibatches of 256,
+Settings (:class:`kgrl_min.configs.PPOConfig`; defaults) are those of rl-starter-files,
+the code base the paper's MiniGrid results come from (App. B.4): 16 envs x 128 frames per update, 4 epochs of minibatches of 256,
 Adam(lr 1e-3, eps 1e-8), gamma 0.99, GAE lambda 0.95, clip 0.2 on the ratio and on the value,
 entropy 0.01, value 0.5, gradient norm 0.5, no advantage normalisation, no recurrence.
 An episode's end (terminated or truncated) cuts the bootstrap, as there.
@@ -10,147 +10,41 @@ The loss is computed on the actor's *fused* distribution pi(.|s) (eq. 5 for KIAN
 entropy bonus is that of the fused policy, and log-probabilities are log pi(a|s).
 With ``bc_coef > 0`` (method ``ppo_bc``) the loss adds ``bc_coef * KL(pi_G || pi)``, where pi_G
 is the uniform mixture of the knowledge set (RL+BC; the reference uses 0.001).
+
+The knowledge set's numpy output becomes the actors' tensor in one place,
+:func:`kgrl_min.actors.knowledge_tensor` (through the per-view memo of
+:class:`kgrl_min.knowledge.minigrid.KnowledgeMemo`), once per rollout step; the rollout
+buffer keeps those tensors for the update.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from .actors import ActorCritic, change_knowledge, make_actor
-from .envs import ACTION_SETS, VIEW_SIZES, agent_actions, make_vec_env
+from .actors import ActorCritic, change_knowledge, knowledge_tensor, make_actor
+from .checkpoint import (
+    CheckpointError,
+    load_optimizer_state,
+    load_state,
+    optimizer_state,
+    restore_rng,
+)
+from .configs import PPOConfig
+from .envs import agent_actions, n_actions_of
 from .knowledge import KnowledgeSet, knowledge_for
+from .knowledge.minigrid import KnowledgeMemo
 from .knowledge.schedule import change_seed, change_text, subset
 from .metrics import MetricsCSV
 from .nets import Diverged, adam, adam_again, divergence
 from .vec import GroupedVectorEnv
 
 LOG_EPS = 1e-12
-
-
-@dataclass
-class PPOConfig:
-    n_envs: int = 16
-    n_steps: int = 128
-    epochs: int = 4
-    batch_size: int = 256
-    lr: float = 1e-3
-    adam_eps: float = 1e-8
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip: float = 0.2
-    ent_coef: float = 0.01
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    bc_coef: float = 0.0
-    #: torch threads; one is ~100x faster than two for these small nets on 2 cores (a small
-    #: conv batch measured 0.4 ms on one thread, 56-79 ms on two)
-    threads: int = 1
-    #: step the envs in a worker process, overlapped with acting, in ``env_groups`` groups
-    #: (the same rollout either way; vec.py). Off by default: measured slower on a busy
-    #: 2-core machine, where no core is free for the worker.
-    pipeline: bool = False
-    env_groups: int = 1
-    #: fidelity options: whose entropy the bonus rewards ("fused": pi of eq. 5, as the
-    #: paper and the reference; "inner": pi_in alone, KIAN only), and per-minibatch
-    #: advantage normalisation (off in rl-starter-files and the reference; on in CleanRL)
-    entropy_of: str = "fused"
-    norm_adv: bool = False
-    #: App. B.2's settings, for every method: the agent's view (MiniGrid's
-    #: agent_view_size; the paper: 5) and its action set ("six": no ``done``)
-    view_size: int = 7
-    actions: str = "seven"
-
-    def validate(self, flag=lambda name: name) -> None:
-        """Raise ValueError naming the first setting out of range (``flag`` spells its name,
-        e.g. as the CLI option ``--n-envs``)."""
-        validate_fields(self, _PPO_RULES, flag)
-        if self.entropy_of not in ENTROPY_OF:
-            raise ValueError(
-                f"{flag('entropy_of')} must be one of {', '.join(ENTROPY_OF)}, "
-                f"got {self.entropy_of!r}"
-            )
-        if self.actions not in ACTION_SETS:
-            raise ValueError(
-                f"{flag('actions')} must be one of {', '.join(ACTION_SETS)}, "
-                f"got {self.actions!r}"
-            )
-
-
-ENTROPY_OF = ("fused", "inner")
-
-
-#: setting -> (test, what it must be)
-_PPO_RULES = {
-    **{
-        n: (lambda v: v >= 1, "a positive integer")
-        for n in ("n_envs", "n_steps", "epochs", "batch_size", "threads", "env_groups")
-    },
-    **{
-        n: (lambda v: v > 0, "a positive number")
-        for n in ("lr", "adam_eps", "clip", "max_grad_norm")
-    },
-    **{n: (lambda v: 0 <= v <= 1, "between 0 and 1") for n in ("gamma", "gae_lambda")},
-    **{
-        n: (lambda v: v >= 0, "zero or positive")
-        for n in ("ent_coef", "vf_coef", "bc_coef")
-    },
-    "view_size": (lambda v: isinstance(v, int) and v in VIEW_SIZES,
-                  f"an integer, {' or '.join(map(str, sorted(VIEW_SIZES)))}"),
-}
-
-
-def validate_fields(cfg, rules: dict, flag=lambda name: name) -> None:
-    """Check each dataclass field of ``cfg`` named in ``rules``: finite, and passing its test."""
-    for f in fields(cfg):
-        if f.name not in rules:
-            continue
-        v = getattr(cfg, f.name)
-        test, what = rules[f.name]
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ValueError(f"{flag(f.name)} must be {what}, got {v!r}")
-        if not math.isfinite(v) or not test(v):
-            raise ValueError(f"{flag(f.name)} must be {what}, got {v!r}")
-
-
-#: memory one MiniGrid env holds (measured: 14 KiB on DoorKey-8x8; bigger maps hold more)
-ENV_BYTES = 64 * 1024
-
-
-def rollout_bytes(cfg: PPOConfig, n_knowledge: int, n_actions: int) -> int:
-    """Memory of one update's buffers (a 7x7x3 or 5x5x3 view, the knowledge rows and 8
-    numbers per frame) and of the envs: what PPO allocates up front."""
-    per_frame = cfg.view_size**2 * 3 + 4 * n_knowledge * n_actions + 8 * 8
-    return cfg.n_steps * cfg.n_envs * per_frame + cfg.n_envs * ENV_BYTES
-
-
-def available_memory() -> int | None:
-    """Bytes this machine can still give (Linux's MemAvailable, else its RAM), or None."""
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, OSError, ValueError):
-        return None
-
-
-def check_memory(need: int, what: str) -> None:
-    """ValueError, before anything is allocated, when ``need`` bytes cannot be had."""
-    have = available_memory()
-    if have is not None and need > have:
-        raise ValueError(f"{what} would take {need / 2**30:,.1f} GiB of memory; this "
-                         f"machine has {have / 2**30:,.1f} GiB free")
 
 
 def gae(rewards, values, dones, last_value, gamma: float, lam: float):
@@ -245,54 +139,6 @@ class EpisodeLog:
         }
 
 
-def n_actions_of(env_id: str, actions: str = "seven") -> int:
-    """The agent's action count on ``env_id`` (``actions``: see envs.agent_actions)."""
-    env = make_vec_env(env_id, 1)
-    n = int(env.single_action_space.n)
-    env.close()
-    return agent_actions(n, actions)
-
-
-def knowledge_tensor(
-    kset: KnowledgeSet, obs_np: np.ndarray, n_actions: int
-) -> torch.Tensor:
-    """The knowledge set on a numpy batch, as the (B, K, A) tensor actors take: the one place
-    numpy knowledge meets torch."""
-    return torch.from_numpy(kset(obs_np, n_actions)).transpose(0, 1)
-
-
-class KnowledgeMemo:
-    """``kset(obs, n_actions)`` remembered per view, for sets of MiniGrid programs only.
-
-    A MiniGrid program is a pure function of one 7x7 view, row by row, and an agent sees few
-    distinct views (DoorKey-5x5: 242 in 40K random frames; DoorKey-8x8 2,253; 93-99% of
-    rows seen before), so each row is computed (and validated) once. The arrays are those
-    the set returns, bit for bit (tests/test_ppo.py). Other policies may keep state or look
-    at the whole batch: for them this is a plain call.
-    """
-
-    def __init__(self, kset: KnowledgeSet, n_actions: int, max_views: int = 50_000):
-        from .knowledge.minigrid import MiniGridProgram
-
-        self.kset, self.n_actions, self.max_views = kset, n_actions, max_views
-        self.on = len(kset) > 0 and all(isinstance(p, MiniGridProgram) for p in kset)
-        self.rows: dict[bytes, np.ndarray] = {}
-
-    def __call__(self, obs_np: np.ndarray) -> np.ndarray:
-        if not self.on:
-            return self.kset(obs_np, self.n_actions)
-        keys = [row.tobytes() for row in obs_np]
-        rows = [self.rows.get(k) for k in keys]
-        miss = [i for i, r in enumerate(rows) if r is None]
-        if miss:
-            if len(self.rows) + len(miss) > self.max_views:
-                self.rows.clear()  # a big maze: start over rather than grow without end
-            fresh = self.kset(obs_np[miss], self.n_actions)  # (K, misses, A), validated
-            for j, i in enumerate(miss):
-                rows[i] = self.rows[keys[i]] = fresh[:, j].copy()
-        return np.stack(rows, axis=1)  # (K, B, A), as the set returns it
-
-
 class PPO:
     """Owns the vector env, the actor, its optimiser and the rollout buffers."""
 
@@ -367,8 +213,9 @@ class PPO:
     def knowledge(self, obs_np):
         if not self.with_knowledge:
             return None
-        # (B, K, A) as knowledge_tensor gives it, the set's rows remembered per view
-        return torch.from_numpy(self.knowledge_memo(obs_np)).transpose(0, 1)
+        # the set's rows remembered per view; the rollout buffer keeps these tensors, so
+        # an update reads the knowledge its rollout saw without converting again
+        return knowledge_tensor(self.knowledge_memo, obs_np, self.n_actions)
 
     @torch.no_grad()
     def act(self, t: int, g: int, obs_np: np.ndarray):
@@ -506,8 +353,6 @@ class PPO:
         optimiser, where every env is in its episode, the episode log (tensors, JSON).
         (Global generators are added by the checkpointer; the rollout buffers need not be
         saved: the next update fills them anew.)"""
-        from .checkpoint import optimizer_state
-
         t = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
         meta = {
             "frames": self.frames,
@@ -527,8 +372,6 @@ class PPO:
 
     def load_resume_state(self, t: dict, meta: dict) -> None:
         """Inverse of :meth:`resume_state` (envs are replayed to where they were)."""
-        from .checkpoint import CheckpointError, load_optimizer_state, load_state
-
         load_state(
             "resume state",
             self.actor,
@@ -625,8 +468,6 @@ def train(
     n_updates = max(1, -(-frames // per_update))
     history, elapsed = [], 0.0
     if resume is not None:
-        from .checkpoint import restore_rng
-
         try:
             algo.load_resume_state(*resume)
         except BaseException:
@@ -713,7 +554,3 @@ def frames_to_threshold(history, threshold: float = 0.9):
         if row["return_mean"] >= threshold:
             return row["frames"]
     return None
-
-
-def config_dict(cfg: PPOConfig) -> dict:
-    return asdict(cfg)

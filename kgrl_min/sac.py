@@ -1,4 +1,4 @@
-"""SAC with hindsight experience replay for the Fetch tasks, written out in one file (CleanRL-like).
+"""SAC with hindsight experience replay for the Fetch tasks, in the manner of CleanRL.
 
 Soft actor-critic (Haarnoja et al. 2018): twin Q critics with Polyak-averaged targets, a
 reparameterised actor, and the entropy coefficient alpha tuned automatically toward a target
@@ -22,14 +22,11 @@ Per update, for a batch from the replay buffer:
 * alpha: ``-log_alpha * (log pi(a|s) + target_entropy)``.
 * targets: ``Q' <- (1 - tau) Q' + tau Q``.
 
-HER (Andrychowicz et al. 2017), "future" strategy with k = 4 relabelled goals per real one: a
-sampled transition keeps its goal with probability 1 / (1 + k), otherwise its goal is replaced by
-an achieved goal from a later step of the same episode, and its reward is recomputed with the
-env's own ``compute_reward(achieved_goal, goal, info)``. Knowledge programs read the goal, so
-their suggestions are recomputed on the relabelled observations too. Only finished episodes
-are sampled (a 50-step delay, nothing more).
+Batches come from the HER buffer (:mod:`kgrl_min.her`, "future" strategy, k = 4); the
+knowledge programs' suggestions are recomputed on the relabelled observations. The critics
+are :class:`kgrl_min.nets.TwinQ`; greedy evaluation is :func:`kgrl_min.evaluation.evaluate_policy`.
 
-Settings (:data:`PRESETS`): ``paper`` is App. B (SB3-based: 3 x 512 nets, batch 2048, lr 5e-4
+Settings (:data:`kgrl_min.configs.PRESETS`): ``paper`` is App. B (SB3-based: 3 x 512 nets, batch 2048, lr 5e-4
 (Slide 4e-4), gamma 0.95, tau 0.05, buffer 1e6, auto alpha; the reference adds HER, future,
 4 goals, which the paper does not mention). At about 2.5 env steps/s on a CPU core the paper's
 1M steps take days, so ``tutorial`` (3 x 256, batch 256, lr 1e-3) is the CPU default of the CLI.
@@ -43,294 +40,36 @@ small nets slower, not faster).
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
-from dataclasses import dataclass, fields
 
 import numpy as np
 import torch
-from torch import nn
 from tqdm import tqdm
 
-from .actors.base import change_knowledge
-from .actors.continuous import (
-    CONTINUOUS_METHODS,
+from .actors import (
     ContinuousActor,
     KIANActor,
+    change_knowledge,
+    knowledge_tensor,
     make_continuous_actor,
 )
-from .fetch_envs import FetchBatch, goal_obs, task_of
+from .checkpoint import (
+    generator_state,
+    load_optimizer_state,
+    load_state,
+    optimizer_state,
+    restore_rng,
+    set_generator_state,
+)
+from .configs import SACConfig, preset_config
+from .evaluation import evaluate_policy
+from .fetch_envs import FetchBatch, goal_obs
+from .her import HerReplayBuffer
 from .knowledge import KnowledgeError, KnowledgeSet, knowledge_for
 from .knowledge.schedule import change_seed, change_text, subset
 from .metrics import MetricsCSV
-from .nets import Diverged, adam, adam_again, divergence
-
-FETCH_METHODS = tuple(CONTINUOUS_METHODS)
-
-
-# --- settings -----------------------------------------------------------------------------------
-@dataclass
-class SACConfig:
-    """SAC + HER settings; the defaults are the paper's (App. B, OpenAI-Robotics)."""
-
-    hidden: tuple = (512, 512, 512)
-    batch_size: int = 2048
-    lr: float = 5e-4
-    gamma: float = 0.95
-    tau: float = 0.05
-    buffer_size: int = 1_000_000
-    learning_starts: int = 1000
-    n_sampled_goal: int = 4
-    #: envs stepped in lockstep; each env step is followed by ``gradient_steps`` updates
-    n_envs: int = 1
-    gradient_steps: int = 1
-    init_alpha: float = 1.0
-    bc_coef: float = 0.0
-    #: greedy evaluation every this many env steps (0: only at the end), on ``eval_episodes``
-    eval_every: int = 2000
-    eval_episodes: int = 10
-    threads: int = 1
-    #: how the actor loss reaches KIAN's choice of policy (fidelity study, hypothesis 7):
-    #: "straight-through" (the paper's Gumbel-softmax: Q's gradient at the chosen action,
-    #: a linearisation) or "expected" (the exact sum_e w_hat_e Q(s, a_e) over the 1 + K
-    #: candidate actions, which scores each program by its own Q value)
-    choice_gradient: str = "straight-through"
-
-    def validate(self, flag=lambda name: name) -> None:
-        """Raise ValueError naming the first setting out of range (``flag`` spells its name,
-        e.g. as the CLI option ``--sac-batch-size``)."""
-        from .ppo import validate_fields
-
-        validate_fields(self, _SAC_RULES, flag)
-        if self.choice_gradient not in CHOICE_GRADIENTS:
-            raise ValueError(
-                f"{flag('choice_gradient')} must be one of "
-                f"{', '.join(CHOICE_GRADIENTS)}, got {self.choice_gradient!r}"
-            )
-        if not self.hidden or any(
-            isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden
-        ):
-            raise ValueError(
-                f"{flag('hidden')} must be positive widths, got {self.hidden!r}"
-            )
-
-
-CHOICE_GRADIENTS = ("straight-through", "expected")
-
-_SAC_RULES = {
-    **{
-        n: (lambda v: v >= 1, "a positive integer")
-        for n in (
-            "batch_size",
-            "buffer_size",
-            "n_envs",
-            "gradient_steps",
-            "eval_episodes",
-            "threads",
-        )
-    },
-    **{
-        n: (lambda v: v >= 0, "zero or a positive integer")
-        for n in ("learning_starts", "n_sampled_goal", "eval_every")
-    },
-    **{n: (lambda v: v > 0, "a positive number") for n in ("lr", "init_alpha")},
-    "gamma": (lambda v: 0 <= v <= 1, "between 0 and 1"),
-    "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
-    "bc_coef": (lambda v: v >= 0, "zero or positive"),
-}
-
-
-#: memory of one Fetch env (measured: 9.5 MiB, FetchPush) and of one step in the replay
-#: buffer (observation, goals, action: at most 25 + 3 + 3 + 4 float32s)
-ENV_BYTES, STEP_BYTES = 10 * 2**20, 4 * 35
-
-
-def memory_bytes(cfg: SACConfig) -> int:
-    """What SAC allocates up front: the replay buffer (mapped whole, filled as it goes), the
-    training and evaluation envs, and a batch through the widest layers."""
-    return (cfg.buffer_size * STEP_BYTES + (cfg.n_envs + 10) * ENV_BYTES
-            + cfg.batch_size * 64 * max(cfg.hidden))
-
-
-PRESETS = {
-    "paper": {},
-    "tutorial": {"hidden": (256, 256, 256), "batch_size": 256, "lr": 1e-3},
-}
-#: App. B: FetchSlide uses lr 4e-4 (and 1.2M steps) at the paper's settings
-PAPER_LR = {"slide": 4e-4}
-#: SAC+BC's weight on its BC term (the paper gives none for Fetch; the reference has no SAC+BC)
-BC_COEF = 1.0
-
-
-def preset_config(preset: str, env_id: str, method: str, **overrides) -> SACConfig:
-    if preset not in PRESETS:
-        raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}")
-    base = dict(PRESETS[preset])
-    if preset == "paper" and task_of(env_id) in PAPER_LR:
-        base["lr"] = PAPER_LR[task_of(env_id)]
-    if method == "sac_bc":
-        base["bc_coef"] = BC_COEF
-    base.update({k: v for k, v in overrides.items() if v is not None})
-    base["hidden"] = tuple(base.get("hidden", SACConfig.hidden))
-    return SACConfig(**base)
-
-
-# --- critics ------------------------------------------------------------------------------------
-class TwinQ(nn.Module):
-    """``n`` Q networks (3 x hidden ReLU MLPs on ``[s, a]``) evaluated as one batched network.
-
-    Layer ``l`` holds weights ``(n, d_in, d_out)``; a forward is one ``baddbmm`` per layer
-    instead of ``n`` separate matmuls. Init as ``nn.Linear``: U(-1/sqrt(d_in), 1/sqrt(d_in)).
-    """
-
-    def __init__(self, obs_dim: int, act_dim: int, hidden=(512, 512, 512), n: int = 2):
-        super().__init__()
-        dims = [obs_dim + act_dim, *hidden, 1]
-        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
-        for d_in, d_out in zip(dims[:-1], dims[1:]):
-            bound = 1.0 / math.sqrt(d_in)
-            self.weights.append(
-                nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound))
-            )
-            self.biases.append(
-                nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound))
-            )
-
-    def forward(self, obs, act, detach_params: bool = False):
-        """Q values ``(n, B)``; ``detach_params``: gradients reach the inputs, not the weights."""
-        h = torch.cat([obs, act], dim=-1).expand(len(self.weights[0]), -1, -1)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            if detach_params:
-                w, b = w.detach(), b.detach()
-            h = torch.baddbmm(b, h, w)
-            if i < last:
-                h = h.relu_()  # in place: baddbmm's backward does not need its output
-        return h.squeeze(-1)
-
-
-# --- HER replay ---------------------------------------------------------------------------------
-class HerReplayBuffer:
-    """Whole fixed-length episodes, relabelled at sampling time (future strategy).
-
-    Slot ``e`` holds one episode: observations and achieved goals at steps 0..T (``T + 1``
-    rows), desired goals and actions at steps 0..T-1. Slots are reused in a ring.
-    """
-
-    def __init__(
-        self,
-        capacity: int,
-        horizon: int,
-        obs_dim: int,
-        goal_dim: int,
-        act_dim: int,
-        compute_reward,
-        n_sampled_goal: int = 4,
-        seed: int = 0,
-    ):
-        self.T, self.compute_reward = horizon, compute_reward
-        self.n_slots = max(1, capacity // horizon)
-        n, T = self.n_slots, horizon
-        # np.zeros maps untouched pages lazily: a 1e6-step buffer costs only what is written
-        self.obs = np.zeros((n, T + 1, obs_dim), np.float32)
-        self.ag = np.zeros((n, T + 1, goal_dim), np.float32)
-        self.goal = np.zeros((n, T, goal_dim), np.float32)
-        self.act = np.zeros((n, T, act_dim), np.float32)
-        self.valid = np.zeros(n, bool)
-        self.future_p = 1.0 - 1.0 / (1.0 + n_sampled_goal)
-        self.rng = np.random.default_rng(seed)
-        self._next = 0
-        self._started = (
-            0  # episodes ever started: slots [0, min(started, n_slots)) hold data
-        )
-
-    def start_episodes(self, count: int) -> np.ndarray:
-        slots = (self._next + np.arange(count)) % self.n_slots
-        self._next = int((self._next + count) % self.n_slots)
-        self._started += count
-        self.valid[slots] = False  # being overwritten: not sampled until finished
-        return slots
-
-    def store(self, slots, t: int, obs: dict, action: np.ndarray) -> None:
-        """The dict observation at step ``t`` of the episodes in ``slots`` and the actions taken."""
-        self.obs[slots, t] = obs["observation"]
-        self.ag[slots, t] = obs["achieved_goal"]
-        self.goal[slots, t] = obs["desired_goal"]
-        self.act[slots, t] = action
-
-    def finish(self, slots, final_obs: dict) -> None:
-        self.obs[slots, self.T] = final_obs["observation"]
-        self.ag[slots, self.T] = final_obs["achieved_goal"]
-        self.valid[slots] = True
-
-    @property
-    def n_transitions(self) -> int:
-        return int(self.valid.sum()) * self.T
-
-    # --- resume: the written part of the buffer, whole (the rule: nothing is dropped) ---
-    def resume_state(self) -> tuple[dict, dict]:
-        from .checkpoint import generator_state
-
-        used = min(self._started, self.n_slots)
-        t = {
-            f"buffer.{k}": torch.from_numpy(getattr(self, k)[:used].copy())
-            for k in ("obs", "ag", "goal", "act", "valid")
-        }
-        return t, {
-            "next": self._next,
-            "started": self._started,
-            "rng": generator_state(self.rng),
-        }
-
-    def load_resume_state(self, t: dict, meta: dict) -> None:
-        from .checkpoint import set_generator_state
-
-        used = min(int(meta["started"]), self.n_slots)
-        for k in ("obs", "ag", "goal", "act", "valid"):
-            arr = t[f"buffer.{k}"].numpy()
-            if arr.shape[1:] != getattr(self, k).shape[1:] or len(arr) != used:
-                raise ValueError(
-                    f"saved replay buffer {k} has shape {arr.shape}, this "
-                    f"buffer {getattr(self, k).shape}"
-                )
-            getattr(self, k)[:used] = arr
-        self._next, self._started = int(meta["next"]), int(meta["started"])
-        set_generator_state(self.rng, meta["rng"])
-
-    def sample(self, batch: int) -> dict:
-        """``batch`` transitions, goals relabelled with probability ``k / (1 + k)``."""
-        slots = np.flatnonzero(self.valid)
-        if len(slots) == 0:
-            raise RuntimeError("no finished episode in the replay buffer yet")
-        rng = self.rng
-        ep = slots[rng.integers(len(slots), size=batch)]
-        t = rng.integers(self.T, size=batch)
-        relabel = rng.random(batch) < self.future_p
-        # achieved goals of the steps after t
-        future_t = rng.integers(t + 1, self.T + 1)
-        goal = np.where(relabel[:, None], self.ag[ep, future_t], self.goal[ep, t])
-        next_ag = self.ag[ep, t + 1]
-        reward = np.asarray(self.compute_reward(next_ag, goal, {}), np.float32)
-        return {
-            "obs": np.concatenate([self.obs[ep, t], goal], axis=1),
-            "next_obs": np.concatenate([self.obs[ep, t + 1], goal], axis=1),
-            "action": self.act[ep, t],
-            "reward": reward,
-            "goal": goal,
-            "next_achieved_goal": next_ag,
-            "relabelled": relabel,
-            "episode": ep,
-            "t": t,
-            "future_t": np.where(relabel, future_t, -1),
-        }
-
-
-def knowledge_means(
-    kset: KnowledgeSet, obs_np: np.ndarray, act_dim: int
-) -> torch.Tensor:
-    """The knowledge set's means on a numpy batch as the (B, K, d_a) tensor actors take."""
-    return torch.from_numpy(kset(obs_np, act_dim)).transpose(0, 1)
+from .nets import Diverged, TwinQ, adam, adam_again, divergence
 
 
 # --- the agent ----------------------------------------------------------------------------------
@@ -432,7 +171,7 @@ class SAC:
 
     def knowledge(self, obs_np):
         return (
-            knowledge_means(self.kset, obs_np, self.act_dim)
+            knowledge_tensor(self.kset, obs_np, self.act_dim)
             if self.with_knowledge
             else None
         )
@@ -458,9 +197,8 @@ class SAC:
         obs, next_obs = torch.from_numpy(b["obs"]), torch.from_numpy(b["next_obs"])
         action, reward = torch.from_numpy(b["action"]), torch.from_numpy(b["reward"])
         if self.with_knowledge:
-            both = knowledge_means(
-                self.kset, np.concatenate([b["obs"], b["next_obs"]]), self.act_dim
-            )
+            # obs and next_obs in one call: one pass of the programs over the batch
+            both = self.knowledge(np.concatenate([b["obs"], b["next_obs"]]))
             know, next_know = both[: cfg.batch_size], both[cfg.batch_size:]
         else:
             know = next_know = None
@@ -582,8 +320,6 @@ class SAC:
         weights of actor, critic and target critic, alpha, the three optimisers, the replay
         buffer (every stored transition) with its generator, the exploration generator, the
         envs' generators and the episode log (tensors, JSON)."""
-        from .checkpoint import generator_state, optimizer_state
-
         if self._t != self.envs.horizon and self._obs is not None:
             raise RuntimeError("SAC state is whole only between batches of episodes")
         t = self.state_tensors()
@@ -611,8 +347,6 @@ class SAC:
         return t, meta
 
     def load_resume_state(self, t: dict, meta: dict) -> None:
-        from .checkpoint import load_optimizer_state, load_state, set_generator_state
-
         def part(prefix):
             return {k[len(prefix) :]: v for k, v in t.items() if k.startswith(prefix)}
 
@@ -654,50 +388,6 @@ class SAC:
 
     def close(self) -> None:
         self.envs.close()
-
-
-# --- evaluation ---------------------------------------------------------------------------------
-@torch.no_grad()
-def evaluate_policy(
-    actor: ContinuousActor,
-    kset: KnowledgeSet,
-    env_id: str | FetchBatch,
-    episodes: int,
-    seed: int = 0,
-    greedy: bool = True,
-    n_envs: int = 10,
-):
-    """Returns and successes (``info['is_success']`` at the last step) of ``episodes`` episodes.
-
-    Episodes run ``n_envs`` at a time in lockstep (all Fetch episodes last 50 steps, so taking
-    the first ``episodes`` of them favours none).
-    """
-    envs = (
-        env_id
-        if isinstance(env_id, FetchBatch)
-        else FetchBatch(env_id, max(1, min(n_envs, episodes)), seed)
-    )
-    if (envs.obs_dim, envs.act_dim) != (actor.obs_dim, actor.act_dim):
-        raise ValueError(
-            f"agent is for obs {actor.obs_dim} / actions {actor.act_dim}, {envs.env_id} has "
-            f"{envs.obs_dim} / {envs.act_dim}: not transferable"
-        )
-    with_k = actor.uses_knowledge
-    returns, successes = [], []
-    while len(returns) < episodes:
-        obs = envs.reset()
-        ret = np.zeros(envs.n)
-        for _ in range(envs.horizon):
-            flat = goal_obs(obs)
-            know = knowledge_means(kset, flat, envs.act_dim) if with_k else None
-            a, _, _ = actor(torch.from_numpy(flat), know, greedy)
-            obs, reward, _, success = envs.step(a.numpy())
-            ret += reward
-        returns.extend(ret.tolist())
-        successes.extend(success.tolist())
-    if not isinstance(env_id, FetchBatch):
-        envs.close()
-    return np.array(returns[:episodes]), np.array(successes[:episodes])
 
 
 # --- training -----------------------------------------------------------------------------------
@@ -776,8 +466,6 @@ def train(
         extra += ["knowledge", "knowledge_change"]
     history, elapsed, next_eval = [], 0.0, cfg.eval_every
     if resume is not None:
-        from .checkpoint import restore_rng
-
         tensors, meta = resume
         try:
             agent.load_resume_state(tensors, meta)
@@ -891,95 +579,3 @@ def first_frames_at(history, key: str = "eval_success_rate", threshold: float = 
         if v is not None and v != "" and float(v) >= threshold:
             return row["frames"]
     return None
-
-
-# --- checkpoints --------------------------------------------------------------------------------
-def save_agent(path, agent: SAC, config: dict) -> None:
-    from .checkpoint import write_tensors
-
-    actor = agent.actor
-    meta = {
-        "family": "fetch",
-        "method": config["method"],
-        "env": config["env"],
-        "obs_dim": actor.obs_dim,
-        "act_dim": actor.act_dim,
-        "knowledge": list(actor.knowledge_names),
-        "knowledge_stds": list(actor.knowledge_stds),
-        "actor_kwargs": actor.extra_config(),
-        "config": config,
-    }
-    write_tensors(path, agent.state_tensors(), meta)
-
-
-def load_fetch_actor(path, knowledge=None):
-    """``(actor, meta)`` from a Fetch checkpoint; with ``knowledge`` (names) check it matches."""
-    from .checkpoint import load_state, read_model
-
-    from .checkpoint import build_from_meta, meta_dims
-
-    tensors, meta = read_model(path, "fetch", CONTINUOUS_METHODS, knowledge)
-    obs_dim, act_dim = meta_dims(path, meta, "obs_dim", "act_dim")
-
-    def build():
-        kw = dict(meta.get("actor_kwargs", {}))
-        for k in ("hidden", "query_hidden", "attention_hidden"):
-            if k in kw:
-                kw[k] = tuple(kw[k])
-        return make_continuous_actor(
-            meta["method"],
-            obs_dim,
-            act_dim,
-            meta["knowledge"],
-            meta.get("knowledge_stds", ()),
-            **kw,
-        )
-
-    actor = build_from_meta(path, build)
-    state = {
-        k[len("actor.") :]: v for k, v in tensors.items() if k.startswith("actor.")
-    }
-    load_state(path, actor, state, meta["method"])
-    return actor, meta
-
-
-# --- command-line options (kgrl_min.train adds them to its parser) -------------------------
-def _int_tuple(text: str) -> tuple:
-    try:
-        out = tuple(int(x) for x in text.split(",") if x.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated widths like 256,256,256, got {text!r}"
-        ) from None
-    if not out or min(out) <= 0:
-        raise argparse.ArgumentTypeError(f"expected positive widths, got {text!r}")
-    return out
-
-
-def add_sac_arguments(parser: argparse.ArgumentParser) -> None:
-    """The Fetch-only options of ``kgrl_min.train`` (``--preset`` and ``--sac-*`` overrides)."""
-    g = parser.add_argument_group(
-        "SAC + HER settings (Fetch only; --frames counts env steps)"
-    )
-    g.add_argument(
-        "--preset",
-        choices=[*sorted(PRESETS), "reference", "paper-text"],
-        default=None,
-        help="tutorial: 3x256 nets, batch 256, lr 1e-3 (CPU, the default); "
-        "paper: App. B, 3x512, batch 2048, lr 5e-4 (Slide 4e-4); reference: "
-        "MiniGrid only, the reference code's KIAN (see the fidelity options); "
-        "paper-text: MiniGrid only, App. B.2.1's 5x5 view, six actions and entropy "
-        "coefficient 0.01 for every method (flags given win)",
-    )
-    for f in fields(SACConfig):
-        flag, dest = f"--sac-{f.name.replace('_', '-')}", f"sac_{f.name}"
-        if f.name == "hidden":
-            g.add_argument(
-                flag,
-                type=_int_tuple,
-                default=None,
-                dest=dest,
-                help="hidden widths, e.g. 256,256,256",
-            )
-        else:
-            g.add_argument(flag, type=type(f.default), default=None, dest=dest)

@@ -23,10 +23,10 @@ import multiprocessing as mp
 import gymnasium as gym
 import numpy as np
 
+from .envs import EpisodeRecorder, make_env_fn
+
 
 def make_sync(env_id: str, n: int, view_size: int = 7) -> gym.vector.SyncVectorEnv:
-    from .envs import EpisodeRecorder, make_env_fn
-
     def one():
         return EpisodeRecorder(make_env_fn(env_id, view_size)())
 
@@ -45,8 +45,6 @@ class _Groups:
     """
 
     def __init__(self, env_id, bounds, arrays, view_size=7):
-        from .envs import EpisodeRecorder, make_env_fn
-
         self.bounds = bounds
         make = make_env_fn(env_id, view_size)
         self.envs = [EpisodeRecorder(make()) for _ in range(bounds[-1][1])]

@@ -43,7 +43,7 @@ from minigrid.core.actions import Actions  # noqa: E402
 from minigrid.core.constants import OBJECT_TO_IDX, STATE_TO_IDX  # noqa: E402
 
 from kgrl_min.envs import agent_actions, make_env  # noqa: E402
-from kgrl_min.experiments import mg  # noqa: E402
+from kgrl_min.lab.paper import mg  # noqa: E402
 from kgrl_min.knowledge import knowledge_for  # noqa: E402
 
 TASKS = ("MultiRoom-N4-S5", "KeyCorridorS3R2")

@@ -1,5 +1,5 @@
 """Store each claim's verdict as a committed REPORT.md states it, so that the report can
-list the claims whose verdict later rules changed (``kgrl_min.report.verdict_changes``).
+list the claims whose verdict later rules changed (``kgrl_min.lab.report.verdict_changes``).
 
     python scripts/verdict_snapshot.py REV [--results results]
 
@@ -14,7 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from kgrl_min import verdicts as V
+from kgrl_min.lab import verdicts as V
 
 
 def main(argv=None) -> int:

@@ -13,8 +13,8 @@ import pytest
 import torch
 
 from helpers import TINY_KIAN_RUN
-from kgrl_min import evaluate, train
-from kgrl_min import experiments as E
+from kgrl_min.cli import evaluate, train
+from kgrl_min.lab import experiments as E
 from kgrl_min.actors import make_actor
 from kgrl_min.envs import agent_actions, make_env, make_vec_env
 from kgrl_min.knowledge import knowledge_for

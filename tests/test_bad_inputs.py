@@ -24,7 +24,8 @@ FETCH = ["--env", "FetchReach-v4", "--method", "sac", "--frames", "50", "--no-pr
 # a script that runs train.main with one failure injected: ``python -c FAULT KIND ARGS...``
 FAULT = """
 import errno, sys, torch
-from kgrl_min import metrics, ppo, train
+from kgrl_min import metrics, ppo
+from kgrl_min.cli import train
 kind, argv, rows, updates = sys.argv[1], sys.argv[2:], [], []
 write, update = metrics.MetricsCSV.write, ppo.PPO.update
 
@@ -109,7 +110,7 @@ def test_seed_out_of_range(trained, tmp_path, command, seed):
 
 
 def test_seed_range_is_in_the_help():
-    from kgrl_min import evaluate, train
+    from kgrl_min.cli import evaluate, train
 
     for parser in (train.build_parser(), evaluate.build_parser()):
         assert "0 <= S < 2**31" in " ".join(parser.format_help().split())

@@ -150,3 +150,38 @@ def test_figures_use_the_book_style_and_show(src):
     ]
     problems += wide
     assert not problems, f"{src.relative_to(ROOT)}:\n  " + "\n  ".join(problems)
+
+
+def hidden_cells(text: str) -> list[tuple[int, int]]:
+    """(first line, code lines) of every cell the book hides (``remove-input``); a
+    cell's code lines are its lines up to its last non-blank one."""
+    out, start, body = [], None, []
+
+    def close():
+        if start is not None:
+            while body and not body[-1].strip():
+                body.pop()
+            out.append((start, len(body)))
+
+    for n, line in enumerate(text.splitlines(), 1):
+        if line.startswith("# %%"):
+            close()
+            start, body = (n, []) if "remove-input" in line else (None, [])
+        elif start is not None:
+            body.append(line)
+    close()
+    return out
+
+
+def test_hidden_cell_counter():
+    text = '# %%\nx = 1\n# %% tags=["remove-input"]\na\nb\n\n# %% [markdown]\n# m\n'
+    assert hidden_cells(text) == [(3, 2)]
+
+
+@pytest.mark.parametrize("name", ["09_results.py", "10_what_makes_kian_work.py"])
+def test_results_chapters_hide_no_long_cell(name):
+    # the lab computes and renders (kgrl_min.lab.report, .findings); a hidden cell only
+    # calls it and shows the result, so what the page says can be read in the library
+    long = [(n, k) for n, k in hidden_cells((ROOT / "chapters" / name).read_text())
+            if k > 20]
+    assert not long, f"chapters/{name}: hidden cells over 20 lines (line, lines): {long}"

@@ -12,11 +12,10 @@ import torch
 from safetensors.torch import save_file
 
 import kgrl_min.checkpoint as ck
+import kgrl_min.files as files
 from kgrl_min.actors import make_actor
 from kgrl_min.checkpoint import (
     CheckpointError,
-    atomic_write,
-    atomic_write_text,
     check_knowledge,
     load_actor,
     read_model,
@@ -24,6 +23,7 @@ from kgrl_min.checkpoint import (
     save_actor,
     write_tensors,
 )
+from kgrl_min.files import atomic_write, atomic_write_text
 
 NAMES = ["go_to_the_goal", "pick_up_the_key"]
 
@@ -77,8 +77,8 @@ def test_data_is_flushed_to_disk_before_the_rename(tmp_path, monkeypatch):
         events.append(("replace", str(src)))
         real_replace(src, dst)
 
-    monkeypatch.setattr(ck.os, "fsync", fsync)
-    monkeypatch.setattr(ck.os, "replace", replace)
+    monkeypatch.setattr(files.os, "fsync", fsync)
+    monkeypatch.setattr(files.os, "replace", replace)
     atomic_write_text(tmp_path / "a.txt", "x")
     assert [e[0] for e in events] == ["fsync", "replace"]
     assert events[0][1] == events[1][1]  # the file flushed is the file renamed
@@ -117,7 +117,7 @@ def minigrid_ckpt(tmp_path):
 
 
 def test_family_check(minigrid_ckpt):
-    from kgrl_min.sac import load_fetch_actor
+    from kgrl_min.checkpoint import load_fetch_actor
 
     with pytest.raises(CheckpointError, match="minigrid/kian model, not a fetch actor"):
         read_model(minigrid_ckpt, "fetch", ["kian"])

@@ -1,6 +1,7 @@
 """kgrl_min.claims: a claim is asserted exactly when its evidence suffices, NaN-safely."""
 import math
 
+import numpy as np
 import pytest
 
 from kgrl_min.claims import ClaimFailed, Claims, finite_mean, first_with_episodes
@@ -70,3 +71,43 @@ def test_evidence_verdicts_follow_the_kinds_recorded():
     with pytest.raises(AssertionError, match="b: a failing step"):
         ev.record("b", "step", "a failing step", False)
     assert list(ev) == ["a", "b"] and ev["b"] == [("step", "a failing step")]
+
+
+def test_history_reads_a_stored_run_as_a_live_one():
+    from kgrl_min.claims import history
+
+    metrics = {"frames": np.array([2048.0, 4096.0]), "episodes": np.array([3.0, 40.0]),
+               "return_mean": np.array([math.nan, 0.5]), "w_inner": np.array([.5, .4])}
+    rows = history(metrics, ("frames", "episodes", "return_mean", "w_inner"))
+    assert rows[1] == {"frames": 4096, "episodes": 40.0, "return_mean": 0.5,
+                       "w_inner": 0.4}
+    assert type(rows[0]["frames"]) is int
+    assert history(metrics, ("frames", "entropy")) is None
+
+
+def test_early_and_late_use_the_first_frames_every_run_has_evidence_at():
+    from kgrl_min.claims import early_and_late
+
+    def run(eps, ret, w):
+        return [{"frames": 100 * (i + 1), "episodes": e, "return_mean": r, "w_inner": x}
+                for i, (e, r, x) in enumerate(zip(eps, ret, w))]
+
+    group = {"a": [run([10, 40, 80], [math.nan, 0.2, 0.4], [.5, .5, .2])],
+             "b": [run([40, 50, 90], [0.1, 0.3, 0.9], [.9, .8, .7]),
+                   run([5, 33, 70], [math.nan, 0.5, 0.7], [.6, .6, .6])]}
+    at, early, late, w_end = early_and_late(group, 32)
+    assert at == 200  # the first frames at which every run had 32 episodes
+    assert early == {"a": 0.2, "b": 0.4}
+    # the last 3 updates of each run (NaN-safe), then the mean over the method's runs
+    assert math.isclose(late["a"], 0.3) and math.isclose(late["b"], (1.3 / 3 + 0.6) / 2)
+    assert math.isclose(w_end["a"], 0.4) and math.isclose(w_end["b"], 0.7)
+    at, early, *_ = early_and_late(group, 1000)
+    assert at is None and math.isnan(early["a"])
+
+
+def test_paper_verdict_sentence():
+    from kgrl_min.claims import paper_verdict
+
+    c = {"claim": "KIAN learns faster.", "verdict": "inconclusive", "ours": "P 0.6"}
+    assert paper_verdict(c) == "KIAN learns faster. **inconclusive** (ours: P 0.6)."
+    assert paper_verdict({**c, "ours": None}).endswith("**inconclusive**.")

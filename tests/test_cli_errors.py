@@ -12,9 +12,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from kgrl_min import evaluate, train
+from kgrl_min.cli import evaluate, train
 from kgrl_min.actors import make_actor
-from kgrl_min.checkpoint import atomic_write_text, save_actor, write_tensors
+from kgrl_min.checkpoint import save_actor, write_tensors
+from kgrl_min.files import atomic_write_text
 from helpers import TINY_KIAN_RUN
 
 ENV = "MiniGrid-DoorKey-5x5-v0"

@@ -46,12 +46,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from helpers import TINY_KIAN_RUN, fake_run
-from kgrl_min import evaluate, sweep, train
-from kgrl_min import experiments as E
+from kgrl_min.cli import arg_types, evaluate, flags, knowledge_args, train
+from kgrl_min.lab import experiments as E
+from kgrl_min.lab import sweep
 from kgrl_min.envs import ACTION_SETS
 from kgrl_min.knowledge.minigrid import PROGRAMS
-from kgrl_min.ppo import _PPO_RULES, ENTROPY_OF
-from kgrl_min.sac import _SAC_RULES, CHOICE_GRADIENTS, FETCH_METHODS, _int_tuple
+from kgrl_min.configs import CHOICE_GRADIENTS, ENTROPY_OF, PPO_RULES, SAC_RULES
+from kgrl_min.cli.train import FETCH_METHODS
 
 MG_ENV = "MiniGrid-Empty-5x5-v0"
 KIAN_ENV = "MiniGrid-DoorKey-5x5-v0"
@@ -104,7 +105,7 @@ def _ok(test, text) -> bool:
 
 
 def rule_values(dest: str, rules: dict, prefix: str = ""):
-    """From the config's own validation rules (``_PPO_RULES``, ``_SAC_RULES``)."""
+    """From the config's own validation rules (``PPO_RULES``, ``SAC_RULES``)."""
     name = dest[len(prefix):]
     test, what = rules[name]
     return ints(dest, test) if "integer" in what else floats(test)
@@ -150,16 +151,16 @@ def strategy(cmd: str, action) -> tuple:
         return None
     if action.choices and cmd != "sweep-top":
         return texts(action.choices)
-    if t is train._positive_int or t is train._count:
-        test = (lambda v: v >= 1) if t is train._positive_int else (lambda v: v >= 0)
+    if t is arg_types.positive_int or t is arg_types.count:
+        test = (lambda v: v >= 1) if t is arg_types.positive_int else (lambda v: v >= 0)
         return ints(dest, test)
-    if t is train._minutes:
+    if t is arg_types.minutes:
         return (st.sampled_from(["0", "0.5", "5", "1e-9"]),
                 st.one_of(st.sampled_from(["-1", "nan", "inf", "-0.5", "1e400"]), junk))
-    if t is train._seed:
+    if t is arg_types.seed:
         return (st.integers(0, 2**31 - 1).map(str),
                 st.one_of(st.sampled_from(["-1", str(2**31), str(2**40), "1.0"]), junk))
-    if t is train.parse_knowledge:
+    if t is knowledge_args.parse_knowledge:
         return KNOWLEDGE
     if dest == "knowledge_schedule":
         return (st.sampled_from(["0:go_to_the_goal",
@@ -168,10 +169,10 @@ def strategy(cmd: str, action) -> tuple:
                 st.one_of(st.sampled_from(["", ";", "0:", "x:go_to_the_goal", "-1:a",
                                            "0:go_to_the_goal;0:+open_the_door",
                                            "16:go_to_the_goal"]), junk))
-    if t is train.parse_key_map:
+    if t is knowledge_args.parse_key_map:
         return (st.sampled_from(["go_to_the_goal", "go_to_the_goal=open_the_door"]),
                 st.sampled_from(["", "=", "a=", "=b", "a=b,a=c", ",", "a=b=c"]))
-    if t is _int_tuple:
+    if t is flags.int_tuple:
         return (st.lists(st.integers(1, 16), min_size=1, max_size=3).map(
                     lambda xs: ",".join(map(str, xs))),
                 st.one_of(st.sampled_from(["", "0", "a,b", "-1,2", "8,,0", ","]), junk))
@@ -180,11 +181,11 @@ def strategy(cmd: str, action) -> tuple:
             return texts(ENTROPY_OF)
         if dest == "ppo_actions":
             return texts(ACTION_SETS)
-        return rule_values(dest, _PPO_RULES, "ppo_")
+        return rule_values(dest, PPO_RULES, "ppo_")
     if dest.startswith("sac_"):
         if dest == "sac_choice_gradient":
             return texts(CHOICE_GRADIENTS)
-        return rule_values(dest, _SAC_RULES, "sac_")
+        return rule_values(dest, SAC_RULES, "sac_")
     if dest in ("temperature", "query_gain"):  # documented: a positive number
         return floats(lambda v: v > 0)
     if dest == "env":  # every MiniGrid and Fetch id Gymnasium knows, the paper's first

@@ -1,4 +1,4 @@
-"""kgrl_min.report.compute_left on hand-made run folders: the rate comes from runs on
+"""kgrl_min.lab.cost.compute_left on hand-made run folders: the rate comes from runs on
 the same env, method and preset, a run shared by experiments is counted once, partial
 progress and finished trainings need fewer frames."""
 
@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import json
 
-from kgrl_min import experiments as E
-from kgrl_min import report as R
+from kgrl_min.lab import cost
+from kgrl_min.lab import experiments as E
+from kgrl_min.lab import report as R
 
 RATE = 2048.0  # frames/s of the one stored MiniGrid run
 
@@ -39,9 +40,9 @@ def test_rates_follow_env_and_preset(tmp_path):
     # a Fetch run at the tutorial preset must not price the paper preset's runs
     finished(tmp_path, "fidelity_fetch/FetchPush/kian/seed_0", "FetchPush-v4", 37.0,
              ("--preset", "tutorial"))
-    assert R.measured_fps(tmp_path) == {("MiniGrid-DoorKey-5x5-v0", "ppo", None): RATE,
+    assert cost.measured_fps(tmp_path) == {("MiniGrid-DoorKey-5x5-v0", "ppo", None): RATE,
                                         ("FetchPush-v4", "kian", "tutorial"): 37.0}
-    left = R.compute_left(tmp_path, first=1)
+    left = cost.compute_left(tmp_path, first=1)
     cells = first_cells("fig5")
     mg = [c for c in cells if minigrid(c)]
     # no fig5 cell is done: every MiniGrid one at the one rate there is (the fallback)
@@ -52,7 +53,7 @@ def test_rates_follow_env_and_preset(tmp_path):
 
 
 def test_shared_runs_count_once_and_progress_counts(tmp_path):
-    empty = R.compute_left(tmp_path, first=1)
+    empty = cost.compute_left(tmp_path, first=1)
     fig3, fig5 = first_cells("fig3"), first_cells("fig5")
     # fig5's kian cells are fig3's runs: the total counts each folder once
     distinct = {c.rel_dir: c for n in E.EXPERIMENTS if n != "smoke"
@@ -68,7 +69,7 @@ def test_shared_runs_count_once_and_progress_counts(tmp_path):
     (part / "metrics.csv").write_text("update,frames,return_mean\n1,100000,0.1\n")
     cell = next(c for c in first_cells("table1") if c.task == "DoorKey-5x5")
     finished(tmp_path, cell.rel_dir, cell.env, RATE)  # trained, evaluations missing
-    left = R.compute_left(tmp_path, first=1)
+    left = cost.compute_left(tmp_path, first=1)
     assert left["fig5"]["frames"] == empty["fig5"]["frames"] - 100000
     assert left["fig5"]["runs"] == empty["fig5"]["runs"]
     assert left["table1"]["runs"] == empty["table1"]["runs"] - 1
@@ -90,15 +91,15 @@ def test_a_fast_method_does_not_price_the_slow_ones(tmp_path):
              RATE / 2)
     finished(tmp_path, "fig3/DoorKey-8x8/bc/seed_0", "MiniGrid-DoorKey-8x8-v0",
              10 * RATE)
-    fps = R.measured_fps(tmp_path)
-    assert R._rate(fps, "MiniGrid-DoorKey-8x8-v0", "bc", None) == 10 * RATE
-    assert R._rate(fps, "MiniGrid-DoorKey-8x8-v0", "ppo", None) == RATE
-    assert R._rate(fps, "MiniGrid-DoorKey-8x8-v0", "kian", None) == RATE / 2
+    fps = cost.measured_fps(tmp_path)
+    assert cost.rate(fps, "MiniGrid-DoorKey-8x8-v0", "bc", None) == 10 * RATE
+    assert cost.rate(fps, "MiniGrid-DoorKey-8x8-v0", "ppo", None) == RATE
+    assert cost.rate(fps, "MiniGrid-DoorKey-8x8-v0", "kian", None) == RATE / 2
     # a method not run on MiniGrid at all: the median of every MiniGrid rate
-    assert R._rate(fps, "MiniGrid-DoorKey-8x8-v0", "a2t", None) == RATE
+    assert cost.rate(fps, "MiniGrid-DoorKey-8x8-v0", "a2t", None) == RATE
     # Fetch: the env and preset's runs of any method, never a MiniGrid rate
-    assert R._rate(fps, "FetchPush-v4", "kian", "paper") is None
-    left = R.compute_left(tmp_path, first=1)
+    assert cost.rate(fps, "FetchPush-v4", "kian", "paper") is None
+    left = cost.compute_left(tmp_path, first=1)
     done = "fig3/DoorKey-5x5/kian/seed_0"  # fig5 asks no evaluation of it: done
     mg = [c for c in first_cells("fig5") if minigrid(c) and c.rel_dir != done]
     assert {"kian", "kian_naive"} == {c.method for c in mg}
@@ -116,12 +117,12 @@ def test_a_variant_never_run_takes_its_base_methods_rate(tmp_path):
             "fig3/DoorKey-5x5/kian/seed_0": ("MiniGrid-DoorKey-5x5-v0", RATE / 4)}
     for rel, (env, fps) in runs.items():
         finished(tmp_path, rel, env, fps)
-    fps = R.measured_fps(tmp_path)
+    fps = cost.measured_fps(tmp_path)
     dk5, empty = "MiniGrid-DoorKey-5x5-v0", "MiniGrid-Empty-Random-5x5-v0"
     # on an env where kian ran: kian's rate there; elsewhere kian's MiniGrid median
-    assert R._rate(fps, dk5, "kian_t0.5", None, "kian") == RATE / 4
-    assert R._rate(fps, empty, "kian_t0.5", None, "kian") == 3 * RATE / 8
-    assert R._rate(fps, empty, "kian_t0.5", None) == 3 * RATE / 4  # all four's median
+    assert cost.rate(fps, dk5, "kian_t0.5", None, "kian") == RATE / 4
+    assert cost.rate(fps, empty, "kian_t0.5", None, "kian") == 3 * RATE / 8
+    assert cost.rate(fps, empty, "kian_t0.5", None) == 3 * RATE / 4  # all four's median
     # compute_left passes each cell's trainer method: fidelity's hours are its cells'
     # frames at the base-aware rates, which differ from the variant-blind ones
     exp = E.get("fidelity")
@@ -133,10 +134,10 @@ def test_a_variant_never_run_takes_its_base_methods_rate(tmp_path):
         total = 0.0
         for c in cells:
             base = c.cli_method if with_base else None
-            rate = R._rate(fps, c.env, c.method, R._preset(c.train_args), base)
+            rate = cost.rate(fps, c.env, c.method, cost.preset(c.train_args), base)
             total += c.frames / rate if rate else 0.0
         return total / 3600
 
-    left = R.compute_left(tmp_path, first=1)["fidelity"]["hours"]
+    left = cost.compute_left(tmp_path, first=1)["fidelity"]["hours"]
     assert abs(left - hours(True)) < 1e-9
     assert abs(hours(True) - hours(False)) > 0.01 * hours(True)

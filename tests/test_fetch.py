@@ -15,7 +15,8 @@ from kgrl_min.actors.continuous import (
 from kgrl_min.fetch_envs import FetchBatch, goal_obs
 from kgrl_min.knowledge import KnowledgeError, knowledge_for
 from kgrl_min.knowledge.fetch import EPS, KNOWLEDGE_STD, FetchProgram
-from kgrl_min.sac import HerReplayBuffer, TwinQ
+from kgrl_min.her import HerReplayBuffer
+from kgrl_min.nets import TwinQ
 
 torch.set_num_threads(1)
 
@@ -244,7 +245,7 @@ def test_her_relabelling_recomputes_rewards():
 
 # --- CLI round trip -----------------------------------------------------------------------------
 def test_cli_train_evaluate_round_trip(tmp_path, capsys):
-    from kgrl_min import evaluate, train
+    from kgrl_min.cli import evaluate, train
 
     out = tmp_path / "kian"
     rc = train.main(["--env", "FetchReach-v4", "--method", "kian", "--frames", "200", "--seed", "1", "--out", str(out),
@@ -299,7 +300,7 @@ def test_cli_kill_saves_the_agent(tmp_path):
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["interrupted"] is True and 100 <= cfg["frames_done"] < 1_000_000
     assert json.loads(stdout.strip().splitlines()[-1])["interrupted"] is True
-    from kgrl_min.sac import load_fetch_actor
+    from kgrl_min.checkpoint import load_fetch_actor
 
     actor, meta = load_fetch_actor(out / "model.safetensors")
     assert meta["config"]["frames_done"] == cfg["frames_done"] and meta["method"] == "kian"

@@ -14,13 +14,14 @@ import torch
 from minigrid.core.actions import Actions
 
 from helpers import TINY_KIAN_RUN, view_with
-from kgrl_min import experiments as E
-from kgrl_min import fidelity as F
+from kgrl_min.lab import experiments as E
+from kgrl_min.lab import grid as G
+from kgrl_min.lab import fidelity as F
 from kgrl_min.actors import make_actor
 from kgrl_min.actors.kian import cosine_weights, fuse_discrete
 from kgrl_min.knowledge.sets import knowledge_for, minigrid_knowledge
 from kgrl_min.ppo import PPO, PPOConfig, log_prob_entropy
-from kgrl_min.train import main as train_main
+from kgrl_min.cli.train import main as train_main
 
 DOORKEY = "MiniGrid-DoorKey-5x5-v0"
 NAMES = ["go_to_the_goal", "open_the_door", "pick_up_the_key"]
@@ -264,7 +265,7 @@ def test_bad_entropy_target_is_named():
 # --- the CLI: preset, config, resume, evaluation ----------------------------------------
 def test_preset_reference_is_stored_and_reloaded(tmp_path, capsys):
     from kgrl_min.checkpoint import load_actor
-    from kgrl_min.evaluate import agent_knowledge
+    from kgrl_min.cli.knowledge_args import agent_knowledge
 
     out = tmp_path / "run"
     assert train_main(["--env", DOORKEY, "--out", str(out), *TINY_KIAN_RUN,
@@ -321,7 +322,7 @@ def test_misapplied_options_get_one_line_errors(tmp_path, capsys, argv, message)
 
 
 def test_first_finished_protocol_takes_the_first_episodes(tmp_path):
-    from kgrl_min.evaluate import evaluate_actor
+    from kgrl_min.evaluation import evaluate_actor
 
     torch.manual_seed(0)
     actor = make_actor("ppo", 7)
@@ -352,7 +353,7 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     assert {e.episodes for e in v.runnable_evals()} == {E.FIDELITY_VARIANT_EPISODES}
     assert {e.name for e in v.runnable_evals()} == {"DoorKey-8x8", "DoorKey-16x16"}
     base = by[("DoorKey-5x5", "kian")]
-    assert {e.episodes for e in base.runnable_evals()} == {E.EVAL_EPISODES}
+    assert {e.episodes for e in base.runnable_evals()} == {G.EVAL_EPISODES}
     naive = by[("DoorKey-5x5", "kian_naive")]
     assert {e.episodes for e in naive.runnable_evals()} == {E.FIDELITY_VARIANT_EPISODES}
     first = next(e for e in by[("DoorKey-5x5", "kian")].runnable_evals()

@@ -1,4 +1,4 @@
-"""kgrl_min.fidelity on hand-made run folders: effects point the right way, a variant
+"""kgrl_min.lab.fidelity on hand-made run folders: effects point the right way, a variant
 with too few runs gets no verdict, a task one method lacks leaves the comparison."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from helpers import fake_run
-from kgrl_min import fidelity as F
+from kgrl_min.lab import fidelity as F
 
 
 def grid(root, levels: dict, seeds=range(6), tasks=("DoorKey-5x5", "Empty-Random-5x5")):

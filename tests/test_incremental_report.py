@@ -1,4 +1,4 @@
-"""The incremental experiment read back (kgrl_min.incremental), on hand-made run folders
+"""The incremental experiment read back (kgrl_min.lab.incremental), on hand-made run folders
 whose curves and weights are known: after-change efficiency, frames to 0.8 from the
 change, the weights on both sides of it, Fig. 3's verdict rule, the REPORT section."""
 import json
@@ -6,9 +6,10 @@ import math
 
 import pytest
 
-from kgrl_min import experiments as E
-from kgrl_min import incremental as I
-from kgrl_min import report as R
+from kgrl_min.lab import experiments as E
+from kgrl_min.lab import incremental as I
+from kgrl_min.lab import paper_claims
+from kgrl_min.lab import report as R
 
 LATE = "DoorKey-8x8-goal-late"
 STEP = 100_000  # frames per row of the hand-made runs
@@ -56,15 +57,15 @@ def test_rows_measure_after_the_change_and_the_weights_across_it(tmp_path):
 @pytest.mark.parametrize("kian, others, want", [
     (0.9, 0.6, "reproduced"), (0.6, 0.9, "not reproduced")])
 def test_claims_use_fig3s_rule(tmp_path, kian, others, want):
-    # kgrl_min.verdicts.SEED_MIN matched seeds of each method
+    # kgrl_min.lab.verdicts.SEED_MIN matched seeds of each method
     for s in range(5):
         schedule_run(tmp_path, "kian", s, 0.1, kian)
         for m in ("a2t", "kogun"):
             schedule_run(tmp_path, m, s, 0.1, others + 0.001 * s)
-    c = next(c for c in R.claims(tmp_path) if c["id"] == f"incremental/{LATE}")
+    c = next(c for c in paper_claims.claims(tmp_path) if c["id"] == f"incremental/{LATE}")
     assert c["verdict"] == want, c
     assert "P(kian > a2t)" in c["ours"] and "P(kian > kogun)" in c["ours"]
-    other = next(c for c in R.claims(tmp_path)
+    other = next(c for c in paper_claims.claims(tmp_path)
                  if c["id"] == "incremental/DoorKey-8x8-wrong-first")
     assert other["verdict"] == "not yet run"
 

@@ -1,3 +1,6 @@
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from minigrid.core.actions import Actions
@@ -169,3 +172,23 @@ def test_user_policy_is_accepted():
     kset = KnowledgeSet([always_forward, mg.go_to_the_goal])
     out = kset(np.stack([empty_view()] * 3), 7)
     assert out.shape == (2, 3, 7) and kset.names == ["always_forward", "go_to_the_goal"]
+
+
+def test_the_programs_read_every_view_the_envs_render():
+    # knowledge/ reads observations and never imports an env module, so the view sizes
+    # are written on both sides; they must agree
+    from kgrl_min import envs
+    from kgrl_min.knowledge import minigrid
+
+    assert minigrid.VIEW_SIZES == envs.VIEW_SIZES
+
+
+def test_the_knowledge_package_imports_no_env_module():
+    # a fresh interpreter: what importing every knowledge module pulls in
+    code = ("import sys, kgrl_min.knowledge, kgrl_min.knowledge.schedule; "
+            "print(sorted(m for m in sys.modules if m.startswith('kgrl_min.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    loaded = set(eval(out))
+    assert not loaded & {"kgrl_min.envs", "kgrl_min.fetch_envs", "kgrl_min.vec",
+                         "kgrl_min.minigrid_view"}, sorted(loaded)

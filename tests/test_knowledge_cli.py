@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from kgrl_min import evaluate, train
+from kgrl_min.cli import evaluate, train
 from kgrl_min.knowledge import KnowledgeError, knowledge_policy, resolve_knowledge
 from kgrl_min.knowledge.minigrid import PROGRAMS
 from helpers import TINY_KIAN_RUN

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 import torch
 
-from kgrl_min import ppo, sac, train
+from kgrl_min import ppo, sac
+from kgrl_min.cli import train
 from kgrl_min.actors import change_knowledge, make_actor, make_continuous_actor
 from kgrl_min.knowledge import KnowledgeError, KnowledgeSet, minigrid_knowledge
 from kgrl_min.knowledge.schedule import (

@@ -127,7 +127,7 @@ def test_sample_follows_the_distribution():
 
 def test_knowledge_memo_gives_the_sets_arrays():
     from kgrl_min.knowledge import KnowledgeSet, knowledge_policy
-    from kgrl_min.ppo import KnowledgeMemo
+    from kgrl_min.knowledge.minigrid import KnowledgeMemo
     from kgrl_min.vec import GroupedVectorEnv
 
     kset = knowledge_for("MiniGrid-KeyCorridorS3R2-v0", None, 7)

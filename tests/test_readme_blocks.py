@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from helpers import fake_run
-from kgrl_min import fidelity as F
-from kgrl_min import readme_blocks as B
+from kgrl_min.lab import fidelity as F
+from kgrl_min.lab import readme_blocks as B
 
 ROOT = Path(__file__).resolve().parents[1]
 

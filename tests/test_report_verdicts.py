@@ -6,7 +6,9 @@ from __future__ import annotations
 import pytest
 
 from helpers import fake_run
-from kgrl_min import report as R
+from kgrl_min.lab import paper_claims, stats
+from kgrl_min.lab import report as R
+from kgrl_min.lab import runs as layout
 
 TASK = "Dynamic-Obstacles-16x16"
 
@@ -16,7 +18,7 @@ def fig5_verdict(root, kian, naive):
     for s in range(5):
         fake_run(root, "fig3", TASK, "kian", s, kian + 0.001 * s)
         fake_run(root, "fig3", TASK, "kian_naive", s, naive + 0.001 * s)
-    c = next(c for c in R.claims(root) if c["id"] == f"fig5/{TASK}")
+    c = next(c for c in paper_claims.claims(root) if c["id"] == f"fig5/{TASK}")
     assert c["verdict"] in R.VERDICTS
     return c
 
@@ -39,10 +41,10 @@ def test_a_lead_counts_only_when_kian_learns(tmp_path, kian, naive, want):
 def test_learns_needs_half_the_seeds(tmp_path):
     for s, level in enumerate((0.6, 0.6, 0.1, 0.1)):
         fake_run(tmp_path, "fig3", TASK, "kian", s, level)
-    runs = R.load_runs(tmp_path, "fig3", task=TASK, method="kian")
-    assert R.learns(runs)  # 2 of 4
-    assert not R.learns(runs[1:])  # 1 of 3
-    assert not R.learns([])
+    runs = layout.load_runs(tmp_path, "fig3", task=TASK, method="kian")
+    assert stats.learns(runs)  # 2 of 4
+    assert not stats.learns(runs[1:])  # 1 of 3
+    assert not stats.learns([])
 
 
 def test_report_counts_every_verdict(tmp_path):

@@ -19,7 +19,7 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
-from kgrl_min import train
+from kgrl_min.cli import train
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -56,7 +56,7 @@ elif where == "minibatch":
     wrap(torch.nn.utils, "clip_grad_norm_")
 elif where == "update":
     wrap(sac.SAC, "update")
-from kgrl_min.train import main
+from kgrl_min.cli.train import main
 sys.exit(main(sys.argv[2:]))
 """
 

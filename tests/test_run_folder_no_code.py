@@ -21,7 +21,7 @@ from safetensors import safe_open
 from safetensors.torch import load_file, save_file
 
 from helpers import TINY_KIAN_RUN
-from kgrl_min import train
+from kgrl_min.cli import train
 from kgrl_min.knowledge import KnowledgeError, recorded_knowledge
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -253,7 +253,7 @@ def test_temperature_moves_toward_the_target_entropy(logp_scale, alpha_rises):
 
 
 def test_twin_q_is_two_separate_relu_mlps():
-    from kgrl_min.sac import TwinQ
+    from kgrl_min.nets import TwinQ
 
     torch.manual_seed(0)
     q = TwinQ(OBS, ACT, (6, 5))
@@ -301,7 +301,7 @@ def test_her_sample_on_a_hand_built_buffer():
     # transition is a
     # success exactly when its goal is the achieved goal right after the step (future_t
     # = t + 1)
-    from kgrl_min.sac import HerReplayBuffer
+    from kgrl_min.her import HerReplayBuffer
 
     T = 5
 
@@ -363,7 +363,7 @@ def test_no_update_before_the_first_episode_is_in_the_buffer():
 
 
 def test_twin_q_init_is_that_of_nn_linear():
-    from kgrl_min.sac import TwinQ
+    from kgrl_min.nets import TwinQ
 
     torch.manual_seed(0)
     q = TwinQ(OBS, ACT, (64, 32))
@@ -376,7 +376,7 @@ def test_twin_q_init_is_that_of_nn_linear():
 
 
 def test_presets_and_the_paper_slide_learning_rate():
-    from kgrl_min.sac import BC_COEF, preset_config
+    from kgrl_min.configs import BC_COEF, preset_config
 
     assert preset_config("paper", "FetchSlide-v4", "sac").lr == 4e-4  # App. B
     assert preset_config("paper", "FetchPush-v4", "sac").lr == 5e-4

@@ -18,10 +18,15 @@ import numpy as np
 import pytest
 from safetensors import safe_open
 
-from kgrl_min import experiments as E
 from kgrl_min import locks
-from kgrl_min import report as R
-from kgrl_min import sweep
+from kgrl_min.actors import CONTINUOUS_METHODS, METHODS
+from kgrl_min.files import read_json
+from kgrl_min.lab import experiments as E
+from kgrl_min.lab import grid as G
+from kgrl_min.lab import paper as P
+from kgrl_min.lab import paper_claims, steps, sweep
+from kgrl_min.lab import report as R
+from kgrl_min.lab import runs as layout
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -43,7 +48,7 @@ def last_json(stdout: str):
 def learning_columns(path: Path):
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
-    return [{k: v for k, v in r.items() if k not in R.TIMING_COLUMNS} for r in rows]
+    return [{k: v for k, v in r.items() if k not in layout.TIMING_COLUMNS} for r in rows]
 
 
 @pytest.fixture(scope="module")
@@ -66,17 +71,17 @@ def test_smoke_layout_and_provenance(local_smoke):
         for f in ("config.json", "metrics.csv", "model.safetensors", "provenance.json",
                   "eval_Empty-Random-6x6.json", "status.json"):
             assert (run / f).is_file(), f
-        assert not (run / sweep.TRAIN_DIR).exists()
+        assert not (run / layout.TRAIN_DIR).exists()
         prov = json.loads((run / "provenance.json").read_text())
         # the checkout's commit (none in a copy outside git, as mutation_test.py makes)
-        here = sweep.git_info()["commit"]
+        here = steps.git_info()["commit"]
         assert prov["commit"] == here and (here is None or len(here) == 40)
         assert prov["versions"]["torch"] and prov["machine"]["host"]
         assert [s["kind"] for s in prov["steps"]] == ["train", "eval_Empty-Random-6x6"]
         assert prov["steps"][0]["command"].startswith("python -m kgrl_min.train")
         assert prov["train"]["frames"] == 512 and prov["train"]["frames_per_s"] > 0
         ev = json.loads((run / "eval_Empty-Random-6x6.json").read_text())
-        assert ev["episodes"] == 4 and ev["seed"] == E.EVAL_SEED_OFFSET
+        assert ev["episodes"] == 4 and ev["seed"] == G.EVAL_SEED_OFFSET
 
 
 def test_rerun_skips_finished_runs(local_smoke):
@@ -112,7 +117,7 @@ def test_failed_run_is_recorded_and_others_go_on(tmp_path, monkeypatch):
     # a stale, uncheckpointed _train folder: the good run must restart from scratch
     exp = replace(smoke, name="t_fail", tasks=(smoke.tasks[0], bad), methods=("ppo",))
     monkeypatch.setitem(E.EXPERIMENTS, "t_fail", exp)
-    stale = tmp_path / "t_fail/Empty-Random-5x5/ppo/seed_0" / sweep.TRAIN_DIR
+    stale = tmp_path / "t_fail/Empty-Random-5x5/ppo/seed_0" / layout.TRAIN_DIR
     stale.mkdir(parents=True)
     (stale / "metrics.csv").write_text("update,frames\n1,256\n")
     counts = sweep.run_cells(E.cells(exp), tmp_path, jobs=2, log=lambda *_: None)
@@ -122,8 +127,8 @@ def test_failed_run_is_recorded_and_others_go_on(tmp_path, monkeypatch):
     assert st["state"] == "failed" and "train exited 2" in st["error"]
     assert "--lr must be a positive number" in st["error"]
     good = tmp_path / "t_fail/Empty-Random-5x5/ppo/seed_0"
-    assert R.training_done(good) and not (good / sweep.TRAIN_DIR).exists()
-    table = sweep.status(tmp_path)["t_fail"]
+    assert layout.training_done(good) and not (good / layout.TRAIN_DIR).exists()
+    table = layout.status(tmp_path)["t_fail"]
     assert table["counts"]["done"] == 1 and table["counts"]["failed"] == 1
     assert table["failed"][0].startswith("t_fail/bad-lr/ppo/seed_0")
 
@@ -134,16 +139,16 @@ def test_status_counts_running_interrupted_and_missing(local_smoke, tmp_path):
     run.mkdir(parents=True)
     me = {"state": "running", "pid": os.getpid(), "host": socket.gethostname()}
     (run / "status.json").write_text(json.dumps(me))
-    counts = sweep.status(out)["smoke"]["counts"]
+    counts = layout.status(out)["smoke"]["counts"]
     assert counts["running"] == 1 and counts["missing"] == 1  # kian not started
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
     (run / "status.json").write_text(json.dumps({**me, "pid": dead.pid}))
-    assert sweep.status(out)["smoke"]["counts"]["interrupted"] == 1
+    assert layout.status(out)["smoke"]["counts"]["interrupted"] == 1
     # a seed beyond the experiment's default (smoke: seed 0) that a sweep ran counts too
     shutil.copytree(local_smoke / "smoke/Empty-Random-5x5/kian/seed_0",
                     out / "smoke/Empty-Random-5x5/kian/seed_7")
-    counts = sweep.status(out)["smoke"]["counts"]
+    counts = layout.status(out)["smoke"]["counts"]
     assert counts["done"] == 1 and counts["missing"] == 1 and sum(counts.values()) == 3
     r = cli("status", str(local_smoke))
     assert last_json(r.stdout)["smoke"]["done"] == 2
@@ -163,16 +168,16 @@ def test_a_run_of_another_training_is_stale_never_counted_or_overwritten(local_s
     task = replace(smoke.tasks[0], env="MiniGrid-Empty-Random-6x6-v0")
     moved = replace(smoke, tasks=(task,), methods=("ppo",))
     cell = E.cells(moved)[0]
-    assert E.mismatch(cell, None) is None
-    reason = sweep.stale_reason(tmp_path, cell)
+    assert G.mismatch(cell, None) is None
+    reason = layout.stale_reason(tmp_path, cell)
     assert reason == ("env 'MiniGrid-Empty-Random-5x5-v0', "
                       "not 'MiniGrid-Empty-Random-6x6-v0'")
-    assert sweep.cell_state(tmp_path, cell) == "stale"
+    assert layout.cell_state(tmp_path, cell) == "stale"
     # the unchanged cell is still done; a changed budget or option is stale too
-    assert sweep.cell_state(tmp_path, E.cells(smoke)[0]) == "done"
+    assert layout.cell_state(tmp_path, E.cells(smoke)[0]) == "done"
     for t in (replace(smoke.tasks[0], frames=1024),
               replace(smoke.tasks[0], train_args=("--lr", "1e-4"))):
-        assert sweep.cell_state(tmp_path, E.cells(replace(moved, tasks=(t,)))[0]) \
+        assert layout.cell_state(tmp_path, E.cells(replace(moved, tasks=(t,)))[0]) \
             == "stale"
     before = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*") if p.is_file()}
     logged = []
@@ -183,11 +188,11 @@ def test_a_run_of_another_training_is_stale_never_counted_or_overwritten(local_s
     assert before == {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")
                       if p.is_file()}
     # and the report leaves it out of the experiment it no longer belongs to
-    assert len(R.load_runs(tmp_path, "smoke", method="ppo")) == 1
+    assert len(layout.load_runs(tmp_path, "smoke", method="ppo")) == 1
     with pytest.MonkeyPatch.context() as mp:
         mp.setitem(E.EXPERIMENTS, "smoke", moved)
-        assert R.load_runs(tmp_path, "smoke", method="ppo") == []
-        assert sweep.status(tmp_path)["smoke"]["counts"]["stale"] == 1
+        assert layout.load_runs(tmp_path, "smoke", method="ppo") == []
+        assert layout.status(tmp_path)["smoke"]["counts"]["stale"] == 1
 
 
 def test_multiroom_is_the_papers_four_room_task():
@@ -195,16 +200,16 @@ def test_multiroom_is_the_papers_four_room_task():
     # builds 6 in 120 (Farama-Foundation/Minigrid #471)
     from kgrl_min.envs import MINIGRID_TRAIN_IDS, make_env
 
-    env_id = E.mg("MultiRoom-N4-S5")
+    env_id = P.mg("MultiRoom-N4-S5")
     assert env_id in MINIGRID_TRAIN_IDS
     assert E.get("fig3").task("MultiRoom-N4-S5").env == env_id
     env = make_env(env_id)
     env.reset(seed=0)
     assert env.unwrapped.max_steps == 80 and len(env.unwrapped.rooms) == 4
-    legacy = make_env(E.LEGACY_MULTIROOM)
+    legacy = make_env(P.LEGACY_MULTIROOM)
     legacy.reset(seed=0)
     assert legacy.unwrapped.max_steps == 120 and len(legacy.unwrapped.rooms) == 6
-    assert {t.env for t in E.get("multiroom_v0").tasks} == {E.LEGACY_MULTIROOM}
+    assert {t.env for t in E.get("multiroom_v0").tasks} == {P.LEGACY_MULTIROOM}
     # every fig4 MultiRoom setup runs the 4-room task too
     assert {c.env for c in E.cells(E.get("fig4")) if "MultiRoom" in c.task} == {env_id}
 
@@ -224,9 +229,9 @@ PAPER_GRIDS = {
 def test_the_paper_tasks_are_the_grids_the_paper_ran():
     from kgrl_min.envs import make_env
 
-    assert set(PAPER_GRIDS) == set(E.MINIGRID_FRAMES)
+    assert set(PAPER_GRIDS) == set(P.MINIGRID_FRAMES)
     for name, want in PAPER_GRIDS.items():
-        env = make_env(E.mg(name))
+        env = make_env(P.mg(name))
         env.reset(seed=0)
         u = env.unwrapped
         assert (u.width, u.height, u.max_steps, int(env.action_space.n)) == want, name
@@ -242,9 +247,9 @@ def test_cli_rejects_bad_arguments_with_one_line():
 
 
 def test_parse_seeds_and_cells():
-    assert E.parse_seeds("0-2,5,7-8") == (0, 1, 2, 5, 7, 8)
+    assert G.parse_seeds("0-2,5,7-8") == (0, 1, 2, 5, 7, 8)
     cells = E.cells(E.get("table1"), seeds=(0, 1), tasks=["DoorKey-5x5"])
-    assert {c.method for c in cells} == set(E.TABLE_MINIGRID_METHODS)
+    assert {c.method for c in cells} == set(P.TABLE_MINIGRID_METHODS)
     assert all(c.rel_dir.startswith("fig3/DoorKey-5x5/") for c in cells)
     assert [e.name for e in cells[0].evals] == ["DoorKey-8x8", "DoorKey-16x16"]
     # Table 2 reuses the same training runs, with its own evaluation
@@ -284,8 +289,8 @@ def fake_run(root: Path, task, method, seed, evals, curve=(0.2, 0.6, 0.9)):
 
 
 def test_claims_verdicts_on_partial_results(tmp_path):
-    assert {c["verdict"] for c in R.claims(tmp_path / "missing")} == {"not yet run"}
-    # five seeds: the fewest a verdict takes (kgrl_min.verdicts)
+    assert {c["verdict"] for c in paper_claims.claims(tmp_path / "missing")} == {"not yet run"}
+    # five seeds: the fewest a verdict takes (kgrl_min.lab.verdicts)
     for seed, (k8, p8) in enumerate([(0.75, 0.30), (0.77, 0.25), (0.76, 0.33),
                                      (0.76, 0.28), (0.76, 0.31)]):
         fake_run(tmp_path, "DoorKey-5x5", "kian", seed, {"DoorKey-8x8": k8},
@@ -294,7 +299,7 @@ def test_claims_verdicts_on_partial_results(tmp_path):
                  curve=(0.0, 0.3, 0.9))
         fake_run(tmp_path, "Empty-Random-5x5", "kian", seed, {"Empty-16x16": 0.4})
         fake_run(tmp_path, "Empty-Random-5x5", "ppo", seed, {}, curve=(0.9, 0.95, 0.95))
-    by_id = {c["id"]: c for c in R.claims(tmp_path)}
+    by_id = {c["id"]: c for c in paper_claims.claims(tmp_path)}
     c = by_id["table1/DoorKey-5x5->DoorKey-8x8"]
     assert c["verdict"] == "reproduced", c
     assert c["ours"].startswith("KIAN 0.760 [0.751, 0.769] (5 seeds)"), c["ours"]
@@ -310,7 +315,7 @@ def test_claims_verdicts_on_partial_results(tmp_path):
     # one baseline ahead is enough to reject "faster than every baseline"
     assert by_id["fig3/Empty-Random-5x5"]["verdict"] == "not reproduced"
     assert by_id["table1/Push->Push-5x"]["ours"].startswith("blocked:")
-    runs = R.load_runs(tmp_path, "table1", task="DoorKey-5x5", method="ppo")
+    runs = layout.load_runs(tmp_path, "table1", task="DoorKey-5x5", method="ppo")
     assert [r["seed"] for r in runs] == [0, 1, 2, 3, 4]
     assert runs[0]["metrics"]["return_mean"].tolist() == [0.0, 0.3, 0.9]
     assert runs[0]["evals"]["DoorKey-8x8"]["return_mean"] == 0.30
@@ -340,7 +345,7 @@ def test_a_killed_sweep_resumes_its_training_from_the_checkpoint(tmp_path):
     ref, cut = tmp_path / "ref", tmp_path / "cut"
     cli("run", "smoke", "--out", str(ref), "--methods", "ppo")
     cell = E.cells(E.EXPERIMENTS["smoke"], methods=["ppo"])[0]
-    tdir = cut / cell.rel_dir / sweep.TRAIN_DIR
+    tdir = cut / cell.rel_dir / layout.TRAIN_DIR
     tdir.parent.mkdir(parents=True)
     argv = [*cell.train_argv(str(tdir), str(cut)), "--checkpoint-every", "1"]
     r = subprocess.run([sys.executable, "-c", KILLER, "step:100", *argv], cwd=ROOT,
@@ -382,7 +387,7 @@ def test_one_sweep_at_a_time_per_results_folder(tmp_path, capsys):
     watchdog.start()
     status = out / "smoke/Empty-Random-5x5/ppo/seed_0/status.json"
     try:  # the first sweep is training its cell
-        _started(first, lambda: (sweep.read_json(status) or {}).get("pid") == first.pid)
+        _started(first, lambda: (read_json(status) or {}).get("pid") == first.pid)
         capsys.readouterr()
         assert sweep.main(argv) == 2
         assert first.poll() is None, "the first sweep ended before the second was refused"
@@ -435,7 +440,7 @@ def test_a_training_in_progress_is_never_deleted(tmp_path):
     goes on; a second trainer (``--overwrite``) is refused there too."""
     cell = E.cells(E.EXPERIMENTS["smoke"], methods=["ppo"])[0]
     run = tmp_path / cell.rel_dir
-    tdir = run / sweep.TRAIN_DIR
+    tdir = run / layout.TRAIN_DIR
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     argv = [sys.executable, "-m", "kgrl_min.train", *cell.train_argv(str(tdir), str(tmp_path))]
     trainer = subprocess.Popen([*argv, "--frames", "100000000"], cwd=ROOT, env=env,
@@ -456,3 +461,15 @@ def test_a_training_in_progress_is_never_deleted(tmp_path):
     assert trainer.returncode == 130, err
     assert json.loads((tdir / "config.json").read_text())["interrupted"] is True
     assert (tdir / "model.safetensors").exists() and not (tdir / locks.TRAIN_LOCK).exists()
+
+
+def test_the_lab_names_only_the_library_actors():
+    # the lab's method lists are the paper's rows (paper.PAPER_ROWS, written once);
+    # each name is an actor of kgrl_min.actors, where the methods are defined (the lab
+    # does not import the actors: the sweep driver never loads torch)
+    assert set(P.MINIGRID_METHODS) <= set(METHODS)
+    assert set(P.FETCH_METHODS) <= set(CONTINUOUS_METHODS)
+    assert P.BASELINES == {"minigrid": ("ppo", "ppo_bc", "kogun", "a2t"),
+                           "fetch": ("sac", "sac_bc", "kogun", "a2t")}
+    assert {P.PAPER_NAME[m] for m in P.TABLE_MINIGRID_METHODS} == set(P.PAPER_ROWS)
+    assert P.PAPER_NAME["sac_bc"] == "RL+BC" and P.MINIGRID_METHODS[-1] == "bc"

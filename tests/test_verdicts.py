@@ -1,10 +1,10 @@
-"""The rule module on numbers whose verdicts are known (kgrl_min.verdicts)."""
+"""The rule module on numbers whose verdicts are known (kgrl_min.lab.verdicts)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from kgrl_min import verdicts as V
+from kgrl_min.lab import verdicts as V
 
 
 def test_delta_is_the_median_margin_of_the_papers_minigrid_lead():

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from helpers import fake_run
-from kgrl_min import verify as V
+from kgrl_min.lab import verify as V
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN = "smoke/Empty-Random-5x5/kian/seed_0"

@@ -16,6 +16,16 @@ from torch import nn
 from ..nets import MiniGridEncoder, mlp_head
 
 
+def knowledge_tensor(kset, obs_np, size: int) -> torch.Tensor:
+    """A knowledge set on a numpy batch, as the tensor every actor takes: the one place
+    numpy knowledge meets torch (PPO, SAC and the evaluations all call it).
+
+    ``kset(obs_np, size)`` gives ``(K, B, A)`` probabilities (MiniGrid, ``size`` = the
+    number of actions) or ``(K, B, d_a)`` means (Fetch, ``size`` = d_a); actors take
+    ``(B, K, .)``. ``from_numpy`` shares the memory: a view, no copy."""
+    return torch.from_numpy(kset(obs_np, size)).transpose(0, 1)
+
+
 class ActorCritic(nn.Module):
     #: does the actor look at the knowledge set?
     uses_knowledge = True

@@ -46,7 +46,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .kian import INNER
+from .kian import INNER, broken_option_rule
 
 LOG_STD_MIN, LOG_STD_MAX = -10.0, 2.0
 D_K = 4  # App. B.3 (OpenAI-Robotics)
@@ -331,7 +331,8 @@ class KIANActor(ContinuousActor):
             raise ValueError(
                 f"fusion must be 'modified' (eq. 8) or 'naive' (eq. 9), not {fusion!r}"
             )
-        if not temperature > 0:
+        # the weights' temperature obeys the same rule as the discrete KIAN's
+        if broken_option_rule(temperature=temperature) is not None:
             raise ValueError(f"temperature must be positive, got {temperature}")
         # c of Algorithm 1: w = Phi(s) . k / c. The paper and the reference use c = 1; a
         # larger c keeps the softmax of raw dot products from saturating (fidelity study).

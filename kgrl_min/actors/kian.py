@@ -42,6 +42,8 @@ Options of the fidelity study (the paper's reading is each default; ``--preset r
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -53,6 +55,36 @@ D_K = 8  # App. B.3
 INNER_KEYS = ("vector", "head")
 ENCODINGS = ("probs", "multihot")
 FUSION_SPACES = ("probs", "logits")
+
+
+#: how KIAN's options may combine, each rule by name -> what the actor says when it is
+#: broken (kgrl_min.cli.train applies the same rules and says it in terms of its flags)
+OPTION_RULES = {
+    # eq. 3 mixes the rows as they are: 0/1 vectors are not distributions
+    "multihot": "knowledge_encoding='multihot' needs fusion='modified' (eq. 5)",
+    # it replaces eqs. 2, 5 and 6 at once: no softmax of weights to divide
+    "logits": "fusion_space='logits' replaces eqs. 2, 5 and 6: it needs "
+              "fusion='modified' and temperature 1",
+    "temperature": "temperature and query_gain must be positive, got {temperature}, "
+                   "{query_gain}",
+    "query_gain": "temperature and query_gain must be positive, got {temperature}, "
+                  "{query_gain}",
+}
+
+
+def broken_option_rule(fusion: str = "modified", temperature: float = 1.0,
+                       knowledge_encoding: str = "probs", query_gain: float = 1.0,
+                       fusion_space: str = "probs") -> str | None:
+    """The first of :data:`OPTION_RULES` these options break, or None (the weights'
+    temperature and the query's gain: positive and finite)."""
+    if knowledge_encoding == "multihot" and fusion != "modified":
+        return "multihot"
+    if fusion_space == "logits" and (fusion != "modified" or temperature != 1.0):
+        return "logits"
+    for name, v in (("temperature", temperature), ("query_gain", query_gain)):
+        if not (math.isfinite(v) and v > 0):
+            return name
+    return None
 
 
 def cosine_weights(query: torch.Tensor, keys: torch.Tensor, eps: float = 1e-8):
@@ -104,26 +136,15 @@ class KIANActorCritic(ActorCritic):
                 f"knowledge_encoding must be one of {ENCODINGS}, not "
                 f"{knowledge_encoding!r}"
             )
-        if knowledge_encoding == "multihot" and fusion != "modified":
-            # eq. 3 mixes the rows as they are: 0/1 vectors are not distributions
-            raise ValueError(
-                "knowledge_encoding='multihot' needs fusion='modified' (eq. 5)"
-            )
         if fusion_space not in FUSION_SPACES:
             raise ValueError(
                 f"fusion_space must be one of {FUSION_SPACES}, not {fusion_space!r}"
             )
-        if fusion_space == "logits" and (fusion != "modified" or temperature != 1.0):
-            # it replaces eqs. 2, 5 and 6 at once: no softmax of weights to divide
-            raise ValueError(
-                "fusion_space='logits' replaces eqs. 2, 5 and 6: it needs "
-                "fusion='modified' and temperature 1"
-            )
-        if not (temperature > 0 and query_gain > 0):
-            raise ValueError(
-                f"temperature and query_gain must be positive, got {temperature}, "
-                f"{query_gain}"
-            )
+        broken = broken_option_rule(fusion, temperature, knowledge_encoding, query_gain,
+                                    fusion_space)
+        if broken is not None:
+            raise ValueError(OPTION_RULES[broken].format(temperature=temperature,
+                                                         query_gain=query_gain))
         if INNER in self.knowledge_names:
             raise ValueError(f"{INNER!r} is reserved for the inner policy's key")
         self.d_k, self.fusion, self.temperature = d_k, fusion, temperature

@@ -48,7 +48,25 @@ KNOWLEDGE_STD = math.exp(-1.0)
 N_FETCH_ACTIONS = 4
 OPEN, CLOSED = 1.0, -1.0
 FETCH_TASKS = ("reach", "push", "slide", "pick_and_place")
+#: the Gymnasium-Robotics id (its name before the version) -> the program variant it
+#: uses
+TASK_OF_ID = {
+    "FetchReach": "reach",
+    "FetchPush": "push",
+    "FetchSlide": "slide",
+    "FetchPickAndPlace": "pick_and_place",
+}
 NAMES = ("move_forward_to_the_goal", "move_forward_to_the_object")
+
+
+def task_of(env_id: str) -> str:
+    """``"reach"``, ``"push"``, ``"slide"`` or ``"pick_and_place"`` for a Fetch id."""
+    for prefix, task in TASK_OF_ID.items():
+        if env_id.startswith(prefix + "-") or env_id == prefix:
+            return task
+    raise KnowledgeError(
+        f"{env_id!r} is not a Fetch task id (known: {', '.join(TASK_OF_ID)})"
+    )
 
 
 class FetchProgram(KnowledgePolicy):
@@ -91,7 +109,8 @@ class FetchProgram(KnowledgePolicy):
         return out
 
 
-#: G^init of every Fetch task (App. B); Reach, not in the paper, gets only the program that can act.
+#: G^init of every Fetch task (App. B); Reach, not in the paper, gets only the program
+#: that can act.
 FETCH_TASK_KNOWLEDGE = {
     "reach": ("move_forward_to_the_goal",),
     "push": NAMES,

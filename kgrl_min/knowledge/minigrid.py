@@ -29,8 +29,7 @@ import numpy as np
 from minigrid.core.actions import Actions
 from minigrid.core.constants import OBJECT_TO_IDX, STATE_TO_IDX
 
-from ..envs import VIEW_SIZES  # the view sizes the programs read
-from .base import KnowledgePolicy
+from .base import KnowledgePolicy, KnowledgeSet
 
 N_MINIGRID_ACTIONS = len(Actions)  # 7: left, right, forward, pickup, drop, toggle, done
 AGENT_X, AGENT_Y = 3, 6
@@ -56,6 +55,10 @@ class Geometry:
         self.by_dist = np.argsort(dist.ravel(), kind="stable")[:-1]
 
 
+#: the views the programs read: MiniGrid's default 7x7 and App. B.2.1's 5x5 (the same
+#: sizes as kgrl_min.envs.VIEW_SIZES, which the envs render; a knowledge program reads
+#: observations, never an env module, so tests/test_knowledge.py checks the two agree)
+VIEW_SIZES = (7, 5)
 _GEOMETRY = {n: Geometry(n) for n in VIEW_SIZES}
 
 
@@ -191,7 +194,8 @@ def _is(obj: str, state: str | None = None):
 
 
 def _door_not_open(obs):
-    # "Open the door" targets doors that still need opening: toggling an open door closes it.
+    # "Open the door" targets doors that still need opening: toggling an open door
+    # closes it.
     return (obs[..., 0] == OBJECT_TO_IDX["door"]) & (obs[..., 2] != STATE_TO_IDX["open"])
 
 
@@ -222,7 +226,8 @@ PROGRAMS = {
 }
 
 
-#: The same programs with the reference code's conditions (module docstring); same names.
+#: The same programs with the reference code's conditions (module docstring); same
+#: names.
 REFERENCE_PROGRAMS = {
     name: MiniGridProgram(
         name,
@@ -269,3 +274,38 @@ class RandomRule(KnowledgePolicy):
 
 #: App. F's random policies: not the paper's programs, usable under either conditions
 DISTRACTORS = {r.name: r for r in (RandomRule(s) for s in range(4))}
+
+
+class KnowledgeMemo:
+    """``kset(obs, n_actions)`` remembered per view, for sets of MiniGrid programs only.
+
+    A MiniGrid program is a pure function of one 7x7 view, row by row, and an agent sees few
+    distinct views (DoorKey-5x5: 242 in 40K random frames; DoorKey-8x8 2,253; 93-99% of
+    rows seen before), so each row is computed (and validated) once. The arrays are those
+    the set returns, bit for bit (tests/test_ppo.py); PPO calls it on every rollout step. Other policies may keep state or look
+    at the whole batch: for them this is a plain call.
+    """
+
+    def __init__(self, kset: KnowledgeSet, n_actions: int, max_views: int = 50_000):
+        self.kset, self.n_actions, self.max_views = kset, n_actions, max_views
+        self.on = len(kset) > 0 and all(isinstance(p, MiniGridProgram) for p in kset)
+        self.rows: dict[bytes, np.ndarray] = {}
+
+    def __call__(self, obs_np: np.ndarray, n_actions: int | None = None) -> np.ndarray:
+        # called as a set is (kgrl_min.actors.knowledge_tensor): for its own n_actions
+        # only
+        if n_actions is not None and n_actions != self.n_actions:
+            raise ValueError(f"this memo holds rows of {self.n_actions} actions, "
+                             f"not {n_actions}")
+        if not self.on:
+            return self.kset(obs_np, self.n_actions)
+        keys = [row.tobytes() for row in obs_np]
+        rows = [self.rows.get(k) for k in keys]
+        miss = [i for i, r in enumerate(rows) if r is None]
+        if miss:
+            if len(self.rows) + len(miss) > self.max_views:
+                self.rows.clear()  # a big maze: start over rather than grow without end
+            fresh = self.kset(obs_np[miss], self.n_actions)  # (K, misses, A), validated
+            for j, i in enumerate(miss):
+                rows[i] = self.rows[keys[i]] = fresh[:, j].copy()
+        return np.stack(rows, axis=1)  # (K, B, A), as the set returns it

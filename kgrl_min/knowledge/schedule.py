@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from .base import KnowledgeError, KnowledgeSet
+from .sets import is_import_path, knowledge_for, recorded_knowledge, resolve_knowledge
 
 _ENTRY = re.compile(r"\s*([0-9][0-9_]*)\s*:(.*)\Z", re.S)
 
@@ -233,8 +234,6 @@ def resolve_schedule(env_id: str, text: str, knowledge_items=None, n_actions=Non
     entry at frame 0. ``recorded=True``: the text was read from a run folder, so only
     built-in programs are looked up and nothing is imported (:func:`.sets.recorded_knowledge`).
     """
-    from .sets import is_import_path, knowledge_for, recorded_knowledge, resolve_knowledge
-
     entries = parse_schedule(text)
     initial_items = None
     if entries[0].frames != 0:

@@ -9,6 +9,8 @@ from __future__ import annotations
 import importlib
 
 from .base import KnowledgeError, KnowledgePolicy, KnowledgeSet
+from .fetch import NAMES as FETCH_NAMES
+from .fetch import fetch_knowledge, task_of
 from .minigrid import CONDITIONS, DISTRACTORS, N_MINIGRID_ACTIONS, PROGRAMS
 
 TASK_KNOWLEDGE = {
@@ -78,9 +80,6 @@ def knowledge_for(
 
     Fetch ids get the Gaussian programs of :mod:`.fetch` (``n_actions`` is then always 4)."""
     if env_id.startswith("Fetch"):
-        from ..fetch_envs import task_of
-        from .fetch import fetch_knowledge
-
         return fetch_knowledge(task_of(env_id), names)
     if names is None:
         names = default_knowledge_names(env_id)
@@ -232,9 +231,7 @@ def _shown(item) -> str:
 def builtin_program_names(env_id: str, conditions: str = "paper") -> list[str]:
     """The names :func:`knowledge_for` knows for ``env_id``: the built-in registry."""
     if env_id.startswith("Fetch"):
-        from .fetch import NAMES
-
-        return sorted(NAMES)
+        return sorted(FETCH_NAMES)
     if not isinstance(conditions, str) or conditions not in CONDITIONS:
         raise KnowledgeError(
             f"unknown knowledge conditions {_shown(conditions)}; choose from "

@@ -1,7 +1,7 @@
 """The ``incremental`` experiment read back from ``results/`` (Def. 3.5 (1)): one task,
 DoorKey-8x8, while the knowledge set changes within the run.
 
-Four conditions (``kgrl_min.experiments.INCREMENTAL_SCHEDULES``): (a) the goal rule
+Four conditions (``kgrl_min.lab.experiments.INCREMENTAL_SCHEDULES``): (a) the goal rule
 arrives late, (b) a wrong rule (a fixed random rule) is there at first and removed, (c)
 the full set from the start and (d) no knowledge, the last two fig3's runs over their
 first ``INCREMENTAL_FRAMES`` frames. What is measured, per condition and method:
@@ -11,7 +11,7 @@ first ``INCREMENTAL_FRAMES`` frames. What is measured, per condition and method:
   frames from the change until the running return first reaches 0.8;
 * the weights across the change: each policy's mean weight over the ``WINDOW`` updates
   before the change and the ``WINDOW`` after it;
-* the verdicts use Fig. 3's rule (``kgrl_min.verdicts.versus``: P(KIAN > method) of
+* the verdicts use Fig. 3's rule (``kgrl_min.lab.verdicts.versus``: P(KIAN > method) of
   the area under the whole curve, its bootstrap interval above 1/2 for every other
   method, KIAN learning the task), over matched seeds.
 
@@ -25,7 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from . import experiments as E
-from . import report as R
+from .figures import curves_figure
+from .runs import by_method, load_runs
+from .stats import (ci_text, curve, curve_source, final_return, mean_ci, never_text,
+                    seed_text)
 
 #: updates on each side of a change whose weights are averaged
 WINDOW = 10
@@ -60,10 +63,10 @@ def runs_by_condition(root) -> dict[str, dict[str, list]]:
     out = {}
     seeds = set(E.get(EXPERIMENT).seeds)  # matched seeds: fig3 holds more for some
     for label in CONDITIONS:
-        runs = [truncate(r) for r in R.load_runs(root, EXPERIMENT, task=label)
+        runs = [truncate(r) for r in load_runs(root, EXPERIMENT, task=label)
                 if r["seed"] in seeds]
         if runs:
-            out[label] = R._group(runs)
+            out[label] = by_method(runs)
     return out
 
 
@@ -80,7 +83,7 @@ def change_index(run: dict) -> int | None:
 def after_change(run: dict, start: int = E.INCREMENTAL_CHANGE) -> tuple[float, float]:
     """(mean running return after ``start`` frames, frames from ``start`` to the first
     running return of ``THRESHOLD``: inf if never)."""
-    x, y = R.curve(run)
+    x, y = curve(run)
     keep = x > start
     hit = np.flatnonzero(keep & (y >= THRESHOLD))
     return float(y[keep].mean()), (float(x[hit[0]] - start) if len(hit) else math.inf)
@@ -114,28 +117,15 @@ def rows(root) -> list[dict]:
             out.append({
                 "condition": label, "method": method,
                 "seeds": sorted(r["seed"] for r in runs),
-                "after": R.mean_ci([e[0] for e in eff]),
+                "after": mean_ci([e[0] for e in eff]),
                 "to_threshold": float(np.median([e[1] for e in eff])),
                 "reaching": sum(math.isfinite(e[1]) for e in eff),
-                "final": R.mean_ci([R.final_return(r) for r in runs]),
+                "final": mean_ci([final_return(r) for r in runs]),
                 "weights": {n: tuple(float(np.nanmean([w[n][k] for w in ws if n in w]))
                                      if any(n in w and not math.isnan(w[n][k])
                                             for w in ws) else math.nan
                                      for k in (0, 1)) for n in names},
             })
-    return out
-
-
-def claims(root) -> list[dict]:
-    """Per schedule condition: KIAN (one key added or dropped) against A2T and KoGuN
-    (their set-dependent networks rebuilt), Fig. 3's rule over the stored seeds."""
-    out = []
-    for label, schedule in E.INCREMENTAL_SCHEDULES.items():
-        out.append(R._versus_claim(
-            root, EXPERIMENT, label, "kian", ("a2t", "kogun"), f"incremental/{label}",
-            f"DoorKey-8x8 with the schedule {schedule}: KIAN, which adds or drops one "
-            "key, learns faster than A2T and KoGuN, which rebuild their set-dependent "
-            "networks at the change.", E.FIGURE_CLAIMS["incremental"]))
     return out
 
 
@@ -163,19 +153,19 @@ def section(root: Path, figdir: Path) -> list[str]:
              f"the mean over {WINDOW} updates before and after the change.", ""]
     for label, by_m in groups.items():
         runs = [r for rs in by_m.values() for r in rs]
-        fig = R.curves_figure(by_m, figdir / f"incremental_{label}.png",
+        fig = curves_figure(by_m, figdir / f"incremental_{label}.png",
                               f"{label} (incremental)")
         lines += [f"### {CONDITIONS[label]}: {label}", "",
                   f"![curves]({fig.relative_to(root).as_posix()})", "",
-                  f"Source: {R.curve_source(runs)}; cut at {E.INCREMENTAL_FRAMES:,} "
+                  f"Source: {curve_source(runs)}; cut at {E.INCREMENTAL_FRAMES:,} "
                   "frames.", "",
                   f"| method | seeds | after | final return | frames to {THRESHOLD} "
                   "| weights before -> after |", "|---|---|---|---|---|---|"]
         for row in (r for r in rows(root) if r["condition"] == label):
             lines.append(
-                f"| {row['method']} | {R._seed_text(row['seeds'])} | "
-                f"{R._ci_txt(row['after'])} | {R._ci_txt(row['final'])} | "
-                f"{R._fmt_never(row['to_threshold'])}; "
+                f"| {row['method']} | {seed_text(row['seeds'])} | "
+                f"{ci_text(row['after'])} | {ci_text(row['final'])} | "
+                f"{never_text(row['to_threshold'])}; "
                 f"{row['reaching']}/{len(row['seeds'])} | "
                 f"{_weights_text(row['weights']) or '-'} |")
         lines.append("")

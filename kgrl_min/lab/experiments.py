@@ -1,11 +1,11 @@
-"""The paper's experiments as data: tasks, methods, seeds, frames, evaluations, and
-the numbers the paper reports.
+"""The paper's experiments as data: tasks, methods, seeds, frames and evaluations.
 
-Every experiment of Sec. 5 and Apps. B, C, F is an :class:`Experiment`; ``cells()``
-expands it into one :class:`Cell` per (task, method, seed): one training run plus the
-evaluations that reuse its agent. ``kgrl_min.sweep`` runs cells; ``kgrl_min.report``
-compares them with the paper's numbers kept here (``TABLE1``, ``TABLE2``) and the
-statements of Figs. 3-5 and App. F (``FIGURE_CLAIMS``).
+Every experiment of Sec. 5 and Apps. B, C, F is a :class:`kgrl_min.lab.grid.Experiment`;
+``cells()`` expands it into one :class:`~kgrl_min.lab.grid.Cell` per (task, method,
+seed): one training run plus the evaluations that reuse its agent. ``kgrl_min.sweep``
+runs cells; ``kgrl_min.lab.report`` compares them with the paper's numbers
+(:mod:`kgrl_min.lab.paper`: ``TABLE1``, ``TABLE2``, and the statements of Figs. 3-5 and
+App. F, ``FIGURE_CLAIMS``).
 
 Where a run lives: ``<results>/<home>/<task>/<method>/seed_<s>/``. Every intra-task
 training run (Sec. 5.1: one task, the initial knowledge set fixed) has
@@ -33,165 +33,17 @@ Choices where Apps. B-C are ambiguous (each is also said where it is used):
   opinion") and fixed random rules (``Unlock-2+2random``, ``Unlock-2+4random``; one
   confident action per view, the harder kind).
 * Evaluations sample actions (not argmax), 100 episodes, env seed
-  ``EVAL_SEED_OFFSET + seed``, so no evaluation episode shares a seed with training.
+  ``grid.EVAL_SEED_OFFSET + seed``, so no evaluation episode shares a seed with
+  training.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass, replace
 
-#: evaluation env seeds start here (training envs use seeds seed .. seed + n_envs - 1)
-EVAL_SEED_OFFSET = 10_000
-EVAL_EPISODES = 100
-PAPER_SEEDS = tuple(range(10))
-
-#: the paper's row names (Tables 1-2) -> our method per action space
-PAPER_ROWS = {
-    "RL": ("ppo", "sac"),
-    "RL+BC": ("ppo_bc", "sac_bc"),
-    "KoGuN": ("kogun", "kogun"),
-    "A2T": ("a2t", "a2t"),
-    "KIAN": ("kian", "kian"),
-}
-MINIGRID_METHODS = ("ppo", "ppo_bc", "kogun", "a2t", "kian", "bc")
-FETCH_METHODS = ("sac", "sac_bc", "kogun", "a2t", "kian", "bc")
-#: the methods that the tables report (BC has no row there)
-TABLE_MINIGRID_METHODS = ("ppo", "ppo_bc", "kogun", "a2t", "kian")
-TABLE_FETCH_METHODS = ("sac", "sac_bc", "kogun", "a2t", "kian")
-
-
-@dataclass(frozen=True)
-class Eval:
-    """One zero-shot evaluation of a trained agent: ``eval_<name>.json`` in its run."""
-
-    name: str
-    env: str
-    episodes: int = EVAL_EPISODES
-    greedy: bool = False
-    #: why our CLI cannot run it yet (None: runnable)
-    blocked: str | None = None
-    #: kgrl_min.evaluate --protocol ("quota": a fixed share per parallel env)
-    protocol: str = "quota"
-    #: only the runs of these methods get it (None: every method's)
-    methods: tuple[str, ...] | None = None
-    #: only the runs of these seeds (None: every seed's), e.g. where weights are on disk
-    seeds: tuple[int, ...] | None = None
-
-
-@dataclass(frozen=True)
-class Task:
-    label: str  # folder name, e.g. "DoorKey-5x5"
-    env: str
-    frames: int
-    train_args: tuple[str, ...] = ()
-    evals: tuple[Eval, ...] = ()
-    methods: tuple[str, ...] | None = None  # None: the experiment's
-    blocked: str | None = None  # why training cannot run with our CLI yet
-    home: str | None = None  # None: the experiment's
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One training run (and the evaluations of it that ``experiment`` asks for)."""
-
-    experiment: str
-    home: str
-    task: str
-    env: str
-    method: str
-    seed: int
-    frames: int
-    train_args: tuple[str, ...] = ()
-    evals: tuple[Eval, ...] = ()
-    blocked: str | None = None
-    #: the trainer's --method when ``method`` names a variant (see Experiment.variants)
-    cli_method: str | None = None
-
-    @property
-    def rel_dir(self) -> str:
-        return f"{self.home}/{self.task}/{self.method}/seed_{self.seed}"
-
-    @property
-    def key(self) -> tuple:
-        """What makes two cells the same training run."""
-        return (self.home, self.task, self.method, self.seed)
-
-    def train_argv(self, out: str, results: str = "results") -> list[str]:
-        """The trainer's arguments; ``{results}`` and ``{seed}`` in the task's own
-        arguments become the sweep's results folder and this cell's seed."""
-        extra = [a.replace("{results}", results).replace("{seed}", str(self.seed))
-                 for a in self.train_args]
-        return ["--env", self.env, "--method", self.cli_method or self.method,
-                "--frames", str(self.frames), "--seed", str(self.seed),
-                "--out", out, "--no-progress", *extra]
-
-    def eval_argv(self, ev: Eval, run_dir: str) -> list[str]:
-        argv = [run_dir, "--env", ev.env, "--episodes", str(ev.episodes),
-                "--seed", str(EVAL_SEED_OFFSET + self.seed)]
-        if ev.protocol != "quota":
-            argv += ["--protocol", ev.protocol]
-        return argv + (["--greedy"] if ev.greedy else [])
-
-    def runnable_evals(self) -> tuple[Eval, ...]:
-        return tuple(e for e in self.evals if e.blocked is None
-                     and (e.methods is None or self.method in e.methods)
-                     and (e.seeds is None or self.seed in e.seeds))
-
-
-@dataclass(frozen=True)
-class Experiment:
-    name: str
-    description: str
-    tasks: tuple[Task, ...]
-    methods: tuple[str, ...]
-    seeds: tuple[int, ...] = PAPER_SEEDS
-    home: str | None = None  # None: the experiment's own name
-    notes: tuple[str, ...] = field(default=())
-    #: method label -> (the trainer's --method, extra train flags): e.g. a fidelity
-    #: option, ``"kian_t0.5": ("kian", ("--temperature", "0.5"))``. Variant runs live
-    #: in the experiment's own folder, beside the plain methods' (shared) runs.
-    variants: dict = field(default_factory=dict)
-
-    def task(self, label: str) -> Task:
-        for t in self.tasks:
-            if t.label == label:
-                return t
-        raise KeyError(label)
-
-
-#: Tasks whose MiniGrid ``-v0`` id is not the paper's task. The paper ran gym-minigrid
-#: 1.0.2, where MultiRoom-N4-S5 is 4 rooms of at most 5x5 and 80 steps; minigrid 3 keeps
-#: the v0 id for a 6-room, 120-step grid (a registration slip it keeps for backwards
-#: compatibility, Farama-Foundation/Minigrid issue #471) and names the 4-room task v1.
-MINIGRID_VERSION = {"MultiRoom-N4-S5": "v1"}
-#: the 6-room grid our MultiRoom runs used before this was found (experiment
-#: ``multiroom_v0``)
-LEGACY_MULTIROOM = "MiniGrid-MultiRoom-N4-S5-v0"
-
-
-def mg(name: str) -> str:
-    """The paper's task ``name`` as a minigrid 3 id."""
-    return f"MiniGrid-{name}-{MINIGRID_VERSION.get(name, 'v0')}"
-
-
-#: App. B: the eight MiniGrid tasks and their training frames; lr 1e-3 and batch 256 are
-#: the
-#: train CLI's defaults (rl-starter-files)
-MINIGRID_FRAMES = {
-    "Empty-Random-5x5": 75_000,
-    "Unlock": 300_000,
-    "DoorKey-5x5": 75_000,
-    "DoorKey-8x8": 3_000_000,
-    "Dynamic-Obstacles-16x16": 300_000,
-    "LavaCrossingS9N2": 5_000_000,
-    "MultiRoom-N4-S5": 500_000,
-    "KeyCorridorS3R2": 1_000_000,
-}
-#: App. B: Fetch env steps; the paper's SAC settings are ``--preset paper`` (lr per task
-#: there)
-FETCH_FRAMES = {"Push": 1_000_000, "Slide": 1_200_000, "PickAndPlace": 1_000_000}
-FETCH_IDS = {"Push": "FetchPush-v4", "Slide": "FetchSlide-v4",
-             "PickAndPlace": "FetchPickAndPlace-v4", "Reach": "FetchReach-v4"}
+from .grid import Cell, Eval, Experiment, Task
+from .paper import (FETCH_FRAMES, FETCH_IDS, FETCH_METHODS, LEGACY_MULTIROOM,
+                    MINIGRID_FRAMES, MINIGRID_METHODS, TABLE1, TABLE2,
+                    TABLE_FETCH_METHODS, TABLE_MINIGRID_METHODS, mg)
 
 REACH_BLOCK = ("FetchReach's observation (10 + goal) is not Push's (25 + goal): "
                "kgrl_min.evaluate refuses the transfer, and the paper does not say how "
@@ -213,56 +65,6 @@ def _intra_task(label: str, evals: tuple[Eval, ...] = ()) -> Task:
 
 def _mg_evals(*targets: str) -> tuple[Eval, ...]:
     return tuple(Eval(t, mg(t)) for t in targets)
-
-
-# --- Table 1 (zero-shot S2C) and Table 2 (C2S) --------------------------------------
-#: (train task, test task) -> paper row -> (mean, std); the stds are those of the
-#: appendix's Tables 3-5
-def _row(*mean_std) -> dict:
-    """Paper row name -> (mean, std), in the tables' row order."""
-    return dict(zip(PAPER_ROWS, mean_std))
-
-
-TABLE1 = {
-    ("Empty-Random-5x5", "Empty-Random-6x6"):
-        _row((0.88, 0.06), (0.87, 0.03), (0.94, 0.01), (0.92, 0.01), (0.96, 0.02)),
-    ("Empty-Random-5x5", "Empty-8x8"):
-        _row((0.71, 0.20), (0.60, 0.14), (0.83, 0.03), (0.78, 0.11), (0.91, 0.01)),
-    ("Empty-Random-5x5", "Empty-16x16"):
-        _row((0.45, 0.35), (0.24, 0.17), (0.53, 0.11), (0.51, 0.30), (0.93, 0.02)),
-    ("DoorKey-5x5", "DoorKey-8x8"):
-        _row((0.29, 0.16), (0.40, 0.01), (0.77, 0.09), (0.53, 0.09), (0.76, 0.01)),
-    ("DoorKey-5x5", "DoorKey-16x16"):
-        _row((0.08, 0.10), (0.09, 0.08), (0.35, 0.08), (0.11, 0.03), (0.42, 0.08)),
-    ("Push", "Push-5x"):
-        _row((0.87, 0.05), (0.89, 0.02), (0.63, 0.49), (0.03, 0.00), (0.93, 0.05)),
-    ("Push", "Push-10x"):
-        _row((0.52, 0.11), (0.60, 0.09), (0.43, 0.32), (0.05, 0.00), (0.70, 0.02)),
-    ("Slide", "Slide-5x"):
-        _row((0.45, 0.07), (0.44, 0.10), (0.55, 0.07), (0.00, 0.00), (0.42, 0.10)),
-    ("Slide", "Slide-10x"):
-        _row((0.17, 0.05), (0.16, 0.02), (0.18, 0.04), (0.01, 0.00), (0.15, 0.04)),
-    ("PickAndPlace", "PickAndPlace-5x"):
-        _row((0.34, 0.54), (0.34, 0.55), (0.32, 0.52), (0.01, 0.00), (0.92, 0.00)),
-    ("PickAndPlace", "PickAndPlace-10x"):
-        _row((0.27, 0.44), (0.30, 0.50), (0.24, 0.38), (0.06, 0.00), (0.72, 0.03)),
-}
-TABLE2 = {
-    ("DoorKey-5x5", "Empty-Random-5x5"):
-        _row((0.83, 0.07), (0.85, 0.05), (0.90, 0.02), (0.84, 0.04), (0.91, 0.01)),
-    ("DoorKey-8x8", "Unlock"):
-        _row((0.92, 0.01), (0.87, 0.03), (0.91, 0.01), (0.92, 0.01), (0.94, 0.01)),
-    ("DoorKey-8x8", "DoorKey-5x5"):
-        _row((0.93, 0.01), (0.93, 0.01), (0.93, 0.01), (0.93, 0.00), (0.95, 0.00)),
-    ("PickAndPlace", "Reach"):
-        _row((0.80, 0.45), (0.80, 0.45), (0.45, 0.37), (0.01, 0.00), (1.00, 0.00)),
-    ("PickAndPlace", "Push"):
-        _row((0.31, 0.19), (0.31, 0.19), (0.05, 0.02), (0.05, 0.00), (0.30, 0.04)),
-    ("Push", "Reach"):
-        _row((0.16, 0.10), (0.16, 0.10), (0.20, 0.07), (0.20, 0.45), (0.24, 0.06)),
-    ("Slide", "Push"):
-        _row((0.09, 0.04), (0.09, 0.04), (0.07, 0.02), (0.05, 0.00), (0.13, 0.02)),
-}
 
 
 def _table_tasks(table: dict) -> tuple[Task, ...]:
@@ -433,7 +235,7 @@ FIDELITY_VARIANTS = {
 }
 #: a baseline given a KIAN variant's PPO change (advantage normalisation is PPO tuning,
 #: not KIAN): is the comparison with Fig. 3's baselines fair? Not a KIAN hypothesis, so
-#: not a row of the study; a column beside the baselines (kgrl_min.fidelity)
+#: not a row of the study; a column beside the baselines (kgrl_min.lab.fidelity)
 FIDELITY_BASELINE_VARIANTS = {"a2t_norm_adv": ("a2t", ("--norm-adv",))}
 #: App. B.2's settings apply to every method: PPO with each, and A2T (the baseline
 #: closest to KIAN) with the paper's text at both entropy coefficients, so that a change
@@ -719,65 +521,6 @@ _add(Experiment(
     ("ppo", "kian"), seeds=(0,)))
 
 
-#: the fields of a cell that fix what its training is (the seed is in the folder name)
-RUN_IDENTITY = ("env", "method", "cli_method", "frames", "train_args")
-
-
-def mismatch(cell: Cell, stored: dict | None) -> str | None:
-    """How the training recorded in ``stored`` (a run's provenance ``"cell"``) differs
-    from the one ``cell`` asks for, e.g. ``"env 'X-v0', not 'X-v1'"``; None when it is
-    the same training or nothing was recorded. A grid that changes under stored runs
-    (an env id, a budget, an option) must not pass their results off as the new cell's."""
-    if not stored:
-        return None
-    want = asdict(cell)
-    for key in RUN_IDENTITY:
-        if key not in stored:
-            continue
-        have, need = stored[key], want[key]
-        if key == "train_args":
-            have, need = list(have or ()), list(need or ())
-        if have != need:
-            return f"{key} {have!r}, not {need!r}"
-    return None
-
-
-#: the seeds every command line takes: 0 <= seed < SEED_LIMIT (numpy takes seeds below
-#: 2**32, and the trainers seed their envs and evaluations at small offsets from the seed)
-SEED_LIMIT = 2**31
-#: the most seeds one sweep lists: a slip like 0-1000000000 is refused before it is expanded
-MAX_SWEEP_SEEDS = 1000
-
-
-def seed_of(folder) -> int | None:
-    """The seed of a run folder named ``seed_<S>``; None for any other name (a folder the
-    user made beside the runs, ``seed_x``)."""
-    prefix, _, digits = Path(folder).name.partition("_")
-    ok = prefix == "seed" and digits.isascii() and digits.isdigit()
-    return int(digits) if ok else None
-
-
-def parse_seeds(text: str) -> tuple[int, ...]:
-    """``"0-9"``, ``"0,3,5-7"`` -> sorted unique seeds; ValueError names a bad part."""
-    seeds: set[int] = set()
-    for part in text.split(","):
-        part = part.strip()
-        try:
-            lo, hi = (int(x) for x in part.split("-")) if "-" in part else (int(part),) * 2
-            if hi < lo:
-                raise ValueError
-        except ValueError:
-            raise ValueError(f"bad seed range {part!r} (use e.g. 0-9 or 0,2,5-7)") \
-                from None
-        if hi >= SEED_LIMIT or hi - lo + 1 + len(seeds) > MAX_SWEEP_SEEDS:
-            raise ValueError(f"seed range {part!r} is too large: a sweep takes at most "
-                             f"{MAX_SWEEP_SEEDS} seeds, each below 2**31")
-        seeds.update(range(lo, hi + 1))
-    if not seeds or min(seeds) < 0:
-        raise ValueError(f"bad seeds {text!r}")
-    return tuple(sorted(seeds))
-
-
 def get(name: str) -> Experiment:
     if name not in EXPERIMENTS:
         raise KeyError(f"unknown experiment {name!r}; "
@@ -814,20 +557,3 @@ def cells(exp: Experiment, seeds=None, methods=None, tasks=None) -> list[Cell]:
                 out.append(Cell(exp.name, home, t.label, t.env, m, s, t.frames,
                                 t.train_args + tuple(extra), t.evals, t.blocked, cli))
     return out
-
-
-# --- what Figs. 3-5 and App. F claim (their curves are not in the source) -----------
-FIGURE_CLAIMS = {
-    "fig3": "Given a knowledge set that cannot complete a task (as shown by BC), KIAN "
-            "exhibits better sample efficiency across all tasks (Fig. 3).",
-    "fig3/bc": "The external knowledge policies are sub-optimal for all environments.",
-    "fig5": "Without eqs. 5 / 8 (the naive fusion), KIAN fails to fully capitalise on "
-            "the external policies; the harm grows with task complexity (Fig. 5).",
-    "fig4": "Given the same updated knowledge set, KIAN needs fewer samples to solve "
-            "M2 than RL, KoGuN and A2T in all experiments (Fig. 4).",
-    "incremental": "KIAN's keys are independent, so a policy can be added or removed "
-                   "while the agent learns one task (Def. 3.5 (1), Sec. 4.1): claimed, "
-                   "not shown in the paper",
-    "appF": "More irrelevant policies lead to a marginal decline in performance, but "
-            "agents still reach high rewards with small variance (App. F, Unlock).",
-}

@@ -21,6 +21,7 @@ Data first: :func:`verify_run` returns a dict per run; the CLI prints them.
 """
 from __future__ import annotations
 
+import concurrent.futures as cf
 import csv
 import math
 import random
@@ -32,7 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import report as R
+from .. import numerics
+from ..files import read_json
+from .runs import (TIMING_COLUMNS, TRAIN_DIR, load_run, run_state, training_done,
+                   write_json)
+from .stats import auc, eval_score, final_return
+from .steps import REPO, STOPPER, child_env, last_json
 
 #: a distribution test needs this many stored seeds of the run's cell
 MIN_SEEDS = 3
@@ -45,7 +51,7 @@ OUTCOMES = ("bit-identical", "within distribution", "drifted", "too few seeds",
 def finished_runs(root: Path) -> list[Path]:
     """Every finished run folder under ``root`` (status done, training complete)."""
     return [p.parent for p in sorted(root.glob("*/*/*/seed_*/provenance.json"))
-            if R.run_state(p.parent) == "done" and R.training_done(p.parent)]
+            if run_state(p.parent) == "done" and training_done(p.parent)]
 
 
 def pick(root: Path, sample: int | None = None, cells=None, max_frames=None,
@@ -57,7 +63,7 @@ def pick(root: Path, sample: int | None = None, cells=None, max_frames=None,
     runs = finished_runs(root)
     if max_frames:
         runs = [r for r in runs
-                if (R._read_json(r / "config.json") or {}).get("frames", 0) <= max_frames]
+                if (read_json(r / "config.json") or {}).get("frames", 0) <= max_frames]
     return sorted(random.Random(seed).sample(runs, min(sample or 1, len(runs))))
 
 
@@ -73,8 +79,6 @@ def _argv(command: str, python: str, replace: dict) -> list[str]:
 
 def same_class(config: dict) -> bool:
     """The run was made under the portable pins on a CPU of this machine's class."""
-    from . import numerics
-
     stored = config.get("numerics") or {}
     now = numerics.state()
     cpu = stored.get("cpu") or {}
@@ -85,7 +89,7 @@ def same_class(config: dict) -> bool:
 
 def _metric_rows(path: Path) -> list[dict]:
     with open(path, newline="") as fh:
-        return [{k: v for k, v in row.items() if k not in R.TIMING_COLUMNS}
+        return [{k: v for k, v in row.items() if k not in TIMING_COLUMNS}
                 for row in csv.DictReader(fh)]
 
 
@@ -100,10 +104,10 @@ def prediction_interval(values, level: float = LEVEL) -> tuple[float, float]:
 
 def scores(run_dir: Path, evals) -> dict[str, float]:
     """final return, AUC and each named evaluation's mean return of a run folder."""
-    run = R.load_run(run_dir, "", "")
-    out = {"final return": R.final_return(run), "AUC": R.auc(run)}
+    run = load_run(run_dir, "", "")
+    out = {"final return": final_return(run), "AUC": auc(run)}
     for name in evals:
-        v = R.eval_score(run, name)
+        v = eval_score(run, name)
         if v is not None:
             out[f"eval {name}"] = v
     return out
@@ -112,7 +116,7 @@ def scores(run_dir: Path, evals) -> dict[str, float]:
 def distribution_test(stored_dir: Path, rerun: dict[str, float]) -> dict:
     """Each rerun score against the prediction interval of the stored seeds of the
     cell (every finished seed folder beside ``stored_dir``)."""
-    seeds = [d for d in sorted(stored_dir.parent.glob("seed_*")) if R.training_done(d)]
+    seeds = [d for d in sorted(stored_dir.parent.glob("seed_*")) if training_done(d)]
     per = [scores(d, [k[5:] for k in rerun if k.startswith("eval ")]) for d in seeds]
     out = {}
     for k, v in rerun.items():
@@ -128,11 +132,9 @@ def distribution_test(stored_dir: Path, rerun: dict[str, float]) -> dict:
 def verify_run(run_dir: Path, scratch: Path, train_only: bool = False,
                python: str | None = None) -> dict:
     """Re-run one stored run in ``scratch`` and compare (module doc)."""
-    from .sweep import REPO, STOPPER, TRAIN_DIR, _child_env, _last_json
-
     python = python or sys.executable
-    prov = R._read_json(run_dir / "provenance.json") or {}
-    config = R._read_json(run_dir / "config.json") or {}
+    prov = read_json(run_dir / "provenance.json") or {}
+    config = read_json(run_dir / "config.json") or {}
     row = {"run": str(run_dir), "numerics": "numerics" in config,
            "same_class": same_class(config), "outcome": "failed", "error": None}
     train = [s for s in _steps(prov, "train") if s["kind"] == "train"]
@@ -144,7 +146,7 @@ def verify_run(run_dir: Path, scratch: Path, train_only: bool = False,
     tdir = new / TRAIN_DIR
     words = shlex.split(train[-1]["command"])
     old_out = words[words.index("--out") + 1]
-    env = _child_env(str(REPO))
+    env = child_env(str(REPO))
     rc, _, err, wall = STOPPER.run(_argv(train[-1]["command"], python,
                                          {old_out: str(tdir)}), str(REPO), env)
     row["train_wall_s"] = round(wall, 1)
@@ -162,18 +164,16 @@ def verify_run(run_dir: Path, scratch: Path, train_only: bool = False,
             old_dir = shlex.split(s["command"])[3]
             rc, out, err, _ = STOPPER.run(_argv(s["command"], python,
                                                 {old_dir: str(new)}), str(REPO), env)
-            data = _last_json(out) if rc == 0 else None
+            data = last_json(out) if rc == 0 else None
             if data is None:
                 row["error"] = f"eval {name} exited {rc}: {err.strip()[-400:]}"
                 return row
-            from .sweep import write_json
-
             write_json(new / f"eval_{name}.json", data)
             evals.append(name)
     same = _metric_rows(new / "metrics.csv") == _metric_rows(run_dir / "metrics.csv")
     for name in evals:
-        a = R._read_json(new / f"eval_{name}.json") or {}
-        b = R._read_json(run_dir / f"eval_{name}.json") or {}
+        a = read_json(new / f"eval_{name}.json") or {}
+        b = read_json(run_dir / f"eval_{name}.json") or {}
         same = same and a.get("return_mean") == b.get("return_mean")
     row["evals"] = evals
     if same:
@@ -197,8 +197,6 @@ def verify(root: Path, runs: list[Path], train_only: bool = False, jobs: int = 1
            scratch: Path | None = None, log=print) -> list[dict]:
     """:func:`verify_run` for each of ``runs`` (``jobs`` at once), in a scratch folder
     deleted afterwards unless given."""
-    import concurrent.futures as cf
-
     own = scratch is None
     scratch = Path(scratch or tempfile.mkdtemp(prefix="kgrl_verify_"))
     try:

@@ -1,13 +1,13 @@
 """The fidelity study: which choice makes our KIAN behave like the paper's?
 
-Each hypothesis of the study is one KIAN option (``kgrl_min.experiments.FIDELITY_VARIANTS``)
+Each hypothesis of the study is one KIAN option (``kgrl_min.lab.experiments.FIDELITY_VARIANTS``)
 trained in the ``fidelity`` experiment beside the default KIAN (the paper's text as we read
 it), plain PPO and ``kian_naive``. This module reads those runs from ``results/`` and turns
 them into one row per hypothesis: its effect, with intervals, and a verdict.
 
 Scores, per run (higher is better for all):
 * sample efficiency: the area under the learning curve (mean running return over the
-  budget, ``kgrl_min.report.auc``) on DoorKey-5x5, Empty-Random-5x5 and Unlock;
+  budget, ``kgrl_min.lab.stats.auc``) on DoorKey-5x5, Empty-Random-5x5 and Unlock;
 * zero-shot transfer: the mean return of 100 sampled episodes on the bigger grids of
   Table 1 (Empty-Random-5x5 -> 6x6, 8x8, 16x16; DoorKey-5x5 -> 8x8, 16x16);
 * obstacles: the AUC on Dynamic-Obstacles-16x16, the task our default KIAN fails (a
@@ -19,19 +19,24 @@ per group: "better" when the interval lies above 1/2, "worse" when below, "no cl
 effect" otherwise; per hypothesis "helps" (better somewhere, worse nowhere), "hurts"
 (the reverse), "mixed" or "no clear effect". A group needs ``MIN_SEEDS`` runs of both
 the variant and the default on every one of its scores, on matched seeds (the rules:
-``kgrl_min.verdicts``), else it is "too few runs".
+``kgrl_min.lab.verdicts``), else it is "too few runs".
 Distance to the paper: the mean over the zero-shot cells of |paper KIAN - our mean|.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..plotting import book_style, finish
 from . import experiments as E
-from . import report as R
+from . import paper as P
 from . import verdicts as V
+from .runs import load_runs
+from .stats import auc, curve_source, eval_score, mean_ci, seed_text
+from .tables import cells, summary_text
 
 MIN_SEEDS = V.SEED_MIN
 EXPERIMENT = "fidelity"
@@ -41,7 +46,7 @@ GROUPS = {
     "efficiency": [("DoorKey-5x5 AUC", "DoorKey-5x5", None),
                    ("Empty-Random-5x5 AUC", "Empty-Random-5x5", None),
                    ("Unlock AUC", "Unlock", None)],
-    "zero-shot": [(f"-> {t}", train, t) for train, t in E.TABLE1
+    "zero-shot": [(f"-> {t}", train, t) for train, t in P.TABLE1
                   if train in ("Empty-Random-5x5", "DoorKey-5x5")],
     # apart from "efficiency": the fig3 baselines there have seeds 0-4 only, and one
     # score with 5 seeds would cut the three-task comparison from 10 seeds to 5
@@ -55,8 +60,8 @@ GROUPS = {
 GROUP_TITLES = {"efficiency": "efficiency (tasks)", "zero-shot": "zero-shot",
                 "obstacles": "Dynamic-Obstacles", "multiroom": "MultiRoom",
                 "keycorridor": "KeyCorridor"}
-PAPER_KIAN = {f"-> {t}": E.TABLE1[(train, t)]["KIAN"][0]
-              for train, t in E.TABLE1 if train in ("Empty-Random-5x5", "DoorKey-5x5")}
+PAPER_KIAN = {f"-> {t}": P.TABLE1[(train, t)]["KIAN"][0]
+              for train, t in P.TABLE1 if train in ("Empty-Random-5x5", "DoorKey-5x5")}
 #: evaluation-protocol variants of the zero-shot cells (same agents, other protocol)
 PROTOCOLS = {"sampled": "", "greedy": "-greedy", "first-finished": "-first"}
 PROTOCOL_CELLS = ("Empty-16x16", "DoorKey-8x8")
@@ -71,7 +76,7 @@ def methods() -> list[str]:
 def load(results_dir) -> dict:
     """method -> task -> finished runs (fig3's shared runs for the plain methods)."""
     out: dict = {}
-    for r in R.load_runs(results_dir, EXPERIMENT):
+    for r in load_runs(results_dir, EXPERIMENT):
         out.setdefault(r["method"], {}).setdefault(r["task"], []).append(r)
     return out
 
@@ -85,7 +90,7 @@ def run_scores(by_task: dict, group: str, ids=None) -> dict[int, list[float]]:
         if sid not in need:
             continue
         for r in by_task.get(task, []):
-            v = R.auc(r) if ev is None else R.eval_score(r, ev)
+            v = auc(r) if ev is None else eval_score(r, ev)
             if v is not None and math.isfinite(v):
                 per_seed.setdefault(r["seed"], {})[sid] = v
     return {s: [d[k] for k in need] for s, d in sorted(per_seed.items())
@@ -105,23 +110,23 @@ def score_means(by_task: dict) -> dict[str, tuple]:
     out = {}
     for group in GROUPS.values():
         for sid, task, ev in group:
-            vals = [R.auc(r) if ev is None else R.eval_score(r, ev)
+            vals = [auc(r) if ev is None else eval_score(r, ev)
                     for r in by_task.get(task, [])]
             vals = [v for v in vals if v is not None and math.isfinite(v)]
             if vals:
-                out[sid] = (*R.mean_ci(vals), len(vals))
+                out[sid] = (*mean_ci(vals), len(vals))
     return out
 
 
 def poi(x: np.ndarray, y: np.ndarray, seed: int = 0,
         reps: int | None = None) -> tuple[float, float, float]:
     """rliable's probability of improvement with its interval
-    (``kgrl_min.verdicts.poi_interval``)."""
+    (``kgrl_min.lab.verdicts.poi_interval``)."""
     return V.poi_interval(x, y, seed, reps)
 
 
 def group_verdict(effect) -> str:
-    """``kgrl_min.verdicts.rank``, with "undecided" called "no clear effect"."""
+    """``kgrl_min.lab.verdicts.rank``, with "undecided" called "no clear effect"."""
     r = V.rank(effect)
     return "no clear effect" if r == "undecided" else r
 
@@ -230,7 +235,7 @@ def minimal_set_markdown(results_dir) -> str:
 
 #: Fig. 3's baselines (their fig3 runs, the same tasks and seeds), then the baselines
 #: given a variant's PPO change (their fidelity runs)
-BASELINES = ("ppo", "ppo_bc", "kogun", "a2t", *E.FIDELITY_BASELINE_VARIANTS)
+BASELINES = (*P.BASELINES["minigrid"], *E.FIDELITY_BASELINE_VARIANTS)
 
 
 #: the rows of the efficiency table against the baselines: the default KIAN, the
@@ -246,7 +251,7 @@ def baseline_runs(results_dir) -> dict:
     out: dict = {}
     for m in BASELINES:
         home = EXPERIMENT if m in E.FIDELITY_BASELINE_VARIANTS else "fig3"
-        for r in R.load_runs(results_dir, home, method=m):
+        for r in load_runs(results_dir, home, method=m):
             out.setdefault(m, {}).setdefault(r["task"], []).append(r)
     return out
 
@@ -318,7 +323,7 @@ def markdown(results_dir) -> str:
         gap = "" if r["gap"] is None else f"{r['gap']:.2f}"
         lines.append(
             f"| {r['hypothesis'] or '(reference: ' + r['method'] + ')'} | "
-            f"`{r['method']}` | {R._seed_text(r['seeds']) or '-'} | "
+            f"`{r['method']}` | {seed_text(r['seeds']) or '-'} | "
             f"{_eff(r['effects']['efficiency'])}{_tasks(r['scores']['efficiency'])} | "
             f"{_eff(r['effects']['zero-shot'])}{_partial(r['scores']['zero-shot'])} | "
             + "".join(f"{_eff(r['effects'][g])} | " for g in GROUPS
@@ -343,13 +348,13 @@ def protocol_rows(results_dir) -> list[dict]:
     for m in E._PROTOCOL_EVALS:
         for cell in PROTOCOL_CELLS:
             train = "Empty-Random-5x5" if cell.startswith("Empty") else "DoorKey-5x5"
-            per = {name: {r["seed"]: R.eval_score(r, cell + suffix)
+            per = {name: {r["seed"]: eval_score(r, cell + suffix)
                           for r in runs.get(m, {}).get(train, [])
                           if cell + suffix in r["evals"]}
                    for name, suffix in PROTOCOLS.items()}
             seeds = sorted(set.intersection(*(set(v) for v in per.values())))
             out.append({"method": m, "train": train, "cell": cell, "seeds": seeds,
-                        "protocols": {name: R.mean_ci([v[s] for s in seeds])
+                        "protocols": {name: mean_ci([v[s] for s in seeds])
                                       for name, v in per.items()} if seeds else {}})
     return out
 
@@ -366,7 +371,7 @@ def protocol_table(results_dir) -> str:
         vals = [_cell((*r["protocols"][p], len(r["seeds"]))) if r["seeds"] else ""
                 for p in PROTOCOLS]
         lines.append(f"| `{r['method']}` | {r['train']} -> {r['cell']} | "
-                     f"{R._seed_text(r['seeds']) or '-'} | " + " | ".join(vals) + " |")
+                     f"{seed_text(r['seeds']) or '-'} | " + " | ".join(vals) + " |")
     return "\n".join(lines)
 
 
@@ -388,44 +393,66 @@ def knowledge_weight(run) -> tuple[float, float] | None:
     return float(w[:n].mean()), float(w[-n:].mean())
 
 
-def continuous_table(results_dir) -> str:
+@dataclass(frozen=True)
+class FetchWeights:
+    """One method of ``fidelity_fetch``: where its weights went. ``early`` and ``late``
+    are (mean, min, max) over seeds of :func:`knowledge_weight`'s two numbers; a method
+    with no stored weights has ``seeds == ()`` and verdict "not yet run"."""
+    method: str
+    hypothesis: str
+    seeds: tuple[int, ...] = ()
+    early: tuple[float, float, float] | None = None
+    late: tuple[float, float, float] | None = None
+    success: float | None = None
+    verdict: str = "not yet run"
+
+
+def continuous_rows(results_dir) -> list[FetchWeights]:
     """Per method of ``fidelity_fetch``: the knowledge's weight early and late, the
     training success rate at the end, and the verdict "alive" (late weight on the
     knowledge >= 0.1 in every seed) or "collapses"."""
-    exp = E.get(FETCH_EXPERIMENT)
-    lines = ["| hypothesis | method | seeds | knowledge weight, first quarter | "
-             "last quarter | success, last rows | verdict |",
-             "|---|---|---|---|---|---|---|"]
-    found = False
-    for m in exp.methods:
-        runs = R.load_runs(results_dir, FETCH_EXPERIMENT, method=m)
+    rows = []
+    for m in E.get(FETCH_EXPERIMENT).methods:
+        runs = load_runs(results_dir, FETCH_EXPERIMENT, method=m)
         ws = [w for w in (knowledge_weight(r) for r in runs) if w is not None]
         succ = [float(np.nanmean(r["metrics"]["success_rate"][-3:])) for r in runs
                 if "success_rate" in r["metrics"]]
         if not ws:
-            lines.append(f"| {E.FIDELITY_FETCH_HYPOTHESES[m]} | `{m}` | - | | | | "
-                         "**not yet run** |")
+            rows.append(FetchWeights(m, E.FIDELITY_FETCH_HYPOTHESES[m]))
             continue
-        found = True
         early, late = np.array(ws).T
-        verdict = "alive" if late.min() >= 0.1 else "collapses"
-        lines.append(
-            f"| {E.FIDELITY_FETCH_HYPOTHESES[m]} | `{m}` | "
-            f"{R._seed_text(r['seed'] for r in runs)} | {early.mean():.2f} "
-            f"({early.min():.2f}-{early.max():.2f}) | {late.mean():.2f} "
-            f"({late.min():.2f}-{late.max():.2f}) | "
-            f"{np.mean(succ):.2f} | **{verdict}** |")
-    if not found:
+        rows.append(FetchWeights(
+            m, E.FIDELITY_FETCH_HYPOTHESES[m], tuple(r["seed"] for r in runs),
+            *((float(v.mean()), float(v.min()), float(v.max())) for v in (early, late)),
+            float(np.mean(succ)), "alive" if late.min() >= 0.1 else "collapses"))
+    return rows
+
+
+def continuous_table(results_dir) -> str:
+    """:func:`continuous_rows` as a Markdown table."""
+    rows = continuous_rows(results_dir)
+    if all(r.verdict == "not yet run" for r in rows):
         return ("No `fidelity_fetch` runs are stored yet: `python -m kgrl_min.sweep run "
                 "fidelity_fetch --out results`.")
+    lines = ["| hypothesis | method | seeds | knowledge weight, first quarter | "
+             "last quarter | success, last rows | verdict |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r.early is None:
+            lines.append(f"| {r.hypothesis} | `{r.method}` | - | | | | "
+                         "**not yet run** |")
+            continue
+        (em, elo, ehi), (lm, llo, lhi) = r.early, r.late
+        lines.append(
+            f"| {r.hypothesis} | `{r.method}` | {seed_text(r.seeds)} | {em:.2f} "
+            f"({elo:.2f}-{ehi:.2f}) | {lm:.2f} ({llo:.2f}-{lhi:.2f}) | "
+            f"{r.success:.2f} | **{r.verdict}** |")
     return "\n".join(lines)
 
 
 def figure(results_dir, path: Path | None = None, ax=None):
     """P(variant > default KIAN) per hypothesis and group, with 95% intervals."""
     import matplotlib.pyplot as plt
-
-    from .plotting import book_style, finish
 
     book_style()
     rows = [r for r in study(results_dir)
@@ -486,7 +513,7 @@ def _obstacle_seeds(root) -> str:
     """The seeds of the stored Dynamic-Obstacles-16x16 runs of the obstacle variants."""
     task = GROUPS["obstacles"][0][1]
     runs = load(root)
-    return R._seed_text(r["seed"] for m in OBSTACLE_VARIANTS
+    return seed_text(r["seed"] for m in OBSTACLE_VARIANTS
                         for r in runs.get(m, {}).get(task, [])) or "none"
 
 
@@ -499,10 +526,8 @@ def readme_block(results_dir) -> str:
     """The README's fidelity section body: the table and where it comes from."""
     rows = study(results_dir)
     runs = [run for m in load(results_dir).values() for t in m.values() for run in t]
-    src = R.curve_source(runs) if runs else "no stored runs"
+    src = curve_source(runs) if runs else "no stored runs"
     n = sum(r["verdict"] not in ("reference", "not yet run") for r in rows)
-    from .tables import cells, summary_text
-
     return "\n".join([README_BEGIN, "", summary_text(cells(results_dir)), "",
                        markdown(results_dir), "",
                        f"{n} options compared; source: results/ ({src}).", "",

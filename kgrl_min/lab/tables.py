@@ -1,5 +1,5 @@
 """Tables 1 and 2 as the paper prints them: rows train -> test, columns the methods, each
-cell paper / ours [interval] with its value verdict (:mod:`kgrl_min.verdicts`), and the
+cell paper / ours [interval] with its value verdict (:mod:`kgrl_min.lab.verdicts`), and the
 forest plot of every value claim.
 
 :func:`cells` returns one dict per (table, train, test, method); :func:`markdown` and
@@ -10,11 +10,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import experiments as E
-from . import report as R
+from ..plotting import book_style, finish
+from . import paper as P
 from . import verdicts as V
+from .runs import load_runs
+from .stats import eval_score
 
-TABLES = {"table1": E.TABLE1, "table2": E.TABLE2}
+TABLES = {"table1": P.TABLE1, "table2": P.TABLE2}
 TITLES = {"table1": "Table 1 (zero-shot S2C)", "table2": "Table 2 (zero-shot C2S)"}
 FIRST = "-first"
 #: verdict -> cell shade (Markdown has none: a mark in the text; figures: the colour)
@@ -26,8 +28,8 @@ SHADES = {"reproduced": "#b7e1b0", "not reproduced": "#f4b6b0",
 
 
 def methods(train: str) -> tuple[str, ...]:
-    return (E.TABLE_FETCH_METHODS if train in E.FETCH_FRAMES
-            else E.TABLE_MINIGRID_METHODS)
+    return (P.TABLE_FETCH_METHODS if train in P.FETCH_FRAMES
+            else P.TABLE_MINIGRID_METHODS)
 
 
 def cells(root, tables=("table1", "table2")) -> list[dict]:
@@ -38,13 +40,13 @@ def cells(root, tables=("table1", "table2")) -> list[dict]:
     out = []
     for name in tables:
         for (train, test), row in TABLES[name].items():
-            runs = R.load_runs(root, name, task=train)
+            runs = load_runs(root, name, task=train)
             for m in methods(train):
-                paper = row[R.PAPER_NAME[m]]
+                paper = row[P.PAPER_NAME[m]]
                 mine = [r for r in runs if r["method"] == m]
-                scores = {r["seed"]: R.eval_score(r, test) for r in mine
+                scores = {r["seed"]: eval_score(r, test) for r in mine
                           if test in r["evals"]}
-                first = {r["seed"]: R.eval_score(r, test + FIRST) for r in mine
+                first = {r["seed"]: eval_score(r, test + FIRST) for r in mine
                          if test + FIRST in r["evals"]}
                 c = {"table": name, "train": train, "test": test, "method": m,
                      "paper": paper, "scores": scores,
@@ -89,10 +91,10 @@ def markdown(root, name: str, rows: list[dict] | None = None) -> list[str]:
              + ", ".join(f"{m} {v}" for v, m in MARKS.items() if m) + ".", ""]
     fams: dict = {}
     for c in rows:
-        fams.setdefault(c["train"] in E.FETCH_FRAMES, []).append(c)
+        fams.setdefault(c["train"] in P.FETCH_FRAMES, []).append(c)
     for fetch, cs in sorted(fams.items()):
         ms = methods(cs[0]["train"])
-        lines += ["| train -> test | " + " | ".join(R.PAPER_NAME[m] for m in ms) + " |",
+        lines += ["| train -> test | " + " | ".join(P.PAPER_NAME[m] for m in ms) + " |",
                   "|---" * (len(ms) + 1) + "|"]
         keys = list(dict.fromkeys((c["train"], c["test"]) for c in cs))
         for train, test in keys:
@@ -111,8 +113,6 @@ def forest(rows: list[dict], path: Path | None = None, ax=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plotting import book_style, finish
-
     book_style()
     rows = [c for c in rows if c["value"]["mean"] is not None]
     own = ax is None
@@ -129,7 +129,7 @@ def forest(rows: list[dict], path: Path | None = None, ax=None):
         ax.errorbar(v["mean"], i, xerr=[[v["mean"] - v["lo"]], [v["hi"] - v["mean"]]],
                     fmt="o", ms=3, color="C0", capsize=2)
     ax.set_yticks(range(len(rows)),
-                  [f"{c['train']}->{c['test']} {R.PAPER_NAME[c['method']]}"
+                  [f"{c['train']}->{c['test']} {P.PAPER_NAME[c['method']]}"
                    for c in rows], fontsize=6)
     ax.invert_yaxis()
     ax.set_xlabel(f"return: paper (x, band ±{V.DELTA}), ours (mean, 95% t-interval)")
@@ -144,7 +144,7 @@ def forest(rows: list[dict], path: Path | None = None, ax=None):
 def summary(rows: list[dict]) -> dict:
     """Counts for prose: per method, value verdicts over the MiniGrid cells with runs;
     and KIAN against PPO per cell (P(KIAN > PPO) on matched seeds, verdicts.rank)."""
-    mg = [c for c in rows if c["train"] not in E.FETCH_FRAMES and c["scores"]]
+    mg = [c for c in rows if c["train"] not in P.FETCH_FRAMES and c["scores"]]
     out = {"methods": {}, "kian_vs_ppo": {"better": 0, "worse": 0, "undecided": 0,
                                           "too few runs": 0}}
     for c in mg:
@@ -188,11 +188,9 @@ def table_figure(rows: list[dict], name: str, fetch: bool = False, path=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plotting import book_style
-
     book_style()
     cs = [c for c in rows if c["table"] == name
-          and (c["train"] in E.FETCH_FRAMES) == fetch]
+          and (c["train"] in P.FETCH_FRAMES) == fetch]
     ms = methods(cs[0]["train"])
     keys = list(dict.fromkeys((c["train"], c["test"]) for c in cs))
     by = {(c["train"], c["test"], c["method"]): c for c in cs}
@@ -209,7 +207,7 @@ def table_figure(rows: list[dict], name: str, fetch: bool = False, path=None):
                    cellColours=[[SHADES[by[k + (m,)]["verdict"]] for m in ms]
                                 for k in keys],
                    rowLabels=[f"{tr} -> {te}" for tr, te in keys],
-                   colLabels=[R.PAPER_NAME[m] for m in ms], loc="center",
+                   colLabels=[P.PAPER_NAME[m] for m in ms], loc="center",
                    cellLoc="center")
     tab.auto_set_font_size(False)
     tab.set_fontsize(7)

@@ -3,7 +3,7 @@ kgrl_min.sweep report results`` between its two markers (no finding about the st
 runs is typed into the README; tests/test_readme_blocks.py checks that the README holds
 exactly what these functions write).
 
-* the fidelity study (:func:`kgrl_min.fidelity.readme_block`, its own markers);
+* the fidelity study (:func:`kgrl_min.lab.fidelity.readme_block`, its own markers);
 * ``efficiency``: fig3's frames to the return thresholds on the README's tasks;
 * ``ppo-doorkey8``: our PPO on DoorKey-8x8 per seed (the row beside torch-ac's).
 """
@@ -12,9 +12,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
-
-from . import report as R
+from . import fidelity
+from .report import curve_table
+from .runs import by_method, load_runs
+from .stats import curve, curve_source, final_return, frames_to
 
 #: the tasks of the README's sample-efficiency block (fig3 runs)
 EFFICIENCY_TASKS = ("DoorKey-5x5", "Unlock", "DoorKey-8x8")
@@ -27,33 +28,33 @@ def markers(name: str) -> tuple[str, str]:
 
 
 def efficiency(root) -> str:
-    """Per task: each method's final return and frames to each of report.THRESHOLDS
+    """Per task: each method's final return and frames to each of stats.THRESHOLDS
     (median over seeds; seeds reaching), as REPORT.md's fig3 tables."""
     lines = []
     for task in EFFICIENCY_TASKS:
-        by_m = R._group(R.load_runs(root, "fig3", task=task))
+        by_m = by_method(load_runs(root, "fig3", task=task))
         if not by_m:
             continue
         runs = [r for rs in by_m.values() for r in rs]
-        lines += [f"{task} (source: results/, {R.curve_source(runs)}):", "",
-                  *R.curve_table(by_m), ""]
+        lines += [f"{task} (source: results/, {curve_source(runs)}):", "",
+                  *curve_table(by_m), ""]
     return "\n".join(lines).strip() or "No fig3 runs stored."
 
 
 def ppo_doorkey8(root) -> str:
     """Our PPO's DoorKey-8x8 runs: final return (best running mean) per seed, and the
     seeds whose running return reaches THRESHOLD (with the frames)."""
-    runs = sorted(R.load_runs(root, "fig3", "DoorKey-8x8", "ppo"), key=lambda r: r["seed"])
+    runs = sorted(load_runs(root, "fig3", "DoorKey-8x8", "ppo"), key=lambda r: r["seed"])
     if not runs:
         return "No fig3 PPO runs on DoorKey-8x8 stored."
-    cells = [f"{R.final_return(r):.2f} ({R.curve(r)[1].max():.2f})" for r in runs]
-    hits = [(r["seed"], R.frames_to(r, THRESHOLD)) for r in runs]
+    cells = [f"{final_return(r):.2f} ({curve(r)[1].max():.2f})" for r in runs]
+    hits = [(r["seed"], frames_to(r, THRESHOLD)) for r in runs]
     reach = [f"seed {s} at {f / 1e6:.2f}M" for s, f in hits if math.isfinite(f)]
     know = []
     for m in ("ppo_bc", "kogun", "a2t", "kian"):
-        rs = R.load_runs(root, "fig3", "DoorKey-8x8", m)
+        rs = load_runs(root, "fig3", "DoorKey-8x8", m)
         if rs:
-            f = [R.frames_to(r, THRESHOLD) for r in rs]
+            f = [frames_to(r, THRESHOLD) for r in rs]
             done = [v for v in f if math.isfinite(v)]
             know.append(f"{m} {len(done)} of {len(f)}"
                         + (f" (last at {max(done) / 1e6:.2f}M)" if done else ""))
@@ -65,12 +66,12 @@ def ppo_doorkey8(root) -> str:
         f"Ours, seeds reaching {THRESHOLD}: {len(reach)} of {len(runs)}"
         + (f" ({', '.join(reach)})" if reach else "")
         + (f". With the knowledge programs: {'; '.join(know)}." if know else ".")
-        + f" Source: results/ ({R.curve_source(runs)})."])
+        + f" Source: results/ ({curve_source(runs)})."])
 
 
 def blocks(root) -> dict[str, str]:
     """name -> the block's body (between its markers); the fidelity block has its own
-    markers and writer (``kgrl_min.fidelity.update_readme``)."""
+    markers and writer (``kgrl_min.lab.fidelity.update_readme``)."""
     return {"efficiency": efficiency(root), "ppo-doorkey8": ppo_doorkey8(root)}
 
 
@@ -84,9 +85,7 @@ def body(text: str, name: str) -> str | None:
 
 def update(readme: Path, root) -> list[str]:
     """Replace every block of ``readme`` that has markers; returns the names done."""
-    from .fidelity import update_readme
-
-    done = ["fidelity"] if update_readme(readme, root) else []
+    done = ["fidelity"] if fidelity.update_readme(readme, root) else []
     text = readme.read_text()
     for name, new in blocks(root).items():
         begin, end = markers(name)

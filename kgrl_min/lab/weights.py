@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import experiments as E
+from . import paper as P
 
 WEIGHTS = "model.safetensors"
 
@@ -25,7 +26,7 @@ def needed_folders() -> set[str]:
                 for m in t.methods or exp.methods:
                     out.add(f"{t.home or exp.home or exp.name}/{t.label}/{m}")
     for s in E.FIG4_SETUPS:
-        if s.m1 in E.MINIGRID_FRAMES:
+        if s.m1 in P.MINIGRID_FRAMES:
             out.add(f"fig3/{s.m1}/kian")
     return out
 

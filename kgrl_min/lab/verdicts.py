@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from . import experiments as E
+from . import paper as P
 
 #: every verdict a claim can get
 VERDICTS = ("reproduced", "not reproduced", "inconclusive", "protocol-dependent",
@@ -46,9 +46,9 @@ def paper_margins() -> dict[tuple, float]:
     """(table, train, test) -> paper KIAN minus its best baseline, MiniGrid cells where
     KIAN leads (the cells our CLI runs; Fetch margins are of another scale)."""
     out = {}
-    for name, table in (("table1", E.TABLE1), ("table2", E.TABLE2)):
+    for name, table in (("table1", P.TABLE1), ("table2", P.TABLE2)):
         for (train, test), row in table.items():
-            if train in E.FETCH_FRAMES:
+            if train in P.FETCH_FRAMES:
                 continue
             best = max(v[0] for k, v in row.items() if k != "KIAN")
             if row["KIAN"][0] > best:
