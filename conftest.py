@@ -105,3 +105,16 @@ def pytest_collection_modifyitems(session, config, items):
         for item in items:
             if _is_book_item(item):
                 item.add_marker(pytest.mark.xdist_group("book"))
+            elif _uses_module_fixture(item):
+                # a module-scoped fixture is built once per worker that runs one of its
+                # tests: the proof mutants' (about 300 s) would otherwise run twice
+                item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
+def _uses_module_fixture(item) -> bool:
+    """Whether ``item`` takes a fixture of module scope (its own module's, built once)."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None or getattr(item, "module", None) is None:
+        return False
+    return any(defs[-1].scope == "module" and defs[-1].baseid.endswith(
+        Path(str(item.fspath)).name) for defs in info.name2fixturedefs.values())
