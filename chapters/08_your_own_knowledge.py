@@ -648,7 +648,7 @@ assert a2t_rows[-1]["knowledge"] == "look_around+open_the_door+pick_up_the_key"
 # schedules, (a) the goal rule arriving late and (b) a wrong rule (a fixed random rule)
 # present at first and then removed, for KIAN, A2T and KoGuN, 5 seeds each; (c) the
 # full set from the start and (d) no knowledge are fig3's runs over the same frames.
-# The table is computed from `results/` (`kgrl_min.incremental.rows`), whatever is
+# The table is computed from `results/` (`kgrl_min.lab.incremental.rows`), whatever is
 # stored there when the book is built; REPORT.md has the curves and the verdicts.
 
 # %%

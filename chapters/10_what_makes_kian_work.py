@@ -238,7 +238,7 @@ assert outputs["reference"][0, 1, Actions.toggle] == 1.0
 # %% [markdown]
 # ## The measurements
 #
-# The `fidelity` experiment (`kgrl_min/experiments.py`) trains every option on DoorKey-5x5
+# The `fidelity` experiment (`kgrl_min/lab/experiments.py`) trains every option on DoorKey-5x5
 # and Empty-Random-5x5 (75K frames each, the paper's budget) and on Unlock (300K), a few
 # of them also on Dynamic-Obstacles-16x16 (below), and evaluates each agent
 # zero-shot on the bigger grids of Table 1 with sampled actions; plain PPO, the default KIAN

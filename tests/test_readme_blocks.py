@@ -1,5 +1,5 @@
 """The README's result blocks are what `python -m kgrl_min.sweep report results` writes
-from results/, never typed (kgrl_min.readme_blocks); and update() replaces only them."""
+from results/, never typed (kgrl_min.lab.readme_blocks); and update() replaces only them."""
 from __future__ import annotations
 
 from pathlib import Path

@@ -119,7 +119,7 @@ def compute_left_markdown(root) -> list[str]:
                      f"{r['frames']:,} | {hours(r)} |")
     return lines + [
         "", "Core-hours: each training's frames left over the median frames/s of the "
-        "stored runs with the same env, method and preset (`kgrl_min.report."
+        "stored runs with the same env, method and preset (`kgrl_min.lab.cost."
         "measured_fps`; where a MiniGrid env has no run of that method yet, the "
         "method's median over the other MiniGrid envs; for a fidelity variant run "
         "nowhere yet, its base method's rate), one core per "

@@ -485,7 +485,7 @@ def figure(results_dir, path: Path | None = None, ax=None):
 def section(root: Path, figdir: Path) -> list[str]:
     """The fidelity study for REPORT.md."""
     lines = ["## Fidelity study (why our KIAN trails the paper's)", "",
-             "Each row changes one thing from the default KIAN (`kgrl_min.fidelity`: "
+             "Each row changes one thing from the default KIAN (`kgrl_min.lab.fidelity`: "
              "scores, effect, verdict rules).", "", markdown(root), "",
              "### Evaluation protocol: the same agents, three protocols", "",
              "Each row: the seeds that have all three evaluations, every column on "

@@ -219,7 +219,7 @@ def _multiroom_section(root: Path) -> list[str]:
             "120-step grid (Farama-Foundation/Minigrid issue #471) and calls the "
             "4-room task v1. Our first MultiRoom runs used v0; they are kept, "
             "unchanged, as experiment `multiroom_v0`, and fig3/fig4 now run v1 "
-            "(`kgrl_min.experiments.MINIGRID_VERSION`). Final return (mean [95% CI] "
+            "(`kgrl_min.lab.experiments.MINIGRID_VERSION`). Final return (mean [95% CI] "
             f"over seeds) and the seeds whose running return reaches {LEARNED}:", "",
             *table, ""]
 
@@ -322,7 +322,7 @@ def write_report(results_dir) -> Path:
     lines = ["# Reproduction report", "",
              "Written by `python -m kgrl_min.sweep report results` from the runs "
              "stored here; every number below is computed from them. Paper numbers: "
-             "`kgrl_min/experiments.py`. Verdict rules: `kgrl_min/verdicts.py`, "
+             "`kgrl_min/lab/experiments.py`. Verdict rules: `kgrl_min/lab/verdicts.py`, "
              "stated here:", "", *V.rules_markdown(), "",
              "## Tables 1 and 2: paper / ours", "",
              *T.markdown(root, "table1", cells), *T.markdown(root, "table2", cells),
@@ -357,9 +357,9 @@ def write_report(results_dir) -> Path:
             lines += _aggregate_section(root, exp, figdir)
     lines += changed_section(root, cl)
     lines += ["## Reproduce", "", "Each claim's command is in `claims()` "
-              "(`kgrl_min.report`); the whole of it: `python -m kgrl_min.sweep run "
-              "EXPERIMENT --out results` for each experiment, then "
-              "`python -m kgrl_min.sweep report results`.", ""]
+              "(`kgrl_min.lab.paper_claims`); the whole of it: "
+              "`python -m kgrl_min.sweep run EXPERIMENT --out results` for each "
+              "experiment, then `python -m kgrl_min.sweep report results`.", ""]
     path = root / "REPORT.md"
     _write_own(path, "\n".join(lines))
     write_readme(root)
@@ -398,7 +398,7 @@ def changed_section(root: Path, cl: list[dict]) -> list[str]:
 
 #: measurements stored beside the runs (not sweep runs): file -> what it holds
 LOOSE_FILES = {
-    VERDICT_HISTORY: "each claim's verdict under the rules before `kgrl_min.verdicts` "
+    VERDICT_HISTORY: "each claim's verdict under the rules before `kgrl_min.lab.verdicts` "
                      "(`scripts/verdict_snapshot.py`), for REPORT.md's list of changed "
                      "verdicts",
     "verify_sample.json": "`python -m kgrl_min.sweep verify` on a sample of stored "
@@ -442,7 +442,7 @@ def write_readme(results_dir) -> Path:
         "Written by `python -m kgrl_min.sweep report results` (with `REPORT.md`). Runs "
         "are made by `python -m kgrl_min.sweep run EXPERIMENT --out results`; the "
         "layout, provenance and resume rules are in the README's sweep section and in "
-        "`kgrl_min/sweep.py`. Model weights are not committed except the M1 agents "
+        "`kgrl_min/lab/sweep.py`. Model weights are not committed except the M1 agents "
         "that Fig. 4 starts from (`.gitignore`).", "",
         "Each run folder `<home>/<task>/<method>/seed_<s>/` holds `config.json`, "
         "`metrics.csv` (one row per PPO update), `eval_<test>.json` (zero-shot "
@@ -463,7 +463,7 @@ def write_readme(results_dir) -> Path:
         lines.append(f"| {name} | {c['done']} | {c['missing']} | {c['interrupted']} | "
                      f"{c['failed']} | {c['blocked']} |")
     lines += ["", "Blocked cells cannot run as the paper describes them yet; each "
-              "block says why (`kgrl_min/experiments.py`: `FIG4_BLOCK`, a missing "
+              "block says why (`kgrl_min/lab/experiments.py`: `FIG4_BLOCK`, a missing "
               "option; `GOAL_RANGE_BLOCK` and `REACH_BLOCK`, what the paper leaves "
               "undefined).", ""]
     lines += ["## Compute still needed (default seeds, this machine's measured rates)",

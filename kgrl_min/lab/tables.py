@@ -171,7 +171,7 @@ def summary_text(rows: list[dict]) -> str:
                 + (f", {d['protocol-dependent']} protocol-dependent"
                    if d.get("protocol-dependent") else "") + f" of {n} cells")
     k = s["kian_vs_ppo"]
-    return (f"Tables 1-2, MiniGrid cells with runs, rules of `kgrl_min.verdicts` (δ = "
+    return (f"Tables 1-2, MiniGrid cells with runs, rules of `kgrl_min.lab.verdicts` (δ = "
             f"{V.DELTA}): our PPO against the paper's RL row: {counts('ppo')}; our "
             f"KIAN against the paper's KIAN: {counts('kian')}. Our KIAN against our "
             f"PPO (P(KIAN > PPO) on matched seeds): ahead in {k['better']} cells, behind "
