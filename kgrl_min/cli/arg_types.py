@@ -19,56 +19,35 @@ from .errors import UsageError
 SEED_LIMIT = 2**31
 
 
-def positive_int(text):
+def _checked(text, parse, ok, what: str):
+    """``parse(text)`` if it parses and passes ``ok``, else argparse's one-line error
+    saying ``what`` was expected."""
     try:
-        v = int(text)
+        v = parse(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a positive integer, got {text!r}"
-        ) from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+        v = None
+    # "nan" parses as a float and fails every comparison, so `ok` refuses it
+    if v is None or not ok(v):
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
     return v
+
+
+def positive_int(text):
+    return _checked(text, int, lambda v: v > 0, "a positive integer")
 
 
 def count(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected 0 or a positive integer, got {text!r}"
-        ) from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(
-            f"expected 0 or a positive integer, got {text!r}"
-        )
-    return v
+    return _checked(text, int, lambda v: v >= 0, "0 or a positive integer")
 
 
 def minutes(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected minutes (a number >= 0), got {text!r}"
-        ) from None
-    # "nan" parses as a float and fails every comparison: `not v >= 0` catches it
-    if not v >= 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(
-            f"expected minutes (a number >= 0), got {text!r}"
-        )
-    return v
+    return _checked(text, float, lambda v: 0 <= v < float("inf"),
+                    "minutes (a number >= 0)")
 
 
 def seed(text):
-    try:
-        v = int(text)
-    except ValueError:
-        v = None
-    if v is None or not 0 <= v < SEED_LIMIT:
-        raise argparse.ArgumentTypeError(
-            f"expected an integer 0 <= S < 2**31, got {text!r}")
-    return v
+    return _checked(text, int, lambda v: 0 <= v < SEED_LIMIT,
+                    "an integer 0 <= S < 2**31")
 
 
 def folder(text):
