@@ -66,11 +66,7 @@ def _table_section(root: Path, name: str, table: dict, figdir: Path) -> list[str
                       "95% CIs):", "",
                       "| method | runs x cells | IQM | mean | P(KIAN > method) |",
                       "|---|---|---|---|---|"]
-            for m, s in summ["methods"].items():
-                poi = ci_text(summ["poi"][m]) if m in summ["poi"] else ""
-                shape = "x".join(map(str, scores[m].shape))
-                lines.append(f"| {m} | {shape} | {ci_text(s['IQM'])} | "
-                             f"{ci_text(s['mean'])} | {poi} |")
+            lines += rliable_rows(summ, scores)
             fig = performance_profile(scores, figdir / f"{name}_{fam}_profile.png",
                                       f"{title}: performance profile")
             lines += ["", f"![performance profile]({fig.relative_to(root).as_posix()})",
@@ -164,11 +160,7 @@ def _aggregate_section(root: Path, exp_name: str, figdir: Path) -> list[str]:
              f"tasks, {BOOTSTRAP_REPS} reps, 95% CIs.", "",
              "| method | runs x tasks | IQM | mean | P(KIAN > method) |",
              "|---|---|---|---|---|"]
-    for m, st in summ["methods"].items():
-        poi = ci_text(summ["poi"][m]) if m in summ["poi"] else ""
-        shape = "x".join(map(str, scores[m].shape))
-        lines.append(f"| {m} | {shape} | {ci_text(st['IQM'])} | {ci_text(st['mean'])} "
-                     f"| {poi} |")
+    lines += rliable_rows(summ, scores)
     return lines + ["", f"![AUC profile]({fig.relative_to(root).as_posix()})", ""]
 
 
@@ -490,3 +482,15 @@ def _check_own(root: Path) -> None:
 def _write_own(path: Path, text: str) -> None:
     _check_own(path.parent)
     path.write_text(text)
+
+
+def rliable_rows(summ: dict, scores: dict) -> list[str]:
+    """One markdown row per method of an rliable summary: runs x cells, IQM, mean and
+    P(KIAN > method), each with its 95% CI."""
+    rows = []
+    for m, st in summ["methods"].items():
+        poi = ci_text(summ["poi"][m]) if m in summ["poi"] else ""
+        shape = "x".join(map(str, scores[m].shape))
+        rows.append(f"| {m} | {shape} | {ci_text(st['IQM'])} | {ci_text(st['mean'])} "
+                    f"| {poi} |")
+    return rows
