@@ -167,9 +167,13 @@ class SACConfig:
     buffer_size: int = 1_000_000
     learning_starts: int = 1000
     n_sampled_goal: int = 4
-    #: envs stepped in lockstep; each env step is followed by ``gradient_steps`` updates
+    #: envs stepped in lockstep; after every ``train_every``-th lockstep come
+    #: ``n_envs * gradient_steps`` updates, so ``gradient_steps / train_every`` updates per
+    #: env step (the HER work's 40 per 100 env steps: 2 and 5)
     n_envs: int = 1
     gradient_steps: int = 1
+    train_every: int = field(default=1, metadata={
+        "help": "locksteps between two rounds of updates"})
     init_alpha: float = 1.0
     bc_coef: float = 0.0
     #: greedy evaluation every this many env steps (0: only at the end), on
@@ -182,6 +186,10 @@ class SACConfig:
     #: action, a linearisation) or "expected" (the exact sum_e w_hat_e Q(s, a_e) over
     #: the 1 + K candidate actions, which scores each program by its own Q value)
     choice_gradient: str = "straight-through"
+    #: running normalisation of what the networks read (:mod:`kgrl_min.normalizer`, the
+    #: HER work's, clip 200 / std floor 0.01 / clip 5); the programs read raw values
+    normalize: bool = field(default=False, metadata={
+        "help": "normalise the networks' inputs by running statistics"})
 
     def validate(self, flag=lambda name: name) -> None:
         """Raise ValueError naming the first setting out of range (``flag`` spells its
@@ -210,6 +218,7 @@ SAC_RULES = {
             "buffer_size",
             "n_envs",
             "gradient_steps",
+            "train_every",
             "eval_episodes",
             "threads",
         )
@@ -240,6 +249,11 @@ def memory_bytes(cfg: SACConfig) -> int:
 PRESETS = {
     "paper": {},
     "tutorial": {"hidden": (256, 256, 256), "batch_size": 256, "lr": 1e-3},
+    # one core: the tutorial's nets with the HER work's CPU levers, running input
+    # normalisation and 2 updates per 5 env steps (its 40 per cycle of 2 x 50 steps);
+    # measured on FetchPush in benchmarks/fetch_cpu_budget.py and results/fetch_cpu
+    "cpu": {"hidden": (256, 256, 256), "batch_size": 256, "lr": 1e-3,
+            "normalize": True, "gradient_steps": 2, "train_every": 5},
 }
 #: App. B: FetchSlide uses lr 4e-4 (and 1.2M steps) at the paper's settings
 PAPER_LR = {"slide": 4e-4}

@@ -1,5 +1,6 @@
 """Networks of App. B.3 (MiniGrid): a 3-layer conv encoder and 64-unit tanh heads; SAC's
-twin Q critics (Fetch, App. B); the optimiser and the divergence check both trainers use."""
+twin Q critics (Fetch, App. B) and the input normaliser they and the Fetch actors read;
+the optimiser and the divergence check both trainers use."""
 from __future__ import annotations
 
 import math
@@ -105,6 +106,44 @@ class MiniGridEncoder(nn.Module):
         return relu3(conv3(relu2(conv2(x)))).flatten(1)
 
 
+class InputNorm(nn.Module):
+    """The normalisation of :mod:`kgrl_min.normalizer` as part of a network, so that a
+    saved agent carries its statistics and reads raw observations.
+
+    Buffers: the running sums in float64 (``count``, ``sum``, ``sumsq``: a resumed or
+    transferred run continues them exactly) and the ``mean`` and ``std`` derived from
+    them in float32. Before the first :meth:`set_stats` it passes ``x`` through (mean
+    0, std 1), clipped as always.
+    """
+
+    def __init__(self, size: int, raw_clip: float = 200.0, norm_clip: float = 5.0):
+        super().__init__()
+        self.raw_clip, self.norm_clip = raw_clip, norm_clip
+        self.register_buffer("count", torch.zeros(1, dtype=torch.float64))
+        self.register_buffer("sum", torch.zeros(size, dtype=torch.float64))
+        self.register_buffer("sumsq", torch.zeros(size, dtype=torch.float64))
+        self.register_buffer("mean", torch.zeros(size))
+        self.register_buffer("std", torch.ones(size))
+
+    @torch.no_grad()
+    def set_stats(self, normalizer) -> None:
+        """Copy a :class:`kgrl_min.normalizer.RunningNormalizer`'s statistics."""
+        state = normalizer.state()
+        for name in ("count", "sum", "sumsq"):
+            getattr(self, name).copy_(torch.from_numpy(state[name]))
+        if normalizer.count > 0:
+            self.mean.copy_(torch.from_numpy(normalizer.mean))
+            self.std.copy_(torch.from_numpy(normalizer.std))
+
+    def stats(self) -> dict:
+        """The running sums as numpy arrays (what ``RunningNormalizer.load_state`` reads)."""
+        return {k: getattr(self, k).numpy().copy() for k in ("count", "sum", "sumsq")}
+
+    def forward(self, x):
+        x = x.clamp(-self.raw_clip, self.raw_clip)
+        return ((x - self.mean) / self.std).clamp_(-self.norm_clip, self.norm_clip)
+
+
 class TwinQ(nn.Module):
     """``n`` Q networks (3 x hidden ReLU MLPs on ``[s, a]``) evaluated as one batched network.
 
@@ -112,8 +151,11 @@ class TwinQ(nn.Module):
     instead of ``n`` separate matmuls. Init as ``nn.Linear``: U(-1/sqrt(d_in), 1/sqrt(d_in)).
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden=(512, 512, 512), n: int = 2):
+    def __init__(self, obs_dim: int, act_dim: int, hidden=(512, 512, 512), n: int = 2,
+                 normalize: bool = False):
         super().__init__()
+        #: with ``normalize`` the observation part of ``[s, a]`` is normalised first
+        self.obs_norm = InputNorm(obs_dim) if normalize else None
         dims = [obs_dim + act_dim, *hidden, 1]
         self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
         for d_in, d_out in zip(dims[:-1], dims[1:]):
@@ -127,6 +169,8 @@ class TwinQ(nn.Module):
 
     def forward(self, obs, act, detach_params: bool = False):
         """Q values ``(n, B)``; ``detach_params``: gradients reach the inputs, not the weights."""
+        if self.obs_norm is not None:
+            obs = self.obs_norm(obs)
         h = torch.cat([obs, act], dim=-1).expand(len(self.weights[0]), -1, -1)
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):

@@ -70,6 +70,7 @@ from .knowledge import KnowledgeError, KnowledgeSet, knowledge_for
 from .knowledge.schedule import change_seed, change_text, subset
 from .metrics import MetricsCSV
 from .nets import Diverged, TwinQ, adam, adam_again, divergence
+from .normalizer import RunningNormalizer
 
 
 # --- the agent ----------------------------------------------------------------------------------
@@ -115,8 +116,19 @@ class SAC:
                 raise KnowledgeError(
                     f"knowledge set {kset.names} does not match the actor's {actor.knowledge_names}"
                 )
-        self.critic = TwinQ(self.obs_dim, self.act_dim, cfg.hidden)
-        self.critic_target = TwinQ(self.obs_dim, self.act_dim, cfg.hidden)
+        if actor.obs_norm is not None and not cfg.normalize:
+            raise ValueError(
+                "this actor normalises its inputs: train it with --sac-normalize")
+        self.norm = None
+        if cfg.normalize:
+            actor.normalize_inputs()
+            self.norm = RunningNormalizer(self.obs_dim)
+            # an actor that has seen another task (transfer) goes on from its statistics
+            self.norm.load_state(actor.obs_norm.stats())
+        self.critic = TwinQ(self.obs_dim, self.act_dim, cfg.hidden, normalize=cfg.normalize)
+        self.critic_target = TwinQ(self.obs_dim, self.act_dim, cfg.hidden,
+                                   normalize=cfg.normalize)
+        self._sync_norm()
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.critic_target.requires_grad_(False)
         self.log_alpha = torch.full((1,), math.log(cfg.init_alpha), requires_grad=True)
@@ -168,6 +180,22 @@ class SAC:
         if self.actor_opt is not None:
             self.actor_opt = adam_again(
                 self.actor_opt, [p for p in self.actor.parameters() if p.requires_grad])
+
+    def _sync_norm(self) -> None:
+        """Give the actor and both critics the normaliser's current statistics."""
+        if self.norm is not None:
+            for net in (self.actor, self.critic, self.critic_target):
+                net.obs_norm.set_stats(self.norm)
+
+    def _update_norm(self) -> None:
+        """Add the finished episodes' network inputs to the statistics: each stored
+        observation with its desired goal and with the goal achieved next (HER relabels
+        with achieved goals, so the critic reads those too)."""
+        b = self.buffer
+        o = b.obs[self._slots, :-1].reshape(-1, b.obs.shape[-1])
+        for g in (b.goal[self._slots], b.ag[self._slots, 1:]):
+            self.norm.update(np.concatenate([o, g.reshape(len(o), -1)], 1))
+        self._sync_norm()
 
     def knowledge(self, obs_np):
         return (
@@ -280,12 +308,15 @@ class SAC:
         if ended:
             self._t = self.envs.horizon
             self.buffer.finish(self._slots, self._obs)
+            if self.norm is not None:
+                self._update_norm()
             self.episode_returns.extend(self._ep_return.tolist())
             self.episode_success.extend(success.tolist())
         if (
             self.actor_opt is not None
             and self.steps >= cfg.learning_starts
             and self.buffer.n_transitions > 0
+            and (self.steps // cfg.n_envs) % cfg.train_every == 0  # locksteps so far
         ):
             for _ in range(cfg.n_envs * cfg.gradient_steps):
                 self.update()
@@ -353,6 +384,8 @@ class SAC:
         load_state("resume state", self.actor, part("actor."), "this")
         load_state("resume state", self.critic, part("critic."), "critic")
         load_state("resume state", self.critic_target, part("critic_target."), "critic")
+        if self.norm is not None:  # the statistics travel in the actor's buffers
+            self.norm.load_state(self.actor.obs_norm.stats())
         with torch.no_grad():
             self.log_alpha.copy_(t["log_alpha"])
         for name, opt in self._optimizers().items():

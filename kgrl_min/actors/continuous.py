@@ -46,6 +46,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..nets import InputNorm
 from .kian import INNER, broken_option_rule
 
 LOG_STD_MIN, LOG_STD_MAX = -10.0, 2.0
@@ -160,6 +161,19 @@ class ContinuousActor(nn.Module):
         super().__init__()
         self.obs_dim, self.act_dim, self.hidden = obs_dim, act_dim, tuple(hidden)
         self._set_names(knowledge_names, knowledge_stds)
+        #: running input normalisation (``--sac-normalize``): the networks read
+        #: normalised observations, the knowledge programs the raw ones
+        self.obs_norm = None
+
+    def normalize_inputs(self) -> None:
+        """Put an :class:`kgrl_min.nets.InputNorm` in front of every network (SAC keeps
+        its statistics up to date)."""
+        if self.obs_norm is None:
+            self.obs_norm = InputNorm(self.obs_dim)
+
+    def net_input(self, obs):
+        """What the actor's networks read: ``obs``, normalised if asked for."""
+        return obs if self.obs_norm is None else self.obs_norm(obs)
 
     def check_knowledge(self, knowledge, batch: int) -> None:
         if not self.uses_knowledge:
@@ -191,7 +205,8 @@ class ContinuousActor(nn.Module):
 
     def extra_config(self) -> dict:
         """Constructor arguments besides the dims and the knowledge set (for checkpoints)."""
-        return {"hidden": list(self.hidden)}
+        return {"hidden": list(self.hidden),
+                **({"normalize": True} if self.obs_norm is not None else {})}
 
 
 class SACActor(ContinuousActor):
@@ -211,7 +226,7 @@ class SACActor(ContinuousActor):
         self.inner_actor = TanhGaussianActor(obs_dim, act_dim, hidden)
 
     def forward(self, obs, knowledge=None, greedy: bool = False):
-        a, logp, mu, _ = self.inner_actor.sample(obs, greedy)
+        a, logp, mu, _ = self.inner_actor.sample(self.net_input(obs), greedy)
         return a, logp, {"mean_action": torch.tanh(mu)}
 
 
@@ -257,7 +272,7 @@ class KoGuNActor(ContinuousActor):
     def forward(self, obs, knowledge, greedy: bool = False):
         self.check_knowledge(knowledge, len(obs))
         a, logp, _, _ = self.inner_actor.sample(
-            torch.cat([obs, knowledge.flatten(1)], dim=1), greedy
+            torch.cat([self.net_input(obs), knowledge.flatten(1)], dim=1), greedy
         )
         return a, logp, {}
 
@@ -293,8 +308,9 @@ class A2TActor(ContinuousActor):
 
     def forward(self, obs, knowledge, greedy: bool = False):
         self.check_knowledge(knowledge, len(obs))
-        a_in, logp_in, _, _ = self.inner_actor.sample(obs, greedy)
-        log_w_hat = torch.log_softmax(self.attention(obs), dim=-1)
+        x = self.net_input(obs)
+        a_in, logp_in, _, _ = self.inner_actor.sample(x, greedy)
+        log_w_hat = torch.log_softmax(self.attention(x), dim=-1)
         w_hat = log_w_hat.exp()
         a = w_hat[:, :1] * a_in + (w_hat[:, 1:, None] * knowledge).sum(1)
         logp = logp_in - self.act_dim * log_w_hat[:, 0].clamp_min(math.log(self.W_MIN))
@@ -414,8 +430,9 @@ class KIANActor(ContinuousActor):
 
     def forward(self, obs, knowledge, greedy: bool = False):
         self.check_knowledge(knowledge, len(obs))
-        a_in, logp_in, mu, log_std = self.inner_actor.sample(obs, greedy)
-        w, log_w_hat = self.attention(obs)
+        x = self.net_input(obs)
+        a_in, logp_in, mu, log_std = self.inner_actor.sample(x, greedy)
+        w, log_w_hat = self.attention(x)
         choice = gumbel_choice(log_w_hat, greedy)  # (B, 1+K) one-hot (ST)
         candidates = torch.cat([a_in[:, None], knowledge], dim=1)  # (B, 1+K, d_a)
         a = (choice[..., None] * candidates).sum(1)
@@ -488,10 +505,14 @@ def make_continuous_actor(
     cls, fixed = CONTINUOUS_METHODS[method]
     if method == "sac":
         knowledge_names, knowledge_stds = (), ()
-    return cls(
+    normalize = kwargs.pop("normalize", False)
+    actor = cls(
         obs_dim,
         act_dim,
         list(knowledge_names),
         list(knowledge_stds),
         **{**fixed, **kwargs},
     )
+    if normalize:
+        actor.normalize_inputs()
+    return actor

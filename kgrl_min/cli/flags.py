@@ -156,7 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--preset",
         choices=[*sorted(PRESETS), *MINIGRID_PRESETS],
         default=None,
-        help="tutorial: 3x256 nets, batch 256, lr 1e-3 (CPU, the default); "
+        help="tutorial: 3x256 nets, batch 256, lr 1e-3 (CPU, the default); cpu: "
+        "the tutorial's nets with input normalisation and 0.4 updates per env step; "
         "paper: App. B, 3x512, batch 2048, lr 5e-4 (Slide 4e-4); reference: "
         "MiniGrid only, the reference code's KIAN (see the fidelity options); "
         "paper-text: MiniGrid only, App. B.2.1's 5x5 view, six actions and entropy "

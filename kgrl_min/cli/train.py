@@ -365,7 +365,7 @@ def _train_fetch(args, parser, resumed) -> int:
     if mg_only or args.preset in MINIGRID_PRESETS:
         raise UsageError(
             f"{', '.join(flag(k) for k in mg_only) or f'--preset {args.preset}'} "
-            "applies to MiniGrid tasks only (Fetch presets: paper, tutorial)"
+            "applies to MiniGrid tasks only (Fetch presets: cpu, paper, tutorial)"
         )
     ppo_given = given(args, "ppo_")
     if ppo_given:

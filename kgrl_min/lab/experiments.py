@@ -427,6 +427,26 @@ FIDELITY_FETCH_HYPOTHESES = {
     "kian_naive": "eq. 9 (the exact mixture density) instead of eq. 8",
 }
 
+# --- the CPU budget of SAC + HER (Fetch) ---------------------------------------------
+#: what --preset cpu is measured by: FetchPush success within 300K env steps, one core
+FETCH_CPU_FRAMES = 300_000
+#: each lever of --preset cpu taken away (or changed) alone, against the preset itself
+FETCH_CPU_VARIANTS = {
+    "sac_no_norm": ("sac", ("--no-sac-normalize",)),
+    "sac_ratio0.2": ("sac", ("--sac-gradient-steps", "1")),
+    "sac_ratio1": ("sac", ("--sac-gradient-steps", "1", "--sac-train-every", "1")),
+    "sac_2envs": ("sac", ("--sac-n-envs", "2")),
+}
+FETCH_CPU_LEVERS = {
+    "sac": "--preset cpu: 3x256 nets, batch 256, input normalisation, 0.4 updates "
+           "per env step",
+    "sac_no_norm": "the same without input normalisation",
+    "sac_ratio0.2": "0.2 updates per env step (1 per 5)",
+    "sac_ratio1": "1 update per env step (the tutorial preset's ratio)",
+    "sac_2envs": "2 envs stepped together (the same 0.4 updates per env step)",
+}
+
+
 # --- incremental learning within one run (Def. 3.5 (1)) -------------------------------
 #: DoorKey-8x8 frames of the two schedule cells: where KIAN with the full set learns the
 #: task in most seeds (fig3: 0.8 mean return at 425K-1M frames, A2T and KoGuN by 420K)
@@ -500,6 +520,13 @@ _add(Experiment(
     (Task("FetchPush", FETCH_IDS["Push"], 3_000, ("--preset", "tutorial")),),
     ("kian", "kian_naive", *FIDELITY_FETCH_VARIANTS), seeds=(0, 1, 2),
     variants=FIDELITY_FETCH_VARIANTS))
+_add(Experiment(
+    "fetch_cpu", "A CPU budget for SAC + HER (issue 30): FetchPush in 300K env steps "
+    "on one core, --preset cpu and each of its levers alone",
+    (Task("FetchPush", FETCH_IDS["Push"], FETCH_CPU_FRAMES, ("--preset", "cpu")),),
+    ("sac", *FETCH_CPU_VARIANTS), seeds=(0, 1, 2), variants=FETCH_CPU_VARIANTS,
+    notes=("A lever's cell differs from --preset cpu in that lever only; its seeds "
+           "are run as the measured cost allows.",)))
 _add(Experiment(
     "incremental", "Incremental learning within one run (Def. 3.5 (1)): DoorKey-8x8 "
     "with the goal rule arriving late, with a wrong rule removed, with the full set, "
