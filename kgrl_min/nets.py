@@ -1,10 +1,12 @@
 """Networks of App. B.3 (MiniGrid): a 3-layer conv encoder and 64-unit tanh heads; SAC's
-twin Q critics (Fetch, App. B) and the input normaliser they and the Fetch actors read;
-the optimiser and the divergence check both trainers use."""
+twin Q critics (Fetch, App. B), the input normaliser they and the Fetch actors read, and
+the matrix product those networks use; the optimiser and the divergence check both
+trainers use."""
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -106,6 +108,47 @@ class MiniGridEncoder(nn.Module):
         return relu3(conv3(relu2(conv2(x)))).flatten(1)
 
 
+# --- SAC's matrix products through numpy's BLAS ------------------------------------------
+# Under the portable pins (kgrl_min.numerics) torch's float32 products run MKL's
+# vendor-neutral path, about a third of this core's speed (benchmarks/fetch_flops.py);
+# SAC's updates are nearly all products. numpy's OpenBLAS, pinned to its Haswell (AVX2)
+# kernels, gives the same bits on every x86-64 CPU with AVX2 at close to the core's
+# speed. So the Fetch networks (critics and actors) multiply through numpy; everything
+# else stays in torch. The MiniGrid networks are small convolutions and keep torch's.
+class _BlasMatmul(torch.autograd.Function):
+    """``x @ w`` (batched over leading axes) by ``np.matmul``; gradients the same way."""
+
+    @staticmethod
+    def forward(ctx, x, w):
+        ctx.save_for_backward(x, w)
+        return torch.from_numpy(np.matmul(x.detach().numpy(), w.detach().numpy()))
+
+    @staticmethod
+    def backward(ctx, grad):
+        x, w = ctx.saved_tensors
+        g = grad.detach().numpy()
+        gx = gw = None
+        if ctx.needs_input_grad[0]:
+            gx = torch.from_numpy(np.matmul(g, np.swapaxes(w.detach().numpy(), -1, -2)))
+        if ctx.needs_input_grad[1]:
+            gw = torch.from_numpy(np.matmul(np.swapaxes(x.detach().numpy(), -1, -2), g))
+            if gw.dim() > w.dim():  # x had extra leading (batch) axes that w broadcast over
+                gw = gw.sum(tuple(range(gw.dim() - w.dim())))
+        return gx, gw
+
+
+def blas_matmul(x: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    """``x @ w`` for float32 CPU tensors, computed by numpy's BLAS (see above)."""
+    return _BlasMatmul.apply(x, w)
+
+
+class BlasLinear(nn.Linear):
+    """``nn.Linear`` (same parameters, init and state dict) multiplying by numpy's BLAS."""
+
+    def forward(self, x):
+        return blas_matmul(x, self.weight.t()) + self.bias
+
+
 class InputNorm(nn.Module):
     """The normalisation of :mod:`kgrl_min.normalizer` as part of a network, so that a
     saved agent carries its statistics and reads raw observations.
@@ -147,8 +190,8 @@ class InputNorm(nn.Module):
 class TwinQ(nn.Module):
     """``n`` Q networks (3 x hidden ReLU MLPs on ``[s, a]``) evaluated as one batched network.
 
-    Layer ``l`` holds weights ``(n, d_in, d_out)``; a forward is one ``baddbmm`` per layer
-    instead of ``n`` separate matmuls. Init as ``nn.Linear``: U(-1/sqrt(d_in), 1/sqrt(d_in)).
+    Layer ``l`` holds weights ``(n, d_in, d_out)``; a forward is one batched product per
+    layer (:func:`blas_matmul`) instead of ``n`` separate ones. Init as ``nn.Linear``: U(-1/sqrt(d_in), 1/sqrt(d_in)).
     """
 
     def __init__(self, obs_dim: int, act_dim: int, hidden=(512, 512, 512), n: int = 2,
@@ -176,7 +219,7 @@ class TwinQ(nn.Module):
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
             if detach_params:
                 w, b = w.detach(), b.detach()
-            h = torch.baddbmm(b, h, w)
+            h = blas_matmul(h, w) + b
             if i < last:
-                h = h.relu_()  # in place: baddbmm's backward does not need its output
+                h = h.relu_()  # in place: the bias add's backward does not need its output
         return h.squeeze(-1)

@@ -20,6 +20,10 @@ pinned before torch runs its first operation.
   one-line note on stderr. Either way the run's provenance records what was in force.
 * Threads: one torch thread is the default of every trainer (``--threads``); a different
   count sums in a different order too. The run's config records it beside the pins.
+  numpy's OpenBLAS gets one thread as well (``OPENBLAS_NUM_THREADS=1`` unless set): the
+  Fetch networks multiply through it (:func:`kgrl_min.nets.blas_matmul`, at about three
+  times MKL's portable speed), and measured here, its products come out with other bits
+  on two threads than on one.
 """
 from __future__ import annotations
 
@@ -95,6 +99,10 @@ def pin(environ=None) -> dict:
               "portable", file=sys.stderr)
         mode = "portable"
     decided = {"mode": mode, "set": [], "user": {}, "numpy_loaded_first": False}
+    # one BLAS thread, as one torch thread; read when numpy loads. Measured: a product's
+    # bits differ between one and two OpenBLAS threads, so the count is part of the pins
+    if "OPENBLAS_NUM_THREADS" not in env:
+        env["OPENBLAS_NUM_THREADS"] = "1"
     if mode in ("portable", "avx2"):
         pins = PINS if mode == "portable" else AVX2_PINS
         cpu = cpu_info()
@@ -153,6 +161,9 @@ def state() -> dict:
         "mode": decided["mode"],
         "portable": portable and _numpy_pinned(numpy_simd),
         "pins": {var: os.environ.get(var) for var in PINS},
+        # numpy's BLAS multiplies the Fetch networks (kgrl_min.nets.blas_matmul); its
+        # thread count changes how it sums
+        "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
         "user_set": dict(decided["user"]),
         "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "numpy_simd": numpy_simd,

@@ -35,13 +35,16 @@ FETCH = ["--env", "FetchReach-v4", "--frames", "300", "--seed", "3",
          "--preset", "tutorial", "--sac-learning-starts", "100", "--sac-eval-every", "0",
          "--sac-eval-episodes", "2", "--sac-batch-size", "64", "--sac-hidden", "64,64"]
 
-#: name -> train arguments (besides --out); two PPO updates, or 200 SAC updates
+#: name -> train arguments (besides --out); two PPO updates, or 200 SAC updates (100
+#: with the levers)
 RUNS = {
     "ppo": [*MINIGRID, "--method", "ppo"],
     "kian": [*MINIGRID, "--method", "kian"],
     "a2t": [*MINIGRID, "--method", "a2t"],
     "sac": [*FETCH, "--method", "sac"],
     "kian_fetch": [*FETCH, "--method", "kian"],
+    # --preset cpu's levers: input normalisation, updates every other step
+    "sac_levers": [*FETCH, "--method", "sac", "--sac-normalize", "--sac-train-every", "2"],
 }
 #: readable numbers kept beside the digests (the last metrics row's)
 SHOWN = ("frames", "return_mean", "policy_loss", "value_loss", "critic_loss", "actor_loss",

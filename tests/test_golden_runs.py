@@ -1,5 +1,5 @@
-"""Golden runs: five short trainings (PPO, KIAN, A2T on MiniGrid; SAC and KIAN on
-FetchReach) recomputed through the command line must equal the committed digests bit for bit
+"""Golden runs: six short trainings (PPO, KIAN, A2T on MiniGrid; SAC, KIAN and SAC with
+--preset cpu's levers on FetchReach) recomputed through the command line must equal the committed digests bit for bit
 (``scripts/golden_runs.py``; ``tests/golden/golden_runs.json``). The numeric pins
 (``kgrl_min.numerics``) make that hold on any x86-64 CPU with AVX2, not only on the one that
 wrote the file."""

@@ -46,7 +46,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..nets import InputNorm
+from ..nets import BlasLinear, InputNorm
 from .kian import INNER, broken_option_rule
 
 LOG_STD_MIN, LOG_STD_MAX = -10.0, 2.0
@@ -61,9 +61,9 @@ def mlp(n_in: int, hidden, n_out: int) -> nn.Sequential:
     """Linear-ReLU layers of widths ``hidden``, then a linear output (PyTorch's default init)."""
     layers, d = [], n_in
     for h in hidden:
-        layers += [nn.Linear(d, h), nn.ReLU()]
+        layers += [BlasLinear(d, h), nn.ReLU()]
         d = h
-    layers.append(nn.Linear(d, n_out))
+    layers.append(BlasLinear(d, n_out))
     return nn.Sequential(*layers)
 
 
@@ -130,7 +130,7 @@ class TanhGaussianActor(nn.Module):
     def __init__(self, obs_dim: int, act_dim: int, hidden=(256, 256, 256)):
         super().__init__()
         self.trunk = mlp(obs_dim, hidden[:-1], hidden[-1])
-        self.head = nn.Linear(hidden[-1], 2 * act_dim)
+        self.head = BlasLinear(hidden[-1], 2 * act_dim)
 
     def forward(self, x):
         mu, log_std = self.head(F.relu(self.trunk(x))).chunk(2, dim=-1)
