@@ -67,6 +67,21 @@ def test_the_distribution_test_uses_the_stored_seeds(tmp_path):
     assert V.distribution_test(d, {"final return": 0.9})["final return"][4] is False
 
 
+def test_the_distribution_test_corrects_for_the_number_of_scores(tmp_path):
+    # two scores: each interval at 1 - 0.05 / 2 (Bonferroni), wider than the 95% one
+    for s, level in enumerate((0.50, 0.52, 0.48, 0.51, 0.49)):
+        fake_run(tmp_path, "fig3", "Unlock", "kian", s, level)
+    d = tmp_path / "fig3" / "Unlock" / "kian" / "seed_0"
+    vals = [0.50, 0.52, 0.48, 0.51, 0.49]
+    lo95, hi95 = V.prediction_interval(vals)
+    lo, hi = V.prediction_interval(vals, 0.975)
+    assert lo < lo95 and hi > hi95
+    v = (hi95 + hi) / 2  # outside the 95% interval, inside the corrected one
+    one = V.distribution_test(d, {"final return": v})["final return"]
+    two = V.distribution_test(d, {"final return": v, "AUC": 0.5})["final return"]
+    assert one[4] is False and two[4] is True and two[2] == pytest.approx(hi)
+
+
 def test_a_later_evaluation_keeps_the_trainings_commit(stored, tmp_path):
     """The training's commit, command and machine stay; the new step has its own."""
     run = tmp_path / RUN

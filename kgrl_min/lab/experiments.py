@@ -523,10 +523,20 @@ _add(Experiment(
 _add(Experiment(
     "fetch_cpu", "A CPU budget for SAC + HER (issue 30): FetchPush in 300K env steps "
     "on one core, --preset cpu and each of its levers alone",
-    (Task("FetchPush", FETCH_IDS["Push"], FETCH_CPU_FRAMES, ("--preset", "cpu")),),
+    (Task("FetchPush", FETCH_IDS["Push"], FETCH_CPU_FRAMES, ("--preset", "cpu"),
+          (Eval("FetchPush", FETCH_IDS["Push"], episodes=100, greedy=True),)),),
     ("sac", *FETCH_CPU_VARIANTS), seeds=(0, 1, 2), variants=FETCH_CPU_VARIANTS,
     notes=("A lever's cell differs from --preset cpu in that lever only; its seeds "
            "are run as the measured cost allows.",)))
+_add(Experiment(
+    "fetch_reach", "Continuous KIAN on the easiest Fetch task (issue 30): FetchReach at "
+    "10K env steps, 10 seeds, KIAN beside SAC, the tutorial preset",
+    (Task("FetchReach", FETCH_IDS["Reach"], 10_000, ("--preset", "tutorial"),
+          (Eval("FetchReach", FETCH_IDS["Reach"], episodes=100, greedy=True),)),),
+    ("kian", "sac"),
+    notes=("Success: 100 greedy episodes after training. An earlier measurement "
+           "(before the Fetch networks multiplied through numpy's BLAS) had KIAN at "
+           "0.6 on seed 5 where SAC reached 1.0.",)))
 _add(Experiment(
     "incremental", "Incremental learning within one run (Def. 3.5 (1)): DoorKey-8x8 "
     "with the goal rule arriving late, with a wrong rule removed, with the full set, "

@@ -20,7 +20,7 @@ import numpy as np
 from ..files import read_json
 from . import experiments as E
 from . import paper as P
-from . import fidelity, incremental
+from . import fetch, fidelity, incremental
 from . import tables as T
 from . import verdicts as V
 from .cost import compute_left_markdown
@@ -342,6 +342,7 @@ def write_report(results_dir) -> Path:
     lines += _multiroom_section(root)
     lines += _sparse_section(root)
     lines += incremental.section(root, figdir)
+    lines += fetch.section(root, figdir)
     lines += ["## Learning curves (Fig. 3 / Fig. 5 / App. F)", ""]
     for exp in ("fig3", "fig5", "appF"):
         lines += _curves_section(root, exp, figdir)

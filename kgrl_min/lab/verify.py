@@ -10,11 +10,14 @@ compared with what is stored. One outcome per run:
   (its config.json has ``numerics``, portable) on the same CPU class (x86-64 with AVX2,
   the class the pins make equal): the code changed what it computes;
 * for a run from older numerics (no ``numerics`` in its config.json) or another CPU
-  class, bits are not promised; ``within distribution`` when each score of the rerun
-  (final return, AUC, each evaluation's mean return) lies inside the 95% prediction
-  interval of the stored seeds of its cell, mean +- t(0.975, n-1) * s * sqrt(1 + 1/n)
-  (the interval a new seed of the same distribution falls in 95% of the time), else
-  ``drifted``; with fewer than ``MIN_SEEDS`` stored seeds, ``too few seeds``;
+  class, bits are not promised; ``within distribution`` when each of the rerun's k
+  scores (final return, AUC, each evaluation's mean return) lies inside the prediction
+  interval of the stored seeds of its cell at level 1 - 0.05 / k, mean +- t(1 - 0.025 /
+  k, n-1) * s * sqrt(1 + 1/n), else ``drifted``; with fewer than ``MIN_SEEDS`` stored
+  seeds, ``too few seeds``. A new seed of the same distribution falls in one such
+  interval with probability 1 - 0.05 / k, so (Bonferroni) a run that did not drift is
+  flagged with probability at most 5% however many scores it has; at 95% per score, a
+  run with 5 scores would be flagged by chance up to 23% of the time;
 * ``failed``: the rerun did not finish (its error is kept).
 
 Data first: :func:`verify_run` returns a dict per run; the CLI prints them.
@@ -42,7 +45,7 @@ from .steps import REPO, STOPPER, child_env, last_json
 
 #: a distribution test needs this many stored seeds of the run's cell
 MIN_SEEDS = 3
-#: the prediction interval's level
+#: the family-wise level of a run's prediction intervals (each of k scores: 1 - 0.05/k)
 LEVEL = 0.95
 OUTCOMES = ("bit-identical", "within distribution", "drifted", "too few seeds",
             "failed")
@@ -119,12 +122,14 @@ def distribution_test(stored_dir: Path, rerun: dict[str, float]) -> dict:
     seeds = [d for d in sorted(stored_dir.parent.glob("seed_*")) if training_done(d)]
     per = [scores(d, [k[5:] for k in rerun if k.startswith("eval ")]) for d in seeds]
     out = {}
+    tested = [k for k in rerun if sum(k in p for p in per) >= MIN_SEEDS]
+    level = 1 - (1 - LEVEL) / max(len(tested), 1)  # Bonferroni over the run's scores
     for k, v in rerun.items():
         vals = [p[k] for p in per if k in p]
         if len(vals) < MIN_SEEDS:
             out[k] = (v, None, None, len(vals), None)
             continue
-        lo, hi = prediction_interval(vals)
+        lo, hi = prediction_interval(vals, level)
         out[k] = (v, lo, hi, len(vals), lo - 1e-12 <= v <= hi + 1e-12)
     return out
 
