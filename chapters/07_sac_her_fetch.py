@@ -671,6 +671,68 @@ display(Markdown(text))
 display(Markdown(claims.markdown()))
 
 # %% [markdown]
+# ## A budget that learns Push on one core
+#
+# The paper trains 1M steps with 3x512 networks and batches of 2048: days per run on this
+# CPU. The HER work trained Fetch on few CPUs with two levers that cost nothing in
+# arithmetic. The first is a running normalisation of everything the networks read: with
+# $\mu$ and $\sigma$ the mean and standard deviation of every input seen so far (per
+# column; each stored observation with its desired goal and with the goal achieved next,
+# since HER relabels with those),
+#
+# $$z = \operatorname{clip}\Big(\frac{\operatorname{clip}(x, \pm 200) - \mu}
+#   {\max(\sigma, 0.01)}, \pm 5\Big),$$
+#
+# so that no column (a position in metres beside a velocity in centimetres per step)
+# dominates the first layer. The programs still read the raw observation. The second is
+# fewer gradient steps per env step: 2 after every 5th (0.4), the HER work's 40 per 100.
+# `--preset cpu` is the tutorial's networks with both. The normaliser, built from its
+# formula, against the layer every Fetch network of `kgrl_min` puts first:
+
+# %%
+from kgrl_min.nets import InputNorm  # noqa: E402
+from kgrl_min.normalizer import RunningNormalizer  # noqa: E402
+
+rng = np.random.default_rng(seed(0))
+cols = rng.normal(0.0, [0.005, 0.3, 40.0], (400, 3))  # three columns, three scales
+x = rng.normal(0.0, [0.005, 0.3, 40.0], (8, 3))
+mu, sigma = cols.mean(0), np.maximum(cols.std(0), 0.01)
+z_ours = np.clip((np.clip(x, -200, 200) - mu) / sigma, -5, 5)
+stats_ = RunningNormalizer(3)
+stats_.update(cols)
+layer = InputNorm(3)
+layer.set_stats(stats_)
+z_lib = layer(torch.tensor(x, dtype=torch.float32)).numpy()
+assert np.allclose(z_ours, z_lib, atol=1e-5)
+assert sigma[0] == 0.01  # the floor: a column that barely moves is not blown up
+print("normalised columns, std of z over the 8 rows:", z_lib.std(0).round(2))
+
+# %% [markdown]
+# The `fetch_cpu` experiment trains `--preset cpu` on FetchPush for 300K env steps, and
+# beside it each lever changed alone. Its verdict, table and curves, from `results/`:
+
+# %%
+from kgrl_min.lab import fetch as lab_fetch  # noqa: E402
+
+cpu_runs = lab_fetch.rows(RESULTS)
+display(Markdown("\n".join(lab_fetch.markdown(RESULTS))))
+if cpu_runs:
+    fig, ax = plt.subplots(figsize=(width(), 3.6))
+    for i, (label, rs) in enumerate(cpu_runs.items()):
+        for r in rs:
+            ax.plot(r["frames"], r["success"], color=f"C{i}", alpha=0.8, lw=1,
+                    label=f"{label}, seed {r['seed']}")
+    ax.axhline(lab_fetch.TARGET, color="grey", ls="--", lw=0.8)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("greedy success (10 episodes)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=9)
+    src = lab_stats.curve_source(
+        lab_runs.load_runs(RESULTS, lab_fetch.EXPERIMENT, lab_fetch.TASK))
+    show(fig, "FetchPush on one core: the periodic greedy evaluations of every stored "
+              f"fetch_cpu run. Source: results/ ({src}).")
+
+# %% [markdown]
 # ## Summary
 #
 # * SAC with HER learns goal-conditioned Fetch tasks from a sparse reward: relabelling a
@@ -681,6 +743,8 @@ display(Markdown(claims.markdown()))
 #   actor loss and the temperature loss is the log of (8), and the action is the Gumbel-chosen
 #   one, so one loss trains the inner policy, the query and the keys.
 # * One live run shows how the weights move; the stored multi-seed runs say what is typical.
+# * Normalised inputs and 0.4 updates per env step (`--preset cpu`) are the budget that
+#   the stored `fetch_cpu` runs measure on Push; their verdict above is computed from them.
 #   Reach is a check of the pipeline, not of the paper's claims: those are made on Push, Slide
 #   and Pick-and-Place at 1M steps, and the [Results](09_results.md) page compares the stored
 #   Fetch runs with the paper's Fig. 3 and Tables 1-2 as they come in.

@@ -387,6 +387,70 @@ display(Markdown(bullets(findings.obstacles_reading(vs_do, rows))
                  or "No Dynamic-Obstacles runs stored yet."))
 
 # %% [markdown]
+# What do the *trained* agents do there? The fig3 KIAN agents of this task are stored
+# with their weights. Each plays episodes of the task with its knowledge; at every step
+# we record whether a program speaks, the inner policy's weight $\hat w_{in}$, and, where
+# a program speaks, the probability the fused policy and the inner policy each give to
+# the action it suggests:
+
+# %%
+from kgrl_min.checkpoint import load_actor
+
+do_paths = sorted((RESULTS / "fig3" / "Dynamic-Obstacles-16x16" / "kian")
+                  .glob("seed_*/model.safetensors"))
+do_steps = 100 if BUDGET == "smoke" else 400  # lockstep steps of 16 envs per agent
+trace = {}
+for path in do_paths:
+    agent, _ = load_actor(path)
+    envs = make_vec_env(do_id, 16, seed=seed(200))
+    obs, _ = envs.reset(seed=seed(200))
+    rec = {"speak": [], "w_in": [], "fused": [], "inner": [], "ends": 0, "wins": 0}
+    with torch.no_grad():
+        for _ in range(do_steps):
+            rows_np = do_set(obs, A_do)  # (K, B, A)
+            probs, _, ex = agent(torch.from_numpy(obs),
+                                 torch.from_numpy(rows_np).transpose(0, 1))
+            speaks = np.abs(rows_np - 1 / A_do).max(-1) > 1e-6  # (K, B)
+            any_speaks = speaks.any(0)
+            # the action of the first program that speaks, where one does
+            k = speaks.argmax(0)
+            said = rows_np[k, np.arange(len(obs))].argmax(-1)
+            rec["speak"] += any_speaks.tolist()
+            rec["w_in"] += ex["w_hat"][:, 0].tolist()
+            pick = np.arange(len(obs))[any_speaks]
+            rec["fused"] += probs[pick, said[pick]].tolist()
+            rec["inner"] += ex["inner_probs"][pick, said[pick]].tolist()
+            a = torch.multinomial(probs, 1).squeeze(1).numpy()
+            obs, r, term, trunc, _ = envs.step(a)
+            rec["ends"] += int((term | trunc).sum())
+            rec["wins"] += int((r > 0).sum())
+    envs.close()
+    trace[path.parent.name] = {k: np.asarray(v) if isinstance(v, list) else v
+                               for k, v in rec.items()}
+for name, t in trace.items():
+    silent = ~t["speak"]
+    print(f"{name}: programs speak in {t['speak'].mean():.0%} of steps; w_in "
+          f"{t['w_in'][silent].mean():.2f} where silent, "
+          f"{t['w_in'][t['speak']].mean():.2f} where one speaks (cap {cap:.2f}); "
+          f"suggested action: fused {t['fused'].mean():.2f}, inner "
+          f"{t['inner'].mean():.2f}; goal in {t['wins']} of {t['ends']} episodes")
+for t in trace.values():  # the cap of suspect 4 bounds every weight the agents give
+    assert t["w_in"].max() <= cap + 1e-6
+
+# %% tags=["remove-input"]
+if trace:
+    silent_w = np.mean([t["w_in"][~t["speak"]].mean() for t in trace.values()])
+    gain = np.mean([t["fused"].mean() - t["inner"].mean() for t in trace.values()])
+    display(Markdown(
+        f"Over the {len(trace)} stored agents, the inner policy holds "
+        f"{silent_w:.2f} of the weight where the programs are silent, against a cap "
+        f"of {cap:.2f}: the rest of the fused policy sits on uniform rows. Where a "
+        "program speaks, fusing moves the probability of its action by "
+        f"{gain:+.2f} on average from what the inner policy alone gives it."))
+else:
+    display(Markdown("No fig3 KIAN weights on Dynamic-Obstacles-16x16 are stored."))
+
+# %% [markdown]
 # ### MultiRoom-N4-S5: is the environment the paper's?
 #
 # Every method, ours and the baselines, ended every MultiRoom-N4-S5 episode of our first

@@ -186,7 +186,7 @@ def figure(root, path: Path) -> Path | None:
     ax.axhline(TARGET, color="grey", ls="--", lw=0.8)
     ax.set(xlabel="env steps", ylabel="greedy success (10 episodes)", ylim=(-0.02, 1.02),
            title="FetchPush, one core: --preset cpu and its levers")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
