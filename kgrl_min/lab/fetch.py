@@ -161,7 +161,9 @@ def sb3_lines(root) -> list[str]:
             f"| SB3 | {_num(sb3['steps_per_s'], '{:.1f}')} | "
             f"{_num(first['sb3'], '{:,}')} | {_num(late['sb3'])} | {sb3['frames']:,} |",
             "", f"Ratio of env steps/s, ours / SB3: "
-            f"{_num(data.get('ratio_steps_per_s'))}.", ""]
+            f"{_num(data.get('ratio_steps_per_s'))} (ours: the whole training step's "
+            "wall time, its periodic evaluations included; SB3: the time inside "
+            "`learn` only, its evaluations left out).", ""]
 
 
 def figure(root, path: Path) -> Path | None:
