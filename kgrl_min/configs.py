@@ -185,7 +185,14 @@ class SACConfig:
     #: 7): "straight-through" (the paper's Gumbel-softmax: Q's gradient at the chosen
     #: action, a linearisation) or "expected" (the exact sum_e w_hat_e Q(s, a_e) over
     #: the 1 + K candidate actions, which scores each program by its own Q value)
+    #: ... or "detached-inner" (the inner action a constant in the choice's Q, and the
+    #: inner policy trained by its own SAC loss: the critic that judges the choice does
+    #: not also pull the inner action toward winning it; hypothesis 7d)
     choice_gradient: str = "straight-through"
+    #: KIAN's weight logits: "dot" (Algorithm 1: Phi(s) . k_e / c) or "cosine" (bounded
+    #: in [-1/c, 1/c], as the discrete KIAN; hypothesis 7e)
+    weight_logits: str = field(default="dot", metadata={
+        "help": "KIAN's weight logits: dot (Algorithm 1) or cosine (bounded)"})
     #: running normalisation of what the networks read (:mod:`kgrl_min.normalizer`, the
     #: HER work's, clip 200 / std floor 0.01 / clip 5); the programs read raw values
     normalize: bool = field(default=False, metadata={
@@ -200,6 +207,11 @@ class SACConfig:
                 f"{flag('choice_gradient')} must be one of "
                 f"{', '.join(CHOICE_GRADIENTS)}, got {self.choice_gradient!r}"
             )
+        if self.weight_logits not in WEIGHT_LOGITS:
+            raise ValueError(
+                f"{flag('weight_logits')} must be one of {', '.join(WEIGHT_LOGITS)}, "
+                f"got {self.weight_logits!r}"
+            )
         if not self.hidden or any(
             isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in self.hidden
         ):
@@ -208,7 +220,8 @@ class SACConfig:
             )
 
 
-CHOICE_GRADIENTS = ("straight-through", "expected")
+CHOICE_GRADIENTS = ("straight-through", "expected", "detached-inner")
+WEIGHT_LOGITS = ("dot", "cosine")
 
 SAC_RULES = {
     **{

@@ -98,6 +98,11 @@ class SAC:
                 "--sac-choice-gradient applies to KIAN (a choice among policies), not "
                 f"to {type(actor).__name__}"
             )
+        if cfg.weight_logits != "dot" and getattr(actor, "weight_logits", None) != (
+                cfg.weight_logits):
+            raise ValueError(
+                "--sac-weight-logits applies to KIAN, built with the same logits, not "
+                f"to {type(actor).__name__}")
         self.envs = FetchBatch(env_id, cfg.n_envs, seed)
         self.obs_dim, self.act_dim = self.envs.obs_dim, self.envs.act_dim
         if (actor.obs_dim, actor.act_dim) != (self.obs_dim, self.act_dim):
@@ -254,9 +259,21 @@ class SAC:
                 detach_params=True,
             ).min(0).values.view(-1, n)
             q_pi = (extras["w_hat"] * q_all).sum(1)
+        elif cfg.choice_gradient == "detached-inner":
+            # the choice's Q sees the inner action as a constant (its gradient reaches
+            # the weights only); the inner policy learns from its own SAC loss
+            cand = extras["candidates"]
+            cand = torch.cat([cand[:, :1].detach(), cand[:, 1:]], dim=1)
+            a_det = (extras["choice_onehot"][..., None] * cand).sum(1)
+            q_pi = self.critic(obs, a_det, detach_params=True).min(0).values
+            q_in = self.critic(obs, extras["candidates"][:, 0],
+                               detach_params=True).min(0).values
+            inner_loss = (alpha * extras["inner_log_prob"] - q_in).mean()
         else:
             q_pi = self.critic(obs, a, detach_params=True).min(0).values
         actor_loss = (alpha * logp - q_pi).mean()
+        if cfg.choice_gradient == "detached-inner":
+            actor_loss = actor_loss + inner_loss
         if cfg.bc_coef > 0:
             pred = extras.get("mean_action", a)
             bc = ((pred - know.mean(dim=1)) ** 2).sum(-1).mean()
@@ -486,9 +503,11 @@ def train(
     obs_dim, act_dim = probe.obs_dim, probe.act_dim
     probe.close()
     stds = kset.stds.tolist() if len(kset) else ()
+    kwargs = dict(actor_kwargs or {})
+    if cfg.weight_logits != "dot":  # a KIAN option (SAC refuses it for others)
+        kwargs["weight_logits"] = cfg.weight_logits
     actor = make_continuous_actor(
-        method, obs_dim, act_dim, kset.names, stds, hidden=cfg.hidden,
-        **(actor_kwargs or {}),
+        method, obs_dim, act_dim, kset.names, stds, hidden=cfg.hidden, **kwargs,
     )
     agent = SAC(env_id, actor, kset, cfg, seed)
     eval_envs = FetchBatch(env_id, max(1, min(10, cfg.eval_episodes)), seed + 10_000)

@@ -98,3 +98,51 @@ def test_updates_per_env_step(n_envs, gradient_steps, train_every):
     rounds = sum(1 for k in range(50, agent.steps // n_envs + 1) if k % train_every == 0)
     assert agent.updates == rounds * n_envs * gradient_steps > 0
     agent.close()
+
+
+# --- the collapse study's two options (hypotheses 7d, 7e) ------------------------------
+def test_cosine_weight_logits_are_bounded_and_saved(tmp_path):
+    actor = make_continuous_actor("kian", 13, 4, ["a", "b"], hidden=(8,),
+                                  weight_logits="cosine", temperature=0.5)
+    with torch.no_grad():
+        for p in actor.query.parameters():
+            p.mul_(100.0)  # huge queries: dot products would saturate the softmax
+        w, log_w_hat = actor.attention(torch.randn(64, 13))
+    assert w.abs().max() <= 1 / 0.5 + 1e-5
+    # the smallest weight is bounded below: e^(-2/c) / (1 + K) of the largest at most
+    w_hat = log_w_hat.exp()
+    assert (w_hat.min(1).values / w_hat.max(1).values).min() >= np.exp(-4.0) - 1e-6
+    assert actor.extra_config()["weight_logits"] == "cosine"
+    with pytest.raises(ValueError, match="weight_logits"):
+        make_continuous_actor("kian", 13, 4, ["a"], weight_logits="sine")
+
+
+def test_detached_inner_keeps_the_choice_q_off_the_inner_policy():
+    """With the option, Q of the chosen action moves the weights only; the inner policy
+    follows its own SAC loss: its gradient is that loss's plus the entropy term's."""
+    torch.manual_seed(0)
+    agent = agent_for(choice_gradient="detached-inner")
+    agent.run(100)  # some updates have run, all finite
+    assert agent.updates > 0
+    obs = torch.randn(32, 13)
+    know = torch.randn(32, 1, 4).clamp(-1, 1)
+    actor = agent.actor
+    a, logp, ex = actor(obs, know)
+    cand = torch.cat([ex["candidates"][:, :1].detach(), ex["candidates"][:, 1:]], 1)
+    a_det = (ex["choice_onehot"][..., None] * cand).sum(1)
+    q = agent.critic(obs, a_det, detach_params=True).min(0).values.mean()
+    grads = torch.autograd.grad(q, list(actor.inner_actor.parameters()) +
+                                list(actor.query.parameters()), allow_unused=True)
+    n_inner = len(list(actor.inner_actor.parameters()))
+    assert all(g is None or not g.abs().any() for g in grads[:n_inner])
+    assert any(g is not None and g.abs().any() for g in grads[n_inner:])
+    agent.close()
+
+
+def test_the_options_refuse_actors_they_do_not_fit():
+    cfg = preset_config("tutorial", ENV, "sac", hidden=(16, 16),
+                        weight_logits="cosine")
+    with pytest.raises(ValueError, match="--sac-weight-logits"):
+        SAC(ENV, make_continuous_actor("sac", 13, 4), knowledge_for(ENV, []), cfg)
+    with pytest.raises(ValueError, match="weight_logits"):
+        preset_config("tutorial", ENV, "kian", weight_logits="sine").validate()

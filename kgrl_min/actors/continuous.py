@@ -341,8 +341,15 @@ class KIANActor(ContinuousActor):
         query_hidden=QUERY_HIDDEN,
         fusion: str = "modified",
         temperature: float = 1.0,
+        weight_logits: str = "dot",
     ):
         super().__init__(obs_dim, act_dim, knowledge_names, knowledge_stds, hidden)
+        if weight_logits not in ("dot", "cosine"):
+            raise ValueError(f"weight_logits must be 'dot' or 'cosine', not "
+                             f"{weight_logits!r}")
+        # "cosine": the logits are cosines, bounded like the discrete KIAN's, so the
+        # softmax over the policies cannot saturate (fidelity study, hypothesis 7e)
+        self.weight_logits = weight_logits
         if fusion not in ("modified", "naive"):
             raise ValueError(
                 f"fusion must be 'modified' (eq. 8) or 'naive' (eq. 9), not {fusion!r}"
@@ -423,7 +430,10 @@ class KIANActor(ContinuousActor):
     def attention(self, obs):
         """Weight logits ``w = Phi(s) . k_e / c`` (Algorithm 1; c = ``temperature``, 1 by
         default) and ``log w_hat`` (eq. 2), (B, 1+K)."""
-        w = self.query(obs) @ self.keys_matrix().T
+        q, k = self.query(obs), self.keys_matrix()
+        if self.weight_logits == "cosine":
+            q, k = F.normalize(q, dim=-1), F.normalize(k, dim=-1)
+        w = q @ k.T
         if self.temperature != 1.0:
             w = w / self.temperature
         return w, torch.log_softmax(w, dim=-1)
@@ -464,6 +474,8 @@ class KIANActor(ContinuousActor):
                 "w": w,
                 "choice": choice.detach().argmax(-1),
                 "candidates": candidates,  # a_in and the programs' means, (B, 1+K, d_a)
+                "choice_onehot": choice,  # straight-through: gradients reach w_hat
+                "inner_log_prob": logp_in,
             },
         )
 
@@ -474,6 +486,8 @@ class KIANActor(ContinuousActor):
             "query_hidden": list(self.query_hidden),
             "fusion": self.fusion,
             **({"temperature": self.temperature} if self.temperature != 1.0 else {}),
+            **({"weight_logits": self.weight_logits}
+               if self.weight_logits != "dot" else {}),
         }
 
 

@@ -395,6 +395,9 @@ def _train_fetch(args, parser, resumed) -> int:
         raise UsageError(
             f"--sac-choice-gradient applies to KIAN, not to --method {args.method}"
         )
+    if cfg.weight_logits != "dot" and not args.method.startswith("kian"):
+        raise UsageError(
+            f"--sac-weight-logits applies to KIAN, not to --method {args.method}")
     folder = RunFolder(args.out, bool(args.overwrite), resumed is not None)
     uses = args.method != "sac" or cfg.bc_coef > 0
     kset, sources = training_knowledge(args, uses)

@@ -415,6 +415,8 @@ FIDELITY_FETCH_VARIANTS = {
     "kian_alpha0.1_c4": ("kian", ("--sac-init-alpha", "0.1", "--temperature", "4")),
     "kian_alpha0.01": ("kian", ("--sac-init-alpha", "0.01")),
     "kian_expected_q": ("kian", ("--sac-choice-gradient", "expected")),
+    "kian_detached_inner": ("kian", ("--sac-choice-gradient", "detached-inner")),
+    "kian_cosine": ("kian", ("--sac-weight-logits", "cosine")),
 }
 FIDELITY_FETCH_HYPOTHESES = {
     "kian": "default: alpha starts at 1, raw dot products (c = 1)",
@@ -425,6 +427,9 @@ FIDELITY_FETCH_HYPOTHESES = {
     "kian_expected_q": "7c. the choice's gradient: sum_e w_e Q(s, a_e) over the "
                        "candidates, not the straight-through estimate",
     "kian_naive": "eq. 9 (the exact mixture density) instead of eq. 8",
+    "kian_detached_inner": "7d. the inner action a constant in the choice's Q, the "
+                           "inner policy trained by its own SAC loss",
+    "kian_cosine": "7e. bounded weight logits: cosines, as in the discrete KIAN (c = 1)",
 }
 
 # --- the CPU budget of SAC + HER (Fetch) ---------------------------------------------
@@ -518,7 +523,7 @@ _add(Experiment(
 _add(Experiment(
     "fidelity_fetch", "Continuous KIAN's weight collapse on FetchPush (hypothesis 7)",
     (Task("FetchPush", FETCH_IDS["Push"], 3_000, ("--preset", "tutorial")),),
-    ("kian", "kian_naive", *FIDELITY_FETCH_VARIANTS), seeds=(0, 1, 2),
+    ("kian", "kian_naive", *FIDELITY_FETCH_VARIANTS), seeds=(0, 1, 2, 3, 4),
     variants=FIDELITY_FETCH_VARIANTS))
 _add(Experiment(
     "fetch_cpu", "A CPU budget for SAC + HER (issue 30): FetchPush in 300K env steps "

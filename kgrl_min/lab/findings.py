@@ -175,7 +175,9 @@ def inner_takeover(runs: list[dict], level: float = 0.99) -> list[tuple[int, int
 FETCH_PHRASE = {"kian_alpha0.1": "alpha_0 = 0.1", "kian_alpha0.01": "alpha_0 = 0.01",
                 "kian_c4": "c = 4", "kian_alpha0.1_c4": "alpha_0 = 0.1 with c = 4",
                 "kian_naive": "eq. (9)",
-                "kian_expected_q": "the expected-Q choice gradient"}
+                "kian_expected_q": "the expected-Q choice gradient",
+                "kian_detached_inner": "the inner action detached from the choice's Q",
+                "kian_cosine": "cosine weight logits"}
 
 
 def fetch_reading(rows: list[F.FetchWeights]) -> str:
@@ -200,12 +202,15 @@ def fetch_reading(rows: list[F.FetchWeights]) -> str:
                  "bonus is not what drives it.")
     if "kian_expected_q" in collapsed:
         text += (" Scoring every candidate by its own Q does not keep them either, so "
-                 "the straight-through estimate is not the cause. A suspect that is "
-                 "left (not measured here): the inner policy is trained to maximise "
-                 "the same critic that judges the choice and the programs are not, so "
-                 "before the critic knows the task the inner action looks best to it "
-                 "by construction, and the unbounded dot products saturate the "
-                 "softmax before that changes.")
+                 "the straight-through estimate is not the cause.")
+        left = [what for m, what in (
+            ("kian_detached_inner", "the inner policy is trained to maximise the same "
+             "critic that judges the choice (option kian_detached_inner)"),
+            ("kian_cosine", "the unbounded dot products saturate the softmax (option "
+             "kian_cosine)")) if m not in collapsed]
+        if left:
+            text += (" Suspects left, not measured in the stored runs: "
+                     + "; ".join(left) + ".")
     elif "kian_alpha0.01" in collapsed:
         text += (" The critic's gradient through the straight-through choice remains "
                  "the suspect.")
