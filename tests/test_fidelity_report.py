@@ -207,3 +207,24 @@ def test_update_readme_replaces_only_the_block(tmp_path):
     other = tmp_path / "OTHER.md"
     other.write_text("no markers\n")
     assert not F.update_readme(other, tmp_path / "results")
+
+
+def test_app_b_settings_are_read_against_their_own_method(tmp_path):
+    """ppo_view5 against ppo, kian_view5 against kian: P(setting > default) on matched
+    seeds; and the entropy search keeps the coefficient with the higher training AUC."""
+    from helpers import fake_run
+    from kgrl_min.lab import fidelity as F
+
+    for s in range(5):
+        fake_run(tmp_path, "fig3", "DoorKey-5x5", "ppo", s, 0.3 + 0.01 * s)
+        fake_run(tmp_path, "fidelity", "DoorKey-5x5", "ppo_view5", s, 0.8 + 0.01 * s)
+        fake_run(tmp_path, "fig3", "DoorKey-5x5", "kian", s, 0.5 + 0.01 * s)
+        fake_run(tmp_path, "fidelity", "DoorKey-5x5", "kian_ent0", s, 0.2 + 0.01 * s)
+    rows = {r["label"]: r for r in F.settings_rows(tmp_path)}
+    eff, ids = rows["ppo_view5"]["effects"]["efficiency"]
+    assert eff[0] == 1.0 and ids == ["DoorKey-5x5 AUC"]
+    assert rows["kian_ent0"]["effects"]["efficiency"][0][0] == 0.0
+    assert rows["ppo_six_actions"]["seeds"] == []
+    assert ("kian", "DoorKey-5x5", 0.01, 5) in F.chosen_ent_coef(tmp_path)
+    md = F.settings_markdown(tmp_path)
+    assert "| view5 | `ppo` | 0-4 | 1.00" in md and "coefficient kept" in md

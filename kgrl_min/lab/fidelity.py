@@ -285,6 +285,86 @@ def versus_baselines_markdown(results_dir, variants=None, group="efficiency") ->
     return "\n".join(lines)
 
 
+# --- App. B's settings on both sides (issue 29) -------------------------------------
+#: the methods that have App. B setting cells, each read against its own default runs
+SETTING_METHODS = ("kian", "ppo", "a2t")
+
+
+def settings_rows(results_dir) -> list[dict]:
+    """Per App. B setting and method that has its cell: P(a run with the setting beats
+    one of the same method under the default settings), on the efficiency and
+    zero-shot scores both have, matched seeds, with the verdict of each group."""
+    runs, base = load(results_dir), baseline_runs(results_dir)
+    plain = {**base, **runs}
+    every = {m: {} for m in E.FIDELITY_SETTING_BASELINES}
+    for r in load_runs(results_dir, EXPERIMENT):
+        if r["method"] in every:
+            every[r["method"]].setdefault(r["task"], []).append(r)
+    rows = []
+    for k in E.APPENDIX_B_SETTINGS:
+        for m in SETTING_METHODS:
+            label = f"{m}_{k}"
+            cell = runs.get(label) if m == DEFAULT else every.get(label)
+            if cell is None and label not in E.FIDELITY_VARIANTS and (
+                    label not in E.FIDELITY_SETTING_BASELINES):
+                continue
+            cell = cell or {}
+            row = {"setting": k, "method": m, "label": label,
+                   "seeds": sorted({r["seed"] for t in cell.values() for r in t}),
+                   "effects": {}, "verdicts": {}}
+            for g in ("efficiency", "zero-shot"):
+                eff, ids = effect(cell, plain.get(m, {}), g)
+                row["effects"][g] = (eff, ids)
+                row["verdicts"][g] = group_verdict(eff)
+            rows.append(row)
+    return rows
+
+
+def chosen_ent_coef(results_dir) -> list[tuple[str, str, float, int]]:
+    """The entropy search (E.ENT_COEF_SELECTION) per pair and training task, on the
+    seeds both coefficients have: (the 0.01 cell, task, the coefficient kept, seeds)."""
+    runs, base = load(results_dir), baseline_runs(results_dir)
+    every: dict = {}
+    for r in load_runs(results_dir, EXPERIMENT):
+        every.setdefault(r["method"], {}).setdefault(r["task"], []).append(r)
+    cells = {**base, **every, **runs}
+    out = []
+    for at001, at0 in E.ENT_COEF_PAIRS.items():
+        a, b = cells.get(at001, {}), cells.get(at0, {})
+        for task in sorted(set(a) & set(b)):
+            # matched seeds: the seeds both coefficients were run with
+            both = {r["seed"] for r in a[task]} & {r["seed"] for r in b[task]}
+            x = [auc(r) for r in a[task] if r["seed"] in both]
+            y = [auc(r) for r in b[task] if r["seed"] in both]
+            if both:
+                out.append((at001, task, E.better_ent_coef(x, y), len(both)))
+    return out
+
+
+def settings_markdown(results_dir) -> str:
+    rows = settings_rows(results_dir)
+    if not any(r["seeds"] for r in rows):
+        return "No App. B setting runs are stored yet."
+    lines = ["| setting | method | seeds | P(setting > default): efficiency (tasks) | "
+             "zero-shot | verdict |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        cells = []
+        for g in ("efficiency", "zero-shot"):
+            eff, ids = r["effects"][g]
+            cells.append(_eff(eff) + (_tasks(ids) if g == "efficiency" else
+                                      _partial(ids)) if eff else "too few runs")
+        verdict = hypothesis_verdict(list(r["verdicts"].values()))
+        lines.append(f"| {r['setting']} | `{r['method']}` | "
+                     f"{seed_text(r['seeds']) or '-'} | " + " | ".join(cells)
+                     + f" | **{verdict}** |")
+    chosen = chosen_ent_coef(results_dir)
+    if chosen:
+        lines += ["", E.ENT_COEF_SELECTION, "", "| cell at 0.01 | training task | "
+                  "coefficient kept | seeds |", "|---|---|---|---|"]
+        lines += [f"| `{m}` | {t} | {c:g} | {n} |" for m, t, c, n in chosen]
+    return "\n".join(lines)
+
+
 def _cell(t) -> str:
     if t is None:
         return ""
@@ -495,6 +575,10 @@ def section(root: Path, figdir: Path) -> list[str]:
              "last quarter of the logged rows (range over seeds in brackets); "
              "'collapses': some seed ends below 0.1.", "",
              continuous_table(root), "",
+             "### App. B's settings, on KIAN and on the baselines", "",
+             "Each setting's runs against the same method's runs under the default "
+             "settings (7x7 view, seven actions, entropy 0.01), by the same measure "
+             "as above:", "", settings_markdown(root), "",
              "### Do the options that help add up?", "", minimal_set_markdown(root), "",
              "### Against Fig. 3's baselines (fig3 runs, same tasks and seeds)", "",
              versus_baselines_markdown(root), "",
