@@ -297,6 +297,23 @@ for r in fidelity.minimal_set(RESULTS):
         assert e is None or 0.0 <= e[1] <= e[0] <= e[2] <= 1.0, (r["part"], g, e)
 
 # %% [markdown]
+# ### The settings the paper's appendix states
+#
+# Appendix B states three settings that differ from MiniGrid's defaults and apply to every
+# method: a 5x5 first-person view (`--view-size 5`), six actions without `done`
+# (`--actions six`), and an entropy coefficient searched over 0 and 0.01 (`--ent-coef 0`);
+# `--preset paper-text` sets the first two. A fair comparison changes both sides, so each
+# setting is read against the same method under the default settings, KIAN's and PPO's
+# (and A2T's for the preset), by the same probability of improvement on matched seeds.
+# Which entropy coefficient the search keeps is decided by the training curves only:
+
+# %% tags=["remove-input"]
+display(Markdown(fidelity.settings_markdown(RESULTS)))
+for r in fidelity.settings_rows(RESULTS):
+    for g, (e, _) in r["effects"].items():
+        assert e is None or 0.0 <= e[1] <= e[0] <= e[2] <= 1.0, (r["label"], g, e)
+
+# %% [markdown]
 # ### Against the baselines of Fig. 3
 #
 # Fig. 3's headline is a ranking: KIAN learns faster than PPO, PPO+BC, KoGuN and A2T.
