@@ -448,8 +448,8 @@ for name, t in trace.items():
     silent = ~t["speak"]
     print(f"{name}: programs speak in {t['speak'].mean():.0%} of steps; w_in "
           f"{t['w_in'][silent].mean():.2f} where silent, "
-          f"{t['w_in'][t['speak']].mean():.2f} where one speaks (cap {cap:.2f}); "
-          f"suggested action: fused {t['fused'].mean():.2f}, inner "
+          f"{t['w_in'][t['speak']].mean():.2f} where one speaks (cap {cap:.2f})")
+    print(f"    the suggested action: fused {t['fused'].mean():.2f}, inner alone "
           f"{t['inner'].mean():.2f}; goal in {t['wins']} of {t['ends']} episodes")
 for t in trace.values():  # the cap of suspect 4 bounds every weight the agents give
     assert t["w_in"].max() <= cap + 1e-6

@@ -121,19 +121,24 @@ class _BlasMatmul(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x, w):
         ctx.save_for_backward(x, w)
-        return torch.from_numpy(np.matmul(x.detach().numpy(), w.detach().numpy()))
+        with np.errstate(all="ignore"):  # inf and nan pass on silently, as in torch:
+            # the trainers' divergence check names them
+            return torch.from_numpy(np.matmul(x.detach().numpy(), w.detach().numpy()))
 
     @staticmethod
     def backward(ctx, grad):
         x, w = ctx.saved_tensors
         g = grad.detach().numpy()
         gx = gw = None
-        if ctx.needs_input_grad[0]:
-            gx = torch.from_numpy(np.matmul(g, np.swapaxes(w.detach().numpy(), -1, -2)))
-        if ctx.needs_input_grad[1]:
-            gw = torch.from_numpy(np.matmul(np.swapaxes(x.detach().numpy(), -1, -2), g))
-            if gw.dim() > w.dim():  # x had extra leading (batch) axes that w broadcast over
-                gw = gw.sum(tuple(range(gw.dim() - w.dim())))
+        with np.errstate(all="ignore"):
+            if ctx.needs_input_grad[0]:
+                gx = torch.from_numpy(
+                    np.matmul(g, np.swapaxes(w.detach().numpy(), -1, -2)))
+            if ctx.needs_input_grad[1]:
+                gw = torch.from_numpy(
+                    np.matmul(np.swapaxes(x.detach().numpy(), -1, -2), g))
+                if gw.dim() > w.dim():  # x had leading (batch) axes w broadcast over
+                    gw = gw.sum(tuple(range(gw.dim() - w.dim())))
         return gx, gw
 
 

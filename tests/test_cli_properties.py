@@ -51,7 +51,8 @@ from kgrl_min.lab import experiments as E
 from kgrl_min.lab import sweep
 from kgrl_min.envs import ACTION_SETS
 from kgrl_min.knowledge.minigrid import PROGRAMS
-from kgrl_min.configs import CHOICE_GRADIENTS, ENTROPY_OF, PPO_RULES, SAC_RULES
+from kgrl_min.configs import (CHOICE_GRADIENTS, ENTROPY_OF, PPO_RULES, SAC_RULES,
+                              WEIGHT_LOGITS)
 from kgrl_min.cli.train import FETCH_METHODS
 
 MG_ENV = "MiniGrid-Empty-5x5-v0"
@@ -185,6 +186,8 @@ def strategy(cmd: str, action) -> tuple:
     if dest.startswith("sac_"):
         if dest == "sac_choice_gradient":
             return texts(CHOICE_GRADIENTS)
+        if dest == "sac_weight_logits":
+            return texts(WEIGHT_LOGITS)
         return rule_values(dest, SAC_RULES, "sac_")
     if dest in ("temperature", "query_gain"):  # documented: a positive number
         return floats(lambda v: v > 0)
