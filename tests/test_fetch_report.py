@@ -79,3 +79,20 @@ def test_reach_counts_the_seeds_that_learn(tmp_path):
     assert "| kian | 1.00 | 0.60 | 0.95 | 2 of 3 |" in md
     assert "| sac | 1.00 | 1.00 | 0.90 | 3 of 3 |" in md
     assert "below it: seed 1 (0.60)" in md
+
+
+def test_sb3_rate_is_the_median_over_intervals(tmp_path):
+    # a stretch paused for 1000 s (the third interval) does not move the rate
+    curve = [[2000, 0.0, 20.0], [4000, 0.1, 40.0], [6000, 0.1, 1060.0],
+             [8000, 0.2, 1080.0]]
+    data = {"sb3": {"curve": curve, "frames": 8000, "steps_per_s": 7.4},
+            "ours": {"run": "r", "curve": [[2000, 0.1]], "frames": 8000,
+                     "steps_per_s": 50.0},
+            "first_at_threshold": {"ours": None, "sb3": None},
+            "last_20k_success": {"ours": 0.1, "sb3": 0.1},
+            "finished": False, "provenance": {"commit": "abc"}}
+    (tmp_path / "benchmarks").mkdir()
+    (tmp_path / "benchmarks" / "fetch_sb3_cpu.json").write_text(json.dumps(data))
+    md = "\n".join(fetch_cpu.sb3_lines(tmp_path))
+    assert "| SB3 | 100.0 |" in md and "ours / SB3: 0.50" in md
+    assert "stopped at 8,000" in md

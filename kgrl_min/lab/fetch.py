@@ -151,6 +151,13 @@ def sb3_lines(root) -> list[str]:
     state = "finished" if data.get("finished") else (
         f"stopped at {sb3['frames']:,} of its steps")
     first, late = data["first_at_threshold"], data["last_20k_success"]
+    # SB3's rate: the median over its evaluation intervals (env steps / training
+    # seconds), which a paused or briefly crowded stretch does not move
+    steps = [(f1 - f0) / (t1 - t0) for (f0, _, t0), (f1, _, t1)
+             in zip(sb3["curve"], sb3["curve"][1:]) if t1 > t0]
+    sb3_rate = float(np.median(steps)) if steps else sb3.get("steps_per_s")
+    ratio = (ours["steps_per_s"] / sb3_rate) if ours.get("steps_per_s") and sb3_rate \
+        else None
     return [f"Against Stable-Baselines3 {prov.get('stable_baselines3')} at the same "
             f"settings (`benchmarks/fetch_sb3.py`, commit {prov.get('commit')}, "
             f"numerics {prov.get('numerics')}; one run each side, seed 0; SB3 {state}):",
@@ -158,12 +165,12 @@ def sb3_lines(root) -> list[str]:
             "steps | steps run |", "|---|---:|---:|---:|---:|",
             f"| ours (`{ours['run']}`) | {_num(ours['steps_per_s'], '{:.1f}')} | "
             f"{_num(first['ours'], '{:,}')} | {_num(late['ours'])} | {ours['frames']:,} |",
-            f"| SB3 | {_num(sb3['steps_per_s'], '{:.1f}')} | "
+            f"| SB3 | {_num(sb3_rate, '{:.1f}')} | "
             f"{_num(first['sb3'], '{:,}')} | {_num(late['sb3'])} | {sb3['frames']:,} |",
-            "", f"Ratio of env steps/s, ours / SB3: "
-            f"{_num(data.get('ratio_steps_per_s'))} (ours: the whole training step's "
-            "wall time, its periodic evaluations included; SB3: the time inside "
-            "`learn` only, its evaluations left out).", ""]
+            "", f"Ratio of env steps/s, ours / SB3: {_num(ratio)} (ours: the whole "
+            "training step's wall time, its periodic evaluations included; SB3: the "
+            "median over its evaluation intervals of the time inside `learn`, its "
+            "evaluations left out).", ""]
 
 
 def figure(root, path: Path) -> Path | None:
