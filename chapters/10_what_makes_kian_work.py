@@ -446,8 +446,8 @@ for path in do_paths:
                                for k, v in rec.items()}
 for name, t in trace.items():
     silent = ~t["speak"]
-    print(f"{name}: programs speak in {t['speak'].mean():.0%} of steps; w_in "
-          f"{t['w_in'][silent].mean():.2f} where silent, "
+    print(f"{name}: programs speak in {t['speak'].mean():.0%} of steps")
+    print(f"    w_in {t['w_in'][silent].mean():.2f} where silent, "
           f"{t['w_in'][t['speak']].mean():.2f} where one speaks (cap {cap:.2f})")
     print(f"    the suggested action: fused {t['fused'].mean():.2f}, inner alone "
           f"{t['inner'].mean():.2f}; goal in {t['wins']} of {t['ends']} episodes")
