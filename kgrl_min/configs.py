@@ -197,6 +197,11 @@ class SACConfig:
     #: HER work's, clip 200 / std floor 0.01 / clip 5); the programs read raw values
     normalize: bool = field(default=False, metadata={
         "help": "normalise the networks' inputs by running statistics"})
+    #: the HER work's epsilon-random exploration (its random_eps 0.3): in training
+    #: rollouts each env's action is, with this probability, replaced by a uniform one
+    #: (off-policy, so the replay buffer may hold it); greedy evaluation never is
+    random_eps: float = field(default=0.0, metadata={
+        "help": "probability of a uniform random action in training rollouts"})
 
     def validate(self, flag=lambda name: name) -> None:
         """Raise ValueError naming the first setting out of range (``flag`` spells its
@@ -244,6 +249,7 @@ SAC_RULES = {
     "gamma": (lambda v: 0 <= v <= 1, "between 0 and 1"),
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
     "bc_coef": (lambda v: v >= 0, "zero or positive"),
+    "random_eps": (lambda v: 0 <= v <= 1, "between 0 and 1"),
 }
 
 

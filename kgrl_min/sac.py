@@ -316,6 +316,11 @@ class SAC:
             )
         else:
             action = self.act(flat)
+            if cfg.random_eps > 0 and self.actor.learns:
+                # drawn only when asked for: runs without it keep their bits
+                swap = self.rng.uniform(size=cfg.n_envs) < cfg.random_eps
+                uniform = self.rng.uniform(-1.0, 1.0, action.shape).astype(np.float32)
+                action = np.where(swap[:, None], uniform, action)
         self.buffer.store(self._slots, self._t, self._obs, action)
         self._obs, reward, trunc, success = self.envs.step(action)
         self._ep_return += reward

@@ -441,6 +441,7 @@ FETCH_CPU_VARIANTS = {
     "sac_ratio0.2": ("sac", ("--sac-gradient-steps", "1")),
     "sac_ratio1": ("sac", ("--sac-gradient-steps", "1", "--sac-train-every", "1")),
     "sac_2envs": ("sac", ("--sac-n-envs", "2")),
+    "sac_random_eps0.3": ("sac", ("--sac-random-eps", "0.3")),
 }
 FETCH_CPU_LEVERS = {
     "sac": "--preset cpu: 3x256 nets, batch 256, input normalisation, 0.4 updates "
@@ -449,6 +450,8 @@ FETCH_CPU_LEVERS = {
     "sac_ratio0.2": "0.2 updates per env step (1 per 5)",
     "sac_ratio1": "1 update per env step (the tutorial preset's ratio)",
     "sac_2envs": "2 envs stepped together (the same 0.4 updates per env step)",
+    "sac_random_eps0.3": "a uniform random action in 30% of training steps (the HER "
+                         "work's random_eps)",
 }
 
 
