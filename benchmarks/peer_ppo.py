@@ -27,7 +27,10 @@ import argparse
 import csv
 import json
 import math
+import os
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -37,6 +40,7 @@ import torch
 # is on sys.path when it runs)
 from sample_efficiency import first_reach, read_metrics
 
+ROOT = Path(__file__).resolve().parents[1]
 IMPLS = ("ours", "torch_ac")
 N_ENVS, N_STEPS = 16, 128
 
@@ -140,13 +144,37 @@ def train_ours(env_id: str, frames: int, seed: int, path: Path) -> None:
           progress=False)
 
 
+def provenance(impl: str, env_id: str, frames: int, seed: int, wall_s: float) -> dict:
+    """What made a run: commit, command, machine, versions (stored beside its CSV, so a
+    run kept under results/ says where it came from)."""
+    from importlib.metadata import version
+
+    from kgrl_min.numerics import cpu_info
+
+    def git(*a):
+        return subprocess.run(["git", *a], cwd=ROOT, capture_output=True,
+                              text=True).stdout.strip()
+
+    return {"impl": impl, "env": env_id, "frames": frames, "seed": seed,
+            "wall_s": round(wall_s, 1), "commit": git("rev-parse", "--short", "HEAD"),
+            "dirty": bool(git("status", "--porcelain", "--untracked-files=no")),
+            "command": "python benchmarks/peer_ppo.py " + " ".join(sys.argv[1:]),
+            "cpu": cpu_info(), "load_average": list(os.getloadavg()),
+            "versions": {p: version(p) for p in ("torch", "minigrid", "gymnasium")
+                         + (("torch-ac",) if impl == "torch_ac" else ())},
+            "date": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+
+
 def run_one(impl: str, env_id: str, frames: int, seed: int, out: Path) -> list[dict]:
     path, done = out / "metrics.csv", out / "DONE"
     if not done.exists():
         out.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
         (train_ours if impl == "ours" else train_torch_ac)(env_id, frames, seed, path)
-        done.write_text(f"{time.perf_counter() - start:.1f}\n")
+        wall = time.perf_counter() - start
+        (out / "provenance.json").write_text(json.dumps(
+            provenance(impl, env_id, frames, seed, wall), indent=1) + "\n")
+        done.write_text(f"{wall:.1f}\n")
     return read_metrics(path)
 
 
