@@ -20,7 +20,7 @@ import numpy as np
 from ..files import read_json
 from . import experiments as E
 from . import paper as P
-from . import fetch, fidelity, incremental
+from . import fetch, fidelity, hard_tasks, incremental
 from . import tables as T
 from . import verdicts as V
 from .cost import compute_left_markdown
@@ -341,6 +341,7 @@ def write_report(results_dir) -> Path:
     lines += fidelity.section(root, figdir)
     lines += _multiroom_section(root)
     lines += _sparse_section(root)
+    lines += hard_tasks.section(root)
     lines += incremental.section(root, figdir)
     lines += fetch.section(root, figdir)
     lines += ["## Learning curves (Fig. 3 / Fig. 5 / App. F)", ""]
