@@ -545,6 +545,17 @@ _add(Experiment(
     notes=("Success: 100 greedy episodes after training. An earlier measurement "
            "(before the Fetch networks multiplied through numpy's BLAS) had KIAN at "
            "0.6 on seed 5 where SAC reached 1.0.",)))
+#: seeds that no other experiment uses: the transfer question is asked of new agents
+TRANSFER_SEEDS = tuple(range(10, 20))
+_add(Experiment(
+    "transfer_seeds", "Seeds that fail (issue 29): Empty-Random-5x5 agents kept with "
+    "their weights, on seeds no other run uses, zero-shot on Empty-16x16",
+    (Task("Empty-Random-5x5", mg("Empty-Random-5x5"), MINIGRID_FRAMES["Empty-Random-5x5"],
+          evals=(Eval("Empty-16x16", mg("Empty-16x16")),)),),
+    ("kian", "kian_gain4_norm_adv"), seeds=TRANSFER_SEEDS,
+    variants={"kian_gain4_norm_adv": FIDELITY_VARIANTS["kian_gain4_norm_adv"]},
+    notes=("The default KIAN and the fidelity study's best variant; their weights are "
+           "kept (kgrl_min.lab.weights) so that what they do can be probed.",)))
 _add(Experiment(
     "incremental", "Incremental learning within one run (Def. 3.5 (1)): DoorKey-8x8 "
     "with the goal rule arriving late, with a wrong rule removed, with the full set, "

@@ -25,6 +25,10 @@ def needed_folders() -> set[str]:
             if any(not ev.blocked for ev in t.evals):
                 for m in t.methods or exp.methods:
                     out.add(f"{t.home or exp.home or exp.name}/{t.label}/{m}")
+    # the seeds-that-fail agents: probed by kgrl_min.lab.transfer
+    exp = E.get("transfer_seeds")
+    for t in exp.tasks:
+        out.update(f"{exp.name}/{t.label}/{m}" for m in exp.methods)
     for s in E.FIG4_SETUPS:
         if s.m1 in P.MINIGRID_FRAMES:
             out.add(f"fig3/{s.m1}/kian")
