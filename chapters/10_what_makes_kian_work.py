@@ -332,6 +332,96 @@ display(Markdown(bullets(findings.baselines_reading(vs))
                  or "No baseline runs stored yet."))
 
 # %% [markdown]
+# ### Seeds that fail: Empty-Random-5x5 -> Empty-16x16
+#
+# Zero-shot returns on the biggest empty room are bimodal over seeds: an agent trained
+# on Empty-Random-5x5 either walks to the goal in most episodes or almost never does,
+# and the mean over seeds hides which (the paper's value for this cell is printed
+# below). What separates the two kinds of agent? On the 5x5 room the goal is nearly always in view;
+# where it is not, it is behind the agent, and the best move is to turn. On the 16x16
+# room the goal is out of view for most of an episode, and an agent that only turns
+# spins in place. The candidate is what an agent does **where the goal is not in view
+# and the cell in front is free**: its probability of `forward` there, $p_{fwd}$.
+#
+# The experiment `transfer_seeds` trains the default KIAN and the study's best variant
+# (`kian_gain4_norm_adv`) on seeds that no other run uses and keeps their weights. The
+# probe below (`kgrl_min.lab.transfer.probe`) plays each agent on its *training* room
+# only, with its programs, and measures $p_{fwd}$ of the fused policy, of the inner
+# policy alone, and the inner weight $\hat w_{in}$ on those views. If $p_{fwd}$ explains
+# transfer, it should predict each agent's stored Empty-16x16 return. Two tests: the
+# rank correlation over every agent, and a cut on $p_{fwd}$ fitted on the lower half of
+# the seeds, then scored on the held-out upper half against the majority guess.
+
+# %%
+from kgrl_min.checkpoint import load_actor
+from kgrl_min.lab import transfer
+
+t_agents = transfer.agents(RESULTS)
+probe_steps = 40 if BUDGET == "smoke" else 300  # locksteps of 16 envs per agent
+t_rows = []
+for a in t_agents:
+    t_rows.append({**a, **transfer.probe(a["path"], steps=probe_steps)})
+    r = t_rows[-1]
+    assert r["views"] > 0 and 0.0 <= r["p_forward"] <= 1.0, r
+    print(f"{r['method']:20s} seed {r['seed']}: Empty-16x16 {r['test_return']:.2f}; "
+          f"p_fwd {r['p_forward']:.2f} (inner {r['p_forward_inner']:.2f}), "
+          f"w_in {r['w_in']:.2f}")
+
+# %% tags=["remove-input"]
+display(Markdown(transfer.reading(t_rows)))
+
+# %%
+if len(t_rows) >= 2:
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(width(), 3.4), layout="constrained")
+    for m, mk in zip(sorted({r["method"] for r in t_rows}), "os"):
+        mine = [r for r in t_rows if r["method"] == m]
+        ax.scatter([r["p_forward"] for r in mine], [r["test_return"] for r in mine],
+                   marker=mk, label=m)
+    ax.axhline(transfer.TRANSFERS, color="0.6", lw=1, ls=":")
+    ax.set_xlabel("$p_{fwd}$ on the 5x5 room (goal unseen, front free)")
+    ax.set_ylabel("Empty-16x16 return (100 episodes)")
+    ax.legend()
+    # one episode on the big room of the worst and the best agent: where each walks
+    big = "MiniGrid-Empty-16x16-v0"
+    for r, color in ((min(t_rows, key=lambda r: r["test_return"]), "C3"),
+                     (max(t_rows, key=lambda r: r["test_return"]), "C2")):
+        agent, _ = load_actor(r["path"])
+        env = make_vec_env(big, 1, seed=seed(300))
+        obs, _ = env.reset(seed=seed(300))
+        big_set = knowledge_for(big, n_actions=int(env.single_action_space.n))
+        gen = torch.Generator().manual_seed(seed(300))
+        path = [tuple(env.envs[0].unwrapped.agent_pos)]
+        with torch.no_grad():
+            for _ in range(env.envs[0].unwrapped.max_steps):
+                rows_np = big_set(obs, int(env.single_action_space.n))
+                probs, _, _ = agent(torch.from_numpy(obs),
+                                    torch.from_numpy(rows_np).transpose(0, 1))
+                act = torch.multinomial(probs, 1, generator=gen).squeeze(1).numpy()
+                obs, rew, term, trunc, _ = env.step(act)
+                if term[0] or trunc[0]:
+                    break
+                path.append(tuple(env.envs[0].unwrapped.agent_pos))
+        env.close()
+        xy = np.array(path, float) + np.random.default_rng(0).normal(0, 0.08,
+                                                                   (len(path), 2))
+        ax2.plot(xy[:, 0], xy[:, 1], color=color, lw=0.8,
+                 label=f"{r['method']} seed {r['seed']} ({r['test_return']:.2f}): "
+                       f"{len(path)} steps" + (", goal" if rew[0] > 0 else ""))
+    ax2.plot([14], [14], "g*", ms=10)  # the goal's corner
+    ax2.set_xlim(0, 15)
+    ax2.set_ylim(15, 0)
+    ax2.set_aspect("equal")
+    ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02))
+    ax2.set_xticks([])
+    ax2.set_yticks([])
+    src = stats.curve_source(transfer.runs(RESULTS))
+    show(fig, "Left: each transfer_seeds agent's probability of forward on its own "
+              "5x5 room where the goal is unseen and the way ahead free, against its "
+              "stored zero-shot return on Empty-16x16. Right: one sampled episode on "
+              "Empty-16x16 (goal: star) of the least and the most transferring agent "
+              f"(positions jittered to show revisits). Source: results/ ({src}).")
+
+# %% [markdown]
 # ### Dynamic-Obstacles-16x16
 #
 # Dynamic-Obstacles-16x16 (300K frames, three actions, an episode ends at the first

@@ -1,0 +1,162 @@
+"""Seeds that fail (issue 29): what separates an Empty-Random-5x5 agent that transfers to
+Empty-16x16 from one that does not, and can the training env alone predict it?
+
+On the 5x5 room the goal is nearly always in view, and where it is not (it is behind
+the agent) the best move is to turn. On the 16x16 room the goal is out of view for most
+of an episode, and an agent that only turns spins in place: it must walk. So the
+candidate explanation is what the agent does **where the goal is not in view and the
+cell in front is free**: its probability of ``forward`` there. :func:`probe` measures
+it by playing the agent in its *training* env (never the test env), with its knowledge,
+and :func:`prediction` asks whether it predicts the stored Empty-16x16 return: a rank
+correlation over every agent, and a threshold fitted on the first half of the seeds and
+scored on the held-out second half.
+
+The agents are experiment ``transfer_seeds`` (seeds no other run uses, weights kept).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import experiments as E
+from . import paper as P
+from .runs import load_runs
+from .stats import seed_text
+
+EXPERIMENT = "transfer_seeds"
+TASK, TEST = "Empty-Random-5x5", "Empty-16x16"
+#: a seed "transfers" when its zero-shot return on TEST reaches this (the returns are
+#: bimodal over seeds: near 0 or near 0.9)
+TRANSFERS = 0.5
+GOAL = 8  # minigrid's OBJECT_TO_IDX["goal"]
+EMPTY = 1  # ... "empty"
+FORWARD = 2  # minigrid's Actions.forward
+PROBE_SEED = 50_000  # the probe's episodes: neither training's nor evaluation's
+
+
+def runs(root) -> list[dict]:
+    """Every stored ``transfer_seeds`` run (each method's, seed order)."""
+    return [r for m in E.get(EXPERIMENT).methods
+            for r in sorted(load_runs(root, EXPERIMENT, TASK, m),
+                            key=lambda r: r["seed"])]
+
+
+def agents(root) -> list[dict]:
+    """Every stored ``transfer_seeds`` run with weights: method, seed, weights path and
+    the TEST return."""
+    out = []
+    for run in runs(root):
+        ev = run["evals"].get(TEST)
+        path = Path(run["dir"]) / "model.safetensors"
+        if ev is not None and path.exists():
+            out.append({"method": run["method"], "seed": run["seed"], "path": path,
+                        "test_return": float(ev["return_mean"])})
+    return sorted(out, key=lambda a: (a["method"], a["seed"]))
+
+
+def probe(path, steps: int = 300, n_envs: int = 16) -> dict:
+    """Play the agent at ``path`` on its training env for ``steps`` locksteps of
+    ``n_envs`` envs (sampling its fused policy, as the evaluation does) and measure, over
+    the views without the goal whose front cell is free: P(forward) of the fused policy
+    and of the inner policy alone, the inner weight, and how often such views occur."""
+    import torch
+
+    from ..checkpoint import load_actor
+    from ..envs import make_vec_env
+    from ..knowledge import knowledge_for
+    from ..knowledge.minigrid import FRONT
+    from .paper import mg
+
+    agent, _ = load_actor(path)
+    env_id = mg(TASK)
+    envs = make_vec_env(env_id, n_envs, seed=PROBE_SEED)
+    n_actions = int(envs.single_action_space.n)
+    programs = knowledge_for(env_id, n_actions=n_actions)
+    gen = torch.Generator().manual_seed(PROBE_SEED)
+    obs, _ = envs.reset(seed=PROBE_SEED)
+    fused, inner, w_in, blind = [], [], [], []
+    with torch.no_grad():
+        for _ in range(steps):
+            rows = torch.from_numpy(programs(obs, n_actions)).transpose(0, 1)
+            probs, _, ex = agent(torch.from_numpy(obs), rows)
+            # goal not in view, front cell free: where the 5x5 and 16x16 rooms differ
+            sees_goal = (obs[..., 0] == GOAL).any(axis=(1, 2))
+            free = obs[:, FRONT[0], FRONT[1], 0] == EMPTY
+            pick = ~sees_goal & free
+            blind.append(pick)
+            fused.append(probs[pick, FORWARD].numpy())
+            inner.append(ex["inner_probs"][pick, FORWARD].numpy())
+            w_in.append(ex["w_hat"][pick, 0].numpy())
+            action = torch.multinomial(probs, 1, generator=gen).squeeze(1).numpy()
+            obs, *_ = envs.step(action)
+    envs.close()
+    fused, inner, w_in = (np.concatenate(x) for x in (fused, inner, w_in))
+    return {"views": int(len(fused)), "share": float(np.concatenate(blind).mean()),
+            "p_forward": float(fused.mean()) if len(fused) else math.nan,
+            "p_forward_inner": float(inner.mean()) if len(inner) else math.nan,
+            "w_in": float(w_in.mean()) if len(w_in) else math.nan}
+
+
+def spearman(x, y) -> float:
+    """Spearman's rank correlation (average ranks for ties)."""
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(x, y).statistic)
+
+
+def fit_threshold(x, y) -> tuple[float, float]:
+    """The cut on ``x`` (predict "transfers" when x >= cut) that classifies the most of
+    ``y`` (bools) right; (cut, accuracy). Ties go to the smaller cut."""
+    x, y = np.asarray(x, float), np.asarray(y, bool)
+    cuts = np.unique(np.concatenate([x, [np.inf]]))
+    acc = [float(((x >= c) == y).mean()) for c in cuts]
+    best = int(np.argmax(acc))
+    return float(cuts[best]), acc[best]
+
+
+def prediction(rows: list[dict], key: str = "p_forward") -> dict:
+    """How well ``key`` predicts transfer: Spearman over every agent, and a threshold
+    fitted on the lower half of the seeds (both methods) scored on the upper half."""
+    x = np.array([r[key] for r in rows])
+    ret = np.array([r["test_return"] for r in rows])
+    seeds = sorted({r["seed"] for r in rows})
+    fit_seeds = set(seeds[: len(seeds) // 2])
+    fit = np.array([r["seed"] in fit_seeds for r in rows])
+    cut, fit_acc = fit_threshold(x[fit], ret[fit] >= TRANSFERS)
+    held = ~fit
+    held_acc = float(((x[held] >= cut) == (ret[held] >= TRANSFERS)).mean()) \
+        if held.any() else math.nan
+    base = float(max((ret[held] >= TRANSFERS).mean(), (ret[held] < TRANSFERS).mean())) \
+        if held.any() else math.nan
+    return {"key": key, "n": len(rows), "spearman": spearman(x, ret), "cut": cut,
+            "fit_seeds": sorted(fit_seeds), "fit_accuracy": fit_acc,
+            "held_seeds": [s for s in seeds if s not in fit_seeds],
+            "held_accuracy": held_acc, "held_majority": base}
+
+
+def reading(rows: list[dict]) -> str:
+    """What the probed agents say, in sentences with their numbers (chapter 10); a note
+    when too few are stored to fit on some seeds and test on others."""
+    if len(rows) < 4 or len({r["seed"] for r in rows}) < 2:
+        return (f"Fewer than four `{EXPERIMENT}` agents are stored: `python -m "
+                f"kgrl_min.sweep run {EXPERIMENT} --out results`.")
+    pred, inner = prediction(rows), prediction(rows, "p_forward_inner")
+    p_mean, p_std = P.TABLE1[(TASK, TEST)]["KIAN"]
+    hits = sum(r["test_return"] >= TRANSFERS for r in rows)
+    beats = pred["held_accuracy"] > pred["held_majority"]
+    return (
+        f"The paper reports {p_mean:.2f} +- {p_std:.2f} for KIAN on this cell (10 "
+        f"seeds). Of {pred['n']} agents here, {hits} transfer (an Empty-16x16 return "
+        f"of at least {TRANSFERS}). The rank correlation of $p_{{fwd}}$ with the "
+        f"return is {pred['spearman']:+.2f} (the inner policy's alone: "
+        f"{inner['spearman']:+.2f}). A cut at $p_{{fwd}} \\ge {pred['cut']:.2f}$, "
+        f"fitted on seeds {seed_text(pred['fit_seeds'])} ({pred['fit_accuracy']:.0%} "
+        f"right there), classifies {pred['held_accuracy']:.0%} of the held-out seeds "
+        f"{seed_text(pred['held_seeds'])} right, against {pred['held_majority']:.0%} "
+        "for always guessing the larger class: "
+        + ("the probe predicts transfer better than the majority guess on seeds it "
+           "was not fitted on." if beats else
+           "on held-out seeds it does no better than the majority guess, so these "
+           "agents do not bear this explanation out."))

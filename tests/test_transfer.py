@@ -1,0 +1,74 @@
+"""The seeds-that-fail analysis (kgrl_min.lab.transfer): the cut fitted on some seeds and
+scored on held-out ones, and the probe on the training room (seeded, so repeatable)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from kgrl_min.actors import make_actor
+from kgrl_min.checkpoint import save_actor
+from kgrl_min.knowledge import knowledge_for
+from kgrl_min.lab import transfer as T
+
+
+def test_fit_threshold_picks_the_best_cut():
+    assert T.fit_threshold([0.1, 0.2, 0.3, 0.4], [False, False, True, True]) == (0.3, 1.0)
+    # no cut separates them: the best one gets 3 of 4 right
+    cut, acc = T.fit_threshold([0.1, 0.2, 0.3, 0.4], [False, True, False, True])
+    assert acc == 0.75 and cut in (0.2, 0.4)
+    # nothing transfers: the cut above every value is right everywhere
+    assert T.fit_threshold([0.1, 0.2], [False, False]) == (math.inf, 1.0)
+
+
+def rows(pairs):
+    return [{"method": "kian", "seed": s, "p_forward": x, "p_forward_inner": x,
+             "test_return": y}
+            for s, (x, y) in enumerate(pairs)]
+
+
+def test_prediction_scores_the_held_out_half():
+    # seeds 0-3 fit (cut 0.3), seeds 4-7 held out: two of those four against the cut
+    data = rows([(0.1, 0.0), (0.2, 0.1), (0.3, 0.9), (0.4, 0.8),
+                 (0.5, 0.0), (0.05, 0.9), (0.35, 0.9), (0.1, 0.1)])
+    p = T.prediction(data)
+    assert p["fit_seeds"] == [0, 1, 2, 3] and p["held_seeds"] == [4, 5, 6, 7]
+    assert p["cut"] == 0.3 and p["fit_accuracy"] == 1.0
+    assert p["held_accuracy"] == 0.5 and p["held_majority"] == 0.5
+    assert -1.0 <= p["spearman"] <= 1.0
+
+
+def test_a_fit_half_without_transfers_cannot_cut():
+    # a perfect ranking, but seeds 0-3 all fail: the fitted cut says "fails" always,
+    # and the held-out half (3 of 4 transfer) is then mostly wrong
+    data = rows([(x / 10, x / 10) for x in range(8)])
+    p = T.prediction(data)
+    assert p["spearman"] == pytest.approx(1.0)
+    assert p["cut"] == math.inf and p["fit_accuracy"] == 1.0
+    assert p["held_accuracy"] == 0.25 and p["held_majority"] == 0.75
+
+
+def test_probe_is_seeded_and_counts_views(tmp_path):
+    env = "MiniGrid-Empty-Random-5x5-v0"
+    torch.manual_seed(0)
+    names = list(knowledge_for(env, n_actions=7).names)
+    actor = make_actor("kian", 7, names)
+    path = tmp_path / "model.safetensors"
+    save_actor(path, actor, {"method": "kian", "env": env})
+    a = T.probe(path, steps=20, n_envs=4)
+    assert a == T.probe(path, steps=20, n_envs=4)
+    assert a["views"] == round(a["share"] * 20 * 4) and a["views"] > 0
+    for k in ("p_forward", "p_forward_inner", "w_in"):
+        assert 0.0 <= a[k] <= 1.0, (k, a)
+
+
+def test_reading_says_whether_the_cut_beats_the_majority_guess():
+    good = rows([(0.1, 0.0), (0.2, 0.0), (0.3, 0.9), (0.4, 0.9),
+                 (0.5, 0.9), (0.05, 0.0), (0.35, 0.9), (0.1, 0.1)])
+    assert T.prediction(good)["held_accuracy"] == 1.0
+    assert "predicts transfer better than the majority guess" in T.reading(good)
+    bad = rows([(x / 10, x / 10) for x in range(8)])
+    assert "does no better than the majority guess" in T.reading(bad)
+    assert T.reading(bad[:3]).startswith("Fewer than four")
