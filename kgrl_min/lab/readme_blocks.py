@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from . import fetch, fidelity
+from . import fetch, fidelity, hard_tasks
 from .report import curve_table
 from .runs import by_method, load_runs
 from .stats import curve, curve_source, final_return, frames_to
@@ -49,6 +49,7 @@ def ppo_doorkey8(root) -> str:
     runs = sorted(load_runs(root, "fig3", "DoorKey-8x8", "ppo"), key=lambda r: r["seed"])
     if not runs:
         return "No fig3 PPO runs on DoorKey-8x8 stored."
+    peer = hard_tasks.peer_runs(root, "DoorKey-8x8")
     cells = [f"{final_return(r):.2f} ({curve(r)[1].max():.2f})" for r in runs]
     hits = [(r["seed"], frames_to(r, THRESHOLD)) for r in runs]
     reach = [f"seed {s} at {f / 1e6:.2f}M" for s, f in hits if math.isfinite(f)]
@@ -60,10 +61,24 @@ def ppo_doorkey8(root) -> str:
             done = [v for v in f if math.isfinite(v)]
             know.append(f"{m} {len(done)} of {len(f)}"
                         + (f" (last at {max(done) / 1e6:.2f}M)" if done else ""))
+    by_peer = {r["seed"]: f"{final_return(r):.2f} ({curve(r)[1].max():.2f})"
+               for r in peer}
+    peer_hits = [(r["seed"], frames_to(r, THRESHOLD)) for r in peer]
+    peer_reach = [f"seed {s} at {f / 1e6:.2f}M" for s, f in peer_hits
+                  if math.isfinite(f)]
     return "\n".join([
         "| seed | " + " | ".join(str(r["seed"]) for r in runs) + " |",
         "|---" * (len(runs) + 1) + "|",
         "| ours: return at the end (best running mean) | " + " | ".join(cells) + " |",
+        *(["| torch-ac: the same | " + " | ".join(by_peer.get(r["seed"], "")
+                                                 for r in runs) + " |"] if peer else []),
+        "",
+        (f"torch-ac, seeds reaching {THRESHOLD}: {len(peer_reach)} of {len(peer)}"
+         + (f" ({', '.join(peer_reach)})" if peer_reach else "")
+         + f"; source: results/{hard_tasks.PEER}/ (commit "
+         + ", ".join(sorted({r['provenance'].get('commit', '?') for r in peer})) + ")."
+         if peer else f"torch-ac: no runs stored under results/{hard_tasks.PEER}/ "
+         "(the command above stores them)."),
         "",
         f"Ours, seeds reaching {THRESHOLD}: {len(reach)} of {len(runs)}"
         + (f" ({', '.join(reach)})" if reach else "")
