@@ -184,11 +184,12 @@ def test_sac_killed_twice_ends_as_if_never_stopped(tmp_path):
 
 
 def test_sac_with_the_cpu_levers_killed_twice_ends_as_if_never_stopped(tmp_path):
-    # input normalisation (its statistics travel in the actor's buffers) and updates
-    # every 3rd lockstep of 2 envs: 4 batches of episodes, killed at the 10th gradient
+    # input normalisation (its statistics travel in the actor's buffers), updates
+    # every 3rd lockstep of 2 envs and epsilon-random actions (drawn from the saved
+    # exploration generator): 4 batches of episodes, killed at the 10th gradient
     # step and then at the 30th step of the resumed run
     argv = [*SAC_ARGS, "--sac-normalize", "--sac-train-every", "3", "--sac-n-envs", "2",
-            "--frames", "400"]
+            "--sac-random-eps", "0.3", "--frames", "400"]
     _, cut = chain(tmp_path, argv, ["update:10", "step:30"])
     cfg = json.loads((cut / "config.json").read_text())
     assert cfg["sac"]["normalize"] is True and cfg["sac"]["train_every"] == 3

@@ -146,3 +146,30 @@ def test_the_options_refuse_actors_they_do_not_fit():
         SAC(ENV, make_continuous_actor("sac", 13, 4), knowledge_for(ENV, []), cfg)
     with pytest.raises(ValueError, match="weight_logits"):
         preset_config("tutorial", ENV, "kian", weight_logits="sine").validate()
+
+
+def test_random_eps_swaps_in_uniform_actions_and_only_when_asked():
+    """``random_eps`` replaces a share of the policy's training actions by uniform ones
+    (the HER work's epsilon-random exploration); at 0 the exploration generator is not
+    drawn from after warm-up, so runs without it keep their bits."""
+    def after_warmup(eps, steps=50):
+        agent = agent_for("sac", learning_starts=0, random_eps=eps)
+        agent.actor_opt = None  # no updates: only what is acted and stored
+        before = agent.rng.bit_generator.state
+        seen = []
+        for _ in range(steps):
+            agent.step()
+            seen.append(agent.buffer.act[agent._slots, agent._t - 1].copy())
+        return agent, before, np.concatenate(seen)
+
+    agent, before, _ = after_warmup(0.0)
+    assert agent.rng.bit_generator.state == before
+    _, _, uniform = after_warmup(1.0)
+    _, _, policy = after_warmup(0.0)
+    assert np.abs(uniform).max() <= 1.0
+    assert not np.allclose(uniform, policy)
+    # a uniform draw on [-1, 1]^4 has std 1/sqrt(3); the untrained tanh-Gaussian actor's
+    # actions are not spread like that
+    assert abs(uniform.std() - 1 / np.sqrt(3)) < 0.1
+    with pytest.raises(ValueError, match="random_eps must be between 0 and 1"):
+        preset_config("tutorial", ENV, "sac", random_eps=1.5).validate()
