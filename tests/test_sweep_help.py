@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "golden" / "cli_help"
 
 
-@pytest.mark.parametrize("sub", ["", "run", "status", "report", "verify"])
+@pytest.mark.parametrize("sub", ["", "run", "status", "report", "verify", "weights"])
 def test_sweep_help_is_unchanged(sub):
     # argparse wraps at $COLUMNS: fix it, or the text depends on the terminal
     env = {**os.environ, "COLUMNS": "100"}

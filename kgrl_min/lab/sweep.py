@@ -67,7 +67,7 @@ from ..metrics import json_line
 from ..files import read_json
 from . import experiments as E
 from . import grid as G
-from . import readme_blocks, report
+from . import readme_blocks, report, weights
 from . import verify as V
 from .runs import (STATES, TRAIN_DIR, cell_state, stale_reason, status, training_done,
                    write_json)
@@ -422,6 +422,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("out", type=folder)
     rep = sub.add_parser("report", help="write DIR/REPORT.md and figures")
     rep.add_argument("out", type=folder)
+    w = sub.add_parser("weights", help="whose weights are needed: kept, missing, "
+                                       "unneeded (kgrl_min.lab.weights)")
+    w.add_argument("out", type=folder)
+    w.add_argument("--supersede-missing", action="store_true",
+                   help="make each finished run whose weights are needed and missing a "
+                        "cell to train again (its record stays in provenance.json); "
+                        "then sweep run table1 and table2")
     v = sub.add_parser("verify", help="re-run stored runs at HEAD and compare "
                                       "(kgrl_min.verify)")
     v.add_argument("out", type=folder)
@@ -465,6 +472,21 @@ def _main(p, args, argv) -> int:
         return 0
     if args.cmd == "verify":
         return _verify(p, args, argv)
+    if args.cmd == "weights":
+        if not args.out.is_dir():
+            p.error(f"weights {args.out}: no such folder")
+        if args.supersede_missing:
+            try:
+                done = weights.supersede_missing(args.out)
+            except ValueError as exc:
+                p.error(str(exc))
+            print(json_line({"superseded": len(done)}))
+            return 0
+        found = weights.audit(args.out)
+        for kind, runs in found.items():
+            print(f"{kind}: {len(runs)}")
+        print(json_line({k: len(v) for k, v in found.items()}))
+        return 0
     if args.cmd == "report":
         if not args.out.is_dir():  # a typo must not become a new, empty results folder
             p.error(f"report {args.out}: no such folder")

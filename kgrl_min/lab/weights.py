@@ -50,3 +50,70 @@ def audit(root) -> dict[str, list[str]]:
         elif has:
             out["unneeded"].append(rel)
     return out
+
+
+# --- retraining a run for its weights, with its record kept ---------------------------
+#: what goes when a run is superseded: the trainer's and the evaluations' files (the
+#: record of them stays in provenance.json, the files themselves in git)
+SUPERSEDED_FILES = ("config.json", "metrics.csv", "status.json", "eval_*.json", WEIGHTS)
+#: the top-level provenance of a training that moves into its superseded record
+TRAINING_KEYS = ("commit", "dirty", "versions", "sweep_command", "machine", "train",
+                 "finished")
+
+
+def _scores(ev: dict) -> dict:
+    return {k: ev[k] for k in ("return_mean", "success_rate", "episodes") if k in ev}
+
+
+def supersede(run_dir, reason: str, files_at: str) -> dict:
+    """Make the finished run in ``run_dir`` a cell to train again, keeping its record:
+    its training's provenance (commit, command, machine, steps), its evaluations'
+    scores, ``reason`` and ``files_at`` (the git commit that holds its files) move to
+    ``provenance["superseded"]``; its trainer's and evaluations' files go, so that the
+    sweep trains and evaluates the cell anew. Returns the new provenance."""
+    from ..files import read_json
+    from .runs import write_json
+    from .steps import now
+
+    run = Path(run_dir)
+    prov = read_json(run / "provenance.json")
+    if not prov:
+        raise ValueError(f"{run}: no provenance.json, nothing to supersede")
+    old = {k: prov.pop(k) for k in TRAINING_KEYS if k in prov}
+    old["steps"] = prov.get("steps", [])
+    old["evals"] = {p.stem[len("eval_"):]: _scores(read_json(p) or {})
+                    for p in sorted(run.glob("eval_*.json"))}
+    old.update(reason=reason, superseded_at=now(), files_at=files_at)
+    prov["steps"] = []
+    prov.setdefault("superseded", []).append(old)
+    write_json(run / "provenance.json", prov)
+    for pattern in SUPERSEDED_FILES:
+        for f in run.glob(pattern):
+            f.unlink()
+    return prov
+
+
+def supersede_missing(root) -> list[str]:
+    """Supersede every finished run whose weights are needed and not stored (``audit``'s
+    "missing"), so that ``sweep run table1`` / ``table2`` retrain them with weights.
+    Refuses (ValueError naming the first) while such a run's files differ from git's
+    HEAD: the record must point at a commit that holds them."""
+    import subprocess
+
+    root = Path(root)
+    missing = audit(root)["missing"]
+
+    def git(*a):
+        return subprocess.run(["git", "-C", str(root), *a], capture_output=True,
+                              text=True)
+
+    head = git("rev-parse", "HEAD").stdout.strip()
+    for rel in missing:
+        changed = git("status", "--porcelain", "--", rel).stdout.strip()
+        if not head or changed:
+            raise ValueError(f"{root / rel}: not committed as it is (commit it first, "
+                             "so that its superseded record names a commit holding it)")
+    for rel in missing:
+        supersede(root / rel, "retrained to store its weights (a stored evaluation "
+                  "reads this agent)", head)
+    return missing
