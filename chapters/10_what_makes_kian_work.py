@@ -345,12 +345,17 @@ display(Markdown(bullets(findings.baselines_reading(vs))
 #
 # The experiment `transfer_seeds` trains the default KIAN and the study's best variant
 # (`kian_gain4_norm_adv`) on seeds that no other run uses and keeps their weights. The
-# probe below (`kgrl_min.lab.transfer.probe`) plays each agent on its *training* room
-# only, with its programs, and measures $p_{fwd}$ of the fused policy, of the inner
-# policy alone, and the inner weight $\hat w_{in}$ on those views. If $p_{fwd}$ explains
-# transfer, it should predict each agent's stored Empty-16x16 return. Two tests: the
-# rank correlation over every agent, and a cut on $p_{fwd}$ fitted on the lower half of
-# the seeds, then scored on the held-out upper half against the majority guess.
+# probe below (`kgrl_min.lab.transfer.probe`) plays each agent on its *training* room,
+# with its programs, and measures $p_{fwd}$ of the fused policy, of the inner policy
+# alone, and the inner weight $\hat w_{in}$ on those views. The 5x5 room, though, never
+# shows more than two free cells ahead: the big room's open floor is a view the network
+# never saw. So the probe also hands each agent a set of such views, built by hand
+# (`transfer.open_views`: open floor, or a wall three to five cells ahead, with or
+# without a wall at one side), and measures $p_{fwd}$ there, from the trained weights
+# alone. Whichever explains transfer should predict each agent's stored Empty-16x16
+# return. Two tests per probe: the rank correlation over every agent, and a cut on
+# $p_{fwd}$ fitted on the lower half of the seeds, then scored on the held-out upper
+# half against the majority guess.
 
 # %%
 from kgrl_min.checkpoint import load_actor
@@ -363,9 +368,10 @@ for a in t_agents:
     t_rows.append({**a, **transfer.probe(a["path"], steps=probe_steps)})
     r = t_rows[-1]
     assert r["views"] > 0 and 0.0 <= r["p_forward"] <= 1.0, r
-    print(f"{r['method']:20s} seed {r['seed']}: Empty-16x16 {r['test_return']:.2f}; "
-          f"p_fwd {r['p_forward']:.2f} (inner {r['p_forward_inner']:.2f}), "
-          f"w_in {r['w_in']:.2f}")
+    assert 0.0 <= r["p_forward_open"] <= 1.0, r
+    print(f"{r['method']:19s} seed {r['seed']}: 16x16 {r['test_return']:.2f}; room "
+          f"p_fwd {r['p_forward']:.2f} (inner {r['p_forward_inner']:.2f}, w_in "
+          f"{r['w_in']:.2f}); open {r['p_forward_open']:.2f}")
 
 # %% tags=["remove-input"]
 display(Markdown(transfer.reading(t_rows)))
@@ -373,14 +379,17 @@ display(Markdown(transfer.reading(t_rows)))
 # %%
 if len(t_rows) >= 2:
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(width(), 3.4), layout="constrained")
-    for m, mk in zip(sorted({r["method"] for r in t_rows}), "os"):
+    for m, color in zip(sorted({r["method"] for r in t_rows}), ("C0", "C1")):
         mine = [r for r in t_rows if r["method"] == m]
-        ax.scatter([r["p_forward"] for r in mine], [r["test_return"] for r in mine],
-                   marker=mk, label=m)
+        ret = [r["test_return"] for r in mine]
+        ax.scatter([r["p_forward"] for r in mine], ret, marker="o", facecolors="none",
+                   edgecolors=color, label=f"{m}, room")
+        ax.scatter([r["p_forward_open"] for r in mine], ret, marker="s", color=color,
+                   label=f"{m}, open floor")
     ax.axhline(transfer.TRANSFERS, color="0.6", lw=1, ls=":")
-    ax.set_xlabel("$p_{fwd}$ on the 5x5 room (goal unseen, front free)")
+    ax.set_xlabel("$p_{fwd}$ (goal unseen, way ahead free)")
     ax.set_ylabel("Empty-16x16 return (100 episodes)")
-    ax.legend()
+    ax.legend(loc="lower right")
     # one episode on the big room of the worst and the best agent: where each walks
     big = "MiniGrid-Empty-16x16-v0"
     for r, color in ((min(t_rows, key=lambda r: r["test_return"]), "C3"),
@@ -415,9 +424,10 @@ if len(t_rows) >= 2:
     ax2.set_xticks([])
     ax2.set_yticks([])
     src = stats.curve_source(transfer.runs(RESULTS))
-    show(fig, "Left: each transfer_seeds agent's probability of forward on its own "
-              "5x5 room where the goal is unseen and the way ahead free, against its "
-              "stored zero-shot return on Empty-16x16. Right: one sampled episode on "
+    show(fig, "Left: each transfer_seeds agent's probability of forward where the goal "
+              "is unseen and the way ahead free, on its own 5x5 room (circles) and on "
+              "hand-built open-floor views (squares), against its stored zero-shot "
+              "return on Empty-16x16. Right: one sampled episode on "
               "Empty-16x16 (goal: star) of the least and the most transferring agent "
               f"(positions jittered to show revisits). Source: results/ ({src}).")
 

@@ -25,7 +25,7 @@ def test_fit_threshold_picks_the_best_cut():
 
 def rows(pairs):
     return [{"method": "kian", "seed": s, "p_forward": x, "p_forward_inner": x,
-             "test_return": y}
+             "p_forward_open": x, "p_forward_open_inner": x, "test_return": y}
             for s, (x, y) in enumerate(pairs)]
 
 
@@ -64,11 +64,28 @@ def test_probe_is_seeded_and_counts_views(tmp_path):
         assert 0.0 <= a[k] <= 1.0, (k, a)
 
 
-def test_reading_says_whether_the_cut_beats_the_majority_guess():
-    good = rows([(0.1, 0.0), (0.2, 0.0), (0.3, 0.9), (0.4, 0.9),
-                 (0.5, 0.9), (0.05, 0.0), (0.35, 0.9), (0.1, 0.1)])
-    assert T.prediction(good)["held_accuracy"] == 1.0
-    assert "predicts transfer better than the majority guess" in T.reading(good)
-    bad = rows([(x / 10, x / 10) for x in range(8)])
-    assert "does no better than the majority guess" in T.reading(bad)
-    assert T.reading(bad[:3]).startswith("Fewer than four")
+def test_reading_names_the_probe_that_predicts():
+    good = [(0.1, 0.0), (0.2, 0.0), (0.3, 0.9), (0.4, 0.9),
+            (0.5, 0.9), (0.05, 0.0), (0.35, 0.9), (0.1, 0.1)]
+    flat = [(0.1, y) for _, y in good]  # one value for all: predicts nothing
+    data = rows(good)
+    assert T.prediction(data)["held_accuracy"] == 1.0
+    for r, (x, _) in zip(data, flat):
+        r["p_forward"] = r["p_forward_inner"] = x
+        r["p_forward_open"] = r["p_forward_open_inner"] = dict(
+            zip(range(8), [g[0] for g in good]))[r["seed"]]
+    text = T.reading(data)
+    assert "not what an agent does in the room it trained in" in text
+    for r in data:
+        r["p_forward_open"] = r["p_forward_open_inner"] = 0.1
+    assert "Neither probe predicts transfer" in T.reading(data)
+    assert T.reading(data[:3]).startswith("Fewer than four")
+
+
+def test_open_views_are_what_the_small_room_never_shows():
+    v = T.open_views()
+    assert v.shape == (28, 7, 7, 3) and not (v[..., 0] == T.GOAL).any()
+    front = v[:, 3, 5, 0]
+    assert (front == T.EMPTY).all()  # the way ahead is free in every view
+    # at least 3 free cells straight ahead: the 5x5 room shows at most 2
+    assert (v[:, 3, 3:6, 0] == T.EMPTY).all()

@@ -6,10 +6,14 @@ the agent) the best move is to turn. On the 16x16 room the goal is out of view f
 of an episode, and an agent that only turns spins in place: it must walk. So the
 candidate explanation is what the agent does **where the goal is not in view and the
 cell in front is free**: its probability of ``forward`` there. :func:`probe` measures
-it by playing the agent in its *training* env (never the test env), with its knowledge,
-and :func:`prediction` asks whether it predicts the stored Empty-16x16 return: a rank
-correlation over every agent, and a threshold fitted on the first half of the seeds and
-scored on the held-out second half.
+it by playing the agent in its *training* env (never the test env), with its knowledge.
+The 5x5 room never shows more than three free cells ahead or beside the agent, so the
+big room's views are ones the network never saw: :func:`open_views` builds such views
+by hand (open floor, a wall three to five cells ahead, a wall at one side), and the probe
+also measures ``forward`` there, from the trained weights alone. :func:`prediction`
+asks whether either predicts the stored Empty-16x16 return: a rank correlation over
+every agent, and a threshold fitted on the first half of the seeds and scored on the
+held-out second half.
 
 The agents are experiment ``transfer_seeds`` (seeds no other run uses, weights kept).
 """
@@ -32,6 +36,9 @@ TASK, TEST = "Empty-Random-5x5", "Empty-16x16"
 TRANSFERS = 0.5
 GOAL = 8  # minigrid's OBJECT_TO_IDX["goal"]
 EMPTY = 1  # ... "empty"
+#: a view's cells as (object, colour, state): minigrid's encoding of empty floor, a
+#: grey wall, and a cell hidden behind a wall
+FLOOR, WALL, UNSEEN = (EMPTY, 0, 0), (2, 5, 0), (0, 0, 0)
 FORWARD = 2  # minigrid's Actions.forward
 PROBE_SEED = 50_000  # the probe's episodes: neither training's nor evaluation's
 
@@ -56,11 +63,34 @@ def agents(root) -> list[dict]:
     return sorted(out, key=lambda a: (a["method"], a["seed"]))
 
 
+def open_views(size: int = 7) -> np.ndarray:
+    """Views of open floor that the 5x5 room never shows, ``(V, size, size, 3)``: no
+    goal, the agent at the bottom centre, and either nothing in sight or a wall behind
+    3, 4 or 5 free cells ahead (hiding what is behind it; the 5x5 room shows at most
+    2), each with no wall at the sides or one 1-3 cells to the left or the right."""
+    ax, ay = size // 2, size - 1  # the agent's cell
+    views = []
+    for side, dist in [(None, 0), *((s, d) for s in ("left", "right") for d in (1, 2, 3))]:
+        for ahead in (None, 3, 4, 5):  # free cells before a wall ahead
+            v = np.empty((size, size, 3), np.uint8)  # indexed [x, y]
+            v[...] = FLOOR
+            if side == "left":
+                v[: ax - dist + 1] = WALL
+            elif side == "right":
+                v[ax + dist:] = WALL
+            if ahead is not None and ay - ahead - 1 >= 0:
+                v[:, ay - ahead - 1] = WALL
+                v[:, : ay - ahead - 1] = UNSEEN
+            views.append(v)
+    return np.stack(views)
+
+
 def probe(path, steps: int = 300, n_envs: int = 16) -> dict:
     """Play the agent at ``path`` on its training env for ``steps`` locksteps of
     ``n_envs`` envs (sampling its fused policy, as the evaluation does) and measure, over
     the views without the goal whose front cell is free: P(forward) of the fused policy
-    and of the inner policy alone, the inner weight, and how often such views occur."""
+    and of the inner policy alone, the inner weight, and how often such views occur;
+    and P(forward) of both on :func:`open_views` (``p_forward_open``, ``..._inner``)."""
     import torch
 
     from ..checkpoint import load_actor
@@ -91,9 +121,15 @@ def probe(path, steps: int = 300, n_envs: int = 16) -> dict:
             w_in.append(ex["w_hat"][pick, 0].numpy())
             action = torch.multinomial(probs, 1, generator=gen).squeeze(1).numpy()
             obs, *_ = envs.step(action)
+        # the hand-built open-floor views: what the weights do where the room is big
+        views = open_views(obs.shape[1])
+        rows = torch.from_numpy(programs(views, n_actions)).transpose(0, 1)
+        open_probs, _, open_ex = agent(torch.from_numpy(views), rows)
     envs.close()
     fused, inner, w_in = (np.concatenate(x) for x in (fused, inner, w_in))
-    return {"views": int(len(fused)), "share": float(np.concatenate(blind).mean()),
+    return {"p_forward_open": float(open_probs[:, FORWARD].mean()),
+            "p_forward_open_inner": float(open_ex["inner_probs"][:, FORWARD].mean()),
+            "views": int(len(fused)), "share": float(np.concatenate(blind).mean()),
             "p_forward": float(fused.mean()) if len(fused) else math.nan,
             "p_forward_inner": float(inner.mean()) if len(inner) else math.nan,
             "w_in": float(w_in.mean()) if len(w_in) else math.nan}
@@ -136,27 +172,46 @@ def prediction(rows: list[dict], key: str = "p_forward") -> dict:
             "held_accuracy": held_acc, "held_majority": base}
 
 
+def _cut_text(pred: dict) -> str:
+    beats = pred["held_accuracy"] > pred["held_majority"]
+    return (f"a cut at {pred['cut']:.2f}, fitted on seeds {seed_text(pred['fit_seeds'])} "
+            f"({pred['fit_accuracy']:.0%} right there), classifies "
+            f"{pred['held_accuracy']:.0%} of the held-out seeds "
+            f"{seed_text(pred['held_seeds'])} right, against "
+            f"{pred['held_majority']:.0%} for always guessing the larger class ("
+            + ("better" if beats else "no better") + ")")
+
+
 def reading(rows: list[dict]) -> str:
     """What the probed agents say, in sentences with their numbers (chapter 10); a note
     when too few are stored to fit on some seeds and test on others."""
     if len(rows) < 4 or len({r["seed"] for r in rows}) < 2:
         return (f"Fewer than four `{EXPERIMENT}` agents are stored: `python -m "
                 f"kgrl_min.sweep run {EXPERIMENT} --out results`.")
-    pred, inner = prediction(rows), prediction(rows, "p_forward_inner")
+    room, room_in = prediction(rows), prediction(rows, "p_forward_inner")
+    wide, wide_in = prediction(rows, "p_forward_open"), \
+        prediction(rows, "p_forward_open_inner")
     p_mean, p_std = P.TABLE1[(TASK, TEST)]["KIAN"]
     hits = sum(r["test_return"] >= TRANSFERS for r in rows)
-    beats = pred["held_accuracy"] > pred["held_majority"]
+
+    def works(pred):
+        return pred["held_accuracy"] > pred["held_majority"] and pred["spearman"] > 0
+
+    verdict = {
+        (False, True): "What decides transfer is not what an agent does in the room it "
+                       "trained in, but how its network extrapolates to open floor it "
+                       "never saw there: a property of the seed's weights that the "
+                       "training return does not show.",
+        (True, True): "Both probes predict transfer.",
+        (True, False): "Only the training-room probe predicts transfer.",
+        (False, False): "Neither probe predicts transfer on held-out seeds: these "
+                        "agents do not bear either explanation out.",
+    }[(works(room), works(wide))]
     return (
         f"The paper reports {p_mean:.2f} +- {p_std:.2f} for KIAN on this cell (10 "
-        f"seeds). Of {pred['n']} agents here, {hits} transfer (an Empty-16x16 return "
-        f"of at least {TRANSFERS}). The rank correlation of $p_{{fwd}}$ with the "
-        f"return is {pred['spearman']:+.2f} (the inner policy's alone: "
-        f"{inner['spearman']:+.2f}). A cut at $p_{{fwd}} \\ge {pred['cut']:.2f}$, "
-        f"fitted on seeds {seed_text(pred['fit_seeds'])} ({pred['fit_accuracy']:.0%} "
-        f"right there), classifies {pred['held_accuracy']:.0%} of the held-out seeds "
-        f"{seed_text(pred['held_seeds'])} right, against {pred['held_majority']:.0%} "
-        "for always guessing the larger class: "
-        + ("the probe predicts transfer better than the majority guess on seeds it "
-           "was not fitted on." if beats else
-           "on held-out seeds it does no better than the majority guess, so these "
-           "agents do not bear this explanation out."))
+        f"seeds). Of {room['n']} agents here, {hits} transfer (an Empty-16x16 return "
+        f"of at least {TRANSFERS}). **On the training room**, the rank correlation of "
+        f"$p_{{fwd}}$ with the return is {room['spearman']:+.2f} (the inner policy's "
+        f"alone: {room_in['spearman']:+.2f}); {_cut_text(room)}. **On the open-floor "
+        f"views**, it is {wide['spearman']:+.2f} (inner alone: "
+        f"{wide_in['spearman']:+.2f}); {_cut_text(wide)}. {verdict}")
