@@ -139,7 +139,13 @@ def spearman(x, y) -> float:
     """Spearman's rank correlation (average ranks for ties)."""
     from scipy.stats import spearmanr
 
+    if np.ptp(x) == 0 or np.ptp(y) == 0:  # a constant has no ranks to correlate
+        return math.nan
     return float(spearmanr(x, y).statistic)
+
+
+def _rho(v: float) -> str:
+    return "undefined (one value for all)" if math.isnan(v) else f"{v:+.2f}"
 
 
 def fit_threshold(x, y) -> tuple[float, float]:
@@ -196,6 +202,7 @@ def reading(rows: list[dict]) -> str:
 
     def works(pred):
         return pred["held_accuracy"] > pred["held_majority"] and pred["spearman"] > 0
+        # (nan > 0 is False: a constant probe predicts nothing)
 
     verdict = {
         (False, True): "What decides transfer is not what an agent does in the room it "
@@ -211,7 +218,7 @@ def reading(rows: list[dict]) -> str:
         f"The paper reports {p_mean:.2f} +- {p_std:.2f} for KIAN on this cell (10 "
         f"seeds). Of {room['n']} agents here, {hits} transfer (an Empty-16x16 return "
         f"of at least {TRANSFERS}). **On the training room**, the rank correlation of "
-        f"$p_{{fwd}}$ with the return is {room['spearman']:+.2f} (the inner policy's "
-        f"alone: {room_in['spearman']:+.2f}); {_cut_text(room)}. **On the open-floor "
-        f"views**, it is {wide['spearman']:+.2f} (inner alone: "
-        f"{wide_in['spearman']:+.2f}); {_cut_text(wide)}. {verdict}")
+        f"$p_{{fwd}}$ with the return is {_rho(room['spearman'])} (the inner "
+        f"policy's alone: {_rho(room_in['spearman'])}); {_cut_text(room)}. **On the "
+        f"open-floor views**, it is {_rho(wide['spearman'])} (inner alone: "
+        f"{_rho(wide_in['spearman'])}); {_cut_text(wide)}. {verdict}")
