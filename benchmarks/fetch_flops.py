@@ -35,6 +35,8 @@ import sys
 import time
 from pathlib import Path
 
+from provenance import finish, provenance, write
+
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
@@ -150,20 +152,6 @@ def run_child(preset: str, method: str, mode: str, updates: int) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def provenance() -> dict:
-    def git(*a):
-        return subprocess.run(["git", *a], cwd=ROOT, capture_output=True,
-                              text=True).stdout.strip()
-    sys.path.insert(0, str(ROOT))
-    from kgrl_min.numerics import cpu_info
-
-    return {"commit": git("rev-parse", "--short", "HEAD"),
-            "dirty": bool(git("status", "--porcelain", "--untracked-files=no")),
-            "command": "python benchmarks/fetch_flops.py " + " ".join(sys.argv[1:]),
-            "cpu": cpu_info(), "load_average": list(os.getloadavg()),
-            "date": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--presets", default="cpu,paper")
@@ -173,6 +161,9 @@ def main(argv=None) -> int:
                    help="timed updates per cell (the paper preset's take ~0.5 s each)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
+    started = time.time()
+    prov = provenance("fetch_flops.py", {k: v for k, v in vars(args).items()
+                                         if k != "out"})
     rows = []
     for preset in args.presets.split(","):
         for method in args.methods.split(","):
@@ -186,11 +177,8 @@ def main(argv=None) -> int:
                       f"ms ({r['matmul_share']:.0%} of the update)", file=sys.stderr,
                       flush=True)
     result = {"benchmark": "fetch_flops", "env": "FetchPush-v4", "threads": 1,
-              "rows": rows, "provenance": provenance()}
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(result, indent=1) + "\n")
-    print(json.dumps(result))
+              "rows": rows, "provenance": finish(prov, started)}
+    write(args.out, result)
     return 0
 
 
