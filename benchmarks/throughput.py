@@ -41,6 +41,9 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from provenance import finish, provenance, write  # noqa: E402
 
+# issue 14's targets, the ones the README's table is judged by
+from kgrl_min.lab.benchmarks import TARGETS  # noqa: E402
+
 ENV_ID = "MiniGrid-DoorKey-5x5-v0"
 N_ENVS, N_STEPS = 16, 128
 
@@ -228,12 +231,6 @@ def breakdown(method: str, frames: int, seed: int) -> dict:
     return {k: round(v, 4) for k, v in out.items()}
 
 
-TARGETS = {  # issue 14
-    "ppo_over_env": 0.6,
-    "ppo_over_sb3": 1.4,
-    "kian_over_ppo": 0.9,
-    "sweep_scaling": 1.8,
-}
 
 
 def main(argv=None) -> None:
