@@ -36,7 +36,7 @@ from pathlib import Path
 # this checkout's kgrl_min (the venv's editable install may point at another), imported
 # before numpy and torch so that its numeric pins are in force for every rate below
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import kgrl_min  # noqa: E402,F401
+import kgrl_min  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from provenance import finish, provenance, write  # noqa: E402

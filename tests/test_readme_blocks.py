@@ -36,3 +36,18 @@ def test_update_replaces_only_the_blocks(tmp_path):
     text = readme.read_text()
     assert text.startswith("before\n") and text.endswith("\nafter\n")
     assert "old" not in text and "seeds reaching 0.9: 1 of 2 (seed 1 at" in text
+
+
+def test_speed_tables_live_only_in_their_blocks():
+    """The numerics, throughput and breakdown tables are the benchmarks' stored JSON
+    (kgrl_min.lab.benchmarks): no typed copy of them outside the blocks."""
+    if not (ROOT / "README.md").is_file():
+        pytest.skip("no README.md beside tests/ (not a checkout)")
+    text = (ROOT / "README.md").read_text()
+    for name in ("numerics-cost", "throughput", "update-breakdown"):
+        begin, end = B.markers(name)
+        assert begin in text, f"README has no {name} block"
+        head, rest = text.split(begin, 1)
+        text = head + rest.split(end, 1)[1]
+    for header in ("| | portable | avx2 |", "| | frames/s | ratio |", "| term | PPO "):
+        assert header not in text, f"a typed table outside the blocks: {header!r}"

@@ -11,6 +11,7 @@ cannot drift from the data.
 """
 from __future__ import annotations
 
+import statistics
 from pathlib import Path
 
 from ..files import read_json
@@ -54,7 +55,8 @@ def load(root, name: str) -> dict | None:
 
 
 def source(prov: dict) -> str:
-    """Where a JSON's numbers came from, in one parenthesis-free clause."""
+    """Where a JSON's numbers came from, in one clause: command, commit, date, CPU,
+    cores and the load average the timings started under."""
     cpu = prov.get("cpu") or {}
     isa = " (AVX-512)" if cpu.get("avx512f") else ""
     load1 = (prov.get("load_average") or [float("nan")])[0]
@@ -77,7 +79,8 @@ def numerics_rows(data: dict) -> list[tuple[str, float | None, float | None]]:
         reps = got.get("repeats")
         if part == "training":
             n = (got.get("frames") or {}).get(key)
-            how = f"median of {reps} interleaved runs, {n:,} frames each"
+            unit = "env steps" if key == "sac" else "frames"
+            how = f"median of {reps} interleaved runs, {n:,} {unit} each"
         else:
             how = f"`--micro`, best of {reps} interleaved processes"
         out.append((f"{label} ({how})", ratios[key].get("portable"),
@@ -88,7 +91,7 @@ def numerics_rows(data: dict) -> list[tuple[str, float | None, float | None]]:
 def spread(data: dict) -> float | None:
     """The largest gap between two training runs of one method and setting, as a
     fraction of their median: how far a shared machine moves the same measurement."""
-    gaps = [(max(v) - min(v)) / sorted(v)[len(v) // 2]
+    gaps = [(max(v) - min(v)) / statistics.median(v)
             for by_setting in ((data.get("training") or {}).get("fps") or {}).values()
             for v in by_setting.values() if len(v) > 1]
     return max(gaps) if gaps else None
@@ -105,14 +108,16 @@ def numerics_cost(root) -> str:
     noise = ("" if gap is None else f"; two runs of the same training differed by up "
              f"to {gap:.0%} of their median")
     lines = [f"Speed relative to `fast` ({source(data.get('provenance', {}))}{noise}):",
-             "",
-             "| | portable | avx2 |", "|---|---:|---:|"]
+             "", "| | portable | avx2 |", "|---|---:|---:|"]
     lines += [f"| {label} | {_num(p)} | {_num(a)} |" for label, p, a in rows]
-    judged = [(label, p) for label, p, _ in rows if p is not None]
+    judged = [(label.split(" (")[0], p) for label, p, _ in rows if p is not None]
+    # slower as the table shows it (two decimals), so that a 1.00 is never "slower"
+    slower = [(label, p) for label, p in judged if round(p, 2) < 1]
     if judged:
-        label, p = min(judged, key=lambda r: r[1])
-        lines += ["", f"Portable's largest cost here: {label.split(' (')[0]}, at "
-                  f"{p:.2f} of `fast`'s speed."]
+        most = min(slower, key=lambda r: r[1]) if slower else None
+        lines += ["", f"Portable is slower than `fast` in {len(slower)} of "
+                  f"{len(judged)} rows" + (f", most in {most[0]} (at {most[1]:.2f} of "
+                                           "its speed)" if most else "") + "."]
     return "\n".join(lines)
 
 
@@ -151,7 +156,7 @@ def throughput(root) -> str:
     r, met = ratios(data), verdicts(data)
     t, fps = TARGETS, "{:,.0f}"
     sb3 = (data.get("versions") or {}).get("stable_baselines3", "")
-    spread = ", ".join(f"{x:.2f}" for x in kian_per_repeat(data))
+    per_rep = ", ".join(f"{x:.2f}" for x in kian_per_repeat(data))
     if data.get("sweep_single_fps"):
         sweep = (f"| sweep: 1 run / {data['sweep_workers']} runs at once (total) | "
                  f"{fps.format(data['sweep_single_fps'])} / "
@@ -176,7 +181,7 @@ def throughput(root) -> str:
         f"env | {_verdict(met['ppo_over_env'])} |",
         f"| our KIAN-PPO | {fps.format(data['kian_fps'])} | {r['kian_over_ppo']:.2f} x "
         f"PPO | >= {t['kian_over_ppo']} x PPO | {_verdict(met['kian_over_ppo'])}"
-        + (f" (per repeat: {spread})" if spread else "") + " |",
+        + (f" (per repeat: {per_rep})" if per_rep else "") + " |",
         f"| SB3 {sb3} PPO, same settings and CNN | {fps.format(data['sb3_ppo_fps'])} | "
         f"PPO = {r['ppo_over_sb3']:.2f} x SB3 | >= {t['ppo_over_sb3']} x SB3 | "
         f"{_verdict(met['ppo_over_sb3'])} |",
@@ -196,9 +201,10 @@ def update_breakdown(root) -> str:
         return "No `results/benchmarks/throughput.json` stored."
     ppo, kian = data["breakdown_ppo_s"], data["breakdown_kian_s"]
     frames = data["n_envs"] * data["n_steps"]
+    n = max(1, data.get("frames", frames) // frames)  # throughput.breakdown's updates
     lines = [f"Seconds per {frames:,}-frame update by term (`breakdown_*` in "
-             "`results/benchmarks/throughput.json`, from timers around each part; the "
-             "same run as the table above):", "",
+             "`results/benchmarks/throughput.json`, from timers around each part: the "
+             f"mean over {n} updates of one run of each, after the table's runs):", "",
              "| term | PPO | KIAN |", "|---|---:|---:|"]
     for key, label in TERMS.items():
         if key in ppo or key in kian:
@@ -214,10 +220,12 @@ def update_breakdown(root) -> str:
               f"{ppo['env stepping']:.2f} s. The env alone needs {env_alone:.2f} s per "
               f"{frames:,} frames, so {TARGETS['ppo_over_env']} x env "
               f"({budget:.2f} s per update) leaves {budget - env_alone:.2f} s for "
-              f"acting and learning, which take {rest:.2f} s here. KIAN's extra cost: "
-              f"acting {kian['acting'] - ppo['acting']:+.2f} s, its knowledge programs "
-              f"{kian.get('knowledge programs', 0.0):.3f} s, learning "
-              f"{learn_s(kian) - learn_s(ppo):+.2f} s per update."]
+              f"acting and learning, which take {rest:.2f} s here. KIAN minus PPO: "
+              f"acting {kian['acting'] - ppo['acting']:+.2f} s, learning "
+              f"{learn_s(kian) - learn_s(ppo):+.2f} s, total "
+              f"{kian['total'] - ppo['total']:+.2f} s per update; KIAN's knowledge "
+              f"programs take {kian.get('knowledge programs', 0.0):.3f} s of its "
+              "update."]
     return "\n".join(lines)
 
 

@@ -7,14 +7,16 @@ exactly what these functions write).
 * ``efficiency``: fig3's frames to the return thresholds on the README's tasks;
 * ``ppo-doorkey8``: our PPO on DoorKey-8x8 per seed (the row beside torch-ac's);
 * ``fetch-cpu``: the CPU budget of SAC + HER on FetchPush, with the Fetch benchmarks'
-  stored JSON (:mod:`kgrl_min.lab.fetch`).
+  stored JSON (:mod:`kgrl_min.lab.fetch`);
+* ``numerics-cost``, ``throughput``, ``update-breakdown``: the speed benchmarks' stored
+  JSON (:mod:`kgrl_min.lab.benchmarks`).
 """
 from __future__ import annotations
 
 import math
 from pathlib import Path
 
-from . import fetch, fidelity
+from . import benchmarks, fetch, fidelity
 from .report import curve_table
 from .runs import by_method, load_runs
 from .stats import curve, curve_source, final_return, frames_to
@@ -75,7 +77,8 @@ def blocks(root) -> dict[str, str]:
     """name -> the block's body (between its markers); the fidelity block has its own
     markers and writer (``kgrl_min.lab.fidelity.update_readme``)."""
     return {"efficiency": efficiency(root), "ppo-doorkey8": ppo_doorkey8(root),
-            "fetch-cpu": "\n".join(fetch.markdown(root)).strip()}
+            "fetch-cpu": "\n".join(fetch.markdown(root)).strip(),
+            **benchmarks.blocks(root)}
 
 
 def body(text: str, name: str) -> str | None:
