@@ -353,9 +353,11 @@ display(Markdown(bullets(findings.baselines_reading(vs))
 # (`transfer.open_views`: open floor, or a wall three to five cells ahead, with or
 # without a wall at one side), and measures $p_{fwd}$ there, from the trained weights
 # alone. Whichever explains transfer should predict each agent's stored Empty-16x16
-# return. Two tests per probe: the rank correlation over every agent, and a cut on
-# $p_{fwd}$ fitted on the lower half of the seeds, then scored on the held-out upper
-# half against the majority guess.
+# return, on seeds it was not looked at on. Two tests per probe: the rank correlation
+# on the held-out upper half of the seeds (nothing is fitted there; it is "ordered" at a
+# two-sided p below 0.05), and a cut on $p_{fwd}$ fitted on the lower half, scored on
+# the upper half against the majority guess. The training run's final return is read
+# the same way, as the baseline a probe must beat.
 
 # %%
 from kgrl_min.checkpoint import load_actor

@@ -25,7 +25,8 @@ def test_fit_threshold_picks_the_best_cut():
 
 def rows(pairs):
     return [{"method": "kian", "seed": s, "p_forward": x, "p_forward_inner": x,
-             "p_forward_open": x, "p_forward_open_inner": x, "test_return": y}
+             "p_forward_open": x, "p_forward_open_inner": x, "test_return": y,
+             "train_return": 0.9}
             for s, (x, y) in enumerate(pairs)]
 
 
@@ -65,20 +66,24 @@ def test_probe_is_seeded_and_counts_views(tmp_path):
 
 
 def test_reading_names_the_probe_that_predicts():
-    good = [(0.1, 0.0), (0.2, 0.0), (0.3, 0.9), (0.4, 0.9),
-            (0.5, 0.9), (0.05, 0.0), (0.35, 0.9), (0.1, 0.1)]
-    flat = [(0.1, y) for _, y in good]  # one value for all: predicts nothing
-    data = rows(good)
-    assert T.prediction(data)["held_accuracy"] == 1.0
-    for r, (x, _) in zip(data, flat):
-        r["p_forward"] = r["p_forward_inner"] = x
-        r["p_forward_open"] = r["p_forward_open_inner"] = dict(
-            zip(range(8), [g[0] for g in good]))[r["seed"]]
+    # seeds 0-5 fit, 6-11 held out; open floor goes with the return, the room's probe
+    # is one value for all
+    opened = [(0.1, 0.0), (0.2, 0.1), (0.3, 0.2), (0.6, 0.9), (0.7, 0.8), (0.8, 0.95),
+              (0.15, 0.1), (0.65, 0.85), (0.25, 0.2), (0.75, 0.9), (0.05, 0.0),
+              (0.9, 0.97)]
+    data = rows(opened)
+    for r in data:
+        r["p_forward"] = r["p_forward_inner"] = 0.1
+    pred = T.prediction(data, "p_forward_open")
+    assert pred["held_spearman"] == pytest.approx(1.0) and pred["held_p"] < 0.05
+    assert T.orders(pred) and T.classifies(pred)
     text = T.reading(data)
-    assert "not what an agent does in the room it trained in" in text
+    assert "it predicts transfer on held-out seeds, by rank and by a cut" in text
+    assert "it does not predict transfer on held-out seeds" in text  # the room probe
+    assert "a property of the seed's weights" in text
     for r in data:
         r["p_forward_open"] = r["p_forward_open_inner"] = 0.1
-    assert "Neither probe predicts transfer" in T.reading(data)
+    assert T.reading(data).count("it does not predict transfer on held-out seeds") == 2
     assert T.reading(data[:3]).startswith("Fewer than four")
 
 

@@ -27,7 +27,7 @@ import numpy as np
 from . import experiments as E
 from . import paper as P
 from .runs import load_runs
-from .stats import seed_text
+from .stats import final_return, seed_text
 
 EXPERIMENT = "transfer_seeds"
 TASK, TEST = "Empty-Random-5x5", "Empty-16x16"
@@ -51,15 +51,16 @@ def runs(root) -> list[dict]:
 
 
 def agents(root) -> list[dict]:
-    """Every stored ``transfer_seeds`` run with weights: method, seed, weights path and
-    the TEST return."""
+    """Every stored ``transfer_seeds`` run with weights: method, seed, weights path, the
+    TEST return and the training run's final return."""
     out = []
     for run in runs(root):
         ev = run["evals"].get(TEST)
         path = Path(run["dir"]) / "model.safetensors"
         if ev is not None and path.exists():
             out.append({"method": run["method"], "seed": run["seed"], "path": path,
-                        "test_return": float(ev["return_mean"])})
+                        "test_return": float(ev["return_mean"]),
+                        "train_return": final_return(run)})
     return sorted(out, key=lambda a: (a["method"], a["seed"]))
 
 
@@ -137,11 +138,18 @@ def probe(path, steps: int = 300, n_envs: int = 16) -> dict:
 
 def spearman(x, y) -> float:
     """Spearman's rank correlation (average ranks for ties)."""
+    return spearman_p(x, y)[0]
+
+
+def spearman_p(x, y) -> tuple[float, float]:
+    """Spearman's rank correlation and scipy's two-sided p-value for no correlation;
+    (nan, nan) where one side is constant (no ranks to correlate)."""
     from scipy.stats import spearmanr
 
-    if np.ptp(x) == 0 or np.ptp(y) == 0:  # a constant has no ranks to correlate
-        return math.nan
-    return float(spearmanr(x, y).statistic)
+    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return math.nan, math.nan
+    res = spearmanr(x, y)
+    return float(res.statistic), float(res.pvalue)
 
 
 def _rho(v: float) -> str:
@@ -158,9 +166,15 @@ def fit_threshold(x, y) -> tuple[float, float]:
     return float(cuts[best]), acc[best]
 
 
+#: a probe *orders* the agents when its rank correlation with the return on the held-out
+#: seeds alone (nothing fitted there) is positive at this two-sided level
+ORDER_LEVEL = 0.05
+
+
 def prediction(rows: list[dict], key: str = "p_forward") -> dict:
-    """How well ``key`` predicts transfer: Spearman over every agent, and a threshold
-    fitted on the lower half of the seeds (both methods) scored on the upper half."""
+    """How well ``key`` predicts transfer: Spearman over every agent, within each
+    method, and on the held-out upper half of the seeds alone (no fit needed); and a
+    threshold fitted on the lower half (both methods) scored on the upper half."""
     x = np.array([r[key] for r in rows])
     ret = np.array([r["test_return"] for r in rows])
     seeds = sorted({r["seed"] for r in rows})
@@ -172,20 +186,37 @@ def prediction(rows: list[dict], key: str = "p_forward") -> dict:
         if held.any() else math.nan
     base = float(max((ret[held] >= TRANSFERS).mean(), (ret[held] < TRANSFERS).mean())) \
         if held.any() else math.nan
+    held_rho, held_p = spearman_p(x[held], ret[held])
+    methods = sorted({r["method"] for r in rows})
+    by_method = {m: spearman(x[[r["method"] == m for r in rows]],
+                             ret[[r["method"] == m for r in rows]]) for m in methods}
     return {"key": key, "n": len(rows), "spearman": spearman(x, ret), "cut": cut,
+            "held_spearman": held_rho, "held_p": held_p, "by_method": by_method,
             "fit_seeds": sorted(fit_seeds), "fit_accuracy": fit_acc,
             "held_seeds": [s for s in seeds if s not in fit_seeds],
             "held_accuracy": held_acc, "held_majority": base}
 
 
-def _cut_text(pred: dict) -> str:
-    beats = pred["held_accuracy"] > pred["held_majority"]
-    return (f"a cut at {pred['cut']:.2f}, fitted on seeds {seed_text(pred['fit_seeds'])} "
+def orders(pred: dict) -> bool:
+    """The probe ranks held-out agents by their return (see ``ORDER_LEVEL``)."""
+    return pred["held_spearman"] > 0 and pred["held_p"] < ORDER_LEVEL
+
+
+def classifies(pred: dict) -> bool:
+    """The cut fitted on the lower seeds beats the majority guess on the upper ones."""
+    return pred["held_accuracy"] > pred["held_majority"]
+
+
+def _probe_text(pred: dict) -> str:
+    within = ", ".join(f"{m} {_rho(v)}" for m, v in pred["by_method"].items())
+    return (f"the rank correlation of $p_{{fwd}}$ with the return is "
+            f"{_rho(pred['spearman'])} over all {pred['n']} agents ({within} within "
+            f"each method) and {_rho(pred['held_spearman'])} on the held-out seeds "
+            f"{seed_text(pred['held_seeds'])} alone (p = {pred['held_p']:.2f}); a cut at "
+            f"{pred['cut']:.2f}, fitted on seeds {seed_text(pred['fit_seeds'])} "
             f"({pred['fit_accuracy']:.0%} right there), classifies "
-            f"{pred['held_accuracy']:.0%} of the held-out seeds "
-            f"{seed_text(pred['held_seeds'])} right, against "
-            f"{pred['held_majority']:.0%} for always guessing the larger class ("
-            + ("better" if beats else "no better") + ")")
+            f"{pred['held_accuracy']:.0%} of the held-out agents right, against "
+            f"{pred['held_majority']:.0%} for always guessing the larger class")
 
 
 def reading(rows: list[dict]) -> str:
@@ -194,31 +225,31 @@ def reading(rows: list[dict]) -> str:
     if len(rows) < 4 or len({r["seed"] for r in rows}) < 2:
         return (f"Fewer than four `{EXPERIMENT}` agents are stored: `python -m "
                 f"kgrl_min.sweep run {EXPERIMENT} --out results`.")
-    room, room_in = prediction(rows), prediction(rows, "p_forward_inner")
-    wide, wide_in = prediction(rows, "p_forward_open"), \
-        prediction(rows, "p_forward_open_inner")
+    room, wide = prediction(rows), prediction(rows, "p_forward_open")
+    trained = prediction(rows, "train_return")
     p_mean, p_std = P.TABLE1[(TASK, TEST)]["KIAN"]
     hits = sum(r["test_return"] >= TRANSFERS for r in rows)
 
-    def works(pred):
-        return pred["held_accuracy"] > pred["held_majority"] and pred["spearman"] > 0
-        # (nan > 0 is False: a constant probe predicts nothing)
+    def says(pred):
+        if orders(pred) and classifies(pred):
+            return "it predicts transfer on held-out seeds, by rank and by a cut"
+        if orders(pred):
+            return ("it orders held-out agents by their return, but one cut fitted on "
+                    "other seeds does not sort them better than the majority guess")
+        if classifies(pred):
+            return ("its cut beats the majority guess on held-out seeds, but it does not "
+                    f"order them (at the {ORDER_LEVEL} level)")
+        return "it does not predict transfer on held-out seeds"
 
-    verdict = {
-        (False, True): "What decides transfer is not what an agent does in the room it "
-                       "trained in, but how its network extrapolates to open floor it "
-                       "never saw there: a property of the seed's weights that the "
-                       "training return does not show.",
-        (True, True): "Both probes predict transfer.",
-        (True, False): "Only the training-room probe predicts transfer.",
-        (False, False): "Neither probe predicts transfer on held-out seeds: these "
-                        "agents do not bear either explanation out.",
-    }[(works(room), works(wide))]
     return (
         f"The paper reports {p_mean:.2f} +- {p_std:.2f} for KIAN on this cell (10 "
         f"seeds). Of {room['n']} agents here, {hits} transfer (an Empty-16x16 return "
-        f"of at least {TRANSFERS}). **On the training room**, the rank correlation of "
-        f"$p_{{fwd}}$ with the return is {_rho(room['spearman'])} (the inner "
-        f"policy's alone: {_rho(room_in['spearman'])}); {_cut_text(room)}. **On the "
-        f"open-floor views**, it is {_rho(wide['spearman'])} (inner alone: "
-        f"{_rho(wide_in['spearman'])}); {_cut_text(wide)}. {verdict}")
+        f"of at least {TRANSFERS}). **On the training room**, {_probe_text(room)}: "
+        f"{says(room)}. **On the open-floor views**, {_probe_text(wide)}: {says(wide)}."
+        + f" The training run's own final return orders them at "
+          f"{_rho(trained['held_spearman'])} on the held-out seeds (p = "
+          f"{trained['held_p']:.2f})."
+        + (" What the agent does in the room it trained in says little; how its "
+           "network extrapolates to open floor it never saw there, a property of the "
+           "seed's weights that the training return does not show, goes with transfer."
+           if orders(wide) and not orders(room) and not orders(trained) else ""))
