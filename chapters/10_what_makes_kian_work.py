@@ -380,7 +380,7 @@ display(Markdown(transfer.reading(t_rows)))
 
 # %%
 if len(t_rows) >= 2:
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(width(), 3.4), layout="constrained")
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(width(), 4.2), layout="constrained")
     for m, color in zip(sorted({r["method"] for r in t_rows}), ("C0", "C1")):
         mine = [r for r in t_rows if r["method"] == m]
         ret = [r["test_return"] for r in mine]
@@ -391,9 +391,10 @@ if len(t_rows) >= 2:
     ax.axhline(transfer.TRANSFERS, color="0.6", lw=1, ls=":")
     ax.set_xlabel("$p_{fwd}$ (goal unseen, way ahead free)")
     ax.set_ylabel("Empty-16x16 return (100 episodes)")
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1)
     # one episode on the big room of the worst and the best agent: where each walks
     big = "MiniGrid-Empty-16x16-v0"
+    goal = (14, 14)  # Empty-16x16's goal: the corner opposite the start
     for r, color in ((min(t_rows, key=lambda r: r["test_return"]), "C3"),
                      (max(t_rows, key=lambda r: r["test_return"]), "C2")):
         agent, _ = load_actor(r["path"])
@@ -409,7 +410,8 @@ if len(t_rows) >= 2:
                                     torch.from_numpy(rows_np).transpose(0, 1))
                 act = torch.multinomial(probs, 1, generator=gen).squeeze(1).numpy()
                 obs, rew, term, trunc, _ = env.step(act)
-                if term[0] or trunc[0]:
+                if term[0] or trunc[0]:  # the env has already reset: end on the goal
+                    path += [goal] if rew[0] > 0 else []
                     break
                 path.append(tuple(env.envs[0].unwrapped.agent_pos))
         env.close()
@@ -418,7 +420,7 @@ if len(t_rows) >= 2:
         ax2.plot(xy[:, 0], xy[:, 1], color=color, lw=0.8,
                  label=f"{r['method']} seed {r['seed']} ({r['test_return']:.2f}): "
                        f"{len(path)} steps" + (", goal" if rew[0] > 0 else ""))
-    ax2.plot([14], [14], "g*", ms=10)  # the goal's corner
+    ax2.plot(*goal, "g*", ms=10)
     ax2.set_xlim(0, 15)
     ax2.set_ylim(15, 0)
     ax2.set_aspect("equal")
