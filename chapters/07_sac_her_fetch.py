@@ -57,7 +57,7 @@ from kgrl_min.evaluation import evaluate_policy
 from kgrl_min.fetch_envs import FetchBatch, goal_obs
 from kgrl_min.her import HerReplayBuffer
 from kgrl_min.knowledge import knowledge_for
-from kgrl_min.lab import experiments, fidelity
+from kgrl_min.lab import experiments, fidelity, findings
 from kgrl_min.lab import runs as lab_runs, stats as lab_stats
 from kgrl_min.plotting import book_style, show, width
 from kgrl_min.sac import SAC, first_frames_at, train
@@ -590,9 +590,10 @@ display(Markdown(text))
 # One short run on Reach shows the mechanism; whether it is the rule needs seeds. The
 # `fidelity_fetch` experiment (Chapter 10, suspect 7) trained continuous KIAN on FetchPush,
 # a task whose two programs each cover only part of it, with the same `tutorial` preset for
-# 3,000 steps, three seeds per variant: the default, and changes that each remove one
-# suspected cause of the pull (a smaller initial $\alpha$, softer weights $c=4$, the exact
-# mixture (9), the expected-$Q$ choice gradient). Below: the weight on the knowledge,
+# 3,000 steps, several seeds per variant (counted below): the default, and changes that
+# each remove one suspected cause of the pull (a smaller initial $\alpha$, softer weights
+# $c=4$, the exact mixture (9), the expected-$Q$ choice gradient, the inner action held
+# constant in the choice's $Q$, bounded cosine logits). Below: the weight on the knowledge,
 # $1-\hat w_{in}$, read from each run's `metrics.csv`, mean over seeds with the range over
 # seeds shaded. These runs are far from the paper's 1M steps: they say where the weights go
 # early in training, nothing about final success.
@@ -630,6 +631,7 @@ show(fig, "Continuous KIAN's weight on the knowledge during training on FetchPus
           f"{lab_stats.curve_source(stored.get('kian', []))}; "
           "the variants' provenance is printed above).")
 display(Markdown(fidelity.continuous_table(RESULTS)))
+display(Markdown(findings.fetch_reading(fidelity.continuous_rows(RESULTS))))
 
 # %%
 base = stored.get(fidelity.DEFAULT, [])
@@ -645,9 +647,9 @@ claims.check(
     unit="stored seeds",
     detail=", ".join(f"seed {s}: {v:.3f}" for s, v in sorted(late.items())),
 )
-alive = [m for m, runs in stored.items()
-         if (ws := [fidelity.knowledge_weight(r) for r in runs])
-         and all(w is not None and w[1] >= 0.1 for w in ws)]
+# the study's own rule: alive = the knowledge's late weight at least 0.1 above the least
+# its logits allow, in every seed (bounded cosine logits cannot go below a floor)
+alive = [r.method for r in fidelity.continuous_rows(RESULTS) if r.verdict == "alive"]
 if late:
     text = (
         f"In the stored default runs (seeds {lab_stats.seed_text(late)}) the knowledge "
@@ -655,7 +657,8 @@ if late:
         + " of the weight in the first quarter of the logged rows and "
         + ", ".join(f"{late[s]:.3f}" for s in sorted(late))
         + " in the last. "
-        + ("No variant keeps it (at least 0.1 in the last quarter in every seed)."
+        + ("No variant keeps it (at least 0.1 above its floor in the last quarter, "
+           "in every seed)."
            if not alive else
            "Variants that keep it in every seed: "
            + ", ".join(f"`{m}`" for m in alive) + ".")

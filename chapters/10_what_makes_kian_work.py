@@ -801,7 +801,14 @@ display(Markdown(fidelity.protocol_table(RESULTS)))
 #   - \sum_{e}\hat w_e\,\min_i Q_i(\mathbf s, \mathbf a_e)\Big],$$
 #
 # every candidate $\mathbf a_e$ (the inner sample and each program's mean) scored by its own
-# $Q$ (`--sac-choice-gradient expected`, variant `kian_expected_q`):
+# $Q$ (`--sac-choice-gradient expected`, variant `kian_expected_q`). Two more suspects:
+# the inner action is trained on the very critic that judges the choice, so the choice's
+# gradient also pulls the inner action toward winning it (`--sac-choice-gradient
+# detached-inner`, `kian_detached_inner`: the inner action a constant in the choice's
+# $Q$, the inner policy trained by its own SAC loss); and unbounded dot products let the
+# softmax saturate (`--sac-weight-logits cosine`, `kian_cosine`: cosines in $[-1, 1]$
+# over $c$, as in the discrete KIAN; the knowledge can then never get less than
+# $K e^{-1/c} / (e^{1/c} + K e^{-1/c})$, the column "least it can be"):
 
 # %% tags=["remove-input"]
 display(Markdown(fidelity.continuous_table(RESULTS)))

@@ -3,6 +3,7 @@ on rows made by hand (no results/ needed)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from kgrl_min.lab import fidelity as F
 from kgrl_min.lab import findings
@@ -145,3 +146,32 @@ def test_door_and_multiroom_readings():
         "The programs' mean succeeds 20.0% of the time on v1 and 1.0% on v0.",
         "On v0, no method learns the task (none reaches 0.5 in half its seeds).",
         "On v1, the paper's task, these learn it: ppo."]
+
+
+def test_fetch_reading_when_both_named_suspects_are_measured():
+    rows = [weights(m, "collapses") for m in
+            ("kian", "kian_alpha0.01", "kian_expected_q", "kian_detached_inner")]
+    floor = F.FetchWeights("kian_cosine", "h", (0, 1), (0.36, 0.3, 0.4),
+                           (0.22, 0.21, 0.23), 0.0, "collapses", 0.213)
+    text = findings.fetch_reading([*rows, floor])
+    assert "Suspects left" not in text
+    assert text.endswith("the knowledge keeps 0.22 of the weight late, at the least "
+                         "the bound allows (0.21): the training drives every "
+                         "program's logit to its lower bound.")
+    above = F.FetchWeights("kian_cosine", "h", (0, 1), (0.36, 0.3, 0.4),
+                           (0.3, 0.25, 0.35), 0.0, "collapses", 0.213)
+    assert findings.fetch_reading([*rows, above]).endswith(
+        "and so they do with bounded cosine logits.")
+
+
+def test_the_knowledge_floor_of_bounded_logits():
+    def run(logits, temperature=None, k=2):
+        return {"config": {"sac": {"weight_logits": logits}, "temperature": temperature,
+                           "knowledge": ["p"] * k}}
+
+    assert F.knowledge_floor(run("dot")) == 0.0
+    e = np.e
+    assert F.knowledge_floor(run("cosine")) == pytest.approx((2 / e) / (e + 2 / e))
+    # a larger c flattens the bound: the floor rises toward K / (K + 1)
+    assert F.knowledge_floor(run("cosine", 4.0)) > F.knowledge_floor(run("cosine"))
+    assert F.knowledge_floor({}) == 0.0

@@ -473,11 +473,32 @@ def knowledge_weight(run) -> tuple[float, float] | None:
     return float(w[:n].mean()), float(w[-n:].mean())
 
 
+#: a method keeps the knowledge "alive" when, in every seed, the knowledge's late weight
+#: is at least this far above the least its logits allow (:func:`knowledge_floor`)
+ALIVE_MARGIN = 0.1
+
+
+def knowledge_floor(run) -> float:
+    """The least weight the K programs can get together. Dot-product logits are
+    unbounded: 0. Cosine logits lie in [-1/c, 1/c], so with the inner policy's at +1/c
+    and every program's at -1/c the knowledge still gets K e^{-1/c} / (e^{1/c} +
+    K e^{-1/c}) (0.21 for Push's two programs at c = 1): a weight there has collapsed
+    as far as the bound lets it."""
+    cfg = run.get("config") or {}
+    if (cfg.get("sac") or {}).get("weight_logits") != "cosine":
+        return 0.0
+    c = cfg.get("temperature") or 1.0
+    k = len(cfg.get("knowledge") or [])
+    lo, hi = math.exp(-1.0 / c), math.exp(1.0 / c)
+    return k * lo / (hi + k * lo)
+
+
 @dataclass(frozen=True)
 class FetchWeights:
     """One method of ``fidelity_fetch``: where its weights went. ``early`` and ``late``
-    are (mean, min, max) over seeds of :func:`knowledge_weight`'s two numbers; a method
-    with no stored weights has ``seeds == ()`` and verdict "not yet run"."""
+    are (mean, min, max) over seeds of :func:`knowledge_weight`'s two numbers, ``floor``
+    the least weight its logits allow (:func:`knowledge_floor`); a method with no stored
+    weights has ``seeds == ()`` and verdict "not yet run"."""
     method: str
     hypothesis: str
     seeds: tuple[int, ...] = ()
@@ -485,12 +506,14 @@ class FetchWeights:
     late: tuple[float, float, float] | None = None
     success: float | None = None
     verdict: str = "not yet run"
+    floor: float = 0.0
 
 
 def continuous_rows(results_dir) -> list[FetchWeights]:
     """Per method of ``fidelity_fetch``: the knowledge's weight early and late, the
     training success rate at the end, and the verdict "alive" (late weight on the
-    knowledge >= 0.1 in every seed) or "collapses"."""
+    knowledge at least ``ALIVE_MARGIN`` above its floor in every seed) or "collapses"
+    (to the floor a bounded logit allows, where it has one)."""
     rows = []
     for m in E.get(FETCH_EXPERIMENT).methods:
         runs = load_runs(results_dir, FETCH_EXPERIMENT, method=m)
@@ -501,10 +524,12 @@ def continuous_rows(results_dir) -> list[FetchWeights]:
             rows.append(FetchWeights(m, E.FIDELITY_FETCH_HYPOTHESES[m]))
             continue
         early, late = np.array(ws).T
+        floor = max(knowledge_floor(r) for r in runs)
         rows.append(FetchWeights(
             m, E.FIDELITY_FETCH_HYPOTHESES[m], tuple(r["seed"] for r in runs),
             *((float(v.mean()), float(v.min()), float(v.max())) for v in (early, late)),
-            float(np.mean(succ)), "alive" if late.min() >= 0.1 else "collapses"))
+            float(np.mean(succ)),
+            "alive" if late.min() >= floor + ALIVE_MARGIN else "collapses", floor))
     return rows
 
 
@@ -515,18 +540,20 @@ def continuous_table(results_dir) -> str:
         return ("No `fidelity_fetch` runs are stored yet: `python -m kgrl_min.sweep run "
                 "fidelity_fetch --out results`.")
     lines = ["| hypothesis | method | seeds | knowledge weight, first quarter | "
-             "last quarter | success, last rows | verdict |",
-             "|---|---|---|---|---|---|---|"]
+             "last quarter | least it can be | success, last rows | verdict |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r.early is None:
-            lines.append(f"| {r.hypothesis} | `{r.method}` | - | | | | "
+            lines.append(f"| {r.hypothesis} | `{r.method}` | - | | | | | "
                          "**not yet run** |")
             continue
         (em, elo, ehi), (lm, llo, lhi) = r.early, r.late
+        verdict = r.verdict + (" to its floor" if r.floor > 0 and r.verdict ==
+                               "collapses" else "")
         lines.append(
             f"| {r.hypothesis} | `{r.method}` | {seed_text(r.seeds)} | {em:.2f} "
-            f"({elo:.2f}-{ehi:.2f}) | {lm:.2f} ({llo:.2f}-{lhi:.2f}) | "
-            f"{r.success:.2f} | **{r.verdict}** |")
+            f"({elo:.2f}-{ehi:.2f}) | {lm:.2f} ({llo:.2f}-{lhi:.2f}) | {r.floor:.2f} | "
+            f"{r.success:.2f} | **{verdict}** |")
     return "\n".join(lines)
 
 

@@ -211,6 +211,18 @@ def fetch_reading(rows: list[F.FetchWeights]) -> str:
         if left:
             text += (" Suspects left, not measured in the stored runs: "
                      + "; ".join(left) + ".")
+        else:
+            text += (" Both named suspects are measured, and neither is the cause "
+                     "alone: with the inner action a constant in the choice's Q the "
+                     "weights collapse as before")
+            cos = next(r for r in rows if r.method == "kian_cosine")
+            if cos.floor > 0 and cos.late[2] < cos.floor + 0.05:
+                text += (", and with bounded cosine logits the knowledge keeps "
+                         f"{cos.late[0]:.2f} of the weight late, at the least the bound "
+                         f"allows ({cos.floor:.2f}): the training drives every "
+                         "program's logit to its lower bound.")
+            else:
+                text += ", and so they do with bounded cosine logits."
     elif "kian_alpha0.01" in collapsed:
         text += (" The critic's gradient through the straight-through choice remains "
                  "the suspect.")
