@@ -334,11 +334,12 @@ display(Markdown(bullets(findings.baselines_reading(vs))
 # %% [markdown]
 # ### Seeds that fail: Empty-Random-5x5 -> Empty-16x16
 #
-# Zero-shot returns on the biggest empty room are bimodal over seeds: an agent trained
-# on Empty-Random-5x5 either walks to the goal in most episodes or almost never does,
-# and the mean over seeds hides which (the paper's value for this cell is printed
-# below). What separates the two kinds of agent? On the 5x5 room the goal is nearly always in view;
-# where it is not, it is behind the agent, and the best move is to turn. On the 16x16
+# Zero-shot returns on the biggest empty room vary widely over seeds (printed below):
+# an agent trained on Empty-Random-5x5 may walk to the goal in most episodes or hardly
+# ever, and the mean over seeds hides which (the paper's value for this cell is printed
+# below). What separates the agents that transfer from those that do not? On the 5x5
+# room the goal is nearly always in view; where it is not, it is behind the agent, and
+# the best move is to turn. On the 16x16
 # room the goal is out of view for most of an episode, and an agent that only turns
 # spins in place. The candidate is what an agent does **where the goal is not in view
 # and the cell in front is free**: its probability of `forward` there, $p_{fwd}$.

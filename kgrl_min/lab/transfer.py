@@ -31,8 +31,8 @@ from .stats import final_return, seed_text
 
 EXPERIMENT = "transfer_seeds"
 TASK, TEST = "Empty-Random-5x5", "Empty-16x16"
-#: a seed "transfers" when its zero-shot return on TEST reaches this (the returns are
-#: bimodal over seeds: near 0 or near 0.9)
+#: a seed "transfers" when its zero-shot return on TEST reaches this (the goal reached
+#: within about half the step limit on average)
 TRANSFERS = 0.5
 GOAL = 8  # minigrid's OBJECT_TO_IDX["goal"]
 EMPTY = 1  # ... "empty"
