@@ -228,7 +228,7 @@ def options(parser, cmd):
 def sweep_parsers():
     top = sweep.build_parser()
     sub = next(a for a in top._actions if a.choices and isinstance(a.choices, dict))
-    # "run" / "status" / "report" -> its parser; "verify" re-runs stored trainings
+    # "run" / "status" / "report" / "weights" -> its parser; "verify" re-runs trainings
     # (minutes per vector), so its CLI is tested on one short run in tests/test_verify.py
     return {k: v for k, v in sub.choices.items() if k != "verify"}
 
@@ -363,9 +363,10 @@ def parsers() -> dict:
 
 
 def test_every_option_has_a_strategy():
-    """Every option and positional of the three CLIs (5 parsers) has value strategies."""
+    """Every option and positional of the three CLIs (6 parsers) has value strategies."""
     table = parsers()
-    assert set(table) == {"train", "evaluate", "sweep run", "sweep status", "sweep report"}
+    assert set(table) == {"train", "evaluate", "sweep run", "sweep status", "sweep report",
+                          "sweep weights"}
     assert len(table["train"][0]) > 50
     flags = {f for opts, _ in table.values() for a, _ in opts for f in a.option_strings}
     assert {"--n-envs", "--sac-tau", "--knowledge", "--episodes", "--wait",
@@ -414,7 +415,7 @@ def evaluate_vectors(draw):
 
 @st.composite
 def sweep_vectors(draw):
-    name = draw(st.sampled_from(["run"] * 3 + ["status", "report"]))
+    name = draw(st.sampled_from(["run"] * 3 + ["status", "report", "weights"]))
     argv = [name]
     opts, positionals = parsers()[f"sweep {name}"]
     for a, (valid, invalid) in positionals:
