@@ -365,6 +365,9 @@ from kgrl_min.checkpoint import load_actor
 from kgrl_min.lab import transfer
 
 t_agents = transfer.agents(RESULTS)
+# every stored agent with its test score has its weights (results/ commits them)
+t_runs = [r for r in transfer.runs(RESULTS) if transfer.TEST in r["evals"]]
+assert t_runs and len(t_agents) == len(t_runs), (len(t_agents), len(t_runs))
 probe_steps = 40 if BUDGET == "smoke" else 300  # locksteps of 16 envs per agent
 t_rows = []
 for a in t_agents:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+from pathlib import Path
 
 import pytest
 
@@ -80,3 +81,19 @@ def test_the_weights_command(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out.splitlines()[-1]) == {"superseded": 1}
     with pytest.raises(SystemExit):
         sweep.main(["weights", str(tmp_path / "nope")])
+
+
+def test_every_needed_agent_is_kept_by_git():
+    """The weights that needed_folders names are committed: results/.gitignore must not
+    drop them (a clean clone would otherwise lose, say, chapter 10's agents)."""
+    root = Path(__file__).resolve().parent.parent
+    paths = [f"results/{f}/seed_0/{W.WEIGHTS}" for f in sorted(W.needed_folders())]
+    assert paths
+    res = subprocess.run(["git", "-C", str(root), "check-ignore", "--no-index", *paths],
+                         capture_output=True, text=True)
+    assert res.stdout.split() == [], f"ignored by git: {res.stdout.split()}"
+    # and the rule does bite elsewhere: a run no rule needs keeps its weights out
+    res = subprocess.run(["git", "-C", str(root), "check-ignore", "--no-index",
+                          f"results/fidelity/DoorKey-5x5/kian_view5/seed_0/{W.WEIGHTS}"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0
