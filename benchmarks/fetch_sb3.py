@@ -37,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 import kgrl_min  # noqa: E402,F401  (the numeric pins, before torch runs)
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from kgrl_min.lab.runs import has_metrics, open_metrics  # noqa: E402
 
 ENV = "FetchPush-v4"
 TARGET = 0.8
@@ -44,7 +45,8 @@ TARGET = 0.8
 
 def ours_curve(run: Path) -> dict:
     """The stored run's evaluation curve and its rate (from its metrics.csv)."""
-    rows = list(csv.DictReader((run / "metrics.csv").open()))
+    with open_metrics(run) as fh:  # a stored run's log is gzipped
+        rows = list(csv.DictReader(fh))
     curve = [[int(float(r["frames"])), float(r["eval_success_rate"])]
              for r in rows if r.get("eval_success_rate")]
     prov = json.loads((run / "provenance.json").read_text()) if (
@@ -108,7 +110,7 @@ def main(argv=None) -> int:
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
-    if not (args.ours / "metrics.csv").exists():
+    if not has_metrics(args.ours):
         p.error(f"--ours: {args.ours} has no metrics.csv")
     import gymnasium as gym
     import gymnasium_robotics

@@ -46,7 +46,7 @@ def last_json(stdout: str):
 
 
 def learning_columns(path: Path):
-    with open(path, newline="") as fh:
+    with layout.open_metrics(path) as fh:  # a finished run's log is gzipped
         rows = list(csv.DictReader(fh))
     return [{k: v for k, v in r.items() if k not in layout.TIMING_COLUMNS} for r in rows]
 
@@ -68,9 +68,10 @@ def test_smoke_layout_and_provenance(local_smoke):
     assert [r.relative_to(local_smoke).as_posix() for r in runs] == [
         "smoke/Empty-Random-5x5/kian/seed_0", "smoke/Empty-Random-5x5/ppo/seed_0"]
     for run in runs:
-        for f in ("config.json", "metrics.csv", "model.safetensors", "provenance.json",
+        for f in ("config.json", "metrics.csv.gz", "model.safetensors", "provenance.json",
                   "eval_Empty-Random-6x6.json", "status.json"):
             assert (run / f).is_file(), f
+        assert not (run / "metrics.csv").exists()  # packed when the run finished
         assert not (run / layout.TRAIN_DIR).exists()
         prov = json.loads((run / "provenance.json").read_text())
         # the checkout's commit (none in a copy outside git, as mutation_test.py makes)

@@ -13,6 +13,7 @@ import pytest
 
 from helpers import fake_run
 from kgrl_min.lab import verify as V
+from kgrl_min.lab.runs import open_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN = "smoke/Empty-Random-5x5/kian/seed_0"
@@ -47,9 +48,13 @@ def test_a_changed_number_under_current_pins_is_drift(stored, tmp_path):
     copy = tmp_path / RUN
     copy.parent.mkdir(parents=True)
     subprocess.run(["cp", "-r", str(stored / RUN), str(copy)], check=True)
-    lines = (copy / "metrics.csv").read_text().splitlines()
+    # a finished run stores its log gzipped: change one number in it, store it plain
+    assert (copy / "metrics.csv.gz").exists() and not (copy / "metrics.csv").exists()
+    with open_metrics(copy) as fh:
+        lines = fh.read().splitlines()
     head, first = lines[0].split(","), lines[1].split(",")
     first[head.index("value_loss")] = "123.0"
+    (copy / "metrics.csv.gz").unlink()
     (copy / "metrics.csv").write_text("\n".join([lines[0], ",".join(first),
                                                  *lines[2:]]) + "\n")
     (row,) = V.verify(tmp_path, [copy], train_only=True, log=lambda *_: None)

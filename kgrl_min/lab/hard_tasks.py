@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..files import read_json
 from . import paper as P
-from .runs import load_runs, read_metrics
+from .runs import has_metrics, load_runs, read_metrics
 from .stats import LEARNED, final_return, frames_to, learns, mean_ci_text
 
 TASKS = ("MultiRoom-N4-S5", "KeyCorridorS3R2")
@@ -42,8 +42,8 @@ def peer_runs(root, task: str) -> list[dict]:
     base = Path(root) / PEER / P.mg(task) / PEER_IMPL
     runs = []
     for d in sorted(base.glob("seed_*"), key=lambda p: int(p.name[5:])):
-        if (d / "DONE").exists() and (d / "metrics.csv").exists():
-            m = read_metrics(d / "metrics.csv")
+        if (d / "DONE").exists() and has_metrics(d):
+            m = read_metrics(d)
             # torch-ac's "episodes" counts one update's log, not the run's episodes
             m.pop("episodes", None)
             runs.append({"seed": int(d.name[5:]), "metrics": m,

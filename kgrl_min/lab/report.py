@@ -436,10 +436,12 @@ def write_readme(results_dir) -> Path:
         "Written by `python -m kgrl_min.sweep report results` (with `REPORT.md`). Runs "
         "are made by `python -m kgrl_min.sweep run EXPERIMENT --out results`; the "
         "layout, provenance and resume rules are in the README's sweep section and in "
-        "`kgrl_min/lab/sweep.py`. Model weights are not committed except the M1 agents "
-        "that Fig. 4 starts from (`.gitignore`).", "",
+        "`kgrl_min/lab/sweep.py`. Model weights are committed only for the agents that a "
+        "stored evaluation or a later experiment reads (`kgrl_min.lab.weights`, "
+        "`.gitignore`).", "",
         "Each run folder `<home>/<task>/<method>/seed_<s>/` holds `config.json`, "
-        "`metrics.csv` (one row per PPO update), `eval_<test>.json` (zero-shot "
+        "`metrics.csv.gz` (the trainer's `metrics.csv`, one row per PPO update or SAC "
+        "logging interval, gzipped: `zcat` shows it), `eval_<test>.json` (zero-shot "
         "evaluations), `provenance.json` (commit, commands, versions, machine, wall "
         "times, frames/s) and `status.json`.", "",
         "## What is here (finished trainings; seeds and evaluations)", "",

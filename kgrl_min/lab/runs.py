@@ -5,6 +5,8 @@
 ``metrics.csv`` and weights, one ``eval_<name>.json`` per evaluation, the runner's
 ``provenance.json`` and ``status.json``. While training, the trainer writes to the
 cell's ``_train/`` (``TRAIN_DIR``); the runner moves the files up when it has finished.
+A finished run's ``metrics.csv`` is stored gzipped (``metrics.csv.gz``, the same bytes
+inside, :func:`pack_metrics`); every reader here takes either.
 
 This module owns that layout: the sweep writes through it, the report, the verifier and
 the chapters read through it. Every file is written whole or not at all
@@ -14,6 +16,8 @@ sweep runs.
 from __future__ import annotations
 
 import csv
+import gzip
+import io
 import json
 import math
 import os
@@ -23,13 +27,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_write_text, read_json
+from ..files import atomic_write, atomic_write_text, read_json
 from ..metrics import finite
 from . import experiments as E
 from . import grid as G
 
 #: the folder of a cell in which its trainer writes until the training has finished
 TRAIN_DIR = "_train"
+#: the trainer's log, and the form a finished run stores it in: gzip keeps every byte at
+#: about a third of the disk (results/ is committed and must stay under 50 MB)
+METRICS, METRICS_GZ = "metrics.csv", "metrics.csv.gz"
 #: every state a cell can be in (``status.json``'s, and what the folder shows)
 STATES = ("done", "running", "failed", "interrupted", "missing", "blocked", "stale")
 #: metrics.csv columns that measure time, not learning (they differ between reruns)
@@ -44,10 +51,48 @@ def write_json(path: Path, data) -> None:
 
 
 # --- one run's files -----------------------------------------------------------------
+def metrics_file(path) -> Path:
+    """The metrics log that ``path`` names: a run folder, or its ``metrics.csv``, which
+    may be stored as ``metrics.csv.gz`` (the plain file wins where both exist)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / METRICS
+    if not path.exists() and path.name == METRICS and (path.parent / METRICS_GZ).exists():
+        return path.parent / METRICS_GZ
+    return path
+
+
+def has_metrics(run_dir) -> bool:
+    return metrics_file(run_dir).exists()
+
+
+def open_metrics(path):
+    """A text handle on a run's metrics log (plain or gzipped), for ``csv``."""
+    path = metrics_file(path)
+    if path.suffix == ".gz":
+        return io.TextIOWrapper(gzip.open(path, "rb"), newline="")
+    return open(path, newline="")
+
+
+def pack_metrics(run_dir) -> bool:
+    """Store a finished run's ``metrics.csv`` as ``metrics.csv.gz`` (the same bytes,
+    gzip without a name or a time in its header, so that packing is reproducible);
+    False when there is no plain file to pack."""
+    run_dir = Path(run_dir)
+    plain = run_dir / METRICS
+    if not plain.exists():
+        return False
+    data = plain.read_bytes()
+    packed = gzip.compress(data, compresslevel=9, mtime=0)
+    atomic_write(run_dir / METRICS_GZ, lambda tmp: Path(tmp).write_bytes(packed))
+    plain.unlink()
+    return True
+
+
 def read_metrics(path: Path) -> dict[str, np.ndarray]:
-    """metrics.csv -> column -> float array (empty cells are nan); the text columns
-    (``TEXT_COLUMNS``) as arrays of strings."""
-    with open(path, newline="") as fh:
+    """metrics.csv (or a run folder, or the gzipped log) -> column -> float array (empty
+    cells are nan); the text columns (``TEXT_COLUMNS``) as arrays of strings."""
+    with open_metrics(path) as fh:
         rows = list(csv.DictReader(fh))
     if not rows:
         return {}
@@ -74,7 +119,7 @@ def training_done(run_dir: Path) -> bool:
     """The trainer finished here: its config says so and its metrics were moved up."""
     cfg = read_json(run_dir / "config.json")
     return (bool(cfg) and not cfg.get("interrupted", False)
-            and (run_dir / "metrics.csv").exists())
+            and has_metrics(run_dir))
 
 
 def frames_trained(run: Path) -> int:
@@ -95,7 +140,7 @@ def load_run(run_dir: Path, task: str, method: str) -> dict:
             evals[p.stem[len("eval_"):]] = data
     return {"task": task, "method": method, "seed": seed, "dir": str(run_dir),
             "config": read_json(run_dir / "config.json") or {},
-            "metrics": read_metrics(run_dir / "metrics.csv"), "evals": evals,
+            "metrics": read_metrics(run_dir), "evals": evals,
             "provenance": read_json(run_dir / "provenance.json") or {}}
 
 

@@ -7,7 +7,8 @@ experiment of :mod:`kgrl_min.lab.experiments` that is not done yet. One cell = o
 (``python -m kgrl_min.evaluate``), each in its own process with one torch thread,
 written to ``DIR/<home>/<task>/<method>/seed_<s>/``:
 
-* ``config.json``, ``metrics.csv``, ``model.safetensors``: the trainer's files;
+* ``config.json``, ``metrics.csv``, ``model.safetensors``: the trainer's files (a
+  finished run's ``metrics.csv`` stored as ``metrics.csv.gz``);
 * ``eval_<name>.json``: the evaluation's JSON (its last stdout line);
 * ``provenance.json``: git commit, every command, package versions, machine, wall
   times, frames/s; the top level names the training's commit, command and machine and
@@ -69,8 +70,8 @@ from . import experiments as E
 from . import grid as G
 from . import readme_blocks, report, weights
 from . import verify as V
-from .runs import (STATES, TRAIN_DIR, cell_state, stale_reason, status, training_done,
-                   write_json)
+from .runs import (STATES, TRAIN_DIR, cell_state, pack_metrics, stale_reason, status,
+                   training_done, write_json)
 from .steps import (REPO, STOPPER, child_env, git_info, last_json, machine_info, now,
                     package_versions, short)
 
@@ -214,6 +215,7 @@ def run_cell(cell: dict, run_dir: str, info: dict, code_dir: str | None = None,
         write_json(path, data)
     if errors:
         return finish("failed", "; ".join(errors))
+    pack_metrics(run)  # finished: stored gzipped (the same bytes, a third of the disk)
     return finish("done")
 
 

@@ -38,8 +38,8 @@ import numpy as np
 
 from .. import numerics
 from ..files import read_json
-from .runs import (TIMING_COLUMNS, TRAIN_DIR, load_run, run_state, training_done,
-                   write_json)
+from .runs import (TIMING_COLUMNS, TRAIN_DIR, load_run, open_metrics, run_state,
+                   training_done, write_json)
 from .stats import auc, eval_score, final_return
 from .steps import REPO, STOPPER, child_env, last_json
 
@@ -91,7 +91,7 @@ def same_class(config: dict) -> bool:
 
 
 def _metric_rows(path: Path) -> list[dict]:
-    with open(path, newline="") as fh:
+    with open_metrics(path) as fh:
         return [{k: v for k, v in row.items() if k not in TIMING_COLUMNS}
                 for row in csv.DictReader(fh)]
 
@@ -175,7 +175,7 @@ def verify_run(run_dir: Path, scratch: Path, train_only: bool = False,
                 return row
             write_json(new / f"eval_{name}.json", data)
             evals.append(name)
-    same = _metric_rows(new / "metrics.csv") == _metric_rows(run_dir / "metrics.csv")
+    same = _metric_rows(new) == _metric_rows(run_dir)
     for name in evals:
         a = read_json(new / f"eval_{name}.json") or {}
         b = read_json(run_dir / f"eval_{name}.json") or {}

@@ -55,7 +55,8 @@ def audit(root) -> dict[str, list[str]]:
 # --- retraining a run for its weights, with its record kept ---------------------------
 #: what goes when a run is superseded: the trainer's and the evaluations' files (the
 #: record of them stays in provenance.json, the files themselves in git)
-SUPERSEDED_FILES = ("config.json", "metrics.csv", "status.json", "eval_*.json", WEIGHTS)
+SUPERSEDED_FILES = ("config.json", "metrics.csv", "metrics.csv.gz", "status.json",
+                    "eval_*.json", WEIGHTS)
 #: the top-level provenance of a training that moves into its superseded record
 TRAINING_KEYS = ("commit", "dirty", "versions", "sweep_command", "machine", "train",
                  "finished")
