@@ -312,6 +312,9 @@ display(Markdown(fidelity.settings_markdown(RESULTS)))
 for r in fidelity.settings_rows(RESULTS):
     for g, (e, _) in r["effects"].items():
         assert e is None or 0.0 <= e[1] <= e[0] <= e[2] <= 1.0, (r["label"], g, e)
+reading_b = fidelity.settings_reading(RESULTS)
+assert reading_b and all(isinstance(p, str) and p for p in reading_b)
+display(Markdown("\n\n".join(reading_b)))
 
 # %% [markdown]
 # ### Against the baselines of Fig. 3

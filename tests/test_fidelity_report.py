@@ -228,3 +228,23 @@ def test_app_b_settings_are_read_against_their_own_method(tmp_path):
     assert ("kian", "DoorKey-5x5", 0.01, 5) in F.chosen_ent_coef(tmp_path)
     md = F.settings_markdown(tmp_path)
     assert "| view5 | `ppo` | 0-4 | 1.00" in md and "coefficient kept" in md
+
+
+def test_app_b_reading_counts_cells_against_the_paper_and_names_shared_effects(tmp_path):
+    """settings_reading: the zero-shot cells of KIAN's settings by the value rule (the
+    paper's KIAN +- delta), and a setting that helps KIAN and PPO alike said to be a
+    change for every method; before any run, it says so."""
+    assert "yet" in F.settings_reading(tmp_path)[0]
+    evals = ("DoorKey-8x8", "DoorKey-16x16")
+    for s in range(5):
+        for home, m, level in (("fig3", "kian", 0.2), ("fig3", "ppo", 0.1),
+                               ("fidelity", "kian_paper_text", 0.6),
+                               ("fidelity", "ppo_paper_text", 0.5)):
+            fake_run(tmp_path, home, "DoorKey-5x5", m, s, level + 0.01 * s, evals)
+    text = F.settings_reading(tmp_path)
+    # fake_run's evaluations score the run's level: 0.60-0.64 against the paper's
+    # 0.76 (-> DoorKey-8x8) and 0.42 (-> DoorKey-16x16): both outside +- delta
+    assert text[0].startswith("Against the paper: of the 2 zero-shot cells")
+    assert "0 reproduce" in text[0] and "2 are not reproduced" in text[0]
+    assert any("`paper_text` (ppo helps" in p and "every method" in p for p in text)
+    assert "5 of 5 PPO cells are not run yet" in text[-1]

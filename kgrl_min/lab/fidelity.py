@@ -341,6 +341,72 @@ def chosen_ent_coef(results_dir) -> list[tuple[str, str, float, int]]:
     return out
 
 
+def _zero_shot_verdicts(by_task: dict) -> list[tuple[str, dict]]:
+    """(zero-shot cell, verdicts.value_verdict against the paper's KIAN) for each cell
+    of PAPER_KIAN that ``by_task`` has runs of."""
+    out = []
+    for sid, task, ev in GROUPS["zero-shot"]:
+        vals = [eval_score(r, ev) for r in by_task.get(task, [])]
+        vals = [v for v in vals if v is not None and math.isfinite(v)]
+        if vals:
+            out.append((sid, V.value_verdict(vals, PAPER_KIAN[sid])))
+    return out
+
+
+def settings_reading(results_dir) -> list[str]:
+    """Issue 29's question about App. B's settings, answered from the stored runs: does
+    one bring a KIAN zero-shot cell to the paper's value (the value rule of
+    ``kgrl_min.lab.verdicts``), and is a setting that helps KIAN a change for KIAN or
+    for every method (the same setting's verdict on PPO and A2T)?"""
+    runs = load(results_dir)
+    rows = settings_rows(results_dir)
+    labels = [f"{DEFAULT}_{k}" for k in E.APPENDIX_B_SETTINGS]
+    cells = [(lab, sid, v) for lab in labels
+             for sid, v in _zero_shot_verdicts(runs.get(lab, {}))
+             if v["verdict"] != "not yet run"]
+    if not cells:
+        return ["No App. B setting of KIAN has a zero-shot cell at "
+                f"{MIN_SEEDS} seeds yet."]
+    count = {k: sum(v["verdict"] == k for _, _, v in cells)
+             for k in ("reproduced", "inconclusive", "not reproduced")}
+    near = min(cells, key=lambda c: abs(c[2]["mean"] - c[2]["paper"]))
+    lab, sid, v = near
+    out = [f"Against the paper: of the {len(cells)} zero-shot cells (setting x test) "
+           f"that KIAN's App. B settings have at {MIN_SEEDS}+ seeds, "
+           f"{count['reproduced']} reproduce the paper's KIAN (within "
+           f"±{V.DELTA:g}), {count['inconclusive']} are inconclusive and "
+           f"{count['not reproduced']} are not reproduced. The closest is `{lab}` "
+           f"{sid}: {v['mean']:.2f} [{v['lo']:.2f}, {v['hi']:.2f}] against "
+           f"{v['paper']:.2f}."]
+    by = {(r["setting"], r["method"]): r for r in rows}
+    shared, own = [], []
+    for k in E.APPENDIX_B_SETTINGS:
+        kian = by.get((k, DEFAULT))
+        if kian is None or hypothesis_verdict(list(kian["verdicts"].values())) != "helps":
+            continue
+        others = [(m, hypothesis_verdict(list(by[(k, m)]["verdicts"].values())))
+                  for m in SETTING_METHODS[1:] if (k, m) in by]
+        run = [(m, verdict) for m, verdict in others if verdict != "not yet run"]
+        if not run:
+            continue
+        text = f"`{k}` ({', '.join(f'{m} {verdict}' for m, verdict in run)})"
+        (shared if all(verdict == "helps" for _, verdict in run) else own).append(text)
+    if shared:
+        out.append("Settings that help KIAN help every baseline run with them too, each "
+                   "against its own default runs (a change for every method, not one "
+                   "that sets KIAN apart): " + "; ".join(shared) + ".")
+    if own:
+        out.append("Settings that help KIAN but not every baseline: "
+                   + "; ".join(own) + ".")
+    trained = {(r["method"], r["task"]) for r in load_runs(results_dir, EXPERIMENT)}
+    missing = [lab for lab in E.FIDELITY_UNLOCK_BASELINES
+               if (lab, "Unlock") not in trained]
+    if missing:
+        out.append(f"The RL row (PPO on Unlock) with these settings: {len(missing)} of "
+                   f"{len(E.FIDELITY_UNLOCK_BASELINES)} PPO cells are not run yet.")
+    return out
+
+
 def settings_markdown(results_dir) -> str:
     rows = settings_rows(results_dir)
     if not any(r["seeds"] for r in rows):
@@ -606,6 +672,7 @@ def section(root: Path, figdir: Path) -> list[str]:
              "Each setting's runs against the same method's runs under the default "
              "settings (7x7 view, seven actions, entropy 0.01), by the same measure "
              "as above:", "", settings_markdown(root), "",
+             *(line for p in settings_reading(root) for line in (p, "")),
              "### Do the options that help add up?", "", minimal_set_markdown(root), "",
              "### Against Fig. 3's baselines (fig3 runs, same tasks and seeds)", "",
              versus_baselines_markdown(root), "",
