@@ -236,15 +236,28 @@ def test_app_b_reading_counts_cells_against_the_paper_and_names_shared_effects(t
     change for every method; before any run, it says so."""
     assert "yet" in F.settings_reading(tmp_path)[0]
     evals = ("DoorKey-8x8", "DoorKey-16x16")
-    for s in range(5):
-        for home, m, level in (("fig3", "kian", 0.2), ("fig3", "ppo", 0.1),
-                               ("fidelity", "kian_paper_text", 0.6),
-                               ("fidelity", "ppo_paper_text", 0.5)):
-            fake_run(tmp_path, home, "DoorKey-5x5", m, s, level + 0.01 * s, evals)
-    text = F.settings_reading(tmp_path)
+
+    def runs(root, ppo_paper_text):
+        for s in range(5):
+            for home, m, level in (("fig3", "kian", 0.2), ("fig3", "ppo", 0.1),
+                                   ("fidelity", "kian_paper_text", 0.6),
+                                   ("fidelity", "ppo_paper_text", ppo_paper_text)):
+                fake_run(root, home, "DoorKey-5x5", m, s, level + 0.01 * s, evals)
+        return F.settings_reading(root)
+
+    text = runs(tmp_path / "a", 0.5)
     # fake_run's evaluations score the run's level: 0.60-0.64 against the paper's
     # 0.76 (-> DoorKey-8x8) and 0.42 (-> DoorKey-16x16): both outside +- delta
     assert text[0].startswith("Against the paper: of the 2 zero-shot cells")
     assert "0 reproduce" in text[0] and "2 are not reproduced" in text[0]
     assert any("`paper_text` (ppo helps" in p and "every method" in p for p in text)
     assert "5 of 5 PPO cells are not run yet" in text[-1]
+    # KIAN ahead of PPO under the defaults and under the setting: the same verdict
+    (rank,) = [p for p in text if p.startswith("Fig. 3's ranking")]
+    assert "`paper_text`, KIAN over PPO: 1.00 [1.00, 1.00] (better) against 1.00" in rank
+    assert rank.endswith("No setting changes a verdict.")
+    # a setting under which PPO overtakes KIAN does change it
+    (rank,) = [p for p in runs(tmp_path / "b", 0.9) if p.startswith("Fig. 3's")]
+    assert "0.00 [0.00, 0.00] (worse) against 1.00 [1.00, 1.00] (better)" in rank
+    assert "the verdict changes" in rank and rank.endswith("1 of 1 comparisons change "
+                                                           "their verdict.")

@@ -398,6 +398,8 @@ def settings_reading(results_dir) -> list[str]:
     if own:
         out.append("Settings that help KIAN but not every baseline: "
                    + "; ".join(own) + ".")
+    out += _ranking_under_settings(runs, {**baseline_runs(results_dir),
+                                          **_setting_cells(results_dir)})
     trained = {(r["method"], r["task"]) for r in load_runs(results_dir, EXPERIMENT)}
     missing = [lab for lab in E.FIDELITY_UNLOCK_BASELINES
                if (lab, "Unlock") not in trained]
@@ -405,6 +407,53 @@ def settings_reading(results_dir) -> list[str]:
         out.append(f"The RL row (PPO on Unlock) with these settings: {len(missing)} of "
                    f"{len(E.FIDELITY_UNLOCK_BASELINES)} PPO cells are not run yet.")
     return out
+
+
+def _setting_cells(results_dir) -> dict:
+    """The setting baselines' runs (ppo_view5, a2t_paper_text, ...): method -> task ->
+    runs."""
+    out: dict = {}
+    for r in load_runs(results_dir, EXPERIMENT):
+        if r["method"] in E.FIDELITY_SETTING_BASELINES:
+            out.setdefault(r["method"], {}).setdefault(r["task"], []).append(r)
+    return out
+
+
+def _ranking_under_settings(runs: dict, others: dict) -> list[str]:
+    """Fig. 3's ranking (KIAN learns faster than the baseline: P on the efficiency AUCs,
+    matched seeds) under each App. B setting that both KIAN and a baseline were run
+    with, beside the same comparison under the default settings on the same tasks and
+    seeds: does a setting change the verdict?"""
+    plain = {**others, **runs}
+    parts = []
+    for k in E.APPENDIX_B_SETTINGS:
+        for b in SETTING_METHODS[1:]:
+            mine, ref = runs.get(f"{DEFAULT}_{k}", {}), others.get(f"{b}_{k}", {})
+            ids = shared_scores(mine, ref, "efficiency")
+            e = V.poi_matched(run_scores(mine, "efficiency", ids),
+                              run_scores(ref, "efficiency", ids)) if ids else None
+            if e is None:
+                continue
+            seeds = set(e[3])
+            d_mine, d_ref = (
+                {s: v for s, v in run_scores(plain.get(m, {}), "efficiency", ids).items()
+                 if s in seeds} for m in (DEFAULT, b))
+            d = V.poi_matched(d_mine, d_ref)
+            was = "not run" if d is None else f"{_eff(d[:3])} ({V.rank(d[:3])})"
+            now = f"{_eff(e[:3])} ({V.rank(e[:3])})"
+            changed = d is not None and V.rank(d[:3]) != V.rank(e[:3])
+            parts.append(f"`{k}`, KIAN over {b.upper()}: {now} against {was} under the "
+                         f"defaults ({', '.join(i.split()[0] for i in ids)}, seeds "
+                         f"{seed_text(sorted(seeds))})"
+                         + (": **the verdict changes**" if changed else ""))
+    if not parts:
+        return []
+    changed = sum("verdict changes" in p for p in parts)
+    return ["Fig. 3's ranking under a setting, KIAN and the baseline both run with it "
+            "(P that a KIAN run learns faster, efficiency AUCs, matched seeds): "
+            + "; ".join(parts) + ". "
+            + (f"{changed} of {len(parts)} comparisons change their verdict."
+               if changed else "No setting changes a verdict.")]
 
 
 def settings_markdown(results_dir) -> str:
