@@ -261,3 +261,21 @@ def test_app_b_reading_counts_cells_against_the_paper_and_names_shared_effects(t
     assert "0.00 [0.00, 0.00] (worse) against 1.00 [1.00, 1.00] (better)" in rank
     assert "the verdict changes" in rank and rank.endswith("1 of 1 comparisons change "
                                                            "their verdict.")
+
+
+def test_app_b_reading_names_the_setting_nearest_the_paper(tmp_path):
+    """The mean distance to the paper's KIAN over the five zero-shot cells, per KIAN
+    setting that has all of them, against the default KIAN's."""
+    evals = {"DoorKey-5x5": ("DoorKey-8x8", "DoorKey-16x16"),
+             "Empty-Random-5x5": ("Empty-Random-6x6", "Empty-8x8", "Empty-16x16")}
+    for task, tests in evals.items():
+        for s in range(5):
+            fake_run(tmp_path, "fig3", task, "kian", s, 0.2 + 0.01 * s, tests)
+            fake_run(tmp_path, "fidelity", task, "kian_paper_text_ent0", s,
+                     0.7 + 0.01 * s, tests)
+    text = F.settings_reading(tmp_path)
+    (gap,) = [p for p in text if p.startswith("Mean distance")]
+    want = np.mean([abs(v - 0.72) for v in F.PAPER_KIAN.values()])
+    assert f"`kian_paper_text_ent0` {want:.2f}, the smallest of every KIAN row" in gap
+    base = np.mean([abs(v - 0.22) for v in F.PAPER_KIAN.values()])
+    assert f"against {base:.2f} for the default KIAN" in gap

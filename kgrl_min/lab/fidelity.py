@@ -378,6 +378,21 @@ def settings_reading(results_dir) -> list[str]:
            f"{count['not reproduced']} are not reproduced. The closest is `{lab}` "
            f"{sid}: {v['mean']:.2f} [{v['lo']:.2f}, {v['hi']:.2f}] against "
            f"{v['paper']:.2f}."]
+    gaps = {lab: paper_gap(score_means(runs.get(lab, {}))) for lab in [DEFAULT, *labels]}
+    gaps = {k: g for k, g in gaps.items() if g is not None}
+    if gaps.get(DEFAULT) is not None and len(gaps) > 1:
+        best = min((k for k in gaps if k != DEFAULT), key=gaps.get)
+        every = {m: paper_gap(score_means(t)) for m, t in runs.items()
+                 if m.startswith("kian")}
+        overall = min((g for g in every.values() if g is not None), default=None)
+        where = ("the smallest of every KIAN row of the study"
+                 if overall is not None and gaps[best] <= overall
+                 else "the smallest of the settings")
+        out.append(f"Mean distance to the paper's KIAN over all {len(PAPER_KIAN)} "
+                   f"zero-shot cells: `{best}` {gaps[best]:.2f}, {where}, against "
+                   f"{gaps[DEFAULT]:.2f} for the default KIAN ("
+                   + ", ".join(f"`{k}` {g:.2f}" for k, g in gaps.items()
+                               if k not in (best, DEFAULT)) + ").")
     by = {(r["setting"], r["method"]): r for r in rows}
     shared, own = [], []
     for k in E.APPENDIX_B_SETTINGS:
