@@ -783,6 +783,10 @@ def readme_block(results_dir) -> str:
                        f"{_obstacle_seeds(results_dir)}):", "",
                        versus_baselines_markdown(results_dir, OBSTACLE_VARIANTS,
                                                  "obstacles"), "",
+                       "App. B's settings, each read against its own method's default "
+                       "runs (the table: REPORT.md):", "",
+                       *(line for p in settings_reading(results_dir)
+                         for line in (p, "")),
                        README_END])
 
 
