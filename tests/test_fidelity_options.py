@@ -341,8 +341,11 @@ def test_fidelity_grid_shares_the_plain_runs_and_varies_one_thing():
     exp = E.get("fidelity")
     cells = E.cells(exp, seeds=(5,))
     by = {(c.task, c.method): c for c in cells}
+    # protocol evaluations on every seed whose weights are kept (all of fig3's kian)
     seed0 = next(c for c in E.cells(exp, seeds=(0,)) if c.method == "kian")
-    assert not any(e.greedy for e in seed0.runnable_evals())  # protocol: seeds 5-9
+    assert any(e.greedy for e in seed0.runnable_evals())
+    seed10 = E.cells(exp, seeds=(10,), methods=["kian"])[0]  # no stored agent there
+    assert not any(e.greedy for e in seed10.runnable_evals())
     assert by[("DoorKey-5x5", "kian")].home == "fig3"  # the fig3 run itself
     v = by[("DoorKey-5x5", "kian_multihot")]
     assert v.home == "fidelity" and v.cli_method == "kian"

@@ -315,10 +315,10 @@ FIDELITY_BASE = ("ppo", "kian", "kian_naive")
 #: the evaluation protocol (hypothesis 5b): greedy actions and the reference's
 #: first-finished episodes, for the default KIAN on two zero-shot cells with large gaps
 #: (not DoorKey-16x16: 100 episodes of up to 2,560 steps each cost minutes per run), on
-#: seeds 5-9: weights are not committed, and those are the fig3 runs whose weights the
-#: machine that made them still had (seeds 0-4 would need retraining)
+#: every seed of the fig3 runs: their weights are committed (Table 1-2's agents, retrained
+#: for them under the numeric pins; kgrl_min.lab.weights)
 _PROTOCOL_EVALS = ("kian",)
-_PROTOCOL_SEEDS = (5, 6, 7, 8, 9)
+_PROTOCOL_SEEDS = tuple(range(10))
 
 
 #: zero-shot episodes per evaluation of a variant (and of kian_naive). PPO and the default
