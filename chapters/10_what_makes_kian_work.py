@@ -373,14 +373,15 @@ t_runs = [r for r in transfer.runs(RESULTS) if transfer.TEST in r["evals"]]
 assert t_runs and len(t_agents) == len(t_runs), (len(t_agents), len(t_runs))
 probe_steps = 40 if BUDGET == "smoke" else 300  # locksteps of 16 envs per agent
 t_rows = []
+print(f"{'method':19s} seed 16x16 | room: p_fwd inner  w_in | open: p_fwd")
 for a in t_agents:
     t_rows.append({**a, **transfer.probe(a["path"], steps=probe_steps)})
     r = t_rows[-1]
     assert r["views"] > 0 and 0.0 <= r["p_forward"] <= 1.0, r
     assert 0.0 <= r["p_forward_open"] <= 1.0, r
-    print(f"{r['method']:19s} seed {r['seed']}: 16x16 {r['test_return']:.2f}; room "
-          f"p_fwd {r['p_forward']:.2f} (inner {r['p_forward_inner']:.2f}, w_in "
-          f"{r['w_in']:.2f}); open {r['p_forward_open']:.2f}")
+    print(f"{r['method']:19s} {r['seed']:4d} {r['test_return']:5.2f} | "
+          f"{r['p_forward']:11.2f} {r['p_forward_inner']:5.2f} {r['w_in']:5.2f} | "
+          f"{r['p_forward_open']:11.2f}")
 
 # %% tags=["remove-input"]
 display(Markdown(transfer.reading(t_rows)))
