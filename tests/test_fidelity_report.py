@@ -279,3 +279,13 @@ def test_app_b_reading_names_the_setting_nearest_the_paper(tmp_path):
     assert f"`kian_paper_text_ent0` {want:.2f}, the smallest of every KIAN row" in gap
     base = np.mean([abs(v - 0.22) for v in F.PAPER_KIAN.values()])
     assert f"against {base:.2f} for the default KIAN" in gap
+
+
+def test_app_b_reading_counts_the_seeds_that_learn_unlock(tmp_path):
+    """PPO trained on Unlock under a setting: how many seeds reach LEARNED, beside the
+    default PPO's fig3 runs."""
+    for s in range(5):
+        fake_run(tmp_path, "fig3", "Unlock", "ppo", s, 0.2 + 0.01 * s)
+        fake_run(tmp_path, "fidelity", "Unlock", "ppo_paper_text", s, 0.9 + 0.01 * s)
+    (line,) = [p for p in F.settings_reading(tmp_path) if p.startswith("PPO trained")]
+    assert "`ppo` 0 of 5 (mean 0.22); `ppo_paper_text` 5 of 5 (mean 0.92)" in line

@@ -35,7 +35,8 @@ from . import experiments as E
 from . import paper as P
 from . import verdicts as V
 from .runs import load_runs
-from .stats import auc, curve_source, eval_score, mean_ci, seed_text
+from .stats import (LEARNED, auc, curve_source, eval_score, final_return, mean_ci,
+                    seed_text)
 from .tables import cells, summary_text
 
 MIN_SEEDS = V.SEED_MIN
@@ -353,6 +354,21 @@ def _zero_shot_verdicts(by_task: dict) -> list[tuple[str, dict]]:
     return out
 
 
+def _against_paper(cells) -> list[str]:
+    """The sentence on KIAN's setting cells ``(label, cell, value verdict)`` against the
+    paper's KIAN."""
+    count = {k: sum(v["verdict"] == k for _, _, v in cells)
+             for k in ("reproduced", "inconclusive", "not reproduced")}
+    lab, sid, v = min(cells, key=lambda c: abs(c[2]["mean"] - c[2]["paper"]))
+    return [f"Against the paper: of the {len(cells)} zero-shot cells (setting x test) "
+            f"that KIAN's App. B settings have at {MIN_SEEDS}+ seeds, "
+            f"{count['reproduced']} reproduce the paper's KIAN (within "
+            f"±{V.DELTA:g}), {count['inconclusive']} are inconclusive and "
+            f"{count['not reproduced']} are not reproduced. The closest is `{lab}` "
+            f"{sid}: {v['mean']:.2f} [{v['lo']:.2f}, {v['hi']:.2f}] against "
+            f"{v['paper']:.2f}."]
+
+
 def settings_reading(results_dir) -> list[str]:
     """Issue 29's question about App. B's settings, answered from the stored runs: does
     one bring a KIAN zero-shot cell to the paper's value (the value rule of
@@ -364,20 +380,8 @@ def settings_reading(results_dir) -> list[str]:
     cells = [(lab, sid, v) for lab in labels
              for sid, v in _zero_shot_verdicts(runs.get(lab, {}))
              if v["verdict"] != "not yet run"]
-    if not cells:
-        return ["No App. B setting of KIAN has a zero-shot cell at "
-                f"{MIN_SEEDS} seeds yet."]
-    count = {k: sum(v["verdict"] == k for _, _, v in cells)
-             for k in ("reproduced", "inconclusive", "not reproduced")}
-    near = min(cells, key=lambda c: abs(c[2]["mean"] - c[2]["paper"]))
-    lab, sid, v = near
-    out = [f"Against the paper: of the {len(cells)} zero-shot cells (setting x test) "
-           f"that KIAN's App. B settings have at {MIN_SEEDS}+ seeds, "
-           f"{count['reproduced']} reproduce the paper's KIAN (within "
-           f"±{V.DELTA:g}), {count['inconclusive']} are inconclusive and "
-           f"{count['not reproduced']} are not reproduced. The closest is `{lab}` "
-           f"{sid}: {v['mean']:.2f} [{v['lo']:.2f}, {v['hi']:.2f}] against "
-           f"{v['paper']:.2f}."]
+    out = (_against_paper(cells) if cells else
+           [f"No App. B setting of KIAN has a zero-shot cell at {MIN_SEEDS} seeds yet."])
     gaps = {lab: paper_gap(score_means(runs.get(lab, {}))) for lab in [DEFAULT, *labels]}
     gaps = {k: g for k, g in gaps.items() if g is not None}
     if gaps.get(DEFAULT) is not None and len(gaps) > 1:
@@ -415,9 +419,21 @@ def settings_reading(results_dir) -> list[str]:
                    + "; ".join(own) + ".")
     out += _ranking_under_settings(runs, {**baseline_runs(results_dir),
                                           **_setting_cells(results_dir)})
-    trained = {(r["method"], r["task"]) for r in load_runs(results_dir, EXPERIMENT)}
-    missing = [lab for lab in E.FIDELITY_UNLOCK_BASELINES
-               if (lab, "Unlock") not in trained]
+    stored = _setting_cells(results_dir)
+    unlock = {lab: stored.get(lab, {}).get("Unlock", [])
+              for lab in ("ppo", *E.FIDELITY_UNLOCK_BASELINES)}
+    unlock["ppo"] = baseline_runs(results_dir).get("ppo", {}).get("Unlock", [])
+    missing = [lab for lab in E.FIDELITY_UNLOCK_BASELINES if not unlock[lab]]
+    ran = {lab: [final_return(r) for r in rs] for lab, rs in unlock.items() if rs}
+    if len(ran) > 1 and "ppo" in ran:
+        rl = P.TABLE2[("DoorKey-8x8", "Unlock")]["RL"][0]
+        out.append(f"PPO trained on Unlock itself (Table 2's RL row, {rl:g} on Unlock, "
+                   "is a DoorKey-8x8 agent tested there: these runs ask the easier "
+                   "question, whether PPO learns Unlock under each setting): seeds whose "
+                   f"final return reaches {LEARNED:g}, by setting: "
+                   + "; ".join(f"`{lab}` {sum(v >= LEARNED for v in vals)} of "
+                               f"{len(vals)} (mean {np.mean(vals):.2f})"
+                               for lab, vals in ran.items()) + ".")
     if missing:
         out.append(f"The RL row (PPO on Unlock) with these settings: {len(missing)} of "
                    f"{len(E.FIDELITY_UNLOCK_BASELINES)} PPO cells are not run yet.")
