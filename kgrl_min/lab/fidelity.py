@@ -417,12 +417,11 @@ def settings_reading(results_dir) -> list[str]:
     if own:
         out.append("Settings that help KIAN but not every baseline: "
                    + "; ".join(own) + ".")
-    out += _ranking_under_settings(runs, {**baseline_runs(results_dir),
-                                          **_setting_cells(results_dir)})
-    stored = _setting_cells(results_dir)
+    base, stored = baseline_runs(results_dir), _setting_cells(results_dir)
+    out += _ranking_under_settings(runs, {**base, **stored})
     unlock = {lab: stored.get(lab, {}).get("Unlock", [])
-              for lab in ("ppo", *E.FIDELITY_UNLOCK_BASELINES)}
-    unlock["ppo"] = baseline_runs(results_dir).get("ppo", {}).get("Unlock", [])
+              for lab in E.FIDELITY_UNLOCK_BASELINES}
+    unlock = {"ppo": base.get("ppo", {}).get("Unlock", []), **unlock}
     missing = [lab for lab in E.FIDELITY_UNLOCK_BASELINES if not unlock[lab]]
     ran = {lab: [final_return(r) for r in rs] for lab, rs in unlock.items() if rs}
     if len(ran) > 1 and "ppo" in ran:
